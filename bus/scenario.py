@@ -1,0 +1,297 @@
+"""The scenario: every parameter group of a run, and its TOML loading.
+
+The declarations live here, in the shared contract, rather than in ``plant_node`` because
+every process needs them: the plant (machine, network, fault), the controllers (device
+ratings, the line model their estimators use), the recorder (metadata) and the launcher.
+Keeping them in ``bus`` lets no node import another.
+
+A scenario TOML file has optional top-level ``name`` and ``description`` and one table per
+group below; every key is optional (defaults are PHYSICS.md's values) and an unknown table
+or key is an error that names it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bus.errors import ParameterError, ScenarioError
+from bus.params import Group, param
+
+
+@dataclass(frozen=True)
+class MachineParams(Group):
+    """Two-axis synchronous machine (per unit on the machine base, r_a = 0)."""
+
+    SECTION = "machine"
+    x_d: float = param(1.5, unit="pu", lo=0, lo_open=True, hi=5, status="inferred",
+                       info="d-axis synchronous reactance")
+    x_q: float = param(1.47, unit="pu", lo=0, lo_open=True, hi=5, status="legible",
+                       info="q-axis synchronous reactance")
+    xd_prime: float = param(0.4, unit="pu", lo=0, lo_open=True, hi=5, status="legible",
+                            info="d-axis transient reactance x'd")
+    xq_prime: float = param(0.4, unit="pu", lo=0, lo_open=True, hi=5, status="inferred",
+                            info="q-axis transient reactance x'q")
+    Td0_prime: float = param(5.5, unit="s", lo=0, lo_open=True, hi=100, status="inferred",
+                             info="d-axis open-circuit transient time constant T'do")
+    Tq0_prime: float = param(0.3, unit="s", lo=0, lo_open=True, hi=100, status="inferred",
+                             info="q-axis open-circuit transient time constant T'qo")
+    H: float = param(6.204, unit="s", lo=0, lo_open=True, hi=100, status="legible",
+                     info="inertia constant")
+    D: float = param(0.015, unit="pu", lo=0, hi=100, status="inferred",
+                     info="damping coefficient (pu torque per pu speed)")
+    f_nominal: float = param(50.0, unit="Hz", lo=1, hi=1000, status="legible",
+                             info="nominal frequency")
+
+    def check(self) -> None:
+        if self.xd_prime >= self.x_d:
+            self.fail(f"xd_prime = {self.xd_prime!r} must be smaller than x_d = {self.x_d!r}")
+        if self.xq_prime > self.x_q:
+            self.fail(f"xq_prime = {self.xq_prime!r} must not exceed x_q = {self.x_q!r}")
+
+    @property
+    def omega_s(self) -> float:
+        """Synchronous speed in rad/s."""
+        return 2.0 * math.pi * self.f_nominal
+
+
+@dataclass(frozen=True)
+class AvrParams(Group):
+    """First-order exciter/AVR with a ceiling."""
+
+    SECTION = "avr"
+    K_e: float = param(20.0, unit="pu/pu", lo=0, hi=1000, status="inferred", info="AVR gain")
+    T_e: float = param(0.1, unit="s", lo=0, lo_open=True, hi=10, status="legible",
+                       info="AVR time constant")
+    E_min: float = param(-5.0, unit="pu", lo=-50, hi=50, status="assumed",
+                         info="field voltage floor")
+    E_max: float = param(5.0, unit="pu", lo=-50, hi=50, status="assumed",
+                         info="field voltage ceiling")
+
+    def check(self) -> None:
+        if self.E_min >= self.E_max:
+            self.fail(f"E_min = {self.E_min!r} must be smaller than E_max = {self.E_max!r}")
+
+
+@dataclass(frozen=True)
+class GovernorParams(Group):
+    """First-order governor/turbine with droop 1/K_g and output limits."""
+
+    SECTION = "governor"
+    K_g: float = param(20.0, unit="pu/pu", lo=0, hi=1000, status="inferred",
+                       info="governor gain (5 % droop)")
+    T_g: float = param(2.0, unit="s", lo=0, lo_open=True, hi=100, status="legible",
+                       info="governor time constant")
+    P_min: float = param(0.0, unit="pu", lo=-10, hi=10, status="assumed",
+                         info="mechanical power floor")
+    P_max: float = param(math.inf, unit="pu", lo=0, allow_inf=True, status="assumed",
+                         info="mechanical power ceiling (inf: none)")
+
+    def check(self) -> None:
+        if self.P_min >= self.P_max:
+            self.fail(f"P_min = {self.P_min!r} must be smaller than P_max = {self.P_max!r}")
+
+
+@dataclass(frozen=True)
+class NetworkParams(Group):
+    """Machine terminal -> X_t -> bus S -> x_A -> bus M -> x_B -> infinite bus."""
+
+    SECTION = "network"
+    X_t: float = param(0.4, unit="pu", lo=0, hi=5, status="calibrated",
+                       info="reactance terminal T to fault bus S (sets the uncontrolled CCT)")
+    x_A: float = param(0.2, unit="pu", lo=0, lo_open=True, hi=5, status="inferred",
+                       info="line section S-M")
+    x_B: float = param(0.2, unit="pu", lo=0, lo_open=True, hi=5, status="inferred",
+                       info="line section M-infinite bus")
+    V_t0: float = param(1.03, unit="pu", lo=0.5, hi=1.5, status="legible",
+                        info="pre-fault terminal voltage (AVR reference)")
+    V_inf: float = param(1.0, unit="pu", lo=0.5, hi=1.5, status="legible",
+                         info="infinite-bus voltage")
+    P0: float = param(0.58, unit="pu", lo=0, lo_open=True, hi=5, status="legible",
+                      info="pre-fault transfer (machine output)")
+
+    def check(self) -> None:
+        x = self.X_t + self.x_A + self.x_B
+        s = self.P0 * x / (self.V_t0 * self.V_inf)
+        if s >= 1.0:
+            self.fail(f"P0 = {self.P0!r} cannot be transferred: P0 (X_t + x_A + x_B) / "
+                      f"(V_t0 V_inf) = {s:.3f} >= 1 (no power-flow solution)")
+
+
+@dataclass(frozen=True)
+class FaultParams(Group):
+    """A bolted three-phase fault at bus S, self-clearing (the line is not tripped)."""
+
+    SECTION = "fault"
+    bus: str = param("S", unit="-", status="setting", choices=("S",),
+                     info="faulted bus (only the sending bus S is modelled)")
+    t_fault: float = param(0.0, unit="s", lo=0, hi=100, status="setting",
+                           info="fault instant, simulated time")
+    clear: float = param(0.25, unit="s", lo=0, hi=100, status="setting",
+                         info="fault duration t_cl (cleared at t_fault + clear)")
+    enabled: bool = param(True, unit="-", status="setting", info="apply the fault at all")
+
+
+@dataclass(frozen=True)
+class SimParams(Group):
+    """Numerical settings of a trajectory."""
+
+    SECTION = "sim"
+    step: float = param(0.001, unit="s", lo=1e-5, hi=0.01, status="setting",
+                        info="RK4 integration step h")
+    control_period: float = param(0.001, unit="s", lo=1e-5, hi=1.0, status="setting",
+                                  info="measurement/command period Ts (a multiple of h)")
+    duration: float = param(5.0, unit="s", lo=0, lo_open=True, hi=3600, status="setting",
+                            info="simulated time of `simulate` and of a bus run")
+
+    def check(self) -> None:
+        ratio = self.control_period / self.step
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+            self.fail(f"control_period = {self.control_period!r} must be a whole multiple "
+                      f"of step = {self.step!r}")
+
+    @property
+    def steps_per_control(self) -> int:
+        return int(round(self.control_period / self.step))
+
+
+@dataclass(frozen=True)
+class StudyParams(Group):
+    """CCT and loadability study settings (the CCT definition of PHYSICS.md 2.2)."""
+
+    SECTION = "study"
+    window: float = param(5.0, unit="s", lo=0.5, hi=100, status="setting",
+                          info="CCT window after the fault instant")
+    tol: float = param(1e-4, unit="s", lo=1e-7, hi=0.01, status="setting",
+                       info="CCT search resolution")
+    t_max: float = param(1.0, unit="s", lo=0.01, hi=10, status="setting",
+                         info="largest clearing time searched")
+    p0_min: float = param(0.40, unit="pu", lo=0.01, hi=5, status="setting",
+                          info="loadability sweep start")
+    p0_max: float = param(0.80, unit="pu", lo=0.01, hi=5, status="setting",
+                          info="loadability sweep end")
+    p0_points: int = param(9, unit="-", lo=2, hi=200, status="setting",
+                           info="loadability sweep points")
+    cct_target: float = param(0.2, unit="s", lo=0.01, hi=5, status="setting",
+                              info="CCT that defines the transfer capacity")
+
+    def check(self) -> None:
+        if self.p0_min >= self.p0_max:
+            self.fail(f"p0_min = {self.p0_min!r} must be smaller than p0_max = {self.p0_max!r}")
+
+
+@dataclass(frozen=True)
+class SmesParams(Group):
+    """SMES rating: u_P^2 + u_Q^2 <= u_max^2 (PHYSICS.md 3)."""
+
+    SECTION = "smes"
+    u_max: float = param(0.345, unit="pu", lo=0, hi=2, status="inferred",
+                         info="radius of the circular limit on (u_P, u_Q)")
+
+
+@dataclass(frozen=True)
+class SsscParams(Group):
+    """SSSC rating: 0 <= u <= u_max, line reactance x_A + x_B - u."""
+
+    SECTION = "sssc"
+    u_max: float = param(0.16, unit="pu", lo=0, hi=2, status="legible",
+                         info="largest series compensation (0.16 = 0.4 (x_A + x_B))")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a run needs; built by :func:`load_scenario` or with defaults."""
+
+    name: str = "default"
+    description: str = ""
+    machine: MachineParams = field(default_factory=MachineParams)
+    avr: AvrParams = field(default_factory=AvrParams)
+    governor: GovernorParams = field(default_factory=GovernorParams)
+    network: NetworkParams = field(default_factory=NetworkParams)
+    fault: FaultParams = field(default_factory=FaultParams)
+    sim: SimParams = field(default_factory=SimParams)
+    study: StudyParams = field(default_factory=StudyParams)
+    smes: SmesParams = field(default_factory=SmesParams)
+    sssc: SsscParams = field(default_factory=SsscParams)
+
+    def __post_init__(self) -> None:
+        n = self.network
+        if self.sssc.u_max >= n.x_A + n.x_B:
+            raise ParameterError(f"[sssc] u_max = {self.sssc.u_max!r} must be smaller than "
+                                 f"x_A + x_B = {n.x_A + n.x_B!r}")
+
+    def replace(self, **groups: Any) -> Scenario:
+        """A copy with whole groups replaced, or single keys as ``section__key=value``."""
+        updates: dict[str, Any] = {}
+        per_group: dict[str, dict[str, Any]] = {}
+        for k, v in groups.items():
+            if "__" in k:
+                sec, key = k.split("__", 1)
+                per_group.setdefault(sec, {})[key] = v
+            else:
+                updates[k] = v
+        for sec, kv in per_group.items():
+            base = updates.get(sec, getattr(self, sec))
+            updates[sec] = type(base).from_mapping({**base.to_dict(), **kv})
+        return dataclasses.replace(self, **updates)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"name": self.name, "description": self.description}
+        for sec, _ in group_types().items():
+            out[sec] = getattr(self, sec).to_dict()
+        return out
+
+
+def group_types() -> dict[str, type[Group]]:
+    """Section name -> group class, in declaration order."""
+    out = {}
+    for f in dataclasses.fields(Scenario):
+        if f.name in ("name", "description"):
+            continue
+        cls = f.default_factory  # type: ignore[misc]
+        out[f.name] = cls
+    return out
+
+
+def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Scenario:
+    """Validate a parsed TOML document into a Scenario."""
+    groups = group_types()
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        if key in ("name", "description"):
+            if not isinstance(value, str):
+                raise ScenarioError(f"{source}: {key} = {value!r} must be a string")
+            kwargs[key] = value
+        elif key in groups:
+            kwargs[key] = groups[key].from_mapping(value)
+        else:
+            raise ScenarioError(f"{source}: unknown section or key {key!r} (known: name, "
+                                f"description, {', '.join(groups)})")
+    try:
+        return Scenario(**kwargs)
+    except ParameterError as e:
+        raise ScenarioError(f"{source}: {e}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario TOML file; errors name the file, key and value."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ScenarioError(f"cannot read scenario {p}: {e.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{p}: not valid TOML: {e}") from None
+    data.setdefault("name", p.stem)
+    try:
+        return scenario_from_dict(data, source=str(p))
+    except ScenarioError:
+        raise
+    except ParameterError as e:
+        raise ScenarioError(f"{p}: {e}") from None

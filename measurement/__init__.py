@@ -1,0 +1,1 @@
+"""The measurement plane: what a meter at bus M sees, and how controllers rebuild delta, omega."""

@@ -1,0 +1,229 @@
+"""The ``swingloop`` command line: a thin shell over the studies and runners.
+
+Exit codes: 0 success; 1 the run failed (a node died, a check failed); 2 bad usage, bad
+scenario or bad parameter (the message names the key and value); 130 interrupted (Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+import tomllib
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from bus.errors import ParameterError, SwingloopError
+from bus.scenario import Scenario
+
+EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+EPILOG = """\
+Scenarios: a path to a TOML file, or the name of a bundled one (see `swingloop scenarios`).
+Override any parameter with --set SECTION.KEY=VALUE (repeatable), e.g. --set network.P0=0.6.
+
+Exit codes: 0 ok; 1 run failed; 2 bad usage/scenario/parameter; 130 interrupted.
+"""
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def load(args: argparse.Namespace) -> Scenario:
+    """The scenario named on the command line, with --set overrides applied."""
+    from swingloop.scenario import resolve
+
+    scn = resolve(getattr(args, "scenario", None))
+    overrides: dict[str, Any] = {}
+    for item in getattr(args, "set", None) or []:
+        key, sep, value = item.partition("=")
+        sec, dot, name = key.partition(".")
+        if not sep or not dot or not name:
+            raise ParameterError(f"--set {item!r}: expected SECTION.KEY=VALUE")
+        if not hasattr(scn, sec) or sec in ("name", "description"):
+            raise ParameterError(f"--set {item!r}: unknown section {sec!r}")
+        overrides[f"{sec}__{name}"] = _parse_value(value)
+    return scn.replace(**overrides) if overrides else scn
+
+
+def _progress(total: int, desc: str, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="run", disable=not enabled, file=sys.stderr,
+                dynamic_ncols=True)
+
+
+def _add_scenario(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", nargs="?", default=None,
+                   help="scenario TOML path or bundled name (default: uncontrolled)")
+    p.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                   help="override one parameter (repeatable)")
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from swingloop.runs import simulate_to_csv
+
+    scn = load(args)
+    res = simulate_to_csv(scn, clear=args.clear, duration=args.duration, csv=args.csv,
+                          plot=args.plot)
+    if args.csv != "-":
+        print(res.summary())
+    return EXIT_OK
+
+
+def cmd_cct(args: argparse.Namespace) -> int:
+    from swingloop.studies import CCT_DEFINITION, find_cct
+
+    scn = load(args)
+    t0 = time.perf_counter()
+    r = find_cct(scn, window=args.window, tol=args.tol)
+    wall = time.perf_counter() - t0
+    if args.json:
+        print(json.dumps({**r.to_dict(), "scenario": scn.name, "wall_s": wall}))
+    else:
+        bound = "" if r.bounded else f" (stable even at t_max = {r.cct_s} s: CCT is larger)"
+        print(f"CCT = {r.cct_s:.4f} s{bound}  [scenario {scn.name}, P0 = {r.p0} pu, "
+              f"window {r.window_s} s, step {r.step_s * 1e3:g} ms, resolution "
+              f"{r.tol_s * 1e3:g} ms, {r.evaluations} runs, {wall:.2f} s]")
+        print(f"definition: {CCT_DEFINITION}")
+    return EXIT_OK
+
+
+def cmd_loadability(args: argparse.Namespace) -> int:
+    from swingloop.studies import loadability
+
+    scn = load(args)
+    n = scn.study.p0_points
+    with _progress(n, "CCT vs P0", not args.no_progress) as bar:
+        res = loadability(scn, jobs=args.jobs, progress=bar.update)
+    if args.plot:
+        from swingloop.plots import xy_curves
+
+        xy_curves(Path(args.plot), [("uncontrolled", res.p0, res.cct_s)],
+                  title="CCT versus pre-fault transfer", xlabel="P0 (pu)",
+                  ylabel="CCT (s)", hline=res.cct_target_s)
+    if args.json:
+        print(json.dumps({**res.to_dict(), "scenario": scn.name}))
+        return EXIT_OK
+    print(f"{'P0 (pu)':>8}  {'CCT (s)':>8}")
+    for p, c in zip(res.p0, res.cct_s, strict=True):
+        print(f"{p:8.3f}  {c:8.4f}")
+    print(f"max P0 with CCT >= {res.cct_target_s} s: {res.max_p0:.4f} pu")
+    return EXIT_OK
+
+
+def cmd_modes(args: argparse.Namespace) -> int:
+    from plant_node.linear import electromechanical_mode, modes
+
+    scn = load(args)
+    em = electromechanical_mode(scn)
+    for m in modes(scn):
+        tag = "  <- electromechanical" if m.eigenvalue == em.eigenvalue else ""
+        print(f"lambda = {m.eigenvalue.real:+.4f} {m.eigenvalue.imag:+.4f}j  "
+              f"f = {m.freq_hz:.4f} Hz  zeta = {m.damping_ratio:.4f}{tag}")
+    return EXIT_OK
+
+
+def cmd_params(args: argparse.Namespace) -> int:
+    from bus.params import markdown_table
+    from bus.scenario import group_types
+
+    print(markdown_table(list(group_types().values())))
+    return EXIT_OK
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    from swingloop.scenario import SCENARIO_DIR, available, resolve
+
+    for name in available():
+        print(f"{name:20s} {resolve(name).description}")
+    print(f"(in {SCENARIO_DIR})")
+    return EXIT_OK
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from swingloop.runs import demo
+
+    return demo(Path(args.out))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="swingloop", epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Controller-in-the-loop emulator for transient stability: a generator, a "
+                    "long line, fuzzy SMES and SSSC controllers at an intermediate bus.")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def add(name: str, func: Any, help_: str) -> argparse.ArgumentParser:
+        sp = sub.add_parser(name, help=help_, description=help_, epilog=EPILOG,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
+        sp.set_defaults(func=func)
+        return sp
+
+    sp = add("demo", cmd_demo, "the README's main job: run the paper's case, print the "
+             "results, write the figures")
+    sp.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
+
+    sp = add("simulate", cmd_simulate, "one trajectory from the pre-fault equilibrium; "
+             "writes a CSV of states, bus-M measurements and device commands")
+    _add_scenario(sp)
+    sp.add_argument("--clear", type=float, help="fault duration in s (default: scenario)")
+    sp.add_argument("--duration", type=float, help="simulated seconds (default: scenario)")
+    sp.add_argument("--csv", help="CSV output file ('-' for stdout)")
+    sp.add_argument("--plot", help="write the swing curve to this PNG")
+
+    sp = add("cct", cmd_cct, "critical clearing time by bisection on the fault duration")
+    _add_scenario(sp)
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.add_argument("--window", type=float, help="seconds after the fault (default 5)")
+    sp.add_argument("--tol", type=float, help="resolution in s (default 1e-4)")
+
+    sp = add("loadability", cmd_loadability, "CCT versus pre-fault transfer P0 and the "
+             "largest P0 whose CCT reaches the target (0.2 s)")
+    _add_scenario(sp)
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.add_argument("--plot", help="write CCT versus P0 to this PNG")
+    sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    sp = add("modes", cmd_modes, "eigenvalues of the linearised pre-fault system")
+    _add_scenario(sp)
+
+    add("params", cmd_params, "every parameter with unit, range, status and meaning")
+    add("scenarios", cmd_scenarios, "list the bundled scenarios")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    for name in ("clear", "duration", "window", "tol"):
+        v = getattr(args, name, None)
+        if v is not None and (not math.isfinite(v) or v < 0):
+            print(f"swingloop: error: --{name} = {v!r} must be a finite number >= 0",
+                  file=sys.stderr)
+            return EXIT_USAGE
+    try:
+        return int(args.func(args))
+    except ParameterError as e:
+        print(f"swingloop: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except SwingloopError as e:
+        print(f"swingloop: error: {e}", file=sys.stderr)
+        return EXIT_FAIL
+    except KeyboardInterrupt:
+        print("swingloop: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,92 @@
+"""In-process mode: plant and controller loops in one process, simulated time, no bus.
+
+This is the reference every other mode must equal: lockstep over the bus reproduces it bit
+for bit, realtime differs only by what the clock and the transport really did.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from bus.scenario import Scenario
+from plant_node.plant import Output, Plant
+
+CSV_COLUMNS = ("t", "delta", "omega", "eqp", "edp", "efd", "pm", "pe", "P_A", "P_B", "Q_A",
+               "Q_B", "I_A", "I_B", "V_M", "u_P", "u_Q", "u_sssc")
+
+
+def csv_row(out: Output, u: Sequence[float]) -> tuple[float, ...]:
+    """One CSV row: the grid instant's state and measurement, and the commands held next."""
+    return (out.t, *out.x, out.pe, *out.frame, *u)
+
+
+@dataclass
+class RunResult:
+    """Summary of one trajectory (simulated time)."""
+
+    stable: bool
+    max_excursion: float  # max of delta - delta_0 after the fault, rad
+    first_swing_peak: float  # first local maximum of delta after the fault instant, rad
+    t_unstable: float  # first instant delta - delta_0 > pi (inf when stable)
+    steps: int
+    delta0: float
+    counters: dict[str, int] = field(default_factory=dict)
+
+
+def run(scn: Scenario, *, clear: float | None = None, duration: float | None = None,
+        loops: Iterable[Any] = (), on_row: Callable[[tuple[float, ...]], None] | None = None,
+        stop_unstable: bool = False) -> RunResult:
+    """Simulate one trajectory from the pre-fault equilibrium.
+
+    ``loops`` are controller loops (see ``swingloop.loops``) stepped every control period;
+    ``on_row`` receives each CSV row; ``stop_unstable`` ends the run at loss of synchronism.
+    """
+    plant = Plant(scn, clear=clear)
+    loops = list(loops)
+    duration = scn.sim.duration if duration is None else duration
+    n = int(round(duration / scn.sim.step))
+    spc = scn.sim.steps_per_control
+    d0 = plant.x[0]
+    t_fault = plant.t_on
+    max_exc, t_uns = 0.0, math.inf
+    peak, prev, rising = math.nan, d0, True
+    for k in range(n + 1):
+        out = plant.output() if (loops or on_row) else None
+        if loops:
+            for lp in loops:
+                if k % spc == 0:
+                    lp.on_measurement(k, out)
+                cmd = lp.due(k, out.t)
+                if cmd is not None:
+                    plant.apply(*_merge(plant.u, lp.device, cmd))
+        if on_row is not None:
+            on_row(csv_row(out, plant.u))
+        if k == n:
+            break
+        plant.step()
+        d = plant.x[0]
+        exc = d - d0
+        if plant.t > t_fault:
+            max_exc = max(max_exc, exc)
+            if rising and d < prev and math.isnan(peak):
+                peak, rising = prev, False
+        prev = d
+        if exc > math.pi and math.isinf(t_uns):
+            t_uns = plant.t
+            if stop_unstable:
+                break
+    counters = dict(vars(plant.counters))
+    for lp in loops:
+        counters.update(lp.counters())
+    return RunResult(math.isinf(t_uns), max_exc, peak if not math.isnan(peak) else prev,
+                     t_uns, plant.k, d0, counters)
+
+
+def _merge(u: tuple[float, float, float], device: str, cmd: Sequence[float]
+           ) -> tuple[float, float, float]:
+    if device == "smes":
+        return (cmd[0], cmd[1], u[2])
+    return (u[0], u[1], cmd[0])

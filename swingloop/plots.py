@@ -1,0 +1,61 @@
+"""PNG figures (matplotlib, Agg backend: no display needed)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():  # lazy: matplotlib costs ~0.3 s to import
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def swing_curves(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray]], *,
+                 title: str, ylabel: str = "rotor angle delta (deg)",
+                 ylim: tuple[float, float] | None = None) -> Path:
+    """Plot (label, t, y) curves against simulated time and save a PNG."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+    for label, t, y in curves:
+        ax.plot(t, y, label=label, lw=1.3)
+    ax.set_xlabel("simulated time (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def xy_curves(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray]], *, title: str,
+              xlabel: str, ylabel: str, hline: float | None = None,
+              marker: str = "o") -> Path:
+    """Generic x-y plot (CCT versus P0, CCT versus delay, phase planes)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    for label, x, y in curves:
+        ax.plot(x, y, marker=marker, ms=3, lw=1.3, label=label)
+    if hline is not None:
+        ax.axhline(hline, color="k", lw=0.8, ls="--")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
