@@ -67,10 +67,11 @@ class AvrParams(Group):
     K_e: float = param(20.0, unit="pu/pu", lo=0, hi=1000, status="inferred", info="AVR gain")
     T_e: float = param(0.1, unit="s", lo=0, lo_open=True, hi=10, status="legible",
                        info="AVR time constant")
-    E_min: float = param(-5.0, unit="pu", lo=-50, hi=50, status="assumed",
+    E_min: float = param(-4.5, unit="pu", lo=-50, hi=50, status="assumed",
                          info="field voltage floor")
-    E_max: float = param(5.0, unit="pu", lo=-50, hi=50, status="assumed",
-                         info="field voltage ceiling")
+    E_max: float = param(4.5, unit="pu", lo=-50, hi=50, status="assumed",
+                         info="field voltage ceiling (PHYSICS.md's 5.0 leaves a 1.2 ms window "
+                              "drift of the CCT: see README)")
 
     def check(self) -> None:
         if self.E_min >= self.E_max:

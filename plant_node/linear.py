@@ -7,9 +7,8 @@ from typing import NamedTuple
 import numpy as np
 
 from bus.scenario import Scenario
-from plant_node.machine import machine_constants
+from plant_node.machine import derivatives, machine_constants
 from plant_node.network import ScalarOps, network_constants, thevenin
-from plant_node.machine import derivatives
 from plant_node.plant import operating_point
 
 

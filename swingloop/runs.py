@@ -48,7 +48,8 @@ class SimulateResult:
 
     def summary(self) -> str:
         r = self.result
-        verdict = "STABLE" if r.stable else f"UNSTABLE (lost synchronism at t = {r.t_unstable:.3f} s)"
+        verdict = ("STABLE" if r.stable
+                   else f"UNSTABLE (lost synchronism at t = {r.t_unstable:.3f} s)")
         lines = [f"{verdict}: scenario {self.scenario.name}, fault at "
                  f"{self.scenario.fault.t_fault} s cleared after {self.clear} s, "
                  f"{r.steps} steps of {self.scenario.sim.step * 1e3:g} ms",

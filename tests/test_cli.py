@@ -1,0 +1,67 @@
+"""The real `swingloop` CLI run as processes."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+EXPECTED_COLUMNS = ["t", "delta", "omega", "eqp", "edp", "efd", "pm", "pe", "P_A", "P_B",
+                    "Q_A", "Q_B", "I_A", "I_B", "V_M", "u_P", "u_Q", "u_sssc"]
+
+
+def test_help_explains(run_cli):
+    r = run_cli("--help", check=True)
+    for word in ("simulate", "cct", "loadability", "demo", "Exit codes"):
+        assert word in r.stdout
+    r = run_cli("simulate", "--help", check=True)
+    assert "--clear" in r.stdout and "fault duration" in r.stdout
+
+
+def test_simulate_csv_columns(run_cli, tmp_path):
+    out = tmp_path / "run.csv"
+    r = run_cli("simulate", "uncontrolled", "--clear", "0.2", "--duration", "1.0",
+                "--csv", str(out), check=True)
+    assert "STABLE" in r.stdout
+    with out.open() as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == EXPECTED_COLUMNS
+    assert len(rows) == 1 + 1001
+    assert float(rows[1][0]) == 0.0 and float(rows[-1][0]) == 1.0
+    assert all(float(v) == 0.0 for row in rows[1:] for v in row[15:])
+
+
+def test_cct_json(run_cli):
+    r = run_cli("cct", "--json", check=True)
+    d = json.loads(r.stdout)
+    assert {"cct_s", "window_s", "step_s", "p0"} <= d.keys()
+    assert abs(d["cct_s"] - 0.294) <= 0.002 and d["window_s"] == 5.0 and d["p0"] == 0.58
+
+
+def test_loadability_json(run_cli, tmp_path):
+    r = run_cli("loadability", "--json", "--no-progress", "--set", "study.p0_points=5",
+                "--plot", str(tmp_path / "l.png"), check=True)
+    d = json.loads(r.stdout)
+    assert 0.60 < d["max_p0"] < 0.72
+    assert d["cct_s"] == sorted(d["cct_s"], reverse=True)
+    assert (tmp_path / "l.png").stat().st_size > 10_000
+
+
+def test_bad_scenario_exit_2(run_cli, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[network]\nP0 = 0.58\nX_tt = 0.3\n")
+    r = run_cli("cct", str(bad))
+    assert r.returncode == 2
+    assert "unknown key network.X_tt = 0.3" in r.stderr
+
+
+def test_bad_override_exit_2(run_cli):
+    r = run_cli("cct", "--set", "machine.H=-3")
+    assert r.returncode == 2
+    assert "machine.H = -3.0 is out of range" in r.stderr
+    r = run_cli("simulate", "--clear", "nan")
+    assert r.returncode == 2 and "--clear = nan" in r.stderr
+
+
+def test_unknown_scenario_name(run_cli):
+    r = run_cli("cct", "no_such_case")
+    assert r.returncode == 2 and "no scenario file 'no_such_case'" in r.stderr
