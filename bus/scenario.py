@@ -187,20 +187,76 @@ class StudyParams(Group):
 
 @dataclass(frozen=True)
 class SmesParams(Group):
-    """SMES rating: u_P^2 + u_Q^2 <= u_max^2 (PHYSICS.md 3)."""
+    """SMES rating u_P^2 + u_Q^2 <= u_max^2 (PHYSICS.md 3) and its fuzzy controller."""
 
     SECTION = "smes"
     u_max: float = param(0.345, unit="pu", lo=0, hi=2, status="inferred",
                          info="radius of the circular limit on (u_P, u_Q)")
+    k_omega: float = param(1.0, unit="rad/s", lo=0, lo_open=True, hi=100, status="legible",
+                           info="omega breakpoint k of the N/Z/P sets")
+    gamma_deg: float = param(5.0, unit="deg", lo=0, lo_open=True, hi=30, status="assumed",
+                             info="half-width of [gamma1, gamma2] around delta_s")
+    resolution: int = param(301, unit="-", lo=21, hi=10001, status="setting",
+                            info="grid points of the centroid")
+    table: str = param("improved", unit="-", status="setting", choices=("improved", "table1"),
+                       info="rule table: PHYSICS.md Table I, or it with the U/Z cell improved")
 
 
 @dataclass(frozen=True)
 class SsscParams(Group):
-    """SSSC rating: 0 <= u <= u_max, line reactance x_A + x_B - u."""
+    """SSSC rating 0 <= u <= u_max (line reactance x_A + x_B - u) and its fuzzy controller."""
 
     SECTION = "sssc"
-    u_max: float = param(0.16, unit="pu", lo=0, hi=2, status="legible",
-                         info="largest series compensation (0.16 = 0.4 (x_A + x_B))")
+    u_max: float = param(0.22, unit="pu", lo=0, hi=2, status="assumed",
+                         info="largest series compensation: 0.22 = 0.55 (x_A + x_B), the middle "
+                              "of the paper's 0.4-0.7 range (the appendix's 0.16 is reported too)")
+    V_n: float = param(0.42, unit="pu", lo=0, lo_open=True, hi=100, status="assumed",
+                       info="energy normalisation: i1 = (V / V_n)^(1/3)")
+    resolution: int = param(301, unit="-", lo=21, hi=10001, status="setting",
+                            info="grid points of the centroid")
+
+
+@dataclass(frozen=True)
+class ControlParams(Group):
+    """Which controllers close the loop, on which estimator."""
+
+    SECTION = "control"
+    devices: str = param("none", unit="-", status="setting",
+                         choices=("none", "smes", "sssc", "both"),
+                         info="controllers in the loop")
+    estimator: str = param("phasor", unit="-", status="setting",
+                           choices=("ideal", "paper", "phasor"),
+                           info="delta/omega reconstruction (ideal = plant truth, comparison only)")
+    T_f: float = param(0.005, unit="s", lo=0, hi=1, status="assumed",
+                       info="omega derivative filter time constant")
+    v_fault: float = param(0.6, unit="pu", lo=0, hi=1.5, status="assumed",
+                           info="|V_M| below this blanks the estimate (fault on)")
+    max_jump: float = param(0.3, unit="rad", lo=0, lo_open=True, hi=10, status="assumed",
+                            info="a larger one-sample change of delta re-seeds the filter")
+
+    @property
+    def device_list(self) -> tuple[str, ...]:
+        return {"none": (), "smes": ("smes",), "sssc": ("sssc",),
+                "both": ("smes", "sssc")}[self.devices]
+
+
+@dataclass(frozen=True)
+class LinkParams(Group):
+    """Controller-to-plant link: delay, jitter and loss (seeded; SSSC link uses seed + 1)."""
+
+    SECTION = "link"
+    delay: float = param(0.0, unit="s", lo=0, hi=10, status="setting",
+                         info="fixed loop delay tau")
+    jitter: float = param(0.0, unit="s", lo=0, hi=10, status="setting",
+                          info="jitter scale (see jitter_dist)")
+    jitter_dist: str = param("uniform", unit="-", status="setting",
+                             choices=("uniform", "normal", "exponential"),
+                             info="uniform: +U(0, jitter); normal: +N(0, jitter) clipped at 0 "
+                                  "total; exponential: +Exp(mean jitter)")
+    drop: float = param(0.0, unit="-", lo=0, hi=1, hi_open=True, status="setting",
+                        info="probability that a command is lost")
+    seed: int = param(0, unit="-", lo=0, hi=2**63 - 1, status="setting",
+                      info="random seed of jitter and loss")
 
 
 @dataclass(frozen=True)
@@ -218,6 +274,8 @@ class Scenario:
     study: StudyParams = field(default_factory=StudyParams)
     smes: SmesParams = field(default_factory=SmesParams)
     sssc: SsscParams = field(default_factory=SsscParams)
+    control: ControlParams = field(default_factory=ControlParams)
+    link: LinkParams = field(default_factory=LinkParams)
 
     def __post_init__(self) -> None:
         n = self.network

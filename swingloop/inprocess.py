@@ -58,7 +58,7 @@ def run(scn: Scenario, *, clear: float | None = None, duration: float | None = N
         if loops:
             for lp in loops:
                 if k % spc == 0:
-                    lp.on_measurement(k, out)
+                    lp.on_measurement(k, out, plant.u)
                 cmd = lp.due(k, out.t)
                 if cmd is not None:
                     plant.apply(*_merge(plant.u, lp.device, cmd))

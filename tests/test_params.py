@@ -20,7 +20,7 @@ def write(tmp_path, text: str):
 def test_defaults_are_physics_md():
     s = Scenario()
     assert (s.machine.x_d, s.machine.xd_prime, s.machine.H) == (1.5, 0.4, 6.204)
-    assert (s.network.X_t, s.network.P0, s.smes.u_max, s.sssc.u_max) == (0.4, 0.58, 0.345, 0.16)
+    assert (s.network.X_t, s.network.P0, s.smes.u_max, s.sssc.u_max) == (0.4, 0.58, 0.345, 0.22)
     assert math.isinf(s.governor.P_max)
 
 

@@ -1,0 +1,60 @@
+"""What both controllers share: building the estimator from a scenario, one estimation step."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from measurement.local import LocalFrame
+from measurement.reconstruct import (
+    INITIAL_TRACKER,
+    LineModel,
+    SteadyState,
+    TrackerConfig,
+    TrackerState,
+    estimate,
+    line_model,
+    steady_state,
+)
+
+RULES_DIR = Path(__file__).resolve().parent / "rules"
+
+
+class Estimation(NamedTuple):
+    """The controller's view of the line: delta (rad), omega = d(delta)/dt (rad/s)."""
+
+    delta: float
+    omega: float
+    valid: bool  # False while blanked (fault on) or re-seeding: the controller idles
+
+
+class EstimatorSetup(NamedTuple):
+    kind: str
+    line: LineModel
+    tracker: TrackerConfig
+    steady: SteadyState
+
+
+def estimator_setup(scn: Any) -> EstimatorSetup:
+    """The controller's knowledge of the line, derived from the scenario's line data."""
+    m, n, c = scn.machine, scn.network, scn.control
+    line = line_model(xd_prime=m.xd_prime, X_t=n.X_t, x_A=n.x_A, x_B=n.x_B)
+    ss = steady_state(P0=n.P0, V_t0=n.V_t0, V_inf=n.V_inf, xd_prime=m.xd_prime, X_t=n.X_t,
+                      x_A=n.x_A, x_B=n.x_B)
+    return EstimatorSetup(c.estimator, line, TrackerConfig(c.T_f, c.v_fault, c.max_jump), ss)
+
+
+def estimation_step(es: EstimatorSetup, s: TrackerState, frame: LocalFrame, dt: float,
+                    u_sssc: float, truth: tuple[float, float] | None
+                    ) -> tuple[TrackerState, Estimation]:
+    """One sample: ``truth`` (line angle, rotor speed in rad/s) is used by ``ideal`` only."""
+    if es.kind == "ideal":
+        if truth is None:
+            raise ValueError("the ideal estimator needs the plant's true state")
+        return s, Estimation(truth[0], truth[1], True)
+    s = estimate(es.kind, s, frame, dt, es.line, es.tracker, u_sssc)
+    return s, Estimation(s.delta, s.omega, s.good >= 2)
+
+
+__all__ = ["INITIAL_TRACKER", "Estimation", "EstimatorSetup", "estimator_setup",
+           "estimation_step", "RULES_DIR"]

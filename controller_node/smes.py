@@ -1,0 +1,84 @@
+"""Fuzzy SMES controller (PHYSICS.md 4.1): (delta, omega) -> (u_P, u_Q) on the rating circle.
+
+A controller is a pure step: ``step(state, frame, dt, ...) -> (state, command, estimation)``;
+the state is the estimator's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from bus.limits import clamp_smes
+from controller_node.base import (
+    INITIAL_TRACKER,
+    RULES_DIR,
+    Estimation,
+    EstimatorSetup,
+    estimation_step,
+    estimator_setup,
+)
+from controller_node.fuzzy import RuleBase, build_rule_base, load_spec
+from measurement.local import LocalFrame
+from measurement.reconstruct import TrackerState
+
+
+@dataclass(frozen=True)
+class SmesSetup:
+    u_max: float
+    delta_s: float
+    gamma: float  # rad
+    k_omega: float  # rad/s
+    estimator: EstimatorSetup
+    rb_p: RuleBase
+    rb_q: RuleBase
+
+
+def breakpoints(delta_s: float, gamma: float, k: float) -> dict[str, float]:
+    d = math.radians
+    return dict(delta_s=delta_s, half_ds=0.5 * delta_s, gamma1=delta_s - gamma,
+                gamma2=delta_s + gamma, d80=d(80), d115=d(115), d150=d(150), k=k, neg_k=-k)
+
+
+def smes_setup(scn: Any, spec: dict[str, Any] | None = None) -> SmesSetup:
+    es = estimator_setup(scn)
+    p = scn.smes
+    gamma = math.radians(p.gamma_deg)
+    spec = load_spec(RULES_DIR / "smes.toml") if spec is None else spec
+    bp = breakpoints(es.steady.delta_s, gamma, p.k_omega)
+    variant = None if p.table == "table1" else p.table
+    rb_p = build_rule_base("smes", spec, "u_P", bp, p.resolution, variant)
+    rb_q = build_rule_base("smes", spec, "u_Q", bp, p.resolution, variant)
+    return SmesSetup(p.u_max, es.steady.delta_s, gamma, p.k_omega, es, rb_p, rb_q)
+
+
+class SmesController:
+    device = "smes"
+
+    def __init__(self, setup: SmesSetup) -> None:
+        self.setup = setup
+
+    def initial_state(self) -> TrackerState:
+        return INITIAL_TRACKER
+
+    def command(self, delta: Any, omega: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Vectorised fuzzy law: arrays of delta (rad) and omega (rad/s) -> (u_P, u_Q) in pu."""
+        s = self.setup
+        u_p = s.rb_p.evaluate(delta, omega) * s.u_max
+        u_q = s.rb_q.evaluate(delta, omega) * s.u_max
+        return clamp_smes(u_p, u_q, s.u_max)
+
+    def step(self, state: TrackerState, frame: LocalFrame, dt: float, *,
+             u_applied: tuple[float, float, float] = (0.0, 0.0, 0.0),
+             truth: tuple[float, float] | None = None
+             ) -> tuple[TrackerState, tuple[float, float], Estimation]:
+        state, est = estimation_step(self.setup.estimator, state, frame, dt, u_applied[2], truth)
+        if not est.valid:
+            return state, (0.0, 0.0), est
+        s = self.setup
+        u_p = s.rb_p.evaluate_one(est.delta, est.omega) * s.u_max
+        u_q = s.rb_q.evaluate_one(est.delta, est.omega) * s.u_max
+        return state, clamp_smes(u_p, u_q, s.u_max), est

@@ -1,0 +1,84 @@
+"""Fuzzy SSSC controller (PHYSICS.md 4.2): Lyapunov-based, keeps dV/dt = i2 u negative.
+
+Energy function (classical, Bononi-type), with M = 2H/omega_s and P_max = E' V_inf / X:
+``V = 1/2 M omega^2 - P_m (delta - delta_s) - P_max (cos delta - cos delta_s)``.
+Inputs ``i1 = (max(V, 0)/V_n)^(1/3)`` and ``i2 = -omega P_e`` with P_e the measured P_A.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from bus.limits import clamp_sssc
+from controller_node.base import (
+    INITIAL_TRACKER,
+    RULES_DIR,
+    Estimation,
+    EstimatorSetup,
+    estimation_step,
+    estimator_setup,
+)
+from controller_node.fuzzy import RuleBase, build_rule_base, load_spec
+from measurement.local import LocalFrame
+from measurement.reconstruct import TrackerState
+
+
+@dataclass(frozen=True)
+class SsscSetup:
+    u_max: float
+    V_n: float
+    M: float  # 2H / omega_s, pu s^2/rad
+    P_m: float  # pre-fault mechanical power, pu
+    P_max: float  # E' V_inf / (x'd + X_t + x_A + x_B), pu
+    delta_s: float
+    estimator: EstimatorSetup
+    rb: RuleBase
+
+
+def sssc_setup(scn: Any, spec: dict[str, Any] | None = None) -> SsscSetup:
+    es = estimator_setup(scn)
+    m, n, p = scn.machine, scn.network, scn.sssc
+    spec = load_spec(RULES_DIR / "sssc.toml") if spec is None else spec
+    rb = build_rule_base("sssc", spec, "u", None, p.resolution)
+    p_max = es.steady.E * n.V_inf / (m.xd_prime + n.X_t + n.x_A + n.x_B)
+    return SsscSetup(p.u_max, p.V_n, 2.0 * m.H / m.omega_s, n.P0, p_max, es.steady.delta_s,
+                     es, rb)
+
+
+def energy(s: SsscSetup, delta: Any, omega: Any) -> Any:
+    """Transient energy V (pu), omega in rad/s."""
+    return (0.5 * s.M * omega * omega - s.P_m * (delta - s.delta_s)
+            - s.P_max * (np.cos(delta) - np.cos(s.delta_s)))
+
+
+class SsscController:
+    device = "sssc"
+
+    def __init__(self, setup: SsscSetup) -> None:
+        self.setup = setup
+
+    def initial_state(self) -> TrackerState:
+        return INITIAL_TRACKER
+
+    def command(self, delta: Any, omega: Any, p_e: Any) -> np.ndarray:
+        """Vectorised fuzzy law -> u in pu, clipped to [0, u_max]."""
+        s = self.setup
+        i1 = np.cbrt(np.maximum(energy(s, delta, omega), 0.0) / s.V_n)
+        i2 = -np.asarray(omega) * p_e
+        return np.clip(s.rb.evaluate(i1, i2) * s.u_max, 0.0, s.u_max)
+
+    def step(self, state: TrackerState, frame: LocalFrame, dt: float, *,
+             u_applied: tuple[float, float, float] = (0.0, 0.0, 0.0),
+             truth: tuple[float, float] | None = None
+             ) -> tuple[TrackerState, tuple[float], Estimation]:
+        state, est = estimation_step(self.setup.estimator, state, frame, dt, u_applied[2], truth)
+        if not est.valid:
+            return state, (0.0,), est
+        s = self.setup
+        v = float(energy(s, est.delta, est.omega))
+        i1 = (v / s.V_n) ** (1.0 / 3.0) if v > 0.0 else 0.0
+        u = s.rb.evaluate_one(i1, -est.omega * frame.P_A) * s.u_max
+        return state, (clamp_sssc(u, s.u_max),), est

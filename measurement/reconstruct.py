@@ -1,0 +1,131 @@
+"""Rebuilding the line power angle delta and its rate omega from the local frame at bus M.
+
+Estimators (PHYSICS.md 5), all pure functions of the frame and a small state:
+
+- ``phasor``: per-side phasors. With V_M as the real axis, each section's current follows
+  from its P and Q (``I_A = (P_A - j Q_A)/|V_M|``); then ``E_A = V_M + j X_A I_A``,
+  ``E_B = V_M - j X_B I_B`` and ``delta = angle(E_A) - angle(E_B)``. Exact for this network
+  whatever the SMES does.
+- ``paper``: the paper's averaged signals ``q1 = (P_A - P_B)/(2|V_M|)`` (active current) and
+  ``q2 = (|I_A|^2 + |I_B|^2)/2`` (current magnitude squared); the reactive current's size is
+  ``sqrt(q2 - q1^2)`` and its sign comes from Q. One average current for both sections: it
+  ignores the SMES's own current, which is not small here.
+- ``ideal``: the plant's truth (line angle of E', rotor speed); for comparison only.
+
+omega is a filtered derivative of delta (first order, time constant ``T_f``), blanked while
+the fault is on (``|V_M| < v_fault``) or across an implausible jump, and re-seeded from the
+first two good samples afterwards.
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+from typing import NamedTuple
+
+from measurement.local import LocalFrame
+
+ESTIMATORS = ("ideal", "paper", "phasor")
+
+
+class LineModel(NamedTuple):
+    """What a controller at M knows of the line (per unit reactances)."""
+
+    X_A: float  # E' to bus M: x'd + X_t + x_A
+    X_B: float  # bus M to the infinite bus: x_B
+    x_A: float  # line section S-M (the part the SSSC compensates on side A)
+    x_line: float  # x_A + x_B
+
+
+class SteadyState(NamedTuple):
+    delta_s: float  # pre-fault line angle angle(E') - angle(V_inf), rad
+    E: float  # |E'|, pu
+
+
+def line_model(*, xd_prime: float, X_t: float, x_A: float, x_B: float) -> LineModel:
+    return LineModel(xd_prime + X_t + x_A, x_B, x_A, x_A + x_B)
+
+
+def steady_state(*, P0: float, V_t0: float, V_inf: float, xd_prime: float, X_t: float,
+                 x_A: float, x_B: float) -> SteadyState:
+    """Pre-fault line angle and |E'| from the power flow (E' = V_t + j x'd I)."""
+    x = X_t + x_A + x_B
+    theta = math.asin(P0 * x / (V_t0 * V_inf))
+    v_t = V_t0 * cmath.exp(1j * theta)
+    i = (v_t - V_inf) / (1j * x)
+    e = v_t + 1j * xd_prime * i
+    return SteadyState(cmath.phase(e), abs(e))
+
+
+def _reactances(line: LineModel, u_sssc: float) -> tuple[float, float]:
+    scale = 1.0 - u_sssc / line.x_line
+    return line.X_A - line.x_A * (1.0 - scale), line.X_B * scale
+
+
+def delta_phasor(f: LocalFrame, line: LineModel, u_sssc: float = 0.0) -> float:
+    """Per-side phasor reconstruction of delta (rad, in (-pi, pi])."""
+    v = f.V_M
+    i_a = complex(f.P_A, -f.Q_A) / v
+    i_b = -complex(f.P_B, -f.Q_B) / v
+    xa, xb = _reactances(line, u_sssc)
+    return cmath.phase(complex(v - xa * i_a.imag, xa * i_a.real)
+                       / complex(v + xb * i_b.imag, -xb * i_b.real))
+
+
+def delta_paper(f: LocalFrame, line: LineModel, u_sssc: float = 0.0) -> float:
+    """The paper's q1/q2 reconstruction of delta (rad)."""
+    v = f.V_M
+    q1 = (f.P_A - f.P_B) / (2.0 * v)
+    q2 = 0.5 * (f.I_A * f.I_A + f.I_B * f.I_B)
+    iq = math.sqrt(max(q2 - q1 * q1, 0.0))
+    if f.Q_A - f.Q_B > 0.0:  # reactive power flowing into M from A: I lags V_M
+        iq = -iq
+    xa, xb = _reactances(line, u_sssc)
+    i = complex(q1, iq)
+    return cmath.phase((v + 1j * xa * i) / (v - 1j * xb * i))
+
+
+class TrackerConfig(NamedTuple):
+    T_f: float = 0.005  # derivative filter time constant, s
+    v_fault: float = 0.6  # |V_M| below this: fault on, estimate blanked, pu
+    max_jump: float = 0.3  # a larger change of delta in one sample re-seeds, rad
+
+
+class TrackerState(NamedTuple):
+    delta: float  # last good estimate (unwrapped), rad
+    omega: float  # filtered d(delta)/dt, rad/s
+    good: int  # consecutive good samples since the last (re)seed
+    blanked: int  # samples blanked so far (counter)
+
+
+INITIAL_TRACKER = TrackerState(math.nan, 0.0, 0, 0)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def track(s: TrackerState, raw: float | None, dt: float, cfg: TrackerConfig) -> TrackerState:
+    """One sample of the blanked, re-seeded derivative filter. ``raw`` None means blanked."""
+    if raw is None:
+        return TrackerState(s.delta, s.omega, 0, s.blanked + 1)
+    if s.good == 0 or math.isnan(s.delta):
+        near = raw if math.isnan(s.delta) else s.delta + _wrap(raw - s.delta)
+        return TrackerState(near, s.omega, 1, s.blanked)
+    d = s.delta + _wrap(raw - s.delta)
+    if abs(d - s.delta) > cfg.max_jump:
+        return TrackerState(d, s.omega, 1, s.blanked)
+    rate = (d - s.delta) / dt
+    if s.good == 1:  # re-seed the rate from the first two good samples
+        return TrackerState(d, rate, 2, s.blanked)
+    a = dt / (cfg.T_f + dt)
+    return TrackerState(d, s.omega + a * (rate - s.omega), s.good + 1, s.blanked)
+
+
+def estimate(kind: str, s: TrackerState, f: LocalFrame, dt: float, line: LineModel,
+             cfg: TrackerConfig, u_sssc: float = 0.0) -> TrackerState:
+    """Advance the estimator by one frame (``paper`` or ``phasor``)."""
+    if not (f.V_M >= cfg.v_fault):  # also catches NaN
+        return track(s, None, dt, cfg)
+    fn = delta_phasor if kind == "phasor" else delta_paper
+    return track(s, fn(f, line, u_sssc), dt, cfg)
