@@ -233,6 +233,8 @@ class ControlParams(Group):
                            info="|V_M| below this blanks the estimate (fault on)")
     max_jump: float = param(0.3, unit="rad", lo=0, lo_open=True, hi=10, status="assumed",
                             info="a larger one-sample change of delta re-seeds the filter")
+    predictor: bool = param(True, unit="-", status="setting",
+                            info="carry delta/omega through the fault with the swing equation")
 
     @property
     def device_list(self) -> tuple[str, ...]:

@@ -13,6 +13,7 @@ from measurement.reconstruct import (
     TrackerConfig,
     TrackerState,
     estimate,
+    seeded_tracker,
     line_model,
     steady_state,
 )
@@ -41,7 +42,9 @@ def estimator_setup(scn: Any) -> EstimatorSetup:
     line = line_model(xd_prime=m.xd_prime, X_t=n.X_t, x_A=n.x_A, x_B=n.x_B)
     ss = steady_state(P0=n.P0, V_t0=n.V_t0, V_inf=n.V_inf, xd_prime=m.xd_prime, X_t=n.X_t,
                       x_A=n.x_A, x_B=n.x_B)
-    return EstimatorSetup(c.estimator, line, TrackerConfig(c.T_f, c.v_fault, c.max_jump), ss)
+    inertia = 2.0 * m.H / m.omega_s if c.predictor else 0.0
+    cfg = TrackerConfig(c.T_f, c.v_fault, c.max_jump, inertia, n.P0)
+    return EstimatorSetup(c.estimator, line, cfg, ss)
 
 
 def estimation_step(es: EstimatorSetup, s: TrackerState, frame: LocalFrame, dt: float,
@@ -53,7 +56,12 @@ def estimation_step(es: EstimatorSetup, s: TrackerState, frame: LocalFrame, dt: 
             raise ValueError("the ideal estimator needs the plant's true state")
         return s, Estimation(truth[0], truth[1], True)
     s = estimate(es.kind, s, frame, dt, es.line, es.tracker, u_sssc)
-    return s, Estimation(s.delta, s.omega, s.good >= 2)
+    return s, Estimation(s.delta, s.omega, s.valid)
+
+
+def initial_tracker(es: EstimatorSetup) -> TrackerState:
+    """Controllers start as if they had tracked the pre-fault steady state."""
+    return seeded_tracker(es.steady.delta_s)
 
 
 __all__ = ["INITIAL_TRACKER", "Estimation", "EstimatorSetup", "estimator_setup",

@@ -14,12 +14,12 @@ import numpy as np
 
 from bus.limits import clamp_smes
 from controller_node.base import (
-    INITIAL_TRACKER,
     RULES_DIR,
     Estimation,
     EstimatorSetup,
     estimation_step,
     estimator_setup,
+    initial_tracker,
 )
 from controller_node.fuzzy import RuleBase, build_rule_base, load_spec
 from measurement.local import LocalFrame
@@ -62,7 +62,7 @@ class SmesController:
         self.setup = setup
 
     def initial_state(self) -> TrackerState:
-        return INITIAL_TRACKER
+        return initial_tracker(self.setup.estimator)
 
     def command(self, delta: Any, omega: Any) -> tuple[np.ndarray, np.ndarray]:
         """Vectorised fuzzy law: arrays of delta (rad) and omega (rad/s) -> (u_P, u_Q) in pu."""

@@ -14,12 +14,12 @@ import numpy as np
 
 from bus.limits import clamp_sssc
 from controller_node.base import (
-    INITIAL_TRACKER,
     RULES_DIR,
     Estimation,
     EstimatorSetup,
     estimation_step,
     estimator_setup,
+    initial_tracker,
 )
 from controller_node.fuzzy import RuleBase, build_rule_base, load_spec
 from measurement.local import LocalFrame
@@ -61,7 +61,7 @@ class SsscController:
         self.setup = setup
 
     def initial_state(self) -> TrackerState:
-        return INITIAL_TRACKER
+        return initial_tracker(self.setup.estimator)
 
     def command(self, delta: Any, omega: Any, p_e: Any) -> np.ndarray:
         """Vectorised fuzzy law -> u in pu, clipped to [0, u_max]."""

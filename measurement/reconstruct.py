@@ -14,7 +14,9 @@ Estimators (PHYSICS.md 5), all pure functions of the frame and a small state:
 
 omega is a filtered derivative of delta (first order, time constant ``T_f``), blanked while
 the fault is on (``|V_M| < v_fault``) or across an implausible jump, and re-seeded from the
-first two good samples afterwards.
+first two good samples afterwards. Optionally (``M > 0``) a fault-on predictor integrates
+the swing equation with the measured P_A while the measurement is blanked, so the
+controller acts from the first sample after clearing.
 """
 
 from __future__ import annotations
@@ -89,31 +91,55 @@ class TrackerConfig(NamedTuple):
     T_f: float = 0.005  # derivative filter time constant, s
     v_fault: float = 0.6  # |V_M| below this: fault on, estimate blanked, pu
     max_jump: float = 0.3  # a larger change of delta in one sample re-seeds, rad
+    M: float = 0.0  # inertia 2H/omega_s (pu s^2/rad); > 0 enables the fault-on predictor
+    P_m: float = 0.0  # mechanical power the predictor assumes (the pre-fault P_A), pu
 
 
 class TrackerState(NamedTuple):
-    delta: float  # last good estimate (unwrapped), rad
+    delta: float  # last estimate (unwrapped), rad
     omega: float  # filtered d(delta)/dt, rad/s
     good: int  # consecutive good samples since the last (re)seed
     blanked: int  # samples blanked so far (counter)
+    predicting: bool = False  # True while the fault-on predictor carries the estimate
+
+    @property
+    def valid(self) -> bool:
+        return self.good >= 2 or self.predicting
 
 
 INITIAL_TRACKER = TrackerState(math.nan, 0.0, 0, 0)
+
+
+def seeded_tracker(delta_s: float) -> TrackerState:
+    """A tracker that has been following the pre-fault steady state (delta_s, omega = 0)."""
+    return TrackerState(delta_s, 0.0, 2, 0)
 
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def track(s: TrackerState, raw: float | None, dt: float, cfg: TrackerConfig) -> TrackerState:
-    """One sample of the blanked, re-seeded derivative filter. ``raw`` None means blanked."""
+def track(s: TrackerState, raw: float | None, dt: float, cfg: TrackerConfig,
+          p_e: float = 0.0) -> TrackerState:
+    """One sample of the blanked, re-seeded derivative filter. ``raw`` None means blanked.
+
+    While blanked, and when ``cfg.M > 0`` and the tracker had a good estimate, the swing
+    equation ``M d(omega)/dt = P_m - P_e`` (P_e the measured P_A) carries delta and omega
+    through the fault; the first good sample afterwards re-anchors delta and keeps omega.
+    """
     if raw is None:
+        if cfg.M > 0.0 and (s.good >= 2 or s.predicting):
+            omega = s.omega + dt * (cfg.P_m - p_e) / cfg.M
+            return TrackerState(s.delta + dt * omega, omega, 0, s.blanked + 1, True)
         return TrackerState(s.delta, s.omega, 0, s.blanked + 1)
-    if s.good == 0 or math.isnan(s.delta):
-        near = raw if math.isnan(s.delta) else s.delta + _wrap(raw - s.delta)
-        return TrackerState(near, s.omega, 1, s.blanked)
+    if math.isnan(s.delta):
+        return TrackerState(raw, s.omega, 1, s.blanked)
     d = s.delta + _wrap(raw - s.delta)
-    if abs(d - s.delta) > cfg.max_jump:
+    if s.predicting:
+        if abs(d - s.delta) > cfg.max_jump:
+            return TrackerState(d, s.omega, 1, s.blanked)
+        return TrackerState(d, s.omega, 2, s.blanked)
+    if s.good == 0 or abs(d - s.delta) > cfg.max_jump:
         return TrackerState(d, s.omega, 1, s.blanked)
     rate = (d - s.delta) / dt
     if s.good == 1:  # re-seed the rate from the first two good samples
@@ -126,6 +152,6 @@ def estimate(kind: str, s: TrackerState, f: LocalFrame, dt: float, line: LineMod
              cfg: TrackerConfig, u_sssc: float = 0.0) -> TrackerState:
     """Advance the estimator by one frame (``paper`` or ``phasor``)."""
     if not (f.V_M >= cfg.v_fault):  # also catches NaN
-        return track(s, None, dt, cfg)
+        return track(s, None, dt, cfg, f.P_A)
     fn = delta_phasor if kind == "phasor" else delta_paper
-    return track(s, fn(f, line, u_sssc), dt, cfg)
+    return track(s, fn(f, line, u_sssc), dt, cfg, f.P_A)

@@ -50,7 +50,37 @@ def load(args: argparse.Namespace) -> Scenario:
         if not hasattr(scn, sec) or sec in ("name", "description"):
             raise ParameterError(f"--set {item!r}: unknown section {sec!r}")
         overrides[f"{sec}__{name}"] = _parse_value(value)
+    for flag, key in CONTROL_FLAGS.items():
+        v = getattr(args, flag, None)
+        if v is not None:
+            overrides[key] = v
     return scn.replace(**overrides) if overrides else scn
+
+
+CONTROL_FLAGS = {"controller": "control__devices", "estimator": "control__estimator",
+                 "delay": "link__delay", "jitter": "link__jitter",
+                 "jitter_dist": "link__jitter_dist", "drop": "link__drop", "seed": "link__seed"}
+
+
+def _add_control(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("closed loop (defaults: the scenario's [control] and [link])")
+    g.add_argument("--controller", choices=("none", "smes", "sssc", "both"),
+                   help="controllers in the loop")
+    g.add_argument("--estimator", choices=("ideal", "paper", "phasor"),
+                   help="delta/omega reconstruction from the bus-M frame (ideal = plant truth)")
+    g.add_argument("--delay", type=float, metavar="S", help="loop delay in s")
+    g.add_argument("--jitter", type=float, metavar="S", help="jitter scale in s")
+    g.add_argument("--jitter-dist", choices=("uniform", "normal", "exponential"),
+                   help="jitter distribution")
+    g.add_argument("--drop", type=float, metavar="P", help="command loss probability")
+    g.add_argument("--seed", type=int, help="link random seed")
+
+
+def loops_for(scn: Scenario) -> Any:
+    """The loop factory of a scenario (None without controllers)."""
+    from swingloop.loops import make_loops
+
+    return make_loops if scn.control.device_list else None
 
 
 def _progress(total: int, desc: str, enabled: bool):
@@ -71,8 +101,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from swingloop.runs import simulate_to_csv
 
     scn = load(args)
+    factory = loops_for(scn)
     res = simulate_to_csv(scn, clear=args.clear, duration=args.duration, csv=args.csv,
-                          plot=args.plot)
+                          plot=args.plot, loops=factory(scn) if factory else ())
     if args.csv != "-":
         print(res.summary())
     return EXIT_OK
@@ -83,13 +114,18 @@ def cmd_cct(args: argparse.Namespace) -> int:
 
     scn = load(args)
     t0 = time.perf_counter()
-    r = find_cct(scn, window=args.window, tol=args.tol)
+    r = find_cct(scn, window=args.window, tol=args.tol, loops=loops_for(scn))
     wall = time.perf_counter() - t0
+    c, lk = scn.control, scn.link
     if args.json:
-        print(json.dumps({**r.to_dict(), "scenario": scn.name, "wall_s": wall}))
+        print(json.dumps({**r.to_dict(), "scenario": scn.name, "controller": c.devices,
+                          "estimator": c.estimator, "delay_s": lk.delay, "jitter_s": lk.jitter,
+                          "drop": lk.drop, "seed": lk.seed, "wall_s": wall}))
     else:
         bound = "" if r.bounded else f" (stable even at t_max = {r.cct_s} s: CCT is larger)"
-        print(f"CCT = {r.cct_s:.4f} s{bound}  [scenario {scn.name}, P0 = {r.p0} pu, "
+        ctl = "no control" if not c.device_list else (
+            f"controller {c.devices}, estimator {c.estimator}, delay {lk.delay * 1e3:g} ms")
+        print(f"CCT = {r.cct_s:.4f} s{bound}  [scenario {scn.name}, {ctl}, P0 = {r.p0} pu, "
               f"window {r.window_s} s, step {r.step_s * 1e3:g} ms, resolution "
               f"{r.tol_s * 1e3:g} ms, {r.evaluations} runs, {wall:.2f} s]")
         print(f"definition: {CCT_DEFINITION}")
@@ -178,12 +214,14 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--duration", type=float, help="simulated seconds (default: scenario)")
     sp.add_argument("--csv", help="CSV output file ('-' for stdout)")
     sp.add_argument("--plot", help="write the swing curve to this PNG")
+    _add_control(sp)
 
     sp = add("cct", cmd_cct, "critical clearing time by bisection on the fault duration")
     _add_scenario(sp)
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     sp.add_argument("--window", type=float, help="seconds after the fault (default 5)")
     sp.add_argument("--tol", type=float, help="resolution in s (default 1e-4)")
+    _add_control(sp)
 
     sp = add("loadability", cmd_loadability, "CCT versus pre-fault transfer P0 and the "
              "largest P0 whose CCT reaches the target (0.2 s)")
@@ -204,7 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    for name in ("clear", "duration", "window", "tol"):
+    for name in ("clear", "duration", "window", "tol", "delay", "jitter"):
         v = getattr(args, name, None)
         if v is not None and (not math.isfinite(v) or v < 0):
             print(f"swingloop: error: --{name} = {v!r} must be a finite number >= 0",

@@ -159,7 +159,7 @@ def test_commands_are_clamped_and_counted():
     assert p.apply(0.6, 0.8, 0.5)  # |u| = 1.0 > 0.345; 0.5 > 0.16
     assert math.hypot(p.u[0], p.u[1]) == pytest.approx(0.345)
     assert p.u[0] / p.u[1] == pytest.approx(0.75)
-    assert p.u[2] == 0.16
+    assert p.u[2] == scn.sssc.u_max
     assert (p.counters.clamped_smes, p.counters.clamped_sssc) == (1, 1)
     assert not p.apply(0.1, 0.1, 0.1)
     with pytest.raises(ValueError, match=r"command u_Q = nan is not finite"):
