@@ -13,8 +13,8 @@ from measurement.reconstruct import (
     TrackerConfig,
     TrackerState,
     estimate,
-    seeded_tracker,
     line_model,
+    seeded_tracker,
     steady_state,
 )
 

@@ -1,8 +1,9 @@
 """Mamdani fuzzy inference, vectorised over a batch.
 
 Membership functions: triangle, trapezoid and the two shoulders. Inference: min for AND,
-min (clipping) for implication, max aggregation, centroid defuzzification on a fixed grid
-of the output universe. ``RuleBase.evaluate(x1, x2)`` takes arrays of shape (n,) and
+min (clipping) for implication, max aggregation, centroid defuzzification of the aggregate
+sampled on a fixed grid of the output universe (the exact centroid of its piecewise-linear
+interpolant, as scikit-fuzzy computes it). ``RuleBase.evaluate(x1, x2)`` takes arrays of shape (n,) and
 returns (n,) outputs; a scalar call is a batch of one.
 
 Rule bases are data (see ``controller_node/rules/*.toml``) and are validated when built:
@@ -101,6 +102,15 @@ class RuleBase:
         self.name, self.in1, self.in2, self.out = name, in1, in2, out
         self.grid = np.linspace(universe[0], universe[1], resolution)
         self.mu_out = out.memberships(self.grid)  # (n_out_sets, n_grid)
+        # Centroid of the piecewise-linear aggregate (exact between grid points, as
+        # scikit-fuzzy computes it): area = agg @ w_area, moment = agg @ w_moment.
+        x, h = self.grid, np.diff(self.grid)
+        self._w_area = np.zeros_like(x)
+        self._w_area[:-1] += h / 2
+        self._w_area[1:] += h / 2
+        self._w_moment = np.zeros_like(x)
+        self._w_moment[:-1] += h / 6 * (2 * x[:-1] + x[1:])
+        self._w_moment[1:] += h / 6 * (x[:-1] + 2 * x[1:])
         l1, l2, lo = list(in1.sets), list(in2.sets), list(out.sets)
         for row in table:
             if row not in in1.sets:
@@ -149,8 +159,8 @@ class RuleBase:
         if not any(w):
             return 0.0
         agg = np.minimum(np.array(w)[:, None], self.mu_out).max(axis=0)
-        area = agg.sum()
-        return float(agg @ self.grid / area) if area > 0 else 0.0
+        area = agg @ self._w_area
+        return float(agg @ self._w_moment / area) if area > 0 else 0.0
 
     def evaluate(self, x1: Any, x2: Any) -> np.ndarray:
         """Crisp outputs, shape (n,): centroid of the max-aggregated clipped output sets.
@@ -159,8 +169,8 @@ class RuleBase:
         """
         w = self.strengths(x1, x2)  # (S, n)
         agg = np.max(np.minimum(w[:, :, None], self.mu_out[:, None, :]), axis=0)  # (n, G)
-        area = agg.sum(axis=1)
-        num = agg @ self.grid
+        area = agg @ self._w_area
+        num = agg @ self._w_moment
         return np.where(area > 0, num / np.where(area > 0, area, 1.0), 0.0)
 
 

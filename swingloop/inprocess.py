@@ -56,9 +56,11 @@ def run(scn: Scenario, *, clear: float | None = None, duration: float | None = N
     for k in range(n + 1):
         out = plant.output() if (loops or on_row) else None
         if loops:
+            u_frame = plant.u  # the commands in force when measurement k was taken
+            if k % spc == 0:
+                for lp in loops:
+                    lp.on_measurement(k, out, u_frame)
             for lp in loops:
-                if k % spc == 0:
-                    lp.on_measurement(k, out, plant.u)
                 cmd = lp.due(k, out.t)
                 if cmd is not None:
                     plant.apply(*_merge(plant.u, lp.device, cmd))

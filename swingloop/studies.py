@@ -129,3 +129,61 @@ def loadability(scn: Scenario, *, loops: LoopFactory | None = None, jobs: int | 
     ccts = [r.cct_s for r in res]
     return Loadability([float(p) for p in p0s], ccts, st.cct_target,
                        max_p0_at(p0s, ccts, st.cct_target))
+
+
+@dataclass
+class EstimatorError:
+    """Estimate minus plant truth along one trajectory (samples with the fault off)."""
+
+    estimator: str
+    controller: str
+    clear_s: float
+    delta_max_deg: float  # max |delta_hat - delta_line|
+    delta_rms_deg: float
+    omega_max: float  # max |omega_hat - d(delta_line)/dt|, rad/s, 20 ms after each switching
+    omega_rms: float
+    samples: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def estimator_errors(scn: Scenario, kind: str, *, clear: float, duration: float = 3.0
+                     ) -> EstimatorError:
+    """Run the scenario's loop (or none) and shadow it with an estimator of ``kind``."""
+    from controller_node.base import estimation_step, estimator_setup, initial_tracker
+    from swingloop.loops import make_loops
+
+    es = estimator_setup(scn.replace(control__estimator=kind))
+    state = initial_tracker(es)
+    dt = scn.sim.control_period
+    t_on, t_off = scn.fault.t_fault, scn.fault.t_fault + clear
+    rec: list[tuple[float, float, float, float]] = []
+
+    class Shadow:
+        device = "shadow"
+
+        def on_measurement(self, k: int, out: Any, u: tuple[float, float, float]) -> None:
+            nonlocal state
+            truth = (out.delta_line, scn.machine.omega_s * (out.x[1] - 1.0))
+            state, est = estimation_step(es, state, out.frame, dt, u[2], truth)
+            rec.append((out.t, est.delta, est.omega, out.delta_line))
+
+        def due(self, k: int, t: float) -> None:
+            return None
+
+        def counters(self) -> dict[str, int]:
+            return {}
+
+    run(scn, clear=clear, duration=duration, loops=[*make_loops(scn), Shadow()])
+    a = np.array(rec)
+    t, d_hat, w_hat, d_true = a.T
+    w_true = np.gradient(d_true, t)
+    off = (t < t_on) | (t >= t_off)
+    settled = off & (np.abs(t - t_off) > 0.02) & (np.abs(t - t_on) > 0.02)
+    settled[:2] = False
+    de = np.degrees(np.abs(d_hat - d_true))[off]
+    we = np.abs(w_hat - w_true)[settled]
+    return EstimatorError(kind, scn.control.devices, clear, float(de.max()),
+                          float(np.sqrt(np.mean(de**2))), float(we.max()),
+                          float(np.sqrt(np.mean(we**2))), int(off.sum()))
