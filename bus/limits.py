@@ -6,6 +6,7 @@ same direction when outside. SSSC: ``0 <= u <= u_max``. Works on floats or numpy
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -13,6 +14,11 @@ import numpy as np
 
 def clamp_smes(u_p: Any, u_q: Any, u_max: float) -> tuple[Any, Any]:
     """Project (u_P, u_Q) onto the disc of radius u_max (direction kept)."""
+    if isinstance(u_p, float) and isinstance(u_q, float):  # the node path: no numpy
+        r = math.hypot(u_p, u_q)
+        if r > u_max:
+            return u_p * (u_max / r), u_q * (u_max / r)
+        return u_p, u_q
     r = np.hypot(u_p, u_q)
     scale = np.where(r > u_max, u_max / np.where(r > 0, r, 1.0), 1.0)
     if np.ndim(scale) == 0:
@@ -23,6 +29,8 @@ def clamp_smes(u_p: Any, u_q: Any, u_max: float) -> tuple[Any, Any]:
 
 def clamp_sssc(u: Any, u_max: float) -> Any:
     """Clip the series compensation to [0, u_max]."""
+    if isinstance(u, float):
+        return 0.0 if u < 0.0 else u_max if u > u_max else u
     out = np.clip(u, 0.0, u_max)
     return float(out) if np.ndim(out) == 0 else out
 

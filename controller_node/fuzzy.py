@@ -3,8 +3,8 @@
 Membership functions: triangle, trapezoid and the two shoulders. Inference: min for AND,
 min (clipping) for implication, max aggregation, centroid defuzzification of the aggregate
 sampled on a fixed grid of the output universe (the exact centroid of its piecewise-linear
-interpolant, as scikit-fuzzy computes it). ``RuleBase.evaluate(x1, x2)`` takes arrays of shape (n,) and
-returns (n,) outputs; a scalar call is a batch of one.
+interpolant, as scikit-fuzzy computes it). ``RuleBase.evaluate(x1, x2)`` takes arrays of
+shape (n,) and returns (n,) outputs; ``evaluate_one`` is the scalar fast path of the node.
 
 Rule bases are data (see ``controller_node/rules/*.toml``) and are validated when built:
 a missing cell, an unknown label or a duplicate rule is an error that names it.
@@ -147,10 +147,16 @@ class RuleBase:
                 out[s] = np.max(np.minimum(m1[r[:, 0]], m2[r[:, 1]]), axis=0)
         return out
 
+    def memberships_one(self, x1: float, x2: float) -> tuple[list[float], list[float]]:
+        """Input memberships of one sample (shareable between rule bases on the same inputs)."""
+        return [f(x1) for f in self._mf1], [f(x2) for f in self._mf2]
+
     def evaluate_one(self, x1: float, x2: float) -> float:
         """Scalar fast path of :meth:`evaluate` (same arithmetic, floats until the centroid)."""
-        m1 = [f(x1) for f in self._mf1]
-        m2 = [f(x2) for f in self._mf2]
+        return self.infer_one(*self.memberships_one(x1, x2))
+
+    def infer_one(self, m1: list[float], m2: list[float]) -> float:
+        """Inference and centroid from precomputed input memberships."""
         w = [0.0] * self._n_out
         for i, j, o in self._rules_py:
             v = m1[i] if m1[i] < m2[j] else m2[j]
@@ -198,9 +204,13 @@ def build_rule_base(name: str, spec: Mapping[str, Any], table: str,
         except KeyError:
             raise ParameterError(f"{name}: missing variable {key!r}") from None
         sets = {}
+        vname = vs.get("name", key)
         for label, mf in vs["sets"].items():
-            sets[label] = MF(mf[0], tuple(point(v) for v in mf[1:]))
-        return Variable(vs.get("name", key), sets)
+            try:
+                sets[label] = MF(mf[0], tuple(point(v) for v in mf[1:]))
+            except ParameterError as e:
+                raise ParameterError(f"{name}: {vname} set {label}: {e}") from None
+        return Variable(vname, sets)
 
     try:
         universe = tuple(float(v) for v in spec["universe"])

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from bus.errors import ParameterError
 from bus.limits import clamp_smes
 from controller_node.base import (
     RULES_DIR,
@@ -52,6 +53,8 @@ def smes_setup(scn: Any, spec: dict[str, Any] | None = None) -> SmesSetup:
     variant = None if p.table == "table1" else p.table
     rb_p = build_rule_base("smes", spec, "u_P", bp, p.resolution, variant)
     rb_q = build_rule_base("smes", spec, "u_Q", bp, p.resolution, variant)
+    if rb_p.in1 != rb_q.in1 or rb_p.in2 != rb_q.in2:
+        raise ParameterError("smes: the u_P and u_Q tables must share their input sets")
     return SmesSetup(p.u_max, es.steady.delta_s, gamma, p.k_omega, es, rb_p, rb_q)
 
 
@@ -79,6 +82,7 @@ class SmesController:
         if not est.valid:
             return state, (0.0, 0.0), est
         s = self.setup
-        u_p = s.rb_p.evaluate_one(est.delta, est.omega) * s.u_max
-        u_q = s.rb_q.evaluate_one(est.delta, est.omega) * s.u_max
+        m = s.rb_p.memberships_one(est.delta, est.omega)  # both tables share the inputs
+        u_p = s.rb_p.infer_one(*m) * s.u_max
+        u_q = s.rb_q.infer_one(*m) * s.u_max
         return state, clamp_smes(u_p, u_q, s.u_max), est

@@ -16,6 +16,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from bus.errors import ParameterError, SwingloopError
 from bus.scenario import Scenario
 
@@ -132,26 +134,80 @@ def cmd_cct(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _controllers(text: str) -> tuple[str, ...]:
+    from swingloop.studies import CONTROLLERS
+
+    names = tuple(x.strip() for x in text.split(",") if x.strip())
+    for n in names:
+        if n not in CONTROLLERS:
+            raise ParameterError(f"--controllers: unknown controller {n!r} "
+                                 f"(known: {', '.join(CONTROLLERS)})")
+    return names
+
+
 def cmd_loadability(args: argparse.Namespace) -> int:
     from swingloop.studies import loadability
 
     scn = load(args)
-    n = scn.study.p0_points
-    with _progress(n, "CCT vs P0", not args.no_progress) as bar:
-        res = loadability(scn, jobs=args.jobs, progress=bar.update)
+    ctrls = _controllers(args.controllers)
+    with _progress(0, "CCT vs P0", not args.no_progress) as bar:
+        res = loadability(scn, controllers=ctrls, jobs=args.jobs, progress=bar)
     if args.plot:
         from swingloop.plots import xy_curves
 
-        xy_curves(Path(args.plot), [("uncontrolled", res.p0, res.cct_s)],
+        xy_curves(Path(args.plot), [(c, v.p0, v.cct_s) for c, v in res.curves.items()],
                   title="CCT versus pre-fault transfer", xlabel="P0 (pu)",
                   ylabel="CCT (s)", hline=res.cct_target_s)
     if args.json:
-        print(json.dumps({**res.to_dict(), "scenario": scn.name}))
+        print(json.dumps(res.to_dict()))
         return EXIT_OK
-    print(f"{'P0 (pu)':>8}  {'CCT (s)':>8}")
-    for p, c in zip(res.p0, res.cct_s, strict=True):
-        print(f"{p:8.3f}  {c:8.4f}")
-    print(f"max P0 with CCT >= {res.cct_target_s} s: {res.max_p0:.4f} pu")
+    for c, v in res.curves.items():
+        print(f"{c}:  " + "  ".join(f"{p:.3f}:{t:.4f}" for p, t in zip(v.p0, v.cct_s,
+                                                                      strict=True)))
+    print(f"largest P0 with CCT >= {res.cct_target_s} s:")
+    imp = res.improvement_pct
+    for c, v in res.curves.items():
+        extra = f"  ({imp[c]:+.1f} % vs none)" if c in imp else ""
+        print(f"  {c:5s} {v.max_p0:.4f} pu{extra}")
+    return EXIT_OK
+
+
+def _floats(text: str) -> list[float]:
+    """'0:0.2:0.02' (start:stop:step, stop included) or '0,0.01,0.028'."""
+    try:
+        if ":" in text:
+            a, b, c = (float(x) for x in text.split(":"))
+            return [float(v) for v in np.arange(a, b + 0.5 * c, c)]
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise ParameterError(f"--delays {text!r}: expected START:STOP:STEP or a,b,c") from None
+
+
+def cmd_delay_sweep(args: argparse.Namespace) -> int:
+    from swingloop.delay import delay_sweep
+
+    scn = load(args)
+    ctrls = tuple(c for c in _controllers(args.controllers) if c != "none")
+    delays = _floats(args.delays)
+    if any(not math.isfinite(d) or d < 0 for d in delays):
+        raise ParameterError(f"--delays {args.delays!r}: delays must be finite and >= 0")
+    with _progress(0, "delay sweep", not args.no_progress) as bar:
+        res = delay_sweep(scn, controllers=ctrls, delays=delays, jobs=args.jobs, progress=bar)
+    if args.plot:
+        from swingloop.plots import xy_curves
+
+        xy_curves(Path(args.plot), [(c, np.array(v.delays_s) * 1e3, v.cct_s)
+                                    for c, v in res.curves.items()],
+                  title="CCT versus loop delay", xlabel="loop delay (ms)", ylabel="CCT (s)")
+    if args.json:
+        print(json.dumps(res.to_dict()))
+        return EXIT_OK
+    for c, v in res.curves.items():
+        print(f"{c}: CCT (s) at delay (ms): " + "  ".join(
+            f"{d * 1e3:g}:{t:.4f}" for d, t in zip(v.delays_s, v.cct_s, strict=True)))
+        lim = (f">= {v.max_delay_s * 1e3:g} ms (every delay swept survives)" if v.all_survive
+               else f"{v.max_delay_s * 1e3:g} ms")
+        print(f"  largest delay surviving a fault cleared at {v.clear_ref_s} s: {lim}")
     return EXIT_OK
 
 
@@ -228,8 +284,24 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario(sp)
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     sp.add_argument("--plot", help="write CCT versus P0 to this PNG")
+    sp.add_argument("--controllers", default="none,smes,sssc",
+                    help="comma-separated controllers to compare (default none,smes,sssc)")
     sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_control(sp)
+
+    sp = add("delay-sweep", cmd_delay_sweep, "CCT versus loop delay for each controller, and "
+             "the largest delay that survives the paper's controlled CCT (0.373 s SMES, "
+             "0.330 s SSSC)")
+    _add_scenario(sp)
+    sp.add_argument("--controllers", default="smes,sssc", help="default smes,sssc")
+    sp.add_argument("--delays", default="0:0.2:0.02", help="START:STOP:STEP in s, or a,b,c "
+                    "(default 0:0.2:0.02)")
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.add_argument("--plot", help="write CCT versus delay to this PNG")
+    sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_control(sp)
 
     sp = add("modes", cmd_modes, "eigenvalues of the linearised pre-fault system")
     _add_scenario(sp)

@@ -7,9 +7,7 @@ after the fault instant, found by bisection to ``study.tol``.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -50,62 +48,136 @@ def is_stable(scn: Scenario, clear: float, *, window: float | None = None,
 
 
 def find_cct(scn: Scenario, *, window: float | None = None, tol: float | None = None,
-             loops: LoopFactory | None = None) -> CctResult:
-    """Bisection on the clearing time between 0 (stable) and ``study.t_max``."""
+             loops: LoopFactory | None = None, guess: float | None = None,
+             step: float = 0.016) -> CctResult:
+    """Bracket, then bisect, the clearing time between stable and unstable.
+
+    Without ``guess`` the bracket is [0, study.t_max] (a zero-length fault is taken as
+    stable); with one, it walks from the guess in ``step`` until it straddles the boundary.
+    """
     window = scn.study.window if window is None else window
     tol = scn.study.tol if tol is None else tol
-    lo, hi = 0.0, scn.study.t_max
-    evals = 1
-    if not is_stable(scn, lo, window=window, loops=loops):
-        return CctResult(0.0, 0.0, window, scn.sim.step, scn.network.P0, tol, evals, True)
-    evals += 1
-    bounded = not is_stable(scn, hi, window=window, loops=loops)
-    if not bounded:
-        return CctResult(hi, hi, window, scn.sim.step, scn.network.P0, tol, evals, False)
+    t_max = scn.study.t_max
+    evals = 0
+
+    def stable(t: float) -> bool:
+        nonlocal evals
+        evals += 1
+        return is_stable(scn, t, window=window, loops=loops)
+
+    lo, hi = 0.0, None
+    if guess is not None:
+        g = min(max(guess, 0.0), t_max)
+        if stable(g):
+            lo = g
+            while hi is None and lo < t_max:
+                g = min(lo + step, t_max)
+                if stable(g):
+                    lo = g
+                else:
+                    hi = g
+        else:
+            hi = g
+            while hi - step > 0.0:
+                if stable(hi - step):
+                    lo = hi - step
+                    break
+                hi -= step
+    if hi is None:
+        if lo >= t_max or stable(t_max):
+            return CctResult(t_max, t_max, window, scn.sim.step, scn.network.P0, tol, evals,
+                             False)
+        hi = t_max
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
-        evals += 1
-        if is_stable(scn, mid, window=window, loops=loops):
+        if stable(mid):
             lo = mid
         else:
             hi = mid
     return CctResult(lo, hi, window, scn.sim.step, scn.network.P0, tol, evals, True)
 
 
-def _cct_task(args: tuple[Scenario, float, LoopFactory | None]) -> CctResult:
-    scn, p0, loops = args
-    return find_cct(scn.replace(network__P0=p0), loops=loops)
+CONTROLLERS = ("none", "smes", "sssc")
+P0_LIMIT = 1.0  # pu: sweeps stop here (beyond, delta_s + gamma passes the 80 deg set of Table I)
 
 
-def cct_map(scn: Scenario, p0s: Any, *, loops: LoopFactory | None = None,
-            jobs: int | None = None, progress: Callable[[int], None] | None = None
-            ) -> list[CctResult]:
-    """CCT at each P0 in ``p0s``, in parallel processes (one per core by default)."""
-    tasks = [(scn, float(p), loops) for p in p0s]
-    jobs = jobs or min(len(tasks), os.cpu_count() or 1)
-    if jobs <= 1:
-        out = []
-        for t in tasks:
-            out.append(_cct_task(t))
-            if progress:
-                progress(1)
-        return out
-    with ProcessPoolExecutor(max_workers=jobs) as ex:
-        futs = [ex.submit(_cct_task, t) for t in tasks]
-        for f in futs:
-            f.add_done_callback(lambda _f: progress(1) if progress else None)
-        return [f.result() for f in futs]
+def with_controller(scn: Scenario, controller: str, **changes: Any
+                    ) -> tuple[Scenario, LoopFactory | None]:
+    """The scenario with ``controller`` in the loop (and ``section__key`` changes)."""
+    from swingloop.loops import make_loops
+
+    s = scn.replace(control__devices=controller, **changes)
+    return s, (make_loops if s.control.device_list else None)
+
+
+# Module-level task functions (picklable for the process pool).
+
+def cct_task(scn: Scenario, controller: str, changes: dict[str, Any], tol: float | None = None,
+             guess: float | None = None) -> CctResult:
+    s, loops = with_controller(scn, controller, **changes)
+    return find_cct(s, loops=loops, tol=tol, guess=guess)
+
+
+def survives_task(scn: Scenario, controller: str, changes: dict[str, Any], clear: float) -> bool:
+    s, loops = with_controller(scn, controller, **changes)
+    return is_stable(s, clear, loops=loops)
+
+
+def max_transfer_task(scn: Scenario, controller: str, changes: dict[str, Any], clear: float,
+                      lo: float) -> float:
+    s, loops = with_controller(scn, controller, **changes)
+    return max_transfer(s, clear, loops=loops, lo=lo)
+
+
+def max_transfer(scn: Scenario, clear: float, *, loops: LoopFactory | None = None,
+                 lo: float = 0.3, hi: float = P0_LIMIT, tol: float = 1e-4) -> float:
+    """Largest P0 that survives a fault of duration ``clear``: the P0 at which CCT = clear.
+
+    Bisection on P0 (stability is monotone in P0 here); exact to ``tol`` pu, no
+    interpolation on the CCT curve.
+    """
+    def ok(p0: float) -> bool:
+        return is_stable(scn.replace(network__P0=p0), clear, loops=loops)
+
+    if not ok(lo):
+        return float("nan")
+    if ok(hi):
+        return hi
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
+@dataclass
+class LoadabilityCurve:
+    controller: str
+    p0: list[float]
+    cct_s: list[float]
+    max_p0: float  # largest P0 whose CCT is at least the target (bisection on P0)
+    max_p0_interp: float  # the same, read off the curve by linear interpolation
 
 
 @dataclass
 class Loadability:
-    p0: list[float]
-    cct_s: list[float]
+    scenario: str
     cct_target_s: float
-    max_p0: float  # largest P0 whose CCT is at least the target (linear interpolation)
+    curves: dict[str, LoadabilityCurve]
+
+    @property
+    def improvement_pct(self) -> dict[str, float]:
+        base = self.curves["none"].max_p0 if "none" in self.curves else float("nan")
+        return {c: 100.0 * (v.max_p0 - base) / base for c, v in self.curves.items()
+                if c != "none"}
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        cs = self.curves
+        return {"scenario": self.scenario, "cct_target_s": self.cct_target_s,
+                "controllers": list(cs), "p0": {c: v.p0 for c, v in cs.items()},
+                "cct_s": {c: v.cct_s for c, v in cs.items()},
+                "max_p0": {c: v.max_p0 for c, v in cs.items()},
+                "max_p0_interp": {c: v.max_p0_interp for c, v in cs.items()},
+                "improvement_pct": self.improvement_pct}
 
 
 def max_p0_at(p0s: Any, ccts: Any, target: float) -> float:
@@ -121,14 +193,45 @@ def max_p0_at(p0s: Any, ccts: Any, target: float) -> float:
     return float(p0s[i] + (p0s[i + 1] - p0s[i]) * (c0 - target) / (c0 - c1))
 
 
-def loadability(scn: Scenario, *, loops: LoopFactory | None = None, jobs: int | None = None,
-                progress: Callable[[int], None] | None = None) -> Loadability:
-    st = scn.study
-    p0s = np.linspace(st.p0_min, st.p0_max, st.p0_points)
-    res = cct_map(scn, p0s, loops=loops, jobs=jobs, progress=progress)
-    ccts = [r.cct_s for r in res]
-    return Loadability([float(p) for p in p0s], ccts, st.cct_target,
-                       max_p0_at(p0s, ccts, st.cct_target))
+def loadability(scn: Scenario, *, controllers: tuple[str, ...] = CONTROLLERS,
+                changes: dict[str, Any] | None = None, jobs: int | None = None,
+                progress: Any = None, curve_tol: float = 5e-4) -> Loadability:
+    """CCT versus P0 for each controller on the study grid, extended upwards (same spacing)
+    until the CCT falls below the target; and the exact largest P0 at the target.
+
+    Curve points are resolved to ``curve_tol`` (they are for plotting and interpolation);
+    ``max_p0`` comes from a bisection on P0 at t_cl = target, to 1e-4 pu.
+    """
+    from swingloop.tasks import run_tasks
+
+    st, ch = scn.study, dict(changes or {})
+    grid = [round(float(p), 10) for p in np.linspace(st.p0_min, st.p0_max, st.p0_points)]
+    dp = grid[1] - grid[0]
+    tasks: list[Any] = [(("max", c), max_transfer_task, (scn, c, ch, st.cct_target, st.p0_min))
+                        for c in controllers]
+    pts: dict[str, dict[float, float]] = {c: {} for c in controllers}
+    todo = [(c, p) for c in controllers for p in grid]
+    exact: dict[str, float] = {}
+    while todo:
+        tasks += [(("cct", c, p), cct_task, (scn, c, {**ch, "network__P0": p}, curve_tol))
+                  for c, p in todo]
+        for key, r in run_tasks(tasks, jobs=jobs, progress=progress).items():
+            if key[0] == "max":
+                exact[key[1]] = r
+            else:
+                pts[key[1]][key[2]] = r.cct_s
+        tasks, todo = [], []
+        for c in controllers:  # extend curves still above the target, two points a round
+            top = max(pts[c])
+            if pts[c][top] >= st.cct_target:
+                nxt = (round(top + dp, 10), round(top + 2 * dp, 10))
+                todo += [(c, p) for p in nxt if p <= P0_LIMIT + 1e-9]
+    curves = {}
+    for c in controllers:
+        p0s = sorted(pts[c])
+        ccts = [pts[c][p] for p in p0s]
+        curves[c] = LoadabilityCurve(c, p0s, ccts, exact[c], max_p0_at(p0s, ccts, st.cct_target))
+    return Loadability(scn.name, st.cct_target, curves)
 
 
 @dataclass

@@ -37,12 +37,16 @@ def test_cct_json(run_cli):
     assert abs(d["cct_s"] - 0.294) <= 0.002 and d["window_s"] == 5.0 and d["p0"] == 0.58
 
 
-def test_loadability_json(run_cli, tmp_path):
-    r = run_cli("loadability", "--json", "--no-progress", "--set", "study.p0_points=5",
-                "--plot", str(tmp_path / "l.png"), check=True)
+def test_loadability_json_uncontrolled(run_cli, tmp_path):
+    r = run_cli("loadability", "--json", "--no-progress", "--controllers", "none",
+                "--set", "study.p0_points=5", "--plot", str(tmp_path / "l.png"), check=True)
     d = json.loads(r.stdout)
-    assert 0.60 < d["max_p0"] < 0.72
-    assert d["cct_s"] == sorted(d["cct_s"], reverse=True)
+    assert d["controllers"] == ["none"]
+    assert 0.60 < d["max_p0"]["none"] < 0.72
+    # the exact (bisection) and the interpolated answers agree on a 0.1 pu grid
+    assert abs(d["max_p0"]["none"] - d["max_p0_interp"]["none"]) < 0.02
+    ccts = d["cct_s"]["none"]
+    assert ccts == sorted(ccts, reverse=True) and len(ccts) == 5
     assert (tmp_path / "l.png").stat().st_size > 10_000
 
 
