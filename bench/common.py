@@ -2,29 +2,16 @@
 
 from __future__ import annotations
 
-import os
-import platform
 import re
 import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
 
+from swingloop.sysinfo import machine
+
 ROOT = Path(__file__).resolve().parent.parent
 BENCH_FILE = ROOT / "BENCHMARKS.md"
-
-
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-            f"{platform.system()} {platform.release()}")
 
 
 def timeit(fn: Callable[[], object], repeat: int = 5) -> tuple[float, float]:

@@ -235,6 +235,8 @@ class ControlParams(Group):
                             info="a larger one-sample change of delta re-seeds the filter")
     predictor: bool = param(True, unit="-", status="setting",
                             info="carry delta/omega through the fault with the swing equation")
+    lead: float = param(0.0, unit="s", lo=0, hi=1, status="setting",
+                        info="delay compensation: evaluate the law at delta + omega * lead")
 
     @property
     def device_list(self) -> tuple[str, ...]:

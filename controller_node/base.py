@@ -34,6 +34,7 @@ class EstimatorSetup(NamedTuple):
     line: LineModel
     tracker: TrackerConfig
     steady: SteadyState
+    lead: float = 0.0  # s: the law sees the state extrapolated this far ahead
 
 
 def estimator_setup(scn: Any) -> EstimatorSetup:
@@ -43,8 +44,8 @@ def estimator_setup(scn: Any) -> EstimatorSetup:
     ss = steady_state(P0=n.P0, V_t0=n.V_t0, V_inf=n.V_inf, xd_prime=m.xd_prime, X_t=n.X_t,
                       x_A=n.x_A, x_B=n.x_B)
     inertia = 2.0 * m.H / m.omega_s if c.predictor else 0.0
-    cfg = TrackerConfig(c.T_f, c.v_fault, c.max_jump, inertia, n.P0)
-    return EstimatorSetup(c.estimator, line, cfg, ss)
+    cfg = TrackerConfig(c.T_f, c.v_fault, c.max_jump, inertia, n.P0, ss.E)
+    return EstimatorSetup(c.estimator, line, cfg, ss, c.lead)
 
 
 def estimation_step(es: EstimatorSetup, s: TrackerState, frame: LocalFrame, dt: float,
@@ -56,7 +57,7 @@ def estimation_step(es: EstimatorSetup, s: TrackerState, frame: LocalFrame, dt: 
             raise ValueError("the ideal estimator needs the plant's true state")
         return s, Estimation(truth[0], truth[1], True)
     s = estimate(es.kind, s, frame, dt, es.line, es.tracker, u_sssc)
-    return s, Estimation(s.delta, s.omega, s.valid)
+    return s, Estimation(s.delta + s.omega * es.lead, s.omega, s.valid)
 
 
 def initial_tracker(es: EstimatorSetup) -> TrackerState:

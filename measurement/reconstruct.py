@@ -13,8 +13,9 @@ Estimators (PHYSICS.md 5), all pure functions of the frame and a small state:
 - ``ideal``: the plant's truth (line angle of E', rotor speed); for comparison only.
 
 omega is a filtered derivative of delta (first order, time constant ``T_f``), blanked while
-the fault is on (``|V_M| < v_fault``) or across an implausible jump, and re-seeded from the
-first two good samples afterwards. Optionally (``M > 0``) a fault-on predictor integrates
+the fault is on (``|V_M| < v_fault``, or a reconstructed |E_A| far above the machine's
+|E'|: the frame then describes the fault, not the machine) or across an implausible jump,
+and re-seeded from the first two good samples afterwards. Optionally (``M > 0``) a fault-on predictor integrates
 the swing equation with the measured P_A while the measurement is blanked, so the
 controller acts from the first sample after clearing.
 """
@@ -64,18 +65,18 @@ def _reactances(line: LineModel, u_sssc: float) -> tuple[float, float]:
     return line.X_A - line.x_A * (1.0 - scale), line.X_B * scale
 
 
-def delta_phasor(f: LocalFrame, line: LineModel, u_sssc: float = 0.0) -> float:
-    """Per-side phasor reconstruction of delta (rad, in (-pi, pi])."""
+def delta_phasor(f: LocalFrame, line: LineModel, u_sssc: float = 0.0) -> tuple[float, float]:
+    """Per-side phasor reconstruction: (delta in (-pi, pi] rad, |E_A| pu)."""
     v = f.V_M
     i_a = complex(f.P_A, -f.Q_A) / v
     i_b = -complex(f.P_B, -f.Q_B) / v
     xa, xb = _reactances(line, u_sssc)
-    return cmath.phase(complex(v - xa * i_a.imag, xa * i_a.real)
-                       / complex(v + xb * i_b.imag, -xb * i_b.real))
+    e_a = complex(v - xa * i_a.imag, xa * i_a.real)
+    return cmath.phase(e_a / complex(v + xb * i_b.imag, -xb * i_b.real)), abs(e_a)
 
 
-def delta_paper(f: LocalFrame, line: LineModel, u_sssc: float = 0.0) -> float:
-    """The paper's q1/q2 reconstruction of delta (rad)."""
+def delta_paper(f: LocalFrame, line: LineModel, u_sssc: float = 0.0) -> tuple[float, float]:
+    """The paper's q1/q2 reconstruction: (delta rad, |E_A| pu)."""
     v = f.V_M
     q1 = (f.P_A - f.P_B) / (2.0 * v)
     q2 = 0.5 * (f.I_A * f.I_A + f.I_B * f.I_B)
@@ -84,7 +85,8 @@ def delta_paper(f: LocalFrame, line: LineModel, u_sssc: float = 0.0) -> float:
         iq = -iq
     xa, xb = _reactances(line, u_sssc)
     i = complex(q1, iq)
-    return cmath.phase((v + 1j * xa * i) / (v - 1j * xb * i))
+    e_a = v + 1j * xa * i
+    return cmath.phase(e_a / (v - 1j * xb * i)), abs(e_a)
 
 
 class TrackerConfig(NamedTuple):
@@ -93,6 +95,8 @@ class TrackerConfig(NamedTuple):
     max_jump: float = 0.3  # a larger change of delta in one sample re-seeds, rad
     M: float = 0.0  # inertia 2H/omega_s (pu s^2/rad); > 0 enables the fault-on predictor
     P_m: float = 0.0  # mechanical power the predictor assumes (the pre-fault P_A), pu
+    E_s: float = 0.0  # pre-fault |E'|, pu; > 0 enables the plausibility check below
+    e_ratio: float = 1.6  # |E_A| beyond e_ratio E_s cannot be the machine: fault on
 
 
 class TrackerState(NamedTuple):
@@ -154,4 +158,9 @@ def estimate(kind: str, s: TrackerState, f: LocalFrame, dt: float, line: LineMod
     if not (f.V_M >= cfg.v_fault):  # also catches NaN
         return track(s, None, dt, cfg, f.P_A)
     fn = delta_phasor if kind == "phasor" else delta_paper
-    return track(s, fn(f, line, u_sssc), dt, cfg, f.P_A)
+    delta, e_a = fn(f, line, u_sssc)
+    if cfg.E_s > 0.0 and e_a > cfg.e_ratio * cfg.E_s:
+        # A bolted fault at S makes M see -j x_A behind section A: the reconstructed E_A is
+        # then about (1 - X_A/x_A) V_M, several times |E'|; the frame is not the machine's.
+        return track(s, None, dt, cfg, f.P_A)
+    return track(s, delta, dt, cfg, f.P_A)

@@ -211,6 +211,19 @@ def cmd_delay_sweep(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from swingloop.reproduce import reproduce
+
+    scn = load(args)
+    with _progress(0, "reproduce", not args.no_progress) as bar:
+        path, res = reproduce(scn, Path(args.out), jobs=args.jobs, progress=bar)
+    c = res.cct
+    print(f"wrote {path} and its figures in {res.wall_s:.0f} s of studies")
+    print(f"  CCT: uncontrolled {c['none'].cct_s:.4f} s, SMES {c['smes'].cct_s:.4f} s, "
+          f"SSSC {c['sssc'].cct_s:.4f} s (paper 0.294 / 0.373 / 0.330)")
+    return EXIT_OK
+
+
 def cmd_modes(args: argparse.Namespace) -> int:
     from plant_node.linear import electromechanical_mode, modes
 
@@ -302,6 +315,13 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_control(sp)
+
+    sp = add("reproduce", cmd_reproduce, "regenerate every result of the paper into "
+             "docs/REPRODUCTION.md with PNG figures (Figs 9a-c, 10, 13, 14 analogues)")
+    _add_scenario(sp)
+    sp.add_argument("--out", default="docs", help="output folder (default docs)")
+    sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     sp = add("modes", cmd_modes, "eigenvalues of the linearised pre-fault system")
     _add_scenario(sp)

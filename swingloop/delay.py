@@ -39,15 +39,22 @@ class DelaySweep:
 def delay_sweep(scn: Scenario, *, controllers: tuple[str, ...] = ("smes", "sssc"),
                 delays: Any = None, clear_ref: dict[str, float] | None = None,
                 jobs: int | None = None, progress: Any = None, tol: float = 5e-4,
-                resolution: float = 0.001) -> DelaySweep:
-    """CCT at each delay (jitter and loss as in the scenario) and the survival limit."""
+                resolution: float = 0.001, compensate: bool = False) -> DelaySweep:
+    """CCT at each delay (jitter and loss as in the scenario) and the survival limit.
+
+    ``compensate`` sets the controllers' lead to the delay (they know their loop delay).
+    """
+
+    def changes(d: float) -> dict[str, Any]:
+        return {"link__delay": d, "control__lead": d} if compensate else {"link__delay": d}
+
     delays = [round(float(d), 6) for d in
               (np.arange(0.0, 0.2001, 0.02) if delays is None else delays)]
     ref = {**PAPER_CCT, **(clear_ref or {})}
     tasks: list[Any] = []
     for c in controllers:
         for d in delays:
-            ch = {"link__delay": d}
+            ch = changes(d)
             tasks.append((("cct", c, d), cct_task, (scn, c, ch, tol, ref[c])))
             tasks.append((("ok", c, d), survives_task, (scn, c, ch, ref[c])))
     res = run_tasks(tasks, jobs=jobs, progress=progress)
@@ -61,7 +68,7 @@ def delay_sweep(scn: Scenario, *, controllers: tuple[str, ...] = ("smes", "sssc"
     while any(b is not None and b[1] - b[0] > resolution + 1e-12 for b in brackets.values()):
         mids = {c: round(0.5 * (b[0] + b[1]), 6) for c, b in brackets.items()
                 if b is not None and b[1] - b[0] > resolution + 1e-12}
-        r = run_tasks([(c, survives_task, (scn, c, {"link__delay": m}, ref[c]))
+        r = run_tasks([(c, survives_task, (scn, c, changes(m), ref[c]))
                        for c, m in mids.items()], jobs=jobs, progress=progress)
         for c, m in mids.items():
             lo, hi = brackets[c]

@@ -59,3 +59,48 @@ def xy_curves(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray]], 
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+Curve = tuple[str, np.ndarray, np.ndarray]
+
+
+def stacked_time(path: Path, title: str, panels: Sequence[tuple[str, Sequence[Curve]]], *,
+                 ylim: tuple[float, float] | None = None) -> Path:
+    """One panel per (ylabel, curves), sharing the simulated-time axis."""
+    plt = _plt()
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.2 + 2.3 * len(panels)), dpi=110,
+                             sharex=True, squeeze=False)
+    for ax, (ylabel, curves) in zip(axes[:, 0], panels, strict=True):
+        for label, t, y in curves:
+            ax.plot(t, y, label=label, lw=1.2)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        if ylim is not None and len(panels) == 1:
+            ax.set_ylim(*ylim)
+    axes[-1, 0].set_xlabel("simulated time (s)")
+    axes[0, 0].set_title(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def phase_plane(path: Path, title: str, curves: Sequence[Curve]) -> Path:
+    """delta (deg) against omega (rad/s), the paper's Fig 14."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 5), dpi=110)
+    for label, d, w in curves:
+        ax.plot(d, w, lw=1.0, label=label)
+        ax.plot(d[:1], w[:1], "o", ms=4, color=ax.lines[-1].get_color())
+    ax.set_xlabel("power angle delta (deg)")
+    ax.set_ylabel("omega (rad/s)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
