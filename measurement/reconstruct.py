@@ -15,9 +15,9 @@ Estimators (PHYSICS.md 5), all pure functions of the frame and a small state:
 omega is a filtered derivative of delta (first order, time constant ``T_f``), blanked while
 the fault is on (``|V_M| < v_fault``, or a reconstructed |E_A| far above the machine's
 |E'|: the frame then describes the fault, not the machine) or across an implausible jump,
-and re-seeded from the first two good samples afterwards. Optionally (``M > 0``) a fault-on predictor integrates
-the swing equation with the measured P_A while the measurement is blanked, so the
-controller acts from the first sample after clearing.
+and re-seeded from the first two good samples afterwards. Optionally (``M > 0``) a fault-on
+predictor integrates the swing equation with the measured P_A while the measurement is
+blanked, so the controller acts from the first sample after clearing.
 """
 
 from __future__ import annotations
