@@ -6,21 +6,15 @@ for bit, realtime differs only by what the clock and the transport really did.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from bus.scenario import Scenario
-from plant_node.plant import Output, Plant
+from plant_node.output import CSV_COLUMNS, SwingMonitor, csv_row
+from plant_node.plant import Plant
 
-CSV_COLUMNS = ("t", "delta", "omega", "eqp", "edp", "efd", "pm", "pe", "P_A", "P_B", "Q_A",
-               "Q_B", "I_A", "I_B", "V_M", "u_P", "u_Q", "u_sssc")
-
-
-def csv_row(out: Output, u: Sequence[float]) -> tuple[float, ...]:
-    """One CSV row: the grid instant's state and measurement, and the commands held next."""
-    return (out.t, *out.x, out.pe, *out.frame, *u)
+__all__ = ["CSV_COLUMNS", "RunResult", "run"]
 
 
 @dataclass
@@ -29,7 +23,7 @@ class RunResult:
 
     stable: bool
     max_excursion: float  # max of delta - delta_0 after the fault, rad
-    first_swing_peak: float  # first local maximum of delta after the fault instant, rad
+    first_swing_peak: float  # first local maximum of delta after the fault (NaN if none), rad
     t_unstable: float  # first instant delta - delta_0 > pi (inf when stable)
     steps: int
     delta0: float
@@ -49,10 +43,7 @@ def run(scn: Scenario, *, clear: float | None = None, duration: float | None = N
     duration = scn.sim.duration if duration is None else duration
     n = int(round(duration / scn.sim.step))
     spc = scn.sim.steps_per_control
-    d0 = plant.x[0]
-    t_fault = plant.t_on
-    max_exc, t_uns = 0.0, math.inf
-    peak, prev, rising = math.nan, d0, True
+    mon = SwingMonitor(plant.x[0], plant.t_on)
     for k in range(n + 1):
         out = plant.output() if (loops or on_row) else None
         if loops:
@@ -69,22 +60,13 @@ def run(scn: Scenario, *, clear: float | None = None, duration: float | None = N
         if k == n:
             break
         plant.step()
-        d = plant.x[0]
-        exc = d - d0
-        if plant.t > t_fault:
-            max_exc = max(max_exc, exc)
-            if rising and d < prev and math.isnan(peak):
-                peak, rising = prev, False
-        prev = d
-        if exc > math.pi and math.isinf(t_uns):
-            t_uns = plant.t
-            if stop_unstable:
-                break
+        if mon.update(plant.t, plant.x[0]) and stop_unstable:
+            break
     counters = dict(vars(plant.counters))
     for lp in loops:
         counters.update(lp.counters())
-    return RunResult(math.isinf(t_uns), max_exc, peak if not math.isnan(peak) else prev,
-                     t_uns, plant.k, d0, counters)
+    return RunResult(mon.stable, mon.max_excursion, mon.first_swing_peak, mon.t_unstable,
+                     plant.k, mon.delta0, counters)
 
 
 def _merge(u: tuple[float, float, float], device: str, cmd: Sequence[float]

@@ -13,7 +13,8 @@ from typing import IO, Any
 import numpy as np
 
 from bus.scenario import Scenario
-from swingloop.inprocess import CSV_COLUMNS, RunResult, run
+from plant_node.output import csv_header, format_row
+from swingloop.inprocess import RunResult, run
 
 
 @contextlib.contextmanager
@@ -28,13 +29,8 @@ def open_csv(path: str | None) -> Iterator[IO[str] | None]:
             yield f
 
 
-def write_header(f: IO[str]) -> None:
-    f.write(",".join(CSV_COLUMNS) + "\n")
-
-
-def format_row(row: tuple[float, ...]) -> str:
-    """repr() of each float: the shortest text that round-trips, so files compare bit for bit."""
-    return ",".join(map(repr, map(float, row))) + "\n"
+def peak_text(peak: float) -> str:
+    return "none (never turned back)" if math.isnan(peak) else f"{math.degrees(peak):.2f} deg"
 
 
 @dataclass
@@ -54,7 +50,7 @@ class SimulateResult:
                  f"{self.scenario.fault.t_fault} s cleared after {self.clear} s, "
                  f"{r.steps} steps of {self.scenario.sim.step * 1e3:g} ms",
                  f"  delta_0 = {math.degrees(r.delta0):.2f} deg, first-swing peak "
-                 f"{math.degrees(r.first_swing_peak):.2f} deg, max excursion "
+                 f"{peak_text(r.first_swing_peak)}, max excursion "
                  f"{math.degrees(r.max_excursion):.2f} deg"]
         if self.csv and self.csv != "-":
             lines.append(f"  CSV: {self.csv} ({len(self.rows)} rows)")
@@ -69,7 +65,7 @@ def simulate_to_csv(scn: Scenario, *, clear: float | None = None, duration: floa
     rows: list[tuple[float, ...]] = []
     with open_csv(csv) as f:
         if f is not None:
-            write_header(f)
+            f.write(csv_header())
 
             def on_row(row: tuple[float, ...]) -> None:
                 rows.append(row)

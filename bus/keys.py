@@ -1,0 +1,62 @@
+"""Key expressions of one run: everything lives under ``swingloop/<run-id>/``."""
+
+from __future__ import annotations
+
+import re
+import secrets
+import time
+from dataclasses import dataclass
+
+from bus.errors import ParameterError
+
+RUN_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+DEVICES = ("smes", "sssc")
+
+
+def new_run_id() -> str:
+    """A sortable, unique run id: UTC time plus 4 random hex digits."""
+    return time.strftime("%Y%m%d-%H%M%S", time.gmtime()) + "-" + secrets.token_hex(2)
+
+
+@dataclass(frozen=True)
+class Keys:
+    run_id: str
+
+    def __post_init__(self) -> None:
+        if not RUN_ID.match(self.run_id):
+            raise ParameterError(f"run id {self.run_id!r} must match {RUN_ID.pattern} "
+                                 "(letters, digits, '_', '.', '-'; no '/', '*' or '$')")
+
+    @property
+    def root(self) -> str:
+        return f"swingloop/{self.run_id}"
+
+    @property
+    def all(self) -> str:
+        """Every key of the run (what the recorder subscribes to)."""
+        return f"{self.root}/**"
+
+    @property
+    def measurement(self) -> str:
+        return f"{self.root}/plant/measurement"
+
+    @property
+    def state(self) -> str:
+        return f"{self.root}/plant/state"
+
+    def command(self, device: str) -> str:
+        if device not in DEVICES:
+            raise ParameterError(f"unknown device {device!r} (known: {', '.join(DEVICES)})")
+        return f"{self.root}/{device}/command"
+
+    @property
+    def events(self) -> str:
+        return f"{self.root}/events"
+
+    def alive(self, node: str) -> str:
+        """Liveliness token of one node (plant, smes, sssc, recorder, viewer)."""
+        return f"{self.root}/alive/{node}"
+
+    @property
+    def alive_all(self) -> str:
+        return f"{self.root}/alive/*"
