@@ -264,6 +264,34 @@ class LinkParams(Group):
 
 
 @dataclass(frozen=True)
+class BusParams(Group):
+    """Bus runs (lockstep and realtime): clocks, watchdog, policies."""
+
+    SECTION = "bus"
+    watchdog: float = param(0.05, unit="s", lo=0.001, hi=60, status="setting",
+                            info="realtime: a device whose controller is silent this long "
+                                 "(simulated s) is set to zero and reported")
+    answer_timeout: float = param(5.0, unit="s", lo=0.05, hi=600, status="setting",
+                                  info="lockstep: wall time to wait for a controller's answer")
+    resend_after: float = param(0.2, unit="s", lo=0.001, hi=60, status="setting",
+                                info="lockstep: re-publish an unanswered measurement after this")
+    silent: str = param("abort", unit="-", status="setting", choices=("abort", "zero"),
+                        info="lockstep, silent controller: abort the run, or continue with "
+                             "that device at zero")
+    overrun_threshold: float = param(0.001, unit="s", lo=0, hi=10, status="setting",
+                                     info="realtime: a step this late (wall) is an overrun")
+    overrun_policy: str = param("continue", unit="-", status="setting",
+                                choices=("continue", "abort"),
+                                info="realtime: what to do past max_overruns")
+    max_overruns: int = param(1000000, unit="-", lo=0, hi=10**9, status="setting",
+                              info="realtime: overruns tolerated before overrun_policy applies")
+    state_every: int = param(1, unit="steps", lo=1, hi=100000, status="setting",
+                             info="publish the true state every N steps")
+    startup_timeout: float = param(20.0, unit="s", lo=0.1, hi=600, status="setting",
+                                   info="wall time to wait for the expected controllers")
+
+
+@dataclass(frozen=True)
 class Scenario:
     """Everything a run needs; built by :func:`load_scenario` or with defaults."""
 
@@ -280,6 +308,7 @@ class Scenario:
     sssc: SsscParams = field(default_factory=SsscParams)
     control: ControlParams = field(default_factory=ControlParams)
     link: LinkParams = field(default_factory=LinkParams)
+    bus: BusParams = field(default_factory=BusParams)
 
     def __post_init__(self) -> None:
         n = self.network
@@ -358,3 +387,26 @@ def load_scenario(path: str | Path) -> Scenario:
         raise
     except ParameterError as e:
         raise ScenarioError(f"{p}: {e}") from None
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, int):
+        return str(v)
+    return '"' + str(v).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def to_toml(scn: Scenario) -> str:
+    """The complete scenario as TOML (every key written): what a bus run's nodes load."""
+    d = scn.to_dict()
+    lines = [f"name = {_toml_value(d.pop('name'))}",
+             f"description = {_toml_value(d.pop('description'))}"]
+    for sec, kv in d.items():
+        lines.append(f"\n[{sec}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in kv.items()]
+    return "\n".join(lines) + "\n"

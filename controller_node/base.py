@@ -19,6 +19,20 @@ from measurement.reconstruct import (
 )
 
 RULES_DIR = Path(__file__).resolve().parent / "rules"
+SEED_OFFSET = {"smes": 0, "sssc": 1}  # the SSSC link draws from seed + 1
+
+
+def make_controller(scn: Any, device: str) -> Any:
+    """The controller object of ``device`` for a scenario (the same in every mode)."""
+    if device == "smes":
+        from controller_node.smes import SmesController, smes_setup
+
+        return SmesController(smes_setup(scn))
+    if device == "sssc":
+        from controller_node.sssc import SsscController, sssc_setup
+
+        return SsscController(sssc_setup(scn))
+    raise ValueError(f"unknown device {device!r} (known: smes, sssc)")
 
 
 class Estimation(NamedTuple):
@@ -66,4 +80,4 @@ def initial_tracker(es: EstimatorSetup) -> TrackerState:
 
 
 __all__ = ["INITIAL_TRACKER", "Estimation", "EstimatorSetup", "estimator_setup",
-           "estimation_step", "RULES_DIR"]
+           "estimation_step", "RULES_DIR", "SEED_OFFSET", "make_controller"]

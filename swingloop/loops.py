@@ -10,19 +10,10 @@ from typing import Any
 
 from bus.link import CommandQueue, LinkModel
 from bus.scenario import Scenario
-from controller_node.smes import SmesController, smes_setup
-from controller_node.sssc import SsscController, sssc_setup
+from controller_node.base import SEED_OFFSET, make_controller
 from plant_node.plant import Output
 
-SEED_OFFSET = {"smes": 0, "sssc": 1}
-
-
-def make_controller(scn: Scenario, device: str) -> Any:
-    if device == "smes":
-        return SmesController(smes_setup(scn))
-    if device == "sssc":
-        return SsscController(sssc_setup(scn))
-    raise ValueError(f"unknown device {device!r} (known: smes, sssc)")
+__all__ = ["ControllerLoop", "make_controller", "make_loops"]
 
 
 class ControllerLoop:

@@ -1,0 +1,87 @@
+"""`python -m controller_node smes|sssc`: one controller process of a bus run."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from bus.cli import (
+    EXIT_FAIL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    err,
+    install_signal_handlers,
+    write_summary,
+)
+from bus.errors import ParameterError, SwingloopError
+from bus.scenario import load_scenario
+from bus.session import add_zenoh_args, session_from_args
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m controller_node",
+        description="A fuzzy FACTS controller of a swingloop bus run: subscribes to the "
+                    "bus-M measurements, reconstructs delta and omega, infers the command, "
+                    "passes it through the link model (delay, jitter, loss) and publishes it.",
+        epilog="Exit codes: 0 the plant ended the run; 1 bus error; 2 bad arguments or "
+               "scenario; 130 interrupted.")
+    p.add_argument("device", choices=("smes", "sssc"))
+    p.add_argument("--scenario", required=True, help="scenario TOML file")
+    p.add_argument("--run-id", required=True, help="run namespace (the plant's)")
+    p.add_argument("--clock", choices=("lockstep", "realtime"), default="realtime")
+    p.add_argument("--speed", type=float, default=1.0, help="realtime speed factor")
+    p.add_argument("--estimator", choices=("paper", "phasor"), help="override the scenario")
+    p.add_argument("--latency", type=float, metavar="S", help="link delay (simulated s)")
+    p.add_argument("--jitter", type=float, metavar="S", help="jitter scale (simulated s)")
+    p.add_argument("--jitter-dist", choices=("uniform", "normal", "exponential"))
+    p.add_argument("--drop", type=float, metavar="P", help="loss probability")
+    p.add_argument("--seed", type=int, help="link seed")
+    p.add_argument("--summary", help="write the end-of-run summary JSON here")
+    add_zenoh_args(p)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    install_signal_handlers()
+    prog = f"controller_node {args.device}"
+    try:
+        if not (args.speed > 0 and args.speed < 1e6):
+            raise ParameterError(f"--speed {args.speed!r} must be in (0, 1e6)")
+        scn = load_scenario(args.scenario)
+        over = {k: v for k, v in (("control__estimator", args.estimator),
+                                  ("link__delay", args.latency), ("link__jitter", args.jitter),
+                                  ("link__jitter_dist", args.jitter_dist),
+                                  ("link__drop", args.drop), ("link__seed", args.seed))
+                if v is not None}
+        scn = scn.replace(**over) if over else scn
+        with session_from_args(args, "client") as session:
+            from controller_node.node import ControllerNode
+
+            try:
+                node = ControllerNode(session, scn, args.device, args.run_id, clock=args.clock,
+                                      speed=args.speed)
+            except ValueError as e:
+                raise ParameterError(str(e)) from None
+            try:
+                summary = node.run()
+            except KeyboardInterrupt:
+                summary = {**node.summary(), "end": "interrupted"}
+                write_summary(args.summary, summary)
+                return EXIT_INTERRUPTED
+            write_summary(args.summary, summary)
+        return EXIT_OK
+    except ParameterError as e:
+        err(prog, str(e))
+        return EXIT_USAGE
+    except SwingloopError as e:
+        err(prog, str(e))
+        return EXIT_FAIL
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

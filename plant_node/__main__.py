@@ -1,0 +1,88 @@
+"""`python -m plant_node`: the plant process (Zenoh router) of a bus run."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+
+from bus.cli import (
+    EXIT_FAIL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    err,
+    install_signal_handlers,
+    write_summary,
+)
+from bus.errors import ParameterError, SwingloopError
+from bus.keys import new_run_id
+from bus.scenario import load_scenario
+from bus.session import add_zenoh_args, session_from_args
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m plant_node",
+        description="The plant of a swingloop bus run: simulates the machine and line, "
+                    "publishes the bus-M measurements, applies the controllers' commands. "
+                    "It is the Zenoh router the other nodes connect to.",
+        epilog="Exit codes: 0 run completed; 1 aborted (silent controller, overruns, bus "
+               "error); 2 bad arguments or scenario; 130 interrupted.")
+    p.add_argument("--scenario", required=True, help="scenario TOML file")
+    p.add_argument("--run-id", default=None, help="run namespace (default: a new id)")
+    p.add_argument("--clock", choices=("lockstep", "realtime"), default="realtime",
+                   help="lockstep: step k waits for every controller's answer to "
+                        "measurement k; realtime: wall-clock deadlines (default)")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="realtime: simulated seconds per wall second (default 1)")
+    p.add_argument("--duration", type=float, help="simulated seconds (default: scenario)")
+    p.add_argument("--csv", help="write the trajectory (the `simulate` CSV format)")
+    p.add_argument("--summary", help="write the end-of-run summary JSON here")
+    add_zenoh_args(p)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    install_signal_handlers()
+    prog = "plant_node"
+    try:
+        if not (args.speed > 0 and args.speed < 1e6):
+            raise ParameterError(f"--speed {args.speed!r} must be in (0, 1e6)")
+        scn = load_scenario(args.scenario)
+        run_id = args.run_id or new_run_id()
+        with contextlib.ExitStack() as stack:
+            csv = stack.enter_context(open(args.csv, "w", encoding="utf-8")) if args.csv else None
+            session = stack.enter_context(session_from_args(args, "router"))
+            from plant_node.node import PlantNode
+
+            node = PlantNode(session, scn, run_id, clock=args.clock, speed=args.speed, csv=csv,
+                             log=lambda m: print(m, file=sys.stderr, flush=True))
+            print(f"plant: run {run_id}, {args.clock}, waiting for "
+                  f"{', '.join(node.devices) or 'no controller'}", file=sys.stderr, flush=True)
+            try:
+                summary = node.run(args.duration)
+            except KeyboardInterrupt:
+                summary = node.summary(0.0, "interrupted")
+                summary["interrupted"] = True
+                write_summary(args.summary, summary)
+                node.event("end", "interrupted")
+                return EXIT_INTERRUPTED
+            write_summary(args.summary, summary)
+        if summary["error"]:
+            err(prog, summary["error"])
+            return EXIT_FAIL
+        return EXIT_OK
+    except ParameterError as e:
+        err(prog, str(e))
+        return EXIT_USAGE
+    except SwingloopError as e:
+        err(prog, str(e))
+        return EXIT_FAIL
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())
