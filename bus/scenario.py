@@ -268,7 +268,7 @@ class BusParams(Group):
     """Bus runs (lockstep and realtime): clocks, watchdog, policies."""
 
     SECTION = "bus"
-    watchdog: float = param(0.05, unit="s", lo=0.001, hi=60, status="setting",
+    watchdog: float = param(0.1, unit="s", lo=0.001, hi=60, status="setting",
                             info="realtime: a device whose controller is silent this long "
                                  "(simulated s) is set to zero and reported")
     answer_timeout: float = param(5.0, unit="s", lo=0.05, hi=600, status="setting",

@@ -63,6 +63,16 @@ class PlantStats:
     silent: list[str] = field(default_factory=list)
 
 
+def _tighten_timer_slack() -> None:
+    """prctl(PR_SET_TIMERSLACK, 1 us): halves sleep overshoot on Linux (STACK.md)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).prctl(29, 1000, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
 def _sleep_until(deadline_ns: int) -> None:
     """Absolute-deadline pacing: sleep most of the way, spin the last 200 us."""
     while True:
@@ -297,6 +307,7 @@ class PlantNode:
         fault = False
         t0 = time.monotonic_ns()
         last_rx = {d: t0 for d in self.devices}
+        _tighten_timer_slack()
         for k in range(n + 1):
             deadline = t0 + int(k * dt_ns)
             _sleep_until(deadline)

@@ -224,6 +224,20 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_launch(args: argparse.Namespace) -> int:
+    from swingloop.launch import format_summary, launch
+
+    scn = load(args)
+    if not (args.speed > 0):
+        raise ParameterError(f"--speed {args.speed!r} must be > 0")
+    res = launch(scn, clock=args.clock, speed=args.speed, csv=args.csv,
+                 runs_dir=Path(args.runs_dir), run_id=args.run_id, port=args.port,
+                 zenoh_config=args.zenoh_config, duration=args.duration,
+                 keep_going=args.keep_going)
+    print(format_summary(res))
+    return res.exit_code
+
+
 def cmd_modes(args: argparse.Namespace) -> int:
     from plant_node.linear import electromechanical_mode, modes
 
@@ -322,6 +336,28 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default="docs", help="output folder (default docs)")
     sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    sp = add("launch", cmd_launch, "run plant and controllers as separate processes over "
+             "Zenoh on loopback, supervise them, print a summary")
+    p_scn = sp.add_argument("scenario", help="scenario TOML path or bundled name")
+    del p_scn
+    sp.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                    help="override one parameter (repeatable)")
+    sp.add_argument("--clock", choices=("lockstep", "realtime"), default="realtime",
+                    help="lockstep: deterministic, equals `simulate` bit for bit; realtime: "
+                         "wall-clock deadlines (default)")
+    sp.add_argument("--speed", type=float, default=1.0,
+                    help="realtime: simulated seconds per wall second (default 1)")
+    sp.add_argument("--duration", type=float, help="simulated seconds (default: scenario)")
+    sp.add_argument("--csv", help="the plant's trajectory in the `simulate` CSV format")
+    sp.add_argument("--runs-dir", default="runs", help="parent of the run folder (default runs)")
+    sp.add_argument("--run-id", help="run namespace (default: a new id)")
+    sp.add_argument("--port", type=int, help="router port on 127.0.0.1 (default: a free one)")
+    sp.add_argument("--zenoh-config", metavar="FILE", help="full Zenoh config for every node")
+    sp.add_argument("--keep-going", action="store_true",
+                    help="a dead controller does not stop the run: the plant's watchdog "
+                         "holds its device at zero")
+    _add_control(sp)
 
     sp = add("modes", cmd_modes, "eigenvalues of the linearised pre-fault system")
     _add_scenario(sp)

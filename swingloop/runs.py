@@ -84,23 +84,27 @@ def simulate_to_csv(scn: Scenario, *, clear: float | None = None, duration: floa
 
 
 def demo(out: Path) -> int:
-    """Uncontrolled case in-process: CCT, and swing curves just inside and outside it."""
+    """The paper's SMES case (28 ms loop delay, t_cl = 0.373 s) through the bus in realtime."""
+    from swingloop.launch import format_summary, launch
     from swingloop.plots import swing_curves
     from swingloop.scenario import resolve
-    from swingloop.studies import CCT_DEFINITION, find_cct
 
-    scn = resolve("uncontrolled")
-    print(f"swingloop demo: scenario {scn.name}: {scn.description}")
-    cct = find_cct(scn)
-    print(f"  CCT = {cct.cct_s:.4f} s (paper: 0.294 s); {CCT_DEFINITION}")
-    curves = []
-    for dt in (-0.010, +0.010):
-        clear = round(cct.cct_s + dt, 4)
-        r = simulate_to_csv(scn, clear=clear, duration=3.0)
-        tag = "stable" if r.result.stable else "unstable"
-        curves.append((f"t_cl = {clear:.3f} s ({tag})", r.rows[:, 0], np.degrees(r.rows[:, 1])))
-    png = swing_curves(out / "swing_uncontrolled.png", curves,
-                       title=f"Uncontrolled swing curves around the CCT ({cct.cct_s:.4f} s)",
+    scn = resolve("paper_smes")
+    print(f"swingloop demo: {scn.description}")
+    print("  plant and SMES controller as separate processes over Zenoh on 127.0.0.1, "
+          f"realtime, {scn.sim.duration} s")
+    out.mkdir(parents=True, exist_ok=True)
+    csv = out / "paper_smes_realtime.csv"
+    res = launch(scn, clock="realtime", csv=str(csv), runs_dir=out / "runs")
+    print(format_summary(res))
+    if not res.ok:
+        return res.exit_code
+    rows = np.loadtxt(csv, delimiter=",", skiprows=1)
+    ref = simulate_to_csv(scn.replace(control__devices="none"), duration=scn.sim.duration)
+    png = swing_curves(out / "swing_paper_smes.png",
+                       [("SMES fuzzy over the bus, realtime", rows[:, 0], np.degrees(rows[:, 1])),
+                        ("no control, in-process", ref.rows[:, 0], np.degrees(ref.rows[:, 1]))],
+                       title=f"Fault cleared after {scn.fault.clear} s, 28 ms loop delay",
                        ylim=(-90, 400))
-    print(f"  figure: {png}")
+    print(f"  figure: {png}\n  trajectory: {csv}")
     return 0

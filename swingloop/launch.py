@@ -1,0 +1,237 @@
+"""`swingloop launch`: plant and controllers as separate processes on loopback, supervised.
+
+The launcher writes the complete scenario into the run folder (every node loads that one
+file), picks a free loopback port, starts the plant (the Zenoh router) and the scenario's
+controllers, and watches them. When a node dies the others are stopped (unless
+``keep_going``, where the plant's watchdog carries on without it) and the exit code says
+so; Ctrl-C stops everyone cleanly. The summary merges the nodes' own summaries.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from bus.keys import new_run_id
+from bus.scenario import Scenario, to_toml
+from bus.session import free_port
+
+POLL_S = 0.05  # supervision period (process liveness, not synchronisation)
+
+
+@dataclass
+class Node:
+    name: str
+    argv: list[str]
+    log_path: Path
+    summary_path: Path
+    proc: subprocess.Popen[bytes] | None = None
+    log: IO[bytes] | None = None
+
+    def start(self, env: dict[str, str]) -> None:
+        self.log = open(self.log_path, "wb")
+        self.proc = subprocess.Popen(self.argv, stdout=self.log, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, env=env,
+                                     start_new_session=True)
+
+    @property
+    def code(self) -> int | None:
+        return None if self.proc is None else self.proc.poll()
+
+    def signal(self, sig: int) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, sig)  # its own group: only this node and children
+            except ProcessLookupError:
+                pass
+
+    def summary(self) -> dict[str, Any] | None:
+        try:
+            return json.loads(self.summary_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
+
+    def log_tail(self, n: int = 8) -> str:
+        try:
+            lines = self.log_path.read_text(encoding="utf-8", errors="replace").splitlines()
+        except OSError:
+            return ""
+        return "\n".join(lines[-n:])
+
+
+@dataclass
+class LaunchResult:
+    run_id: str
+    run_dir: Path
+    clock: str
+    codes: dict[str, int | None]
+    summaries: dict[str, dict[str, Any] | None]
+    died: list[str] = field(default_factory=list)
+    interrupted: bool = False
+    csv: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        plant = self.summaries.get("plant") or {}
+        return (not self.died and not self.interrupted and all(c == 0 for c in
+                                                                self.codes.values())
+                and bool(plant.get("completed")))
+
+    @property
+    def exit_code(self) -> int:
+        if self.interrupted:
+            return 130
+        return 0 if self.ok else 1
+
+
+def node_argv(module: str, *args: str) -> list[str]:
+    return [sys.executable, "-m", module, *args]
+
+
+def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
+           csv: str | None = None, runs_dir: Path = Path("runs"), run_id: str | None = None,
+           port: int | None = None, zenoh_config: str | None = None,
+           duration: float | None = None, keep_going: bool = False,
+           extra_nodes: list[tuple[str, list[str]]] | None = None,
+           log: Any = None) -> LaunchResult:
+    """Run one bus run to the end and return what happened."""
+    log = log or (lambda m: print(m, file=sys.stderr, flush=True))
+    run_id = run_id or new_run_id()
+    run_dir = runs_dir / run_id
+    run_dir.mkdir(parents=True, exist_ok=True)
+    scen_path = run_dir / "scenario.toml"
+    scen_path.write_text(to_toml(scn), encoding="utf-8")
+    port = port or free_port()
+    bus_args = ["--port", str(port)]
+    if zenoh_config:
+        bus_args += ["--zenoh-config", zenoh_config]
+    common = ["--scenario", str(scen_path), "--run-id", run_id, "--clock", clock,
+              "--speed", repr(speed), *bus_args]
+    plant_args = [*common, "--summary", str(run_dir / "plant.json")]
+    if csv:
+        plant_args += ["--csv", csv]
+    if duration is not None:
+        plant_args += ["--duration", repr(duration)]
+    nodes = [Node("plant", node_argv("plant_node", *plant_args), run_dir / "plant.log",
+                  run_dir / "plant.json")]
+    for dev in scn.control.device_list:
+        nodes.append(Node(dev, node_argv("controller_node", dev, *common, "--summary",
+                                         str(run_dir / f"{dev}.json")),
+                          run_dir / f"{dev}.log", run_dir / f"{dev}.json"))
+    for name, argv in extra_nodes or []:
+        nodes.append(Node(name, argv + ["--summary", str(run_dir / f"{name}.json")],
+                          run_dir / f"{name}.log", run_dir / f"{name}.json"))
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    log(f"launch: run {run_id} ({clock}{'' if clock == 'lockstep' else f', x{speed:g}'}) on "
+        f"127.0.0.1:{port}; nodes: {', '.join(n.name for n in nodes)}; folder {run_dir}")
+    died: list[str] = []
+    interrupted = False
+    try:
+        for n in nodes:
+            n.start(env)
+        died = _supervise(nodes, keep_going, log)
+    except KeyboardInterrupt:
+        interrupted = True
+        log("launch: interrupted: stopping every node")
+    finally:
+        _stop_all(nodes, graceful=True)
+        for n in nodes:
+            if n.log is not None:
+                n.log.close()
+    return LaunchResult(run_id, run_dir, clock, {n.name: n.code for n in nodes},
+                        {n.name: n.summary() for n in nodes}, died, interrupted, csv)
+
+
+def _supervise(nodes: list[Node], keep_going: bool, log: Any) -> list[str]:
+    """Wait for the plant to finish; stop the rest when a node dies."""
+    plant, others = nodes[0], nodes[1:]
+    died: list[str] = []
+    while True:
+        code = plant.code
+        if code is not None:
+            if code not in (0,):
+                died.append("plant")
+                log(f"launch: the plant exited with code {code}:\n{plant.log_tail()}")
+            # controllers end by themselves when the plant ends the run
+            _wait(others, timeout=5.0)
+            return died
+        for n in others:
+            c = n.code
+            if c is not None and n.name not in died:
+                died.append(n.name)
+                log(f"launch: {n.name} died (exit code {c}):\n{n.log_tail()}")
+                if not keep_going:
+                    return died
+        time.sleep(POLL_S)
+
+
+def _wait(nodes: list[Node], timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    for n in nodes:
+        if n.proc is None:
+            continue
+        try:
+            n.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pass
+
+
+def _stop_all(nodes: list[Node], *, graceful: bool) -> None:
+    """SIGINT (clean shutdown), then SIGTERM, then SIGKILL, a few seconds apart."""
+    for sig, grace in ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 2.0)):
+        alive = [n for n in nodes if n.code is None]
+        if not alive:
+            return
+        for n in alive:
+            n.signal(sig)
+        _wait(alive, grace)
+
+
+def _fmt_ms(d: dict[str, Any] | None) -> str:
+    if not d or not d.get("n"):
+        return "-"
+    return f"p50 {d['p50']:.3f} / p90 {d['p90']:.3f} / p99 {d['p99']:.3f} ms (n = {d['n']})"
+
+
+def format_summary(r: LaunchResult) -> str:
+    p = r.summaries.get("plant") or {}
+    lines = [f"run {r.run_id} ({r.clock}): " + ("OK" if r.ok else "FAILED")]
+    if r.interrupted:
+        lines.append("  interrupted by the user")
+    if r.died:
+        lines.append(f"  died: {', '.join(r.died)} (exit codes: "
+                     + ", ".join(f"{k} {v}" for k, v in r.codes.items()) + ")")
+    if p:
+        if p.get("error"):
+            lines.append(f"  plant: {p['error']}")
+        peak = p.get("first_swing_peak_deg")
+        lines.append(f"  {'STABLE' if p.get('stable') else 'UNSTABLE'}: first-swing peak "
+                     + ("none (never turned back)" if peak is None else f"{peak:.2f} deg")
+                     + f", max excursion {p.get('max_excursion_deg', math.nan):.2f} deg, "
+                     f"{p.get('steps')} steps in {p.get('wall_s', 0):.2f} s wall "
+                     f"({p.get('steps_per_s', 0):.0f} steps/s)")
+        for dev, d in (p.get("rtt_ms") or {}).items():
+            lines.append(f"  loop round trip {dev}: {_fmt_ms(d)}")
+        lines.append(f"  overruns (> threshold): {p.get('overruns', 0)} "
+                     f"({100 * p.get('overrun_rate', 0):.3f} %), worst "
+                     f"{p.get('max_late_ms', 0):.2f} ms late")
+        lines.append(f"  clamped: {p.get('clamped')}, rejected at the plant: "
+                     f"{p.get('rejected_total', 0)} {p.get('rejected') or ''}, stale "
+                     f"{p.get('stale') or 0}, watchdog {p.get('watchdog') or 0}")
+    for name, s in r.summaries.items():
+        if name == "plant" or not s:
+            continue
+        if "measurements_received" in s:
+            lines.append(f"  {name}: {s['measurements_received']} measurements, {s['gaps']} "
+                         f"missed, {s['commands_sent']} commands sent, {s['lost_by_link']} "
+                         f"dropped by the link model, {s['rejected_total']} rejected")
+    lines.append(f"  files: {r.run_dir}" + (f", CSV {r.csv}" if r.csv else ""))
+    return "\n".join(lines)
