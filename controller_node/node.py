@@ -70,8 +70,14 @@ class ControllerNode:
         self.cmd_seq = 0
         self.pub = publisher(session, self.keys.command(device))
         self.pub_event = publisher(session, self.keys.events, realtime=False)
+        # With nothing to wait for (lockstep, or no injected delay) a measurement is handled
+        # and answered on the subscriber's own thread: one thread hand-off less per round trip.
+        lk = scn.link
+        self.direct = clock == "lockstep" or (lk.delay == 0.0 and lk.jitter == 0.0)
+        self._lock = threading.Lock()
         self._subs = [
-            session.declare_subscriber(self.keys.measurement, self._cb("m")),
+            session.declare_subscriber(self.keys.measurement,
+                                       self._direct if self.direct else self._cb("m")),
             session.declare_subscriber(self.keys.events, self._cb("e")),
         ]
         self._live = session.liveliness().declare_subscriber(
@@ -84,6 +90,13 @@ class ControllerNode:
         def cb(sample: Any) -> None:
             self.inbox.put((tag, sample.payload.to_bytes(), time.time_ns()))
         return cb
+
+    def _direct(self, sample: Any) -> None:
+        with self._lock:
+            out = self.handle(sample.payload.to_bytes())
+            if out is not None:
+                self.pub.put(out[0])
+                self.stats.sent += 1
 
     def _on_plant_alive(self, sample: Any) -> None:
         import zenoh
@@ -179,9 +192,14 @@ class ControllerNode:
             while pending and pending[0][0] <= now:
                 self.pub.put(heapq.heappop(pending)[2])
                 self.stats.sent += 1
-        return self.summary()
+        with self._lock:
+            return self._summary()
 
     def summary(self) -> dict[str, Any]:
+        with self._lock:
+            return self._summary()
+
+    def _summary(self) -> dict[str, Any]:
         st = self.stats
         return {"node": self.device, "clock": self.clock, "end": self.end_reason,
                 "measurements_received": st.received, "gaps": st.gaps,
