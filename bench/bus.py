@@ -36,8 +36,8 @@ def main() -> None:
             "| scenario | steps | wall (s) | steps/s |", "|---|---|---|---|", *rows_ls, "",
             "Realtime at 1 kHz, 10 s, SMES and SSSC controllers (scenario `both` with no "
             "injected delay): round trip from the plant's measurement publish to its receipt "
-            "of the answering command, controller step included. Overrun: a step starting more than 1 ms after its deadline "
-            "(goals: p50 < 0.5 ms, overruns < 0.5 %).", "",
+            "of the answering command, controller step included. Overrun: a step starting "
+            "more than 1 ms after its deadline (goals: p50 < 0.5 ms, overruns < 0.5 %).", "",
             "| run | loop | p50 (ms) | p90 (ms) | p99 (ms) | max (ms) | overruns | worst late "
             "(ms) |", "|---|---|---|---|---|---|---|---|", *rows_rt, "",
             "p99 and max are set by VM scheduling stalls of tens of ms on this 2-core machine "
