@@ -232,7 +232,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
         raise ParameterError(f"--speed {args.speed!r} must be > 0")
     res = launch(scn, clock=args.clock, speed=args.speed, csv=args.csv,
                  runs_dir=Path(args.runs_dir), run_id=args.run_id, port=args.port,
-                 zenoh_config=args.zenoh_config, duration=args.duration,
+                 router_config=args.zenoh_router_config,
+                 client_config=args.zenoh_client_config, duration=args.duration,
                  keep_going=args.keep_going)
     print(format_summary(res))
     return res.exit_code
@@ -353,7 +354,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--runs-dir", default="runs", help="parent of the run folder (default runs)")
     sp.add_argument("--run-id", help="run namespace (default: a new id)")
     sp.add_argument("--port", type=int, help="router port on 127.0.0.1 (default: a free one)")
-    sp.add_argument("--zenoh-config", metavar="FILE", help="full Zenoh config for every node")
+    sp.add_argument("--zenoh-router-config", metavar="FILE",
+                    help="full Zenoh config for the plant (the router), e.g. TLS")
+    sp.add_argument("--zenoh-client-config", metavar="FILE",
+                    help="full Zenoh config for the controllers (clients)")
     sp.add_argument("--keep-going", action="store_true",
                     help="a dead controller does not stop the run: the plant's watchdog "
                          "holds its device at zero")

@@ -98,7 +98,8 @@ def node_argv(module: str, *args: str) -> list[str]:
 
 def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
            csv: str | None = None, runs_dir: Path = Path("runs"), run_id: str | None = None,
-           port: int | None = None, zenoh_config: str | None = None,
+           port: int | None = None, router_config: str | None = None,
+           client_config: str | None = None,
            duration: float | None = None, keep_going: bool = False,
            extra_nodes: list[tuple[str, list[str]]] | None = None,
            log: Any = None) -> LaunchResult:
@@ -110,12 +111,12 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     scen_path = run_dir / "scenario.toml"
     scen_path.write_text(to_toml(scn), encoding="utf-8")
     port = port or free_port()
-    bus_args = ["--port", str(port)]
-    if zenoh_config:
-        bus_args += ["--zenoh-config", zenoh_config]
     common = ["--scenario", str(scen_path), "--run-id", run_id, "--clock", clock,
-              "--speed", repr(speed), *bus_args]
+              "--speed", repr(speed), "--port", str(port)]
     plant_args = [*common, "--summary", str(run_dir / "plant.json")]
+    if router_config:
+        plant_args += ["--zenoh-config", router_config]
+    client = [*common, "--zenoh-config", client_config] if client_config else common
     if csv:
         plant_args += ["--csv", csv]
     if duration is not None:
@@ -123,7 +124,7 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     nodes = [Node("plant", node_argv("plant_node", *plant_args), run_dir / "plant.log",
                   run_dir / "plant.json")]
     for dev in scn.control.device_list:
-        nodes.append(Node(dev, node_argv("controller_node", dev, *common, "--summary",
+        nodes.append(Node(dev, node_argv("controller_node", dev, *client, "--summary",
                                          str(run_dir / f"{dev}.json")),
                           run_dir / f"{dev}.log", run_dir / f"{dev}.json"))
     for name, argv in extra_nodes or []:
