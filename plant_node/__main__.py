@@ -39,6 +39,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, help="simulated seconds (default: scenario)")
     p.add_argument("--csv", help="write the trajectory (the `simulate` CSV format)")
     p.add_argument("--summary", help="write the end-of-run summary JSON here")
+    p.add_argument("--wait-for", action="append", default=[], metavar="NODE",
+                   help="also wait for this node's liveliness token before step 0 "
+                        "(e.g. recorder, viewer); repeatable")
     add_zenoh_args(p)
     return p
 
@@ -58,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
             from plant_node.node import PlantNode
 
             node = PlantNode(session, scn, run_id, clock=args.clock, speed=args.speed, csv=csv,
+                             wait_for=tuple(args.wait_for),
                              log=lambda m: print(m, file=sys.stderr, flush=True))
             print(f"plant: run {run_id}, {args.clock}, waiting for "
                   f"{', '.join(node.devices) or 'no controller'}", file=sys.stderr, flush=True)

@@ -88,16 +88,19 @@ class PlantNode:
 
     def __init__(self, session: Any, scn: Scenario, run_id: str, *, clock: str,
                  speed: float = 1.0, csv: IO[str] | None = None,
+                 wait_for: tuple[str, ...] = (),
                  log: Callable[[str], None] = print) -> None:
         self.s, self.scn, self.keys = session, scn, Keys(run_id)
         self.clock, self.speed, self.csv, self.log = clock, speed, csv, log
         self.devices = scn.control.device_list
+        self.wait_for = tuple(self.devices) + tuple(wait_for)  # nodes that must be up first
         self.plant = Plant(scn)
         self.stats = PlantStats()
         self.inbox: queue.Queue[tuple[str, bytes, int]] = queue.Queue()
         self.queues = {d: CommandQueue() for d in self.devices}
         self.active = set(self.devices)  # devices whose controller is still expected
         self.meas_seq = 0
+        self.state_seq = 0
         self.event_seq = 0
         self.alive: set[str] = set()
         self._alive_cv = threading.Condition()
@@ -133,11 +136,11 @@ class PlantNode:
     def wait_for_controllers(self) -> None:
         deadline = time.monotonic() + self.scn.bus.startup_timeout
         with self._alive_cv:
-            while not set(self.devices) <= self.alive:
+            while not set(self.wait_for) <= self.alive:
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    missing = sorted(set(self.devices) - self.alive)
-                    raise NodeAbort(f"controller(s) {', '.join(missing)} did not come up "
+                    missing = sorted(set(self.wait_for) - self.alive)
+                    raise NodeAbort(f"node(s) {', '.join(missing)} did not come up "
                                     f"within {self.scn.bus.startup_timeout} s")
                 self._alive_cv.wait(left)
 
@@ -183,10 +186,11 @@ class PlantNode:
             self.meas_seq += 1
         if k % self.scn.bus.state_every == 0:
             x = out.x
-            st = make(PlantState, seq=k, t=out.t, delta=x[0], omega=x[1], eqp=x[2], edp=x[3],
-                      efd=x[4], pm=x[5], pe=out.pe, delta_line=out.delta_line,
-                      fault=bool(out.fault))
+            st = make(PlantState, seq=self.state_seq, t=out.t, delta=x[0], omega=x[1],
+                      eqp=x[2], edp=x[3], efd=x[4], pm=x[5], pe=out.pe,
+                      delta_line=out.delta_line, fault=bool(out.fault))
             self.pub_state.put(encode(st))
+            self.state_seq += 1
 
     def apply(self, device: str, cmd: Command) -> None:
         u = self.plant.u
@@ -379,7 +383,8 @@ class PlantNode:
             "stable": m.stable, "t_unstable_s": None if m.stable else m.t_unstable,
             "first_swing_peak_deg": None if math.isnan(m.peak) else math.degrees(m.peak),
             "max_excursion_deg": math.degrees(m.max_excursion),
-            "measurements_published": self.meas_seq,
+            "measurements_published": self.meas_seq, "states_published": self.state_seq,
+            "events_published": self.event_seq + 2,  # + the summary and end events
             "commands_received": dict(st.received), "rejected": dict(st.rejected),
             "rejected_total": sum(st.rejected.values()), "stale": dict(st.stale),
             "duplicates": dict(st.duplicates), "answer_gaps": dict(st.answer_gaps),

@@ -234,9 +234,31 @@ def cmd_launch(args: argparse.Namespace) -> int:
                  runs_dir=Path(args.runs_dir), run_id=args.run_id, port=args.port,
                  router_config=args.zenoh_router_config,
                  client_config=args.zenoh_client_config, duration=args.duration,
-                 keep_going=args.keep_going)
+                 keep_going=args.keep_going, record=not args.no_record)
     print(format_summary(res))
     return res.exit_code
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    from recordings.__main__ import run_record
+
+    return run_record(args)
+
+
+def cmd_recover(args: argparse.Namespace) -> int:
+    from recordings.mcapio import recover
+
+    src = Path(args.file)
+    if not src.exists():
+        raise ParameterError(f"no such file: {src}")
+    dst = Path(args.output) if args.output else src.with_name(src.stem + ".recovered.mcap")
+    r = recover(src, dst)
+    span = (r.last_log_ns - r.first_log_ns) / 1e9 if r.first_log_ns is not None else 0.0
+    print(f"recovered {r.messages} messages on {r.channels} channels ({span:.3f} s of log "
+          f"time, {r.metadata} metadata records) into {dst}"
+          + ("; the input was cut inside a record (killed writer): everything before the cut "
+             "is kept" if r.truncated else "; the input was complete"))
+    return EXIT_OK
 
 
 def cmd_modes(args: argparse.Namespace) -> int:
@@ -358,10 +380,23 @@ def build_parser() -> argparse.ArgumentParser:
                     help="full Zenoh config for the plant (the router), e.g. TLS")
     sp.add_argument("--zenoh-client-config", metavar="FILE",
                     help="full Zenoh config for the controllers (clients)")
+    sp.add_argument("--no-record", action="store_true",
+                    help="do not start the recorder (default: RUN_FOLDER/run.mcap)")
     sp.add_argument("--keep-going", action="store_true",
                     help="a dead controller does not stop the run: the plant's watchdog "
                          "holds its device at zero")
     _add_control(sp)
+
+    sp = add("record", cmd_record, "record every key of a run namespace into one MCAP file "
+             "(stops when the plant ends the run, or on Ctrl-C)")
+    from recordings.__main__ import add_record_args
+
+    add_record_args(sp)
+
+    sp = add("recover", cmd_recover, "rewrite every complete record of a cut MCAP file (a "
+             "killed recorder) into a valid file")
+    sp.add_argument("file", help="the MCAP file to recover")
+    sp.add_argument("-o", "--output", help="output file (default FILE.recovered.mcap)")
 
     sp = add("modes", cmd_modes, "eigenvalues of the linearised pre-fault system")
     _add_scenario(sp)

@@ -100,7 +100,7 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
            csv: str | None = None, runs_dir: Path = Path("runs"), run_id: str | None = None,
            port: int | None = None, router_config: str | None = None,
            client_config: str | None = None,
-           duration: float | None = None, keep_going: bool = False,
+           duration: float | None = None, keep_going: bool = False, record: bool = True,
            extra_nodes: list[tuple[str, list[str]]] | None = None,
            log: Any = None) -> LaunchResult:
     """Run one bus run to the end and return what happened."""
@@ -114,6 +114,8 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     common = ["--scenario", str(scen_path), "--run-id", run_id, "--clock", clock,
               "--speed", repr(speed), "--port", str(port)]
     plant_args = [*common, "--summary", str(run_dir / "plant.json")]
+    if record:
+        plant_args += ["--wait-for", "recorder"]
     if router_config:
         plant_args += ["--zenoh-config", router_config]
     client = [*common, "--zenoh-config", client_config] if client_config else common
@@ -127,6 +129,14 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
         nodes.append(Node(dev, node_argv("controller_node", dev, *client, "--summary",
                                          str(run_dir / f"{dev}.json")),
                           run_dir / f"{dev}.log", run_dir / f"{dev}.json"))
+    if record:
+        rec = ["record", "--run", run_id, "-o", str(run_dir / "run.mcap"), "--scenario",
+               str(scen_path), "--port", str(port)]
+        if client_config:
+            rec += ["--zenoh-config", client_config]
+        nodes.append(Node("recorder", node_argv("recordings", *rec, "--summary",
+                                                str(run_dir / "recorder.json")),
+                          run_dir / "recorder.log", run_dir / "recorder.json"))
     for name, argv in extra_nodes or []:
         nodes.append(Node(name, argv + ["--summary", str(run_dir / f"{name}.json")],
                           run_dir / f"{name}.log", run_dir / f"{name}.json"))
@@ -234,5 +244,10 @@ def format_summary(r: LaunchResult) -> str:
             lines.append(f"  {name}: {s['measurements_received']} measurements, {s['gaps']} "
                          f"missed, {s['commands_sent']} commands sent, {s['lost_by_link']} "
                          f"dropped by the link model, {s['rejected_total']} rejected")
+    rec = r.summaries.get("recorder")
+    if rec:
+        lines.append(f"  recording: {rec['file']}: {rec['messages']} messages, "
+                     f"{rec['gaps']} sequence gaps, {rec['rejected']} rejected payloads kept "
+                     "apart")
     lines.append(f"  files: {r.run_dir}" + (f", CSV {r.csv}" if r.csv else ""))
     return "\n".join(lines)

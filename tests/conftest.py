@@ -10,6 +10,14 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _rerun_analytics_off():
+    """Rerun's analytics are on by default: off before any test can start a viewer."""
+    from recordings.rerun_env import analytics_off
+
+    analytics_off()
+
+
 @pytest.fixture
 def run_cli():
     """Run the real `swingloop` CLI as a process; returns CompletedProcess."""

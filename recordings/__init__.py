@@ -1,0 +1,1 @@
+"""Capture and presentation: MCAP recording, recovery, replay, and the Rerun viewer."""

@@ -1,0 +1,80 @@
+"""`python -m recordings record ...`: the recorder process (also `swingloop record`)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+
+from bus.cli import (
+    EXIT_FAIL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    err,
+    install_signal_handlers,
+    write_summary,
+)
+from bus.errors import ParameterError, SwingloopError
+from bus.session import add_zenoh_args, session_from_args
+
+
+def add_record_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--run", required=True, metavar="RUN_ID", help="run namespace to record")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="MCAP file to write")
+    p.add_argument("--scenario", help="scenario TOML to store in the file's metadata")
+    p.add_argument("--summary", help="write the end-of-run summary JSON here")
+    p.add_argument("--flush-every", type=float, default=0.2, metavar="S",
+                   help="close the open chunk at least this often (default 0.2 s)")
+    add_zenoh_args(p)
+
+
+def run_record(args: argparse.Namespace) -> int:
+    install_signal_handlers()
+    prog = "recorder"
+    try:
+        meta: dict = {}
+        if args.scenario:
+            from bus.scenario import load_scenario
+
+            scn = load_scenario(args.scenario)
+            meta["scenario"] = scn.to_dict()
+            with open(args.scenario, encoding="utf-8") as f:
+                meta["scenario_toml"] = f.read()
+        if not (0.01 <= args.flush_every <= 60):
+            raise ParameterError(f"--flush-every {args.flush_every!r} must be in [0.01, 60] s")
+        from recordings.recorder import record
+
+        with session_from_args(args, "client") as session:
+            stop = threading.Event()
+            try:
+                summary = record(session, args.output, args.run, metadata=meta,
+                                 flush_every=args.flush_every, stop=stop)
+            except KeyboardInterrupt:
+                # record() closed the file in its finally: the recording is complete
+                write_summary(args.summary, {"node": "recorder", "end": "interrupted",
+                                             "file": args.output})
+                return EXIT_INTERRUPTED
+        write_summary(args.summary, summary)
+        print(f"recorder: {summary['messages']} messages on {len(summary['channels'])} "
+              f"channels, {summary['gaps']} sequence gaps, {summary['rejected']} rejected "
+              f"-> {args.output}", file=sys.stderr)
+        return EXIT_OK
+    except ParameterError as e:
+        err(prog, str(e))
+        return EXIT_USAGE
+    except SwingloopError as e:
+        err(prog, str(e))
+        return EXIT_FAIL
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m recordings")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    add_record_args(sub.add_parser("record", help="record a run namespace to MCAP"))
+    args = p.parse_args(argv)
+    return run_record(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

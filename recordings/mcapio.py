@@ -1,0 +1,157 @@
+"""MCAP conventions of swingloop: channels, schemas, metadata, reading and recovery.
+
+One channel per key expression, JSON messages with ``jsonschema`` schemas generated from
+``bus/messages.py``; ``log_time`` is the receive time, ``publish_time`` the sender's stamp.
+Payloads that fail strict decoding are kept too, on ``<key>#rejected`` channels without a
+schema, so nothing received is ever lost.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any, NamedTuple
+
+from bus.messages import (
+    MESSAGE_TYPES,
+    Event,
+    Measurement,
+    Message,
+    PlantState,
+    SmesCommand,
+    SsscCommand,
+    json_schema,
+)
+
+PROFILE = "swingloop"
+META_RUN = "swingloop.run"  # scenario, parameters, command line, versions
+META_STATS = "swingloop.recorder"  # per-channel counts, gaps, rejects (written at the end)
+REJECTED_SUFFIX = "#rejected"
+
+SUFFIX_TYPES: dict[str, type[Message]] = {
+    "plant/measurement": Measurement, "plant/state": PlantState,
+    "smes/command": SmesCommand, "sssc/command": SsscCommand, "events": Event,
+}
+
+
+MESSAGE_TYPES_BY_NAME: dict[str, type[Message]] = {c.__name__: c for c in MESSAGE_TYPES}
+
+
+def message_type(topic: str) -> type[Message] | None:
+    """The message type a key carries (by its suffix under the run namespace)."""
+    parts = topic.split("/", 2)
+    if len(parts) < 3:
+        return None
+    return SUFFIX_TYPES.get(parts[2])
+
+
+def schema_bytes(cls: type[Message]) -> bytes:
+    return json.dumps(json_schema(cls)).encode()
+
+
+def versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for pkg in ("swingloop", "eclipse-zenoh", "mcap", "msgspec", "numpy", "scipy",
+                "rerun-sdk"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+class Recorded(NamedTuple):
+    topic: str
+    log_time: int
+    publish_time: int
+    sequence: int
+    data: bytes
+    schema_name: str | None
+    schema: bytes | None
+
+
+def iter_records(path: str | Path) -> Iterator[Recorded]:
+    """Every message of a finished MCAP file, in log-time order."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for schema, channel, msg in reader.iter_messages(log_time_order=True):
+            yield Recorded(channel.topic, msg.log_time, msg.publish_time, msg.sequence,
+                           bytes(msg.data), schema.name if schema else None,
+                           bytes(schema.data) if schema else None)
+
+
+def read_metadata(path: str | Path) -> dict[str, dict[str, Any]]:
+    """{record name: {key: JSON-decoded value}} of a finished MCAP file."""
+    from mcap.reader import make_reader
+
+    out: dict[str, dict[str, Any]] = {}
+    with open(path, "rb") as f:
+        for m in make_reader(f).iter_metadata():
+            out[m.name] = {k: _loads(v) for k, v in m.metadata.items()}
+    return out
+
+
+def _loads(v: str) -> Any:
+    try:
+        return json.loads(v)
+    except ValueError:
+        return v
+
+
+class RecoverResult(NamedTuple):
+    messages: int
+    channels: int
+    first_log_ns: int | None
+    last_log_ns: int | None
+    truncated: bool  # the input ended inside a record (a killed writer)
+    metadata: int
+
+
+def recover(src: str | Path, dst: str | Path) -> RecoverResult:
+    """Rewrite every complete record of a (possibly truncated) MCAP into a valid file."""
+    from mcap.records import Channel, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import CompressionType, Writer
+
+    n = meta = 0
+    first = last = None
+    truncated = False
+    schema_ids: dict[int, int] = {}
+    chan_ids: dict[int, int] = {}
+    with open(src, "rb") as fin, open(dst, "wb") as fout:
+        w = Writer(fout, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
+        w.start(profile=PROFILE, library="swingloop recover")
+        try:
+            for rec in StreamReader(fin, skip_magic=False, emit_chunks=False).records:
+                if isinstance(rec, Schema):
+                    schema_ids[rec.id] = w.register_schema(rec.name, rec.encoding, rec.data)
+                elif isinstance(rec, Channel):
+                    chan_ids[rec.id] = w.register_channel(
+                        rec.topic, rec.message_encoding, schema_ids.get(rec.schema_id, 0),
+                        rec.metadata)
+                elif isinstance(rec, Message) and rec.channel_id in chan_ids:
+                    w.add_message(chan_ids[rec.channel_id], rec.log_time, rec.data,
+                                  rec.publish_time, rec.sequence)
+                    n += 1
+                    first = rec.log_time if first is None else min(first, rec.log_time)
+                    last = rec.log_time if last is None else max(last, rec.log_time)
+                elif isinstance(rec, Metadata):
+                    w.add_metadata(rec.name, rec.metadata)
+                    meta += 1
+        except Exception:  # the cut: a truncated record or chunk
+            truncated = True
+        w.finish()
+    return RecoverResult(n, len(chan_ids), first, last, truncated, meta)
+
+
+def open_writer(f: IO[bytes], chunk_size: int = 64 * 1024) -> Any:
+    from mcap.writer import CompressionType, Writer
+
+    w = Writer(f, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+    w.start(profile=PROFILE, library="swingloop recorder")
+    return w

@@ -1,0 +1,165 @@
+"""The recorder: every key of a run namespace into one MCAP file.
+
+zstd chunks of about 64 KiB and a flush every ``flush_every`` seconds bound what a SIGKILL
+can lose (``swingloop recover`` rewrites the rest); SIGINT, SIGTERM and the plant's end of
+run close the file properly. It counts, per channel, messages, sequence gaps, duplicates
+and rejected payloads, and writes those counts into the file when it finishes.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bus.keys import Keys
+from bus.messages import Event, MessageError, decode
+from recordings.mcapio import (
+    MESSAGE_TYPES_BY_NAME,
+    META_RUN,
+    META_STATS,
+    REJECTED_SUFFIX,
+    message_type,
+    open_writer,
+    schema_bytes,
+    versions,
+)
+
+
+@dataclass
+class ChannelStats:
+    messages: int = 0
+    gaps: int = 0
+    duplicates: int = 0
+    rejected: Counter = field(default_factory=Counter)
+
+
+class Recorder:
+    """Thread-safe MCAP sink; feed it with :meth:`on_sample` from Zenoh callbacks."""
+
+    def __init__(self, path: str | Path, run_id: str, *, metadata: dict[str, Any] | None = None,
+                 chunk_size: int = 64 * 1024) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.keys = Keys(run_id)
+        self._f = open(self.path, "wb")
+        self._w = open_writer(self._f, chunk_size)
+        self._lock = threading.Lock()
+        self._schemas = {name: self._w.register_schema(f"swingloop.{name}", "jsonschema",
+                                                       schema_bytes(cls))
+                         for name, cls in MESSAGE_TYPES_BY_NAME.items()}
+        self._channels: dict[str, int] = {}
+        self._last_seq: dict[tuple[str, str], int] = {}
+        self.stats: dict[str, ChannelStats] = {}
+        self.ended = threading.Event()
+        self.end_detail = ""
+        self.closed = False
+        self.t_first: int | None = None
+        self.t_last: int | None = None
+        meta = {"run_id": run_id, "command_line": sys.argv, "versions": versions(),
+                **(metadata or {})}
+        self._w.add_metadata(META_RUN, {k: json.dumps(v) for k, v in meta.items()})
+
+    def _channel(self, topic: str, cls: type | None) -> int:
+        cid = self._channels.get(topic)
+        if cid is None:
+            if cls is None:
+                cid = self._w.register_channel(topic, "application/octet-stream", 0)
+            else:
+                cid = self._w.register_channel(topic, "json", self._schemas[cls.__name__])
+            self._channels[topic] = cid
+        return cid
+
+    def on_sample(self, topic: str, payload: bytes, recv_ns: int) -> None:
+        cls = message_type(topic)
+        st = self.stats.setdefault(topic, ChannelStats())
+        msg = None
+        if cls is not None:
+            try:
+                msg = decode(cls, payload)
+            except MessageError as e:
+                st.rejected[e.reason] += 1
+        with self._lock:
+            if self.closed:
+                return
+            if msg is None:
+                self._w.add_message(self._channel(topic + REJECTED_SUFFIX, None), recv_ns,
+                                    payload, recv_ns, 0)
+                return
+            st.messages += 1
+            src = getattr(msg, "source", "")
+            last = self._last_seq.get((topic, src))
+            if last is not None:
+                if msg.seq <= last:
+                    st.duplicates += 1
+                elif msg.seq > last + 1:
+                    st.gaps += msg.seq - last - 1
+            if last is None or msg.seq > last:
+                self._last_seq[(topic, src)] = msg.seq
+            self._w.add_message(self._channel(topic, cls), recv_ns, payload, msg.wall_ns,
+                                msg.seq & 0xFFFFFFFF)
+            self.t_first = recv_ns if self.t_first is None else self.t_first
+            self.t_last = recv_ns
+        if isinstance(msg, Event) and msg.source == "plant" and msg.kind == "end":
+            self.end_detail = msg.detail
+            self.ended.set()
+
+    def flush(self) -> None:
+        with self._lock:
+            if not self.closed:
+                self._w.flush()
+                self._f.flush()
+
+    def summary(self) -> dict[str, Any]:
+        chans = {t: {"messages": s.messages, "gaps": s.gaps, "duplicates": s.duplicates,
+                     "rejected": dict(s.rejected)} for t, s in sorted(self.stats.items())}
+        return {"node": "recorder", "file": str(self.path), "channels": chans,
+                "messages": sum(s.messages for s in self.stats.values()),
+                "gaps": sum(s.gaps for s in self.stats.values()),
+                "rejected": sum(sum(s.rejected.values()) for s in self.stats.values()),
+                "span_s": ((self.t_last - self.t_first) / 1e9
+                           if self.t_first is not None and self.t_last is not None else 0.0),
+                "end": self.end_detail}
+
+    def close(self) -> dict[str, Any]:
+        """Write the counters and the summary section; the file is then complete."""
+        summary = self.summary()
+        with self._lock:
+            if not self.closed:
+                self._w.add_metadata(META_STATS, {k: json.dumps(v) for k, v in
+                                                  summary.items()})
+                self._w.finish()
+                self._f.close()
+                self.closed = True
+        return summary
+
+
+def record(session: Any, path: str | Path, run_id: str, *, metadata: dict[str, Any] | None,
+           flush_every: float = 0.2, grace: float = 0.3, stop: threading.Event | None = None,
+           on_ready: Any = None) -> dict[str, Any]:
+    """Record ``swingloop/<run_id>/**`` until the plant ends the run (plus ``grace`` s for
+    messages still in flight), ``stop`` is set, or KeyboardInterrupt/SIGTERM."""
+    rec = Recorder(path, run_id, metadata=metadata)
+    stop = stop or threading.Event()
+    try:
+        sub = session.declare_subscriber(rec.keys.all, lambda s: rec.on_sample(
+            str(s.key_expr), s.payload.to_bytes(), time.time_ns()))
+        token = session.liveliness().declare_token(rec.keys.alive("recorder"))
+        if on_ready:
+            on_ready(rec)
+        while not stop.is_set():
+            if rec.ended.wait(flush_every):
+                deadline = time.monotonic() + grace
+                while time.monotonic() < deadline and not stop.is_set():
+                    stop.wait(min(flush_every, max(0.0, deadline - time.monotonic())))
+                break
+            rec.flush()
+        del sub, token
+    finally:
+        summary = rec.close()
+    return summary

@@ -1,0 +1,160 @@
+"""Recording to MCAP: schemas, counts, crash safety, recovery, a golden file."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from collections import Counter
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from bus.keys import Keys
+from bus.messages import Measurement, decode
+from recordings.mcapio import iter_records, read_metadata, recover
+from swingloop.scenario import resolve
+from tests.busutil import Run, bus_client, first, running, subscribe
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+def _run_dir(tmp_path: Path) -> Path:
+    (d,) = [p for p in (tmp_path / "runs").iterdir() if p.is_dir()]
+    return d
+
+
+@pytest.fixture(scope="module")
+def lockstep_run(tmp_path_factory):
+    """A recorded lockstep run with SSSC, jitter and loss (1.5 s simulated)."""
+    import subprocess
+    import sys
+
+    tmp = tmp_path_factory.mktemp("rec")
+    r = subprocess.run([sys.executable, "-m", "swingloop.cli", "launch", "paper_sssc",
+                        "--clock", "lockstep", "--duration", "1.5", "--runs-dir",
+                        str(tmp / "runs"), "--set", "link.drop=0.1", "--set",
+                        "link.jitter=0.003"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return _run_dir(tmp)
+
+
+def test_every_message_validates_against_its_channel_schema(lockstep_run):
+    schemas: dict[str, dict] = {}
+    n = 0
+    for rec in iter_records(lockstep_run / "run.mcap"):
+        assert rec.schema is not None, f"{rec.topic} has no schema"
+        schema = schemas.setdefault(rec.schema_name, json.loads(rec.schema))
+        jsonschema.validate(json.loads(rec.data), schema)
+        n += 1
+    assert n > 4000 and len(schemas) == 4  # measurement, state, sssc command, event
+
+
+def test_counts_per_channel_equal_what_was_published(lockstep_run):
+    plant = json.loads((lockstep_run / "plant.json").read_text())
+    sssc = json.loads((lockstep_run / "sssc.json").read_text())
+    rec = json.loads((lockstep_run / "recorder.json").read_text())
+    counts = Counter(r.topic.split("/", 2)[2] for r in iter_records(lockstep_run / "run.mcap"))
+    assert counts["plant/measurement"] == plant["measurements_published"] == 1501
+    assert counts["plant/state"] == plant["states_published"] == 1501
+    assert counts["sssc/command"] == sssc["commands_sent"] == 1501  # lost ones travel too
+    assert counts["events"] == plant["events_published"]
+    assert rec["gaps"] == 0 and rec["rejected"] == 0
+    meta = read_metadata(lockstep_run / "run.mcap")
+    stats = meta["swingloop.recorder"]["channels"]
+    assert sum(c["messages"] for c in stats.values()) == sum(counts.values())
+    run = meta["swingloop.run"]
+    assert run["scenario"]["name"] == "paper_sssc" and run["scenario"]["link"]["drop"] == 0.1
+    assert "eclipse-zenoh" in run["versions"] and "record" in run["command_line"]
+
+
+def test_log_and_publish_times(lockstep_run):
+    recs = list(iter_records(lockstep_run / "run.mcap"))
+    assert all(r.log_time >= r.publish_time - 5_000_000 for r in recs)  # same host clock
+    assert [r.log_time for r in recs] == sorted(r.log_time for r in recs)
+
+
+def test_bad_payloads_are_kept_apart_and_counted(tmp_path):
+    scn = resolve("paper_smes").replace(sim__duration=1.0)
+    run = Run(tmp_path, scn, clock="lockstep", plant_args=("--wait-for", "recorder"))
+    keys = Keys("t")
+    with running(run):
+        run._start("recorder", ["-m", "recordings", "record", "--run", "t", "-o",
+                                str(tmp_path / "r.mcap"), "--port", str(run.port),
+                                "--summary", str(tmp_path / "recorder.json")])
+        with bus_client(run.port) as s:
+            q = subscribe(s, keys.measurement)
+            first(q)
+            pub = s.declare_publisher(keys.state)
+            for b in (b"{", b'{"v": 1}', b"\x00" * 10):
+                pub.put(b)
+            assert run.wait("plant") == 0
+            assert run.wait("recorder") == 0
+    rec = json.loads((tmp_path / "recorder.json").read_text())
+    st = rec["channels"]["swingloop/t/plant/state"]
+    assert st["rejected"] == {"json": 2, "schema": 1}
+    rejected = [r for r in iter_records(tmp_path / "r.mcap") if r.topic.endswith("#rejected")]
+    assert sorted(r.data for r in rejected) == sorted([b"{", b'{"v": 1}', b"\x00" * 10])
+
+
+def _realtime_recorded(tmp_path: Path, duration: float) -> Run:
+    scn = resolve("paper_smes").replace(sim__duration=duration)
+    run = Run(tmp_path, scn, clock="realtime", plant_args=("--wait-for", "recorder"))
+    run.start()
+    run._start("recorder", ["-m", "recordings", "record", "--run", "t", "-o",
+                            str(tmp_path / "r.mcap"), "--port", str(run.port), "--summary",
+                            str(tmp_path / "recorder.json")])
+    return run
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_sigint_sigterm_leave_a_finished_file(tmp_path, sig):
+    run = _realtime_recorded(tmp_path, 4.0)
+    try:
+        with bus_client(run.port) as s:
+            q = subscribe(s, Keys("t").measurement)
+            first(q, lambda b: decode(Measurement, b).t >= 1.0)
+            run.kill("recorder", sig)
+            assert run.wait("recorder", timeout=30) == (130 if sig == signal.SIGINT else 130)
+    finally:
+        run.close()
+    meta = read_metadata(tmp_path / "r.mcap")  # make_reader needs the summary section
+    assert "swingloop.recorder" in meta
+    n = sum(1 for _ in iter_records(tmp_path / "r.mcap"))
+    assert n > 2000
+
+
+def test_sigkill_loses_at_most_half_a_second(tmp_path):
+    run = _realtime_recorded(tmp_path, 4.0)
+    try:
+        with bus_client(run.port) as s:
+            q = subscribe(s, Keys("t").measurement)
+            first(q, lambda b: decode(Measurement, b).t >= 2.0)
+            kill_ns = time.time_ns()
+            run.kill("recorder", signal.SIGKILL)
+            run.wait("recorder", timeout=30)
+    finally:
+        run.close()
+    with pytest.raises(Exception):  # noqa: B017 - a cut file is not readable as is
+        list(iter_records(tmp_path / "r.mcap"))
+    r = recover(tmp_path / "r.mcap", tmp_path / "fixed.mcap")
+    assert r.truncated or r.messages > 0
+    lost_s = (kill_ns - r.last_log_ns) / 1e9
+    print(f"recovered {r.messages} messages; lost the last {lost_s * 1e3:.0f} ms before the kill")
+    assert lost_s <= 0.5
+    assert r.messages > 4000  # about 2 s of measurement + state + command at 1 kHz
+    assert sum(1 for _ in iter_records(tmp_path / "fixed.mcap")) == r.messages
+
+
+def test_golden_mcap():
+    """A small committed recording, read back against a JSON of what it must contain."""
+    want = json.loads((DATA / "golden.json").read_text())
+    recs = list(iter_records(DATA / "golden.mcap"))
+    counts = Counter(r.topic for r in recs)
+    assert dict(counts) == want["counts"]
+    assert sorted({r.schema_name for r in recs}) == want["schemas"]
+    m0 = next(json.loads(r.data) for r in recs if r.topic.endswith("plant/measurement"))
+    assert {k: m0[k] for k in want["first_measurement"]} == want["first_measurement"]
+    meta = read_metadata(DATA / "golden.mcap")
+    assert meta["swingloop.run"]["scenario"]["name"] == want["scenario"]
