@@ -50,10 +50,12 @@ class Message(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=T
         if self.v != SCHEMA_VERSION:
             raise ValueError(f"schema version v = {self.v!r}, this build speaks "
                              f"{SCHEMA_VERSION}")
-        for name in self.__struct_fields__:
-            val = getattr(self, name)
-            if isinstance(val, float) and not math.isfinite(val):
-                raise ValueError(f"field {name!r} = {val!r} is not finite")
+        for val in msgspec.structs.astuple(self):
+            if val.__class__ is float and val - val != 0.0:  # inf or nan
+                for name in self.__struct_fields__:
+                    v = getattr(self, name)
+                    if isinstance(v, float) and not math.isfinite(v):
+                        raise ValueError(f"field {name!r} = {v!r} is not finite")
 
 
 class Measurement(Message, frozen=True, kw_only=True):

@@ -73,13 +73,14 @@ class Recorded(NamedTuple):
     schema: bytes | None
 
 
-def iter_records(path: str | Path) -> Iterator[Recorded]:
-    """Every message of a finished MCAP file, in log-time order."""
+def iter_records(path: str | Path, *, sort: bool = False) -> Iterator[Recorded]:
+    """Every message of a finished MCAP file, in file order (the recorder writes in receive
+    order, so that is log-time order for its files); ``sort`` forces log-time order."""
     from mcap.reader import make_reader
 
     with open(path, "rb") as f:
         reader = make_reader(f)
-        for schema, channel, msg in reader.iter_messages(log_time_order=True):
+        for schema, channel, msg in reader.iter_messages(log_time_order=sort):
             yield Recorded(channel.topic, msg.log_time, msg.publish_time, msg.sequence,
                            bytes(msg.data), schema.name if schema else None,
                            bytes(schema.data) if schema else None)

@@ -261,6 +261,104 @@ def cmd_recover(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    from recordings.replay import recorded_scenario, rerun_controller, to_bus
+
+    path = Path(args.file)
+    if not path.exists():
+        raise ParameterError(f"no such recording: {path}")
+    if args.rerun_controller:
+        r = rerun_controller(path, args.rerun_controller)
+        if args.json:
+            print(json.dumps(r))
+        else:
+            print(f"{r['device']} re-run on {r['measurements']} recorded measurements of run "
+                  f"{r['run']}: {r['identical']} of {r['compared']} commands identical, "
+                  f"{r['different']} different (max |difference| {r['max_abs_difference']:g}); "
+                  f"{r['unanswered_in_recording']} measurements without a recorded answer")
+        return EXIT_OK if r["compared"] > 0 else EXIT_FAIL
+    if args.to_rerun:
+        return _convert(path, args.to_rerun)
+    from bus.keys import new_run_id
+    from bus.session import config, free_port, open_session
+
+    if not args.speed > 0:
+        raise ParameterError(f"--speed {args.speed!r} must be > 0")
+    scn, old = recorded_scenario(path)
+    port = args.port or free_port()
+    run_id = args.run_id or new_run_id()
+    print(f"replaying run {old} as run {run_id} on tcp/127.0.0.1:{port} at x{args.speed:g}",
+          file=sys.stderr, flush=True)
+    with open_session(config("router", port=port, file=args.zenoh_config)) as s:
+        r = to_bus(path, s, run_id, speed=args.speed)
+    if args.json:
+        print(json.dumps(r))
+    else:
+        pe = r["pacing_error_ms"]
+        print(f"replayed {r['messages']} messages ({r['skipped_rejected']} rejected payloads "
+              f"not replayed); pacing error p50 {pe.get('p50', 0):.3f} ms, p90 "
+              f"{pe.get('p90', 0):.3f} ms, max {pe.get('max', 0):.1f} ms")
+    return EXIT_OK
+
+
+def _convert(path: Path, out: str) -> int:
+    from recordings.mcapio import iter_records
+    from recordings.replay import recorded_scenario
+    from recordings.viewer import convert, open_recording
+
+    scn, run = recorded_scenario(path)
+    t0 = time.perf_counter()
+    rec = open_recording(run, save=out)
+    r = convert(iter_records(path), rec, omega_s=scn.machine.omega_s)
+    rec.flush()
+    wall = time.perf_counter() - t0
+    print(f"{out}: {r['rows']} rows from {r['messages']} messages in {wall:.2f} s")
+    return EXIT_OK
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from recordings.viewer import convert, live, open_recording, start_viewer
+
+    modes = sum(bool(x) for x in (args.save, args.spawn, args.serve_web))
+    if modes != 1:
+        raise ParameterError("choose one of --save FILE.rrd, --spawn, --serve-web")
+    if bool(args.file) == bool(args.live):
+        raise ParameterError("give a recording (RUN.mcap) or --live RUN-ID, not both")
+    if args.save and not args.live:
+        return _convert(Path(args.file), args.save)
+    proc = url = None
+    if not args.save:
+        proc, url = start_viewer(web=args.serve_web)
+        print(f"viewer: {url}" + (" (web viewer: see its log line for the http:// address)"
+                                  if args.serve_web else ""), flush=True)
+    try:
+        rec = open_recording(args.live, save=args.save, connect=url)
+        if args.live:
+            import threading
+
+            from bus.session import config, open_session
+
+            with open_session(config("client", port=args.port, file=args.zenoh_config),
+                              retry_for=args.connect_timeout) as s:
+                r = live(s, args.live, rec, stop=threading.Event())
+        else:
+            from recordings.mcapio import iter_records
+
+            r = convert(iter_records(args.file), rec)
+        rec.flush()
+        print(f"viewer: {r['messages']} messages logged")
+        if proc is not None:
+            print("viewer running; Ctrl-C to close it", flush=True)
+            proc.wait()
+    finally:
+        if proc is not None and proc.poll() is None:
+            import os
+            import signal
+
+            os.killpg(proc.pid, signal.SIGTERM)
+    return EXIT_OK
+
+
 def cmd_modes(args: argparse.Namespace) -> int:
     from plant_node.linear import electromechanical_mode, modes
 
@@ -397,6 +495,30 @@ def build_parser() -> argparse.ArgumentParser:
              "killed recorder) into a valid file")
     sp.add_argument("file", help="the MCAP file to recover")
     sp.add_argument("-o", "--output", help="output file (default FILE.recovered.mcap)")
+
+    sp = add("replay", cmd_replay, "republish a recording on a fresh run namespace at the "
+             "recorded pace, convert it for Rerun, or re-run a controller on its frames")
+    sp.add_argument("file", help="the run's MCAP file")
+    sp.add_argument("--speed", type=float, default=1.0, help="pace factor (default 1)")
+    sp.add_argument("--port", type=int, help="router port on 127.0.0.1 (default: a free one)")
+    sp.add_argument("--run-id", help="the fresh run namespace (default: a new id)")
+    sp.add_argument("--zenoh-config", metavar="FILE", help="full Zenoh config (router)")
+    sp.add_argument("--to-rerun", metavar="FILE.rrd", help="convert to a Rerun file instead")
+    sp.add_argument("--rerun-controller", choices=("smes", "sssc"),
+                    help="feed the recorded measurements to a fresh controller and diff its "
+                         "commands against the recorded ones")
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+
+    sp = add("view", cmd_view, "show a recording or a live run in Rerun (viewer bound to "
+             "127.0.0.1, analytics off)")
+    sp.add_argument("file", nargs="?", help="a run's MCAP file")
+    sp.add_argument("--live", metavar="RUN_ID", help="subscribe to a live run instead")
+    sp.add_argument("--save", metavar="FILE.rrd", help="write a Rerun file")
+    sp.add_argument("--spawn", action="store_true", help="start the native viewer")
+    sp.add_argument("--serve-web", action="store_true", help="serve the web viewer")
+    sp.add_argument("--port", type=int, default=7447, help="--live: the plant's port")
+    sp.add_argument("--zenoh-config", metavar="FILE", help="--live: full Zenoh config")
+    sp.add_argument("--connect-timeout", type=float, default=10.0, help="--live: seconds")
 
     sp = add("modes", cmd_modes, "eigenvalues of the linearised pre-fault system")
     _add_scenario(sp)

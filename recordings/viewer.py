@@ -1,0 +1,210 @@
+"""Bus or MCAP -> Rerun, with a blueprint that opens on simulated time.
+
+Rerun cannot decode JSON MCAP channels, so messages are converted here: each message
+becomes rows of a few scalar entities, batched and sent with ``send_columns`` (per-message
+``rr.log`` left a live viewer seconds behind at 1 kHz). Entities:
+
+- ``/swing/delta_true``, ``/swing/delta_line`` (plant truth, deg), ``/swing/<dev>_estimate``
+- ``/omega/true``, ``/omega/<dev>_estimate`` (rad/s)
+- ``/line/P_A``, ``/line/P_B``, ``/line/V_M`` (pu)
+- ``/control/u_P``, ``/control/u_Q`` (SMES), ``/control/u_sssc`` (pu)
+- ``/latency/<dev>_ms``: measurement stamp to command receipt, ms
+- ``/phase/<dev>``: the (delta, omega) phase plane of the controller's estimate (Fig 14)
+
+Viewers are always started by us with ``--bind 127.0.0.1`` and analytics off.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import time
+from collections import defaultdict
+from collections.abc import Iterable
+from typing import Any
+
+from bus.messages import (
+    Event,
+    Measurement,
+    MessageError,
+    PlantState,
+    SmesCommand,
+    SsscCommand,
+    decode,
+)
+from recordings.mcapio import Recorded, message_type
+
+TIMELINE = "sim_time"
+BATCH_S = 0.05  # live mode: send what accumulated every 50 ms of wall time
+
+
+def blueprint() -> Any:
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/swing", name="power angle (deg)"),
+                rrb.TimeSeriesView(origin="/omega", name="omega (rad/s)"),
+                rrb.TimeSeriesView(origin="/line", name="line power and voltage at M (pu)"),
+            ),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/control", name="device commands (pu)"),
+                rrb.TimeSeriesView(origin="/latency", name="loop latency (ms)"),
+                rrb.Spatial2DView(origin="/phase", name="phase plane: delta (deg) vs omega"),
+            ),
+        ),
+        rrb.TimePanel(timeline=TIMELINE),
+        collapse_panels=True,
+    )
+
+
+class Converter:
+    """Messages -> column batches (entity -> (times, values)); pure bookkeeping."""
+
+    def __init__(self, omega_s: float = 2 * math.pi * 50.0) -> None:
+        self.omega_s = omega_s  # rad/s per pu of speed (the scenario's nominal frequency)
+        self.cols: dict[str, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
+        self.phase: dict[str, list[tuple[float, float]]] = defaultdict(list)
+        self.counts: dict[str, int] = defaultdict(int)
+        self.skipped = 0
+
+    def _add(self, entity: str, t: float, v: float) -> None:
+        if math.isfinite(v):
+            ts, vs = self.cols[entity]
+            ts.append(t)
+            vs.append(v)
+
+    def feed(self, topic: str, payload: bytes, log_ns: int) -> None:
+        cls = message_type(topic)
+        if cls is None:
+            self.skipped += 1
+            return
+        try:
+            m = decode(cls, payload)
+        except MessageError:
+            self.skipped += 1
+            return
+        self.counts[cls.__name__] += 1
+        t = m.t
+        if isinstance(m, PlantState):
+            self._add("/swing/delta_true", t, math.degrees(m.delta))
+            self._add("/swing/delta_line", t, math.degrees(m.delta_line))
+            self._add("/omega/true", t, self.omega_s * (m.omega - 1.0))
+        elif isinstance(m, Measurement):
+            self._add("/line/P_A", t, m.P_A)
+            self._add("/line/P_B", t, m.P_B)
+            self._add("/line/V_M", t, m.V_M)
+        elif isinstance(m, (SmesCommand, SsscCommand)):
+            dev = "smes" if isinstance(m, SmesCommand) else "sssc"
+            if m.valid:
+                self._add(f"/swing/{dev}_estimate", t, math.degrees(m.delta_hat))
+                self._add(f"/omega/{dev}_estimate", t, m.omega_hat)
+                self.phase[dev].append((math.degrees(m.delta_hat), m.omega_hat))
+            self._add(f"/latency/{dev}_ms", t, (log_ns - m.meas_wall_ns) / 1e6)
+            if m.delivered:
+                if isinstance(m, SmesCommand):
+                    self._add("/control/u_P", t, m.u_P)
+                    self._add("/control/u_Q", t, m.u_Q)
+                else:
+                    self._add("/control/u_sssc", t, m.u)
+        elif isinstance(m, Event):
+            pass  # events are counted; the time series carry the story
+
+    def flush(self, rec: Any) -> int:
+        """Send every accumulated column to ``rec``; returns rows sent."""
+        import numpy as np
+        import rerun as rr
+
+        n = 0
+        for entity, (ts, vs) in self.cols.items():
+            if ts:
+                rr.send_columns(entity, indexes=[rr.TimeColumn(
+                    TIMELINE, duration=np.asarray(ts, dtype=np.float64))],
+                    columns=rr.Scalars.columns(scalars=np.asarray(vs, dtype=np.float64)),
+                    recording=rec)
+                n += len(ts)
+        self.cols.clear()
+        for dev, pts in self.phase.items():
+            if pts:
+                # the whole trajectory so far as one strip (Fig 14); y up is omega
+                rr.log(f"/phase/{dev}", rr.LineStrips2D([[(d, -w * 20.0) for d, w in pts]]),
+                       recording=rec)
+        return n
+
+
+def open_recording(run_id: str | None = None, *, save: str | None = None,
+                   connect: str | None = None) -> Any:
+    import rerun as rr
+
+    rec = rr.RecordingStream("swingloop", recording_id=run_id, make_default=False)
+    if save:
+        rec.save(save, default_blueprint=blueprint())
+    elif connect:
+        rec.connect_grpc(connect, default_blueprint=blueprint())
+    return rec
+
+
+def convert(records: Iterable[Recorded], rec: Any, *, batch: int = 20000,
+            omega_s: float = 2 * math.pi * 50.0) -> dict[str, Any]:
+    """Replay recorded messages into ``rec`` (as fast as possible); returns counts."""
+    conv = Converter(omega_s)
+    n = rows = 0
+    for r in records:
+        conv.feed(r.topic, r.data, r.log_time)
+        n += 1
+        if n % batch == 0:
+            rows += conv.flush(rec)
+    rows += conv.flush(rec)
+    return {"messages": n, "rows": rows, "skipped": conv.skipped, "by_type": dict(conv.counts)}
+
+
+def start_viewer(*, web: bool, port: int | None = None) -> tuple[subprocess.Popen[bytes], str]:
+    """Start the viewer binary bound to 127.0.0.1; returns (process, gRPC URL to log to)."""
+    from bus.session import free_port
+    from recordings.rerun_env import analytics_off, rerun_bin
+
+    analytics_off()
+    port = port or free_port()
+    argv = [str(rerun_bin()), "--bind", "127.0.0.1", "--port", str(port)]
+    if web:
+        argv += ["--serve-web", "--web-viewer-port", str(free_port())]
+    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, start_new_session=True)
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    return proc, url
+
+
+def live(session: Any, run_id: str, rec: Any, *, stop: Any, batch_s: float = BATCH_S) -> dict:
+    """Subscribe to a run on the bus and stream it into ``rec`` until the plant ends it."""
+    import queue
+
+    from bus.keys import Keys
+
+    keys = Keys(run_id)
+    q: queue.Queue[tuple[str, bytes, int]] = queue.Queue()
+    sub = session.declare_subscriber(keys.all, lambda s: q.put(
+        (str(s.key_expr), s.payload.to_bytes(), time.time_ns())))
+    token = session.liveliness().declare_token(keys.alive("viewer"))
+    conv = Converter()
+    n = 0
+    ended = False
+    next_flush = time.monotonic() + batch_s
+    while not stop.is_set() and not ended:
+        try:
+            topic, payload, ns = q.get(timeout=max(0.0, next_flush - time.monotonic()))
+            conv.feed(topic, payload, ns)
+            n += 1
+            if topic == keys.events:
+                try:
+                    ev = decode(Event, payload)
+                    ended = ev.source == "plant" and ev.kind == "end"
+                except MessageError:
+                    pass
+        except queue.Empty:
+            pass
+        if time.monotonic() >= next_flush or ended:
+            conv.flush(rec)
+            next_flush = time.monotonic() + batch_s
+    conv.flush(rec)
+    del sub, token
+    return {"messages": n, "by_type": dict(conv.counts), "skipped": conv.skipped}

@@ -1,0 +1,120 @@
+"""Replay (bus, controller re-run) and the Rerun conversion."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from recordings.mcapio import iter_records
+from recordings.replay import rerun_controller
+from recordings.rerun_env import rerun_bin
+from tests.busutil import bus_client
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _launch(tmp: Path, *args: str) -> Path:
+    r = subprocess.run([sys.executable, "-m", "swingloop.cli", "launch", *args, "--runs-dir",
+                        str(tmp / "runs")], capture_output=True, text=True, timeout=300,
+                       cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    (d,) = [p for p in (tmp / "runs").iterdir() if p.is_dir()]
+    return d / "run.mcap"
+
+
+@pytest.fixture(scope="module")
+def lockstep_mcap(tmp_path_factory):
+    return _launch(tmp_path_factory.mktemp("ls"), "paper_sssc", "--clock", "lockstep",
+                   "--duration", "2.0", "--set", "link.drop=0.1", "--set", "link.jitter=0.004")
+
+
+@pytest.fixture(scope="module")
+def realtime_mcap(tmp_path_factory):
+    return _launch(tmp_path_factory.mktemp("rt"), "paper_smes", "--duration", "2.0")
+
+
+def test_rerun_controller_on_lockstep_is_identical(lockstep_mcap):
+    r = rerun_controller(lockstep_mcap, "sssc")
+    print(r)
+    assert r["compared"] == r["measurements"] == 2001
+    assert r["identical"] == 2001 and r["different"] == 0
+
+
+def test_rerun_controller_on_realtime_reports(realtime_mcap):
+    r = rerun_controller(realtime_mcap, "smes")
+    print(r)
+    # the same frames and seed give the same commands; what is missing are the commands
+    # still in the 28 ms link when the plant stopped
+    assert r["compared"] > 1900 and r["different"] == 0
+    assert 0 < r["unanswered_in_recording"] <= 40
+
+
+def test_rerun_controller_detects_a_different_controller(lockstep_mcap, monkeypatch):
+    """A changed controller must show up as differences (the comparison can fail)."""
+    import controller_node.base as base
+    from controller_node.sssc import SsscController, sssc_setup
+
+    class Biased(SsscController):
+        def step(self, state, frame, dt, **kw):
+            state, cmd, est = super().step(state, frame, dt, **kw)
+            return state, (cmd[0] * 0.9,), est
+
+    monkeypatch.setattr(base, "make_controller", lambda scn, dev: Biased(sssc_setup(scn)))
+    r = rerun_controller(lockstep_mcap, "sssc")
+    assert r["different"] > 100 and r["max_abs_difference"] > 0.01
+
+
+def test_replay_to_bus_keeps_pace_and_content(lockstep_mcap, tmp_path):
+    from bus.session import free_port
+
+    port = free_port()
+    out = tmp_path / "replay.json"
+    proc = subprocess.Popen([sys.executable, "-m", "swingloop.cli", "replay", str(lockstep_mcap),
+                             "--port", str(port), "--run-id", "again", "--json"],
+                            stdout=open(out, "w"), stderr=subprocess.DEVNULL, cwd=ROOT)
+    try:
+        got: Counter = Counter()
+        with bus_client(port) as s:
+            s.declare_subscriber("swingloop/again/**",
+                                 lambda smp: got.update([str(smp.key_expr).split("/", 2)[2]]))
+            assert proc.wait(timeout=120) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    r = json.loads(out.read_text())
+    print(r)
+    want = Counter(x.topic.split("/", 2)[2] for x in iter_records(lockstep_mcap))
+    assert r["messages"] == sum(want.values())
+    assert r["pacing_error_ms"]["p50"] < 1.0
+    # the subscriber connected while the replay ran: it saw a contiguous tail of each channel
+    assert got and all(got[k] <= want[k] for k in got)
+
+
+def test_rrd_holds_expected_entities_and_rows(lockstep_mcap, tmp_path, run_cli):
+    import rerun as rr
+
+    out = tmp_path / "run.rrd"
+    run_cli("view", str(lockstep_mcap), "--save", str(out), check=True)
+    rows: Counter = Counter()
+    timelines = set()
+    for chunk in rr.chunk.RrdReader(str(out)).stream():
+        rows[chunk.entity_path] += chunk.num_rows
+        timelines |= set(chunk.timeline_names)
+    n = 2001
+    for e in ("/swing/delta_true", "/swing/delta_line", "/omega/true", "/line/P_A",
+              "/line/P_B", "/line/V_M", "/latency/sssc_ms"):
+        assert rows[e] == n, (e, rows)
+    commands = [json.loads(r.data) for r in iter_records(lockstep_mcap)
+                if r.topic.endswith("sssc/command")]
+    assert rows["/control/u_sssc"] == sum(c["delivered"] for c in commands)
+    assert rows["/swing/sssc_estimate"] == sum(c["valid"] for c in commands)
+    assert rows["/phase/sssc"] >= 1
+    assert "sim_time" in timelines
+    v = subprocess.run([str(rerun_bin()), "rrd", "verify", str(out)], capture_output=True,
+                       text=True, timeout=120)
+    assert v.returncode == 0, v.stdout + v.stderr
