@@ -46,20 +46,13 @@ def run_record(args: argparse.Namespace) -> int:
         from recordings.recorder import record
 
         with session_from_args(args, "client") as session:
-            stop = threading.Event()
-            try:
-                summary = record(session, args.output, args.run, metadata=meta,
-                                 flush_every=args.flush_every, stop=stop)
-            except KeyboardInterrupt:
-                # record() closed the file in its finally: the recording is complete
-                write_summary(args.summary, {"node": "recorder", "end": "interrupted",
-                                             "file": args.output})
-                return EXIT_INTERRUPTED
+            summary = record(session, args.output, args.run, metadata=meta,
+                             flush_every=args.flush_every, stop=threading.Event())
         write_summary(args.summary, summary)
         print(f"recorder: {summary['messages']} messages on {len(summary['channels'])} "
               f"channels, {summary['gaps']} sequence gaps, {summary['rejected']} rejected "
               f"-> {args.output}", file=sys.stderr)
-        return EXIT_OK
+        return EXIT_INTERRUPTED if summary.get("end") == "interrupted" else EXIT_OK
     except ParameterError as e:
         err(prog, str(e))
         return EXIT_USAGE

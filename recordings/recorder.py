@@ -146,6 +146,7 @@ def record(session: Any, path: str | Path, run_id: str, *, metadata: dict[str, A
     messages still in flight), ``stop`` is set, or KeyboardInterrupt/SIGTERM."""
     rec = Recorder(path, run_id, metadata=metadata)
     stop = stop or threading.Event()
+    interrupted = False
     try:
         sub = session.declare_subscriber(rec.keys.all, lambda s: rec.on_sample(
             str(s.key_expr), s.payload.to_bytes(), time.time_ns()))
@@ -160,6 +161,10 @@ def record(session: Any, path: str | Path, run_id: str, *, metadata: dict[str, A
                 break
             rec.flush()
         del sub, token
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the file is still finished below
+        interrupted = True
     finally:
         summary = rec.close()
+    if interrupted:
+        summary["end"] = "interrupted"
     return summary

@@ -234,7 +234,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
                  runs_dir=Path(args.runs_dir), run_id=args.run_id, port=args.port,
                  router_config=args.zenoh_router_config,
                  client_config=args.zenoh_client_config, duration=args.duration,
-                 keep_going=args.keep_going, record=not args.no_record)
+                 keep_going=args.keep_going, record=not args.no_record, view=args.view)
     print(format_summary(res))
     return res.exit_code
 
@@ -347,7 +347,15 @@ def cmd_view(args: argparse.Namespace) -> int:
             r = convert(iter_records(args.file), rec)
         rec.flush()
         print(f"viewer: {r['messages']} messages logged")
-        if proc is not None:
+        if args.summary:
+            from bus.cli import write_summary
+
+            write_summary(args.summary, {"node": "viewer", **r})
+        if proc is not None and args.detach:
+            print(f"viewer left running (pid {proc.pid}); close its window to end it",
+                  flush=True)
+            proc = None
+        elif proc is not None:
             print("viewer running; Ctrl-C to close it", flush=True)
             proc.wait()
     finally:
@@ -478,6 +486,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="full Zenoh config for the plant (the router), e.g. TLS")
     sp.add_argument("--zenoh-client-config", metavar="FILE",
                     help="full Zenoh config for the controllers (clients)")
+    sp.add_argument("--view", choices=("spawn", "web", "save"),
+                    help="also show the run live in Rerun: the native viewer, the web viewer "
+                         "(127.0.0.1), or save RUN_FOLDER/run.rrd")
     sp.add_argument("--no-record", action="store_true",
                     help="do not start the recorder (default: RUN_FOLDER/run.mcap)")
     sp.add_argument("--keep-going", action="store_true",
@@ -519,6 +530,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--port", type=int, default=7447, help="--live: the plant's port")
     sp.add_argument("--zenoh-config", metavar="FILE", help="--live: full Zenoh config")
     sp.add_argument("--connect-timeout", type=float, default=10.0, help="--live: seconds")
+    sp.add_argument("--detach", action="store_true",
+                    help="with --spawn/--serve-web: leave the viewer running at the end")
+    sp.add_argument("--summary", help="write a summary JSON here")
 
     sp = add("modes", cmd_modes, "eigenvalues of the linearised pre-fault system")
     _add_scenario(sp)

@@ -101,6 +101,7 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
            port: int | None = None, router_config: str | None = None,
            client_config: str | None = None,
            duration: float | None = None, keep_going: bool = False, record: bool = True,
+           view: str | None = None,
            extra_nodes: list[tuple[str, list[str]]] | None = None,
            log: Any = None) -> LaunchResult:
     """Run one bus run to the end and return what happened."""
@@ -116,6 +117,8 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     plant_args = [*common, "--summary", str(run_dir / "plant.json")]
     if record:
         plant_args += ["--wait-for", "recorder"]
+    if view:
+        plant_args += ["--wait-for", "viewer"]
     if router_config:
         plant_args += ["--zenoh-config", router_config]
     client = [*common, "--zenoh-config", client_config] if client_config else common
@@ -137,6 +140,15 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
         nodes.append(Node("recorder", node_argv("recordings", *rec, "--summary",
                                                 str(run_dir / "recorder.json")),
                           run_dir / "recorder.log", run_dir / "recorder.json"))
+    if view:
+        mode = {"spawn": ["--spawn", "--detach"], "web": ["--serve-web", "--detach"],
+                "save": ["--save", str(run_dir / "run.rrd")]}[view]
+        v = ["view", "--live", run_id, "--port", str(port), *mode]
+        if client_config:
+            v += ["--zenoh-config", client_config]
+        nodes.append(Node("viewer", node_argv("swingloop.cli", *v, "--summary",
+                                              str(run_dir / "viewer.json")),
+                          run_dir / "viewer.log", run_dir / "viewer.json"))
     for name, argv in extra_nodes or []:
         nodes.append(Node(name, argv + ["--summary", str(run_dir / f"{name}.json")],
                           run_dir / f"{name}.log", run_dir / f"{name}.json"))
@@ -176,6 +188,8 @@ def _supervise(nodes: list[Node], keep_going: bool, log: Any) -> list[str]:
             return died
         for n in others:
             c = n.code
+            if c == 0:
+                continue  # a node that ended cleanly (it saw the plant's end of run)
             if c is not None and n.name not in died:
                 died.append(n.name)
                 log(f"launch: {n.name} died (exit code {c}):\n{n.log_tail()}")
@@ -246,8 +260,9 @@ def format_summary(r: LaunchResult) -> str:
                          f"dropped by the link model, {s['rejected_total']} rejected")
     rec = r.summaries.get("recorder")
     if rec:
-        lines.append(f"  recording: {rec['file']}: {rec['messages']} messages, "
-                     f"{rec['gaps']} sequence gaps, {rec['rejected']} rejected payloads kept "
-                     "apart")
+        lines.append(f"  recording: {rec.get('file')}: {rec.get('messages', '?')} messages, "
+                     f"{rec.get('gaps', '?')} sequence gaps, {rec.get('rejected', '?')} "
+                     f"rejected payloads kept apart" + (" (interrupted, file finished)" if
+                                                       rec.get("end") == "interrupted" else ""))
     lines.append(f"  files: {r.run_dir}" + (f", CSV {r.csv}" if r.csv else ""))
     return "\n".join(lines)

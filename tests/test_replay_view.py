@@ -118,3 +118,19 @@ def test_rrd_holds_expected_entities_and_rows(lockstep_mcap, tmp_path, run_cli):
     v = subprocess.run([str(rerun_bin()), "rrd", "verify", str(out)], capture_output=True,
                        text=True, timeout=120)
     assert v.returncode == 0, v.stdout + v.stderr
+
+
+def test_live_viewer_keeps_up_and_saves_every_row(tmp_path):
+    """launch --view save: the live viewer subscribes on the bus, batches, writes an .rrd."""
+    import rerun as rr
+
+    mcap = _launch(tmp_path, "paper_smes", "--clock", "lockstep", "--duration", "1.0",
+                   "--view", "save")
+    rrd = mcap.with_name("run.rrd")
+    rows: Counter = Counter()
+    for chunk in rr.chunk.RrdReader(str(rrd)).stream():
+        rows[chunk.entity_path] += chunk.num_rows
+    assert rows["/swing/delta_true"] == rows["/line/P_A"] == 1001
+    assert rows["/control/u_P"] == 1001
+    summary = json.loads(mcap.with_name("viewer.json").read_text())
+    assert summary["messages"] == sum(1 for _ in iter_records(mcap))
