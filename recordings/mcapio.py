@@ -86,6 +86,58 @@ def iter_records(path: str | Path, *, sort: bool = False) -> Iterator[Recorded]:
                            bytes(schema.data) if schema else None)
 
 
+def iter_raw(path: str | Path) -> Iterator[tuple[str, int, bytes]]:
+    """(topic, log_time, data) of every message in file order: a fast path for conversion.
+
+    Walks the chunks itself (zstd or lz4 or none) and slices message records out with
+    ``struct``, instead of building a record object per message as ``make_reader`` does
+    (about 13 us a message). Falls back to :func:`iter_records` for unchunked files.
+    """
+    import struct
+
+    from mcap.records import Channel, Chunk
+    from mcap.stream_reader import StreamReader
+
+    head = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
+    topics: dict[int, str] = {}
+    saw_chunk = False
+    with open(path, "rb") as f:
+        for rec in StreamReader(f, emit_chunks=True).records:
+            if isinstance(rec, Channel):
+                topics[rec.id] = rec.topic
+            elif isinstance(rec, Chunk):
+                saw_chunk = True
+                buf = _decompress(rec)
+                pos, end = 0, len(buf)
+                while pos < end:
+                    op = buf[pos]
+                    length = int.from_bytes(buf[pos + 1:pos + 9], "little")
+                    if op == 0x05:
+                        _, _, cid, _, log_time, _ = head.unpack_from(buf, pos)
+                        yield topics[cid], log_time, buf[pos + 31:pos + 9 + length]
+                    elif op == 0x04:  # a channel inside the chunk
+                        cid = int.from_bytes(buf[pos + 9:pos + 11], "little")
+                        tlen = int.from_bytes(buf[pos + 13:pos + 17], "little")
+                        topics[cid] = buf[pos + 17:pos + 17 + tlen].decode()
+                    pos += 9 + length
+    if not saw_chunk:
+        for r in iter_records(path):
+            yield r.topic, r.log_time, r.data
+
+
+def _decompress(chunk: Any) -> bytes:
+    if chunk.compression == "zstd":
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(chunk.data,
+                                                       max_output_size=chunk.uncompressed_size)
+    if chunk.compression == "lz4":
+        import lz4.frame
+
+        return lz4.frame.decompress(chunk.data)
+    return bytes(chunk.data)
+
+
 def read_metadata(path: str | Path) -> dict[str, dict[str, Any]]:
     """{record name: {key: JSON-decoded value}} of a finished MCAP file."""
     from mcap.reader import make_reader

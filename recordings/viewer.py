@@ -9,7 +9,8 @@ becomes rows of a few scalar entities, batched and sent with ``send_columns`` (p
 - ``/line/P_A``, ``/line/P_B``, ``/line/V_M`` (pu)
 - ``/control/u_P``, ``/control/u_Q`` (SMES), ``/control/u_sssc`` (pu)
 - ``/latency/<dev>_ms``: measurement stamp to command receipt, ms
-- ``/phase/<dev>``: the (delta, omega) phase plane of the controller's estimate (Fig 14)
+- ``/phase/<dev>``: the (delta, omega) phase plane of the controller's estimate (Fig 14),
+  a static strip (x = delta in deg, y = 20 omega in rad/s, drawn upwards) re-sent whole
 
 Viewers are always started by us with ``--bind 127.0.0.1`` and analytics off.
 """
@@ -32,7 +33,7 @@ from bus.messages import (
     SsscCommand,
     decode,
 )
-from recordings.mcapio import Recorded, message_type
+from recordings.mcapio import message_type
 
 TIMELINE = "sim_time"
 BATCH_S = 0.05  # live mode: send what accumulated every 50 ms of wall time
@@ -129,7 +130,7 @@ class Converter:
             if pts:
                 # the whole trajectory so far as one strip (Fig 14); y up is omega
                 rr.log(f"/phase/{dev}", rr.LineStrips2D([[(d, -w * 20.0) for d, w in pts]]),
-                       recording=rec)
+                       static=True, recording=rec)
         return n
 
 
@@ -145,13 +146,14 @@ def open_recording(run_id: str | None = None, *, save: str | None = None,
     return rec
 
 
-def convert(records: Iterable[Recorded], rec: Any, *, batch: int = 20000,
+def convert(records: Iterable[tuple[str, int, bytes]], rec: Any, *, batch: int = 20000,
             omega_s: float = 2 * math.pi * 50.0) -> dict[str, Any]:
-    """Replay recorded messages into ``rec`` (as fast as possible); returns counts."""
+    """(topic, log_time, data) messages (``mcapio.iter_raw``) into ``rec``, as fast as
+    possible; returns counts."""
     conv = Converter(omega_s)
     n = rows = 0
-    for r in records:
-        conv.feed(r.topic, r.data, r.log_time)
+    for topic, log_time, data in records:
+        conv.feed(topic, data, log_time)
         n += 1
         if n % batch == 0:
             rows += conv.flush(rec)

@@ -302,14 +302,14 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _convert(path: Path, out: str) -> int:
-    from recordings.mcapio import iter_records
+    from recordings.mcapio import iter_raw
     from recordings.replay import recorded_scenario
     from recordings.viewer import convert, open_recording
 
     scn, run = recorded_scenario(path)
     t0 = time.perf_counter()
     rec = open_recording(run, save=out)
-    r = convert(iter_records(path), rec, omega_s=scn.machine.omega_s)
+    r = convert(iter_raw(path), rec, omega_s=scn.machine.omega_s)
     rec.flush()
     wall = time.perf_counter() - t0
     print(f"{out}: {r['rows']} rows from {r['messages']} messages in {wall:.2f} s")
@@ -342,9 +342,9 @@ def cmd_view(args: argparse.Namespace) -> int:
                               retry_for=args.connect_timeout) as s:
                 r = live(s, args.live, rec, stop=threading.Event())
         else:
-            from recordings.mcapio import iter_records
+            from recordings.mcapio import iter_raw
 
-            r = convert(iter_records(args.file), rec)
+            r = convert(iter_raw(args.file), rec)
         rec.flush()
         print(f"viewer: {r['messages']} messages logged")
         if args.summary:

@@ -134,3 +134,30 @@ def test_live_viewer_keeps_up_and_saves_every_row(tmp_path):
     assert rows["/control/u_P"] == 1001
     summary = json.loads(mcap.with_name("viewer.json").read_text())
     assert summary["messages"] == sum(1 for _ in iter_records(mcap))
+
+
+def _vulkan() -> bool:
+    return any(Path("/usr/share/vulkan/icd.d").glob("lvp_icd*.json"))
+
+
+@pytest.mark.skipif(not _vulkan(), reason="no Vulkan driver (apt-get install "
+                    "mesa-vulkan-drivers; .ci/run installs it)")
+def test_headless_viewer_screenshot_is_not_blank(lockstep_mcap, tmp_path, run_cli):
+    import numpy as np
+    from matplotlib.image import imread
+
+    from recordings.screenshot import screenshot
+
+    rrd = tmp_path / "run.rrd"
+    run_cli("view", str(lockstep_mcap), "--save", str(rrd), check=True)
+    png = screenshot(rrd, tmp_path / "shot.png")
+    img = imread(png)[..., :3]
+    assert img.shape[0] >= 800 and img.shape[1] >= 1500
+    # the plots draw coloured lines on a dark background: many distinct colours, and the
+    # six panels are not uniform
+    colours = np.unique((img.reshape(-1, 3) * 255).astype(np.uint8), axis=0)
+    assert len(colours) > 200
+    h, w = img.shape[:2]
+    panels = [img[int(h * a):int(h * b), int(w * c):int(w * d)]
+              for a, b in ((0.06, 0.26), (0.30, 0.50)) for c, d in ((0.02, 0.48), (0.52, 0.98))]
+    assert all(p.std() > 0.02 for p in panels)
