@@ -161,19 +161,28 @@ def convert(records: Iterable[tuple[str, int, bytes]], rec: Any, *, batch: int =
     return {"messages": n, "rows": rows, "skipped": conv.skipped, "by_type": dict(conv.counts)}
 
 
-def start_viewer(*, web: bool, port: int | None = None) -> tuple[subprocess.Popen[bytes], str]:
-    """Start the viewer binary bound to 127.0.0.1; returns (process, gRPC URL to log to)."""
+def start_viewer(*, web: bool, port: int | None = None
+                 ) -> tuple[subprocess.Popen[bytes], str, str | None]:
+    """Start the viewer binary bound to 127.0.0.1.
+
+    Returns (process, gRPC URL to log to, web page URL or None).
+    """
+    from urllib.parse import quote
+
     from bus.session import free_port
     from recordings.rerun_env import analytics_off, rerun_bin
 
     analytics_off()
     port = port or free_port()
     argv = [str(rerun_bin()), "--bind", "127.0.0.1", "--port", str(port)]
-    if web:
-        argv += ["--serve-web", "--web-viewer-port", str(free_port())]
-    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, start_new_session=True)
+    page = None
     url = f"rerun+http://127.0.0.1:{port}/proxy"
-    return proc, url
+    if web:
+        web_port = free_port()
+        argv += ["--serve-web", "--web-viewer-port", str(web_port)]
+        page = f"http://127.0.0.1:{web_port}/?url={quote(url, safe='')}"
+    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, start_new_session=True)
+    return proc, url, page
 
 
 def live(session: Any, run_id: str, rec: Any, *, stop: Any, batch_s: float = BATCH_S) -> dict:

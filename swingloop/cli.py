@@ -317,8 +317,10 @@ def _convert(path: Path, out: str) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
+    from bus.cli import install_signal_handlers
     from recordings.viewer import convert, live, open_recording, start_viewer
 
+    install_signal_handlers()  # SIGTERM runs the finally below: the viewer is stopped too
     modes = sum(bool(x) for x in (args.save, args.spawn, args.serve_web))
     if modes != 1:
         raise ParameterError("choose one of --save FILE.rrd, --spawn, --serve-web")
@@ -328,9 +330,8 @@ def cmd_view(args: argparse.Namespace) -> int:
         return _convert(Path(args.file), args.save)
     proc = url = None
     if not args.save:
-        proc, url = start_viewer(web=args.serve_web)
-        print(f"viewer: {url}" + (" (web viewer: see its log line for the http:// address)"
-                                  if args.serve_web else ""), flush=True)
+        proc, url, page = start_viewer(web=args.serve_web)
+        print(f"viewer: logging to {url}" + (f"; open {page}" if page else ""), flush=True)
     try:
         rec = open_recording(args.live, save=args.save, connect=url)
         if args.live:
