@@ -68,6 +68,7 @@ class ControllerNode:
         self.last_seq = -1
         self.last_answer: bytes | None = None
         self.cmd_seq = 0
+        self.event_seq = 0
         self.pub = publisher(session, self.keys.command(device))
         self.pub_event = publisher(session, self.keys.events, realtime=False)
         # With nothing to wait for (lockstep, or no injected delay) a measurement is handled
@@ -109,20 +110,32 @@ class ControllerNode:
             self.inbox.put(("wake", b"", 0))
 
     def _event(self, kind: str, detail: str) -> None:
-        self.pub_event.put(encode(make(Event, seq=self.stats.sent, t=0.0, source=self.device,
+        self.pub_event.put(encode(make(Event, seq=self.event_seq, t=0.0, source=self.device,
                                        kind=kind, detail=detail[:500])))
+        self.event_seq += 1
+
+    def reject(self, where: str, reason: str, detail: str) -> None:
+        """Count a rejected payload; report it on events (the first 100 of each kind, then
+        every 1000th: the counters stay exact, the event stream stays small)."""
+        key = f"{where}:{reason}"
+        self.stats.rejected[key] += 1
+        n = self.stats.rejected[key]
+        if n <= 100 or n % 1000 == 0:
+            self._event("rejected", f"{self.device}: {where} #{n}: {detail}")
 
     def handle(self, payload: bytes) -> tuple[bytes, float] | None:
         """One measurement -> (command payload, wall delay in s), or None (nothing to send)."""
         try:
             m = decode(Measurement, payload)
         except MessageError as e:
-            self.stats.rejected[e.reason] += 1
-            self._event("rejected", f"{self.device}: measurement: {e}")
+            self.reject("measurement", e.reason, str(e))
             return None
-        if m.seq <= self.last_seq:
+        if m.seq < self.last_seq:
+            self.reject("measurement", "stale", f"seq {m.seq} after {self.last_seq}")
+            return None
+        if m.seq == self.last_seq:
             self.stats.duplicates += 1
-            if m.seq == self.last_seq and self.clock == "lockstep" and self.last_answer:
+            if self.clock == "lockstep" and self.last_answer:
                 return self.last_answer, 0.0  # the plant re-asked: answer again, identically
             return None
         if self.last_seq >= 0 and m.seq > self.last_seq + 1:
@@ -157,8 +170,10 @@ class ControllerNode:
     def _on_event(self, payload: bytes) -> None:
         try:
             ev = decode(Event, payload)
-        except MessageError:
-            return  # someone else's garbage on events is not ours to count
+        except MessageError as e:
+            with self._lock:
+                self.stats.rejected[f"events:{e.reason}"] += 1  # counted, not re-reported
+            return
         if ev.source == "plant" and ev.kind == "end":
             self.end_reason = f"plant ended the run ({ev.detail})"
             self.stop.set()

@@ -150,22 +150,28 @@ class PlantNode:
         self.event_seq += 1
         self.pub_event.put(encode(msg))
 
+    def reject(self, device: str, reason: str, detail: str) -> None:
+        """Count a rejected command; report it on events (the first 100 of each kind, then
+        every 1000th: the counters stay exact, the event stream stays small)."""
+        key = f"{device}:{reason}"
+        self.stats.rejected[key] += 1
+        n = self.stats.rejected[key]
+        if n <= 100 or n % 1000 == 0:
+            self.event("rejected", f"{device}/command #{n}: {detail}")
+
     def ingest(self, device: str, payload: bytes, recv_ns: int) -> Command | None:
         """Decode one command; a bad one is counted and reported, never raised."""
         try:
             cmd = decode(COMMAND_TYPES[device], payload)
         except MessageError as e:
-            self.stats.rejected[f"{device}:{e.reason}"] += 1
-            self.event("rejected", f"{device}/command: {e}")
+            self.reject(device, e.reason, str(e))
             return None
         if device not in self.devices:
-            self.stats.rejected[f"{device}:unexpected_device"] += 1
-            self.event("rejected", f"{device}/command: no {device} in this scenario")
+            self.reject(device, "unexpected_device", f"no {device} in this scenario")
             return None
         if cmd.answers >= self.meas_seq:
-            self.stats.rejected[f"{device}:future"] += 1
-            self.event("rejected", f"{device}/command answers measurement {cmd.answers}, "
-                       f"not yet published")
+            self.reject(device, "future", f"answers measurement {cmd.answers}, not yet "
+                        f"published")
             return None
         self.stats.received[device] += 1
         if cmd.delivered:
@@ -254,7 +260,11 @@ class PlantNode:
             cmd = self.ingest(dev, payload, recv_ns)
             if cmd is None:
                 continue
-            if cmd.answers != seq or dev not in pending:
+            if cmd.answers < seq:
+                self.reject(dev, "stale", f"answers measurement {cmd.answers} while "
+                            f"measurement {seq} is awaited")
+                continue
+            if dev not in pending:
                 self.stats.duplicates[dev] += 1
                 continue
             pending.discard(dev)

@@ -61,6 +61,7 @@ class Recorder:
         self.closed = False
         self.t_first: int | None = None
         self.t_last: int | None = None
+        self.last_arrival = time.monotonic()
         meta = {"run_id": run_id, "command_line": sys.argv, "versions": versions(),
                 **(metadata or {})}
         self._w.add_metadata(META_RUN, {k: json.dumps(v) for k, v in meta.items()})
@@ -76,6 +77,7 @@ class Recorder:
         return cid
 
     def on_sample(self, topic: str, payload: bytes, recv_ns: int) -> None:
+        self.last_arrival = time.monotonic()
         cls = message_type(topic)
         st = self.stats.setdefault(topic, ChannelStats())
         msg = None
@@ -140,10 +142,11 @@ class Recorder:
 
 
 def record(session: Any, path: str | Path, run_id: str, *, metadata: dict[str, Any] | None,
-           flush_every: float = 0.2, grace: float = 0.3, stop: threading.Event | None = None,
-           on_ready: Any = None) -> dict[str, Any]:
-    """Record ``swingloop/<run_id>/**`` until the plant ends the run (plus ``grace`` s for
-    messages still in flight), ``stop`` is set, or KeyboardInterrupt/SIGTERM."""
+           flush_every: float = 0.2, grace: float = 0.3, max_drain: float = 20.0,
+           stop: threading.Event | None = None, on_ready: Any = None) -> dict[str, Any]:
+    """Record ``swingloop/<run_id>/**`` until the plant ends the run (then until the bus has
+    been quiet for ``grace`` s, at most ``max_drain`` s), ``stop`` is set, or
+    KeyboardInterrupt/SIGTERM."""
     rec = Recorder(path, run_id, metadata=metadata)
     stop = stop or threading.Event()
     interrupted = False
@@ -151,16 +154,34 @@ def record(session: Any, path: str | Path, run_id: str, *, metadata: dict[str, A
         sub = session.declare_subscriber(rec.keys.all, lambda s: rec.on_sample(
             str(s.key_expr), s.payload.to_bytes(), time.time_ns()))
         token = session.liveliness().declare_token(rec.keys.alive("recorder"))
+        seen = threading.Event()
+
+        def on_plant(sample: Any) -> None:  # a plant that vanishes (killed) ends the run
+            import zenoh
+
+            if sample.kind == zenoh.SampleKind.PUT:
+                seen.set()
+            elif seen.is_set():
+                rec.end_detail = "plant gone (liveliness lost)"
+                rec.ended.set()
+
+        live = session.liveliness().declare_subscriber(rec.keys.alive("plant"), on_plant,
+                                                       history=True)
         if on_ready:
             on_ready(rec)
         while not stop.is_set():
             if rec.ended.wait(flush_every):
-                deadline = time.monotonic() + grace
-                while time.monotonic() < deadline and not stop.is_set():
-                    stop.wait(min(flush_every, max(0.0, deadline - time.monotonic())))
+                # drain: keep going until nothing has arrived for `grace` s (bounded)
+                hard = time.monotonic() + max_drain
+                while not stop.is_set() and time.monotonic() < hard:
+                    quiet = time.monotonic() - rec.last_arrival
+                    if quiet >= grace:
+                        break
+                    stop.wait(min(flush_every, grace - quiet))
+                    rec.flush()
                 break
             rec.flush()
-        del sub, token
+        del sub, token, live
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the file is still finished below
         interrupted = True
     finally:

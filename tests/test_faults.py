@@ -1,0 +1,267 @@
+"""Reliability: malformed payloads on every subscribed key, and process faults."""
+
+from __future__ import annotations
+
+import json
+import signal
+import warnings
+from collections import Counter
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from bus.keys import Keys
+from bus.messages import (
+    Event,
+    Measurement,
+    MessageError,
+    SmesCommand,
+    decode,
+    encode,
+    make,
+)
+from recordings.mcapio import iter_records
+from swingloop.scenario import resolve
+from tests.busutil import Run, bus_client, first, running, subscribe
+
+N_PER_KEY = 10_000
+
+
+def _valid_measurement(seq: int) -> bytes:
+    return encode(make(Measurement, seq=seq, t=0.0, P_A=0.5, P_B=-0.5, Q_A=0.1, Q_B=-0.1,
+                       I_A=0.6, I_B=0.6, V_M=1.0, u_P=0.0, u_Q=0.0, u_sssc=0.0))
+
+
+def _valid_command(answers: int) -> bytes:
+    return encode(make(SmesCommand, seq=0, t=0.0, answers=answers, t_meas=0.0,
+                       meas_wall_ns=1, t_apply=0.0, u_P=0.0, u_Q=0.0))
+
+
+def _valid_event() -> bytes:
+    return encode(make(Event, seq=0, t=0.0, source="fuzz", kind="x"))
+
+
+def _mutations(valid: bytes) -> st.SearchStrategy[bytes]:
+    """Ways to break a valid payload: every one must be rejected."""
+    obj = json.loads(valid)
+    fields = sorted(obj)
+    junk = st.one_of(st.text(max_size=8), st.lists(st.integers(), max_size=3), st.booleans(),
+                     st.none(), st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))
+
+    def with_field(name: str, value: object) -> bytes:
+        return json.dumps({**obj, name: value}).encode()
+
+    return st.one_of(
+        st.binary(max_size=300),  # random bytes
+        st.integers(1, len(valid) - 1).map(lambda n: valid[:n]),  # truncated JSON
+        st.tuples(st.sampled_from(fields), junk).map(lambda kv: with_field(*kv)),  # types
+        st.sampled_from([f for f in fields if isinstance(obj[f], float)]).flatmap(
+            lambda f: st.sampled_from([b"NaN", b"Infinity", b"-Infinity", b"1e999", b"null"])
+            .map(lambda tok: valid.replace(f'"{f}":{json.dumps(obj[f])}'.encode(),
+                                           f'"{f}":'.encode() + tok, 1))),  # non-finite
+        st.integers(2**64, 2**80).map(lambda big: with_field("seq", big)),  # huge numbers
+        st.integers(2, 99).map(lambda v: with_field("v", v)),  # wrong schema version
+        st.text(min_size=1, max_size=8).filter(lambda k: k not in obj).map(
+            lambda k: json.dumps({**obj, k: 1}).encode()),  # unknown fields
+    )
+
+
+ONE_MB = [b"{" + bytes([32 + i]) * (1 << 20) + b"}" for i in range(5)]  # 1 MB payloads
+
+
+def _rejected(cls: type, payload: bytes) -> bool:
+    try:
+        decode(cls, payload)
+    except MessageError:
+        return True
+    return False
+
+
+def _generate(strategy: st.SearchStrategy[bytes], cls: type) -> list[bytes]:
+    """N_PER_KEY payloads that ``cls`` rejects: five 1 MB ones, the rest from hypothesis."""
+    got: list[bytes] = list(ONE_MB)
+    assert all(_rejected(cls, b) for b in got)
+
+    @settings(max_examples=400, database=None, derandomize=True, deadline=None,
+              suppress_health_check=list(HealthCheck))
+    @given(st.lists(strategy, min_size=50, max_size=50))
+    def collect(batch: list[bytes]) -> None:
+        for b in batch:
+            if len(got) < N_PER_KEY and _rejected(cls, b):
+                got.append(b)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        collect()
+    while len(got) < N_PER_KEY:  # top up deterministically if hypothesis stopped early
+        got.append(b"\x00" + len(got).to_bytes(4, "little"))
+    return got
+
+
+@pytest.fixture(scope="module")
+def fuzz_payloads() -> dict[str, list[bytes]]:
+    """10,000 generated bad payloads per subscribed key (generated once, deterministic)."""
+    out: dict[str, list[bytes]] = {}
+    specs = {"measurement": (_mutations(_valid_measurement(5)), Measurement),
+             "command": (_mutations(_valid_command(0)), SmesCommand),
+             "events": (_mutations(_valid_event()), Event)}
+    for name, (strategy, cls) in specs.items():
+        out[name] = _generate(strategy, cls)
+    # two stale-but-well-formed kinds, rejected by the nodes (not by the schema)
+    out["stale_measurement"] = [_valid_measurement(0)] * 50
+    out["stale_command"] = [_valid_command(0)] * 50
+    out["future_command"] = [_valid_command(10**9)] * 50
+    return out
+
+
+def test_every_fuzz_payload_is_invalid(fuzz_payloads):
+    kinds = Counter()
+    for b in fuzz_payloads["measurement"]:
+        try:
+            decode(Measurement, b)
+        except MessageError as e:
+            kinds[e.reason] += 1
+    assert sum(kinds.values()) == N_PER_KEY
+    assert {"json", "schema", "version", "too_large"} <= kinds.keys()
+    print("rejection reasons for measurements:", dict(kinds))
+
+
+def test_fuzzing_every_key_during_lockstep(tmp_path, fuzz_payloads, run_cli):
+    """No node crashes, every payload is rejected and counted, the trajectory is the clean
+    one, the recording holds the clean messages and the reject counters."""
+    scn = resolve("paper_smes").replace(sim__duration=4.0)
+    run = Run(tmp_path, scn, clock="lockstep", plant_args=("--wait-for", "recorder"))
+    keys = Keys("t")
+    with running(run):
+        run._start("recorder", ["-m", "recordings", "record", "--run", "t", "-o",
+                                str(tmp_path / "r.mcap"), "--port", str(run.port),
+                                "--summary", str(tmp_path / "recorder.json")])
+        with bus_client(run.port) as s:
+            q = subscribe(s, keys.measurement)
+            first(q, lambda b: not _rejected(Measurement, b)
+                  and decode(Measurement, b).seq >= 10)
+            p_meas = s.declare_publisher(keys.measurement)
+            p_cmd = s.declare_publisher(keys.command("smes"))
+            p_ev = s.declare_publisher(keys.events)
+            for b in fuzz_payloads["measurement"] + fuzz_payloads["stale_measurement"]:
+                p_meas.put(b)
+            for b in (fuzz_payloads["command"] + fuzz_payloads["stale_command"]
+                      + fuzz_payloads["future_command"]):
+                p_cmd.put(b)
+            for b in fuzz_payloads["events"]:
+                p_ev.put(b)
+            assert run.wait("plant", timeout=300) == 0
+            assert run.wait("smes", timeout=60) == 0
+            assert run.wait("recorder", timeout=60) == 0
+    plant, smes = run.summary("plant"), run.summary("smes")
+    rec = json.loads((tmp_path / "recorder.json").read_text())
+    n_cmd = N_PER_KEY + 100
+    assert plant["completed"] and plant["rejected_total"] == n_cmd
+    assert plant["rejected"]["smes:stale"] == 50 and plant["rejected"]["smes:future"] == 50
+    n_meas = N_PER_KEY + 50
+    meas_rej = sum(v for k, v in smes["rejected"].items() if k.startswith("measurement:"))
+    ev_rej = sum(v for k, v in smes["rejected"].items() if k.startswith("events:"))
+    assert meas_rej == n_meas and smes["rejected"]["measurement:stale"] == 50
+    assert ev_rej == N_PER_KEY
+    # the recorder saw every payload: the bad ones are on #rejected channels
+    chans = rec["channels"]
+    assert sum(sum(c["rejected"].values()) for c in chans.values()) == 3 * N_PER_KEY
+    print("plant rejected:", plant["rejected"])
+    print("controller rejected:", smes["rejected"])
+    # identical to a clean in-process run
+    clean = tmp_path / "clean.csv"
+    run_cli("simulate", str(run.scen), "--csv", str(clean), check=True)
+    assert (tmp_path / "plant.csv").read_text() == clean.read_text()
+    # the recording's clean channels validate and count what was published
+    counts = Counter(r.topic.split("/", 2)[2] for r in iter_records(tmp_path / "r.mcap"))
+    assert counts["plant/state"] == plant["states_published"]
+    assert counts["plant/measurement"] == plant["measurements_published"] + 50  # + stale
+    assert counts["plant/measurement#rejected"] == N_PER_KEY
+
+
+def test_controller_restart_resumes_control(tmp_path):
+    """Realtime: SIGKILL the controller at the fault, watchdog engages, a new controller
+    takes over, the plant reports the resumption and the recording shows the gap."""
+    scn = resolve("paper_smes").replace(sim__duration=4.0)
+    run = Run(tmp_path, scn, clock="realtime", plant_args=("--wait-for", "recorder"))
+    keys = Keys("t")
+    with running(run):
+        run._start("recorder", ["-m", "recordings", "record", "--run", "t", "-o",
+                                str(tmp_path / "r.mcap"), "--port", str(run.port),
+                                "--summary", str(tmp_path / "recorder.json")])
+        with bus_client(run.port) as s:
+            ev = subscribe(s, keys.events)
+
+            def kind(k: str):
+                return lambda b: not _rejected(Event, b) and decode(Event, b).kind == k
+
+            first(ev, kind("fault_on"))
+            run.kill("smes", signal.SIGKILL)
+            wd = decode(Event, first(ev, kind("watchdog")))
+            run.start_controller("smes", tag="2")
+            res = decode(Event, first(ev, kind("resumed")))
+            assert run.wait("plant", timeout=120) == 0
+            assert run.wait("smes2", timeout=60) == 0
+            assert run.wait("recorder", timeout=60) == 0
+    p = run.summary("plant")
+    assert p["completed"] and p["watchdog"] == {"smes": 1}
+    t_wd = wd.value
+    print(f"watchdog at t = {t_wd:.3f} s, resumed: {res.detail}")
+    assert 0.5 <= t_wd <= 0.5 + scn.bus.watchdog + 0.2
+    cmds = [r for r in iter_records(tmp_path / "r.mcap") if r.topic == keys.command("smes")]
+    t = [decode(SmesCommand, r.data).t_meas for r in cmds]
+    gaps = [b - a for a, b in zip(t, t[1:], strict=False) if b > a]
+    assert max(gaps) > scn.bus.watchdog  # the outage is in the recording
+    assert t[-1] > 3.9  # and control came back
+
+
+def test_killed_plant_stops_everyone_and_launch_names_it(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from bus.session import free_port
+    from tests.busutil import ROOT
+
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "swingloop.cli", "launch", "paper_smes",
+                             "--duration", "30", "--port", str(port), "--runs-dir",
+                             str(tmp_path / "runs")],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        with bus_client(port) as s:
+            q = subscribe(s, "swingloop/*/plant/measurement")
+            first(q, lambda b: decode(Measurement, b).t >= 1.0, timeout=60)
+        (run_dir,) = list((tmp_path / "runs").iterdir())
+        plant_pid = _pid_of(run_dir)
+        assert plant_pid
+        os.kill(plant_pid, signal.SIGKILL)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1
+    assert "died: plant" in out
+    ctl = json.loads((run_dir / "smes.json").read_text())
+    assert ctl["end"].startswith("plant gone")
+    rec = json.loads((run_dir / "recorder.json").read_text())
+    assert rec["end"].startswith("plant gone")
+    assert sum(1 for _ in iter_records(run_dir / "run.mcap")) == rec["messages"] > 500
+
+
+def _pid_of(run_dir: Path) -> int | None:
+    """The plant's pid, from /proc (its command line names this run folder)."""
+    import os
+
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            cmd = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"plant_node" in cmd and any(str(run_dir).encode() in c for c in cmd):
+            return int(pid)
+    return None
