@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -33,3 +34,28 @@ def write_summary(path: str | None, summary: dict[str, Any]) -> None:
 
 def err(prog: str, msg: str) -> None:
     print(f"{prog}: error: {msg}", file=sys.stderr, flush=True)
+
+
+def check_speed(speed: float) -> None:
+    from bus.errors import ParameterError
+
+    if not (0 < speed < 1e6):
+        raise ParameterError(f"--speed {speed!r} must be in (0, 1e6)")
+
+
+def guarded(prog: str, body: Callable[[], int]) -> int:
+    """Run a node's main body with SIGTERM handled and errors mapped to exit codes:
+    bad arguments or scenario 2, bus or run failure 1, interrupted 130."""
+    from bus.errors import ParameterError, SwingloopError
+
+    install_signal_handlers()
+    try:
+        return body()
+    except ParameterError as e:
+        err(prog, str(e))
+        return EXIT_USAGE
+    except SwingloopError as e:
+        err(prog, str(e))
+        return EXIT_FAIL
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED

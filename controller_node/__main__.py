@@ -5,16 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from bus.cli import (
-    EXIT_FAIL,
-    EXIT_INTERRUPTED,
-    EXIT_OK,
-    EXIT_USAGE,
-    err,
-    install_signal_handlers,
-    write_summary,
-)
-from bus.errors import ParameterError, SwingloopError
+from bus.cli import EXIT_INTERRUPTED, EXIT_OK, check_speed, guarded, write_summary
+from bus.errors import ParameterError
 from bus.scenario import load_scenario
 from bus.session import add_zenoh_args, session_from_args
 
@@ -45,42 +37,33 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    install_signal_handlers()
-    prog = f"controller_node {args.device}"
-    try:
-        if not (args.speed > 0 and args.speed < 1e6):
-            raise ParameterError(f"--speed {args.speed!r} must be in (0, 1e6)")
-        scn = load_scenario(args.scenario)
-        over = {k: v for k, v in (("control__estimator", args.estimator),
-                                  ("link__delay", args.latency), ("link__jitter", args.jitter),
-                                  ("link__jitter_dist", args.jitter_dist),
-                                  ("link__drop", args.drop), ("link__seed", args.seed))
-                if v is not None}
-        scn = scn.replace(**over) if over else scn
-        with session_from_args(args, "client") as session:
-            from controller_node.node import ControllerNode
+    return guarded(f"controller_node {args.device}", lambda: _run(args))
 
-            try:
-                node = ControllerNode(session, scn, args.device, args.run_id, clock=args.clock,
-                                      speed=args.speed)
-            except ValueError as e:
-                raise ParameterError(str(e)) from None
-            try:
-                summary = node.run()
-            except KeyboardInterrupt:
-                summary = {**node.summary(), "end": "interrupted"}
-                write_summary(args.summary, summary)
-                return EXIT_INTERRUPTED
-            write_summary(args.summary, summary)
-        return EXIT_OK
-    except ParameterError as e:
-        err(prog, str(e))
-        return EXIT_USAGE
-    except SwingloopError as e:
-        err(prog, str(e))
-        return EXIT_FAIL
-    except KeyboardInterrupt:
-        return EXIT_INTERRUPTED
+
+def _run(args: argparse.Namespace) -> int:
+    check_speed(args.speed)
+    scn = load_scenario(args.scenario)
+    over = {k: v for k, v in (("control__estimator", args.estimator),
+                              ("link__delay", args.latency), ("link__jitter", args.jitter),
+                              ("link__jitter_dist", args.jitter_dist),
+                              ("link__drop", args.drop), ("link__seed", args.seed))
+            if v is not None}
+    scn = scn.replace(**over) if over else scn
+    with session_from_args(args, "client") as session:
+        from controller_node.node import ControllerNode
+
+        try:
+            node = ControllerNode(session, scn, args.device, args.run_id, clock=args.clock,
+                                  speed=args.speed)
+        except ValueError as e:
+            raise ParameterError(str(e)) from None
+        try:
+            summary = node.run()
+        except KeyboardInterrupt:
+            write_summary(args.summary, {**node.summary(), "end": "interrupted"})
+            return EXIT_INTERRUPTED
+        write_summary(args.summary, summary)
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -10,12 +10,11 @@ from bus.cli import (
     EXIT_FAIL,
     EXIT_INTERRUPTED,
     EXIT_OK,
-    EXIT_USAGE,
+    check_speed,
     err,
-    install_signal_handlers,
+    guarded,
     write_summary,
 )
-from bus.errors import ParameterError, SwingloopError
 from bus.keys import new_run_id
 from bus.scenario import load_scenario
 from bus.session import add_zenoh_args, session_from_args
@@ -48,44 +47,35 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    install_signal_handlers()
-    prog = "plant_node"
-    try:
-        if not (args.speed > 0 and args.speed < 1e6):
-            raise ParameterError(f"--speed {args.speed!r} must be in (0, 1e6)")
-        scn = load_scenario(args.scenario)
-        run_id = args.run_id or new_run_id()
-        with contextlib.ExitStack() as stack:
-            csv = stack.enter_context(open(args.csv, "w", encoding="utf-8")) if args.csv else None
-            session = stack.enter_context(session_from_args(args, "router"))
-            from plant_node.node import PlantNode
+    return guarded("plant_node", lambda: _run(args))
 
-            node = PlantNode(session, scn, run_id, clock=args.clock, speed=args.speed, csv=csv,
-                             wait_for=tuple(args.wait_for),
-                             log=lambda m: print(m, file=sys.stderr, flush=True))
-            print(f"plant: run {run_id}, {args.clock}, waiting for "
-                  f"{', '.join(node.devices) or 'no controller'}", file=sys.stderr, flush=True)
-            try:
-                summary = node.run(args.duration)
-            except KeyboardInterrupt:
-                summary = node.summary(0.0, "interrupted")
-                summary["interrupted"] = True
-                write_summary(args.summary, summary)
-                node.event("end", "interrupted")
-                return EXIT_INTERRUPTED
+
+def _run(args: argparse.Namespace) -> int:
+    check_speed(args.speed)
+    scn = load_scenario(args.scenario)
+    run_id = args.run_id or new_run_id()
+    with contextlib.ExitStack() as stack:
+        csv = stack.enter_context(open(args.csv, "w", encoding="utf-8")) if args.csv else None
+        session = stack.enter_context(session_from_args(args, "router"))
+        from plant_node.node import PlantNode
+
+        node = PlantNode(session, scn, run_id, clock=args.clock, speed=args.speed, csv=csv,
+                         wait_for=tuple(args.wait_for),
+                         log=lambda m: print(m, file=sys.stderr, flush=True))
+        print(f"plant: run {run_id}, {args.clock}, waiting for "
+              f"{', '.join(node.wait_for) or 'no other node'}", file=sys.stderr, flush=True)
+        try:
+            summary = node.run(args.duration)
+        except KeyboardInterrupt:
+            summary = {**node.summary(0.0, "interrupted"), "interrupted": True}
             write_summary(args.summary, summary)
-        if summary["error"]:
-            err(prog, summary["error"])
-            return EXIT_FAIL
-        return EXIT_OK
-    except ParameterError as e:
-        err(prog, str(e))
-        return EXIT_USAGE
-    except SwingloopError as e:
-        err(prog, str(e))
+            node.event("end", "interrupted")
+            return EXIT_INTERRUPTED
+        write_summary(args.summary, summary)
+    if summary["error"]:
+        err("plant_node", summary["error"])
         return EXIT_FAIL
-    except KeyboardInterrupt:
-        return EXIT_INTERRUPTED
+    return EXIT_OK
 
 
 if __name__ == "__main__":

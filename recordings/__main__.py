@@ -6,16 +6,8 @@ import argparse
 import sys
 import threading
 
-from bus.cli import (
-    EXIT_FAIL,
-    EXIT_INTERRUPTED,
-    EXIT_OK,
-    EXIT_USAGE,
-    err,
-    install_signal_handlers,
-    write_summary,
-)
-from bus.errors import ParameterError, SwingloopError
+from bus.cli import EXIT_INTERRUPTED, EXIT_OK, guarded, write_summary
+from bus.errors import ParameterError
 from bus.session import add_zenoh_args, session_from_args
 
 
@@ -30,35 +22,30 @@ def add_record_args(p: argparse.ArgumentParser) -> None:
 
 
 def run_record(args: argparse.Namespace) -> int:
-    install_signal_handlers()
-    prog = "recorder"
-    try:
-        meta: dict = {}
-        if args.scenario:
-            from bus.scenario import load_scenario
+    return guarded("recorder", lambda: _record(args))
 
-            scn = load_scenario(args.scenario)
-            meta["scenario"] = scn.to_dict()
-            with open(args.scenario, encoding="utf-8") as f:
-                meta["scenario_toml"] = f.read()
-        if not (0.01 <= args.flush_every <= 60):
-            raise ParameterError(f"--flush-every {args.flush_every!r} must be in [0.01, 60] s")
-        from recordings.recorder import record
 
-        with session_from_args(args, "client") as session:
-            summary = record(session, args.output, args.run, metadata=meta,
-                             flush_every=args.flush_every, stop=threading.Event())
-        write_summary(args.summary, summary)
-        print(f"recorder: {summary['messages']} messages on {len(summary['channels'])} "
-              f"channels, {summary['gaps']} sequence gaps, {summary['rejected']} rejected "
-              f"-> {args.output}", file=sys.stderr)
-        return EXIT_INTERRUPTED if summary.get("end") == "interrupted" else EXIT_OK
-    except ParameterError as e:
-        err(prog, str(e))
-        return EXIT_USAGE
-    except SwingloopError as e:
-        err(prog, str(e))
-        return EXIT_FAIL
+def _record(args: argparse.Namespace) -> int:
+    meta: dict = {}
+    if args.scenario:
+        from bus.scenario import load_scenario
+
+        scn = load_scenario(args.scenario)
+        meta["scenario"] = scn.to_dict()
+        with open(args.scenario, encoding="utf-8") as f:
+            meta["scenario_toml"] = f.read()
+    if not (0.01 <= args.flush_every <= 60):
+        raise ParameterError(f"--flush-every {args.flush_every!r} must be in [0.01, 60] s")
+    from recordings.recorder import record
+
+    with session_from_args(args, "client") as session:
+        summary = record(session, args.output, args.run, metadata=meta,
+                         flush_every=args.flush_every, stop=threading.Event())
+    write_summary(args.summary, summary)
+    print(f"recorder: {summary['messages']} messages on {len(summary['channels'])} "
+          f"channels, {summary['gaps']} sequence gaps, {summary['rejected']} rejected "
+          f"-> {args.output}", file=sys.stderr)
+    return EXIT_INTERRUPTED if summary.get("end") == "interrupted" else EXIT_OK
 
 
 def main(argv: list[str] | None = None) -> int:

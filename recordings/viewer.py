@@ -185,8 +185,11 @@ def start_viewer(*, web: bool, port: int | None = None
     return proc, url, page
 
 
-def live(session: Any, run_id: str, rec: Any, *, stop: Any, batch_s: float = BATCH_S) -> dict:
-    """Subscribe to a run on the bus and stream it into ``rec`` until the plant ends it."""
+def live(session: Any, run_id: str, rec: Any, *, stop: Any, batch_s: float = BATCH_S,
+         grace: float = 0.3, max_drain: float = 20.0) -> dict:
+    """Subscribe to a run on the bus and stream it into ``rec`` until the plant ends it
+    (then until the bus has been quiet for ``grace`` s: other nodes' last messages may
+    arrive after the plant's end event)."""
     import queue
 
     from bus.keys import Keys
@@ -198,22 +201,28 @@ def live(session: Any, run_id: str, rec: Any, *, stop: Any, batch_s: float = BAT
     token = session.liveliness().declare_token(keys.alive("viewer"))
     conv = Converter()
     n = 0
-    ended = False
-    next_flush = time.monotonic() + batch_s
-    while not stop.is_set() and not ended:
+    ended_at = None
+    last = time.monotonic()
+    next_flush = last + batch_s
+    while not stop.is_set():
+        now = time.monotonic()
+        if ended_at is not None and (now - last >= grace or now - ended_at > max_drain):
+            break
         try:
-            topic, payload, ns = q.get(timeout=max(0.0, next_flush - time.monotonic()))
+            topic, payload, ns = q.get(timeout=max(0.0, min(next_flush - now, grace)))
             conv.feed(topic, payload, ns)
             n += 1
-            if topic == keys.events:
+            last = time.monotonic()
+            if topic == keys.events and ended_at is None:
                 try:
                     ev = decode(Event, payload)
-                    ended = ev.source == "plant" and ev.kind == "end"
+                    if ev.source == "plant" and ev.kind == "end":
+                        ended_at = last
                 except MessageError:
                     pass
         except queue.Empty:
             pass
-        if time.monotonic() >= next_flush or ended:
+        if time.monotonic() >= next_flush:
             conv.flush(rec)
             next_flush = time.monotonic() + batch_s
     conv.flush(rec)

@@ -52,6 +52,11 @@ class Run:
         self._start(dev + tag, ["-m", "controller_node", dev, *self.common(), "--summary",
                                 str(self.tmp / f"{dev}{tag}.json")])
 
+    def start_recorder(self, path: Path) -> None:
+        self._start("recorder", ["-m", "recordings", "record", "--run", self.run_id, "-o",
+                                 str(path), "--port", str(self.port), "--summary",
+                                 str(self.tmp / "recorder.json")])
+
     def start(self) -> Run:
         self.start_plant()
         for d in self.devices:

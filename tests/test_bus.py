@@ -11,6 +11,7 @@ import pytest
 
 from bus.keys import Keys
 from bus.messages import Event, Measurement, SmesCommand, decode, encode, make
+from bus.session import publisher
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
 
@@ -145,7 +146,7 @@ def test_malformed_commands_are_rejected_and_counted(tmp_path):
     with running(run), bus_client(run.port) as s:
         q = subscribe(s, keys.measurement)
         m = decode(Measurement, first(q, lambda b: decode(Measurement, b).seq >= 10))
-        pub = s.declare_publisher(keys.command("smes"))
+        pub = publisher(s, keys.command("smes"))  # BLOCK: every bad payload must arrive
         good = make(SmesCommand, seq=0, t=m.t, answers=m.seq, t_meas=m.t,
                     meas_wall_ns=m.wall_ns, t_apply=m.t, u_P=0.0, u_Q=0.0)
         raw = encode(good)

@@ -22,6 +22,7 @@ from bus.messages import (
     encode,
     make,
 )
+from bus.session import publisher
 from recordings.mcapio import iter_records
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
@@ -116,6 +117,20 @@ def fuzz_payloads() -> dict[str, list[bytes]]:
     return out
 
 
+def _latest_t(q) -> float:
+    """The largest t among the valid measurements received so far (drains the queue)."""
+    import queue
+
+    latest = 0.0
+    while True:
+        try:
+            b = q.get_nowait()
+        except queue.Empty:
+            return latest
+        if not _rejected(Measurement, b):
+            latest = max(latest, decode(Measurement, b).t)
+
+
 def test_every_fuzz_payload_is_invalid(fuzz_payloads):
     kinds = Counter()
     for b in fuzz_payloads["measurement"]:
@@ -131,32 +146,35 @@ def test_every_fuzz_payload_is_invalid(fuzz_payloads):
 def test_fuzzing_every_key_during_lockstep(tmp_path, fuzz_payloads, run_cli):
     """No node crashes, every payload is rejected and counted, the trajectory is the clean
     one, the recording holds the clean messages and the reject counters."""
-    scn = resolve("paper_smes").replace(sim__duration=4.0)
+    # long enough (about 8 s of wall time) that the whole burst lands while the run is on
+    scn = resolve("paper_smes").replace(sim__duration=15.0)
     run = Run(tmp_path, scn, clock="lockstep", plant_args=("--wait-for", "recorder"))
     keys = Keys("t")
     with running(run):
-        run._start("recorder", ["-m", "recordings", "record", "--run", "t", "-o",
-                                str(tmp_path / "r.mcap"), "--port", str(run.port),
-                                "--summary", str(tmp_path / "recorder.json")])
+        run.start_recorder(tmp_path / "r.mcap")
         with bus_client(run.port) as s:
             q = subscribe(s, keys.measurement)
             first(q, lambda b: not _rejected(Measurement, b)
                   and decode(Measurement, b).seq >= 10)
-            p_meas = s.declare_publisher(keys.measurement)
-            p_cmd = s.declare_publisher(keys.command("smes"))
-            p_ev = s.declare_publisher(keys.events)
-            for b in fuzz_payloads["measurement"] + fuzz_payloads["stale_measurement"]:
-                p_meas.put(b)
+            # BLOCK congestion control (the nodes' own setting): the default, DROP, may drop
+            # towards the slowest subscriber under this burst, and every payload must arrive
+            p_meas = publisher(s, keys.measurement)
+            p_cmd = publisher(s, keys.command("smes"))
+            p_ev = publisher(s, keys.events)
             for b in (fuzz_payloads["command"] + fuzz_payloads["stale_command"]
                       + fuzz_payloads["future_command"]):
                 p_cmd.put(b)
+            for b in fuzz_payloads["measurement"] + fuzz_payloads["stale_measurement"]:
+                p_meas.put(b)
             for b in fuzz_payloads["events"]:
                 p_ev.put(b)
+            sent_at = _latest_t(q)  # simulated time the run had reached when the burst ended
             assert run.wait("plant", timeout=300) == 0
             assert run.wait("smes", timeout=60) == 0
             assert run.wait("recorder", timeout=60) == 0
     plant, smes = run.summary("plant"), run.summary("smes")
     rec = json.loads((tmp_path / "recorder.json").read_text())
+    assert sent_at < 14.0, "the burst outlasted the run: lengthen it"
     n_cmd = N_PER_KEY + 100
     assert plant["completed"] and plant["rejected_total"] == n_cmd
     assert plant["rejected"]["smes:stale"] == 50 and plant["rejected"]["smes:future"] == 50
@@ -188,9 +206,7 @@ def test_controller_restart_resumes_control(tmp_path):
     run = Run(tmp_path, scn, clock="realtime", plant_args=("--wait-for", "recorder"))
     keys = Keys("t")
     with running(run):
-        run._start("recorder", ["-m", "recordings", "record", "--run", "t", "-o",
-                                str(tmp_path / "r.mcap"), "--port", str(run.port),
-                                "--summary", str(tmp_path / "recorder.json")])
+        run.start_recorder(tmp_path / "r.mcap")
         with bus_client(run.port) as s:
             ev = subscribe(s, keys.events)
 

@@ -13,6 +13,7 @@ import pytest
 
 from bus.keys import Keys
 from bus.messages import Measurement, decode
+from bus.session import publisher
 from recordings.mcapio import iter_records, read_metadata, recover
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
@@ -80,13 +81,11 @@ def test_bad_payloads_are_kept_apart_and_counted(tmp_path):
     run = Run(tmp_path, scn, clock="lockstep", plant_args=("--wait-for", "recorder"))
     keys = Keys("t")
     with running(run):
-        run._start("recorder", ["-m", "recordings", "record", "--run", "t", "-o",
-                                str(tmp_path / "r.mcap"), "--port", str(run.port),
-                                "--summary", str(tmp_path / "recorder.json")])
+        run.start_recorder(tmp_path / "r.mcap")
         with bus_client(run.port) as s:
             q = subscribe(s, keys.measurement)
             first(q)
-            pub = s.declare_publisher(keys.state)
+            pub = publisher(s, keys.state)
             for b in (b"{", b'{"v": 1}', b"\x00" * 10):
                 pub.put(b)
             assert run.wait("plant") == 0
@@ -102,9 +101,7 @@ def _realtime_recorded(tmp_path: Path, duration: float) -> Run:
     scn = resolve("paper_smes").replace(sim__duration=duration)
     run = Run(tmp_path, scn, clock="realtime", plant_args=("--wait-for", "recorder"))
     run.start()
-    run._start("recorder", ["-m", "recordings", "record", "--run", "t", "-o",
-                            str(tmp_path / "r.mcap"), "--port", str(run.port), "--summary",
-                            str(tmp_path / "recorder.json")])
+    run.start_recorder(tmp_path / "r.mcap")
     return run
 
 

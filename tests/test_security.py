@@ -13,7 +13,7 @@ import pytest
 
 from bus.keys import Keys
 from bus.messages import Measurement, SmesCommand, decode, encode, make
-from bus.session import free_port
+from bus.session import free_port, publisher
 from swingloop.scenario import resolve
 from tests.busutil import ROOT, first
 from tests.pki import have_openssl, make_pki
@@ -114,7 +114,7 @@ def test_mtls_run_and_only_controllers_command(tmp_path, certs, acl):
             q: queue.Queue = queue.Queue()
             monitor.declare_subscriber(keys.measurement, lambda s: q.put(s.payload.to_bytes()))
             m = decode(Measurement, first(q, lambda b: decode(Measurement, b).seq >= 5))
-            pub = intruder.declare_publisher(keys.command("smes"))
+            pub = publisher(intruder, keys.command("smes"))  # BLOCK: none may be dropped
             bad = encode(make(SmesCommand, seq=0, t=m.t, answers=10**9, t_meas=m.t,
                               meas_wall_ns=m.wall_ns, t_apply=m.t, u_P=0.3, u_Q=-0.3))
             for _ in range(100):
