@@ -18,6 +18,7 @@ from bus.messages import (
     Measurement,
     MessageError,
     SmesCommand,
+    SsscCommand,
     decode,
     encode,
     make,
@@ -160,10 +161,14 @@ def test_fuzzing_every_key_during_lockstep(tmp_path, fuzz_payloads, run_cli):
             # towards the slowest subscriber under this burst, and every payload must arrive
             p_meas = publisher(s, keys.measurement)
             p_cmd = publisher(s, keys.command("smes"))
+            p_sssc = publisher(s, keys.command("sssc"))  # subscribed by the plant too
             p_ev = publisher(s, keys.events)
-            for b in (fuzz_payloads["command"] + fuzz_payloads["stale_command"]
-                      + fuzz_payloads["future_command"]):
+            commands = (fuzz_payloads["command"] + fuzz_payloads["stale_command"]
+                        + fuzz_payloads["future_command"])
+            for b in commands:
                 p_cmd.put(b)
+            for b in commands:
+                p_sssc.put(b)
             for b in fuzz_payloads["measurement"] + fuzz_payloads["stale_measurement"]:
                 p_meas.put(b)
             for b in fuzz_payloads["events"]:
@@ -176,8 +181,9 @@ def test_fuzzing_every_key_during_lockstep(tmp_path, fuzz_payloads, run_cli):
     rec = json.loads((tmp_path / "recorder.json").read_text())
     assert sent_at < 14.0, "the burst outlasted the run: lengthen it"
     n_cmd = N_PER_KEY + 100
-    assert plant["completed"] and plant["rejected_total"] == n_cmd
+    assert plant["completed"] and plant["rejected_total"] == 2 * n_cmd
     assert plant["rejected"]["smes:stale"] == 50 and plant["rejected"]["smes:future"] == 50
+    assert sum(v for k, v in plant["rejected"].items() if k.startswith("sssc:")) == n_cmd
     n_meas = N_PER_KEY + 50
     meas_rej = sum(v for k, v in smes["rejected"].items() if k.startswith("measurement:"))
     ev_rej = sum(v for k, v in smes["rejected"].items() if k.startswith("events:"))
@@ -185,7 +191,8 @@ def test_fuzzing_every_key_during_lockstep(tmp_path, fuzz_payloads, run_cli):
     assert ev_rej == N_PER_KEY
     # the recorder saw every payload: the bad ones are on #rejected channels
     chans = rec["channels"]
-    assert sum(sum(c["rejected"].values()) for c in chans.values()) == 3 * N_PER_KEY
+    want = (3 * N_PER_KEY + sum(_rejected(SsscCommand, b) for b in commands))
+    assert sum(sum(c["rejected"].values()) for c in chans.values()) == want
     print("plant rejected:", plant["rejected"])
     print("controller rejected:", smes["rejected"])
     # identical to a clean in-process run
@@ -281,3 +288,33 @@ def _pid_of(run_dir: Path) -> int | None:
         if b"plant_node" in cmd and any(str(run_dir).encode() in c for c in cmd):
             return int(pid)
     return None
+
+
+def test_ctrl_c_on_launch_leaves_a_valid_recording(tmp_path):
+    """SIGINT to `swingloop launch` mid-run: every node stops, exit 130, the MCAP is whole."""
+    import subprocess
+    import sys
+
+    from bus.session import free_port
+    from recordings.mcapio import read_metadata
+    from tests.busutil import ROOT
+
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "swingloop.cli", "launch", "paper_smes",
+                             "--duration", "30", "--port", str(port), "--runs-dir",
+                             str(tmp_path / "runs")], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        with bus_client(port) as s:
+            q = subscribe(s, "swingloop/*/plant/measurement")
+            first(q, lambda b: decode(Measurement, b).t >= 1.0, timeout=60)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, out
+    assert "interrupted" in out
+    (run_dir,) = list((tmp_path / "runs").iterdir())
+    meta = read_metadata(run_dir / "run.mcap")  # needs the summary section: a finished file
+    assert meta["swingloop.recorder"]["messages"] > 1000
