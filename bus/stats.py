@@ -15,3 +15,11 @@ def percentiles(xs: Sequence[float], scale: float = 1.0) -> dict[str, float]:
         return s[min(len(s) - 1, int(p * (len(s) - 1) + 0.5))] * scale
 
     return {"n": len(s), "p50": q(0.5), "p90": q(0.9), "p99": q(0.99), "max": s[-1] * scale}
+
+
+def count_and_should_report(counter: dict[str, int], key: str) -> int:
+    """Count one rejected payload under ``key``; return its number if it should be reported
+    on events (the first 100 of each kind, then every 1000th), else 0. The counters stay
+    exact while the event stream stays small under a flood."""
+    n = counter[key] = counter.get(key, 0) + 1
+    return n if n <= 100 or n % 1000 == 0 else 0

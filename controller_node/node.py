@@ -32,7 +32,7 @@ from bus.messages import (
 )
 from bus.scenario import Scenario
 from bus.session import publisher
-from bus.stats import percentiles
+from bus.stats import count_and_should_report, percentiles
 from controller_node.base import SEED_OFFSET, make_controller
 from measurement.local import LocalFrame
 
@@ -115,12 +115,9 @@ class ControllerNode:
         self.event_seq += 1
 
     def reject(self, where: str, reason: str, detail: str) -> None:
-        """Count a rejected payload; report it on events (the first 100 of each kind, then
-        every 1000th: the counters stay exact, the event stream stays small)."""
-        key = f"{where}:{reason}"
-        self.stats.rejected[key] += 1
-        n = self.stats.rejected[key]
-        if n <= 100 or n % 1000 == 0:
+        """Count a rejected payload and report it on events (rate-limited)."""
+        n = count_and_should_report(self.stats.rejected, f"{where}:{reason}")
+        if n:
             self._event("rejected", f"{self.device}: {where} #{n}: {detail}")
 
     def handle(self, payload: bytes) -> tuple[bytes, float] | None:

@@ -36,7 +36,7 @@ from bus.messages import (
 )
 from bus.scenario import Scenario
 from bus.session import publisher
-from bus.stats import percentiles
+from bus.stats import count_and_should_report, percentiles
 from plant_node.output import SwingMonitor, csv_header, csv_row, format_row
 from plant_node.plant import Output, Plant
 
@@ -151,12 +151,9 @@ class PlantNode:
         self.pub_event.put(encode(msg))
 
     def reject(self, device: str, reason: str, detail: str) -> None:
-        """Count a rejected command; report it on events (the first 100 of each kind, then
-        every 1000th: the counters stay exact, the event stream stays small)."""
-        key = f"{device}:{reason}"
-        self.stats.rejected[key] += 1
-        n = self.stats.rejected[key]
-        if n <= 100 or n % 1000 == 0:
+        """Count a rejected command and report it on events (rate-limited)."""
+        n = count_and_should_report(self.stats.rejected, f"{device}:{reason}")
+        if n:
             self.event("rejected", f"{device}/command #{n}: {detail}")
 
     def ingest(self, device: str, payload: bytes, recv_ns: int) -> Command | None:
