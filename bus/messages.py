@@ -135,8 +135,8 @@ class Event(Message, frozen=True, kw_only=True):
     value: float = 0.0
 
 
-EVENT_KINDS = ("started", "fault_on", "fault_off", "overrun", "watchdog", "resumed",
-               "rejected", "clamped", "silent", "end", "summary")
+# Event kinds the nodes publish: started, fault_on, fault_off, overrun, watchdog, resumed,
+# rejected, clamped, silent, summary (detail: the plant's summary JSON), end.
 
 MESSAGE_TYPES: tuple[type[Message], ...] = (Measurement, PlantState, SmesCommand, SsscCommand,
                                             Event)

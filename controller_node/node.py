@@ -18,6 +18,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
+
 from bus.keys import Keys
 from bus.link import LinkModel
 from bus.messages import (
@@ -135,30 +137,37 @@ class ControllerNode:
             if self.clock == "lockstep" and self.last_answer:
                 return self.last_answer, 0.0  # the plant re-asked: answer again, identically
             return None
+        frame = LocalFrame(m.P_A, m.P_B, m.Q_A, m.Q_B, m.I_A, m.I_B, m.V_M)
+        t0 = time.perf_counter_ns()
+        try:
+            state, cmd, est = self.ctrl.step(self.state, frame, self.dt,
+                                             u_applied=(m.u_P, m.u_Q, m.u_sssc))
+            fields = dict(zip(("u_P", "u_Q") if self.device == "smes" else ("u",), cmd,
+                              strict=True))
+            probe = make(self.cls, seq=self.cmd_seq, t=m.t, answers=m.seq, t_meas=m.t,
+                         meas_wall_ns=m.wall_ns, t_apply=m.t, delta_hat=float(est.delta),
+                         omega_hat=float(est.omega), valid=bool(est.valid), **fields)
+        except (ArithmeticError, ValueError, MessageError) as e:
+            # a well-formed frame the controller cannot use (e.g. a degenerate phasor):
+            # rejected and counted, the controller's state untouched
+            self.reject("measurement", "unusable", repr(e))
+            return None
+        self.stats.step_ns.append(time.perf_counter_ns() - t0)
         if self.last_seq >= 0 and m.seq > self.last_seq + 1:
             self.stats.gaps += m.seq - self.last_seq - 1
         self.last_seq = m.seq
         self.stats.received += 1
-        frame = LocalFrame(m.P_A, m.P_B, m.Q_A, m.Q_B, m.I_A, m.I_B, m.V_M)
-        t0 = time.perf_counter_ns()
-        self.state, cmd, est = self.ctrl.step(self.state, frame, self.dt,
-                                              u_applied=(m.u_P, m.u_Q, m.u_sssc))
-        self.stats.step_ns.append(time.perf_counter_ns() - t0)
+        self.state = state
         transit = self.link.transit()
         if transit is None:
             self.stats.lost_by_link += 1
             if self.clock != "lockstep":
                 return None
-        fields = dict(zip(("u_P", "u_Q") if self.device == "smes" else ("u",), cmd,
-                          strict=True))
         delay_wall = 0.0 if transit is None else transit / self.speed
-        msg = make(self.cls, seq=self.cmd_seq, t=m.t, answers=m.seq, t_meas=m.t,
-                   meas_wall_ns=m.wall_ns,
-                   t_apply=m.t + (transit if transit is not None else 0.0),
-                   delivered=transit is not None,
-                   injected_ns=int(delay_wall * 1e9) if self.clock == "realtime" else 0,
-                   delta_hat=float(est.delta), omega_hat=float(est.omega),
-                   valid=bool(est.valid), **fields)
+        msg = msgspec.structs.replace(
+            probe, t_apply=m.t + (transit if transit is not None else 0.0),
+            delivered=transit is not None,
+            injected_ns=int(delay_wall * 1e9) if self.clock == "realtime" else 0)
         self.cmd_seq += 1
         payload_out = encode(msg)
         self.last_answer = payload_out

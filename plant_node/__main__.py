@@ -67,7 +67,7 @@ def _run(args: argparse.Namespace) -> int:
         try:
             summary = node.run(args.duration)
         except KeyboardInterrupt:
-            summary = {**node.summary(0.0, "interrupted"), "interrupted": True}
+            summary = {**node.summary(node.elapsed(), "interrupted"), "interrupted": True}
             write_summary(args.summary, summary)
             node.event("end", "interrupted")
             return EXIT_INTERRUPTED

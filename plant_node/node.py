@@ -20,6 +20,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import IO, Any
 
+from bus.clock import sleep_until, tighten_timer_slack
+from bus.errors import SwingloopError
 from bus.keys import Keys
 from bus.link import CommandQueue
 from bus.messages import (
@@ -43,7 +45,7 @@ from plant_node.plant import Output, Plant
 COMMAND_TYPES: dict[str, type[Command]] = {"smes": SmesCommand, "sssc": SsscCommand}
 
 
-class NodeAbort(Exception):
+class NodeAbort(SwingloopError):
     """The run cannot go on (silent controller under the abort policy, too many overruns)."""
 
 
@@ -56,31 +58,13 @@ class PlantStats:
     answer_gaps: Counter = field(default_factory=Counter)  # measurements never answered
     not_delivered: Counter = field(default_factory=Counter)  # lockstep: lost by the link
     watchdog: Counter = field(default_factory=Counter)
+    clamped_reports: dict[str, int] = field(default_factory=dict)
+    overrun_reports: dict[str, int] = field(default_factory=dict)
     resent: int = 0
     overruns: int = 0
     max_late_s: float = 0.0
     rtt_ns: dict[str, list[int]] = field(default_factory=dict)  # transport round trip
     silent: list[str] = field(default_factory=list)
-
-
-def _tighten_timer_slack() -> None:
-    """prctl(PR_SET_TIMERSLACK, 1 us): halves sleep overshoot on Linux (STACK.md)."""
-    try:
-        import ctypes
-
-        ctypes.CDLL(None).prctl(29, 1000, 0, 0, 0)
-    except (OSError, AttributeError):
-        pass
-
-
-def _sleep_until(deadline_ns: int) -> None:
-    """Absolute-deadline pacing: sleep most of the way, spin the last 200 us."""
-    while True:
-        left = deadline_ns - time.monotonic_ns()
-        if left <= 0:
-            return
-        if left > 300_000:
-            time.sleep((left - 200_000) / 1e9)
 
 
 class PlantNode:
@@ -113,6 +97,8 @@ class PlantNode:
             self.keys.alive_all, self._on_alive, history=True)
         self._token = session.liveliness().declare_token(self.keys.alive("plant"))
         self.mon = SwingMonitor(self.plant.x[0], self.plant.t_on)
+        self.t0 = time.perf_counter()
+        self.answered: dict[str, int] = {}  # lockstep: last measurement each device answered
         self.last_meas: Measurement | None = None
 
     # -- inputs ----------------------------------------------------------------------------
@@ -198,11 +184,9 @@ class PlantNode:
     def apply(self, device: str, cmd: Command) -> None:
         u = self.plant.u
         new = (cmd.u_P, cmd.u_Q, u[2]) if device == "smes" else (u[0], u[1], cmd.u)
-        before = (self.plant.counters.clamped_smes, self.plant.counters.clamped_sssc)
-        self.plant.apply(*new)
-        if (self.plant.counters.clamped_smes, self.plant.counters.clamped_sssc) != before:
-            n = self.plant.counters.clamped_smes + self.plant.counters.clamped_sssc
-            if n <= 10 or n % 1000 == 0:  # reported, not flooded
+        if self.plant.apply(*new):
+            n = count_and_should_report(self.stats.clamped_reports, device)
+            if n:
                 self.event("clamped", f"{device} command beyond its rating (#{n})", n)
 
     def zero(self, device: str) -> None:
@@ -257,14 +241,15 @@ class PlantNode:
             cmd = self.ingest(dev, payload, recv_ns)
             if cmd is None:
                 continue
+            if dev not in pending or cmd.answers == self.answered.get(dev):
+                self.stats.duplicates[dev] += 1  # a repeat answer (after a re-publish)
+                continue
             if cmd.answers < seq:
                 self.reject(dev, "stale", f"answers measurement {cmd.answers} while "
                             f"measurement {seq} is awaited")
                 continue
-            if dev not in pending:
-                self.stats.duplicates[dev] += 1
-                continue
             pending.discard(dev)
+            self.answered[dev] = seq
             if cmd.delivered:
                 self.queues[dev].push(cmd.t_apply, cmd.answers, cmd)
             else:
@@ -318,15 +303,19 @@ class PlantNode:
         fault = False
         t0 = time.monotonic_ns()
         last_rx = {d: t0 for d in self.devices}
-        _tighten_timer_slack()
+        tighten_timer_slack()
         for k in range(n + 1):
             deadline = t0 + int(k * dt_ns)
-            _sleep_until(deadline)
+            sleep_until(deadline)
             now = time.monotonic_ns()
             late = now - deadline
             if late > thr_ns:
                 self.stats.overruns += 1
                 self.stats.max_late_s = max(self.stats.max_late_s, late / 1e9)
+                n_rep = count_and_should_report(self.stats.overrun_reports, "overrun")
+                if n_rep:
+                    self.event("overrun", f"step {k} started {late / 1e6:.2f} ms late "
+                               f"(#{n_rep})", late / 1e9)
                 if self.stats.overruns > bus.max_overruns and bus.overrun_policy == "abort":
                     raise NodeAbort(f"{self.stats.overruns} overruns beyond "
                                     f"{bus.overrun_threshold * 1e3:g} ms (max_overruns = "
@@ -363,23 +352,27 @@ class PlantNode:
                       / self.scn.sim.step))
         if self.csv is not None:
             self.csv.write(csv_header())
-        self.wait_for_controllers()
-        self.event("started", f"{self.clock}, {n} steps, devices: "
-                   f"{', '.join(self.devices) or 'none'}")
-        t0 = time.perf_counter()
+        self.t0 = time.perf_counter()
         error = None
         try:
+            self.wait_for_controllers()
+            self.event("started", f"{self.clock}, {n} steps, devices: "
+                       f"{', '.join(self.devices) or 'none'}")
+            self.t0 = time.perf_counter()
             if self.clock == "lockstep":
                 self.run_lockstep(n)
             else:
                 self.run_realtime(n)
         except NodeAbort as e:
             error = str(e)
-        wall = time.perf_counter() - t0
-        summary = self.summary(wall, error)
+        summary = self.summary(self.elapsed(), error)
         self.event("summary", json.dumps(summary))
         self.event("end", error or "completed")
         return summary
+
+    def elapsed(self) -> float:
+        """Wall seconds since the run started stepping."""
+        return time.perf_counter() - self.t0
 
     def summary(self, wall: float, error: str | None) -> dict[str, Any]:
         st, m, c = self.stats, self.mon, self.plant.counters

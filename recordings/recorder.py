@@ -79,17 +79,19 @@ class Recorder:
     def on_sample(self, topic: str, payload: bytes, recv_ns: int) -> None:
         self.last_arrival = time.monotonic()
         cls = message_type(topic)
-        st = self.stats.setdefault(topic, ChannelStats())
-        msg = None
+        msg, reason = None, None
         if cls is not None:
             try:
                 msg = decode(cls, payload)
             except MessageError as e:
-                st.rejected[e.reason] += 1
-        with self._lock:
+                reason = e.reason
+        with self._lock:  # Zenoh may call back on several threads: all state under the lock
             if self.closed:
                 return
+            st = self.stats.setdefault(topic, ChannelStats())
             if msg is None:
+                if reason is not None:
+                    st.rejected[reason] += 1
                 self._w.add_message(self._channel(topic + REJECTED_SUFFIX, None), recv_ns,
                                     payload, recv_ns, 0)
                 return
@@ -118,6 +120,10 @@ class Recorder:
                 self._f.flush()
 
     def summary(self) -> dict[str, Any]:
+        with self._lock:
+            return self._summary()
+
+    def _summary(self) -> dict[str, Any]:
         chans = {t: {"messages": s.messages, "gaps": s.gaps, "duplicates": s.duplicates,
                      "rejected": dict(s.rejected)} for t, s in sorted(self.stats.items())}
         return {"node": "recorder", "file": str(self.path), "channels": chans,
@@ -130,8 +136,8 @@ class Recorder:
 
     def close(self) -> dict[str, Any]:
         """Write the counters and the summary section; the file is then complete."""
-        summary = self.summary()
         with self._lock:
+            summary = self._summary()
             if not self.closed:
                 self._w.add_metadata(META_STATS, {k: json.dumps(v) for k, v in
                                                   summary.items()})
@@ -149,7 +155,7 @@ def record(session: Any, path: str | Path, run_id: str, *, metadata: dict[str, A
     KeyboardInterrupt/SIGTERM."""
     rec = Recorder(path, run_id, metadata=metadata)
     stop = stop or threading.Event()
-    interrupted = False
+    sub = live = token = None
     try:
         sub = session.declare_subscriber(rec.keys.all, lambda s: rec.on_sample(
             str(s.key_expr), s.payload.to_bytes(), time.time_ns()))
@@ -181,11 +187,14 @@ def record(session: Any, path: str | Path, run_id: str, *, metadata: dict[str, A
                     rec.flush()
                 break
             rec.flush()
-        del sub, token, live
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the file is still finished below
-        interrupted = True
+        rec.end_detail = "interrupted"
     finally:
+        for obj in (sub, live, token):  # stop the callbacks before closing the file
+            if obj is not None:
+                try:
+                    obj.undeclare()
+                except Exception:  # noqa: BLE001 - already gone with a closing session
+                    pass
         summary = rec.close()
-    if interrupted:
-        summary["end"] = "interrupted"
     return summary

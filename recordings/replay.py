@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from bus.clock import sleep_until
 from bus.keys import Keys
 from bus.link import LinkModel
 from bus.messages import Measurement, MessageError, SmesCommand, SsscCommand, decode
@@ -30,15 +31,6 @@ def recorded_scenario(path: str | Path) -> tuple[Scenario, str]:
     if "scenario" not in meta:
         raise MessageError("metadata", f"{path} has no recorded scenario")
     return scenario_from_dict(meta["scenario"], source=f"{path} metadata"), meta["run_id"]
-
-
-def _spin_until(deadline_ns: int) -> None:
-    while True:
-        left = deadline_ns - time.monotonic_ns()
-        if left <= 0:
-            return
-        if left > 300_000:
-            time.sleep((left - 200_000) / 1e9)
 
 
 def to_bus(path: str | Path, session: Any, new_run_id: str, *, speed: float = 1.0,
@@ -65,7 +57,7 @@ def to_bus(path: str | Path, session: Any, new_run_id: str, *, speed: float = 1.
         if t0_wall is None:
             t0_wall, t0_log = time.monotonic_ns(), r.log_time
         due = t0_wall + int((r.log_time - t0_log) / speed)
-        _spin_until(due)
+        sleep_until(due)
         pub.put(r.data)
         late_ns.append(time.monotonic_ns() - due)
         n += 1

@@ -186,7 +186,8 @@ def start_viewer(*, web: bool, port: int | None = None
 
 
 def live(session: Any, run_id: str, rec: Any, *, stop: Any, batch_s: float = BATCH_S,
-         grace: float = 0.3, max_drain: float = 20.0) -> dict:
+         grace: float = 0.3, max_drain: float = 20.0,
+         omega_s: float = 2 * math.pi * 50.0) -> dict:
     """Subscribe to a run on the bus and stream it into ``rec`` until the plant ends it
     (then until the bus has been quiet for ``grace`` s: other nodes' last messages may
     arrive after the plant's end event)."""
@@ -199,7 +200,7 @@ def live(session: Any, run_id: str, rec: Any, *, stop: Any, batch_s: float = BAT
     sub = session.declare_subscriber(keys.all, lambda s: q.put(
         (str(s.key_expr), s.payload.to_bytes(), time.time_ns())))
     token = session.liveliness().declare_token(keys.alive("viewer"))
-    conv = Converter()
+    conv = Converter(omega_s)
     n = 0
     ended_at = None
     last = time.monotonic()

@@ -18,10 +18,9 @@ from typing import Any
 
 import numpy as np
 
+from bus.cli import EXIT_FAIL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 from bus.errors import ParameterError, SwingloopError
 from bus.scenario import Scenario
-
-EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 EPILOG = """\
 Scenarios: a path to a TOML file, or the name of a bundled one (see `swingloop scenarios`).
@@ -334,6 +333,15 @@ def cmd_view(args: argparse.Namespace) -> int:
         print(f"viewer: logging to {url}" + (f"; open {page}" if page else ""), flush=True)
     try:
         rec = open_recording(args.live, save=args.save, connect=url)
+        omega_s = 2 * math.pi * 50.0
+        if args.scenario:
+            from bus.scenario import load_scenario
+
+            omega_s = load_scenario(args.scenario).machine.omega_s
+        elif args.file:
+            from recordings.replay import recorded_scenario
+
+            omega_s = recorded_scenario(args.file)[0].machine.omega_s
         if args.live:
             import threading
 
@@ -341,11 +349,11 @@ def cmd_view(args: argparse.Namespace) -> int:
 
             with open_session(config("client", port=args.port, file=args.zenoh_config),
                               retry_for=args.connect_timeout) as s:
-                r = live(s, args.live, rec, stop=threading.Event())
+                r = live(s, args.live, rec, stop=threading.Event(), omega_s=omega_s)
         else:
             from recordings.mcapio import iter_raw
 
-            r = convert(iter_raw(args.file), rec)
+            r = convert(iter_raw(args.file), rec, omega_s=omega_s)
         rec.flush()
         print(f"viewer: {r['messages']} messages logged")
         if args.summary:
@@ -531,6 +539,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--port", type=int, default=7447, help="--live: the plant's port")
     sp.add_argument("--zenoh-config", metavar="FILE", help="--live: full Zenoh config")
     sp.add_argument("--connect-timeout", type=float, default=10.0, help="--live: seconds")
+    sp.add_argument("--scenario", help="--live: the run's scenario TOML (nominal frequency)")
     sp.add_argument("--detach", action="store_true",
                     help="with --spawn/--serve-web: leave the viewer running at the end")
     sp.add_argument("--summary", help="write a summary JSON here")

@@ -143,7 +143,7 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     if view:
         mode = {"spawn": ["--spawn", "--detach"], "web": ["--serve-web", "--detach"],
                 "save": ["--save", str(run_dir / "run.rrd")]}[view]
-        v = ["view", "--live", run_id, "--port", str(port), *mode]
+        v = ["view", "--live", run_id, "--port", str(port), "--scenario", str(scen_path), *mode]
         if client_config:
             v += ["--zenoh-config", client_config]
         nodes.append(Node("viewer", node_argv("swingloop.cli", *v, "--summary",

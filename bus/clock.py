@@ -1,0 +1,25 @@
+"""Absolute-deadline pacing on the monotonic clock (realtime plant, replay)."""
+
+from __future__ import annotations
+
+import time
+
+
+def sleep_until(deadline_ns: int) -> None:
+    """Sleep most of the way to ``deadline_ns`` (time.monotonic_ns), spin the last 200 us."""
+    while True:
+        left = deadline_ns - time.monotonic_ns()
+        if left <= 0:
+            return
+        if left > 300_000:
+            time.sleep((left - 200_000) / 1e9)
+
+
+def tighten_timer_slack() -> None:
+    """prctl(PR_SET_TIMERSLACK, 1 us): halves sleep overshoot on Linux (STACK.md)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).prctl(29, 1000, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
