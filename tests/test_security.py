@@ -172,3 +172,26 @@ def test_nodes_without_a_valid_certificate_cannot_connect(tmp_path, certs, who):
         finally:
             s.close()
         assert got == []
+
+
+def test_server_only_tls_run(tmp_path, certs):
+    """Plain TLS (the router authenticated, clients without certificates): the run completes,
+    and the clients verify the router's name (SAN 127.0.0.1)."""
+    port = free_port()
+    r = _render("router_mtls_acl.json5", certs, port, acl=False)
+    r["transport"]["link"]["tls"]["enable_mtls"] = False
+    c = _render("client_mtls.json5", certs, port)
+    tls = c["transport"]["link"]["tls"]
+    del tls["connect_private_key"], tls["connect_certificate"]
+    tls["enable_mtls"] = False
+    router, smes = _write(tmp_path, "router.json5", r), _write(tmp_path, "smes.json5", c)
+    plant, ctl = _start(tmp_path, _scenario(tmp_path), port, router, smes, duration="1.0")
+    try:
+        assert plant.wait(timeout=120) == 0, (tmp_path / "plant.log").read_text()
+        assert ctl.wait(timeout=60) == 0
+    finally:
+        for p in (plant, ctl):
+            if p.poll() is None:
+                p.kill()
+    s = json.loads((tmp_path / "plant.json").read_text())
+    assert s["completed"] and s["commands_received"]["smes"] > 900
