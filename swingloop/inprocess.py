@@ -52,7 +52,7 @@ def run(scn: Scenario, *, clear: float | None = None, duration: float | None = N
                 for lp in loops:
                     lp.on_measurement(k, out, u_frame)
             for lp in loops:
-                cmd = lp.due(k, out.t)
+                cmd = lp.due(out.t)
                 if cmd is not None:
                     plant.apply(*_merge(plant.u, lp.device, cmd))
         if on_row is not None:

@@ -39,7 +39,7 @@ class ControllerLoop:
         if transit is not None:
             self.queue.push(out.t + transit, k, cmd)
 
-    def due(self, k: int, t: float) -> Any | None:
+    def due(self, t: float) -> Any | None:
         return self.queue.pop_due(t)
 
     def counters(self) -> dict[str, int]:

@@ -272,7 +272,7 @@ def estimator_errors(scn: Scenario, kind: str, *, clear: float, duration: float 
             state, est = estimation_step(es, state, out.frame, dt, u[2], truth)
             rec.append((out.t, est.delta, est.omega, out.delta_line))
 
-        def due(self, k: int, t: float) -> None:
+        def due(self, t: float) -> None:
             return None
 
         def counters(self) -> dict[str, int]:

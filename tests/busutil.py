@@ -24,14 +24,17 @@ class Run:
     """Plant and controllers started directly (python -m ...), with known pids."""
 
     def __init__(self, tmp: Path, scn: Scenario, *, clock: str, run_id: str = "t",
-                 devices: tuple[str, ...] | None = None, plant_args: tuple[str, ...] = ()):
+                 devices: tuple[str, ...] | None = None, plant_args: tuple[str, ...] = (),
+                 record: bool = False):
         self.tmp, self.clock, self.run_id = tmp, clock, run_id
         self.port = free_port()
         self.scen = tmp / "scenario.toml"
         self.scen.write_text(to_toml(scn))
         self.devices = scn.control.device_list if devices is None else devices
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
-        self.plant_args = plant_args
+        # with record=True the plant waits for a recorder writing tmp/r.mcap
+        self.record = record
+        self.plant_args = (*plant_args, "--wait-for", "recorder") if record else plant_args
 
     def _start(self, name: str, argv: list[str]) -> None:
         log = open(self.tmp / f"{name}.log", "wb")
@@ -61,6 +64,8 @@ class Run:
         self.start_plant()
         for d in self.devices:
             self.start_controller(d)
+        if self.record:
+            self.start_recorder(self.tmp / "r.mcap")
         return self
 
     def wait(self, name: str, timeout: float = 120) -> int:

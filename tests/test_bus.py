@@ -176,14 +176,20 @@ def test_launch_names_the_node_that_died(run_cli, tmp_path):
     assert "ideal estimator reads plant truth" in r.stderr
 
 
-def test_lockstep_silent_controller_is_named(tmp_path):
-    scn = resolve("paper_smes").replace(sim__duration=2.0, bus__answer_timeout=1.0)
+def _kill_smes_mid_lockstep(tmp_path, **changes) -> tuple[int, Run]:
+    """A lockstep paper_smes run whose SMES controller is SIGKILLed at measurement 100."""
+    scn = resolve("paper_smes").replace(sim__duration=2.0, **changes)
     run = Run(tmp_path, scn, clock="lockstep")
     with running(run), bus_client(run.port) as s:
         q = subscribe(s, Keys("t").measurement)
         first(q, lambda b: decode(Measurement, b).seq >= 100)
         run.kill("smes")
-        assert run.wait("plant", timeout=60) == 1
+        return run.wait("plant", timeout=60), run
+
+
+def test_lockstep_silent_controller_is_named(tmp_path):
+    code, run = _kill_smes_mid_lockstep(tmp_path, bus__answer_timeout=1.0)
+    assert code == 1
     p = run.summary("plant")
     assert not p["completed"] and p["silent"] == ["smes"]
     assert "the smes controller did not answer measurement" in p["error"]
@@ -191,14 +197,8 @@ def test_lockstep_silent_controller_is_named(tmp_path):
 
 
 def test_lockstep_silent_controller_zero_policy_continues(tmp_path):
-    scn = resolve("paper_smes").replace(sim__duration=2.0, bus__answer_timeout=0.5,
-                                        bus__silent="zero")
-    run = Run(tmp_path, scn, clock="lockstep")
-    with running(run), bus_client(run.port) as s:
-        q = subscribe(s, Keys("t").measurement)
-        first(q, lambda b: decode(Measurement, b).seq >= 100)
-        run.kill("smes")
-        assert run.wait("plant", timeout=60) == 0
+    code, run = _kill_smes_mid_lockstep(tmp_path, bus__answer_timeout=0.5, bus__silent="zero")
+    assert code == 0
     p = run.summary("plant")
     assert p["completed"] and p["silent"] == ["smes"] and p["steps"] == 2000
     assert math.isfinite(p["max_excursion_deg"])

@@ -149,10 +149,9 @@ def test_fuzzing_every_key_during_lockstep(tmp_path, fuzz_payloads, run_cli):
     one, the recording holds the clean messages and the reject counters."""
     # long enough (about 8 s of wall time) that the whole burst lands while the run is on
     scn = resolve("paper_smes").replace(sim__duration=15.0)
-    run = Run(tmp_path, scn, clock="lockstep", plant_args=("--wait-for", "recorder"))
+    run = Run(tmp_path, scn, clock="lockstep", record=True)
     keys = Keys("t")
     with running(run):
-        run.start_recorder(tmp_path / "r.mcap")
         with bus_client(run.port) as s:
             q = subscribe(s, keys.measurement)
             first(q, lambda b: not _rejected(Measurement, b)
@@ -210,10 +209,9 @@ def test_controller_restart_resumes_control(tmp_path):
     """Realtime: SIGKILL the controller at the fault, watchdog engages, a new controller
     takes over, the plant reports the resumption and the recording shows the gap."""
     scn = resolve("paper_smes").replace(sim__duration=4.0)
-    run = Run(tmp_path, scn, clock="realtime", plant_args=("--wait-for", "recorder"))
+    run = Run(tmp_path, scn, clock="realtime", record=True)
     keys = Keys("t")
     with running(run):
-        run.start_recorder(tmp_path / "r.mcap")
         with bus_client(run.port) as s:
             ev = subscribe(s, keys.events)
 

@@ -78,10 +78,9 @@ def test_log_and_publish_times(lockstep_run):
 
 def test_bad_payloads_are_kept_apart_and_counted(tmp_path):
     scn = resolve("paper_smes").replace(sim__duration=1.0)
-    run = Run(tmp_path, scn, clock="lockstep", plant_args=("--wait-for", "recorder"))
+    run = Run(tmp_path, scn, clock="lockstep", record=True)
     keys = Keys("t")
     with running(run):
-        run.start_recorder(tmp_path / "r.mcap")
         with bus_client(run.port) as s:
             q = subscribe(s, keys.measurement)
             first(q)
@@ -99,9 +98,8 @@ def test_bad_payloads_are_kept_apart_and_counted(tmp_path):
 
 def _realtime_recorded(tmp_path: Path, duration: float) -> Run:
     scn = resolve("paper_smes").replace(sim__duration=duration)
-    run = Run(tmp_path, scn, clock="realtime", plant_args=("--wait-for", "recorder"))
+    run = Run(tmp_path, scn, clock="realtime", record=True)
     run.start()
-    run.start_recorder(tmp_path / "r.mcap")
     return run
 
 
