@@ -38,6 +38,8 @@ from bus.stats import count_and_should_report, percentiles
 from controller_node.base import SEED_OFFSET, make_controller
 from measurement.local import LocalFrame
 
+END_GRACE_S = 2.0  # wall time to wait for measurements still in flight at the end
+
 
 @dataclass
 class ControllerStats:
@@ -71,6 +73,8 @@ class ControllerNode:
         self.last_answer: bytes | None = None
         self.cmd_seq = 0
         self.event_seq = 0
+        self.end_seq = -1
+        self.end_deadline: float | None = None
         self.pub = publisher(session, self.keys.command(device))
         self.pub_event = publisher(session, self.keys.events, realtime=False)
         # With nothing to wait for (lockstep, or no injected delay) a measurement is handled
@@ -181,7 +185,16 @@ class ControllerNode:
                 self.stats.rejected[f"events:{e.reason}"] += 1  # counted, not re-reported
             return
         if ev.source == "plant" and ev.kind == "end":
+            # the end event may overtake the last measurements (another key, another
+            # priority): stop once the last one announced is handled, or after END_GRACE_S
             self.end_reason = f"plant ended the run ({ev.detail})"
+            self.end_seq = int(ev.value)
+            self.end_deadline = time.monotonic() + END_GRACE_S
+            self._maybe_stop()
+
+    def _maybe_stop(self) -> None:
+        if self.end_deadline is not None and (self.last_seq >= self.end_seq
+                                              or time.monotonic() >= self.end_deadline):
             self.stop.set()
 
     def run(self) -> dict[str, Any]:
@@ -189,7 +202,7 @@ class ControllerNode:
         pending: list[tuple[int, int, bytes]] = []  # (due wall ns, order, payload)
         order = 0
         while not self.stop.is_set():
-            timeout = 0.5
+            timeout = 0.5 if self.end_deadline is None else 0.05
             if pending:
                 timeout = max(0.0, (pending[0][0] - time.monotonic_ns()) / 1e9)
             try:
@@ -209,6 +222,8 @@ class ControllerNode:
                         order += 1
             elif tag == "e":
                 self._on_event(payload)
+            with self._lock:
+                self._maybe_stop()
             now = time.monotonic_ns()
             while pending and pending[0][0] <= now:
                 self.pub.put(heapq.heappop(pending)[2])

@@ -367,7 +367,8 @@ class PlantNode:
             error = str(e)
         summary = self.summary(self.elapsed(), error)
         self.event("summary", json.dumps(summary))
-        self.event("end", error or "completed")
+        # value: the last measurement's seq, so subscribers can finish what is still in flight
+        self.event("end", error or "completed", self.meas_seq - 1)
         return summary
 
     def elapsed(self) -> float:
