@@ -12,10 +12,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from swingloop.loops import make_controller
+
 from bench.common import write_section
 from bus.scenario import Scenario
 from swingloop.inprocess import run
-from swingloop.loops import make_controller
 
 
 def frames(scn: Scenario, controller: str) -> list:

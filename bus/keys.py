@@ -7,10 +7,10 @@ import secrets
 import time
 from dataclasses import dataclass
 
+from bus.devices import device as device_row
 from bus.errors import ParameterError
 
 RUN_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
-DEVICES = ("smes", "sssc")
 
 
 def new_run_id() -> str:
@@ -45,8 +45,8 @@ class Keys:
         return f"{self.root}/plant/state"
 
     def command(self, device: str) -> str:
-        if device not in DEVICES:
-            raise ParameterError(f"unknown device {device!r} (known: {', '.join(DEVICES)})")
+        """Commands of one device of the table (an unknown name is a ParameterError)."""
+        device_row(device)
         return f"{self.root}/{device}/command"
 
     @property

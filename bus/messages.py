@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Annotated, Any, ClassVar, TypeVar
+from typing import Annotated, Any, ClassVar, NamedTuple, TypeVar
 
 import msgspec
 
+from bus.devices import DEVICES, STATUS_FIELDS, Device
+from bus.devices import device as device_row
 from bus.errors import SwingloopError
 
 SCHEMA_VERSION = 1
@@ -58,14 +60,29 @@ class Message(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=T
                         raise ValueError(f"field {name!r} = {v!r} is not finite")
 
 
-class Measurement(Message, frozen=True, kw_only=True):
-    """The local frame at bus M, every control period (plant -> controllers).
+FRAME_FIELDS = ("P_A", "P_B", "Q_A", "Q_B", "I_A", "I_B", "V_M")
 
-    Powers in pu into bus M; currents and voltage magnitudes in pu. ``u_*`` report the
-    device commands in force when the frame was taken (the devices' own status).
+# The local frame at bus M, every control period (plant -> controllers). Powers in pu *into*
+# bus M, current and voltage magnitudes in pu; then each device's commands in force when the
+# frame was taken (the ``status`` fields of the device table, in table order).
+Measurement = msgspec.defstruct(
+    "Measurement", [(f, float) for f in FRAME_FIELDS + STATUS_FIELDS], bases=(Message,),
+    module=__name__, frozen=True, kw_only=True, forbid_unknown_fields=True,
+    namespace={"KIND": "measurement", "__doc__": "The local frame at bus M (plant -> "
+               "controllers): P, Q into M from sides A and B, |I_A|, |I_B|, |V_M| (pu), and "
+               "the device commands in force when the frame was taken."})
+
+
+class Frame(NamedTuple):
+    """What a control law sees of one measurement (the same in every mode).
+
+    ``t`` is simulated time (s); the frame and status fields are the Measurement's; ``truth``
+    is (line angle rad, speed deviation rad/s) in-process only (the ``ideal`` estimator),
+    None on the bus.
     """
 
-    KIND: ClassVar[str] = "measurement"
+    seq: int
+    t: float
     P_A: float
     P_B: float
     Q_A: float
@@ -73,9 +90,18 @@ class Measurement(Message, frozen=True, kw_only=True):
     I_A: float
     I_B: float
     V_M: float
-    u_P: float
-    u_Q: float
-    u_sssc: float
+    u: tuple[float, ...]  # the command vector in force (device table order)
+    truth: tuple[float, float] | None = None
+
+    def status(self, name: str) -> float:
+        """A status field by name (``u_P``, ``u_Q``, ``u_sssc``)."""
+        return self.u[STATUS_FIELDS.index(name)]
+
+
+def frame_of(m: Any, truth: tuple[float, float] | None = None) -> Frame:
+    """The law's view of a Measurement message."""
+    return Frame(m.seq, m.t, m.P_A, m.P_B, m.Q_A, m.Q_B, m.I_A, m.I_B, m.V_M,
+                 tuple(getattr(m, f) for f in STATUS_FIELDS), truth)
 
 
 class PlantState(Message, frozen=True, kw_only=True):
@@ -114,15 +140,27 @@ class Command(Message, frozen=True, kw_only=True):
     valid: bool = True
 
 
-class SmesCommand(Command, frozen=True, kw_only=True):
-    KIND: ClassVar[str] = "smes_command"
-    u_P: float
-    u_Q: float
+def _command_type(d: Device) -> type[Command]:
+    doc = (f"{d.title}. Fields: " + "; ".join(f"{f.name} ({f.unit}, positive: {f.meaning})"
+                                              for f in d.fields) + f". Rating: {d.rating_text}.")
+    return msgspec.defstruct(d.message_name, [(f.name, float) for f in d.fields],
+                             bases=(Command,), module=__name__, frozen=True, kw_only=True,
+                             forbid_unknown_fields=True,
+                             namespace={"KIND": f"{d.name}_command", "__doc__": doc})
 
 
-class SsscCommand(Command, frozen=True, kw_only=True):
-    KIND: ClassVar[str] = "sssc_command"
-    u: float
+# One command message type per device of the table (SmesCommand, SsscCommand, ...)
+COMMAND_TYPES: dict[str, type[Command]] = {d.name: _command_type(d) for d in DEVICES.values()}
+
+
+def command_type(device: str) -> type[Command]:
+    """The command message type of a device (an unknown name is a ParameterError)."""
+    return COMMAND_TYPES[device_row(device).name]
+
+
+def command_values(device: str, cmd: Any) -> tuple[float, ...]:
+    """A command message's device fields, in table order."""
+    return tuple(getattr(cmd, f) for f in DEVICES[device].field_names)
 
 
 class Event(Message, frozen=True, kw_only=True):
@@ -138,7 +176,7 @@ class Event(Message, frozen=True, kw_only=True):
 # Event kinds the nodes publish: started, fault_on, fault_off, overrun, watchdog, resumed,
 # rejected, clamped, silent, summary (detail: the plant's summary JSON), end.
 
-MESSAGE_TYPES: tuple[type[Message], ...] = (Measurement, PlantState, SmesCommand, SsscCommand,
+MESSAGE_TYPES: tuple[type[Message], ...] = (Measurement, PlantState, *COMMAND_TYPES.values(),
                                             Event)
 
 M = TypeVar("M", bound=Message)

@@ -84,6 +84,11 @@ class Group:
                     raise ParameterError(f"{where} = {value!r} is not one of "
                                          f"{', '.join(m['choices'])}")
                 continue
+            if isinstance(f.default, str):
+                if not isinstance(value, str):
+                    raise ParameterError(f"{where} = {value!r} has the wrong type: "
+                                         "expected a string")
+                continue
             if isinstance(f.default, bool):
                 if not isinstance(value, bool):
                     raise ParameterError(f"{where} = {value!r} has the wrong type: "
@@ -121,7 +126,7 @@ class Group:
         for f in dataclasses.fields(cls):
             m = f.metadata
             rng = ", ".join(m["choices"]) if m.get("choices") else (
-                "" if isinstance(f.default, bool) else _range_text(m))
+                "" if isinstance(f.default, (bool, str)) else _range_text(m))
             rows.append(dict(key=f"{cls.SECTION}.{f.name}", default=f.default, unit=m["unit"],
                              range=rng, status=m["status"], info=m["info"]))
         return rows

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bus.devices import NAMES as DEVICE_NAMES
+from bus.devices import parse_devices
 from bus.errors import ParameterError, ScenarioError
 from bus.params import Group, param
 
@@ -217,13 +219,23 @@ class SsscParams(Group):
 
 
 @dataclass(frozen=True)
-class ControlParams(Group):
-    """Which controllers close the loop, on which estimator."""
+class PlantParams(Group):
+    """Which power system the plant simulates (a registered plant model)."""
+
+    SECTION = "plant"
+    model: str = param("smib", unit="-", status="setting",
+                       info="plant model: smib = one machine, a long line, the FACTS bus M "
+                            "(see `swingloop params` for its groups)")
+
+
+@dataclass(frozen=True)
+class _ControlBase(Group):
+    """Which devices close the loop, with which law, on which estimator."""
 
     SECTION = "control"
     devices: str = param("none", unit="-", status="setting",
-                         choices=("none", "smes", "sssc", "both"),
-                         info="controllers in the loop")
+                         info="devices in the loop: none, all (or both), or names joined by "
+                              f"commas ({', '.join(DEVICE_NAMES)})")
     estimator: str = param("phasor", unit="-", status="setting",
                            choices=("ideal", "paper", "phasor"),
                            info="delta/omega reconstruction (ideal = plant truth, comparison only)")
@@ -238,15 +250,36 @@ class ControlParams(Group):
     lead: float = param(0.0, unit="s", lo=0, hi=1, status="setting",
                         info="delay compensation: evaluate the law at delta + omega * lead")
 
+    def check(self) -> None:
+        parse_devices(self.devices)
+        for d in DEVICE_NAMES:
+            law = getattr(self, d)
+            if not law.strip():
+                self.fail(f"{d} = {law!r}: name a law (see `swingloop laws`)")
+
     @property
     def device_list(self) -> tuple[str, ...]:
-        return {"none": (), "smes": ("smes",), "sssc": ("sssc",),
-                "both": ("smes", "sssc")}[self.devices]
+        """The devices in the loop, in table order."""
+        return parse_devices(self.devices)
+
+    def law(self, device: str) -> str:
+        """The law that drives ``device``: a registered name or "package.module:Class"."""
+        return str(getattr(self, device))
+
+
+# one law key per device of the table: [control] smes = "fuzzy", sssc = "fuzzy", ...
+ControlParams = dataclasses.make_dataclass(
+    "ControlParams",
+    [(d, str, param("fuzzy", unit="-", status="setting",
+                    info=f"law driving the {d} (a registered name, see `swingloop laws`, "
+                         "or package.module:Class)")) for d in DEVICE_NAMES],
+    bases=(_ControlBase,), frozen=True, namespace={"__module__": __name__})
 
 
 @dataclass(frozen=True)
 class LinkParams(Group):
-    """Controller-to-plant link: delay, jitter and loss (seeded; SSSC link uses seed + 1)."""
+    """Controller-to-plant link: delay, jitter and loss (seeded; each device's link draws
+    from seed + its offset in the device table)."""
 
     SECTION = "link"
     delay: float = param(0.0, unit="s", lo=0, hi=10, status="setting",
@@ -297,6 +330,7 @@ class Scenario:
 
     name: str = "default"
     description: str = ""
+    plant: PlantParams = field(default_factory=PlantParams)
     machine: MachineParams = field(default_factory=MachineParams)
     avr: AvrParams = field(default_factory=AvrParams)
     governor: GovernorParams = field(default_factory=GovernorParams)
@@ -309,6 +343,9 @@ class Scenario:
     control: ControlParams = field(default_factory=ControlParams)
     link: LinkParams = field(default_factory=LinkParams)
     bus: BusParams = field(default_factory=BusParams)
+    # [law.NAME] tables: each law's own parameters, validated by the law's group when the
+    # law is built (bus only checks their shape): ((name, ((key, value), ...)), ...)
+    law: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = ()
 
     def __post_init__(self) -> None:
         n = self.network
@@ -317,32 +354,66 @@ class Scenario:
                                  f"x_A + x_B = {n.x_A + n.x_B!r}")
 
     def replace(self, **groups: Any) -> Scenario:
-        """A copy with whole groups replaced, or single keys as ``section__key=value``."""
+        """A copy with whole groups replaced, or single keys as ``section__key=value``
+        (a law's key as ``law__NAME__key``)."""
         updates: dict[str, Any] = {}
         per_group: dict[str, dict[str, Any]] = {}
+        laws = {n: dict(kv) for n, kv in self.law}
         for k, v in groups.items():
-            if "__" in k:
+            if k.startswith("law__"):
+                name, sep, key = k[5:].replace(".", "__", 1).partition("__")
+                if not sep or not key:
+                    raise ParameterError(f"law key {k!r}: expected law.NAME.KEY")
+                laws.setdefault(name, {})[key] = v
+            elif "__" in k:
                 sec, key = k.split("__", 1)
                 per_group.setdefault(sec, {})[key] = v
             else:
                 updates[k] = v
         for sec, kv in per_group.items():
+            if sec not in group_types():
+                raise ParameterError(f"unknown section {sec!r} in {sec}.{next(iter(kv))} "
+                                     f"(known: {', '.join(group_types())}, law)")
             base = updates.get(sec, getattr(self, sec))
             updates[sec] = type(base).from_mapping({**base.to_dict(), **kv})
+        if laws:
+            updates["law"] = _law_tables(laws, "overrides")
         return dataclasses.replace(self, **updates)
+
+    def law_table(self, name: str) -> dict[str, Any]:
+        """The ``[law.NAME]`` table (empty when the scenario has none)."""
+        return dict(dict(self.law).get(name, ()))
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"name": self.name, "description": self.description}
         for sec, _ in group_types().items():
             out[sec] = getattr(self, sec).to_dict()
+        if self.law:
+            out["law"] = {n: dict(kv) for n, kv in self.law}
         return out
+
+
+def _law_tables(data: Any, source: str) -> tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]:
+    """Validate the shape of ``[law.NAME]`` tables (the law's group checks the values)."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: law must be tables [law.NAME], got {data!r}")
+    out = []
+    for name, table in sorted(data.items()):
+        if not isinstance(table, dict):
+            raise ScenarioError(f"{source}: law.{name} must be a table, got {table!r}")
+        for k, v in table.items():
+            if not isinstance(v, (bool, int, float, str)):
+                raise ScenarioError(f"{source}: law.{name}.{k} = {v!r} must be a number, "
+                                    "a string or a boolean")
+        out.append((name, tuple(sorted(table.items()))))
+    return tuple(out)
 
 
 def group_types() -> dict[str, type[Group]]:
     """Section name -> group class, in declaration order."""
     out = {}
     for f in dataclasses.fields(Scenario):
-        if f.name in ("name", "description"):
+        if f.name in ("name", "description", "law"):
             continue
         cls = f.default_factory  # type: ignore[misc]
         out[f.name] = cls
@@ -358,11 +429,13 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Scena
             if not isinstance(value, str):
                 raise ScenarioError(f"{source}: {key} = {value!r} must be a string")
             kwargs[key] = value
+        elif key == "law":
+            kwargs[key] = _law_tables(value, source)
         elif key in groups:
             kwargs[key] = groups[key].from_mapping(value)
         else:
             raise ScenarioError(f"{source}: unknown section or key {key!r} (known: name, "
-                                f"description, {', '.join(groups)})")
+                                f"description, {', '.join(groups)}, law.NAME)")
     try:
         return Scenario(**kwargs)
     except ParameterError as e:
@@ -389,6 +462,30 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{p}: {e}") from None
 
 
+def parse_value(text: str) -> Any:
+    """A --set value as TOML (numbers, true/false, "strings", inf); bare words as strings."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_sets(scn: Scenario, items: list[str] | None) -> Scenario:
+    """The scenario with ``--set SECTION.KEY=VALUE`` overrides (``law.NAME.KEY`` too);
+    errors name the item."""
+    overrides: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        sec, dot, name = key.strip().partition(".")
+        if not sep or not dot or not name:
+            raise ParameterError(f"--set {item!r}: expected SECTION.KEY=VALUE")
+        if sec != "law" and sec not in group_types():
+            raise ParameterError(f"--set {item!r}: unknown section {sec!r} (known: "
+                                 f"{', '.join(group_types())}, law)")
+        overrides[f"{sec}__{name}"] = parse_value(value)
+    return scn.replace(**overrides) if overrides else scn
+
+
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -406,7 +503,11 @@ def to_toml(scn: Scenario) -> str:
     d = scn.to_dict()
     lines = [f"name = {_toml_value(d.pop('name'))}",
              f"description = {_toml_value(d.pop('description'))}"]
+    laws = d.pop("law", {})
     for sec, kv in d.items():
         lines.append(f"\n[{sec}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in kv.items()]
+    for name, kv in laws.items():
+        lines.append(f"\n[law.{name}]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in kv.items()]
     return "\n".join(lines) + "\n"

@@ -1,4 +1,4 @@
-"""`python -m controller_node smes|sssc`: one controller process of a bus run."""
+"""`python -m controller_node DEVICE`: one controller process of a bus run."""
 
 from __future__ import annotations
 
@@ -6,24 +6,29 @@ import argparse
 import sys
 
 from bus.cli import EXIT_INTERRUPTED, EXIT_OK, check_speed, guarded, write_summary
-from bus.errors import ParameterError
-from bus.scenario import load_scenario
+from bus.devices import NAMES
+from bus.scenario import apply_sets, load_scenario
 from bus.session import add_zenoh_args, session_from_args
 
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m controller_node",
-        description="A fuzzy FACTS controller of a swingloop bus run: subscribes to the "
-                    "bus-M measurements, reconstructs delta and omega, infers the command, "
-                    "passes it through the link model (delay, jitter, loss) and publishes it.",
-        epilog="Exit codes: 0 the plant ended the run; 1 bus error; 2 bad arguments or "
-               "scenario; 130 interrupted.")
-    p.add_argument("device", choices=("smes", "sssc"))
+        description="A controller of a swingloop bus run: subscribes to the bus-M "
+                    "measurements, runs the device's law (the scenario's control.DEVICE, or "
+                    "--law), passes each command through the link model (delay, jitter, "
+                    "loss) and publishes it.",
+        epilog="Exit codes: 0 the plant ended the run; 1 bus error; 2 bad arguments, "
+               "scenario or law; 130 interrupted.")
+    p.add_argument("device", choices=NAMES)
     p.add_argument("--scenario", required=True, help="scenario TOML file")
+    p.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                   help="override one parameter (repeatable)")
     p.add_argument("--run-id", required=True, help="run namespace (the plant's)")
     p.add_argument("--clock", choices=("lockstep", "realtime"), default="realtime")
     p.add_argument("--speed", type=float, default=1.0, help="realtime speed factor")
+    p.add_argument("--law", help="the law: a registered name or package.module:Class "
+                                 "(default: the scenario's control.DEVICE)")
     p.add_argument("--estimator", choices=("paper", "phasor"), help="override the scenario")
     p.add_argument("--latency", type=float, metavar="S", help="link delay (simulated s)")
     p.add_argument("--jitter", type=float, metavar="S", help="jitter scale (simulated s)")
@@ -42,21 +47,19 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     check_speed(args.speed)
-    scn = load_scenario(args.scenario)
+    scn = apply_sets(load_scenario(args.scenario), args.set)
     over = {k: v for k, v in (("control__estimator", args.estimator),
                               ("link__delay", args.latency), ("link__jitter", args.jitter),
                               ("link__jitter_dist", args.jitter_dist),
                               ("link__drop", args.drop), ("link__seed", args.seed))
             if v is not None}
     scn = scn.replace(**over) if over else scn
-    with session_from_args(args, "client") as session:
-        from controller_node.node import ControllerNode
+    from controller_node.node import ControllerNode
 
-        try:
-            node = ControllerNode(session, scn, args.device, args.run_id, clock=args.clock,
-                                  speed=args.speed)
-        except ValueError as e:
-            raise ParameterError(str(e)) from None
+    with session_from_args(args, "client") as session:
+        node = ControllerNode(session, scn, args.device, args.run_id, clock=args.clock,
+                              speed=args.speed, law=args.law,
+                              log=lambda m: print(m, file=sys.stderr, flush=True))
         try:
             summary = node.run()
         except KeyboardInterrupt:

@@ -1,10 +1,12 @@
-"""A controller process: subscribe to the frame, estimate, infer, delay, publish.
+"""A controller process: subscribe to the frame, answer it through the runner, publish.
 
-The controller step is the same object the in-process mode calls; the link model is the
-same too: in lockstep it stamps each command with the simulated instant it may take effect
-(``t_apply``), in realtime it holds the command for the drawn transit time (wall seconds,
-divided by the speed factor) before publishing. A lost command is still announced in
-lockstep (``delivered = false``) so the plant knows the controller answered.
+The answer is :meth:`controller_node.runner.Runner.answer`, the same call the in-process
+mode makes (law step, then the link draw). In lockstep the reply's ``t_apply`` tells the
+plant from which simulated instant the command takes effect; in realtime the node holds the
+command for the drawn transit time (wall seconds, divided by the speed factor) before
+publishing. A lost command is still announced in lockstep (``delivered = false``) so the
+plant knows the controller answered. A law that fails on a frame is named, counted and
+reported; the node goes on with its state untouched.
 """
 
 from __future__ import annotations
@@ -13,65 +15,36 @@ import heapq
 import queue
 import threading
 import time
-from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
-import msgspec
-
+from bus.errors import ParameterError
 from bus.keys import Keys
-from bus.link import LinkModel
-from bus.messages import (
-    Event,
-    Measurement,
-    MessageError,
-    SmesCommand,
-    SsscCommand,
-    decode,
-    encode,
-    make,
-)
+from bus.messages import Event, MessageError, decode, encode, make
 from bus.scenario import Scenario
 from bus.session import publisher
-from bus.stats import count_and_should_report, percentiles
-from controller_node.base import SEED_OFFSET, make_controller
-from measurement.local import LocalFrame
+from bus.stats import percentiles
+from controller_node.runner import Answerer, Runner
 
 END_GRACE_S = 2.0  # wall time to wait for measurements still in flight at the end
 
 
-@dataclass
-class ControllerStats:
-    received: int = 0
-    gaps: int = 0  # measurements never seen (seq jumps)
-    duplicates: int = 0
-    rejected: Counter = field(default_factory=Counter)
-    sent: int = 0
-    lost_by_link: int = 0
-    step_ns: list[int] = field(default_factory=list)
-
-
 class ControllerNode:
     def __init__(self, session: Any, scn: Scenario, device: str, run_id: str, *, clock: str,
-                 speed: float = 1.0, log: Callable[[str], None] = print) -> None:
+                 speed: float = 1.0, law: str | None = None,
+                 log: Callable[[str], None] = print) -> None:
         if scn.control.estimator == "ideal":
-            raise ValueError("the ideal estimator reads plant truth: it exists in-process only "
-                             "(use --estimator phasor or paper on the bus)")
+            raise ParameterError("control.estimator = 'ideal' reads plant truth: it exists "
+                                 "in-process only (use --estimator phasor or paper on the bus)")
         self.s, self.scn, self.device, self.keys = session, scn, device, Keys(run_id)
         self.clock, self.speed, self.log = clock, speed, log
-        self.ctrl = make_controller(scn, device)
-        self.state = self.ctrl.initial_state()
-        self.link = LinkModel.from_params(scn.link, SEED_OFFSET[device])
-        self.dt = scn.sim.control_period
-        self.stats = ControllerStats()
-        self.cls = SmesCommand if device == "smes" else SsscCommand
+        self.answerer = Answerer(Runner(scn, device, law=law), clock=clock, speed=speed,
+                                 report=self._report)
+        self.runner = self.answerer.runner
+        self.stats = self.answerer.stats
         self.inbox: queue.Queue[tuple[str, bytes, int]] = queue.Queue()
         self.stop = threading.Event()
         self.end_reason = ""
-        self.last_seq = -1
-        self.last_answer: bytes | None = None
-        self.cmd_seq = 0
         self.event_seq = 0
         self.end_seq = -1
         self.end_deadline: float | None = None
@@ -120,62 +93,13 @@ class ControllerNode:
                                        kind=kind, detail=detail[:500])))
         self.event_seq += 1
 
-    def reject(self, where: str, reason: str, detail: str) -> None:
-        """Count a rejected payload and report it on events (rate-limited)."""
-        n = count_and_should_report(self.stats.rejected, f"{where}:{reason}")
-        if n:
-            self._event("rejected", f"{self.device}: {where} #{n}: {detail}")
+    def _report(self, where: str, reason: str, n: int, detail: str) -> None:
+        self._event("rejected", f"{self.device}: {where} #{n}: {detail}")
+        self.log(f"{self.device}: rejected {where} ({reason}, #{n}): {detail}")
 
     def handle(self, payload: bytes) -> tuple[bytes, float] | None:
-        """One measurement -> (command payload, wall delay in s), or None (nothing to send)."""
-        try:
-            m = decode(Measurement, payload)
-        except MessageError as e:
-            self.reject("measurement", e.reason, str(e))
-            return None
-        if m.seq < self.last_seq:
-            self.reject("measurement", "stale", f"seq {m.seq} after {self.last_seq}")
-            return None
-        if m.seq == self.last_seq:
-            self.stats.duplicates += 1
-            if self.clock == "lockstep" and self.last_answer:
-                return self.last_answer, 0.0  # the plant re-asked: answer again, identically
-            return None
-        frame = LocalFrame(m.P_A, m.P_B, m.Q_A, m.Q_B, m.I_A, m.I_B, m.V_M)
-        t0 = time.perf_counter_ns()
-        try:
-            state, cmd, est = self.ctrl.step(self.state, frame, self.dt,
-                                             u_applied=(m.u_P, m.u_Q, m.u_sssc))
-            fields = dict(zip(("u_P", "u_Q") if self.device == "smes" else ("u",), cmd,
-                              strict=True))
-            probe = make(self.cls, seq=self.cmd_seq, t=m.t, answers=m.seq, t_meas=m.t,
-                         meas_wall_ns=m.wall_ns, t_apply=m.t, delta_hat=float(est.delta),
-                         omega_hat=float(est.omega), valid=bool(est.valid), **fields)
-        except (ArithmeticError, ValueError, MessageError) as e:
-            # a well-formed frame the controller cannot use (e.g. a degenerate phasor):
-            # rejected and counted, the controller's state untouched
-            self.reject("measurement", "unusable", repr(e))
-            return None
-        self.stats.step_ns.append(time.perf_counter_ns() - t0)
-        if self.last_seq >= 0 and m.seq > self.last_seq + 1:
-            self.stats.gaps += m.seq - self.last_seq - 1
-        self.last_seq = m.seq
-        self.stats.received += 1
-        self.state = state
-        transit = self.link.transit()
-        if transit is None:
-            self.stats.lost_by_link += 1
-            if self.clock != "lockstep":
-                return None
-        delay_wall = 0.0 if transit is None else transit / self.speed
-        msg = msgspec.structs.replace(
-            probe, t_apply=m.t + (transit if transit is not None else 0.0),
-            delivered=transit is not None,
-            injected_ns=int(delay_wall * 1e9) if self.clock == "realtime" else 0)
-        self.cmd_seq += 1
-        payload_out = encode(msg)
-        self.last_answer = payload_out
-        return payload_out, (delay_wall if self.clock == "realtime" else 0.0)
+        """One measurement payload -> (command payload, wall delay in s), or None."""
+        return self.answerer.handle(payload)
 
     def _on_event(self, payload: bytes) -> None:
         try:
@@ -193,7 +117,7 @@ class ControllerNode:
             self._maybe_stop()
 
     def _maybe_stop(self) -> None:
-        if self.end_deadline is not None and (self.last_seq >= self.end_seq
+        if self.end_deadline is not None and (self.answerer.last_seq >= self.end_seq
                                               or time.monotonic() >= self.end_deadline):
             self.stop.set()
 
@@ -240,6 +164,8 @@ class ControllerNode:
         return {"node": self.device, "clock": self.clock, "end": self.end_reason,
                 "measurements_received": st.received, "gaps": st.gaps,
                 "duplicates": st.duplicates, "rejected": dict(st.rejected),
-                "rejected_total": sum(st.rejected.values()), "commands_sent": st.sent,
-                "lost_by_link": st.lost_by_link, "link_sent": self.link.sent,
+                "rejected_total": sum(st.rejected.values()),
+                "reject_examples": st.reject_examples, "commands_sent": st.sent,
+                "lost_by_link": st.lost_by_link, "link_sent": self.runner.link.sent,
+                "law": self.runner.name,
                 "step_us": percentiles(st.step_ns, 1e-3)}

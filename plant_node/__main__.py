@@ -16,8 +16,9 @@ from bus.cli import (
     write_summary,
 )
 from bus.keys import new_run_id
-from bus.scenario import load_scenario
+from bus.scenario import apply_sets, load_scenario
 from bus.session import add_zenoh_args, session_from_args
+from plant_node.node import PlantNode
 
 
 def parser() -> argparse.ArgumentParser:
@@ -29,6 +30,8 @@ def parser() -> argparse.ArgumentParser:
         epilog="Exit codes: 0 run completed; 1 aborted (silent controller, overruns, bus "
                "error); 2 bad arguments or scenario; 130 interrupted.")
     p.add_argument("--scenario", required=True, help="scenario TOML file")
+    p.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                   help="override one parameter (repeatable), e.g. control.devices=\"smes\"")
     p.add_argument("--run-id", default=None, help="run namespace (default: a new id)")
     p.add_argument("--clock", choices=("lockstep", "realtime"), default="realtime",
                    help="lockstep: step k waits for every controller's answer to "
@@ -52,13 +55,11 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     check_speed(args.speed)
-    scn = load_scenario(args.scenario)
+    scn = apply_sets(load_scenario(args.scenario), args.set)
     run_id = args.run_id or new_run_id()
     with contextlib.ExitStack() as stack:
         csv = stack.enter_context(open(args.csv, "w", encoding="utf-8")) if args.csv else None
         session = stack.enter_context(session_from_args(args, "router"))
-        from plant_node.node import PlantNode
-
         node = PlantNode(session, scn, run_id, clock=args.clock, speed=args.speed, csv=csv,
                          wait_for=tuple(args.wait_for),
                          log=lambda m: print(m, file=sys.stderr, flush=True))

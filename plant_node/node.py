@@ -1,11 +1,11 @@
-"""The plant process: the Zenoh router, the plant core, a lockstep or a realtime clock.
+"""The plant process: the Zenoh router, and the loop engine under a lockstep or realtime clock.
 
-Per grid instant k: read the outputs, publish the measurement (every control period) and
-the true state, take in the controllers' commands, apply those due (zero-order hold,
-clamped to the ratings), record the CSV row, step. Lockstep waits for every expected
-controller's answer to each measurement; realtime paces steps to absolute wall deadlines
-and applies whatever has arrived. Bad input is rejected, counted and reported on
-``events``; nothing a client sends can crash the plant.
+The node is a driver of :func:`plant_node.loop.drive`: its clocks publish each measurement
+(and the true state), take in the controllers' commands and hand them to the loop as
+deliveries. Lockstep waits for every expected controller's answer to each measurement (the
+answer's ``t_apply`` says when the link delivers it, in simulated time); realtime paces steps
+to absolute wall deadlines and applies whatever has arrived. Bad input is rejected, counted,
+reported on ``events`` and logged with its reason; nothing a client sends can crash the plant.
 """
 
 from __future__ import annotations
@@ -16,22 +16,24 @@ import queue
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import IO, Any
 
 from bus.clock import sleep_until, tighten_timer_slack
+from bus.devices import DEVICES
 from bus.errors import SwingloopError
 from bus.keys import Keys
-from bus.link import CommandQueue
 from bus.messages import (
+    FRAME_FIELDS,
+    STATUS_FIELDS,
     Command,
     Event,
     Measurement,
     MessageError,
     PlantState,
-    SmesCommand,
-    SsscCommand,
+    command_type,
+    command_values,
     decode,
     encode,
     make,
@@ -39,20 +41,22 @@ from bus.messages import (
 from bus.scenario import Scenario
 from bus.session import publisher
 from bus.stats import count_and_should_report, percentiles
-from plant_node.output import SwingMonitor, csv_header, csv_row, format_row
-from plant_node.plant import Output, Plant
+from plant_node.loop import Delivery, PlantLoop, Tick, drive
+from plant_node.output import NON_FINITE, csv_header, format_row
 
-COMMAND_TYPES: dict[str, type[Command]] = {"smes": SmesCommand, "sssc": SsscCommand}
+EXAMPLES_PER_REASON = 3  # rejection reasons kept in full in the summary, per reason
 
 
 class NodeAbort(SwingloopError):
-    """The run cannot go on (silent controller under the abort policy, too many overruns)."""
+    """The run cannot go on (silent controller under the abort policy, too many overruns,
+    a non-finite plant state)."""
 
 
 @dataclass
 class PlantStats:
     received: Counter = field(default_factory=Counter)  # valid commands per device
     rejected: Counter = field(default_factory=Counter)  # per "device:reason"
+    reject_examples: dict[str, list[str]] = field(default_factory=dict)
     stale: Counter = field(default_factory=Counter)
     duplicates: Counter = field(default_factory=Counter)
     answer_gaps: Counter = field(default_factory=Counter)  # measurements never answered
@@ -76,14 +80,12 @@ class PlantNode:
                  log: Callable[[str], None] = print) -> None:
         self.s, self.scn, self.keys = session, scn, Keys(run_id)
         self.clock, self.speed, self.csv, self.log = clock, speed, csv, log
-        self.devices = scn.control.device_list
-        self.wait_for = tuple(self.devices) + tuple(wait_for)  # nodes that must be up first
-        self.plant = Plant(scn)
+        self.loop = PlantLoop(scn)
+        self.devices = self.loop.devices
+        self.wait_for = tuple(dict.fromkeys(self.devices + tuple(wait_for)))
         self.stats = PlantStats()
         self.inbox: queue.Queue[tuple[str, bytes, int]] = queue.Queue()
-        self.queues = {d: CommandQueue() for d in self.devices}
         self.active = set(self.devices)  # devices whose controller is still expected
-        self.meas_seq = 0
         self.state_seq = 0
         self.event_seq = 0
         self.alive: set[str] = set()
@@ -91,15 +93,20 @@ class PlantNode:
         self.pub_meas = publisher(session, self.keys.measurement)
         self.pub_state = publisher(session, self.keys.state, realtime=False)
         self.pub_event = publisher(session, self.keys.events, realtime=False)
+        # every device of the table: a command for a device not in this run is rejected
         self._subs = [session.declare_subscriber(self.keys.command(d), self._callback(d))
-                      for d in ("smes", "sssc")]
+                      for d in DEVICES]
         self._live_sub = session.liveliness().declare_subscriber(
             self.keys.alive_all, self._on_alive, history=True)
         self._token = session.liveliness().declare_token(self.keys.alive("plant"))
-        self.mon = SwingMonitor(self.plant.x[0], self.plant.t_on)
         self.t0 = time.perf_counter()
-        self.answered: dict[str, int] = {}  # lockstep: last measurement each device answered
-        self.last_meas: Measurement | None = None
+        self.last_meas: bytes | None = None
+        self._fault = False
+
+    @property
+    def meas_seq(self) -> int:
+        """Measurements published so far (the next one's seq)."""
+        return self.loop.seq
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -131,30 +138,37 @@ class PlantNode:
                 self._alive_cv.wait(left)
 
     def event(self, kind: str, detail: str = "", value: float = 0.0) -> None:
-        msg = make(Event, seq=self.event_seq, t=self.plant.t, source="plant", kind=kind,
+        msg = make(Event, seq=self.event_seq, t=self.loop.t, source="plant", kind=kind,
                    detail=detail[:500], value=value if math.isfinite(value) else 0.0)
         self.event_seq += 1
         self.pub_event.put(encode(msg))
 
     def reject(self, device: str, reason: str, detail: str) -> None:
-        """Count a rejected command and report it on events (rate-limited)."""
-        n = count_and_should_report(self.stats.rejected, f"{device}:{reason}")
+        """Count a rejected command; report it on events and in the log (rate-limited) and
+        keep the first few reasons per kind, in full, for the summary."""
+        key = f"{device}:{reason}"
+        n = count_and_should_report(self.stats.rejected, key)
+        ex = self.stats.reject_examples.setdefault(key, [])
+        if len(ex) < EXAMPLES_PER_REASON:
+            ex.append(detail)
         if n:
             self.event("rejected", f"{device}/command #{n}: {detail}")
+            self.log(f"plant: rejected {device}/command ({reason}, #{n}): {detail}")
 
     def ingest(self, device: str, payload: bytes, recv_ns: int) -> Command | None:
         """Decode one command; a bad one is counted and reported, never raised."""
         try:
-            cmd = decode(COMMAND_TYPES[device], payload)
+            cmd = decode(command_type(device), payload)
         except MessageError as e:
             self.reject(device, e.reason, str(e))
             return None
         if device not in self.devices:
-            self.reject(device, "unexpected_device", f"no {device} in this scenario")
+            self.reject(device, "unexpected_device", f"no {device} in this run (devices: "
+                        f"{', '.join(self.devices) or 'none'})")
             return None
         if cmd.answers >= self.meas_seq:
             self.reject(device, "future", f"answers measurement {cmd.answers}, not yet "
-                        f"published")
+                        f"published (last published: {self.meas_seq - 1})")
             return None
         self.stats.received[device] += 1
         if cmd.delivered:
@@ -162,188 +176,50 @@ class PlantNode:
             self.stats.rtt_ns.setdefault(device, []).append(rtt)
         return cmd
 
-    # -- outputs ---------------------------------------------------------------------------
-
-    def publish(self, k: int, out: Output) -> None:
-        f, u = out.frame, self.plant.u
-        if k % self.scn.sim.steps_per_control == 0:
-            m = make(Measurement, seq=self.meas_seq, t=out.t, P_A=f.P_A, P_B=f.P_B, Q_A=f.Q_A,
-                     Q_B=f.Q_B, I_A=f.I_A, I_B=f.I_B, V_M=f.V_M, u_P=u[0], u_Q=u[1],
-                     u_sssc=u[2])
-            self.pub_meas.put(encode(m))
-            self.last_meas = m
-            self.meas_seq += 1
-        if k % self.scn.bus.state_every == 0:
-            x = out.x
-            st = make(PlantState, seq=self.state_seq, t=out.t, delta=x[0], omega=x[1],
-                      eqp=x[2], edp=x[3], efd=x[4], pm=x[5], pe=out.pe,
-                      delta_line=out.delta_line, fault=bool(out.fault))
-            self.pub_state.put(encode(st))
-            self.state_seq += 1
-
-    def apply(self, device: str, cmd: Command) -> None:
-        u = self.plant.u
-        new = (cmd.u_P, cmd.u_Q, u[2]) if device == "smes" else (u[0], u[1], cmd.u)
-        if self.plant.apply(*new):
-            n = count_and_should_report(self.stats.clamped_reports, device)
-            if n:
-                self.event("clamped", f"{device} command beyond its rating (#{n})", n)
-
-    def zero(self, device: str) -> None:
-        u = self.plant.u
-        self.plant.apply(*((0.0, 0.0, u[2]) if device == "smes" else (u[0], u[1], 0.0)))
-
-    def _fault_events(self, prev_fault: bool, out: Output) -> bool:
-        if bool(out.fault) != prev_fault:
-            self.event("fault_on" if out.fault else "fault_off", f"t = {out.t:.6f} s")
-        return bool(out.fault)
-
-    def _row(self, out: Output) -> None:
-        if self.csv is not None:
-            self.csv.write(format_row(csv_row(out, self.plant.u)))
-
-    def _step(self) -> None:
-        self.plant.step()
-        self.mon.update(self.plant.t, self.plant.x[0])
-
-    # -- lockstep --------------------------------------------------------------------------
-
-    def _await_answers(self, seq: int) -> None:
-        """Block until every active controller answered measurement ``seq``."""
-        bus = self.scn.bus
-        pending = set(self.active)
-        start = time.monotonic()
-        resend_at = start + bus.resend_after
-        while pending:
-            now = time.monotonic()
-            if now - start > bus.answer_timeout:
-                for dev in sorted(pending):
-                    self.stats.silent.append(dev)
-                    self.event("silent", f"{dev} controller did not answer measurement {seq} "
-                               f"within {bus.answer_timeout} s", seq)
-                    if bus.silent == "abort":
-                        raise NodeAbort(f"the {dev} controller did not answer measurement "
-                                        f"{seq} (t = {self.last_meas.t:.6f} s) within "
-                                        f"{bus.answer_timeout} s")
-                    self.log(f"plant: {dev} controller silent: its device is held at zero")
-                    self.active.discard(dev)
-                    self.zero(dev)
-                return
-            try:
-                dev, payload, recv_ns = self.inbox.get(timeout=max(0.0, min(
-                    resend_at, start + bus.answer_timeout) - now))
-            except queue.Empty:
-                if time.monotonic() >= resend_at and self.last_meas is not None:
-                    self.pub_meas.put(encode(self.last_meas))  # identical payload: idempotent
-                    self.stats.resent += 1
-                    resend_at = time.monotonic() + bus.resend_after
-                continue
-            cmd = self.ingest(dev, payload, recv_ns)
-            if cmd is None:
-                continue
-            if dev not in pending or cmd.answers == self.answered.get(dev):
-                self.stats.duplicates[dev] += 1  # a repeat answer (after a re-publish)
-                continue
-            if cmd.answers < seq:
-                self.reject(dev, "stale", f"answers measurement {cmd.answers} while "
-                            f"measurement {seq} is awaited")
-                continue
-            pending.discard(dev)
-            self.answered[dev] = seq
-            if cmd.delivered:
-                self.queues[dev].push(cmd.t_apply, cmd.answers, cmd)
-            else:
-                self.stats.not_delivered[dev] += 1
-
-    def run_lockstep(self, n: int) -> None:
-        spc = self.scn.sim.steps_per_control
-        fault = False
-        for k in range(n + 1):
-            out = self.plant.output()
-            fault = self._fault_events(fault, out)
-            self.publish(k, out)
-            if k % spc == 0 and self.active:
-                self._await_answers(self.meas_seq - 1)
-            for dev in self.devices:
-                cmd = self.queues[dev].pop_due(out.t)
-                if cmd is not None and dev in self.active:
-                    self.apply(dev, cmd)
-            self._row(out)
-            if k < n:
-                self._step()
-
-    # -- realtime --------------------------------------------------------------------------
-
-    def _drain(self, last: dict[str, int], latest: dict[str, Command]) -> None:
+    def inputs(self, timeout: float | None = None) -> Iterator[tuple[str, Command]]:
+        """Valid commands waiting in the inbox (the first one waited for up to ``timeout``)."""
         while True:
             try:
-                dev, payload, recv_ns = self.inbox.get_nowait()
+                dev, payload, recv_ns = (self.inbox.get(timeout=timeout) if timeout
+                                         else self.inbox.get_nowait())
             except queue.Empty:
                 return
+            timeout = None
             cmd = self.ingest(dev, payload, recv_ns)
-            if cmd is None:
-                continue
-            seen = last.get(dev, -1)
-            if cmd.answers <= seen:
-                self.stats.stale[dev] += 1
-                continue
-            if seen >= 0 and cmd.answers > seen + 1:
-                self.stats.answer_gaps[dev] += cmd.answers - seen - 1
-            last[dev] = cmd.answers
-            latest[dev] = cmd
+            if cmd is not None:
+                yield dev, cmd
 
-    def run_realtime(self, n: int) -> None:
-        bus, h = self.scn.bus, self.scn.sim.step
-        dt_ns = h / self.speed * 1e9
-        thr_ns = bus.overrun_threshold * 1e9
-        watchdog_ns = bus.watchdog / self.speed * 1e9
-        last: dict[str, int] = {}
-        latest: dict[str, Command] = {}
-        tripped: set[str] = set()
-        fault = False
-        t0 = time.monotonic_ns()
-        last_rx = {d: t0 for d in self.devices}
-        tighten_timer_slack()
-        for k in range(n + 1):
-            deadline = t0 + int(k * dt_ns)
-            sleep_until(deadline)
-            now = time.monotonic_ns()
-            late = now - deadline
-            if late > thr_ns:
-                self.stats.overruns += 1
-                self.stats.max_late_s = max(self.stats.max_late_s, late / 1e9)
-                n_rep = count_and_should_report(self.stats.overrun_reports, "overrun")
-                if n_rep:
-                    self.event("overrun", f"step {k} started {late / 1e6:.2f} ms late "
-                               f"(#{n_rep})", late / 1e9)
-                if self.stats.overruns > bus.max_overruns and bus.overrun_policy == "abort":
-                    raise NodeAbort(f"{self.stats.overruns} overruns beyond "
-                                    f"{bus.overrun_threshold * 1e3:g} ms (max_overruns = "
-                                    f"{bus.max_overruns})")
-            out = self.plant.output()
-            fault = self._fault_events(fault, out)
-            self.publish(k, out)
-            self._drain(last, latest)
-            for dev in self.devices:
-                cmd = latest.pop(dev, None)
-                if cmd is not None:
-                    last_rx[dev] = now
-                    if dev in tripped:
-                        tripped.discard(dev)
-                        self.event("resumed", f"{dev} commands again at t = {out.t:.6f} s")
-                    if cmd.delivered:
-                        self.apply(dev, cmd)
-                elif dev not in tripped and now - last_rx[dev] > watchdog_ns:
-                    tripped.add(dev)
-                    self.stats.watchdog[dev] += 1
-                    self.zero(dev)
-                    self.event("watchdog", f"{dev} silent for more than {bus.watchdog * 1e3:g} "
-                               f"ms at t = {out.t:.6f} s: device set to zero", out.t)
-                    self.log(f"plant: watchdog: {dev} silent, device set to zero at "
-                             f"t = {out.t:.3f} s")
-            self._row(out)
-            if k < n:
-                self._step()
+    # -- outputs ---------------------------------------------------------------------------
+
+    def publish(self, tick: Tick) -> None:
+        """The measurement (control instants) and the true state (every state_every)."""
+        try:
+            if tick.frame is not None:
+                f = tick.frame
+                values = dict(zip(FRAME_FIELDS + STATUS_FIELDS, (*f[2:9], *f.u),
+                                  strict=True))
+                self.last_meas = encode(make(Measurement, seq=f.seq, t=f.t, **values))
+                self.pub_meas.put(self.last_meas)
+            if tick.k % self.scn.bus.state_every == 0:
+                st = make(PlantState, seq=self.state_seq, t=tick.t,
+                          **self.loop.model.state(tick.out))
+                self.pub_state.put(encode(st))
+                self.state_seq += 1
+        except (ValueError, MessageError) as e:
+            raise NodeAbort(f"non-finite plant output at t = {tick.t:.6f} s ({e}); the step "
+                            "is likely too large for the fastest time constant") from None
+
+    def after(self, tick: Tick, clamped: tuple[str, ...]) -> None:
+        """Events and the CSV row, once the due commands are applied."""
+        for dev in clamped:
+            n = count_and_should_report(self.stats.clamped_reports, dev)
+            if n:
+                self.event("clamped", f"{dev} command beyond its rating (#{n})", n)
+        if tick.fault != self._fault:
+            self._fault = tick.fault
+            self.event("fault_on" if tick.fault else "fault_off", f"t = {tick.t:.6f} s")
+        if self.csv is not None:
+            self.csv.write(format_row(self.loop.model.csv_row(tick.out, self.loop.model.u)))
 
     # -- the run ---------------------------------------------------------------------------
 
@@ -351,7 +227,7 @@ class PlantNode:
         n = int(round((self.scn.sim.duration if duration is None else duration)
                       / self.scn.sim.step))
         if self.csv is not None:
-            self.csv.write(csv_header())
+            self.csv.write(csv_header(self.loop.model.csv_columns))
         self.t0 = time.perf_counter()
         error = None
         try:
@@ -359,10 +235,10 @@ class PlantNode:
             self.event("started", f"{self.clock}, {n} steps, devices: "
                        f"{', '.join(self.devices) or 'none'}")
             self.t0 = time.perf_counter()
-            if self.clock == "lockstep":
-                self.run_lockstep(n)
-            else:
-                self.run_realtime(n)
+            clock = LockstepClock(self) if self.clock == "lockstep" else RealtimeClock(self)
+            drive(self.loop, n, clock)
+            if self.loop.mon.status == NON_FINITE:
+                raise NodeAbort(self.loop.mon.verdict())
         except NodeAbort as e:
             error = str(e)
         summary = self.summary(self.elapsed(), error)
@@ -376,10 +252,11 @@ class PlantNode:
         return time.perf_counter() - self.t0
 
     def summary(self, wall: float, error: str | None) -> dict[str, Any]:
-        st, m, c = self.stats, self.mon, self.plant.counters
+        st, m, c = self.stats, self.loop.mon, self.loop.model.counters
         return {
             "node": "plant", "clock": self.clock, "speed": self.speed, "error": error,
-            "completed": error is None, "steps": c.steps, "sim_time_s": self.plant.t,
+            "completed": error is None, "status": m.status, "devices": list(self.devices),
+            "steps": c.steps, "sim_time_s": self.loop.t,
             "wall_s": wall, "steps_per_s": c.steps / wall if wall > 0 else 0.0,
             "stable": m.stable, "t_unstable_s": None if m.stable else m.t_unstable,
             "first_swing_peak_deg": None if math.isnan(m.peak) else math.degrees(m.peak),
@@ -387,12 +264,170 @@ class PlantNode:
             "measurements_published": self.meas_seq, "states_published": self.state_seq,
             "events_published": self.event_seq + 2,  # + the summary and end events
             "commands_received": dict(st.received), "rejected": dict(st.rejected),
-            "rejected_total": sum(st.rejected.values()), "stale": dict(st.stale),
+            "rejected_total": sum(st.rejected.values()),
+            "reject_examples": st.reject_examples, "stale": dict(st.stale),
             "duplicates": dict(st.duplicates), "answer_gaps": dict(st.answer_gaps),
             "not_delivered": dict(st.not_delivered), "watchdog": dict(st.watchdog),
             "silent": st.silent, "resent": st.resent,
-            "clamped": {"smes": c.clamped_smes, "sssc": c.clamped_sssc},
+            "clamped": {d: c.clamped.get(d, 0) for d in self.devices},
+            "ignored_while_held": dict(self.loop.ignored),
             "overruns": st.overruns, "overrun_rate": st.overruns / max(c.steps, 1),
             "max_late_ms": st.max_late_s * 1e3,
             "rtt_ms": {d: percentiles(v, 1e-6) for d, v in st.rtt_ns.items()},
         }
+
+
+class LockstepClock:
+    """Step k waits until every active controller answered measurement k (re-publishing it,
+    identically, after ``bus.resend_after``); a silent controller aborts the run or is held
+    at zero (``bus.silent``)."""
+
+    truth = False
+
+    def __init__(self, node: PlantNode) -> None:
+        self.node = node
+        self.answered: dict[str, int] = {}  # the last measurement each device answered
+
+    def before(self, k: int) -> None:
+        pass
+
+    def exchange(self, tick: Tick) -> list[Delivery]:
+        node = self.node
+        node.publish(tick)
+        if tick.frame is None or not node.active:
+            # nothing to wait for: still take in what arrived (rejected, counted)
+            for _ in node.inputs():
+                pass
+            return []
+        return self._await(tick.frame.seq, tick.frame.t)
+
+    def _await(self, seq: int, t: float) -> list[Delivery]:
+        node, bus = self.node, self.node.scn.bus
+        pending = set(node.active)
+        out: list[Delivery] = []
+        start = time.monotonic()
+        resend_at = start + bus.resend_after
+        while pending:
+            now = time.monotonic()
+            if now - start > bus.answer_timeout:
+                self._silent(sorted(pending), seq, t)
+                return out
+            wait = max(1e-4, min(resend_at, start + bus.answer_timeout) - now)
+            got = False
+            for dev, cmd in node.inputs(timeout=wait):
+                got = True
+                if dev not in pending or cmd.answers == self.answered.get(dev):
+                    node.stats.duplicates[dev] += 1  # a repeat answer (after a re-publish)
+                    continue
+                if cmd.answers < seq:
+                    node.reject(dev, "stale", f"answers measurement {cmd.answers} while "
+                                f"measurement {seq} is awaited")
+                    continue
+                pending.discard(dev)
+                self.answered[dev] = seq
+                if cmd.delivered:
+                    out.append(Delivery(dev, cmd.answers, cmd.t_apply,
+                                        command_values(dev, cmd)))
+                else:
+                    node.stats.not_delivered[dev] += 1
+            if not got and time.monotonic() >= resend_at and node.last_meas is not None:
+                node.pub_meas.put(node.last_meas)  # identical payload: idempotent
+                node.stats.resent += 1
+                resend_at = time.monotonic() + bus.resend_after
+        return out
+
+    def _silent(self, devices: list[str], seq: int, t: float) -> None:
+        node, bus = self.node, self.node.scn.bus
+        for dev in devices:
+            node.stats.silent.append(dev)
+            node.event("silent", f"{dev} controller did not answer measurement {seq} "
+                       f"within {bus.answer_timeout} s", seq)
+            if bus.silent == "abort":
+                raise NodeAbort(f"the {dev} controller did not answer measurement {seq} "
+                                f"(t = {t:.6f} s) within {bus.answer_timeout} s")
+            node.log(f"plant: {dev} controller silent: its device is held at zero")
+            node.active.discard(dev)
+            node.loop.mute(dev)
+
+    def after(self, tick: Tick, clamped: tuple[str, ...]) -> None:
+        self.node.after(tick, clamped)
+
+
+class RealtimeClock:
+    """Absolute wall deadlines ``t0 + k h / speed``; each step applies the newest command
+    that has arrived per device; a device silent past ``bus.watchdog`` is held at zero
+    until its controller speaks again."""
+
+    truth = False
+
+    def __init__(self, node: PlantNode) -> None:
+        self.node = node
+        bus, h = node.scn.bus, node.scn.sim.step
+        self.dt_ns = h / node.speed * 1e9
+        self.thr_ns = bus.overrun_threshold * 1e9
+        self.watchdog_ns = bus.watchdog / node.speed * 1e9
+        self.last: dict[str, int] = {}  # newest measurement answered, per device
+        self.tripped: set[str] = set()
+        self.t0 = time.monotonic_ns()
+        self.now = self.t0
+        self.last_rx = {d: self.t0 for d in node.devices}
+        tighten_timer_slack()
+
+    def before(self, k: int) -> None:
+        node, bus = self.node, self.node.scn.bus
+        deadline = self.t0 + int(k * self.dt_ns)
+        sleep_until(deadline)
+        self.now = time.monotonic_ns()
+        late = self.now - deadline
+        if late > self.thr_ns:
+            st = node.stats
+            st.overruns += 1
+            st.max_late_s = max(st.max_late_s, late / 1e9)
+            n_rep = count_and_should_report(st.overrun_reports, "overrun")
+            if n_rep:
+                node.event("overrun", f"step {k} started {late / 1e6:.2f} ms late "
+                           f"(#{n_rep})", late / 1e9)
+            if st.overruns > bus.max_overruns and bus.overrun_policy == "abort":
+                raise NodeAbort(f"{st.overruns} overruns beyond "
+                                f"{bus.overrun_threshold * 1e3:g} ms (max_overruns = "
+                                f"{bus.max_overruns})")
+
+    def exchange(self, tick: Tick) -> list[Delivery]:
+        node = self.node
+        node.publish(tick)
+        latest: dict[str, Command] = {}
+        for dev, cmd in node.inputs():
+            seen = self.last.get(dev, -1)
+            if cmd.answers <= seen:
+                node.stats.stale[dev] += 1
+                continue
+            if seen >= 0 and cmd.answers > seen + 1:
+                node.stats.answer_gaps[dev] += cmd.answers - seen - 1
+            self.last[dev] = cmd.answers
+            latest[dev] = cmd
+        out = []
+        for dev in node.devices:
+            cmd = latest.get(dev)
+            if cmd is not None:
+                self.last_rx[dev] = self.now
+                if dev in self.tripped:
+                    self.tripped.discard(dev)
+                    node.loop.unmute(dev)
+                    node.event("resumed", f"{dev} commands again at t = {tick.t:.6f} s")
+                if cmd.delivered:
+                    out.append(Delivery(dev, cmd.answers, tick.t, command_values(dev, cmd)))
+            elif dev not in self.tripped and self.now - self.last_rx[dev] > self.watchdog_ns:
+                self._trip(dev, tick.t)
+        return out
+
+    def _trip(self, dev: str, t: float) -> None:
+        node = self.node
+        self.tripped.add(dev)
+        node.stats.watchdog[dev] += 1
+        node.loop.mute(dev)
+        node.event("watchdog", f"{dev} silent for more than {node.scn.bus.watchdog * 1e3:g} "
+                   f"ms at t = {t:.6f} s: device set to zero", t)
+        node.log(f"plant: watchdog: {dev} silent, device set to zero at t = {t:.3f} s")
+
+    def after(self, tick: Tick, clamped: tuple[str, ...]) -> None:
+        self.node.after(tick, clamped)

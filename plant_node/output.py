@@ -1,4 +1,4 @@
-"""Trajectory outputs shared by every mode: the CSV row format and the swing monitor."""
+"""Trajectory outputs shared by every mode: CSV text and the swing monitor with its status."""
 
 from __future__ import annotations
 
@@ -6,19 +6,12 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from plant_node.plant import Output
-
-CSV_COLUMNS = ("t", "delta", "omega", "eqp", "edp", "efd", "pm", "pe", "P_A", "P_B", "Q_A",
-               "Q_B", "I_A", "I_B", "V_M", "u_P", "u_Q", "u_sssc")
+# Statuses of a trajectory (the monitor's verdict, in every mode)
+RUNNING, STABLE, LOST_SYNC, NON_FINITE = "running", "stable", "lost_synchronism", "non_finite"
 
 
-def csv_row(out: Output, u: Sequence[float]) -> tuple[float, ...]:
-    """One CSV row: the grid instant's state and measurement, and the commands held next."""
-    return (out.t, *out.x, out.pe, *out.frame, *u)
-
-
-def csv_header() -> str:
-    return ",".join(CSV_COLUMNS) + "\n"
+def csv_header(columns: Sequence[str]) -> str:
+    return ",".join(columns) + "\n"
 
 
 def format_row(row: Sequence[float]) -> str:
@@ -28,17 +21,29 @@ def format_row(row: Sequence[float]) -> str:
 
 @dataclass
 class SwingMonitor:
-    """Loss of synchronism and the first-swing peak, fed one rotor angle per step."""
+    """Loss of synchronism, the first-swing peak and numerical failure, fed one angle a step.
+
+    A non-finite angle is a numerical failure (the step is too large for the fastest time
+    constant, or a law drove the plant somewhere it cannot be integrated): it ends the run
+    with status ``non_finite``, never "stable" and never "lost synchronism".
+    """
 
     delta0: float
     t_fault: float
     max_excursion: float = 0.0  # max of delta - delta_0 after the fault, rad
     peak: float = math.nan  # first local maximum of delta after the fault, rad
     t_unstable: float = math.inf  # first instant delta - delta_0 > pi
+    t_non_finite: float = math.inf  # first instant the angle was not finite
     _prev: float = math.nan
 
     def update(self, t: float, delta: float) -> bool:
-        """Feed delta at time t; returns True at the step synchronism is lost."""
+        """Feed delta at time t; returns True at the step the run has failed (synchronism
+        lost, or a non-finite state)."""
+        if not math.isfinite(delta):
+            if math.isinf(self.t_non_finite):
+                self.t_non_finite = t
+                return True
+            return False
         prev = self.delta0 if math.isnan(self._prev) else self._prev
         exc = delta - self.delta0
         if t > self.t_fault:
@@ -52,10 +57,25 @@ class SwingMonitor:
         return False
 
     @property
+    def status(self) -> str:
+        if math.isfinite(self.t_non_finite):
+            return NON_FINITE
+        return STABLE if math.isinf(self.t_unstable) else LOST_SYNC
+
+    @property
     def stable(self) -> bool:
-        return math.isinf(self.t_unstable)
+        return self.status == STABLE
 
     @property
     def first_swing_peak(self) -> float:
         """The first local maximum, or NaN when delta never turned back (lost synchronism)."""
         return self.peak
+
+    def verdict(self) -> str:
+        """One line for people."""
+        if self.status == NON_FINITE:
+            return (f"FAILED (non-finite state at t = {self.t_non_finite:.4f} s; the step is "
+                    "likely too large for the fastest time constant)")
+        if self.status == LOST_SYNC:
+            return f"UNSTABLE (lost synchronism at t = {self.t_unstable:.3f} s)"
+        return "STABLE"

@@ -15,12 +15,14 @@ a step; the fault is on for ``t_fault <= t < t_fault + clear``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from bus.limits import clamp_smes, clamp_sssc, smes_outside, sssc_outside
+from bus.devices import DEVICES, NAMES, STATUS_FIELDS, ZERO, merge, part
+from bus.limits import clamp_smes, clamp_sssc
 from bus.scenario import Scenario
 from measurement.local import LocalFrame
 from plant_node.machine import (
@@ -127,6 +129,10 @@ def advance(x: State, t0: float, h: float, t_on: Any, t_off: Any, th_on: Theveni
     return x
 
 
+CSV_COLUMNS = ("t", "delta", "omega", "eqp", "edp", "efd", "pm", "pe", "P_A", "P_B", "Q_A",
+               "Q_B", "I_A", "I_B", "V_M", *STATUS_FIELDS)
+
+
 class Output(NamedTuple):
     """Plant outputs at one grid instant (floats, or arrays over a batch)."""
 
@@ -142,12 +148,16 @@ class Output(NamedTuple):
 @dataclass
 class PlantCounters:
     steps: int = 0
-    clamped_smes: int = 0
-    clamped_sssc: int = 0
+    clamped: dict[str, int] = field(default_factory=dict)  # commands beyond the rating
 
 
 class Plant:
-    """One trajectory on Python floats: ``output()``, ``apply(...)``, ``step()``, repeat."""
+    """The single-machine system on Python floats (the :class:`PlantModel` ``smib``):
+    ``output()``, ``apply(u)``, ``step()``, repeat."""
+
+    name = "smib"
+    devices: tuple[str, ...] = NAMES  # it has every device of the table, at bus M
+    csv_columns = CSV_COLUMNS
 
     def __init__(self, scn: Scenario, *, clear: float | None = None) -> None:
         self.scn = scn
@@ -161,14 +171,24 @@ class Plant:
         self.t_off = f.t_fault + clear if f.enabled else math.inf
         self.x: State = self.op.x0
         self.k = 0
-        self.u = (0.0, 0.0, 0.0)
+        self.u: tuple[float, ...] = ZERO
         self.counters = PlantCounters()
+        self._u_max = {d: DEVICES[d].u_max(scn) for d in self.devices}
         self._set_network()
 
     @property
     def t(self) -> float:
         """Simulated time of the current grid instant, s."""
         return self.k * self.h
+
+    @property
+    def t_fault(self) -> float:
+        return self.t_on
+
+    @property
+    def angle(self) -> float:
+        """The rotor angle the swing monitor watches (rad, relative to the infinite bus)."""
+        return self.x[0]
 
     def _set_network(self) -> None:
         u_p, u_q, u_s = self.u
@@ -179,28 +199,25 @@ class Plant:
         t = self.t if t is None else t
         return self.t_on <= t < self.t_off
 
-    def apply(self, u_p: float, u_q: float, u_s: float) -> bool:
-        """Hold new device commands from the next step on; clamp to the ratings.
-
-        Returns True when a command had to be clamped (also counted).
-        Raises ValueError for a non-finite command.
-        """
-        for name, v in (("u_P", u_p), ("u_Q", u_q), ("u_sssc", u_s)):
+    def apply(self, u: Sequence[float]) -> tuple[str, ...]:
+        """Hold the command vector ``u`` (device table order) from the next step on, each
+        device clamped to its rating. Returns the devices that had to be clamped (counted).
+        Raises ValueError naming the field for a non-finite command."""
+        for name, v in zip(STATUS_FIELDS, u, strict=True):
             if not math.isfinite(v):
                 raise ValueError(f"command {name} = {v!r} is not finite")
-        clamped = False
-        if smes_outside(u_p, u_q, self.scn.smes.u_max):
-            self.counters.clamped_smes += 1
-            clamped = True
-        if sssc_outside(u_s, self.scn.sssc.u_max):
-            self.counters.clamped_sssc += 1
-            clamped = True
-        u_p, u_q = clamp_smes(u_p, u_q, self.scn.smes.u_max)
-        u = (u_p, u_q, clamp_sssc(u_s, self.scn.sssc.u_max))
-        if u != self.u:
-            self.u = u
+        clamped = []
+        new = tuple(u)
+        for d in self.devices:
+            vals, c = DEVICES[d].clamp(part(new, d), self._u_max[d])
+            new = merge(new, d, vals)
+            if c:
+                self.counters.clamped[d] = self.counters.clamped.get(d, 0) + 1
+                clamped.append(d)
+        if new != self.u:
+            self.u = new
             self._set_network()
-        return clamped
+        return tuple(clamped)
 
     def step(self) -> None:
         self.x = advance(self.x, self.t, self.h, self.t_on, self.t_off, self._th_on,
@@ -212,6 +229,29 @@ class Plant:
         fault = self.fault_on()
         th = self._th_on if fault else self._th_off
         return plant_output(self.t, self.x, th, self.mc, ScalarOps)
+
+    # -- what the loop engine and the nodes read (the PlantModel protocol) ---------------
+
+    @staticmethod
+    def frame(out: Output) -> tuple[float, ...]:
+        """The bus-M frame values (FRAME_FIELDS order)."""
+        return tuple(out.frame)
+
+    def truth(self, out: Output) -> tuple[float, float]:
+        """(line angle rad, speed deviation rad/s): what the ``ideal`` estimator reads."""
+        return (out.delta_line, self.scn.machine.omega_s * (out.x[1] - 1.0))
+
+    @staticmethod
+    def state(out: Output) -> dict[str, Any]:
+        """The PlantState fields (recording and viewing only)."""
+        x = out.x
+        return dict(delta=x[0], omega=x[1], eqp=x[2], edp=x[3], efd=x[4], pm=x[5], pe=out.pe,
+                    delta_line=out.delta_line, fault=bool(out.fault))
+
+    @staticmethod
+    def csv_row(out: Output, u: Sequence[float]) -> tuple[float, ...]:
+        """One CSV row: the instant's state and measurement, and the commands held next."""
+        return (out.t, *out.x, out.pe, *out.frame, *u)
 
 
 def plant_output(t: float, x: State, th: Thevenin, mc: MachineConstants, ops: Any) -> Output:

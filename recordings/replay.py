@@ -3,26 +3,25 @@
 - :func:`to_bus` republishes every recorded message (byte for byte) on a fresh run
   namespace, pacing by log time (divided by ``speed``) to absolute deadlines, and reports
   how late each publish was.
-- :func:`rerun_controller` feeds the recorded measurement frames to a fresh controller
-  built from the recorded scenario, with the recorded link seed, and compares its commands
-  with the recorded ones: a lockstep recording gives identical commands, a realtime one
-  reports its differences (measurements the controller missed, commands in flight at the
-  end).
+- :func:`rerun_controller` feeds the recorded measurement payloads to a fresh controller
+  (given by the caller: a law built from the recorded scenario with the recorded link seed,
+  or an external process) and compares its commands with the recorded ones: a lockstep
+  recording gives identical commands, a realtime one reports its differences (measurements
+  the controller missed, commands in flight at the end).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from bus.clock import sleep_until
 from bus.keys import Keys
-from bus.link import LinkModel
-from bus.messages import Measurement, MessageError, SmesCommand, SsscCommand, decode
+from bus.messages import Measurement, MessageError, command_type, command_values, decode
 from bus.scenario import Scenario, scenario_from_dict
 from bus.stats import percentiles
-from measurement.local import LocalFrame
 from recordings.mcapio import REJECTED_SUFFIX, iter_records, read_metadata
 
 
@@ -67,49 +66,62 @@ def to_bus(path: str | Path, session: Any, new_run_id: str, *, speed: float = 1.
             "pacing_error_ms": percentiles(late_ns, 1e-6)}
 
 
-def rerun_controller(path: str | Path, device: str) -> dict[str, Any]:
-    """Recorded frames -> fresh controller; compare with the recorded commands."""
-    from controller_node.base import SEED_OFFSET, make_controller
+Responder = Callable[[bytes], "bytes | None"]
 
+
+def rerun_controller(path: str | Path, device: str,
+                     responder: Callable[[Scenario], Responder]) -> dict[str, Any]:
+    """Recorded measurement payloads -> a fresh controller; compare with the recorded
+    commands of ``device``.
+
+    ``responder(scenario)`` gives a function from a measurement payload to the command
+    payload it answers with (or None): a Python law through the controller's own answer
+    path, or an external process over the bus. Recording stays transport-level: this
+    module knows no law.
+    """
     scn, run_id = recorded_scenario(path)
     keys = Keys(run_id)
-    ctrl = make_controller(scn, device)
-    state = ctrl.initial_state()
-    link = LinkModel.from_params(scn.link, SEED_OFFSET[device])
-    cls = SmesCommand if device == "smes" else SsscCommand
+    cls = command_type(device)
+    respond = responder(scn)
     recorded: dict[int, Any] = {}
-    fresh: dict[int, tuple[tuple[float, ...], bool, float]] = {}
+    fresh: dict[int, Any] = {}
+    seen: set[int] = set()
+    rejected = 0
     for r in iter_records(path):
         if r.topic == keys.command(device):
             c = decode(cls, r.data)
             recorded[c.answers] = c
         elif r.topic == keys.measurement:
             m = decode(Measurement, r.data)
-            if m.seq in fresh:
+            if m.seq in seen:
                 continue  # lockstep re-publication of the same measurement
-            f = LocalFrame(m.P_A, m.P_B, m.Q_A, m.Q_B, m.I_A, m.I_B, m.V_M)
-            state, cmd, _ = ctrl.step(state, f, scn.sim.control_period,
-                                      u_applied=(m.u_P, m.u_Q, m.u_sssc))
-            tr = link.transit()
-            fresh[m.seq] = (tuple(cmd), tr is not None, m.t + (tr or 0.0))
+            seen.add(m.seq)
+            out = respond(r.data)
+            if out is None:
+                rejected += 1
+                continue
+            c = decode(cls, out)
+            fresh[c.answers] = c
     same = diff = 0
     max_abs = 0.0
     first_diff = None
-    for seq, (u, delivered, t_apply) in fresh.items():
-        c = recorded.get(seq)
-        if c is None:
+    for seq, c in fresh.items():
+        rc = recorded.get(seq)
+        if rc is None:
             continue
-        ru = (c.u_P, c.u_Q) if device == "smes" else (c.u,)
+        u, ru = command_values(device, c), command_values(device, rc)
         d = max(abs(a - b) for a, b in zip(u, ru, strict=True))
-        if d == 0.0 and c.delivered == delivered and (not delivered or c.t_apply == t_apply):
+        if d == 0.0 and c.delivered == rc.delivered and (not c.delivered
+                                                         or c.t_apply == rc.t_apply):
             same += 1
         else:
             diff += 1
             max_abs = max(max_abs, d)
             first_diff = seq if first_diff is None else first_diff
-    return {"device": device, "run": run_id, "measurements": len(fresh),
+    return {"device": device, "run": run_id, "measurements": len(seen),
+            "answered": len(fresh), "not_answered": rejected,
             "recorded_commands": len(recorded),
             "compared": same + diff, "identical": same, "different": diff,
             "max_abs_difference": max_abs, "first_difference_seq": first_diff,
             "unanswered_in_recording": len(set(fresh) - set(recorded)),
-            "commands_without_measurement": len(set(recorded) - set(fresh))}
+            "commands_without_measurement": len(set(recorded) - seen)}

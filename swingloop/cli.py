@@ -11,7 +11,6 @@ import json
 import math
 import sys
 import time
-import tomllib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -19,8 +18,9 @@ from typing import Any
 import numpy as np
 
 from bus.cli import EXIT_FAIL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
+from bus.devices import NAMES as DEVICE_NAMES
 from bus.errors import ParameterError, SwingloopError
-from bus.scenario import Scenario
+from bus.scenario import Scenario, apply_sets
 
 EPILOG = """\
 Scenarios: a path to a TOML file, or the name of a bundled one (see `swingloop scenarios`).
@@ -30,32 +30,20 @@ Exit codes: 0 ok; 1 run failed; 2 bad usage/scenario/parameter; 130 interrupted.
 """
 
 
-def _parse_value(text: str) -> Any:
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
 def load(args: argparse.Namespace) -> Scenario:
-    """The scenario named on the command line, with --set overrides applied."""
+    """The scenario named on the command line, with --set overrides and the loop flags
+    applied, and its laws checked (each loads, drives its device, accepts its table)."""
+    from controller_node.law import check_scenario
     from swingloop.scenario import resolve
 
-    scn = resolve(getattr(args, "scenario", None))
-    overrides: dict[str, Any] = {}
-    for item in getattr(args, "set", None) or []:
-        key, sep, value = item.partition("=")
-        sec, dot, name = key.partition(".")
-        if not sep or not dot or not name:
-            raise ParameterError(f"--set {item!r}: expected SECTION.KEY=VALUE")
-        if not hasattr(scn, sec) or sec in ("name", "description"):
-            raise ParameterError(f"--set {item!r}: unknown section {sec!r}")
-        overrides[f"{sec}__{name}"] = _parse_value(value)
-    for flag, key in CONTROL_FLAGS.items():
-        v = getattr(args, flag, None)
-        if v is not None:
-            overrides[key] = v
-    return scn.replace(**overrides) if overrides else scn
+    scn = apply_sets(resolve(getattr(args, "scenario", None)), getattr(args, "set", None))
+    overrides = {key: getattr(args, flag) for flag, key in CONTROL_FLAGS.items()
+                 if getattr(args, flag, None) is not None}
+    for dev, law in getattr(args, "law", None) or []:
+        overrides[f"control__{dev}"] = law
+    scn = scn.replace(**overrides) if overrides else scn
+    check_scenario(scn)
+    return scn
 
 
 CONTROL_FLAGS = {"controller": "control__devices", "estimator": "control__estimator",
@@ -63,10 +51,22 @@ CONTROL_FLAGS = {"controller": "control__devices", "estimator": "control__estima
                  "jitter_dist": "link__jitter_dist", "drop": "link__drop", "seed": "link__seed"}
 
 
+def _law_arg(text: str) -> tuple[str, str]:
+    dev, sep, law = text.partition("=")
+    if not sep or dev not in DEVICE_NAMES or not law:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected DEVICE=LAW with DEVICE one of "
+                                         f"{', '.join(DEVICE_NAMES)}")
+    return dev, law
+
+
 def _add_control(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("closed loop (defaults: the scenario's [control] and [link])")
-    g.add_argument("--controller", choices=("none", "smes", "sssc", "both"),
-                   help="controllers in the loop")
+    g.add_argument("--controller", choices=("none", *DEVICE_NAMES, "both", "all"),
+                   help="devices in the loop (control.devices; a list: --set "
+                        "control.devices=\"smes,sssc\")")
+    g.add_argument("--law", action="append", type=_law_arg, metavar="DEVICE=LAW",
+                   help="the law driving DEVICE: a registered name (`swingloop laws`) or "
+                        "package.module:Class (repeatable)")
     g.add_argument("--estimator", choices=("ideal", "paper", "phasor"),
                    help="delta/omega reconstruction from the bus-M frame (ideal = plant truth)")
     g.add_argument("--delay", type=float, metavar="S", help="loop delay in s")
@@ -75,13 +75,6 @@ def _add_control(p: argparse.ArgumentParser) -> None:
                    help="jitter distribution")
     g.add_argument("--drop", type=float, metavar="P", help="command loss probability")
     g.add_argument("--seed", type=int, help="link random seed")
-
-
-def loops_for(scn: Scenario) -> Any:
-    """The loop factory of a scenario (None without controllers)."""
-    from swingloop.loops import make_loops
-
-    return make_loops if scn.control.device_list else None
 
 
 def _progress(total: int, desc: str, enabled: bool):
@@ -102,12 +95,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from swingloop.runs import simulate_to_csv
 
     scn = load(args)
-    factory = loops_for(scn)
     res = simulate_to_csv(scn, clear=args.clear, duration=args.duration, csv=args.csv,
-                          plot=args.plot, loops=factory(scn) if factory else ())
+                          plot=args.plot)
     if args.csv != "-":
         print(res.summary())
-    return EXIT_OK
+    return EXIT_OK if res.result.status != "non_finite" else EXIT_FAIL
 
 
 def cmd_cct(args: argparse.Namespace) -> int:
@@ -115,7 +107,7 @@ def cmd_cct(args: argparse.Namespace) -> int:
 
     scn = load(args)
     t0 = time.perf_counter()
-    r = find_cct(scn, window=args.window, tol=args.tol, loops=loops_for(scn))
+    r = find_cct(scn, window=args.window, tol=args.tol)
     wall = time.perf_counter() - t0
     c, lk = scn.control, scn.link
     if args.json:

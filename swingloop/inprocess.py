@@ -1,76 +1,94 @@
-"""In-process mode: plant and controller loops in one process, simulated time, no bus.
+"""In-process mode: the loop engine with runners called directly, in simulated time.
 
-This is the reference every other mode must equal: lockstep over the bus reproduces it bit
-for bit, realtime differs only by what the clock and the transport really did.
+This is the reference every other mode must equal: lockstep over the bus drives the same
+:class:`~plant_node.loop.PlantLoop` with the same replies (bit for bit), realtime differs
+only by what the clock and the transport really did.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from bus.devices import DEVICES
 from bus.scenario import Scenario
-from plant_node.output import CSV_COLUMNS, SwingMonitor, csv_row
-from plant_node.plant import Plant
+from controller_node.runner import Runner
+from plant_node.loop import Delivery, PlantLoop, Tick, drive
 
-__all__ = ["CSV_COLUMNS", "RunResult", "run"]
+__all__ = ["RunResult", "make_runners", "run"]
 
 
 @dataclass
 class RunResult:
     """Summary of one trajectory (simulated time)."""
 
-    stable: bool
+    status: str  # stable, lost_synchronism, non_finite
     max_excursion: float  # max of delta - delta_0 after the fault, rad
     first_swing_peak: float  # first local maximum of delta after the fault (NaN if none), rad
     t_unstable: float  # first instant delta - delta_0 > pi (inf when stable)
     steps: int
     delta0: float
-    counters: dict[str, int] = field(default_factory=dict)
+    verdict: str
+    counters: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def stable(self) -> bool:
+        return self.status == "stable"
+
+
+def make_runners(scn: Scenario, *, record: bool = False) -> list[Runner]:
+    """One runner per device in the loop, with the scenario's law for it."""
+    return [Runner(scn, d, record=record) for d in scn.control.device_list]
+
+
+class InProcessClock:
+    """Simulated time, no transport: every frame goes to every runner at once."""
+
+    def __init__(self, loop: PlantLoop, runners: Sequence[Any],
+                 on_row: Callable[[tuple[float, ...]], None] | None, truth: bool) -> None:
+        self.loop, self.runners, self.on_row = loop, runners, on_row
+        self.truth = truth or loop.scn.control.estimator == "ideal"
+
+    def before(self, k: int) -> None:
+        pass
+
+    def exchange(self, tick: Tick) -> Iterator[Delivery]:
+        if tick.frame is None:
+            return
+        for r in self.runners:
+            rep = r.answer(tick.frame)
+            if rep is not None and rep.delivered:
+                yield Delivery(rep.device, rep.answers, rep.t_apply, rep.values)
+
+    def after(self, tick: Tick, clamped: tuple[str, ...]) -> None:
+        if self.on_row is not None:
+            self.on_row(self.loop.model.csv_row(tick.out, self.loop.model.u))
 
 
 def run(scn: Scenario, *, clear: float | None = None, duration: float | None = None,
-        loops: Iterable[Any] = (), on_row: Callable[[tuple[float, ...]], None] | None = None,
-        stop_unstable: bool = False) -> RunResult:
+        runners: Iterable[Any] | None = None,
+        on_row: Callable[[tuple[float, ...]], None] | None = None,
+        stop_unstable: bool = False, truth: bool = False) -> RunResult:
     """Simulate one trajectory from the pre-fault equilibrium.
 
-    ``loops`` are controller loops (see ``swingloop.loops``) stepped every control period;
-    ``on_row`` receives each CSV row; ``stop_unstable`` ends the run at loss of synchronism.
+    ``runners`` answer the measurements (default: the scenario's laws, see
+    :func:`make_runners`; any object with ``device`` and ``answer(frame) -> Reply | None``
+    will do); ``on_row`` receives each CSV row; ``stop_unstable`` ends the run at loss of
+    synchronism. A non-finite state always ends it (status ``non_finite``). ``truth`` puts
+    the plant's truth into every frame (it is there anyway for the ``ideal`` estimator).
     """
-    plant = Plant(scn, clear=clear)
-    loops = list(loops)
+    runners = make_runners(scn) if runners is None else list(runners)
+    devices = tuple(d for d in DEVICES if any(r.device == d for r in runners))
+    loop = PlantLoop(scn, clear=clear, devices=devices,
+                     outputs=bool(runners) or on_row is not None)
     duration = scn.sim.duration if duration is None else duration
     n = int(round(duration / scn.sim.step))
-    spc = scn.sim.steps_per_control
-    mon = SwingMonitor(plant.x[0], plant.t_on)
-    for k in range(n + 1):
-        out = plant.output() if (loops or on_row) else None
-        if loops:
-            u_frame = plant.u  # the commands in force when measurement k was taken
-            if k % spc == 0:
-                for lp in loops:
-                    lp.on_measurement(k, out, u_frame)
-            for lp in loops:
-                cmd = lp.due(out.t)
-                if cmd is not None:
-                    plant.apply(*_merge(plant.u, lp.device, cmd))
-        if on_row is not None:
-            on_row(csv_row(out, plant.u))
-        if k == n:
-            break
-        plant.step()
-        if mon.update(plant.t, plant.x[0]) and stop_unstable:
-            break
-    counters = dict(vars(plant.counters))
-    for lp in loops:
-        counters.update(lp.counters())
-    return RunResult(mon.stable, mon.max_excursion, mon.first_swing_peak, mon.t_unstable,
-                     plant.k, mon.delta0, counters)
-
-
-def _merge(u: tuple[float, float, float], device: str, cmd: Sequence[float]
-           ) -> tuple[float, float, float]:
-    if device == "smes":
-        return (cmd[0], cmd[1], u[2])
-    return (u[0], u[1], cmd[0])
+    drive(loop, n, InProcessClock(loop, runners, on_row, truth), stop_on_failure=stop_unstable)
+    counters = loop.counters()
+    for r in runners:
+        if hasattr(r, "counters"):
+            counters[r.device] = r.counters()
+    m = loop.mon
+    return RunResult(m.status, m.max_excursion, m.first_swing_peak, m.t_unstable,
+                     loop.model.k, m.delta0, m.verdict(), counters)

@@ -111,13 +111,13 @@ def _pct(a: float, b: float) -> float:
 
 
 def _trajectory(scn: Scenario, controller: str, clear: float, **changes: Any) -> dict[str, Any]:
-    from swingloop.loops import ControllerLoop
+    from swingloop.inprocess import make_runners
     from swingloop.runs import simulate_to_csv
 
     s = scn.replace(control__devices=controller, **changes)
-    loops = [ControllerLoop(s, d, record=True) for d in s.control.device_list]
-    r = simulate_to_csv(s, clear=clear, duration=5.0, loops=loops)
-    hist = np.array(loops[0].history) if loops else None
+    runners = make_runners(s, record=True)
+    r = simulate_to_csv(s, clear=clear, duration=5.0, runners=runners)
+    hist = np.array(runners[0].history) if runners else None
     return {"rows": r.rows, "stable": r.result.stable, "hist": hist, "clear": clear}
 
 

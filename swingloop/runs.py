@@ -13,6 +13,7 @@ from typing import IO, Any
 import numpy as np
 
 from bus.scenario import Scenario
+from plant_node.model import model_class
 from plant_node.output import csv_header, format_row
 from swingloop.inprocess import RunResult, run
 
@@ -44,9 +45,7 @@ class SimulateResult:
 
     def summary(self) -> str:
         r = self.result
-        verdict = ("STABLE" if r.stable
-                   else f"UNSTABLE (lost synchronism at t = {r.t_unstable:.3f} s)")
-        lines = [f"{verdict}: scenario {self.scenario.name}, fault at "
+        lines = [f"{r.verdict}: scenario {self.scenario.name}, fault at "
                  f"{self.scenario.fault.t_fault} s cleared after {self.clear} s, "
                  f"{r.steps} steps of {self.scenario.sim.step * 1e3:g} ms",
                  f"  delta_0 = {math.degrees(r.delta0):.2f} deg, first-swing peak "
@@ -61,18 +60,18 @@ class SimulateResult:
 
 def simulate_to_csv(scn: Scenario, *, clear: float | None = None, duration: float | None = None,
                     csv: str | None = None, plot: str | None = None,
-                    loops: Any = ()) -> SimulateResult:
+                    runners: Any = None) -> SimulateResult:
     rows: list[tuple[float, ...]] = []
     with open_csv(csv) as f:
         if f is not None:
-            f.write(csv_header())
+            f.write(csv_header(model_class(scn.plant.model).csv_columns))
 
             def on_row(row: tuple[float, ...]) -> None:
                 rows.append(row)
                 f.write(format_row(row))
         else:
             on_row = rows.append  # type: ignore[assignment]
-        res = run(scn, clear=clear, duration=duration, loops=loops, on_row=on_row)
+        res = run(scn, clear=clear, duration=duration, runners=runners, on_row=on_row)
     arr = np.asarray(rows)
     clear = scn.fault.clear if clear is None else clear
     if plot:

@@ -7,7 +7,6 @@ after the fault instant, found by bisection to ``study.tol``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -36,19 +35,15 @@ class CctResult:
         return asdict(self)
 
 
-LoopFactory = Callable[[Scenario], list[Any]]
-
-
-def is_stable(scn: Scenario, clear: float, *, window: float | None = None,
-              loops: LoopFactory | None = None) -> bool:
+def is_stable(scn: Scenario, clear: float, *, window: float | None = None) -> bool:
+    """One trajectory with the scenario's loop; a non-finite state counts as unstable."""
     window = scn.study.window if window is None else window
-    res = run(scn, clear=clear, duration=scn.fault.t_fault + window,
-              loops=loops(scn) if loops else (), stop_unstable=True)
+    res = run(scn, clear=clear, duration=scn.fault.t_fault + window, stop_unstable=True)
     return res.stable
 
 
 def find_cct(scn: Scenario, *, window: float | None = None, tol: float | None = None,
-             loops: LoopFactory | None = None, guess: float | None = None,
+             guess: float | None = None,
              step: float = 0.016) -> CctResult:
     """Bracket, then bisect, the clearing time between stable and unstable.
 
@@ -63,7 +58,7 @@ def find_cct(scn: Scenario, *, window: float | None = None, tol: float | None = 
     def stable(t: float) -> bool:
         nonlocal evals
         evals += 1
-        return is_stable(scn, t, window=window, loops=loops)
+        return is_stable(scn, t, window=window)
 
     lo, hi = 0.0, None
     if guess is not None:
@@ -101,43 +96,37 @@ CONTROLLERS = ("none", "smes", "sssc")
 P0_LIMIT = 1.0  # pu: sweeps stop here (beyond, delta_s + gamma passes the 80 deg set of Table I)
 
 
-def with_controller(scn: Scenario, controller: str, **changes: Any
-                    ) -> tuple[Scenario, LoopFactory | None]:
-    """The scenario with ``controller`` in the loop (and ``section__key`` changes)."""
-    from swingloop.loops import make_loops
-
-    s = scn.replace(control__devices=controller, **changes)
-    return s, (make_loops if s.control.device_list else None)
+def with_controller(scn: Scenario, controller: str, **changes: Any) -> Scenario:
+    """The scenario with ``controller`` (control.devices) in the loop, and ``section__key``
+    changes."""
+    return scn.replace(control__devices=controller, **changes)
 
 
 # Module-level task functions (picklable for the process pool).
 
 def cct_task(scn: Scenario, controller: str, changes: dict[str, Any], tol: float | None = None,
              guess: float | None = None) -> CctResult:
-    s, loops = with_controller(scn, controller, **changes)
-    return find_cct(s, loops=loops, tol=tol, guess=guess)
+    return find_cct(with_controller(scn, controller, **changes), tol=tol, guess=guess)
 
 
 def survives_task(scn: Scenario, controller: str, changes: dict[str, Any], clear: float) -> bool:
-    s, loops = with_controller(scn, controller, **changes)
-    return is_stable(s, clear, loops=loops)
+    return is_stable(with_controller(scn, controller, **changes), clear)
 
 
 def max_transfer_task(scn: Scenario, controller: str, changes: dict[str, Any], clear: float,
                       lo: float) -> float:
-    s, loops = with_controller(scn, controller, **changes)
-    return max_transfer(s, clear, loops=loops, lo=lo)
+    return max_transfer(with_controller(scn, controller, **changes), clear, lo=lo)
 
 
-def max_transfer(scn: Scenario, clear: float, *, loops: LoopFactory | None = None,
-                 lo: float = 0.3, hi: float = P0_LIMIT, tol: float = 1e-4) -> float:
+def max_transfer(scn: Scenario, clear: float, *, lo: float = 0.3, hi: float = P0_LIMIT,
+                 tol: float = 1e-4) -> float:
     """Largest P0 that survives a fault of duration ``clear``: the P0 at which CCT = clear.
 
     Bisection on P0 (stability is monotone in P0 here); exact to ``tol`` pu, no
     interpolation on the CCT curve.
     """
     def ok(p0: float) -> bool:
-        return is_stable(scn.replace(network__P0=p0), clear, loops=loops)
+        return is_stable(scn.replace(network__P0=p0), clear)
 
     if not ok(lo):
         return float("nan")
@@ -254,8 +243,8 @@ class EstimatorError:
 def estimator_errors(scn: Scenario, kind: str, *, clear: float, duration: float = 3.0
                      ) -> EstimatorError:
     """Run the scenario's loop (or none) and shadow it with an estimator of ``kind``."""
-    from controller_node.base import estimation_step, estimator_setup, initial_tracker
-    from swingloop.loops import make_loops
+    from controller_node.estimation import estimation_step, estimator_setup, initial_tracker
+    from swingloop.inprocess import make_runners
 
     es = estimator_setup(scn.replace(control__estimator=kind))
     state = initial_tracker(es)
@@ -264,21 +253,18 @@ def estimator_errors(scn: Scenario, kind: str, *, clear: float, duration: float 
     rec: list[tuple[float, float, float, float]] = []
 
     class Shadow:
+        """Answers nothing: it only estimates, on the frames the controllers see."""
+
         device = "shadow"
 
-        def on_measurement(self, k: int, out: Any, u: tuple[float, float, float]) -> None:
+        def answer(self, frame: Any) -> None:
             nonlocal state
-            truth = (out.delta_line, scn.machine.omega_s * (out.x[1] - 1.0))
-            state, est = estimation_step(es, state, out.frame, dt, u[2], truth)
-            rec.append((out.t, est.delta, est.omega, out.delta_line))
+            state, est = estimation_step(es, state, frame, dt, frame.status("u_sssc"),
+                                         frame.truth)
+            rec.append((frame.t, est.delta, est.omega, frame.truth[0]))
 
-        def due(self, t: float) -> None:
-            return None
-
-        def counters(self) -> dict[str, int]:
-            return {}
-
-    run(scn, clear=clear, duration=duration, loops=[*make_loops(scn), Shadow()])
+    run(scn, clear=clear, duration=duration, runners=[*make_runners(scn), Shadow()],
+        truth=True)
     a = np.array(rec)
     t, d_hat, w_hat, d_true = a.T
     w_true = np.gradient(d_true, t)

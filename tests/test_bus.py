@@ -10,10 +10,12 @@ from pathlib import Path
 import pytest
 
 from bus.keys import Keys
-from bus.messages import Event, Measurement, SmesCommand, decode, encode, make
+from bus.messages import Event, Measurement, command_type, decode, encode, make
 from bus.session import publisher
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
+
+SmesCommand = command_type("smes")
 
 
 def _cmp(a: Path, b: Path) -> None:

@@ -7,8 +7,8 @@ import json
 import pytest
 
 from bus.scenario import Scenario
-from swingloop.inprocess import run
-from swingloop.loops import ControllerLoop, make_loops
+from controller_node.runner import Runner
+from swingloop.inprocess import make_runners, run
 from swingloop.studies import find_cct, is_stable, max_transfer, with_controller
 
 
@@ -18,8 +18,7 @@ def base():
 
 
 def cct(scn: Scenario, controller: str, **changes) -> float:
-    s, loops = with_controller(scn, controller, **changes)
-    r = find_cct(s, loops=loops, guess=0.35)
+    r = find_cct(with_controller(scn, controller, **changes), guess=0.35)
     print(f"{controller} {changes}: CCT = {r.cct_s:.4f} s")
     return r.cct_s
 
@@ -46,27 +45,25 @@ def test_paper_estimator_loses_smes_gain(base):
 @pytest.mark.parametrize("controller, paper_pct", [("smes", 30.4), ("sssc", 16.0)])
 def test_transfer_capacity_improvement(base, controller, paper_pct):
     none = max_transfer(base, 0.2)
-    s, loops = with_controller(base, controller)
-    ctl = max_transfer(s, 0.2, loops=loops)
+    ctl = max_transfer(with_controller(base, controller), 0.2)
     pct = 100 * (ctl - none) / none
     print(f"max P0 at CCT 0.2 s: none {none:.4f}, {controller} {ctl:.4f} ({pct:+.1f} %)")
     assert pct >= paper_pct
 
 
 def test_smes_with_28ms_delay_survives_0373(base):
-    s, loops = with_controller(base, "smes", link__delay=0.028, control__lead=0.028)
-    assert is_stable(s, 0.373, loops=loops)
+    s = with_controller(base, "smes", link__delay=0.028, control__lead=0.028)
+    assert is_stable(s, 0.373)
 
 
 def test_delay_counts_and_applies_late(base):
     """A 28 ms delay means the first command reaches the plant 28 steps after it was sent."""
     s = base.replace(control__devices="smes", link__delay=0.028)
-    lp = ControllerLoop(s, "smes")
     rows = []
-    run(s, clear=0.2, duration=0.1, loops=[lp], on_row=rows.append)
+    res = run(s, clear=0.2, duration=0.1, runners=[Runner(s, "smes")], on_row=rows.append)
     first = next(i for i, r in enumerate(rows) if r[15] != 0.0 or r[16] != 0.0)
     assert first >= 28
-    assert lp.counters()["smes_applied"] == len(rows) - 28
+    assert res.counters["applied"]["smes"] == len(rows) - 28
 
 
 def test_seeded_jitter_and_loss_are_deterministic(base):
@@ -75,7 +72,7 @@ def test_seeded_jitter_and_loss_are_deterministic(base):
 
     def go(scn):
         rows = []
-        res = run(scn, clear=0.3, duration=1.0, loops=make_loops(scn), on_row=rows.append)
+        res = run(scn, clear=0.3, duration=1.0, runners=make_runners(scn), on_row=rows.append)
         return rows, res.counters
 
     a, ca = go(s)
@@ -83,8 +80,8 @@ def test_seeded_jitter_and_loss_are_deterministic(base):
     c, _ = go(s.replace(link__seed=12))
     assert a == b and ca == cb
     assert a != c
-    assert 140 < ca["sssc_dropped"] < 260  # 20 % of 1001
-    assert ca["sssc_sent"] == 1001
+    assert 140 < ca["sssc"]["dropped"] < 260  # 20 % of 1001
+    assert ca["sssc"]["sent"] == 1001
 
 
 def test_simulate_fills_device_columns(run_cli, tmp_path):

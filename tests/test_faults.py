@@ -17,8 +17,7 @@ from bus.messages import (
     Event,
     Measurement,
     MessageError,
-    SmesCommand,
-    SsscCommand,
+    command_type,
     decode,
     encode,
     make,
@@ -27,6 +26,9 @@ from bus.session import publisher
 from recordings.mcapio import iter_records
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
+
+SmesCommand = command_type("smes")
+SsscCommand = command_type("sssc")
 
 N_PER_KEY = 10_000
 

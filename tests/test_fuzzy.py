@@ -10,10 +10,10 @@ import skfuzzy as fuzz
 
 from bus.errors import ParameterError
 from bus.scenario import Scenario
-from controller_node.base import RULES_DIR
+from controller_node.estimation import RULES_DIR
 from controller_node.fuzzy import MF, RuleBase, build_rule_base, load_spec
-from controller_node.smes import SmesController, smes_setup
-from controller_node.sssc import SsscController, sssc_setup
+from controller_node.laws.fuzzy_smes import SmesController, smes_setup
+from controller_node.laws.fuzzy_sssc import SsscController, sssc_setup
 
 BIG = 1e6
 

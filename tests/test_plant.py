@@ -55,7 +55,7 @@ def test_scalar_and_batch_agree_to_1e12():
     worst = 0.0
     for i in range(3):
         p = Plant(scn.replace(network__P0=float(p0s[i])), clear=float(clears[i]))
-        p.apply(*cmd)
+        p.apply(cmd)
         for k in range(len(hist)):
             assert p.k == k
             worst = max(worst, float(np.max(np.abs(np.array(p.x) - hist[k][:, i]))))
@@ -130,7 +130,7 @@ def test_no_device_bus_m_frame_is_lossless():
 def test_smes_power_is_the_bus_m_difference(u):
     scn = Scenario().replace(fault__enabled=False)
     p = Plant(scn)
-    p.apply(u[0], u[1], 0.0)
+    p.apply((u[0], u[1], 0.0))
     for _ in range(50):
         p.step()
     out = p.output()
@@ -146,7 +146,7 @@ def test_sssc_changes_only_line_reactance():
     """An SSSC at u increases the steady transfer limit like a shorter line."""
     scn = Scenario().replace(fault__enabled=False)
     a, b = Plant(scn), Plant(scn)
-    b.apply(0.0, 0.0, 0.16)
+    b.apply((0.0, 0.0, 0.16))
     th = b._th_off
     assert th.X == pytest.approx(0.4 + 0.4 - 0.16)
     assert th.xa + th.xb == pytest.approx(0.4 - 0.16)
@@ -156,11 +156,11 @@ def test_sssc_changes_only_line_reactance():
 def test_commands_are_clamped_and_counted():
     scn = Scenario()
     p = Plant(scn)
-    assert p.apply(0.6, 0.8, 0.5)  # |u| = 1.0 > 0.345; 0.5 > 0.16
+    assert p.apply((0.6, 0.8, 0.5)) == ("smes", "sssc")  # |u| = 1.0 > 0.345; 0.5 > 0.16
     assert math.hypot(p.u[0], p.u[1]) == pytest.approx(0.345)
     assert p.u[0] / p.u[1] == pytest.approx(0.75)
     assert p.u[2] == scn.sssc.u_max
-    assert (p.counters.clamped_smes, p.counters.clamped_sssc) == (1, 1)
-    assert not p.apply(0.1, 0.1, 0.1)
+    assert p.counters.clamped == {"smes": 1, "sssc": 1}
+    assert p.apply((0.1, 0.1, 0.1)) == ()
     with pytest.raises(ValueError, match=r"command u_Q = nan is not finite"):
-        p.apply(0.0, float("nan"), 0.0)
+        p.apply((0.0, float("nan"), 0.0))

@@ -57,7 +57,8 @@ def test_rerun_controller_on_realtime_reports(realtime_mcap):
 def test_rerun_controller_detects_a_different_controller(lockstep_mcap, monkeypatch):
     """A changed controller must show up as differences (the comparison can fail)."""
     import controller_node.base as base
-    from controller_node.sssc import SsscController, sssc_setup
+
+    from controller_node.laws.fuzzy_sssc import SsscController, sssc_setup
 
     class Biased(SsscController):
         def step(self, state, frame, dt, **kw):

@@ -12,11 +12,13 @@ from pathlib import Path
 import pytest
 
 from bus.keys import Keys
-from bus.messages import Measurement, SmesCommand, decode, encode, make
+from bus.messages import Measurement, command_type, decode, encode, make
 from bus.session import free_port, publisher
 from swingloop.scenario import resolve
 from tests.busutil import ROOT, first
 from tests.pki import have_openssl, make_pki
+
+SmesCommand = command_type("smes")
 
 pytestmark = pytest.mark.skipif(not have_openssl(), reason="needs the openssl command")
 ZDIR = ROOT / "scenarios" / "zenoh"

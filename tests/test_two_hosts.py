@@ -18,10 +18,12 @@ import time
 
 import pytest
 
-from bus.messages import SmesCommand, decode
+from bus.messages import command_type, decode
 from recordings.mcapio import iter_records
 from swingloop.scenario import resolve
 from tests.busutil import ROOT
+
+SmesCommand = command_type("smes")
 
 A_IP, B_IP = "10.201.57.1", "10.201.57.2"  # addresses inside the test's own namespaces
 

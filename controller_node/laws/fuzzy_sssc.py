@@ -13,16 +13,16 @@ from typing import Any
 import numpy as np
 
 from bus.limits import clamp_sssc
-from controller_node.base import (
+from bus.messages import Frame
+from controller_node.estimation import (
     RULES_DIR,
     Estimation,
     EstimatorSetup,
-    estimation_step,
+    estimate_frame,
     estimator_setup,
     initial_tracker,
 )
 from controller_node.fuzzy import RuleBase, build_rule_base, load_spec
-from measurement.local import LocalFrame
 from measurement.reconstruct import TrackerState
 
 
@@ -55,6 +55,8 @@ def energy(s: SsscSetup, delta: Any, omega: Any) -> Any:
 
 
 class SsscController:
+    """The fuzzy SSSC law on the scenario's estimator (a pure step)."""
+
     device = "sssc"
 
     def __init__(self, setup: SsscSetup) -> None:
@@ -70,11 +72,9 @@ class SsscController:
         i2 = -np.asarray(omega) * p_e
         return np.clip(s.rb.evaluate(i1, i2) * s.u_max, 0.0, s.u_max)
 
-    def step(self, state: TrackerState, frame: LocalFrame, dt: float, *,
-             u_applied: tuple[float, float, float] = (0.0, 0.0, 0.0),
-             truth: tuple[float, float] | None = None
+    def step(self, state: TrackerState, frame: Frame, dt: float
              ) -> tuple[TrackerState, tuple[float], Estimation]:
-        state, est = estimation_step(self.setup.estimator, state, frame, dt, u_applied[2], truth)
+        state, est = estimate_frame(self.setup.estimator, state, frame, dt)
         if not est.valid:
             return state, (0.0,), est
         s = self.setup

@@ -1,10 +1,18 @@
-"""What both controllers share: building the estimator from a scenario, one estimation step."""
+"""The estimator library every law may use: the controller's view of the line from the
+scenario, and one estimation step per frame (delta in rad, omega = d(delta)/dt in rad/s).
+
+``ideal`` reads the plant's truth (``frame.truth``), which only the in-process mode
+provides; ``paper`` and ``phasor`` rebuild delta from the bus-M frame alone (see
+``measurement.reconstruct``).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from bus.errors import ParameterError
+from bus.messages import Frame
 from measurement.local import LocalFrame
 from measurement.reconstruct import (
     INITIAL_TRACKER,
@@ -19,20 +27,6 @@ from measurement.reconstruct import (
 )
 
 RULES_DIR = Path(__file__).resolve().parent / "rules"
-SEED_OFFSET = {"smes": 0, "sssc": 1}  # the SSSC link draws from seed + 1
-
-
-def make_controller(scn: Any, device: str) -> Any:
-    """The controller object of ``device`` for a scenario (the same in every mode)."""
-    if device == "smes":
-        from controller_node.smes import SmesController, smes_setup
-
-        return SmesController(smes_setup(scn))
-    if device == "sssc":
-        from controller_node.sssc import SsscController, sssc_setup
-
-        return SsscController(sssc_setup(scn))
-    raise ValueError(f"unknown device {device!r} (known: smes, sssc)")
 
 
 class Estimation(NamedTuple):
@@ -62,13 +56,15 @@ def estimator_setup(scn: Any) -> EstimatorSetup:
     return EstimatorSetup(c.estimator, line, cfg, ss, c.lead)
 
 
-def estimation_step(es: EstimatorSetup, s: TrackerState, frame: LocalFrame, dt: float,
-                    u_sssc: float, truth: tuple[float, float] | None
+def estimation_step(es: EstimatorSetup, s: TrackerState, frame: LocalFrame | Frame,
+                    dt: float, u_sssc: float, truth: tuple[float, float] | None
                     ) -> tuple[TrackerState, Estimation]:
-    """One sample: ``truth`` (line angle, rotor speed in rad/s) is used by ``ideal`` only."""
+    """One sample: ``truth`` (line angle, speed deviation in rad/s) is used by ``ideal`` only;
+    ``u_sssc`` is the series compensation in force (it changes the line the estimator sees)."""
     if es.kind == "ideal":
         if truth is None:
-            raise ValueError("the ideal estimator needs the plant's true state")
+            raise ParameterError("control.estimator = 'ideal' reads the plant's truth: it exists "
+                             "in-process only (use phasor or paper on the bus)")
         return s, Estimation(truth[0], truth[1], True)
     s = estimate(es.kind, s, frame, dt, es.line, es.tracker, u_sssc)
     return s, Estimation(s.delta + s.omega * es.lead, s.omega, s.valid)
@@ -79,5 +75,11 @@ def initial_tracker(es: EstimatorSetup) -> TrackerState:
     return seeded_tracker(es.steady.delta_s)
 
 
+def estimate_frame(es: EstimatorSetup, s: TrackerState, frame: Frame, dt: float
+                   ) -> tuple[TrackerState, Estimation]:
+    """One estimation step on a law's frame (the SSSC compensation in force read from it)."""
+    return estimation_step(es, s, frame, dt, frame.status("u_sssc"), frame.truth)
+
+
 __all__ = ["INITIAL_TRACKER", "Estimation", "EstimatorSetup", "estimator_setup",
-           "estimation_step", "RULES_DIR", "SEED_OFFSET", "make_controller"]
+           "estimation_step", "estimate_frame", "initial_tracker", "RULES_DIR"]

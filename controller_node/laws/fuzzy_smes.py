@@ -1,6 +1,6 @@
 """Fuzzy SMES controller (PHYSICS.md 4.1): (delta, omega) -> (u_P, u_Q) on the rating circle.
 
-A controller is a pure step: ``step(state, frame, dt, ...) -> (state, command, estimation)``;
+A controller is a pure step: ``step(state, frame, dt) -> (state, command, estimation)``;
 the state is the estimator's.
 """
 
@@ -14,16 +14,16 @@ import numpy as np
 
 from bus.errors import ParameterError
 from bus.limits import clamp_smes
-from controller_node.base import (
+from bus.messages import Frame
+from controller_node.estimation import (
     RULES_DIR,
     Estimation,
     EstimatorSetup,
-    estimation_step,
+    estimate_frame,
     estimator_setup,
     initial_tracker,
 )
 from controller_node.fuzzy import RuleBase, build_rule_base, load_spec
-from measurement.local import LocalFrame
 from measurement.reconstruct import TrackerState
 
 
@@ -59,6 +59,8 @@ def smes_setup(scn: Any, spec: dict[str, Any] | None = None) -> SmesSetup:
 
 
 class SmesController:
+    """The fuzzy SMES law on the scenario's estimator (a pure step)."""
+
     device = "smes"
 
     def __init__(self, setup: SmesSetup) -> None:
@@ -74,11 +76,9 @@ class SmesController:
         u_q = s.rb_q.evaluate(delta, omega) * s.u_max
         return clamp_smes(u_p, u_q, s.u_max)
 
-    def step(self, state: TrackerState, frame: LocalFrame, dt: float, *,
-             u_applied: tuple[float, float, float] = (0.0, 0.0, 0.0),
-             truth: tuple[float, float] | None = None
+    def step(self, state: TrackerState, frame: Frame, dt: float
              ) -> tuple[TrackerState, tuple[float, float], Estimation]:
-        state, est = estimation_step(self.setup.estimator, state, frame, dt, u_applied[2], truth)
+        state, est = estimate_frame(self.setup.estimator, state, frame, dt)
         if not est.valid:
             return state, (0.0, 0.0), est
         s = self.setup

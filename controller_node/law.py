@@ -1,0 +1,142 @@
+"""Control laws as plug-ins: the protocol, the registry, and building a law for a device.
+
+A law is a class constructed with ``(scenario, device)`` that has::
+
+    initial_state() -> state
+    step(state, frame, dt) -> (state, command)  or  (state, command, estimate)
+
+``frame`` is a :class:`bus.messages.Frame` (the bus-M measurement, the command vector in
+force, simulated time ``t`` in s), ``dt`` the control period in s, ``command`` the device's
+fields in device-table order (``(u_P, u_Q)`` for the SMES, ``(u,)`` for the SSSC; pu), and
+``estimate`` an optional ``(delta rad, omega rad/s, valid)`` for recording and viewing. A
+step must be pure: everything it remembers lives in ``state``. The estimators of
+``controller_node.estimation`` are there to use.
+
+Optional class attributes: ``DEVICES`` (the device names the law can drive; default any)
+and ``PARAMS`` (a :class:`bus.params.Group` whose ``SECTION`` is ``"law.NAME"``: the law's
+own parameters, read from the scenario's ``[law.NAME]`` table, validated like every other
+group and listed by ``swingloop params``). A law reads them with :func:`params`.
+
+A law is found by its registered name (entry point group ``swingloop.controllers``; the
+built-ins are registered in this project's pyproject.toml) or by ``"package.module:Class"``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+from importlib.metadata import entry_points
+from typing import Any, Protocol
+
+from bus.devices import device as device_row
+from bus.errors import ParameterError, SwingloopError
+from bus.params import Group
+from bus.scenario import Scenario
+
+ENTRY_POINT_GROUP = "swingloop.controllers"
+
+
+class Law(Protocol):
+    def __init__(self, scenario: Scenario, device: str) -> None: ...
+    def initial_state(self) -> Any: ...
+    def step(self, state: Any, frame: Any, dt: float) -> tuple[Any, ...]: ...
+
+
+class LawError(SwingloopError):
+    """A law that cannot be loaded, or whose step failed (the message names the law)."""
+
+
+def registered() -> dict[str, str]:
+    """Registered law names -> "module:Class" (installed packages' entry points)."""
+    return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def _import(spec: str, where: str) -> type:
+    module, _, attr = spec.partition(":")
+    try:
+        obj: Any = importlib.import_module(module)
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+    except (ImportError, AttributeError) as e:
+        raise ParameterError(f"{where} = {spec!r}: cannot load it ({type(e).__name__}: {e})"
+                             ) from None
+    if not isinstance(obj, type):
+        raise ParameterError(f"{where} = {spec!r} is not a class")
+    return obj
+
+
+def load(spec: str, where: str = "law") -> type:
+    """The law class of a registered name or of ``"package.module:Class"``."""
+    if ":" in spec:
+        return _import(spec, where)
+    names = registered()
+    if spec not in names:
+        close = difflib.get_close_matches(spec, list(names), n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise ParameterError(f"{where} = {spec!r} is not a registered law ({hint}known: "
+                             f"{', '.join(sorted(names)) or 'none'}; or package.module:Class)")
+    return _import(names[spec], where)
+
+
+def params_group(cls: type) -> type[Group] | None:
+    group = getattr(cls, "PARAMS", None)
+    if group is None:
+        return None
+    if not (isinstance(group, type) and issubclass(group, Group)
+            and group.SECTION.startswith("law.")):
+        raise ParameterError(f"law {cls.__name__}: PARAMS must be a bus.params.Group whose "
+                             "SECTION is 'law.NAME'")
+    return group
+
+
+def params(cls: type, scn: Scenario) -> Any:
+    """A law's own parameters from the scenario's ``[law.NAME]`` table (defaults otherwise);
+    errors name ``law.NAME.key``."""
+    group = params_group(cls)
+    if group is None:
+        return None
+    return group.from_mapping(scn.law_table(group.SECTION[4:]))
+
+
+def make_law(scn: Scenario, device: str, spec: str | None = None) -> tuple[str, Law]:
+    """(name, law instance) driving ``device``: ``spec`` or the scenario's ``control.<device>``."""
+    row = device_row(device)
+    where = f"control.{device}"
+    spec = scn.control.law(device) if spec is None else spec
+    cls = load(spec, where)
+    can = getattr(cls, "DEVICES", None)
+    if can is not None and row.name not in can:
+        raise ParameterError(f"{where} = {spec!r}: this law drives {', '.join(can)}, "
+                             f"not {row.name}")
+    params(cls, scn)  # validate its table before building it
+    try:
+        law = cls(scn, row.name)
+    except SwingloopError:
+        raise
+    except (TypeError, ValueError, ArithmeticError) as e:
+        raise LawError(f"law {spec!r} for {row.name} could not be built: "
+                       f"{type(e).__name__}: {e}") from None
+    return spec, law
+
+
+def law_sections(scn: Scenario) -> dict[str, type[Group]]:
+    """The parameter groups of every registered law and of the scenario's chosen ones."""
+    out: dict[str, type[Group]] = {}
+    specs = set(registered()) | {scn.control.law(d) for d in scn.control.device_list}
+    for spec in sorted(specs):
+        group = params_group(load(spec))
+        if group is not None:
+            out[group.SECTION[4:]] = group
+    return out
+
+
+def check_scenario(scn: Scenario) -> None:
+    """Every law in the loop loads, can drive its device and accepts its parameters; every
+    ``[law.NAME]`` table belongs to a known law."""
+    known = law_sections(scn)
+    for name, _ in scn.law:
+        if name not in known:
+            raise ParameterError(f"unknown table [law.{name}] (laws with parameters: "
+                                 f"{', '.join(sorted(known)) or 'none'})")
+    for d in scn.control.device_list:
+        make_law(scn, d)

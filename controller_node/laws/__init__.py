@@ -1,0 +1,1 @@
+"""The built-in control laws (registered as entry points in pyproject.toml)."""

@@ -1,0 +1,59 @@
+"""A linear damping law for the SMES (registered as ``damping``): the baseline to beat.
+
+On the estimated line-angle rate omega (rad/s)::
+
+    u_P = K_P omega        (absorb active power while the machine runs ahead)
+    u_Q = K_Q omega        (supply reactive power, raising |V_M| and the transfer, meanwhile)
+
+projected onto the rating circle ``u_P^2 + u_Q^2 <= u_max^2``. Both terms take energy out of
+the swing: the first brakes the machine directly, the second raises the electrical power
+while it accelerates and lowers it while it decelerates. Zero while the estimate is invalid.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from bus.messages import Frame
+from bus.params import Group, param
+from bus.scenario import Scenario
+from controller_node.estimation import estimate_frame, estimator_setup, initial_tracker
+from controller_node.law import params
+
+
+@dataclass(frozen=True)
+class DampingParams(Group):
+    """Gains of the linear SMES damping law."""
+
+    SECTION = "law.damping"
+    K_P: float = param(0.3, unit="pu/(rad/s)", lo=0, hi=100, status="setting",
+                       info="active-power gain on omega")
+    K_Q: float = param(0.3, unit="pu/(rad/s)", lo=-100, hi=100, status="setting",
+                       info="reactive-power gain on omega (positive: capacitive while "
+                            "accelerating)")
+
+
+class Damping:
+    DEVICES = ("smes",)
+    PARAMS = DampingParams
+
+    def __init__(self, scenario: Scenario, device: str) -> None:
+        p = params(Damping, scenario)
+        self.k_p, self.k_q = p.K_P, p.K_Q
+        self.u_max = scenario.smes.u_max
+        self.es = estimator_setup(scenario)
+
+    def initial_state(self) -> Any:
+        return initial_tracker(self.es)
+
+    def step(self, state: Any, frame: Frame, dt: float) -> tuple[Any, ...]:
+        state, est = estimate_frame(self.es, state, frame, dt)
+        if not est.valid:
+            return state, (0.0, 0.0), est
+        u_p, u_q = self.k_p * est.omega, self.k_q * est.omega
+        r = math.hypot(u_p, u_q)
+        if r > self.u_max:
+            u_p, u_q = u_p * self.u_max / r, u_q * self.u_max / r
+        return state, (u_p, u_q), est

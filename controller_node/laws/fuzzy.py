@@ -1,0 +1,34 @@
+"""The paper's fuzzy laws (registered as ``fuzzy``): the SMES law on the (delta, omega)
+plane, limited to the rating circle, and the SSSC law on the transient energy function.
+
+Their settings stay in the device sections (``[smes] k_omega, gamma_deg, table, resolution``;
+``[sssc] V_n, resolution``) where the first scenarios put them; the rule tables are data
+(``controller_node/rules/*.toml``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from bus.messages import Frame
+from bus.scenario import Scenario
+from controller_node.laws.fuzzy_smes import SmesController, smes_setup
+from controller_node.laws.fuzzy_sssc import SsscController, sssc_setup
+
+_BUILD = {"smes": lambda scn: SmesController(smes_setup(scn)),
+          "sssc": lambda scn: SsscController(sssc_setup(scn))}
+
+
+class Fuzzy:
+    """Mamdani inference with an exact piecewise-linear centroid, per device."""
+
+    DEVICES = tuple(_BUILD)
+
+    def __init__(self, scenario: Scenario, device: str) -> None:
+        self.impl = _BUILD[device](scenario)
+
+    def initial_state(self) -> Any:
+        return self.impl.initial_state()
+
+    def step(self, state: Any, frame: Frame, dt: float) -> tuple[Any, ...]:
+        return self.impl.step(state, frame, dt)

@@ -1,0 +1,215 @@
+"""One answer path for every mode: frame -> law.step -> link draw -> reply (-> command message).
+
+The in-process engine, the controller node (lockstep and realtime), replay and the
+conformance check all answer a measurement through :meth:`Runner.answer`; only what they do
+with the reply differs (queue it at the plant, publish it now, publish it after the drawn
+wall delay, compare it with a recording).
+
+Guarded: a law whose step raises, returns the wrong number of values or a non-finite value
+raises :class:`LawError` naming the law, the device and the measurement, and the runner's
+state is left as it was (the node counts and reports it; the in-process mode stops).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+from bus.devices import device as device_row
+from bus.link import LinkModel
+from bus.messages import (
+    Command,
+    Frame,
+    Measurement,
+    MessageError,
+    command_type,
+    decode,
+    encode,
+    frame_of,
+    make,
+)
+from bus.scenario import Scenario
+from bus.stats import count_and_should_report
+from controller_node.law import Law, LawError, make_law
+
+EXAMPLES_PER_REASON = 3  # rejection reasons kept in full for the summary, per kind
+
+
+class Estimate(NamedTuple):
+    delta: float  # rad
+    omega: float  # rad/s
+    valid: bool
+
+
+NO_ESTIMATE = Estimate(0.0, 0.0, True)
+
+
+class Reply(NamedTuple):
+    """A law's answer to one measurement, after the link model."""
+
+    device: str
+    answers: int  # seq of the measurement
+    t_meas: float  # its simulated time, s
+    values: tuple[float, ...]  # the device's command fields, table order
+    estimate: Estimate
+    transit: float | None  # s (simulated); None: the link lost it
+
+    @property
+    def delivered(self) -> bool:
+        return self.transit is not None
+
+    @property
+    def t_apply(self) -> float:
+        """Simulated time from which the plant may apply it."""
+        return self.t_meas + (self.transit or 0.0)
+
+
+class Runner:
+    """A device's law with its state and its link model (seeded from the device table)."""
+
+    def __init__(self, scn: Scenario, device: str, *, law: str | None = None,
+                 record: bool = False) -> None:
+        self.row = device_row(device)
+        self.device = self.row.name
+        self.name, self.law = make_law(scn, device, law)
+        self.state = self.law.initial_state()
+        self.link = LinkModel.from_params(scn.link, self.row.seed_offset)
+        self.dt = scn.sim.control_period
+        self.history: list[tuple[float, float, float, bool]] | None = [] if record else None
+
+    def compute(self, frame: Frame) -> tuple[Any, tuple[float, ...], Estimate]:
+        """(new state, command, estimate) for one frame; LawError when the law fails."""
+        try:
+            out = self.law.step(self.state, frame, self.dt)
+            state, values = out[0], tuple(map(float, out[1]))
+            est = Estimate(*out[2]) if len(out) > 2 and out[2] is not None else NO_ESTIMATE
+        except LawError:
+            raise
+        except Exception as e:  # noqa: BLE001 - any failure of user code is named, not fatal
+            raise LawError(f"law {self.name!r} driving {self.device}: step raised "
+                           f"{type(e).__name__}: {e} on measurement {frame.seq} "
+                           f"(t = {frame.t:.6f} s)") from e
+        want = self.row.field_names
+        if len(values) != len(want):
+            raise LawError(f"law {self.name!r} driving {self.device}: returned {len(values)} "
+                           f"value(s); the {self.device} command has {len(want)} "
+                           f"({', '.join(want)})")
+        for name, v in zip(want + ("delta", "omega"), values + est[:2], strict=True):
+            if not math.isfinite(v):
+                raise LawError(f"law {self.name!r} driving {self.device}: {name} = {v!r} is "
+                               f"not finite on measurement {frame.seq} (t = {frame.t:.6f} s)")
+        return state, values, est
+
+    def answer(self, frame: Frame) -> Reply:
+        state, values, est = self.compute(frame)
+        self.state = state
+        if self.history is not None:
+            self.history.append((frame.t, est.delta, est.omega, est.valid))
+        return Reply(self.device, frame.seq, frame.t, values, est, self.link.transit())
+
+    def counters(self) -> dict[str, int]:
+        return {"sent": self.link.sent, "dropped": self.link.dropped}
+
+
+def command_message(reply: Reply, *, seq: int, meas_wall_ns: int, injected_ns: int = 0
+                    ) -> Command:
+    """The wire command for a reply (``meas_wall_ns`` echoed from the measurement)."""
+    fields = dict(zip(device_row(reply.device).field_names, reply.values, strict=True))
+    e = reply.estimate
+    return make(command_type(reply.device), seq=seq, t=reply.t_meas, answers=reply.answers,
+                t_meas=reply.t_meas, meas_wall_ns=meas_wall_ns, t_apply=reply.t_apply,
+                delivered=reply.delivered, injected_ns=injected_ns, delta_hat=e.delta,
+                omega_hat=e.omega, valid=bool(e.valid), **fields)
+
+
+@dataclass
+class AnswerStats:
+    received: int = 0
+    gaps: int = 0  # measurements never seen (seq jumps)
+    duplicates: int = 0
+    rejected: Counter = field(default_factory=Counter)
+    reject_examples: dict[str, list[str]] = field(default_factory=dict)
+    sent: int = 0
+    lost_by_link: int = 0
+    step_ns: list[int] = field(default_factory=list)
+
+
+class Answerer:
+    """A controller's whole answer path on payloads, without transport: decode the
+    measurement, drop stale ones, answer a repeat (a lockstep re-publish) with the cached
+    reply, run the runner (a failing law is rejected and counted, its state untouched),
+    encode the command. The controller node, replay and the conformance check share it.
+
+    ``report(where, reason, n, detail)`` is called for the rejections worth reporting (the
+    first 100 of a kind, then every 1000th); the counters stay exact.
+    """
+
+    def __init__(self, runner: Runner, *, clock: str, speed: float = 1.0,
+                 report: Callable[[str, str, int, str], None] | None = None) -> None:
+        self.runner, self.clock, self.speed, self.report = runner, clock, speed, report
+        self.stats = AnswerStats()
+        self.last_seq = -1
+        self.last_answer: bytes | None = None
+        self.cmd_seq = 0
+
+    def reject(self, where: str, reason: str, detail: str) -> None:
+        key = f"{where}:{reason}"
+        n = count_and_should_report(self.stats.rejected, key)
+        ex = self.stats.reject_examples.setdefault(key, [])
+        if len(ex) < EXAMPLES_PER_REASON:
+            ex.append(detail)
+        if n and self.report is not None:
+            self.report(where, reason, n, detail)
+
+    def handle(self, payload: bytes) -> tuple[bytes, float] | None:
+        """One measurement payload -> (command payload, wall delay in s), or None."""
+        try:
+            m = decode(Measurement, payload)
+        except MessageError as e:
+            self.reject("measurement", e.reason, str(e))
+            return None
+        if m.seq < self.last_seq:
+            self.reject("measurement", "stale", f"seq {m.seq} after {self.last_seq}")
+            return None
+        if m.seq == self.last_seq:
+            self.stats.duplicates += 1
+            if self.clock == "lockstep" and self.last_answer:
+                return self.last_answer, 0.0  # the plant re-asked: answer again, identically
+            return None
+        t0 = time.perf_counter_ns()
+        try:
+            reply = self.runner.answer(frame_of(m))
+        except LawError as e:
+            # a frame the law cannot use (e.g. a degenerate phasor), or a failing law
+            self.reject("measurement", "law_error", str(e))
+            return None
+        self.stats.step_ns.append(time.perf_counter_ns() - t0)
+        if self.last_seq >= 0 and m.seq > self.last_seq + 1:
+            self.stats.gaps += m.seq - self.last_seq - 1
+        self.last_seq = m.seq
+        self.stats.received += 1
+        if not reply.delivered:
+            self.stats.lost_by_link += 1
+            if self.clock != "lockstep":
+                return None  # realtime: a lost command is simply not sent
+        realtime = self.clock == "realtime"
+        delay_wall = (reply.transit or 0.0) / self.speed if realtime else 0.0
+        msg = command_message(reply, seq=self.cmd_seq, meas_wall_ns=m.wall_ns,
+                              injected_ns=int(delay_wall * 1e9))
+        self.cmd_seq += 1
+        self.last_answer = encode(msg)
+        return self.last_answer, delay_wall
+
+
+def reply_of(device: str, cmd: Command) -> tuple[tuple[float, ...], bool, float]:
+    """(values, delivered, t_apply) of a recorded command, for comparisons."""
+    vals = tuple(getattr(cmd, f) for f in device_row(device).field_names)
+    return vals, cmd.delivered, cmd.t_apply
+
+
+__all__ = ["Answerer", "Estimate", "Law", "LawError", "Reply", "Runner", "command_message",
+           "reply_of"]

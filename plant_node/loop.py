@@ -1,0 +1,141 @@
+"""The loop engine: one implementation of "measurement k, controller answers, link, command
+queue, apply at the plant, step", driven by a clock.
+
+Per grid instant k (simulated time ``t = k h``)::
+
+    clock.before(k)                      # realtime: sleep to the deadline; others: nothing
+    tick = loop.observe()                # outputs; a measurement frame every control period
+    for delivery in clock.exchange(tick):  # in-process: call the runners; lockstep: publish
+        loop.deliver(delivery)           #   and wait for every answer; realtime: publish and
+    clamped = loop.apply_due(tick.t)     #   take what has arrived
+    clock.after(tick, clamped)           # CSV row, state publication, events
+    loop.step()                          # RK4 over [t, t + h); the monitor's verdict
+
+A delivery is applied from the first grid instant at or after its ``t_apply`` (zero-order
+hold); among several due, the one answering the newest measurement wins, older ones are
+stale (counted by the queue). The in-process runner, the lockstep and realtime plant nodes
+and the conformance check are clocks of this one loop; lockstep equals in-process bit for
+bit because it is the same code, fed the same replies.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any, NamedTuple, Protocol
+
+from bus.devices import DEVICES, merge
+from bus.link import CommandQueue
+from bus.messages import Frame
+from bus.scenario import Scenario
+from plant_node.model import PlantModel, make_model
+from plant_node.output import NON_FINITE, SwingMonitor
+
+
+class Tick(NamedTuple):
+    k: int
+    t: float  # simulated s
+    out: Any  # the model's outputs at t
+    frame: Frame | None  # the measurement on control instants, else None
+    fault: bool
+
+
+class Delivery(NamedTuple):
+    """A controller's command, as the plant receives it."""
+
+    device: str
+    answers: int  # seq of the measurement it answers
+    t_apply: float  # simulated time from which it may take effect, s
+    values: tuple[float, ...]  # the device's fields, table order
+
+
+class Clock(Protocol):
+    truth: bool  # frames carry the plant's truth (in-process ``ideal`` estimator only)
+
+    def before(self, k: int) -> None: ...
+    def exchange(self, tick: Tick) -> Iterable[Delivery]: ...
+    def after(self, tick: Tick, clamped: tuple[str, ...]) -> None: ...
+
+
+class PlantLoop:
+    """The plant half of the engine: model, command queues, swing monitor."""
+
+    def __init__(self, scn: Scenario, *, clear: float | None = None,
+                 devices: tuple[str, ...] | None = None, outputs: bool = True) -> None:
+        self.scn = scn
+        self.model: PlantModel = make_model(scn, clear=clear)
+        self.devices = scn.control.device_list if devices is None else devices
+        self.queues = {d: CommandQueue() for d in self.devices}
+        self.muted: set[str] = set()  # held at zero (silent controller, watchdog)
+        self.ignored: dict[str, int] = {}  # deliveries for muted devices
+        self.spc = scn.sim.steps_per_control
+        self.mon = SwingMonitor(self.model.angle, self.model.t_fault)
+        self.seq = 0  # the next measurement's seq
+        # without controllers nor an observer, outputs are not needed between steps
+        self.outputs = outputs or bool(self.devices)
+
+    @property
+    def t(self) -> float:
+        return self.model.t
+
+    def observe(self, truth: bool = False) -> Tick:
+        m = self.model
+        if not self.outputs:
+            return Tick(m.k, m.t, None, None, False)
+        out = m.output()
+        frame = None
+        if m.k % self.spc == 0:
+            frame = Frame(self.seq, m.t, *m.frame(out), m.u, m.truth(out) if truth else None)
+            self.seq += 1
+        return Tick(m.k, m.t, out, frame, m.fault_on())
+
+    def deliver(self, d: Delivery) -> None:
+        if d.device in self.muted:
+            self.ignored[d.device] = self.ignored.get(d.device, 0) + 1
+            return
+        self.queues[d.device].push(d.t_apply, d.answers, d.values)
+
+    def apply_due(self, t: float) -> tuple[str, ...]:
+        """Apply every device's due command; returns the devices that had to be clamped."""
+        u, changed = self.model.u, False
+        for dev, q in self.queues.items():
+            vals = q.pop_due(t)
+            if vals is not None and dev not in self.muted:
+                u, changed = merge(u, dev, vals), True
+        return self.model.apply(u) if changed else ()
+
+    def mute(self, device: str) -> None:
+        """Hold ``device`` at zero and ignore its commands until :meth:`unmute`."""
+        self.muted.add(device)
+        zeros = (0.0,) * len(DEVICES[device].fields)
+        self.model.apply(merge(self.model.u, device, zeros))
+
+    def unmute(self, device: str) -> None:
+        self.muted.discard(device)
+
+    def step(self) -> bool:
+        """Advance one grid step; True when the run has failed (synchronism lost, or a
+        non-finite state)."""
+        self.model.step()
+        return self.mon.update(self.model.t, self.model.angle)
+
+    def counters(self) -> dict[str, Any]:
+        q = self.queues
+        return {"steps": self.model.k,
+                "clamped": dict(self.model.counters.clamped),
+                "applied": {d: q[d].applied for d in q}, "stale": {d: q[d].stale for d in q},
+                "ignored": dict(self.ignored)}
+
+
+def drive(loop: PlantLoop, n: int, clock: Clock, *, stop_on_failure: bool = False) -> None:
+    """Run grid instants 0..n (n steps) under ``clock``. A non-finite state always ends the
+    run; loss of synchronism ends it when ``stop_on_failure``."""
+    for k in range(n + 1):
+        clock.before(k)
+        tick = loop.observe(clock.truth)
+        for d in clock.exchange(tick):
+            loop.deliver(d)
+        clock.after(tick, loop.apply_due(tick.t))
+        if k == n:
+            return
+        if loop.step() and (stop_on_failure or loop.mon.status == NON_FINITE):
+            return

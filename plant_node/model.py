@@ -1,0 +1,78 @@
+"""The plant-model seam: what the loop engine, the nodes, the recorder and the viewer need of
+a power system, and the registry that picks one by ``[plant] model``.
+
+A plant model is a stateful stepper on Python floats over simulated time (grid step ``h``):
+
+- ``devices``: the names (from ``bus.devices``) of the actuators it has; its command vector
+  ``u`` has every table device's fields (devices it lacks are held at zero);
+- ``output()`` -> outputs at the current grid instant ``t = k h`` (opaque to the engine);
+- ``frame(out)`` -> the measurement frame values (``bus.messages.FRAME_FIELDS`` order);
+- ``truth(out)`` -> (line angle rad, speed deviation rad/s), for the in-process ``ideal``
+  estimator only;
+- ``state(out)`` -> the PlantState fields (recording and viewing only);
+- ``apply(u)`` -> holds ``u`` from the next step on, clamped to each device's rating;
+  returns the devices that were clamped; ``step()`` advances by ``h``;
+- ``angle``, ``t_fault``: what the swing monitor watches; ``fault_on()``: the fault now;
+  ``csv_columns`` and ``csv_row(out, u)``: the trajectory file.
+
+The single-machine system (``smib``, :class:`plant_node.plant.Plant`) is the first
+implementation. A second one is a module with such a class plus one line in ``MODELS``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Sequence
+from typing import Any, Protocol
+
+from bus.errors import ParameterError
+from bus.scenario import Scenario
+
+
+class PlantModel(Protocol):
+    name: str
+    devices: tuple[str, ...]
+    csv_columns: tuple[str, ...]
+    h: float
+    k: int
+    u: tuple[float, ...]
+    counters: Any  # .steps, .clamped (per device)
+
+    @property
+    def t(self) -> float: ...
+    @property
+    def t_fault(self) -> float: ...
+    @property
+    def angle(self) -> float: ...
+    def fault_on(self) -> bool: ...
+    def output(self) -> Any: ...
+    def frame(self, out: Any) -> tuple[float, ...]: ...
+    def truth(self, out: Any) -> tuple[float, float]: ...
+    def state(self, out: Any) -> dict[str, Any]: ...
+    def apply(self, u: Sequence[float]) -> tuple[str, ...]: ...
+    def step(self) -> None: ...
+    def csv_row(self, out: Any, u: Sequence[float]) -> tuple[float, ...]: ...
+
+
+MODELS: dict[str, str] = {"smib": "plant_node.plant:Plant"}
+
+
+def model_class(name: str) -> type:
+    """The class registered as ``name``; an unknown name is an error naming the key."""
+    spec = MODELS.get(name)
+    if spec is None:
+        raise ParameterError(f"plant.model = {name!r} is not a plant model (known: "
+                             f"{', '.join(MODELS)})")
+    module, _, attr = spec.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def make_model(scn: Scenario, *, clear: float | None = None) -> PlantModel:
+    """The scenario's plant at its pre-fault equilibrium; ``clear`` overrides fault.clear."""
+    model = model_class(scn.plant.model)(scn, clear=clear)
+    for d in scn.control.device_list:
+        if d not in model.devices:
+            raise ParameterError(f"control.devices = {scn.control.devices!r}: the "
+                                 f"{scn.plant.model} plant has no {d} (it has: "
+                                 f"{', '.join(model.devices) or 'none'})")
+    return model
