@@ -25,6 +25,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from bus.errors import ParameterError
 
 Vector = tuple[float, ...]
@@ -38,6 +40,29 @@ class CommandField:
     status: str  # the measurement field reporting the value in force
     unit: str
     meaning: str  # what a positive value does
+
+
+def disc(u_p: Any, u_q: Any, u_max: float) -> tuple[Any, Any]:
+    """Project (u_P, u_Q) onto the disc of radius u_max, direction kept (floats or arrays)."""
+    if isinstance(u_p, float) and isinstance(u_q, float):  # the node path: no numpy
+        r = math.hypot(u_p, u_q)
+        if r > u_max:
+            return u_p * (u_max / r), u_q * (u_max / r)
+        return u_p, u_q
+    r = np.hypot(u_p, u_q)
+    scale = np.where(r > u_max, u_max / np.where(r > 0, r, 1.0), 1.0)
+    if np.ndim(scale) == 0:
+        s = float(scale)
+        return float(u_p) * s, float(u_q) * s
+    return u_p * scale, u_q * scale
+
+
+def interval(u: Any, u_max: float) -> Any:
+    """Clip to [0, u_max] (floats or arrays)."""
+    if isinstance(u, float):
+        return 0.0 if u < 0.0 else u_max if u > u_max else u
+    out = np.clip(u, 0.0, u_max)
+    return float(out) if np.ndim(out) == 0 else out
 
 
 def _clamp_disc(u: Vector, u_max: float) -> tuple[Vector, bool]:

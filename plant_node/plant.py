@@ -21,8 +21,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from bus.devices import DEVICES, NAMES, STATUS_FIELDS, ZERO, merge, part
-from bus.limits import clamp_smes, clamp_sssc
+from bus.devices import DEVICES, NAMES, STATUS_FIELDS, ZERO, disc, interval, merge, part
 from bus.scenario import Scenario
 from measurement.local import LocalFrame
 from plant_node.machine import (
@@ -316,8 +315,8 @@ def run_batch(scn: Scenario, *, clears: Any, p0: Any = None, window: float | Non
                 observer(out)
             if policy is not None and k % spc == 0:
                 u_p, u_q, u_s = policy(out)
-                u_p, u_q = clamp_smes(u_p, u_q, scn.smes.u_max)
-                u = (u_p, u_q, clamp_sssc(u_s, scn.sssc.u_max))
+                u_p, u_q = disc(u_p, u_q, scn.smes.u_max)
+                u = (u_p, u_q, interval(u_s, scn.sssc.u_max))
                 th_on = thevenin(nc, *u, True, ArrayOps)
                 th_off = thevenin(nc, *u, False, ArrayOps)
         x = advance(x, t, h, t_on, t_off, th_on, th_off, mc, ArrayOps, k in split_steps)

@@ -14,13 +14,12 @@ from pathlib import Path
 from typing import IO, Any, NamedTuple
 
 from bus.messages import (
+    COMMAND_TYPES,
     MESSAGE_TYPES,
     Event,
     Measurement,
     Message,
     PlantState,
-    SmesCommand,
-    SsscCommand,
     json_schema,
 )
 
@@ -30,8 +29,8 @@ META_STATS = "swingloop.recorder"  # per-channel counts, gaps, rejects (written 
 REJECTED_SUFFIX = "#rejected"
 
 SUFFIX_TYPES: dict[str, type[Message]] = {
-    "plant/measurement": Measurement, "plant/state": PlantState,
-    "smes/command": SmesCommand, "sssc/command": SsscCommand, "events": Event,
+    "plant/measurement": Measurement, "plant/state": PlantState, "events": Event,
+    **{f"{dev}/command": cls for dev, cls in COMMAND_TYPES.items()},  # the device table's
 }
 
 

@@ -7,7 +7,8 @@ becomes rows of a few scalar entities, batched and sent with ``send_columns`` (p
 - ``/swing/delta_true``, ``/swing/delta_line`` (plant truth, deg), ``/swing/<dev>_estimate``
 - ``/omega/true``, ``/omega/<dev>_estimate`` (rad/s)
 - ``/line/P_A``, ``/line/P_B``, ``/line/V_M`` (pu)
-- ``/control/u_P``, ``/control/u_Q`` (SMES), ``/control/u_sssc`` (pu)
+- ``/control/<status>``: each device's command fields by their measurement names
+  (``u_P``, ``u_Q``, ``u_sssc``; from the device table), pu
 - ``/latency/<dev>_ms``: measurement stamp to command receipt, ms
 - ``/phase/<dev>``: the (delta, omega) phase plane of the controller's estimate (Fig 14),
   a static strip (x = delta in deg, y = 20 omega in rad/s, drawn upwards) re-sent whole
@@ -24,18 +25,20 @@ from collections import defaultdict
 from collections.abc import Iterable
 from typing import Any
 
+from bus.devices import DEVICES
 from bus.messages import (
+    COMMAND_TYPES,
+    Command,
     Event,
     Measurement,
     MessageError,
     PlantState,
-    SmesCommand,
-    SsscCommand,
     decode,
 )
 from recordings.mcapio import message_type
 
 TIMELINE = "sim_time"
+_DEVICE_OF = {cls: dev for dev, cls in COMMAND_TYPES.items()}
 BATCH_S = 0.05  # live mode: send what accumulated every 50 ms of wall time
 
 
@@ -96,19 +99,16 @@ class Converter:
             self._add("/line/P_A", t, m.P_A)
             self._add("/line/P_B", t, m.P_B)
             self._add("/line/V_M", t, m.V_M)
-        elif isinstance(m, (SmesCommand, SsscCommand)):
-            dev = "smes" if isinstance(m, SmesCommand) else "sssc"
+        elif isinstance(m, Command):
+            dev = _DEVICE_OF[type(m)]
             if m.valid:
                 self._add(f"/swing/{dev}_estimate", t, math.degrees(m.delta_hat))
                 self._add(f"/omega/{dev}_estimate", t, m.omega_hat)
                 self.phase[dev].append((math.degrees(m.delta_hat), m.omega_hat))
             self._add(f"/latency/{dev}_ms", t, (log_ns - m.meas_wall_ns) / 1e6)
             if m.delivered:
-                if isinstance(m, SmesCommand):
-                    self._add("/control/u_P", t, m.u_P)
-                    self._add("/control/u_Q", t, m.u_Q)
-                else:
-                    self._add("/control/u_sssc", t, m.u)
+                for f in DEVICES[dev].fields:
+                    self._add(f"/control/{f.status}", t, getattr(m, f.name))
         elif isinstance(m, Event):
             pass  # events are counted; the time series carry the story
 

@@ -175,7 +175,7 @@ def test_launch_names_the_node_that_died(run_cli, tmp_path):
                 "--runs-dir", str(tmp_path))
     assert r.returncode == 1
     assert "died: smes" in r.stdout
-    assert "ideal estimator reads plant truth" in r.stderr
+    assert "'ideal' reads plant truth" in r.stderr
 
 
 def _kill_smes_mid_lockstep(tmp_path, **changes) -> tuple[int, Run]:

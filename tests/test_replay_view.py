@@ -13,6 +13,7 @@ import pytest
 from recordings.mcapio import iter_records
 from recordings.replay import rerun_controller
 from recordings.rerun_env import rerun_bin
+from swingloop.controllers import law_responder
 from tests.busutil import bus_client
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -39,14 +40,14 @@ def realtime_mcap(tmp_path_factory):
 
 
 def test_rerun_controller_on_lockstep_is_identical(lockstep_mcap):
-    r = rerun_controller(lockstep_mcap, "sssc")
+    r = rerun_controller(lockstep_mcap, "sssc", law_responder("sssc"))
     print(r)
     assert r["compared"] == r["measurements"] == 2001
     assert r["identical"] == 2001 and r["different"] == 0
 
 
 def test_rerun_controller_on_realtime_reports(realtime_mcap):
-    r = rerun_controller(realtime_mcap, "smes")
+    r = rerun_controller(realtime_mcap, "smes", law_responder("smes"))
     print(r)
     # the same frames and seed give the same commands; what is missing are the commands
     # still in the 28 ms link when the plant stopped
@@ -54,19 +55,9 @@ def test_rerun_controller_on_realtime_reports(realtime_mcap):
     assert 0 < r["unanswered_in_recording"] <= 40
 
 
-def test_rerun_controller_detects_a_different_controller(lockstep_mcap, monkeypatch):
-    """A changed controller must show up as differences (the comparison can fail)."""
-    import controller_node.base as base
-
-    from controller_node.laws.fuzzy_sssc import SsscController, sssc_setup
-
-    class Biased(SsscController):
-        def step(self, state, frame, dt, **kw):
-            state, cmd, est = super().step(state, frame, dt, **kw)
-            return state, (cmd[0] * 0.9,), est
-
-    monkeypatch.setattr(base, "make_controller", lambda scn, dev: Biased(sssc_setup(scn)))
-    r = rerun_controller(lockstep_mcap, "sssc")
+def test_rerun_controller_detects_a_different_controller(lockstep_mcap):
+    """A changed law must show up as differences (the comparison can fail)."""
+    r = rerun_controller(lockstep_mcap, "sssc", law_responder("sssc", "tests.laws:BiasedSssc"))
     assert r["different"] > 100 and r["max_abs_difference"] > 0.01
 
 

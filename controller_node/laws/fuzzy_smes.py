@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from bus.devices import disc as clamp_smes
 from bus.errors import ParameterError
-from bus.limits import clamp_smes
 from bus.messages import Frame
 from controller_node.estimation import (
     RULES_DIR,

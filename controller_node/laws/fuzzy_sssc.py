@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from bus.limits import clamp_sssc
+from bus.devices import interval as clamp_sssc
 from bus.messages import Frame
 from controller_node.estimation import (
     RULES_DIR,

@@ -1,0 +1,28 @@
+"""Controllers as the application composes them: a Python law through the controller's own
+answer path, or an external process, each as a responder (measurement payload -> command
+payload) for replay and the conformance check."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from bus.scenario import Scenario
+from controller_node.runner import Answerer, Runner
+
+Responder = Callable[[bytes], "bytes | None"]
+
+
+def law_responder(device: str, law: str | None = None) -> Callable[[Scenario], Responder]:
+    """A factory of responders running ``law`` (default: the scenario's) for ``device``,
+    answering as a lockstep controller node does (lost commands announced, not dropped)."""
+
+    def make(scn: Scenario) -> Responder:
+        ans = Answerer(Runner(scn, device, law=law), clock="lockstep")
+
+        def respond(payload: bytes) -> bytes | None:
+            out = ans.handle(payload)
+            return None if out is None else out[0]
+
+        return respond
+
+    return make

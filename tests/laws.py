@@ -1,0 +1,70 @@
+"""Laws written the way a user would, loaded by "tests.laws:Class" (no registration)."""
+
+from __future__ import annotations
+
+import math
+
+from controller_node.estimation import estimate_frame, estimator_setup, initial_tracker
+from controller_node.laws.fuzzy_sssc import SsscController, sssc_setup
+
+
+class ProportionalSmes:
+    """u_P = 0.2 omega, u_Q = 0.1 omega on the scenario's estimator (a user's first law)."""
+
+    DEVICES = ("smes",)
+
+    def __init__(self, scenario, device):
+        self.es = estimator_setup(scenario)
+        self.u_max = scenario.smes.u_max
+
+    def initial_state(self):
+        return initial_tracker(self.es)
+
+    def step(self, state, frame, dt):
+        state, est = estimate_frame(self.es, state, frame, dt)
+        w = est.omega if est.valid else 0.0
+        p, q = 0.2 * w, 0.1 * w
+        r = math.hypot(p, q)
+        if r > self.u_max:
+            p, q = p * self.u_max / r, q * self.u_max / r
+        return state, (p, q), est
+
+
+class BiasedSssc:
+    """The fuzzy SSSC law with its output scaled by 0.9 (replay must see the difference)."""
+
+    def __init__(self, scenario, device):
+        self.impl = SsscController(sssc_setup(scenario))
+
+    def initial_state(self):
+        return self.impl.initial_state()
+
+    def step(self, state, frame, dt):
+        state, cmd, est = self.impl.step(state, frame, dt)
+        return state, (cmd[0] * 0.9,), est
+
+
+class Raises:
+    """Fails once the fault is cleared (t > 0.3 s)."""
+
+    def __init__(self, scenario, device):
+        pass
+
+    def initial_state(self):
+        return 0
+
+    def step(self, state, frame, dt):
+        if frame.t > 0.3:
+            raise ZeroDivisionError("this law divides by zero after the fault")
+        return state + 1, (0.0, 0.0)
+
+
+class ReturnsNan:
+    def __init__(self, scenario, device):
+        pass
+
+    def initial_state(self):
+        return None
+
+    def step(self, state, frame, dt):
+        return state, (float("nan"), 0.0) if frame.t > 0.1 else (0.0, 0.0)
