@@ -130,13 +130,15 @@ def law_sections(scn: Scenario) -> dict[str, type[Group]]:
     return out
 
 
-def check_scenario(scn: Scenario) -> None:
+def check_scenario(scn: Scenario, *, skip: tuple[str, ...] = ()) -> None:
     """Every law in the loop loads, can drive its device and accepts its parameters; every
-    ``[law.NAME]`` table belongs to a known law."""
+    ``[law.NAME]`` table belongs to a known law. Devices in ``skip`` (driven by an external
+    controller) are not checked."""
     known = law_sections(scn)
     for name, _ in scn.law:
         if name not in known:
             raise ParameterError(f"unknown table [law.{name}] (laws with parameters: "
                                  f"{', '.join(sorted(known)) or 'none'})")
     for d in scn.control.device_list:
-        make_law(scn, d)
+        if d not in skip:
+            make_law(scn, d)

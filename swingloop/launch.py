@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from bus.devices import NAMES as DEVICE_NAMES
+from bus.devices import device as device_row
 from bus.keys import new_run_id
 from bus.scenario import Scenario, to_toml
 from bus.session import free_port
@@ -33,13 +35,14 @@ class Node:
     argv: list[str]
     log_path: Path
     summary_path: Path
+    env: dict[str, str] = field(default_factory=dict)  # added to the launcher's environment
     proc: subprocess.Popen[bytes] | None = None
     log: IO[bytes] | None = None
 
     def start(self, env: dict[str, str]) -> None:
         self.log = open(self.log_path, "wb")
         self.proc = subprocess.Popen(self.argv, stdout=self.log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, env=env,
+                                     stdin=subprocess.DEVNULL, env={**env, **self.env},
                                      start_new_session=True)
 
     @property
@@ -96,6 +99,17 @@ def node_argv(module: str, *args: str) -> list[str]:
     return [sys.executable, "-m", module, *args]
 
 
+def external_env(run_id: str, endpoint: str, device: str, clock: str, speed: float,
+                 scenario: Path, zenoh_config: str | None = None) -> dict[str, str]:
+    """What an external controller finds in its environment (docs/WIRE.md)."""
+    env = {"SWINGLOOP_RUN_ID": run_id, "SWINGLOOP_ENDPOINT": endpoint,
+           "SWINGLOOP_DEVICE": device, "SWINGLOOP_CLOCK": clock,
+           "SWINGLOOP_SPEED": repr(speed), "SWINGLOOP_SCENARIO": str(scenario)}
+    if zenoh_config:
+        env["SWINGLOOP_ZENOH_CONFIG"] = zenoh_config
+    return env
+
+
 def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
            csv: str | None = None, runs_dir: Path = Path("runs"), run_id: str | None = None,
            port: int | None = None, router_config: str | None = None,
@@ -103,9 +117,22 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
            duration: float | None = None, keep_going: bool = False, record: bool = True,
            view: str | None = None,
            extra_nodes: list[tuple[str, list[str]]] | None = None,
+           external: dict[str, str | None] | None = None,
            log: Any = None) -> LaunchResult:
-    """Run one bus run to the end and return what happened."""
+    """Run one bus run to the end and return what happened.
+
+    ``external`` maps a device to the shell command of its controller (started with the
+    SWINGLOOP_* environment, supervised like ours) or to None (nothing is started: the plant
+    waits for that device's controller to connect, up to ``bus.startup_timeout``).
+    """
     log = log or (lambda m: print(m, file=sys.stderr, flush=True))
+    external = dict(external or {})
+    for dev in external:
+        device_row(dev)
+    missing = [d for d in external if d not in scn.control.device_list]
+    if missing:  # an external controller puts its device in the loop
+        devs = tuple(d for d in DEVICE_NAMES if d in scn.control.device_list or d in missing)
+        scn = scn.replace(control__devices=",".join(devs))
     run_id = run_id or new_run_id()
     run_dir = runs_dir / run_id
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -128,7 +155,16 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
         plant_args += ["--duration", repr(duration)]
     nodes = [Node("plant", node_argv("plant_node", *plant_args), run_dir / "plant.log",
                   run_dir / "plant.json")]
+    endpoint = f"tcp/127.0.0.1:{port}"
     for dev in scn.control.device_list:
+        if dev in external:
+            cmd = external[dev]
+            if cmd is not None:
+                nodes.append(Node(dev, ["/bin/sh", "-c", cmd], run_dir / f"{dev}.log",
+                                  run_dir / f"{dev}.json", env=external_env(
+                                      run_id, endpoint, dev, clock, speed, scen_path,
+                                      client_config)))
+            continue
         nodes.append(Node(dev, node_argv("controller_node", dev, *client, "--summary",
                                          str(run_dir / f"{dev}.json")),
                           run_dir / f"{dev}.log", run_dir / f"{dev}.json"))
@@ -155,6 +191,13 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     log(f"launch: run {run_id} ({clock}{'' if clock == 'lockstep' else f', x{speed:g}'}) on "
         f"127.0.0.1:{port}; nodes: {', '.join(n.name for n in nodes)}; folder {run_dir}")
+    for dev, cmd in external.items():
+        if cmd is None:
+            log(f"launch: waiting up to {scn.bus.startup_timeout:g} s for your {dev} "
+                f"controller: SWINGLOOP_ENDPOINT={endpoint} SWINGLOOP_RUN_ID={run_id} "
+                f"SWINGLOOP_DEVICE={dev} SWINGLOOP_CLOCK={clock} SWINGLOOP_SCENARIO="
+                f"{scen_path} (it must declare the liveliness token "
+                f"swingloop/{run_id}/alive/{dev}; see docs/WIRE.md)")
     died: list[str] = []
     interrupted = False
     try:

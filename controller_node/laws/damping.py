@@ -5,9 +5,12 @@ On the estimated line-angle rate omega (rad/s)::
     u_P = K_P omega        (absorb active power while the machine runs ahead)
     u_Q = K_Q omega        (supply reactive power, raising |V_M| and the transfer, meanwhile)
 
-projected onto the rating circle ``u_P^2 + u_Q^2 <= u_max^2``. Both terms take energy out of
-the swing: the first brakes the machine directly, the second raises the electrical power
-while it accelerates and lowers it while it decelerates. Zero while the estimate is invalid.
+projected onto the rating circle ``u_P^2 + u_Q^2 <= u_max^2``. The reactive term takes
+energy out of the swing: it raises the electrical power while the machine accelerates and
+lowers it while it decelerates. The active term looks as if it should brake the machine,
+but on this system (X_A = 1.0 pu behind M) a conductance at M lowers |V_M| more than it adds
+load, so the default is K_P = 0 (measured: K_P = 1, K_Q = 0 gives a CCT of 0.2585 s against
+0.2934 s uncontrolled; K_P = 0, K_Q = 1 gives 0.3647 s). Zero while the estimate is invalid.
 """
 
 from __future__ import annotations
@@ -28,9 +31,10 @@ class DampingParams(Group):
     """Gains of the linear SMES damping law."""
 
     SECTION = "law.damping"
-    K_P: float = param(0.3, unit="pu/(rad/s)", lo=0, hi=100, status="setting",
-                       info="active-power gain on omega")
-    K_Q: float = param(0.3, unit="pu/(rad/s)", lo=-100, hi=100, status="setting",
+    K_P: float = param(0.0, unit="pu/(rad/s)", lo=-100, hi=100, status="setting",
+                       info="active-power gain on omega (0: on this system absorbing power "
+                            "while accelerating lowers |V_M| and shortens the CCT)")
+    K_Q: float = param(1.0, unit="pu/(rad/s)", lo=-100, hi=100, status="setting",
                        info="reactive-power gain on omega (positive: capacitive while "
                             "accelerating)")
 

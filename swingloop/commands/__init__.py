@@ -1,0 +1,1 @@
+"""One module per `swingloop` command: NAME, HELP, add_arguments(parser), run(args)."""

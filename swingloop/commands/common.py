@@ -1,0 +1,100 @@
+"""What the command modules share: loading the scenario, the loop flags, progress bars."""
+
+
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from bus.devices import NAMES as DEVICE_NAMES
+from bus.errors import ParameterError
+from bus.scenario import Scenario, apply_sets
+
+EPILOG = """\
+Scenarios: a path to a TOML file, or the name of a bundled one (see `swingloop scenarios`).
+Override any parameter with --set SECTION.KEY=VALUE (repeatable), e.g. --set network.P0=0.6.
+
+Exit codes: 0 ok; 1 run failed; 2 bad usage/scenario/parameter; 130 interrupted.
+"""
+
+
+
+CONTROL_FLAGS = {"controller": "control__devices", "estimator": "control__estimator",
+                 "delay": "link__delay", "jitter": "link__jitter",
+                 "jitter_dist": "link__jitter_dist", "drop": "link__drop", "seed": "link__seed"}
+
+
+
+def load(args: argparse.Namespace, *, skip_laws: tuple[str, ...] = ()) -> Scenario:
+    """The scenario named on the command line, with --set overrides and the loop flags
+    applied, and its laws checked (each loads, drives its device, accepts its table)."""
+    from controller_node.law import check_scenario
+    from swingloop.scenario import resolve
+
+    scn = apply_sets(resolve(getattr(args, "scenario", None)), getattr(args, "set", None))
+    overrides = {key: getattr(args, flag) for flag, key in CONTROL_FLAGS.items()
+                 if getattr(args, flag, None) is not None}
+    for dev, law in getattr(args, "law", None) or []:
+        overrides[f"control__{dev}"] = law
+    scn = scn.replace(**overrides) if overrides else scn
+    check_scenario(scn, skip=skip_laws)
+    return scn
+
+
+
+def law_arg(text: str) -> tuple[str, str]:
+    dev, sep, law = text.partition("=")
+    if not sep or dev not in DEVICE_NAMES or not law:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected DEVICE=LAW with DEVICE one of "
+                                         f"{', '.join(DEVICE_NAMES)}")
+    return dev, law
+
+
+
+def add_control(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("closed loop (defaults: the scenario's [control] and [link])")
+    g.add_argument("--controller", choices=("none", *DEVICE_NAMES, "both", "all"),
+                   help="devices in the loop (control.devices; a list: --set "
+                        "control.devices=\"smes,sssc\")")
+    g.add_argument("--law", action="append", type=law_arg, metavar="DEVICE=LAW",
+                   help="the law driving DEVICE: a registered name (`swingloop laws`) or "
+                        "package.module:Class (repeatable)")
+    g.add_argument("--estimator", choices=("ideal", "paper", "phasor"),
+                   help="delta/omega reconstruction from the bus-M frame (ideal = plant truth)")
+    g.add_argument("--delay", type=float, metavar="S", help="loop delay in s")
+    g.add_argument("--jitter", type=float, metavar="S", help="jitter scale in s")
+    g.add_argument("--jitter-dist", choices=("uniform", "normal", "exponential"),
+                   help="jitter distribution")
+    g.add_argument("--drop", type=float, metavar="P", help="command loss probability")
+    g.add_argument("--seed", type=int, help="link random seed")
+
+
+
+def progress(total: int, desc: str, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="run", disable=not enabled, file=sys.stderr,
+                dynamic_ncols=True)
+
+
+
+def add_scenario(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", nargs="?", default=None,
+                   help="scenario TOML path or bundled name (default: uncontrolled)")
+    p.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                   help="override one parameter (repeatable)")
+
+
+
+def controllers_arg(text: str) -> tuple[str, ...]:
+    from swingloop.studies import CONTROLLERS
+
+    names = tuple(x.strip() for x in text.split(",") if x.strip())
+    for n in names:
+        if n not in CONTROLLERS:
+            raise ParameterError(f"--controllers: unknown controller {n!r} "
+                                 f"(known: {', '.join(CONTROLLERS)})")
+    return names
+
+

@@ -1,0 +1,82 @@
+"""`swingloop launch`: its arguments and its run (the help text is HELP)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from bus.devices import NAMES as DEVICE_NAMES
+from bus.errors import ParameterError
+from swingloop.commands.common import (
+    add_control,
+    load,
+)
+
+NAME = "launch"
+HELP = ("run plant and controllers as separate processes over Zenoh on loopback, supervise "
+        "them, print a summary")
+
+
+def add_arguments(sp: argparse.ArgumentParser) -> None:
+    p_scn = sp.add_argument("scenario", help="scenario TOML path or bundled name")
+    del p_scn
+    sp.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                    help="override one parameter (repeatable)")
+    sp.add_argument("--clock", choices=("lockstep", "realtime"), default="realtime",
+                    help="lockstep: deterministic, equals `simulate` bit for bit; realtime: "
+                         "wall-clock deadlines (default)")
+    sp.add_argument("--speed", type=float, default=1.0,
+                    help="realtime: simulated seconds per wall second (default 1)")
+    sp.add_argument("--duration", type=float, help="simulated seconds (default: scenario)")
+    sp.add_argument("--csv", help="the plant's trajectory in the `simulate` CSV format")
+    sp.add_argument("--runs-dir", default="runs", help="parent of the run folder (default runs)")
+    sp.add_argument("--run-id", help="run namespace (default: a new id)")
+    sp.add_argument("--port", type=int, help="router port on 127.0.0.1 (default: a free one)")
+    sp.add_argument("--zenoh-router-config", metavar="FILE",
+                    help="full Zenoh config for the plant (the router), e.g. TLS")
+    sp.add_argument("--zenoh-client-config", metavar="FILE",
+                    help="full Zenoh config for the controllers (clients)")
+    sp.add_argument("--view", choices=("spawn", "web", "save"),
+                    help="also show the run live in Rerun: the native viewer, the web viewer "
+                         "(127.0.0.1), or save RUN_FOLDER/run.rrd")
+    sp.add_argument("--no-record", action="store_true",
+                    help="do not start the recorder (default: RUN_FOLDER/run.mcap)")
+    sp.add_argument("--keep-going", action="store_true",
+                    help="a dead controller does not stop the run: the plant's watchdog "
+                         "holds its device at zero")
+    sp.add_argument("--external", action="append", type=external_arg, metavar="DEVICE[=CMD]",
+                    help="DEVICE=CMD: start the shell command CMD as DEVICE's controller "
+                         "(SWINGLOOP_ENDPOINT, SWINGLOOP_RUN_ID, SWINGLOOP_DEVICE, "
+                         "SWINGLOOP_CLOCK, SWINGLOOP_SCENARIO in its environment; see "
+                         "docs/WIRE.md); DEVICE alone: start everything else, print the "
+                         "endpoint and run id, and wait for your controller to connect "
+                         "(repeatable)")
+    add_control(sp)
+
+
+def external_arg(text: str) -> tuple[str, str | None]:
+    dev, sep, cmd = text.partition("=")
+    if dev not in DEVICE_NAMES or (sep and not cmd.strip()):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected DEVICE or DEVICE=COMMAND with "
+                                         f"DEVICE one of {', '.join(DEVICE_NAMES)}")
+    return dev, (cmd if sep else None)
+
+
+def run(args: argparse.Namespace) -> int:
+    from swingloop.launch import format_summary, launch
+
+    external = dict(args.external or [])
+    scn = load(args, skip_laws=tuple(external))
+    if any(cmd is None for cmd in external.values()) and "bus.startup_timeout" not in " ".join(
+            args.set or []):
+        scn = scn.replace(bus__startup_timeout=max(scn.bus.startup_timeout, 600.0))
+    if not (args.speed > 0):
+        raise ParameterError(f"--speed {args.speed!r} must be > 0")
+    res = launch(scn, clock=args.clock, speed=args.speed, csv=args.csv,
+                 runs_dir=Path(args.runs_dir), run_id=args.run_id, port=args.port,
+                 router_config=args.zenoh_router_config,
+                 client_config=args.zenoh_client_config, duration=args.duration,
+                 keep_going=args.keep_going, record=not args.no_record, view=args.view,
+                 external=external)
+    print(format_summary(res))
+    return res.exit_code

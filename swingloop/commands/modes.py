@@ -1,0 +1,30 @@
+"""`swingloop modes`: its arguments and its run (the help text is HELP)."""
+
+from __future__ import annotations
+
+import argparse
+
+from bus.cli import EXIT_OK
+from swingloop.commands.common import (
+    add_scenario,
+    load,
+)
+
+NAME = "modes"
+HELP = "eigenvalues of the linearised pre-fault system"
+
+
+def add_arguments(sp: argparse.ArgumentParser) -> None:
+    add_scenario(sp)
+
+
+def run(args: argparse.Namespace) -> int:
+    from plant_node.linear import electromechanical_mode, modes
+
+    scn = load(args)
+    em = electromechanical_mode(scn)
+    for m in modes(scn):
+        tag = "  <- electromechanical" if m.eigenvalue == em.eigenvalue else ""
+        print(f"lambda = {m.eigenvalue.real:+.4f} {m.eigenvalue.imag:+.4f}j  "
+              f"f = {m.freq_hz:.4f} Hz  zeta = {m.damping_ratio:.4f}{tag}")
+    return EXIT_OK

@@ -1,0 +1,37 @@
+"""`swingloop reproduce`: its arguments and its run (the help text is HELP)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from bus.cli import EXIT_OK
+from swingloop.commands.common import (
+    add_scenario,
+    load,
+    progress,
+)
+
+NAME = "reproduce"
+HELP = ("regenerate every result of the paper into docs/REPRODUCTION.md with PNG figures "
+        "(Figs 9a-c, 10, 13, 14 analogues)")
+
+
+def add_arguments(sp: argparse.ArgumentParser) -> None:
+    add_scenario(sp)
+    sp.add_argument("--out", default="docs", help="output folder (default docs)")
+    sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from swingloop.reproduce import reproduce
+
+    scn = load(args)
+    with progress(0, "reproduce", not args.no_progress) as bar:
+        path, res = reproduce(scn, Path(args.out), jobs=args.jobs, progress=bar)
+    c = res.cct
+    print(f"wrote {path} and its figures in {res.wall_s:.0f} s of studies")
+    print(f"  CCT: uncontrolled {c['none'].cct_s:.4f} s, SMES {c['smes'].cct_s:.4f} s, "
+          f"SSSC {c['sssc'].cct_s:.4f} s (paper 0.294 / 0.373 / 0.330)")
+    return EXIT_OK
