@@ -139,6 +139,7 @@ def check_scenario(scn: Scenario, *, skip: tuple[str, ...] = ()) -> None:
         if name not in known:
             raise ParameterError(f"unknown table [law.{name}] (laws with parameters: "
                                  f"{', '.join(sorted(known)) or 'none'})")
+        known[name].from_mapping(scn.law_table(name))
     for d in scn.control.device_list:
         if d not in skip:
             make_law(scn, d)

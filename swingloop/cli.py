@@ -21,6 +21,7 @@ from swingloop.commands import (
     delay_sweep,
     demo,
     launch,
+    laws,
     loadability,
     modes,
     params,
@@ -29,13 +30,14 @@ from swingloop.commands import (
     replay,
     reproduce,
     scenarios,
+    schema,
     simulate,
     view,
 )
 from swingloop.commands.common import EPILOG
 
 COMMANDS = (demo, simulate, cct, loadability, delay_sweep, reproduce, launch, record, recover,
-            replay, view, modes, params, scenarios)
+            replay, view, modes, params, scenarios, laws, schema)
 
 
 def build_parser() -> argparse.ArgumentParser:

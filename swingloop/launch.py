@@ -269,6 +269,16 @@ def _fmt_ms(d: dict[str, Any] | None) -> str:
     return f"p50 {d['p50']:.3f} / p90 {d['p90']:.3f} / p99 {d['p99']:.3f} ms (n = {d['n']})"
 
 
+def _reject_lines(node: str, examples: dict[str, list[str]], per_reason: int = 2
+                  ) -> list[str]:
+    """The first rejection reasons of each kind, in full (the node log has every one)."""
+    out = []
+    for kind, texts in sorted(examples.items()):
+        for t in texts[:per_reason]:
+            out.append(f"    {node} rejected {kind}: {t}")
+    return out
+
+
 def format_summary(r: LaunchResult) -> str:
     p = r.summaries.get("plant") or {}
     lines = [f"run {r.run_id} ({r.clock}): " + ("OK" if r.ok else "FAILED")]
@@ -294,13 +304,16 @@ def format_summary(r: LaunchResult) -> str:
         lines.append(f"  clamped: {p.get('clamped')}, rejected at the plant: "
                      f"{p.get('rejected_total', 0)} {p.get('rejected') or ''}, stale "
                      f"{p.get('stale') or 0}, watchdog {p.get('watchdog') or 0}")
+    lines += _reject_lines("plant", p.get("reject_examples") or {})
     for name, s in r.summaries.items():
         if name == "plant" or not s:
             continue
         if "measurements_received" in s:
-            lines.append(f"  {name}: {s['measurements_received']} measurements, {s['gaps']} "
-                         f"missed, {s['commands_sent']} commands sent, {s['lost_by_link']} "
-                         f"dropped by the link model, {s['rejected_total']} rejected")
+            lines.append(f"  {name} ({s.get('law', '?')}): {s['measurements_received']} "
+                         f"measurements, {s['gaps']} missed, {s['commands_sent']} commands "
+                         f"sent, {s['lost_by_link']} dropped by the link model, "
+                         f"{s['rejected_total']} rejected")
+            lines += _reject_lines(name, s.get("reject_examples") or {})
     rec = r.summaries.get("recorder")
     if rec:
         lines.append(f"  recording: {rec.get('file')}: {rec.get('messages', '?')} messages, "

@@ -31,6 +31,8 @@ class BangBangParams(Group):
 
 
 class BangBang:
+    """Full series compensation while omega > band, none otherwise."""
+
     DEVICES = ("sssc",)
     PARAMS = BangBangParams
 

@@ -40,6 +40,8 @@ class DampingParams(Group):
 
 
 class Damping:
+    """Linear damping on the estimated omega: u_Q = K_Q omega (and u_P = K_P omega)."""
+
     DEVICES = ("smes",)
     PARAMS = DampingParams
 

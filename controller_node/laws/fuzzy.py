@@ -20,7 +20,7 @@ _BUILD = {"smes": lambda scn: SmesController(smes_setup(scn)),
 
 
 class Fuzzy:
-    """Mamdani inference with an exact piecewise-linear centroid, per device."""
+    """The paper's Mamdani laws (settings in [smes] and [sssc], rules in controller_node/rules)."""
 
     DEVICES = tuple(_BUILD)
 

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
 from pathlib import Path
 
 from bus.cli import EXIT_FAIL, EXIT_OK
+from bus.devices import NAMES as DEVICE_NAMES
 from bus.errors import ParameterError
+from swingloop.controllers import external_responder, law_responder
 
 NAME = "replay"
 HELP = ("republish a recording on a fresh run namespace at the recorded pace, convert it for "
@@ -23,9 +26,15 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--run-id", help="the fresh run namespace (default: a new id)")
     sp.add_argument("--zenoh-config", metavar="FILE", help="full Zenoh config (router)")
     sp.add_argument("--to-rerun", metavar="FILE.rrd", help="convert to a Rerun file instead")
-    sp.add_argument("--rerun-controller", choices=("smes", "sssc"),
-                    help="feed the recorded measurements to a fresh controller and diff its "
+    sp.add_argument("--rerun-controller", choices=DEVICE_NAMES, metavar="DEVICE",
+                    help="feed the recorded measurements to a fresh controller of DEVICE (the "
+                         "recorded scenario's law, --law, or --external) and diff its "
                          "commands against the recorded ones")
+    sp.add_argument("--law", help="with --rerun-controller: a law by name or "
+                                  "package.module:Class instead of the recorded one")
+    sp.add_argument("--external", metavar="CMD",
+                    help="with --rerun-controller: a shell command that runs an external "
+                         "controller (docs/WIRE.md), asked one measurement at a time")
     sp.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -35,8 +44,16 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.file)
     if not path.exists():
         raise ParameterError(f"no such recording: {path}")
+    if args.law and args.external:
+        raise ParameterError("--law and --external: choose one")
+    if (args.law or args.external) and not args.rerun_controller:
+        raise ParameterError("--law and --external go with --rerun-controller DEVICE")
     if args.rerun_controller:
-        r = rerun_controller(path, args.rerun_controller)
+        with contextlib.ExitStack() as stack:
+            dev = args.rerun_controller
+            responder = (external_responder(dev, args.external, stack) if args.external
+                         else law_responder(dev, args.law))
+            r = rerun_controller(path, dev, responder)
         if args.json:
             print(json.dumps(r))
         else:

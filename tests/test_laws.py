@@ -1,0 +1,160 @@
+"""Laws as plug-ins: the registry, a user's law in every mode, failing laws named."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from bus.errors import ParameterError
+from bus.scenario import Scenario
+from controller_node.law import LawError, check_scenario, load, make_law, registered
+from swingloop.inprocess import run
+from swingloop.scenario import resolve
+from tests.busutil import Run, running
+
+USER_LAW = "tests.laws:ProportionalSmes"
+
+
+def test_builtin_laws_are_registered():
+    assert {"fuzzy", "damping", "bangbang"} <= set(registered())
+    assert load("damping").DEVICES == ("smes",)
+
+
+def test_unknown_law_says_what_is_known():
+    scn = Scenario().replace(control__devices="smes", control__smes="fuzy")
+    with pytest.raises(ParameterError, match=r"control.smes = 'fuzy' is not a registered law "
+                                             r"\(did you mean 'fuzzy'\?"):
+        make_law(scn, "smes")
+
+
+def test_law_for_the_wrong_device_is_refused():
+    scn = Scenario().replace(control__devices="sssc", control__sssc="damping")
+    with pytest.raises(ParameterError, match=r"control.sssc = 'damping': this law drives smes"):
+        check_scenario(scn)
+
+
+def test_module_class_that_does_not_exist():
+    scn = Scenario().replace(control__devices="smes", control__smes="tests.laws:Nope")
+    with pytest.raises(ParameterError, match=r"control.smes = 'tests.laws:Nope': cannot load"):
+        make_law(scn, "smes")
+
+
+def test_law_parameters_are_validated_and_named():
+    scn = Scenario().replace(control__devices="smes", control__smes="damping",
+                             law__damping__K_Q=1000.0)
+    with pytest.raises(ParameterError, match=r"law.damping.K_Q = 1000.0 is out of range"):
+        check_scenario(scn)
+    scn = Scenario().replace(control__devices="smes", law__damping__gain=1.0)
+    with pytest.raises(ParameterError, match=r"unknown key law.damping.gain"):
+        check_scenario(scn)
+    scn = Scenario().replace(law__nosuch__x=1.0)
+    with pytest.raises(ParameterError, match=r"unknown table \[law.nosuch\]"):
+        check_scenario(scn)
+
+
+def test_law_tables_round_trip_through_toml(tmp_path):
+    from bus.scenario import load_scenario, to_toml
+
+    scn = Scenario().replace(control__devices="smes", control__smes="damping",
+                             law__damping__K_Q=0.5)
+    p = tmp_path / "s.toml"
+    p.write_text(to_toml(scn))
+    back = load_scenario(p)
+    assert back.law_table("damping") == {"K_Q": 0.5}
+    assert back.replace(name=scn.name) == scn
+
+
+def test_params_and_laws_commands_list_the_law_groups(run_cli):
+    r = run_cli("params", check=True)
+    assert "`law.damping.K_Q`" in r.stdout and "`law.bangbang.band`" in r.stdout
+    r = run_cli("laws", check=True)
+    assert "damping" in r.stdout and "drives smes" in r.stdout
+
+
+def test_baselines_beat_no_control():
+    from swingloop.studies import find_cct
+
+    none = find_cct(Scenario(), tol=1e-3).cct_s
+    damp = find_cct(Scenario().replace(control__devices="smes", control__smes="damping"),
+                    tol=1e-3).cct_s
+    bang = find_cct(Scenario().replace(control__devices="sssc", control__sssc="bangbang"),
+                    tol=1e-3).cct_s
+    print(f"CCT none {none:.4f}, damping {damp:.4f}, bang-bang {bang:.4f}")
+    assert damp > none + 0.05 and bang > none + 0.02
+
+
+def _user_scenario():
+    return resolve("paper_smes").replace(control__smes=USER_LAW, sim__duration=1.0)
+
+
+def test_user_law_runs_in_process_and_lockstep_bit_identical(tmp_path, run_cli):
+    a, b = tmp_path / "inproc.csv", tmp_path / "lockstep.csv"
+    args = ["paper_smes", "--law", f"smes={USER_LAW}", "--duration", "1"]
+    run_cli("simulate", *args, "--csv", str(a), check=True)
+    r = run_cli("launch", *args, "--clock", "lockstep", "--csv", str(b), "--runs-dir",
+                str(tmp_path / "runs"), "--no-record", check=True)
+    assert "smes (tests.laws:ProportionalSmes)" in r.stdout
+    ta = a.read_text()
+    assert ta.count("\n") == 1002
+    assert ta == b.read_text()
+    # it really acted: u_Q is not zero everywhere
+    col = ta.splitlines()[0].split(",").index("u_Q")
+    assert any(float(line.split(",")[col]) != 0.0 for line in ta.splitlines()[1:])
+
+
+def test_user_law_runs_in_realtime(tmp_path):
+    run = Run(tmp_path, _user_scenario(), clock="realtime")
+    with running(run):
+        assert run.wait("plant", timeout=120) == 0
+        assert run.wait("smes", timeout=30) == 0
+    p, c = run.summary("plant"), run.summary("smes")
+    assert p["completed"] and c["law"] == USER_LAW
+    assert c["measurements_received"] == p["measurements_published"] == 1001
+    assert c["rejected_total"] == 0
+
+
+@pytest.mark.parametrize("law,match", [
+    ("tests.laws:Raises", r"law 'tests.laws:Raises' driving smes: step raised "
+                          r"ZeroDivisionError: this law divides by zero after the fault"),
+    ("tests.laws:ReturnsNan", r"law 'tests.laws:ReturnsNan' driving smes: u_P = nan is not "
+                              r"finite"),
+])
+def test_failing_law_in_process_is_named(law, match):
+    scn = resolve("paper_smes").replace(control__smes=law)
+    with pytest.raises(LawError, match=match):
+        run(scn, duration=1.0)
+
+
+def test_failing_law_in_process_cli_exit_code(run_cli):
+    r = run_cli("simulate", "paper_smes", "--law", "smes=tests.laws:Raises", "--duration", "1")
+    assert r.returncode == 1 and "law 'tests.laws:Raises' driving smes" in r.stderr
+
+
+def test_failing_law_on_the_bus_is_named_and_the_plant_survives(tmp_path):
+    """Lockstep: the plant names the silent controller and ends cleanly (exit 1, summary
+    written); the controller names the law in its rejections. Realtime: the watchdog holds
+    the device at zero and the run completes."""
+    scn = resolve("paper_smes").replace(control__smes="tests.laws:Raises", sim__duration=1.0,
+                                        bus__answer_timeout=0.5)
+    run = Run(tmp_path, scn, clock="lockstep")
+    with running(run):
+        assert run.wait("plant", timeout=120) == 1
+        run.wait("smes", timeout=30)
+    p, c = run.summary("plant"), run.summary("smes")
+    assert "the smes controller did not answer measurement" in p["error"]
+    assert p["silent"] == ["smes"]
+    ex = c["reject_examples"]["measurement:law_error"]
+    assert "law 'tests.laws:Raises' driving smes: step raised ZeroDivisionError" in ex[0]
+
+    rt = tmp_path / "rt"
+    rt.mkdir()
+    run = Run(rt, scn.replace(control__smes="tests.laws:ReturnsNan"), clock="realtime")
+    with running(run):
+        assert run.wait("plant", timeout=120) == 0
+        assert run.wait("smes", timeout=30) == 0
+    p, c = run.summary("plant"), run.summary("smes")
+    assert p["completed"] and p["watchdog"] == {"smes": 1}
+    assert c["rejected"]["measurement:law_error"] == 1001 - 101  # t > 0.1 s: 900 frames
+    assert "u_P = nan is not finite" in c["reject_examples"]["measurement:law_error"][0]
+    assert json.dumps(p)  # the summary is complete JSON

@@ -1,0 +1,129 @@
+"""The import rules and the device table hold: which package may import which, no import
+cycles, and no infrastructure module spells a device name."""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("bus", "measurement", "plant_node", "controller_node", "recordings", "swingloop")
+
+# what each package may import of the project (besides itself)
+ALLOWED = {
+    "bus": set(),
+    "measurement": set(),
+    "plant_node": {"bus", "measurement"},
+    "controller_node": {"bus", "measurement"},
+    "recordings": {"bus"},  # transport-level: no node, no law
+    "swingloop": {"bus", "measurement", "plant_node", "controller_node", "recordings"},
+}
+
+# modules that must derive every device from the table (bus/devices.py); the device
+# physics (plant_node/plant.py, network.py), the built-in laws, the estimators and the
+# paper's own studies may name devices, and bus/scenario.py declares the devices' sections
+INFRASTRUCTURE = [
+    "bus/messages.py", "bus/keys.py", "bus/link.py", "bus/session.py", "bus/cli.py",
+    "plant_node/loop.py", "plant_node/node.py", "plant_node/model.py", "plant_node/__main__.py",
+    "controller_node/node.py", "controller_node/runner.py", "controller_node/law.py",
+    "controller_node/__main__.py", "recordings/recorder.py", "recordings/replay.py",
+    "recordings/mcapio.py", "recordings/viewer.py", "recordings/__main__.py",
+    "swingloop/inprocess.py", "swingloop/launch.py", "swingloop/external.py",
+    "swingloop/controllers.py", "swingloop/commands/launch.py", "swingloop/commands/replay.py",
+]
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for pkg in PACKAGES:
+        for p in (ROOT / pkg).rglob("*.py"):
+            rel = p.relative_to(ROOT).with_suffix("")
+            parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+            out[".".join(parts)] = p
+    return out
+
+
+def _imports(path: Path, modules: dict[str, Path]) -> set[str]:
+    """Project modules imported anywhere in the file (also inside functions)."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        names = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        for n in names:
+            while n and n not in modules:
+                n = n.rpartition(".")[0]
+            if n:
+                out.add(n)
+    return out
+
+
+def test_packages_import_only_what_they_may():
+    modules = _modules()
+    bad = []
+    for name, path in modules.items():
+        pkg = name.split(".")[0]
+        for dep in _imports(path, modules):
+            dpkg = dep.split(".")[0]
+            if dpkg != pkg and dpkg not in ALLOWED[pkg]:
+                bad.append(f"{name} imports {dep}")
+    assert not bad, "\n".join(bad)
+
+
+def test_no_import_cycles():
+    modules = _modules()
+    graph = {m: {d for d in _imports(p, modules) if d != m} for m, p in modules.items()}
+    # a package's __init__ importing its own modules is not a cycle of code
+    for m in graph:
+        graph[m] = {d for d in graph[m] if not m.startswith(d + ".")}
+    index, low, stack, on, cycles = {}, {}, [], set(), []
+
+    def visit(v: str) -> None:  # Tarjan's strongly connected components
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                cycles.append(sorted(comp))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    assert not cycles, cycles
+
+
+def test_infrastructure_names_no_device():
+    from bus.devices import NAMES
+
+    pattern = re.compile(r"""["'](%s)["'/]""" % "|".join(NAMES))
+    bad = []
+    for rel in INFRASTRUCTURE:
+        for i, line in enumerate((ROOT / rel).read_text().splitlines(), 1):
+            code = line.split("#", 1)[0]
+            if pattern.search(code):
+                bad.append(f"{rel}:{i}: {line.strip()}")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_rules_can_fail(tmp_path):
+    """The checks above see a violation when there is one."""
+    p = tmp_path / "m.py"
+    p.write_text("from plant_node.node import PlantNode\nx = 'smes'\n")
+    modules = {**_modules(), "plant_node.node": ROOT / "plant_node/node.py"}
+    assert _imports(p, modules) == {"plant_node.node"}
