@@ -111,7 +111,8 @@ def test_no_import_cycles():
 def test_infrastructure_names_no_device():
     from bus.devices import NAMES
 
-    pattern = re.compile(r"""["'](%s)["'/]""" % "|".join(NAMES))
+    names = "|".join(NAMES)
+    pattern = re.compile(r"""["'](""" + names + r""")["'/]""")
     bad = []
     for rel in INFRASTRUCTURE:
         for i, line in enumerate((ROOT / rel).read_text().splitlines(), 1):
