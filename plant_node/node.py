@@ -295,11 +295,20 @@ class LockstepClock:
         node = self.node
         node.publish(tick)
         if tick.frame is None or not node.active:
-            # nothing to wait for: still take in what arrived (rejected, counted)
-            for _ in node.inputs():
-                pass
+            # nothing to wait for: still take in what arrived (each one counted)
+            for dev, cmd in node.inputs():
+                self._extra(dev, cmd, node.meas_seq - 1)
             return []
         return self._await(tick.frame.seq, tick.frame.t)
+
+    def _extra(self, dev: str, cmd: Command, seq: int) -> None:
+        """A command that is not an awaited answer: a repeat, or stale."""
+        node = self.node
+        if cmd.answers == self.answered.get(dev) or cmd.answers >= seq:
+            node.stats.duplicates[dev] += 1  # a repeat answer (after a re-publish)
+        else:
+            node.reject(dev, "stale", f"answers measurement {cmd.answers} while "
+                        f"measurement {seq} is awaited")
 
     def _await(self, seq: int, t: float) -> list[Delivery]:
         node, bus = self.node, self.node.scn.bus
@@ -316,12 +325,8 @@ class LockstepClock:
             got = False
             for dev, cmd in node.inputs(timeout=wait):
                 got = True
-                if dev not in pending or cmd.answers == self.answered.get(dev):
-                    node.stats.duplicates[dev] += 1  # a repeat answer (after a re-publish)
-                    continue
-                if cmd.answers < seq:
-                    node.reject(dev, "stale", f"answers measurement {cmd.answers} while "
-                                f"measurement {seq} is awaited")
+                if dev not in pending or cmd.answers != seq:
+                    self._extra(dev, cmd, seq)
                     continue
                 pending.discard(dev)
                 self.answered[dev] = seq

@@ -1,4 +1,4 @@
-"""`swingloop reproduce`: every claim of the paper (PHYSICS.md 1) into docs/REPRODUCTION.md.
+"""`swingloop reproduce`: every claim of the paper into docs/REPRODUCTION.md.
 
 All studies run in-process on the same core as the bus modes, in parallel on every core,
 behind one progress bar. Figures are PNG analogues of the paper's Figs 9a, 9b, 9c, 10, 13
@@ -48,11 +48,18 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "sssc_ideal": ("sssc", {"control__estimator": "ideal"}),
     "sssc_016": ("sssc", SSSC_APPENDIX),
     "sssc_nopred": ("sssc", {"control__predictor": False}),
+    # the baseline laws users compare against (controller_node/laws/)
+    "smes_damping": ("smes", {"control__smes": "damping"}),
+    "sssc_bangbang": ("sssc", {"control__sssc": "bangbang"}),
+    "smes_damping_28": ("smes", {"control__smes": "damping", "link__delay": 0.028}),
+    "sssc_bangbang_016": ("sssc", {"control__sssc": "bangbang", **SSSC_APPENDIX}),
 }
 CAPACITY = {"none": ("none", {}), "smes": ("smes", {}), "sssc": ("sssc", {}),
             "sssc_016": ("sssc", SSSC_APPENDIX),
             "smes_paper": ("smes", {"control__estimator": "paper"}),
-            "sssc_paper": ("sssc", {"control__estimator": "paper"})}
+            "sssc_paper": ("sssc", {"control__estimator": "paper"}),
+            "smes_damping": ("smes", {"control__smes": "damping"}),
+            "sssc_bangbang": ("sssc", {"control__sssc": "bangbang"})}
 CURVES = {"none": ("none", {}), "smes": ("smes", {}), "sssc": ("sssc", {}),
           "sssc_016": ("sssc", SSSC_APPENDIX)}
 
@@ -275,16 +282,35 @@ def report(scn: Scenario, res: Results, tr: dict[str, Any], wall: float) -> str:
         f"{'stable' if res.survive_28['smes_paper'] else 'unstable'} | - |",
         "",
         "Why the `paper` estimator loses the SMES gain: its averaged current ignores the SMES's "
-        "own current, which is about 2 pu here (PHYSICS.md 5), so delta is off by tens of "
+        "own current, which is about 2 pu here, so delta is off by tens of "
         "degrees while the SMES acts (see the estimator errors below). Without an SMES the "
         "averaged and per-side reconstructions coincide, hence identical SSSC numbers.",
+        "",
+        "## Baseline laws beside the fuzzy ones",
+        "",
+        "The same plant, estimator and loop with the two baselines shipped as plug-ins "
+        "(`[control] smes = \"damping\"`: u_Q = K_Q omega, K_Q = 1 pu/(rad/s); "
+        "`[control] sssc = \"bangbang\"`: full compensation while omega > 0.05 rad/s).",
+        "",
+        "| law | CCT | capacity at CCT = 0.2 s | CCT, 28 ms delay / SSSC at u_max 0.16 |",
+        "|---|---|---|---|",
+        f"| SMES fuzzy (`fuzzy`) | {c['smes'].cct_s:.4f} s | {m['smes']:.4f} pu "
+        f"({cap['smes']:+.1f} %) | {c['smes_28'].cct_s:.4f} s |",
+        f"| SMES linear damping (`damping`) | {c['smes_damping'].cct_s:.4f} s | "
+        f"{m['smes_damping']:.4f} pu ({cap['smes_damping']:+.1f} %) | "
+        f"{c['smes_damping_28'].cct_s:.4f} s |",
+        f"| SSSC fuzzy (`fuzzy`) | {c['sssc'].cct_s:.4f} s | {m['sssc']:.4f} pu "
+        f"({cap['sssc']:+.1f} %) | {c['sssc_016'].cct_s:.4f} s |",
+        f"| SSSC bang-bang (`bangbang`) | {c['sssc_bangbang'].cct_s:.4f} s | "
+        f"{m['sssc_bangbang']:.4f} pu ({cap['sssc_bangbang']:+.1f} %) | "
+        f"{c['sssc_bangbang_016'].cct_s:.4f} s |",
         "",
         "## Ablations: what each choice is worth",
         "",
         "| variant | SMES CCT | SSSC CCT |",
         "|---|---|---|",
         f"| project default | {c['smes'].cct_s:.4f} s | {c['sssc'].cct_s:.4f} s |",
-        f"| PHYSICS.md's Table I verbatim (`[smes] table = \"table1\"`) | "
+        f"| the paper's Table I verbatim (`[smes] table = \"table1\"`) | "
         f"{c['smes_table1'].cct_s:.4f} s | - |",
         f"| no fault-on predictor (`[control] predictor = false`) | "
         f"{c['smes_nopred'].cct_s:.4f} s | {c['sssc_nopred'].cct_s:.4f} s |",
