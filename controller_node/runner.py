@@ -79,29 +79,34 @@ class Runner:
         self.state = self.law.initial_state()
         self.link = LinkModel.from_params(scn.link, self.row.seed_offset)
         self.dt = scn.sim.control_period
+        self.n_fields = len(self.row.fields)
         self.history: list[tuple[float, float, float, bool]] | None = [] if record else None
 
-    def compute(self, frame: Frame) -> tuple[Any, tuple[float, ...], Estimate]:
+    def compute(self, frame: Frame) -> tuple[Any, tuple[float, ...], Any]:
         """(new state, command, estimate) for one frame; LawError when the law fails."""
         try:
             out = self.law.step(self.state, frame, self.dt)
-            state, values = out[0], tuple(map(float, out[1]))
-            est = Estimate(*out[2]) if len(out) > 2 and out[2] is not None else NO_ESTIMATE
+            state, values = out[0], tuple(out[1])
+            est = out[2] if len(out) > 2 and out[2] is not None else NO_ESTIMATE
+            checked = (*values, est[0], est[1])
+            bad = any(v - v != 0.0 for v in checked)  # inf or nan; also rejects non-numbers
         except LawError:
             raise
         except Exception as e:  # noqa: BLE001 - any failure of user code is named, not fatal
             raise LawError(f"law {self.name!r} driving {self.device}: step raised "
                            f"{type(e).__name__}: {e} on measurement {frame.seq} "
                            f"(t = {frame.t:.6f} s)") from e
-        want = self.row.field_names
-        if len(values) != len(want):
+        if len(values) != self.n_fields:
+            want = self.row.field_names
             raise LawError(f"law {self.name!r} driving {self.device}: returned {len(values)} "
                            f"value(s); the {self.device} command has {len(want)} "
                            f"({', '.join(want)})")
-        for name, v in zip(want + ("delta", "omega"), values + est[:2], strict=True):
-            if not math.isfinite(v):
-                raise LawError(f"law {self.name!r} driving {self.device}: {name} = {v!r} is "
-                               f"not finite on measurement {frame.seq} (t = {frame.t:.6f} s)")
+        if bad:
+            for name, v in zip((*self.row.field_names, "delta", "omega"), checked, strict=True):
+                if not math.isfinite(v):
+                    raise LawError(f"law {self.name!r} driving {self.device}: {name} = {v!r} "
+                                   f"is not finite on measurement {frame.seq} "
+                                   f"(t = {frame.t:.6f} s)")
         return state, values, est
 
     def answer(self, frame: Frame) -> Reply:
@@ -109,7 +114,8 @@ class Runner:
         self.state = state
         if self.history is not None:
             self.history.append((frame.t, est.delta, est.omega, est.valid))
-        return Reply(self.device, frame.seq, frame.t, values, est, self.link.transit())
+        return Reply(self.device, frame.seq, frame.t, values, Estimate(*est[:3]),
+                     self.link.transit())
 
     def counters(self) -> dict[str, int]:
         return {"sent": self.link.sent, "dropped": self.link.dropped}

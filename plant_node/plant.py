@@ -21,7 +21,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from bus.devices import DEVICES, NAMES, STATUS_FIELDS, ZERO, disc, interval, merge, part
+from bus.devices import CLAMPS, DEVICES, NAMES, SLICES, STATUS_FIELDS, ZERO, disc, interval
 from bus.scenario import Scenario
 from measurement.local import LocalFrame
 from plant_node.machine import (
@@ -172,7 +172,8 @@ class Plant:
         self.k = 0
         self.u: tuple[float, ...] = ZERO
         self.counters = PlantCounters()
-        self._u_max = {d: DEVICES[d].u_max(scn) for d in self.devices}
+        self._clamps = [(d, SLICES[d], CLAMPS[DEVICES[d].rating], DEVICES[d].u_max(scn))
+                        for d in self.devices]
         self._set_network()
 
     @property
@@ -203,18 +204,19 @@ class Plant:
         device clamped to its rating. Returns the devices that had to be clamped (counted).
         Raises ValueError naming the field for a non-finite command."""
         for name, v in zip(STATUS_FIELDS, u, strict=True):
-            if not math.isfinite(v):
+            if v - v != 0.0:  # inf or nan
                 raise ValueError(f"command {name} = {v!r} is not finite")
         clamped = []
-        new = tuple(u)
-        for d in self.devices:
-            vals, c = DEVICES[d].clamp(part(new, d), self._u_max[d])
-            new = merge(new, d, vals)
+        new = list(u)
+        for d, sl, clamp, u_max in self._clamps:
+            vals, c = clamp(tuple(new[sl]), u_max)
+            new[sl] = vals
             if c:
                 self.counters.clamped[d] = self.counters.clamped.get(d, 0) + 1
                 clamped.append(d)
-        if new != self.u:
-            self.u = new
+        t = tuple(new)
+        if t != self.u:
+            self.u = t
             self._set_network()
         return tuple(clamped)
 
