@@ -12,39 +12,39 @@ import tempfile
 import time
 from pathlib import Path
 
-from swingloop.loops import make_controller
-
 from bench.common import write_section
 from bus.scenario import Scenario
+from controller_node.runner import Runner
 from swingloop.inprocess import run
 
 
 def frames(scn: Scenario, controller: str) -> list:
     """A realistic stream: the frames of a controlled fault trajectory."""
-    from swingloop.loops import ControllerLoop
-
+    s = scn.replace(control__devices=controller)
+    runner = Runner(s, controller)
     out = []
 
-    class Tap(ControllerLoop):
-        def on_measurement(self, k, o, u):
-            out.append((o.frame, u))
-            super().on_measurement(k, o, u)
+    class Tap:
+        device = controller
 
-    s = scn.replace(control__devices=controller)
-    run(s, clear=0.3, duration=3.0, loops=[Tap(s, controller)])
+        def answer(self, frame):
+            out.append(frame)
+            return runner.answer(frame)
+
+    run(s, clear=0.3, duration=3.0, runners=[Tap()])
     return out
 
 
 def per_sample_us(scn: Scenario, controller: str, estimator: str) -> tuple[float, float]:
-    s = scn.replace(control__estimator=estimator)
+    """The law's own step, and the runner's whole answer (law + checks + link draw)."""
+    s = scn.replace(control__estimator=estimator, control__devices=controller)
     fr = frames(s, controller)
-    ctrl = make_controller(s, controller)
     reps = []
     for _ in range(5):
-        st = ctrl.initial_state()
+        r = Runner(s, controller)
         t0 = time.perf_counter()
-        for f, u in fr:
-            st, _, _ = ctrl.step(st, f, 0.001, u_applied=u)
+        for f in fr:
+            r.answer(f)
         reps.append((time.perf_counter() - t0) / len(fr) * 1e6)
     return statistics.median(reps), min(reps)
 
@@ -57,8 +57,9 @@ def main() -> None:
             med, best = per_sample_us(scn, c, e)
             rows.append(f"| {c} | {e} | {med:.1f} | {best:.1f} | < 50 |")
     body = ["## Controller step (issue 3)", "",
-            "Per sample of a 3 s fault trajectory (3001 frames), estimator + fuzzy inference + "
-            "device limit, Python floats (the node path).", "",
+            "Per sample of a 3 s fault trajectory (3001 frames): `Runner.answer`, the one "
+            "answer path of every mode (estimator + fuzzy inference + device limit + output "
+            "checks + link draw), Python floats.", "",
             "| controller | estimator | us/sample (median of 5) | best | goal |",
             "|---|---|---|---|---|", *rows]
     if "--reproduce" in sys.argv:
