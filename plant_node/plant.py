@@ -21,7 +21,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from bus.devices import CLAMPS, DEVICES, NAMES, SLICES, STATUS_FIELDS, ZERO, disc, interval
+from bus.devices import CLAMPS, DEVICES, SLICES, STATUS_FIELDS, ZERO, disc, interval, part
 from bus.scenario import Scenario
 from measurement.local import LocalFrame
 from plant_node.machine import (
@@ -155,7 +155,7 @@ class Plant:
     ``output()``, ``apply(u)``, ``step()``, repeat."""
 
     name = "smib"
-    devices: tuple[str, ...] = NAMES  # it has every device of the table, at bus M
+    devices: tuple[str, ...] = ("smes", "sssc")  # at bus M; other table devices held at 0
     csv_columns = CSV_COLUMNS
 
     def __init__(self, scn: Scenario, *, clear: float | None = None) -> None:
@@ -191,7 +191,8 @@ class Plant:
         return self.x[0]
 
     def _set_network(self) -> None:
-        u_p, u_q, u_s = self.u
+        u_p, u_q = part(self.u, "smes")
+        (u_s,) = part(self.u, "sssc")
         self._th_on = thevenin(self.nc, u_p, u_q, u_s, True, ScalarOps)
         self._th_off = thevenin(self.nc, u_p, u_q, u_s, False, ScalarOps)
 
