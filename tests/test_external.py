@@ -150,3 +150,18 @@ def test_readme_python_law_example_works(tmp_path, run_cli):
                        env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "smes (mylaw:Braking): 501 measurements" in r.stdout
+
+
+def test_replay_reruns_an_external_controller(run_cli, tmp_path):
+    """A lockstep recording of the example, re-run through the example itself: identical;
+    through another law: different (the comparison can fail)."""
+    r = run_cli("launch", "paper_smes", "--external", f"smes={EXAMPLE}", "--clock",
+                "lockstep", "--duration", "1", "--runs-dir", str(tmp_path), check=True)
+    mcap = _run_dir(r.stdout) / "run.mcap"
+    r = run_cli("replay", str(mcap), "--rerun-controller", "smes", "--external", EXAMPLE,
+                "--json", check=True)
+    d = json.loads(r.stdout)
+    assert d["measurements"] == d["compared"] == d["identical"] == 1001
+    r = run_cli("replay", str(mcap), "--rerun-controller", "smes", "--law", "fuzzy", "--json")
+    d = json.loads(r.stdout)
+    assert d["compared"] == 1001 and d["different"] > 100

@@ -88,18 +88,24 @@ def _user_scenario():
     return resolve("paper_smes").replace(control__smes=USER_LAW, sim__duration=1.0)
 
 
-def test_user_law_runs_in_process_and_lockstep_bit_identical(tmp_path, run_cli):
+@pytest.mark.parametrize("scenario,law,column", [
+    ("paper_smes", f"smes={USER_LAW}", "u_Q"),  # a user's law, by module:Class
+    ("paper_smes", "smes=damping", "u_Q"),  # the built-in baselines (fuzzy: test_bus.py)
+    ("paper_sssc", "sssc=bangbang", "u_sssc"),
+], ids=["user-law", "damping", "bangbang"])
+def test_law_in_process_and_lockstep_bit_identical(tmp_path, run_cli, scenario, law, column):
     a, b = tmp_path / "inproc.csv", tmp_path / "lockstep.csv"
-    args = ["paper_smes", "--law", f"smes={USER_LAW}", "--duration", "1"]
+    args = [scenario, "--law", law, "--duration", "1"]
     run_cli("simulate", *args, "--csv", str(a), check=True)
     r = run_cli("launch", *args, "--clock", "lockstep", "--csv", str(b), "--runs-dir",
                 str(tmp_path / "runs"), "--no-record", check=True)
-    assert "smes (tests.laws:ProportionalSmes)" in r.stdout
+    dev, name = law.split("=")
+    assert f"{dev} ({name})" in r.stdout
     ta = a.read_text()
     assert ta.count("\n") == 1002
     assert ta == b.read_text()
-    # it really acted: u_Q is not zero everywhere
-    col = ta.splitlines()[0].split(",").index("u_Q")
+    # it really acted: the device's column is not zero everywhere
+    col = ta.splitlines()[0].split(",").index(column)
     assert any(float(line.split(",")[col]) != 0.0 for line in ta.splitlines()[1:])
 
 
