@@ -8,7 +8,6 @@ provides; ``paper`` and ``phasor`` rebuild delta from the bus-M frame alone (see
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any, NamedTuple
 
 from bus.errors import ParameterError
@@ -25,8 +24,6 @@ from measurement.reconstruct import (
     seeded_tracker,
     steady_state,
 )
-
-RULES_DIR = Path(__file__).resolve().parent / "rules"
 
 
 class Estimation(NamedTuple):
@@ -82,4 +79,4 @@ def estimate_frame(es: EstimatorSetup, s: TrackerState, frame: Frame, dt: float
 
 
 __all__ = ["INITIAL_TRACKER", "Estimation", "EstimatorSetup", "estimator_setup",
-           "estimation_step", "estimate_frame", "initial_tracker", "RULES_DIR"]
+           "estimation_step", "estimate_frame", "initial_tracker"]

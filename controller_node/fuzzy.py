@@ -12,8 +12,10 @@ a missing cell, an unknown label or a duplicate rule is an error that names it.
 
 from __future__ import annotations
 
+import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from importlib import resources
 from typing import Any
 
 import numpy as np
@@ -231,12 +233,13 @@ def build_rule_base(name: str, spec: Mapping[str, Any], table: str,
 
 
 def load_spec(path: Any) -> dict[str, Any]:
-    """Read a rule-base TOML file."""
-    import tomllib
-    from pathlib import Path
-
-    p = Path(path)
+    """Read a rule-base TOML file (a path, or a package resource from ``rules()``)."""
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, tomllib.TOMLDecodeError) as e:
-        raise ParameterError(f"cannot load rule base {p}: {e}") from None
+        raise ParameterError(f"cannot load rule base {path}: {e}") from None
+
+
+def rules(name: str) -> Any:
+    """A bundled rule table (``controller_node/rules/<name>.toml``, package data)."""
+    return resources.files("controller_node").joinpath("rules", f"{name}.toml")

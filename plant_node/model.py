@@ -67,6 +67,12 @@ def model_class(name: str) -> type:
     return getattr(importlib.import_module(module), attr)
 
 
+def numerics_warnings(scn: Scenario) -> list[str]:
+    """What the scenario's plant model says about the step (empty when it is fine)."""
+    check = getattr(model_class(scn.plant.model), "numerics", None)
+    return list(check(scn)) if check is not None else []
+
+
 def make_model(scn: Scenario, *, clear: float | None = None) -> PlantModel:
     """The scenario's plant at its pre-fault equilibrium; ``clear`` overrides fault.clear."""
     model = model_class(scn.plant.model)(scn, clear=clear)

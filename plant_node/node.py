@@ -206,6 +206,7 @@ class PlantNode:
                 self.pub_state.put(encode(st))
                 self.state_seq += 1
         except (ValueError, MessageError) as e:
+            self.loop.mon.mark_non_finite(tick.t)
             raise NodeAbort(f"non-finite plant output at t = {tick.t:.6f} s ({e}); the step "
                             "is likely too large for the fastest time constant") from None
 

@@ -56,6 +56,10 @@ class SwingMonitor:
             return True
         return False
 
+    def mark_non_finite(self, t: float) -> None:
+        """Record a numerical failure seen elsewhere (a non-finite output at time t)."""
+        self.t_non_finite = min(self.t_non_finite, t)
+
     @property
     def status(self) -> str:
         if math.isfinite(self.t_non_finite):

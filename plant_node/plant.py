@@ -235,6 +235,17 @@ class Plant:
     # -- what the loop engine and the nodes read (the PlantModel protocol) ---------------
 
     @staticmethod
+    def numerics(scn: Scenario) -> list[str]:
+        """Warnings when the RK4 step is large against a time constant of the model (more
+        than half of it: accuracy goes first, then stability, near h = 2.8 tau)."""
+        m, a, g, h = scn.machine, scn.avr, scn.governor, scn.sim.step
+        taus = {"machine.Td0_prime": m.Td0_prime, "machine.Tq0_prime": m.Tq0_prime,
+                "avr.T_e": a.T_e, "governor.T_g": g.T_g}
+        return [f"sim.step = {h:g} s is large against {k} = {tau:g} s (keep the step below "
+                f"{tau / 2:g} s); a numerical blow-up is likely" for k, tau in taus.items()
+                if h > 0.5 * tau]
+
+    @staticmethod
     def frame(out: Output) -> tuple[float, ...]:
         """The bus-M frame values (FRAME_FIELDS order)."""
         return tuple(out.frame)
@@ -272,6 +283,7 @@ class BatchResult(NamedTuple):
     max_excursion: np.ndarray  # max over the window of delta - delta_0, rad
     t_unstable: np.ndarray  # first grid time delta - delta_0 exceeded pi (inf if never)
     steps: int
+    non_finite: np.ndarray  # the state blew up (counted unstable, never stable)
 
 
 def run_batch(scn: Scenario, *, clears: Any, p0: Any = None, window: float | None = None,
@@ -304,6 +316,7 @@ def run_batch(scn: Scenario, *, clears: Any, p0: Any = None, window: float | Non
     th_off = thevenin(nc, *u, False, ArrayOps)
     max_exc = np.zeros(n)
     t_uns = np.full(n, np.inf)
+    blown = np.zeros(n, dtype=bool)
     events = np.concatenate([t_on, t_off])
     events = events[np.isfinite(events)]
     ev_k = np.floor(events / h).astype(np.int64)
@@ -325,9 +338,11 @@ def run_batch(scn: Scenario, *, clears: Any, p0: Any = None, window: float | Non
         x = advance(x, t, h, t_on, t_off, th_on, th_off, mc, ArrayOps, k in split_steps)
         exc = x[0] - d0
         np.maximum(max_exc, exc, out=max_exc)
-        newly = (exc > np.pi) & np.isinf(t_uns)
+        bad = ~np.isfinite(exc)
+        blown |= bad
+        newly = ((exc > np.pi) | bad) & np.isinf(t_uns)
         if newly.any():
             t_uns[newly] = t + h
             if np.isfinite(t_uns).all():
                 break
-    return BatchResult(np.isinf(t_uns), max_exc, t_uns, k + 1)
+    return BatchResult(np.isinf(t_uns), max_exc, t_uns, k + 1, blown)

@@ -13,11 +13,13 @@ import argparse
 import math
 import sys
 from collections.abc import Sequence
+from importlib import metadata
 
 from bus.cli import EXIT_FAIL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 from bus.errors import ParameterError, SwingloopError
 from swingloop.commands import (
     cct,
+    check_controller,
     delay_sweep,
     demo,
     launch,
@@ -32,12 +34,21 @@ from swingloop.commands import (
     scenarios,
     schema,
     simulate,
+    validate,
     view,
 )
 from swingloop.commands.common import EPILOG
 
-COMMANDS = (demo, simulate, cct, loadability, delay_sweep, reproduce, launch, record, recover,
-            replay, view, modes, params, scenarios, laws, schema)
+
+def version() -> str:
+    try:
+        return metadata.version("swingloop")
+    except metadata.PackageNotFoundError:
+        return "unknown (not installed)"
+
+
+COMMANDS = (demo, simulate, cct, loadability, delay_sweep, reproduce, launch, check_controller,
+            record, recover, replay, view, modes, params, scenarios, laws, schema, validate)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -46,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Controller-in-the-loop emulator for transient stability: a generator, a "
                     "long line, FACTS devices (SMES, SSSC) at an intermediate bus, your "
                     "controllers in the loop over Zenoh.")
+    p.add_argument("--version", action="version", version=f"swingloop {version()}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for mod in COMMANDS:
         sp = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP, epilog=EPILOG,

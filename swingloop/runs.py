@@ -50,7 +50,8 @@ class SimulateResult:
                  f"{r.steps} steps of {self.scenario.sim.step * 1e3:g} ms",
                  f"  delta_0 = {math.degrees(r.delta0):.2f} deg, first-swing peak "
                  f"{peak_text(r.first_swing_peak)}, max excursion "
-                 f"{math.degrees(r.max_excursion):.2f} deg"]
+                 + ("not meaningful (the state blew up)" if r.status == "non_finite"
+                    else f"{math.degrees(r.max_excursion):.2f} deg")]
         if self.csv and self.csv != "-":
             lines.append(f"  CSV: {self.csv} ({len(self.rows)} rows)")
         if self.plot:

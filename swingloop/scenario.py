@@ -1,18 +1,31 @@
-"""Finding scenarios by name or path (the declarations and TOML loading live in bus.scenario)."""
+"""Finding scenarios by name or path (the declarations and TOML loading live in bus.scenario).
+
+Bundled scenarios are package data of the ``scenarios`` package, read with
+``importlib.resources``, so they are found the same way from a checkout, an editable install
+or a wheel.
+"""
 
 from __future__ import annotations
 
+import tomllib
+from importlib import resources
 from pathlib import Path
+from typing import Any
 
-from bus.errors import ScenarioError
-from bus.scenario import Scenario, load_scenario
+from bus.errors import ParameterError, ScenarioError
+from bus.scenario import Scenario, load_scenario, scenario_from_dict
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+BUNDLED = resources.files("scenarios")
 
 
 def available() -> list[str]:
     """Names of the bundled scenarios."""
-    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+    return sorted(p.name[:-5] for p in BUNDLED.iterdir() if p.name.endswith(".toml"))
+
+
+def bundled_text(name: str) -> str:
+    """The TOML text of a bundled scenario."""
+    return BUNDLED.joinpath(f"{name}.toml").read_text(encoding="utf-8")
 
 
 def resolve(name_or_path: str | None, default: str = "uncontrolled") -> Scenario:
@@ -21,8 +34,12 @@ def resolve(name_or_path: str | None, default: str = "uncontrolled") -> Scenario
     p = Path(spec)
     if p.suffix == ".toml" or p.exists():
         return load_scenario(p)
-    bundled = SCENARIO_DIR / f"{spec}.toml"
-    if bundled.exists():
-        return load_scenario(bundled)
+    if spec in available():
+        data: dict[str, Any] = tomllib.loads(bundled_text(spec))
+        data.setdefault("name", spec)
+        try:
+            return scenario_from_dict(data, source=f"bundled scenario {spec}")
+        except ParameterError as e:
+            raise ScenarioError(str(e)) from None
     raise ScenarioError(f"no scenario file {spec!r} and no bundled scenario of that name "
                         f"(bundled: {', '.join(available()) or 'none'})")

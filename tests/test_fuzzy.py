@@ -10,8 +10,7 @@ import skfuzzy as fuzz
 
 from bus.errors import ParameterError
 from bus.scenario import Scenario
-from controller_node.estimation import RULES_DIR
-from controller_node.fuzzy import MF, RuleBase, build_rule_base, load_spec
+from controller_node.fuzzy import MF, RuleBase, build_rule_base, load_spec, rules
 from controller_node.laws.fuzzy_smes import SmesController, smes_setup
 from controller_node.laws.fuzzy_sssc import SsscController, sssc_setup
 
@@ -91,7 +90,7 @@ def test_sssc_range_and_quiet_at_equilibrium():
 
 @pytest.fixture
 def spec():
-    return copy.deepcopy(load_spec(RULES_DIR / "smes.toml"))
+    return copy.deepcopy(load_spec(rules("smes")))
 
 
 BP = dict(delta_s=0.55, half_ds=0.275, gamma1=0.46, gamma2=0.64, d80=1.396, d115=2.007,

@@ -16,14 +16,13 @@ from bus.devices import disc as clamp_smes
 from bus.errors import ParameterError
 from bus.messages import Frame
 from controller_node.estimation import (
-    RULES_DIR,
     Estimation,
     EstimatorSetup,
     estimate_frame,
     estimator_setup,
     initial_tracker,
 )
-from controller_node.fuzzy import RuleBase, build_rule_base, load_spec
+from controller_node.fuzzy import RuleBase, build_rule_base, load_spec, rules
 from measurement.reconstruct import TrackerState
 
 
@@ -48,7 +47,7 @@ def smes_setup(scn: Any, spec: dict[str, Any] | None = None) -> SmesSetup:
     es = estimator_setup(scn)
     p = scn.smes
     gamma = math.radians(p.gamma_deg)
-    spec = load_spec(RULES_DIR / "smes.toml") if spec is None else spec
+    spec = load_spec(rules("smes")) if spec is None else spec
     bp = breakpoints(es.steady.delta_s, gamma, p.k_omega)
     variant = None if p.table == "table1" else p.table
     rb_p = build_rule_base("smes", spec, "u_P", bp, p.resolution, variant)

@@ -15,14 +15,13 @@ import numpy as np
 from bus.devices import interval as clamp_sssc
 from bus.messages import Frame
 from controller_node.estimation import (
-    RULES_DIR,
     Estimation,
     EstimatorSetup,
     estimate_frame,
     estimator_setup,
     initial_tracker,
 )
-from controller_node.fuzzy import RuleBase, build_rule_base, load_spec
+from controller_node.fuzzy import RuleBase, build_rule_base, load_spec, rules
 from measurement.reconstruct import TrackerState
 
 
@@ -41,7 +40,7 @@ class SsscSetup:
 def sssc_setup(scn: Any, spec: dict[str, Any] | None = None) -> SsscSetup:
     es = estimator_setup(scn)
     m, n, p = scn.machine, scn.network, scn.sssc
-    spec = load_spec(RULES_DIR / "sssc.toml") if spec is None else spec
+    spec = load_spec(rules("sssc")) if spec is None else spec
     rb = build_rule_base("sssc", spec, "u", None, p.resolution)
     p_max = es.steady.E * n.V_inf / (m.xd_prime + n.X_t + n.x_A + n.x_B)
     return SsscSetup(p.u_max, p.V_n, 2.0 * m.H / m.omega_s, n.P0, p_max, es.steady.delta_s,

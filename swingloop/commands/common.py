@@ -10,6 +10,7 @@ import sys
 from bus.devices import NAMES as DEVICE_NAMES
 from bus.errors import ParameterError
 from bus.scenario import Scenario, apply_sets
+from plant_node.model import numerics_warnings
 
 EPILOG = """\
 Scenarios: a path to a TOML file, or the name of a bundled one (see `swingloop scenarios`).
@@ -39,6 +40,8 @@ def load(args: argparse.Namespace, *, skip_laws: tuple[str, ...] = ()) -> Scenar
         overrides[f"control__{dev}"] = law
     scn = scn.replace(**overrides) if overrides else scn
     check_scenario(scn, skip=skip_laws)
+    for w in numerics_warnings(scn):
+        print(f"swingloop: warning: {w}", file=sys.stderr)
     return scn
 
 

@@ -15,9 +15,10 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from swingloop.scenario import SCENARIO_DIR, available, resolve
+    from swingloop.scenario import BUNDLED, available, resolve
 
     for name in available():
         print(f"{name:20s} {resolve(name).description}")
-    print(f"(in {SCENARIO_DIR})")
+    print(f"(bundled with the package, in {BUNDLED}; `swingloop validate NAME` prints one "
+          "resolved)")
     return EXIT_OK

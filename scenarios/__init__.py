@@ -1,0 +1,1 @@
+"""The bundled scenarios (package data: *.toml here, Zenoh configs in zenoh/)."""

@@ -1,0 +1,58 @@
+"""Numerical failures are named: a non-finite state is never 'stable' nor 'lost synchronism'."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from bus.scenario import Scenario
+from plant_node.model import numerics_warnings
+from plant_node.plant import run_batch
+from swingloop.inprocess import run
+from swingloop.studies import is_stable
+
+BLOWUP = ["--set", "sim.step=0.01", "--set", "sim.control_period=0.01", "--set",
+          "machine.Tq0_prime=0.001"]
+
+
+def _blowup() -> Scenario:
+    return Scenario().replace(sim__step=0.01, sim__control_period=0.01,
+                              machine__Tq0_prime=0.001)
+
+
+def test_simulate_names_the_blow_up(run_cli):
+    r = run_cli("simulate", *BLOWUP, "--clear", "0.1")
+    assert r.returncode == 1
+    assert "FAILED (non-finite state at t = " in r.stdout
+    assert "UNSTABLE" not in r.stdout and "STABLE" not in r.stdout.replace("UNSTABLE", "")
+    assert "warning: sim.step = 0.01 s is large against machine.Tq0_prime" in r.stderr
+
+
+def test_in_process_status_and_studies_count_it_unstable():
+    res = run(_blowup(), clear=0.1, duration=2.0)
+    assert res.status == "non_finite" and not res.stable
+    assert res.steps < 200  # the run ended at the blow-up, not at 2 s
+    assert not is_stable(_blowup(), 0.1)
+    assert numerics_warnings(_blowup()) and not numerics_warnings(Scenario())
+
+
+def test_batch_path_counts_it_unstable():
+    with np.errstate(all="ignore"):
+        r = run_batch(_blowup(), clears=[0.05, 0.1], window=2.0)
+    assert not r.stable.any() and np.isfinite(r.t_unstable).all()
+    # a lane that turns NaN without passing pi first is caught too (it is not 'stable')
+    with np.errstate(all="ignore"):
+        r = run_batch(_blowup().replace(fault__enabled=False, machine__Tq0_prime=0.0004),
+                      clears=[0.0], window=1.0)
+    assert not r.stable.any()
+
+
+def test_plant_node_ends_a_blow_up_as_failed(run_cli, tmp_path):
+    r = run_cli("launch", "uncontrolled", *BLOWUP, "--clock", "lockstep", "--duration", "2",
+                "--no-record", "--runs-dir", str(tmp_path))
+    assert r.returncode == 1
+    plant = json.loads(next(tmp_path.glob("*/plant.json")).read_text())
+    assert plant["status"] == "non_finite" and not plant["stable"]
+    assert "non-finite" in plant["error"]
+    assert "non-finite" in r.stdout
