@@ -65,7 +65,7 @@ FRAME_FIELDS = ("P_A", "P_B", "Q_A", "Q_B", "I_A", "I_B", "V_M")
 # The local frame at bus M, every control period (plant -> controllers). Powers in pu *into*
 # bus M, current and voltage magnitudes in pu; then each device's commands in force when the
 # frame was taken (the ``status`` fields of the device table, in table order).
-Measurement = msgspec.defstruct(
+Measurement: Any = msgspec.defstruct(
     "Measurement", [(f, float) for f in FRAME_FIELDS + STATUS_FIELDS], bases=(Message,),
     module=__name__, frozen=True, kw_only=True, forbid_unknown_fields=True,
     namespace={"KIND": "measurement", "__doc__": "The local frame at bus M (plant -> "
@@ -143,7 +143,7 @@ class Command(Message, frozen=True, kw_only=True):
 def _command_type(d: Device) -> type[Command]:
     doc = (f"{d.title}. Fields: " + "; ".join(f"{f.name} ({f.unit}, positive: {f.meaning})"
                                               for f in d.fields) + f". Rating: {d.rating_text}.")
-    return msgspec.defstruct(d.message_name, [(f.name, float) for f in d.fields],
+    return msgspec.defstruct(d.message_name, [(f.name, float) for f in d.fields],  # type: ignore[return-value]
                              bases=(Command,), module=__name__, frozen=True, kw_only=True,
                              forbid_unknown_fields=True,
                              namespace={"KIND": f"{d.name}_command", "__doc__": doc})

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -43,14 +44,14 @@ def param(
     return field(default=default, metadata=meta)
 
 
-def _range_text(m: dict[str, Any]) -> str:
+def _range_text(m: Mapping[str, Any]) -> str:
     lo = "-inf" if m["lo"] is None else f"{m['lo']:g}"
     hi = "inf" if m["hi"] is None else f"{m['hi']:g}"
     return f"{'(' if m['lo_open'] or m['lo'] is None else '['}{lo}, {hi}" \
            f"{')' if m['hi_open'] or m['hi'] is None else ']'}"
 
 
-def _check_number(where: str, value: Any, m: dict[str, Any], kind: type) -> float | int:
+def _check_number(where: str, value: Any, m: Mapping[str, Any], kind: type) -> float | int:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(f"{where} = {value!r} has the wrong type: expected a number "
                              f"({kind.__name__}), got {type(value).__name__}")

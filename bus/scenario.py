@@ -268,7 +268,7 @@ class _ControlBase(Group):
 
 
 # one law key per device of the table: [control] smes = "fuzzy", sssc = "fuzzy", ...
-ControlParams = dataclasses.make_dataclass(
+ControlParams: type[_ControlBase] = dataclasses.make_dataclass(
     "ControlParams",
     [(d, str, param("fuzzy", unit="-", status="setting",
                     info=f"law driving the {d} (a registered name, see `swingloop laws`, "
@@ -340,7 +340,7 @@ class Scenario:
     study: StudyParams = field(default_factory=StudyParams)
     smes: SmesParams = field(default_factory=SmesParams)
     sssc: SsscParams = field(default_factory=SsscParams)
-    control: ControlParams = field(default_factory=ControlParams)
+    control: _ControlBase = field(default_factory=ControlParams)
     link: LinkParams = field(default_factory=LinkParams)
     bus: BusParams = field(default_factory=BusParams)
     # [law.NAME] tables: each law's own parameters, validated by the law's group when the

@@ -84,7 +84,8 @@ class PlantLoop:
         out = m.output()
         frame = None
         if m.k % self.spc == 0:
-            frame = Frame(self.seq, m.t, *m.frame(out), m.u, m.truth(out) if truth else None)
+            frame = Frame._make((self.seq, m.t, *m.frame(out), m.u,
+                                 m.truth(out) if truth else None))
             self.seq += 1
         return Tick(m.k, m.t, out, frame, m.fault_on())
 

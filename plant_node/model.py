@@ -57,7 +57,7 @@ class PlantModel(Protocol):
 MODELS: dict[str, str] = {"smib": "plant_node.plant:Plant"}
 
 
-def model_class(name: str) -> type:
+def model_class(name: str) -> Any:
     """The class registered as ``name``; an unknown name is an error naming the key."""
     spec = MODELS.get(name)
     if spec is None:
