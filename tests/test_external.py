@@ -3,6 +3,7 @@ controller started by hand, and the README's Python-law example as written."""
 
 from __future__ import annotations
 
+import ast
 import json
 import os
 import re
@@ -13,14 +14,17 @@ from pathlib import Path
 
 import pytest
 
-from tests.busutil import ROOT
+from bus.keys import Keys
+from bus.messages import Measurement as M
+from bus.messages import command_type, decode, encode, make
+from bus.session import publisher
+from swingloop.scenario import resolve
+from tests.busutil import ROOT, Run, bus_client, first, running, subscribe
 
 EXAMPLE = f"{sys.executable} examples/external_smes.py"
 
 
 def _imports(path: Path) -> set[str]:
-    import ast
-
     out = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
@@ -108,13 +112,6 @@ def test_launch_waits_for_a_controller_started_by_hand(tmp_path):
 
 def test_command_for_a_device_not_in_the_run_is_rejected_and_counted(tmp_path):
     """The plant expects only an SMES; an SSSC command is rejected by name, never ignored."""
-    from bus.keys import Keys
-    from bus.messages import command_type, decode, encode, make
-    from bus.messages import Measurement as M
-    from bus.session import publisher
-    from swingloop.scenario import resolve
-    from tests.busutil import Run, bus_client, first, running, subscribe
-
     scn = resolve("paper_smes").replace(sim__duration=3.0)
     run = Run(tmp_path, scn, clock="lockstep")
     with running(run):
