@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import tempfile
 import time
 from pathlib import Path
 
@@ -23,7 +24,7 @@ def screenshot(rrd: str | Path, png: str | Path, *, size: str = "1600x900",
 
     analytics_off()
     port = free_port()
-    log = open(Path(png).with_suffix(".viewer.log"), "wb")
+    log = tempfile.NamedTemporaryFile(prefix="swingloop-viewer-", suffix=".log", delete=False)
     proc = subprocess.Popen([str(rerun_bin()), "--headless", "--bind", "127.0.0.1", "--port",
                              str(port), "--window-size", size], stdout=log,
                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,

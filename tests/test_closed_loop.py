@@ -8,6 +8,7 @@ import pytest
 
 from bus.scenario import Scenario
 from controller_node.runner import Runner
+from plant_node.plant import CSV_COLUMNS
 from swingloop.inprocess import make_runners, run
 from swingloop.studies import find_cct, is_stable, max_transfer, with_controller
 
@@ -61,7 +62,8 @@ def test_delay_counts_and_applies_late(base):
     s = base.replace(control__devices="smes", link__delay=0.028)
     rows = []
     res = run(s, clear=0.2, duration=0.1, runners=[Runner(s, "smes")], on_row=rows.append)
-    first = next(i for i, r in enumerate(rows) if r[15] != 0.0 or r[16] != 0.0)
+    i_p, i_q = CSV_COLUMNS.index("u_P"), CSV_COLUMNS.index("u_Q")
+    first = next(i for i, r in enumerate(rows) if r[i_p] != 0.0 or r[i_q] != 0.0)
     assert first >= 28
     assert res.counters["applied"]["smes"] == len(rows) - 28
 
@@ -88,11 +90,13 @@ def test_simulate_fills_device_columns(run_cli, tmp_path):
     out = tmp_path / "s.csv"
     run_cli("simulate", "--controller", "smes", "--clear", "0.35", "--duration", "2",
             "--csv", str(out), check=True)
-    rows = [line.split(",") for line in out.read_text().splitlines()[1:]]
-    u_p = [float(r[15]) for r in rows]
-    u_q = [float(r[16]) for r in rows]
+    lines = out.read_text().splitlines()
+    cols = lines[0].split(",")
+    rows = [line.split(",") for line in lines[1:]]
+    u_p = [float(r[cols.index("u_P")]) for r in rows]
+    u_q = [float(r[cols.index("u_Q")]) for r in rows]
     assert max(map(abs, u_p)) > 0.05 and max(map(abs, u_q)) > 0.3
-    assert all(float(r[17]) == 0.0 for r in rows)
+    assert all(float(r[cols.index("u_sssc")]) == 0.0 for r in rows)
     assert all(p * p + q * q <= 0.345**2 * (1 + 1e-9) for p, q in zip(u_p, u_q, strict=True))
 
 

@@ -4,12 +4,26 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
+from bus.devices import DEVICES
 from bus.errors import ParameterError
+from bus.messages import (
+    FRAME_FIELDS,
+    STATUS_FIELDS,
+    Frame,
+    Measurement,
+    command_type,
+    command_values,
+    decode,
+    encode,
+    make,
+)
 from bus.scenario import Scenario
 from controller_node.law import LawError, check_scenario, load, make_law, registered
-from swingloop.inprocess import run
+from controller_node.runner import Answerer, Runner
+from swingloop.inprocess import make_runners, run
 from swingloop.scenario import resolve
 from tests.busutil import Run, running
 
@@ -164,3 +178,42 @@ def test_failing_law_on_the_bus_is_named_and_the_plant_survives(tmp_path):
     assert c["rejected"]["measurement:law_error"] == 1001 - 101  # t > 0.1 s: 900 frames
     assert "u_P = nan is not finite" in c["reject_examples"]["measurement:law_error"][0]
     assert json.dumps(p)  # the summary is complete JSON
+
+
+@pytest.mark.parametrize("device,law", [("smes", "fuzzy"), ("smes", "damping"),
+                                        ("sssc", "fuzzy"), ("sssc", "bangbang")])
+def test_law_invariants_on_the_node_path(device, law):
+    """Through the controller node's own answer path (Answerer.handle on payloads): quiet
+    at the pre-fault equilibrium, finite and within the rating on every frame of a fault
+    trajectory and on random frames."""
+    scn = resolve("both").replace(control__devices=device, **{f"control__{device}": law},
+                                  link__delay=0.0)
+    frames = []
+
+    class Tap:
+        device = "tap"
+
+        def answer(self, frame):
+            frames.append(frame)
+
+    run(scn, clear=0.3, duration=2.0, runners=[*make_runners(scn), Tap()])
+    rng = np.random.default_rng(7)
+    for i in range(500):  # random but decodable frames (positive magnitudes)
+        vals = dict(zip(FRAME_FIELDS, map(float, rng.uniform(-2, 2, 7)), strict=True))
+        vals.update(I_A=abs(vals["I_A"]), I_B=abs(vals["I_B"]), V_M=float(rng.uniform(0.05, 1.5)))
+        frames.append(Frame(0, 2.0 + i * 1e-3, *vals.values(), (0.0,) * len(STATUS_FIELDS)))
+    ans = Answerer(Runner(scn, device), clock="lockstep")
+    row, u_max = DEVICES[device], DEVICES[device].u_max(scn)
+    first = None
+    for seq, f in enumerate(frames):
+        m = make(Measurement, seq=seq, t=f.t, **dict(zip(FRAME_FIELDS, f[2:9], strict=True)),
+                 **dict(zip(STATUS_FIELDS, f.u, strict=True)))
+        out = ans.handle(encode(m))
+        if out is None:  # a frame the law cannot use is rejected and counted
+            continue
+        values = command_values(device, decode(command_type(device), out[0]))
+        first = values if first is None else first
+        assert all(np.isfinite(values))
+        assert not row.clamp(values, u_max)[1], (seq, values)
+    assert max(map(abs, first)) < 1e-9  # quiet at the pre-fault equilibrium
+    assert ans.stats.received + sum(ans.stats.rejected.values()) == len(frames)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import jsonschema
 import pytest
+from mcap.exceptions import McapError
 
 from bus.keys import Keys
 from bus.messages import Measurement, decode
@@ -111,7 +112,8 @@ def test_sigint_sigterm_leave_a_finished_file(tmp_path, sig):
             q = subscribe(s, Keys("t").measurement)
             first(q, lambda b: decode(Measurement, b).t >= 1.0)
             run.kill("recorder", sig)
-            assert run.wait("recorder", timeout=30) == (130 if sig == signal.SIGINT else 130)
+            # SIGINT and SIGTERM both end the recorder as interrupted: exit 130, file finished
+            assert run.wait("recorder", timeout=30) == 130
     finally:
         run.close()
     meta = read_metadata(tmp_path / "r.mcap")  # make_reader needs the summary section
@@ -131,10 +133,10 @@ def test_sigkill_loses_at_most_half_a_second(tmp_path):
             run.wait("recorder", timeout=30)
     finally:
         run.close()
-    with pytest.raises(Exception):  # noqa: B017 - a cut file is not readable as is
+    with pytest.raises(McapError):  # a cut file has no footer: not readable as is
         list(iter_records(tmp_path / "r.mcap"))
     r = recover(tmp_path / "r.mcap", tmp_path / "fixed.mcap")
-    assert r.truncated or r.messages > 0
+    assert r.truncated  # the input ended without its footer
     lost_s = (kill_ns - r.last_log_ns) / 1e9
     print(f"recovered {r.messages} messages; lost the last {lost_s * 1e3:.0f} ms before the kill")
     assert lost_s <= 0.5

@@ -137,9 +137,12 @@ def test_link_cut_and_restore(tmp_path, two_hosts):
                 p.wait(timeout=10)
     plant = json.loads((tmp_path / "plant.json").read_text())
     assert plant["completed"] and plant["watchdog"].get("smes", 0) >= 1
-    rows = [line.split(",") for line in csv.read_text().splitlines()[1:]]
-    late = [r for r in rows if float(r[0]) > 7.0]
-    assert any(float(r[16]) != 0.0 for r in late) or plant["stable"]  # control came back
+    lines = csv.read_text().splitlines()
+    cols = lines[0].split(",")
+    rows = [line.split(",") for line in lines[1:]]
+    late = [r for r in rows if float(r[cols.index("t")]) > 7.0]
+    u_q = cols.index("u_Q")
+    assert any(float(r[u_q]) != 0.0 for r in late) or plant["stable"]  # control came back
     recs = [r for r in iter_records(tmp_path / "r.mcap") if r.topic.endswith("smes/command")]
     arrivals = [r.log_time / 1e9 for r in recs]
     gap = max(b - a for a, b in zip(arrivals, arrivals[1:], strict=False))
