@@ -48,7 +48,7 @@ def main() -> None:
             "With the recorder a fourth process shares the 2 cores (it decodes, validates and "
             "compresses every message): lockstep slows and the round trip grows. "
             "p99 and max are set by VM scheduling stalls of tens of ms on this 2-core machine "
-            "(STACK.md); a stall makes the plant run late steps back to back, which is what the "
+            "; a stall makes the plant run late steps back to back, which is what the "
             "overrun count measures."]
     text = "\n".join(body)
     print(text)

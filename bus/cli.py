@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import sys
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -23,17 +25,53 @@ def install_signal_handlers() -> None:
     signal.signal(signal.SIGTERM, on_term)
 
 
+def summary_fallback(path: str | Path) -> Path:
+    """Where a summary goes when its own path cannot be written (a full or read-only disk):
+    the system's temporary folder, named after the intended path (the launcher looks there
+    too)."""
+    flat = str(Path(path).resolve()).strip("/").replace("/", "_")
+    return Path(tempfile.gettempdir()) / "swingloop-summaries" / flat
+
+
 def write_summary(path: str | None, summary: dict[str, Any]) -> None:
-    if path:
-        p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        tmp = p.with_suffix(p.suffix + ".tmp")
-        tmp.write_text(json.dumps(summary, indent=1), encoding="utf-8")
+    """Write the summary JSON atomically; when that fails, say so on stderr and write it to
+    :func:`summary_fallback` instead (and to stderr when even that fails)."""
+    if not path:
+        return
+    text = json.dumps(summary, indent=1)
+    try:
+        _write_atomic(Path(path), text)
+        return
+    except OSError as e:
+        reason = f"cannot write the summary to {path} ({e.strerror})"
+    alt = summary_fallback(path)
+    try:
+        _write_atomic(alt, text)
+        say(f"{reason}; it is in {alt}")
+    except OSError:
+        say(f"{reason}; here it is:\n{text}")
+
+
+def _write_atomic(p: Path, text: str) -> None:
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_suffix(p.suffix + ".tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
         tmp.replace(p)
+    except OSError:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def say(msg: str) -> None:
+    """A line on stderr that survives a stderr on a full disk (then it is lost, not fatal)."""
+    with contextlib.suppress(OSError):
+        print(msg, file=sys.stderr, flush=True)
 
 
 def err(prog: str, msg: str) -> None:
-    print(f"{prog}: error: {msg}", file=sys.stderr, flush=True)
+    say(f"{prog}: error: {msg}")
 
 
 def check_speed(speed: float) -> None:

@@ -5,7 +5,7 @@ declaration drives validation (type, finiteness, range), the consistency checks 
 group, scenario TOML loading (unknown keys are errors) and the tables in the docs and in
 the recording's metadata.
 
-Status follows PHYSICS.md 2.2: ``legible`` (read in the paper), ``inferred`` (from garbled
+Status (docs/MODEL.md): ``legible`` (read in the paper), ``inferred`` (from garbled
 text), ``calibrated`` (a knob set to reproduce the paper's uncontrolled CCT), ``assumed``
 (the paper is silent) and ``setting`` (a numerical or study setting, not physics).
 """

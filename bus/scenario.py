@@ -6,8 +6,8 @@ ratings, the line model their estimators use), the recorder (metadata) and the l
 Keeping them in ``bus`` lets no node import another.
 
 A scenario TOML file has optional top-level ``name`` and ``description`` and one table per
-group below; every key is optional (defaults are PHYSICS.md's values) and an unknown table
-or key is an error that names it.
+group below; every key is optional (defaults are the paper's values, see docs/MODEL.md) and
+an unknown table or key is an error that names it.
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ class AvrParams(Group):
     E_min: float = param(-4.5, unit="pu", lo=-50, hi=50, status="assumed",
                          info="field voltage floor")
     E_max: float = param(4.5, unit="pu", lo=-50, hi=50, status="assumed",
-                         info="field voltage ceiling (PHYSICS.md's 5.0 leaves a 1.2 ms window "
+                         info="field voltage ceiling (5.0 leaves a 1.2 ms window "
                               "drift of the CCT: see README)")
 
     def check(self) -> None:
@@ -164,7 +164,7 @@ class SimParams(Group):
 
 @dataclass(frozen=True)
 class StudyParams(Group):
-    """CCT and loadability study settings (the CCT definition of PHYSICS.md 2.2)."""
+    """CCT and loadability study settings (the CCT definition of docs/MODEL.md)."""
 
     SECTION = "study"
     window: float = param(5.0, unit="s", lo=0.5, hi=100, status="setting",
@@ -189,7 +189,7 @@ class StudyParams(Group):
 
 @dataclass(frozen=True)
 class SmesParams(Group):
-    """SMES rating u_P^2 + u_Q^2 <= u_max^2 (PHYSICS.md 3) and its fuzzy controller."""
+    """SMES rating u_P^2 + u_Q^2 <= u_max^2 (docs/MODEL.md) and its fuzzy controller."""
 
     SECTION = "smes"
     u_max: float = param(0.345, unit="pu", lo=0, hi=2, status="inferred",
@@ -201,7 +201,7 @@ class SmesParams(Group):
     resolution: int = param(301, unit="-", lo=21, hi=10001, status="setting",
                             info="grid points of the centroid")
     table: str = param("improved", unit="-", status="setting", choices=("improved", "table1"),
-                       info="rule table: PHYSICS.md Table I, or it with the U/Z cell improved")
+                       info="rule table: the paper's Table I, or it with the U/Z cell improved")
 
 
 @dataclass(frozen=True)
@@ -322,6 +322,9 @@ class BusParams(Group):
                              info="publish the true state every N steps")
     startup_timeout: float = param(20.0, unit="s", lo=0.1, hi=600, status="setting",
                                    info="wall time to wait for the expected controllers")
+    record_failure: str = param("stop", unit="-", status="setting", choices=("stop", "continue"),
+                                info="launch, the recorder cannot write (a full disk): stop the "
+                                     "run, or let it go on without a recording")
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Rebuilding the line power angle delta and its rate omega from the local frame at bus M.
 
-Estimators (PHYSICS.md 5), all pure functions of the frame and a small state:
+Estimators (docs/MODEL.md), all pure functions of the frame and a small state:
 
 - ``phasor``: per-side phasors. With V_M as the real axis, each section's current follows
   from its P and Q (``I_A = (P_A - j Q_A)/|V_M|``); then ``E_A = V_M + j X_A I_A``,

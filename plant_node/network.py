@@ -4,7 +4,7 @@ Pure maths on Python scalars or numpy arrays (the ``ops`` argument picks the fun
 the single-trajectory path of the realtime node and the batched path of the studies are one
 implementation.
 
-Topology (PHYSICS.md 2)::
+Topology (docs/MODEL.md)::
 
     E' --x'd-- T --X_t-- S --xa-- M --xb-- V_inf        SMES shunt Y_s at M
 

@@ -6,7 +6,7 @@ import argparse
 import sys
 import threading
 
-from bus.cli import EXIT_INTERRUPTED, EXIT_OK, guarded, write_summary
+from bus.cli import EXIT_FAIL, EXIT_INTERRUPTED, EXIT_OK, err, guarded, say, write_summary
 from bus.errors import ParameterError
 from bus.session import add_zenoh_args, session_from_args
 
@@ -42,9 +42,12 @@ def _record(args: argparse.Namespace) -> int:
         summary = record(session, args.output, args.run, metadata=meta,
                          flush_every=args.flush_every, stop=threading.Event())
     write_summary(args.summary, summary)
-    print(f"recorder: {summary['messages']} messages on {len(summary['channels'])} "
-          f"channels, {summary['gaps']} sequence gaps, {summary['rejected']} rejected "
-          f"-> {args.output}", file=sys.stderr)
+    if summary.get("error"):
+        err("recorder", summary["error"])
+        return EXIT_FAIL
+    say(f"recorder: {summary['messages']} messages on {len(summary['channels'])} "
+        f"channels, {summary['gaps']} sequence gaps, {summary['rejected']} rejected "
+        f"-> {args.output}")
     return EXIT_INTERRUPTED if summary.get("end") == "interrupted" else EXIT_OK
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bus.errors import SwingloopError
 from bus.keys import Keys
 from bus.messages import Event, MessageError, decode
 from recordings.mcapio import (
@@ -45,10 +46,14 @@ class Recorder:
     def __init__(self, path: str | Path, run_id: str, *, metadata: dict[str, Any] | None = None,
                  chunk_size: int = 64 * 1024) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.keys = Keys(run_id)
-        self._f = open(self.path, "wb")
-        self._w = open_writer(self._f, chunk_size)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._f = open(self.path, "wb")
+            self._w = open_writer(self._f, chunk_size)
+        except OSError as e:
+            raise SwingloopError(f"cannot create the recording {self.path}: {e.strerror}"
+                                 ) from None
         self._lock = threading.Lock()
         self._schemas = {name: self._w.register_schema(f"swingloop.{name}", "jsonschema",
                                                        schema_bytes(cls))
@@ -59,6 +64,9 @@ class Recorder:
         self.ended = threading.Event()
         self.end_detail = ""
         self.closed = False
+        self.failure: str | None = None  # why recording stopped early (a full disk, ...)
+        self.t_sim = 0.0  # simulated time of the newest message received
+        self.kept = (0, 0.0)  # (messages, simulated s) safely in the file at the last flush
         self.t_first: int | None = None
         self.t_last: int | None = None
         self.last_arrival = time.monotonic()
@@ -92,8 +100,7 @@ class Recorder:
             if msg is None:
                 if reason is not None:
                     st.rejected[reason] += 1
-                self._w.add_message(self._channel(topic + REJECTED_SUFFIX, None), recv_ns,
-                                    payload, recv_ns, 0)
+                self._write(topic + REJECTED_SUFFIX, None, recv_ns, payload, recv_ns, 0)
                 return
             st.messages += 1
             src = getattr(msg, "source", "")
@@ -105,19 +112,49 @@ class Recorder:
                     st.gaps += msg.seq - last - 1
             if last is None or msg.seq > last:
                 self._last_seq[(topic, src)] = msg.seq
-            self._w.add_message(self._channel(topic, cls), recv_ns, payload, msg.wall_ns,
-                                msg.seq & 0xFFFFFFFF)
+            self.t_sim = max(self.t_sim, msg.t)
+            if not self._write(topic, cls, recv_ns, payload, msg.wall_ns, msg.seq & 0xFFFFFFFF):
+                return
             self.t_first = recv_ns if self.t_first is None else self.t_first
             self.t_last = recv_ns
         if isinstance(msg, Event) and msg.source == "plant" and msg.kind == "end":
             self.end_detail = msg.detail
             self.ended.set()
 
+    def _write(self, topic: str, cls: type | None, log_ns: int, payload: bytes, pub_ns: int,
+               seq: int) -> bool:
+        """Add one message (under the lock); a failing disk stops the recording, named."""
+        try:
+            self._w.add_message(self._channel(topic, cls), log_ns, payload, pub_ns, seq)
+            return True
+        except OSError as e:
+            self._fail(e)
+            return False
+
+    def _fail(self, e: OSError) -> None:
+        """Stop recording after a write error: say what, where and when; keep what is on
+        disk (``swingloop recover`` rewrites it into a valid file)."""
+        n, t = self.kept
+        self.failure = (f"recording stopped at t = {t:.2f} s: {e.strerror} on {self.path} "
+                        f"({n:,} messages kept; `swingloop recover {self.path}` saves them)")
+        self.closed = True
+        self.ended.set()
+        try:
+            self._f.close()
+        except OSError:
+            pass  # the buffered tail cannot reach the disk either
+
     def flush(self) -> None:
         with self._lock:
-            if not self.closed:
+            if self.closed:
+                return
+            try:
                 self._w.flush()
                 self._f.flush()
+            except OSError as e:
+                self._fail(e)
+                return
+            self.kept = (sum(s.messages for s in self.stats.values()), self.t_sim)
 
     def summary(self) -> dict[str, Any]:
         with self._lock:
@@ -132,19 +169,22 @@ class Recorder:
                 "rejected": sum(sum(s.rejected.values()) for s in self.stats.values()),
                 "span_s": ((self.t_last - self.t_first) / 1e9
                            if self.t_first is not None and self.t_last is not None else 0.0),
-                "end": self.end_detail}
+                "end": self.end_detail, "error": self.failure,
+                "kept_messages": self.kept[0] if self.failure else None}
 
     def close(self) -> dict[str, Any]:
         """Write the counters and the summary section; the file is then complete."""
         with self._lock:
-            summary = self._summary()
             if not self.closed:
-                self._w.add_metadata(META_STATS, {k: json.dumps(v) for k, v in
-                                                  summary.items()})
-                self._w.finish()
-                self._f.close()
-                self.closed = True
-        return summary
+                try:
+                    self._w.add_metadata(META_STATS, {k: json.dumps(v) for k, v in
+                                                      self._summary().items()})
+                    self._w.finish()
+                    self._f.close()
+                    self.closed = True
+                except OSError as e:
+                    self._fail(e)
+            return self._summary()
 
 
 def record(session: Any, path: str | Path, run_id: str, *, metadata: dict[str, Any] | None,
@@ -177,6 +217,8 @@ def record(session: Any, path: str | Path, run_id: str, *, metadata: dict[str, A
             on_ready(rec)
         while not stop.is_set():
             if rec.ended.wait(flush_every):
+                if rec.failure:
+                    break
                 # drain: keep going until nothing has arrived for `grace` s (bounded)
                 hard = time.monotonic() + max_drain
                 while not stop.is_set() and time.monotonic() < hard:

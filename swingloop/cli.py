@@ -89,6 +89,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK
+    except OSError as e:  # a file the command needed: named, never a traceback
+        where = f" ({e.filename})" if e.filename else ""
+        print(f"swingloop: error: {e.strerror or e}{where}", file=sys.stderr)
+        return EXIT_FAIL
 
 
 if __name__ == "__main__":

@@ -20,8 +20,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from bus.cli import summary_fallback
 from bus.devices import NAMES as DEVICE_NAMES
 from bus.devices import device as device_row
+from bus.errors import SwingloopError
 from bus.keys import new_run_id
 from bus.scenario import Scenario, to_toml
 from bus.session import free_port
@@ -57,10 +59,14 @@ class Node:
                 pass
 
     def summary(self) -> dict[str, Any] | None:
-        try:
-            return json.loads(self.summary_path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            return None
+        """The node's summary: from its file, or from where a node puts it when its own
+        disk refused it (bus.cli.summary_fallback)."""
+        for p in (self.summary_path, summary_fallback(self.summary_path)):
+            try:
+                return json.loads(p.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                continue
+        return None
 
     def log_tail(self, n: int = 8) -> str:
         try:
@@ -80,12 +86,14 @@ class LaunchResult:
     died: list[str] = field(default_factory=list)
     interrupted: bool = False
     csv: str | None = None
+    tolerated: set[str] = field(default_factory=set)  # nodes the run may lose (policy)
 
     @property
     def ok(self) -> bool:
         plant = self.summaries.get("plant") or {}
-        return (not self.died and not self.interrupted and all(c == 0 for c in
-                                                                self.codes.values())
+        died = [n for n in self.died if n not in self.tolerated]
+        codes = [c for n, c in self.codes.items() if n not in self.tolerated]
+        return (not died and not self.interrupted and all(c == 0 for c in codes)
                 and bool(plant.get("completed")))
 
     @property
@@ -135,9 +143,12 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
         scn = scn.replace(control__devices=",".join(devs))
     run_id = run_id or new_run_id()
     run_dir = runs_dir / run_id
-    run_dir.mkdir(parents=True, exist_ok=True)
     scen_path = run_dir / "scenario.toml"
-    scen_path.write_text(to_toml(scn), encoding="utf-8")
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        scen_path.write_text(to_toml(scn), encoding="utf-8")
+    except OSError as e:
+        raise SwingloopError(f"cannot create the run folder {run_dir}: {e.strerror}") from None
     port = port or free_port()
     common = ["--scenario", str(scen_path), "--run-id", run_id, "--clock", clock,
               "--speed", repr(speed), "--port", str(port)]
@@ -200,10 +211,11 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
                 f"swingloop/{run_id}/alive/{dev}; see docs/WIRE.md)")
     died: list[str] = []
     interrupted = False
+    tolerate = {"recorder"} if scn.bus.record_failure == "continue" else set()
     try:
         for n in nodes:
             n.start(env)
-        died = _supervise(nodes, keep_going, log)
+        died = _supervise(nodes, keep_going, log, tolerate)
     except KeyboardInterrupt:
         interrupted = True
         log("launch: interrupted: stopping every node")
@@ -213,11 +225,15 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
             if n.log is not None:
                 n.log.close()
     return LaunchResult(run_id, run_dir, clock, {n.name: n.code for n in nodes},
-                        {n.name: n.summary() for n in nodes}, died, interrupted, csv)
+                        {n.name: n.summary() for n in nodes}, died, interrupted, csv,
+                        tolerate)
 
 
-def _supervise(nodes: list[Node], keep_going: bool, log: Any) -> list[str]:
-    """Wait for the plant to finish; stop the rest when a node dies."""
+def _supervise(nodes: list[Node], keep_going: bool, log: Any,
+               tolerate: set[str] | None = None) -> list[str]:
+    """Wait for the plant to finish; stop the rest when a node dies (unless ``keep_going``,
+    or the node is one the run may lose, such as the recorder under
+    ``bus.record_failure = "continue"``)."""
     plant, others = nodes[0], nodes[1:]
     died: list[str] = []
     while True:
@@ -235,8 +251,9 @@ def _supervise(nodes: list[Node], keep_going: bool, log: Any) -> list[str]:
                 continue  # a node that ended cleanly (it saw the plant's end of run)
             if c is not None and n.name not in died:
                 died.append(n.name)
-                log(f"launch: {n.name} died (exit code {c}):\n{n.log_tail()}")
-                if not keep_going:
+                reason = (n.summary() or {}).get("error") or n.log_tail()
+                log(f"launch: {n.name} died (exit code {c}): {reason}")
+                if not keep_going and n.name not in (tolerate or set()):
                     return died
         time.sleep(POLL_S)
 
@@ -315,7 +332,11 @@ def format_summary(r: LaunchResult) -> str:
                          f"{s['rejected_total']} rejected")
             lines += _reject_lines(name, s.get("reject_examples") or {})
     rec = r.summaries.get("recorder")
-    if rec:
+    if rec and rec.get("error"):
+        policy = ("the run went on without it (bus.record_failure = continue)"
+                  if "recorder" in r.tolerated else "the run was stopped")
+        lines.append(f"  recording: {rec['error']}; {policy}")
+    elif rec:
         lines.append(f"  recording: {rec.get('file')}: {rec.get('messages', '?')} messages, "
                      f"{rec.get('gaps', '?')} sequence gaps, {rec.get('rejected', '?')} "
                      f"rejected payloads kept apart" + (" (interrupted, file finished)" if

@@ -235,6 +235,11 @@ def report(scn: Scenario, res: Results, tr: dict[str, Any], wall: float) -> str:
         f"({scn.sssc.u_max / (scn.network.x_A + scn.network.x_B):.2f} (x_A + x_B); the paper "
         "allows 0.4-0.7 (x_A + x_B) and its appendix gives 0.16, reported alongside).",
         "",
+        "## Summary (the README's results table)",
+        "",
+        "<!-- results:start -->",
+        "<!-- results:end -->",
+        "",
         "## The paper's claims, and ours",
         "",
         "| claim | paper | swingloop | difference |",
@@ -408,12 +413,63 @@ def report(scn: Scenario, res: Results, tr: dict[str, Any], wall: float) -> str:
     return "\n".join(lines)
 
 
+def results_table(scn: Scenario, res: Results) -> str:
+    """The headline table: REPRODUCTION.md's summary and the README's results, one source."""
+    c, m = res.cct, res.max_p0
+    base = c["none"].cct_s
+    cap = {k: _pct(v, m["none"]) for k, v in m.items() if k != "none"}
+    dl = res.delay.curves
+    mode = _mode(scn)
+    rows = [
+        ("uncontrolled CCT, P0 = 0.58 pu", "0.294 s", f"{base:.4f} s"),
+        ("SMES fuzzy CCT", "0.373 s (+26.9 %)",
+         f"{c['smes'].cct_s:.4f} s ({_pct(c['smes'].cct_s, base):+.1f} %)"),
+        (f"SSSC fuzzy CCT (u_max {scn.sssc.u_max} pu; at the appendix's 0.16 pu: "
+         f"{c['sssc_016'].cct_s:.4f} s)", "0.330 s (+12.2 %)",
+         f"{c['sssc'].cct_s:.4f} s ({_pct(c['sssc'].cct_s, base):+.1f} %)"),
+        ("transfer capacity at CCT = 0.2 s, SMES", "+30.4 %", f"{cap['smes']:+.1f} %"),
+        (f"transfer capacity at CCT = 0.2 s, SSSC (at 0.16 pu: {cap['sssc_016']:+.1f} %)",
+         "+16.0 %", f"{cap['sssc']:+.1f} %"),
+        ("SMES with a 28 ms loop delay, fault cleared at 0.373 s", "stable",
+         ("stable" if res.survive_28["smes_28_lead"] else "unstable")
+         + f" (CCT {c['smes_28_lead'].cct_s:.4f} s with a 28 ms lead; "
+         f"{c['smes_28'].cct_s:.4f} s without)"),
+        ("SSSC tolerates delay better than SMES", "yes",
+         f"SMES loses {(dl['smes'].cct_s[0] - dl['smes'].cct_s[-1]) * 1e3:.0f} ms of CCT over "
+         f"0-{dl['smes'].delays_s[-1] * 1e3:.0f} ms of delay, SSSC "
+         f"{(dl['sssc'].cct_s[0] - dl['sssc'].cct_s[-1]) * 1e3:.0f} ms"),
+        ("the paper's q1/q2 estimator, SMES CCT", "-",
+         f"{c['smes_paper'].cct_s:.4f} s: the averaged current ignores the SMES's own "
+         "(about 2 pu)"),
+        ("baselines: SMES linear damping / SSSC bang-bang CCT", "-",
+         f"{c['smes_damping'].cct_s:.4f} s / {c['sssc_bangbang'].cct_s:.4f} s"),
+        ("electromechanical mode", "about 0.6 Hz",
+         f"{mode.freq_hz:.3f} Hz, damping ratio {mode.damping_ratio:.4f}"),
+    ]
+    return "\n".join(["| claim | paper | swingloop |", "|---|---|---|",
+                      *(f"| {a} | {b} | {c_} |" for a, b, c_ in rows)])
+
+
+def _mode(scn: Scenario) -> Any:
+    from plant_node.linear import electromechanical_mode
+
+    return electromechanical_mode(scn)
+
+
 def reproduce(scn: Scenario, out_dir: Path, *, jobs: int | None = None,
-              progress: Any = None) -> tuple[Path, Results]:
+              progress: Any = None, readme: Path | None = None) -> tuple[Path, Results]:
+    """Every study into ``out_dir``/REPRODUCTION.md with its figures; the headline table
+    into ``readme`` too (between its ``results`` markers)."""
+    from swingloop.docs import replace_block
+
     t0 = time.perf_counter()
     res = compute(scn, jobs=jobs, progress=progress)
     tr = figures(scn, res, out_dir / "figures")
     wall = time.perf_counter() - t0
     path = out_dir / "REPRODUCTION.md"
     path.write_text(report(scn, res, tr, wall), encoding="utf-8")
+    table = results_table(scn, res)
+    replace_block(path, "results", table)
+    if readme is not None:
+        replace_block(readme, "results", table)
     return path, res

@@ -26,7 +26,7 @@ def test_paper_exact_without_shunt_current():
 
 
 def test_paper_breaks_under_smes_current():
-    """PHYSICS.md's pitfall: the averaged q1/q2 ignores the SMES's own (large) current."""
+    """The known pitfall: the averaged q1/q2 ignores the SMES's own (large) current."""
     e = estimator_errors(Scenario().replace(control__devices="smes"), "paper", clear=0.3)
     print(e)
     assert 20.0 < e.delta_max_deg < 90.0

@@ -128,3 +128,33 @@ def test_the_rules_can_fail(tmp_path):
     p.write_text("from plant_node.node import PlantNode\nx = 'smes'\n")
     modules = {**_modules(), "plant_node.node": ROOT / "plant_node/node.py"}
     assert _imports(p, modules) == {"plant_node.node"}
+
+
+def test_nothing_points_outside_the_repository():
+    """The working notes beside the checkout are not the product: no file may cite them."""
+    bad = []
+    names = re.compile(r"(PHYSICS|DESIGN|STACK|STYLE)\.md|\.\./shared")
+    for p in ROOT.rglob("*"):
+        rel = p.relative_to(ROOT)
+        if (not p.is_file() or rel.parts[0] in (".git", ".venv", "build", "dist")
+                or p.suffix not in (".py", ".md", ".toml", ".json5", ".txt", "")
+                or rel.name == "test_structure.py"):
+            continue
+        for i, line in enumerate(p.read_text(errors="replace").splitlines(), 1):
+            if names.search(line):
+                bad.append(f"{rel}:{i}: {line.strip()[:100]}")
+    assert not bad, "\n".join(bad)
+
+
+def test_model_doc_parameter_table_is_current():
+    from swingloop.docs import block, params_table
+
+    assert block((ROOT / "docs" / "MODEL.md").read_text(), "params") == params_table()
+
+
+def test_readme_results_come_from_the_reproduction_report():
+    from swingloop.docs import block
+
+    readme = block((ROOT / "README.md").read_text(), "results")
+    assert readme.startswith("| claim | paper | swingloop |")
+    assert readme == block((ROOT / "docs" / "REPRODUCTION.md").read_text(), "results")

@@ -1,4 +1,4 @@
-"""Fuzzy SMES controller (PHYSICS.md 4.1): (delta, omega) -> (u_P, u_Q) on the rating circle.
+"""Fuzzy SMES controller (docs/MODEL.md): (delta, omega) -> (u_P, u_Q) on the rating circle.
 
 A controller is a pure step: ``step(state, frame, dt) -> (state, command, estimation)``;
 the state is the estimator's.

@@ -1,4 +1,4 @@
-"""Fuzzy SSSC controller (PHYSICS.md 4.2): Lyapunov-based, keeps dV/dt = i2 u negative.
+"""Fuzzy SSSC controller (docs/MODEL.md): Lyapunov-based, keeps dV/dt = i2 u negative.
 
 Energy function (classical, Bononi-type), with M = 2H/omega_s and P_max = E' V_inf / X:
 ``V = 1/2 M omega^2 - P_m (delta - delta_s) - P_max (cos delta - cos delta_s)``.

@@ -5,9 +5,7 @@ from __future__ import annotations
 import argparse
 
 from bus.cli import EXIT_OK
-from bus.params import markdown_table
-from bus.scenario import Scenario, group_types
-from controller_node.law import law_sections
+from swingloop.docs import params_table
 
 NAME = "params"
 HELP = ("every parameter with unit, range, status and meaning (the laws' [law.NAME] tables "
@@ -19,6 +17,5 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    laws = law_sections(Scenario())
-    print(markdown_table([*group_types().values(), *laws.values()]))
+    print(params_table())
     return EXIT_OK

@@ -29,9 +29,19 @@ def run(args: argparse.Namespace) -> int:
 
     scn = load(args)
     with progress(0, "reproduce", not args.no_progress) as bar:
-        path, res = reproduce(scn, Path(args.out), jobs=args.jobs, progress=bar)
+        path, res = reproduce(scn, Path(args.out), jobs=args.jobs, progress=bar,
+                              readme=readme_of(Path(args.out)))
     c = res.cct
     print(f"wrote {path} and its figures in {res.wall_s:.0f} s of studies")
     print(f"  CCT: uncontrolled {c['none'].cct_s:.4f} s, SMES {c['smes'].cct_s:.4f} s, "
           f"SSSC {c['sssc'].cct_s:.4f} s (paper 0.294 / 0.373 / 0.330)")
     return EXIT_OK
+
+
+def readme_of(out: Path) -> Path | None:
+    """The project's README beside the docs folder, when it has the results markers."""
+    p = out.resolve().parent / "README.md"
+    try:
+        return p if "<!-- results:start -->" in p.read_text(encoding="utf-8") else None
+    except OSError:
+        return None
