@@ -1,5 +1,7 @@
 """Generated blocks of the project's documents: text between ``<!-- NAME:start -->`` and
-``<!-- NAME:end -->`` is rewritten from the code, so the documents stay true."""
+``<!-- NAME:end -->`` is rewritten from the code, so the documents stay true
+(``python -m swingloop.docs`` rewrites those that need no study run; ``swingloop
+reproduce`` the results)."""
 
 from __future__ import annotations
 
@@ -28,3 +30,14 @@ def replace_block(path: Path, name: str, body: str) -> None:
     a, b = f"<!-- {name}:start -->\n", f"<!-- {name}:end -->"
     i, j = text.index(a) + len(a), text.index(b)
     path.write_text(text[:i] + body.rstrip("\n") + "\n" + text[j:], encoding="utf-8")
+
+
+def main() -> None:
+    """`python -m swingloop.docs`: rewrite the generated blocks that need no study run."""
+    root = Path(__file__).resolve().parent.parent
+    replace_block(root / "docs" / "MODEL.md", "params", params_table())
+    print("docs/MODEL.md: parameter table rewritten")
+
+
+if __name__ == "__main__":
+    main()

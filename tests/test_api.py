@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import importlib.util
+import re
 
 import pytest
 
 import swingloop.api as sl
 from bus.errors import ParameterError
+from tests.busutil import ROOT
 
 
 def test_scenario_overrides_both_ways():
@@ -44,3 +46,12 @@ def test_cct_and_launch(tmp_path):
                   runs_dir=tmp_path)
     assert r.ok and r.exit_code == 0
     assert r.summaries["plant"]["measurements_published"] == 201
+
+
+def test_readme_api_example_runs(tmp_path, monkeypatch):
+    """The README's Python API block, as written."""
+    text = (ROOT / "README.md").read_text()
+    code = re.search(r"## Python API\n.*?```python\n(.*?)```", text, re.S).group(1)
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README", "exec"), {})
+    assert (tmp_path / "run.csv").read_text().count("\n") == 2002
