@@ -3,8 +3,9 @@
 Two ways to step, one implementation underneath (``machine.derivatives`` and
 ``network.thevenin`` take an ``ops`` namespace):
 
-- :class:`Plant` steps one trajectory on Python floats (the realtime node, CSV runs);
-- :func:`run_batch` steps many trajectories in one numpy pass (CCT and loadability studies).
+- :class:`Plant` steps one trajectory on Python floats (the loop engine: every mode);
+- :func:`run_batch` steps many trajectories in one numpy pass (tests and benchmarks so far:
+  the studies run the scalar loop engine, `plant_node.loop`).
 
 Time is simulated time: step k covers ``[k h, (k + 1) h)``. A fault switching instant that
 falls inside a step splits it into RK4 sub-steps, so clearing times need not lie on the
