@@ -1,0 +1,192 @@
+"""The plant node's two clocks: thin drivers of :func:`plant_node.loop.drive`.
+
+- :class:`LockstepClock`: step k waits until every active controller has answered
+  measurement k (re-publishing it identically after ``bus.resend_after``); each answer's
+  ``t_apply`` says from which simulated instant it applies. Deterministic: equal to the
+  in-process run bit for bit.
+- :class:`RealtimeClock`: absolute wall deadlines ``t0 + k h / speed``; each step applies
+  the newest command that has arrived per device (``t_apply`` = now); a device silent past
+  ``bus.watchdog`` is held at zero until it speaks again.
+
+Both publish through the node (:meth:`PlantNode.publish`) and take its inbox
+(:meth:`PlantNode.inputs`); neither touches the plant but through the loop.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from bus.clock import sleep_until, tighten_timer_slack
+from bus.errors import SwingloopError
+from bus.messages import Command, command_values
+from bus.stats import count_and_should_report
+from plant_node.loop import Delivery, Tick
+
+PlantNode = Any  # plant_node.node.PlantNode (not imported: the node imports this module)
+
+
+class NodeAbort(SwingloopError):
+    """The run cannot go on (silent controller under the abort policy, too many overruns,
+    a non-finite plant state)."""
+
+
+class LockstepClock:
+    """Step k waits until every active controller answered measurement k (re-publishing it,
+    identically, after ``bus.resend_after``); a silent controller aborts the run or is held
+    at zero (``bus.silent``)."""
+
+    truth = False
+
+    def __init__(self, node: PlantNode) -> None:
+        self.node = node
+        self.answered: dict[str, int] = {}  # the last measurement each device answered
+
+    def before(self, k: int) -> None:
+        pass
+
+    def exchange(self, tick: Tick) -> list[Delivery]:
+        node = self.node
+        node.publish(tick)
+        if tick.frame is None or not node.active:
+            # nothing to wait for: still take in what arrived (each one counted)
+            for dev, cmd in node.inputs():
+                self._extra(dev, cmd, node.meas_seq - 1)
+            return []
+        return self._await(tick.frame.seq, tick.frame.t)
+
+    def _extra(self, dev: str, cmd: Command, seq: int) -> None:
+        """A command that is not an awaited answer: a repeat, or stale."""
+        node = self.node
+        if cmd.answers == self.answered.get(dev) or cmd.answers >= seq:
+            node.stats.duplicates[dev] += 1  # a repeat answer (after a re-publish)
+        else:
+            node.reject(dev, "stale", f"answers measurement {cmd.answers} while "
+                        f"measurement {seq} is awaited")
+
+    def _await(self, seq: int, t: float) -> list[Delivery]:
+        node, bus = self.node, self.node.scn.bus
+        pending = set(node.active)
+        out: list[Delivery] = []
+        start = time.monotonic()
+        resend_at = start + bus.resend_after
+        while pending:
+            now = time.monotonic()
+            if now - start > bus.answer_timeout:
+                self._silent(sorted(pending), seq, t)
+                return out
+            wait = max(1e-4, min(resend_at, start + bus.answer_timeout) - now)
+            got = False
+            for dev, cmd in node.inputs(timeout=wait):
+                got = True
+                if dev not in pending or cmd.answers != seq:
+                    self._extra(dev, cmd, seq)
+                    continue
+                pending.discard(dev)
+                self.answered[dev] = seq
+                if cmd.delivered:
+                    out.append(Delivery(dev, cmd.answers, cmd.t_apply,
+                                        command_values(dev, cmd)))
+                else:
+                    node.stats.not_delivered[dev] += 1
+            if not got and time.monotonic() >= resend_at and node.last_meas is not None:
+                node.pub_meas.put(node.last_meas)  # identical payload: idempotent
+                node.stats.resent += 1
+                resend_at = time.monotonic() + bus.resend_after
+        return out
+
+    def _silent(self, devices: list[str], seq: int, t: float) -> None:
+        node, bus = self.node, self.node.scn.bus
+        for dev in devices:
+            node.stats.silent.append(dev)
+            node.event("silent", f"{dev} controller did not answer measurement {seq} "
+                       f"within {bus.answer_timeout} s", seq)
+            if bus.silent == "abort":
+                raise NodeAbort(f"the {dev} controller did not answer measurement {seq} "
+                                f"(t = {t:.6f} s) within {bus.answer_timeout} s")
+            node.log(f"plant: {dev} controller silent: its device is held at zero")
+            node.active.discard(dev)
+            node.loop.mute(dev)
+
+    def after(self, tick: Tick, clamped: tuple[str, ...]) -> None:
+        self.node.after(tick, clamped)
+
+
+class RealtimeClock:
+    """Absolute wall deadlines ``t0 + k h / speed``; each step applies the newest command
+    that has arrived per device; a device silent past ``bus.watchdog`` is held at zero
+    until its controller speaks again."""
+
+    truth = False
+
+    def __init__(self, node: PlantNode) -> None:
+        self.node = node
+        bus, h = node.scn.bus, node.scn.sim.step
+        self.dt_ns = h / node.speed * 1e9
+        self.thr_ns = bus.overrun_threshold * 1e9
+        self.watchdog_ns = bus.watchdog / node.speed * 1e9
+        self.last: dict[str, int] = {}  # newest measurement answered, per device
+        self.tripped: set[str] = set()
+        self.t0 = time.monotonic_ns()
+        self.now = self.t0
+        self.last_rx = {d: self.t0 for d in node.devices}
+        tighten_timer_slack()
+
+    def before(self, k: int) -> None:
+        node, bus = self.node, self.node.scn.bus
+        deadline = self.t0 + int(k * self.dt_ns)
+        sleep_until(deadline)
+        self.now = time.monotonic_ns()
+        late = self.now - deadline
+        if late > self.thr_ns:
+            st = node.stats
+            st.overruns += 1
+            st.max_late_s = max(st.max_late_s, late / 1e9)
+            n_rep = count_and_should_report(st.overrun_reports, "overrun")
+            if n_rep:
+                node.event("overrun", f"step {k} started {late / 1e6:.2f} ms late "
+                           f"(#{n_rep})", late / 1e9)
+            if st.overruns > bus.max_overruns and bus.overrun_policy == "abort":
+                raise NodeAbort(f"{st.overruns} overruns beyond "
+                                f"{bus.overrun_threshold * 1e3:g} ms (max_overruns = "
+                                f"{bus.max_overruns})")
+
+    def exchange(self, tick: Tick) -> list[Delivery]:
+        node = self.node
+        node.publish(tick)
+        latest: dict[str, Command] = {}
+        for dev, cmd in node.inputs():
+            seen = self.last.get(dev, -1)
+            if cmd.answers <= seen:
+                node.stats.stale[dev] += 1
+                continue
+            if seen >= 0 and cmd.answers > seen + 1:
+                node.stats.answer_gaps[dev] += cmd.answers - seen - 1
+            self.last[dev] = cmd.answers
+            latest[dev] = cmd
+        out = []
+        for dev in node.devices:
+            cmd = latest.get(dev)
+            if cmd is not None:
+                self.last_rx[dev] = self.now
+                if dev in self.tripped:
+                    self.tripped.discard(dev)
+                    node.loop.unmute(dev)
+                    node.event("resumed", f"{dev} commands again at t = {tick.t:.6f} s")
+                if cmd.delivered:
+                    out.append(Delivery(dev, cmd.answers, tick.t, command_values(dev, cmd)))
+            elif dev not in self.tripped and self.now - self.last_rx[dev] > self.watchdog_ns:
+                self._trip(dev, tick.t)
+        return out
+
+    def _trip(self, dev: str, t: float) -> None:
+        node = self.node
+        self.tripped.add(dev)
+        node.stats.watchdog[dev] += 1
+        node.loop.mute(dev)
+        node.event("watchdog", f"{dev} silent for more than {node.scn.bus.watchdog * 1e3:g} "
+                   f"ms at t = {t:.6f} s: device set to zero", t)
+        node.log(f"plant: watchdog: {dev} silent, device set to zero at t = {t:.3f} s")
+
+    def after(self, tick: Tick, clamped: tuple[str, ...]) -> None:
+        self.node.after(tick, clamped)
