@@ -61,7 +61,8 @@ def test_example_controller_in_the_loop(run_cli, tmp_path, clock):
         assert 2001 - 10 <= got <= 2001
     assert plant["rtt_ms"]["smes"]["n"] == got
     cmds = rec["channels"][f"swingloop/{run.name}/smes/command"]["messages"]
-    assert cmds == got and rec["gaps"] == 0
+    # the recorder may also see the answers still in flight when the plant stopped
+    assert got <= cmds <= 2001 and rec["gaps"] == 0
     assert "answered up to measurement 2000" in (run / "smes.log").read_text()
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from bus.errors import ParameterError, ScenarioError
 from bus.scenario import MachineParams, NetworkParams, Scenario, load_scenario
-from swingloop.scenario import SCENARIO_DIR, available, resolve
+from swingloop.scenario import available, bundled_text, resolve
 
 
 def write(tmp_path, text: str):
@@ -100,5 +100,6 @@ def test_int_accepted_for_float():
     assert MachineParams(H=6).H == 6.0 and isinstance(MachineParams(H=6).H, float)
 
 
-def test_scenario_dir_exists():
-    assert SCENARIO_DIR.is_dir()
+def test_bundled_scenarios_are_package_data():
+    assert {"uncontrolled", "paper_smes", "paper_sssc", "both"} <= set(available())
+    assert "[control]" in bundled_text("paper_smes")

@@ -1,0 +1,190 @@
+"""The conformance kit (`swingloop check-controller`): correct controllers pass, each broken
+one fails with the right check named. Counts and check names only, never timings: these
+tests must pass on a loaded machine."""
+
+from __future__ import annotations
+
+import json
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from swingloop.check import (
+    CHECKS,
+    PASS,
+    Controller,
+    Options,
+    Report,
+    bisect_cct,
+    run_kit,
+)
+from swingloop.commands.check_controller import shell_command
+from swingloop.scenario import resolve
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLE = ("examples/external_smes.py",)
+BROKEN = str(ROOT / "tests" / "controllers" / "broken_smes.py")
+GRADED = tuple(c for c in CHECKS if c != "cct")
+
+
+def external(defect: str) -> Controller:
+    return Controller("smes", command=shell_command([sys.executable, BROKEN, defect]))
+
+
+def grade(ctl: Controller, **opts: object) -> Report:
+    return run_kit(ctl, resolve("paper_smes"), Options(**opts))  # type: ignore[arg-type]
+
+
+def failed(report: Report) -> set[str]:
+    return set(report.failed())
+
+
+def test_example_controller_passes_with_reports(run_cli, tmp_path):
+    js, xml = tmp_path / "check.json", tmp_path / "check.xml"
+    r = run_cli("check-controller", "smes", "--json", str(js), "--junit", str(xml), "--",
+                sys.executable, *EXAMPLE, timeout=180)
+    assert r.returncode == 0, r.stdout + r.stderr
+    for name in GRADED:
+        assert f"PASS  {name}" in r.stdout
+    d = json.loads(js.read_text())
+    assert d["passed"] is True and d["failed"] == []
+    assert [c["name"] for c in d["checks"]] == list(GRADED)
+    assert all(c["status"] == PASS for c in d["checks"])
+    by = {c["name"]: c for c in d["checks"]}
+    answers = by["answers-every-measurement"]["data"]
+    assert answers["published"] == answers["answered"] == d["measurements"] - 1  # one withheld
+    assert by["one-answer-each"]["data"]["extra_answers"] == 0
+    assert by["wire-contract"]["data"]["violations"] == {}
+    assert by["within-rating"]["data"]["beyond_rating"] == 0
+    assert by["republish"]["data"]["fault_probe"] is not None
+    split = by["answers-in-time"]["data"]
+    assert {"latency_ms", "compute_ms", "transport_ms"} <= split.keys()
+    assert split["transport_ms"]["n"] > 0
+    root = ET.parse(xml).getroot()
+    cases = root.findall(".//testcase")
+    assert [c.get("name") for c in cases] == list(GRADED)
+    assert not root.findall(".//failure") and not root.findall(".//skipped")
+    assert root.find("testsuite").get("failures") == "0"
+
+
+def test_builtin_fuzzy_law_passes(run_cli):
+    r = run_cli("check-controller", "smes", "--law", "fuzzy", timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "PASS: 11 checks, 11 passed" in r.stdout
+
+
+def test_fuzzy_law_latency_split_and_cct():
+    rep = grade(Controller("smes", law="fuzzy"), cct=True, cct_tol=0.005, cct_window=1.0)
+    assert rep.passed, rep.table()
+    assert rep.check("answers-every-measurement").data["answered"] == 1000
+    t = rep.check("answers-in-time").data
+    assert t["compute_ms"]["n"] == t["latency_ms"]["n"] == 2000  # two runs
+    c = rep.check("cct").data
+    assert c["cct_s"] > c["uncontrolled_s"] and c["method"].startswith("in-process")
+
+
+@pytest.mark.parametrize("defect, check, words", [
+    ("wrong_answers", "wire-contract", "answers = 1, not the measurement asked (0)"),
+    ("nan", "wire-contract", "non_finite"),
+    ("version", "wire-contract", "schema version v = 2"),
+    ("no_echo", "wire-contract", "meas_wall_ns = 0"),
+    ("twice", "one-answer-each", "answered 2 times, published 1 time"),
+    ("silent", "answers-every-measurement", "3 unanswered in a row"),
+    ("slow", "answers-in-time", "exceeds twice the p90 bound"),
+    ("stale_crash", "late-republish", "exited with code 3"),
+])
+def test_broken_external_controller_fails_the_right_check(defect, check, words):
+    rep = grade(external(defect))
+    assert not rep.passed
+    assert check in failed(rep), rep.table()
+    assert words in rep.check(check).detail
+    assert rep.check("starts").passed
+
+
+def test_broken_defects_are_isolated():
+    """A controller wrong in one way fails that check only (no cascade)."""
+    for defect, only in (("version", {"wire-contract"}), ("twice", {"one-answer-each"})):
+        rep = grade(external(defect))
+        assert failed(rep) == only, rep.table()
+
+
+def test_ignoring_a_republish_fails_republish():
+    rep = grade(external("no_repeat"), timeout=0.5)
+    assert failed(rep) == {"republish"}, rep.table()
+    assert "no answer within 0.5 s" in rep.check("republish").detail
+
+
+def test_silent_controller_is_bounded_and_skips_the_rest():
+    rep = grade(external("silent"), timeout=0.5)
+    a = rep.check("answers-every-measurement")
+    assert a.data["answered"] == 0 and a.data["published"] == 3
+    assert rep.check("deterministic").status == "skip"
+
+
+def test_nan_fails_on_fault_frames_too():
+    rep = grade(external("nan"))
+    assert {"wire-contract", "fault-frames"} <= failed(rep)
+    assert rep.check("wire-contract").data["violations"]["non_finite"] > 0
+
+
+def test_raising_law_is_named():
+    rep = grade(Controller("smes", law="tests.laws:Raises"))
+    assert "answers-every-measurement" in failed(rep)
+    detail = rep.check("answers-every-measurement").detail
+    assert "tests.laws:Raises" in detail and "ZeroDivisionError" in detail
+    assert rep.check("answers-every-measurement").data["answered"] == 300  # t <= 0.3 s
+
+
+def test_broken_controller_cli_exit_1_and_junit_failure(run_cli, tmp_path):
+    xml = tmp_path / "check.xml"
+    r = run_cli("check-controller", "smes", "paper_smes", "--junit", str(xml), "--",
+                sys.executable, BROKEN, "version", timeout=120)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "FAIL  wire-contract" in r.stdout
+    fails = ET.parse(xml).getroot().findall(".//testcase/failure/..")
+    assert [c.get("name") for c in fails] == ["wire-contract"]
+    assert "schema version" in fails[0].find("failure").text
+
+
+def test_external_cct_by_bisection(run_cli, tmp_path):
+    js = tmp_path / "cct.json"
+    r = run_cli("check-controller", "smes", "--cct", "--tol", "0.02", "--window", "1",
+                "--json", str(js), "--", sys.executable, *EXAMPLE, timeout=240)
+    assert r.returncode == 0, r.stdout + r.stderr
+    c = {c["name"]: c for c in json.loads(js.read_text())["checks"]}["cct"]["data"]
+    assert c["cct_s"] >= c["uncontrolled_s"] - 0.02
+    assert c["method"].startswith("bisection") and c["evaluations"] >= 3
+
+
+@pytest.mark.parametrize("args, words", [
+    ((), "name the controller"),
+    (("--law", "fuzzy", "--", "true"), "one controller at a time"),
+    (("--law", "no_such_law"), "'no_such_law' is not a registered law"),
+    (("--law", "fuzzy", "--duration", "0.01"), "need at least 50"),
+    (("--law", "fuzzy", "no_such_scenario"), "no scenario file"),
+])
+def test_bad_usage_exit_2(run_cli, args, words):
+    r = run_cli("check-controller", "smes", *args, timeout=60)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert words in r.stderr
+
+
+def test_unknown_device_exit_2(run_cli):
+    r = run_cli("check-controller", "statcom", "--law", "fuzzy", timeout=60)
+    assert r.returncode == 2 and "invalid choice: 'statcom'" in r.stderr
+
+
+def test_shell_command_words():
+    assert shell_command([]) is None
+    assert shell_command(["python x.py --k 1"]) == "python x.py --k 1"
+    assert shell_command(["python", "my file.py"]) == "python 'my file.py'"
+
+
+def test_bisect_cct():
+    assert bisect_cct(lambda t: t <= 0.3, 1.0, 1e-3)[:2] == (pytest.approx(0.3, abs=1e-3),
+                                                           True)
+    assert bisect_cct(lambda t: True, 1.0, 1e-3) == (1.0, False, 1)
+    cct, bounded, evals = bisect_cct(lambda t: t <= 0.3, 1.0, 1e-3, guess=0.29)
+    assert bounded and abs(cct - 0.3) <= 1e-3
