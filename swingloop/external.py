@@ -102,6 +102,11 @@ class ExternalController:
                             f"token {self.keys.alive(self.device)} within "
                             f"{self.startup_timeout:g} s:\n{self.log_tail()}")
 
+    @property
+    def session(self) -> Any:
+        """The router session the controller is connected to (None before start)."""
+        return self._session
+
     def log_tail(self, n: int = 12) -> str:
         try:
             text = self.log_path.read_text(encoding="utf-8", errors="replace")

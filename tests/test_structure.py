@@ -31,6 +31,8 @@ INFRASTRUCTURE = [
     "recordings/mcapio.py", "recordings/viewer.py", "recordings/__main__.py",
     "swingloop/inprocess.py", "swingloop/launch.py", "swingloop/external.py",
     "swingloop/controllers.py", "swingloop/commands/launch.py", "swingloop/commands/replay.py",
+    "swingloop/commands/check_controller.py", *(f"swingloop/check/{m}.py" for m in (
+        "__init__", "base", "endpoints", "records", "grades", "report", "kit")),
 ]
 
 

@@ -18,6 +18,10 @@ from typing import Any
 from bus.cli import EXIT_FAIL, EXIT_OK
 from bus.devices import NAMES as DEVICE_NAMES
 from bus.errors import ParameterError
+from bus.scenario import apply_sets
+from swingloop.check import Controller, Options, run_kit, write_json, write_junit
+from swingloop.check import base as kit
+from swingloop.scenario import available, resolve
 
 NAME = "check-controller"
 HELP = ("run a controller (a Python law, or an external process after --) against the plant "
@@ -35,8 +39,6 @@ into the run when it does not fit. The default scenario is paper_<DEVICE> when i
 
 
 def add_arguments(sp: argparse.ArgumentParser) -> None:
-    from swingloop import check as kit
-
     sp.epilog = EPILOG_EXTRA + "\n" + (sp.epilog or "")
     sp.usage = ("%(prog)s DEVICE [SCENARIO] [options] --law NAME\n"
                 "       %(prog)s DEVICE [SCENARIO] [options] -- CMD ...")
@@ -113,17 +115,11 @@ def shell_command(words: Sequence[str]) -> str | None:
 
 
 def default_scenario(device: str) -> str:
-    from swingloop.scenario import available
-
     name = f"paper_{device}"
     return name if name in available() else "uncontrolled"
 
 
 def run(args: argparse.Namespace) -> int:
-    from bus.scenario import apply_sets
-    from swingloop.check import Controller, Options, run_kit, write_json, write_junit
-    from swingloop.scenario import resolve
-
     command = shell_command(args.external_command)
     if args.law is not None and command is not None:
         raise ParameterError("--law and a command after --: grade one controller at a time")

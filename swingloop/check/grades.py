@@ -1,0 +1,292 @@
+"""The checks: each turns a run's record into a named pass or fail with a detail line."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from bus.devices import device as device_row
+from bus.scenario import Scenario
+from bus.stats import percentiles
+from plant_node.loop import PlantLoop, drive
+from swingloop.check.base import (
+    GAP_AT,
+    LATE_AFTER,
+    MAX_UNANSWERED_IN_A_ROW,
+    Check,
+    Options,
+    Stop,
+    check,
+    skipped,
+)
+from swingloop.check.endpoints import Controller
+from swingloop.check.records import CheckClock, RunRecord
+
+# -- grading -------------------------------------------------------------------------------------
+
+
+def _stopped(rec: RunRecord) -> str:
+    return f"the run stopped at measurement {rec.stop.seq}" if rec.stop else ""
+
+
+def grade_answers(rec: RunRecord) -> Check:
+    asked = sorted(rec.meas.keys() - {rec.withheld})
+    answered = [s for s in asked if s in rec.replies]
+    invalid = sum(1 for s in answered if not rec.replies[s].valid)
+    n, a = len(asked), len(answered)
+    data = {"published": n, "answered": a, "invalid": invalid,
+            "unanswered": [s for s, _ in rec.unanswered], "late": len(rec.late)}
+    if rec.stop is not None and rec.stop.kind == "unanswered":
+        return check("answers-every-measurement", False, f"{a} of {n} published measurements "
+                     f"answered; first unanswered: {rec.unanswered[0][1]}; the run stopped "
+                     f"after {MAX_UNANSWERED_IN_A_ROW} unanswered in a row (at measurement "
+                     f"{rec.stop.seq})", **data)
+    if rec.stop is not None and rec.stop.kind == "crash":
+        return check("answers-every-measurement", False, f"{a} of {n} published measurements "
+                     f"answered; {rec.stop.detail}", **data)
+    if rec.unanswered:
+        late = f"; {len(rec.late)} answer(s) arrived late" if rec.late else ""
+        return check("answers-every-measurement", False, f"{a} of {n} published measurements "
+                     f"answered; first unanswered: {rec.unanswered[0][1]}{late}", **data)
+    bad = f" ({invalid} of them invalid: see wire-contract)" if invalid else ""
+    stop = f" ({_stopped(rec)})" if rec.stop else ""
+    return check("answers-every-measurement", True,
+                 f"{a} of {n} published measurements answered{bad}{stop}", **data)
+
+
+def grade_contract(rec: RunRecord) -> Check:
+    total = sum(rec.violation_count.values())
+    data = {"payloads": rec.payloads, "violations": dict(rec.violation_count),
+            "examples": rec.violations}
+    if not total:
+        return check("wire-contract", True, f"all {rec.payloads} command payloads decode "
+                     "strictly and answer the measurement asked, echoing meas_wall_ns and "
+                     "t_meas", **data)
+    parts = [f"{r} x{c} (first: {rec.violations[r][0]})"
+             for r, c in rec.violation_count.most_common()]
+    return check("wire-contract", False, f"{total} violation(s) in {rec.payloads} payloads: "
+                 + "; ".join(parts), **data)
+
+
+def grade_once(rec: RunRecord) -> Check:
+    data = {"answered_more_than_published": len(rec.doubles),
+            "extra_answers": sum(rec.doubles.values()),
+            "republished": sum(c - 1 for c in rec.published.values() if c > 1)}
+    if rec.doubles:
+        s = min(rec.doubles)
+        return check("one-answer-each", False, f"{len(rec.doubles)} measurement(s) answered "
+                     f"more often than published ({data['extra_answers']} extra answers); "
+                     f"first: measurement {s} answered {rec.received[s]} times, published "
+                     f"{rec.published[s]} time(s)", **data)
+    return check("one-answer-each", True, "no measurement answered more often than it was "
+                 f"published ({data['republished']} re-publishes)", **data)
+
+
+def grade_republish(rec: RunRecord, fault_probe: int | None) -> Check:
+    probes = rec.repeat_probes
+    data = {"probes": [s for s, _ in probes], "fault_probe": fault_probe}
+    if not probes:
+        return skipped("republish", _stopped(rec) or "no measurement was re-published")
+    bad = [e for _, e in probes if e]
+    if bad:
+        return check("republish", False, f"{len(bad)} of {len(probes)} re-published "
+                     f"measurement(s) not answered with the same reply: {bad[0]}", **data)
+    seqs = ", ".join(f"{s}{' (fault on)' if s == fault_probe else ''}" for s, _ in probes)
+    missing = "" if fault_probe is not None else (
+        f"; the fault-on probe was not reached ({_stopped(rec) or 'no fault frames'})")
+    return check("republish", True, f"measurement(s) {seqs} published again: the same "
+                 f"answers, values and t_apply{missing}", **data)
+
+
+def grade_deterministic(a: RunRecord, b: RunRecord | None) -> Check:
+    if b is None:
+        return skipped("deterministic", f"the first run did not complete ({_stopped(a)})")
+    if b.stop is not None:
+        return check("deterministic", False, f"the second run stopped early: {b.stop.detail}")
+    ca, cb = a.replied(), b.replied()
+    for s in sorted(ca.keys() | cb.keys()):
+        x, y = ca.get(s), cb.get(s)
+        if x != y:
+            def say(k: tuple[str, ...] | None) -> str:
+                return "nothing" if k is None else ", ".join(k)
+
+            return check("deterministic", False, f"measurement {s}: run 1 answered "
+                         f"{say(x)}; run 2 {say(y)}", first_difference=s, compared=len(ca))
+    return check("deterministic", True, f"two runs with a fresh controller: {len(ca)} "
+                 "identical answers (values, t_apply, delivered)", compared=len(ca))
+
+
+def grade_fault(rec: RunRecord) -> Check:
+    seqs = [s for s, m in sorted(rec.meas.items()) if m.fault and s != rec.withheld]
+    if not seqs:
+        return skipped("fault-frames", _stopped(rec) or "no fault-on measurement")
+    bad = [s for s in seqs if s not in rec.replies or not rec.replies[s].finite]
+    data = {"fault_on": len(seqs), "bad": len(bad)}
+    if bad:
+        s = bad[0]
+        why = ("not answered" if s not in rec.replies else
+               "answered with a non-finite value (see wire-contract)")
+        return check("fault-frames", False, f"{len(bad)} of {len(seqs)} fault-on measurements "
+                     f"without a finite answer; first: measurement {s} "
+                     f"(t = {rec.meas[s].t:.3f} s) {why}", **data)
+    stop = f" ({_stopped(rec)})" if rec.stop else ""
+    return check("fault-frames", True, f"all {len(seqs)} fault-on measurements answered, with "
+                 f"finite values{stop}", **data)
+
+
+def grade_gap(rec: RunRecord) -> Check:
+    nxt = GAP_AT + 1
+    if rec.withheld is None or nxt not in rec.meas:
+        return skipped("sequence-gap", _stopped(rec) or "no gap was made")
+    a = rec.replies.get(nxt)
+    ok = a is not None and a.finite
+    how = "answered" if ok else ("not answered" if a is None else "answered with NaN")
+    return check("sequence-gap", ok, f"measurement {nxt} after {GAP_AT - 1} "
+                 f"({GAP_AT} withheld) {how}")
+
+
+def grade_late(rec: RunRecord) -> Check:
+    nxt = LATE_AFTER + 1
+    if rec.late_probe is None:
+        return skipped("late-republish", _stopped(rec) or "no late re-publish was made")
+    old = rec.late_probe
+    if rec.stop is not None and rec.stop.kind == "crash" and rec.stop.seq <= nxt + 1:
+        return check("late-republish", False, f"measurement {old} re-published after "
+                     f"{LATE_AFTER}: {rec.stop.detail}")
+    a = rec.replies.get(nxt)
+    ok = a is not None and a.finite
+    again = len(rec.repeats.get(old, []))
+    note = (f"; it answered the old measurement again ({again}x)" if again else
+            "; the old measurement was ignored")
+    how = "answered" if ok else ("not answered" if a is None else "answered with NaN")
+    return check("late-republish", ok, f"measurement {old} re-published after {LATE_AFTER}: "
+                 f"no crash, measurement {nxt} {how}{note}", answered_old=again)
+
+
+def latency_split(lat: list[int], compute: list[int] | None, transport: list[int] | None
+                  ) -> dict[str, Any]:
+    """p50/p90 (ms) of the answer latency, the controller's compute and the transport."""
+    out: dict[str, Any] = {"latency_ms": percentiles(lat, 1e-6)}
+    if compute is not None:  # a Python law: compute measured, transport = the rest
+        out["compute_ms"] = percentiles(compute, 1e-6)
+        out["transport_ms"] = _difference(out["latency_ms"], out["compute_ms"])
+        out["transport_source"] = "in-process: decode + encode (latency - compute)"
+    elif transport:  # external: transport measured by an echo, compute = the rest
+        out["transport_ms"] = percentiles(transport, 1e-6)
+        out["compute_ms"] = _difference(out["latency_ms"], out["transport_ms"])
+        out["transport_source"] = (f"echo round trip over the same router "
+                                   f"({len(transport)} samples); compute = latency - "
+                                   "transport")
+    return out
+
+
+def _difference(a: dict[str, float], b: dict[str, float]) -> dict[str, float]:
+    return {k: max(0.0, a[k] - b[k]) for k in ("p50", "p90") if k in a and k in b}
+
+
+def grade_time(rec: RunRecord, split: dict[str, Any], bound: float) -> Check:
+    lat = split["latency_ms"]
+    if rec.stop is not None and rec.stop.kind == "slow":
+        return check("answers-in-time", False, rec.stop.detail, **split)
+    if not lat.get("n"):
+        return skipped("answers-in-time", _stopped(rec) or "no answer")
+    p90 = lat["p90"]
+
+    def ms(d: dict[str, float] | None) -> str:
+        return f"p50 {d['p50']:.3f} / p90 {d['p90']:.3f} ms" if d and "p90" in d else "n/a"
+
+    text = (f"latency {ms(lat)} (compute {ms(split.get('compute_ms'))}, transport "
+            f"{ms(split.get('transport_ms'))}) over {lat['n']} answers; bound p90 <= "
+            f"{bound * 1e3:g} ms")
+    return check("answers-in-time", p90 <= bound * 1e3, text, **split)
+
+
+def grade_rating(rec: RunRecord, scn: Scenario, strict: bool) -> Check:
+    row = device_row(rec.device)
+    u_max = row.u_max(scn)
+    cmds = rec.commands()
+    beyond = sum(1 for v, _, _ in cmds.values() if row.clamp(v, u_max)[1])
+    data = {"commands": len(cmds), "beyond_rating": beyond, "u_max": u_max}
+    if not beyond:
+        return check("within-rating", True, f"all {len(cmds)} commands within the rating "
+                     f"({row.rating_text}, u_max = {u_max:g})", **data)
+    return check("within-rating", not strict, f"{beyond} of {len(cmds)} commands beyond the "
+                 f"rating ({row.rating_text}, u_max = {u_max:g}): the plant clamped them"
+                 + (" (strict: a failure)" if strict else ""), **data)
+
+
+# -- the CCT ---------------------------------------------------------------------------------------
+
+
+def bisect_cct(stable: Callable[[float], bool], t_max: float, tol: float,
+               guess: float | None = None) -> tuple[float, bool, int]:
+    """(largest stable clearing time, bounded, evaluations) by bisection on [0, t_max]
+    (a zero-length fault is taken as stable); ``guess`` is tried first."""
+    lo, hi, evals = 0.0, t_max, 0
+
+    def ok(t: float) -> bool:
+        nonlocal evals
+        evals += 1
+        return stable(t)
+
+    if guess is not None and 0.0 < guess < t_max:
+        lo, hi = (guess, t_max) if ok(guess) else (0.0, guess)
+    if hi == t_max and ok(t_max):
+        return t_max, False, evals
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo, True, evals
+
+
+def lockstep_stable(ctl: Controller, scn: Scenario, clear: float, window: float,
+                    opts: Options) -> bool:
+    """One trajectory through the harness with a fresh controller (no probes); a
+    controller that stops answering or crashes raises Stop."""
+    rec = RunRecord(ctl.device)
+    with ctl.open(scn, opts.startup_timeout) as ep:
+        loop = PlantLoop(scn, clear=clear, devices=(ctl.device,))
+        clock = CheckClock(ep, scn, ctl.device, rec, opts, probes=False,
+                           watch_latency=False)
+        n = int(round((scn.fault.t_fault + window) / scn.sim.step))
+        try:
+            drive(loop, n, clock, stop_on_failure=True)
+        finally:
+            ep.finish(max(rec.meas) if rec.meas else 0)
+        if rec.unanswered:
+            raise Stop("unanswered", rec.unanswered[0][1], rec.unanswered[0][0])
+        return loop.mon.stable
+
+
+def grade_cct(ctl: Controller, scn: Scenario, opts: Options) -> Check:
+    """The CCT with the controller against the uncontrolled one (same window, resolution)."""
+    from swingloop.external import ExternalError
+    from swingloop.studies import find_cct
+
+    window = scn.study.window if opts.cct_window is None else opts.cct_window
+    base = scn.replace(fault__enabled=True, control__devices=ctl.device)
+    none = find_cct(base.replace(control__devices="none"), window=window, tol=opts.cct_tol)
+    if ctl.law is not None:
+        r = find_cct(base.replace(**{f"control__{ctl.device}": ctl.law}), window=window,
+                     tol=opts.cct_tol)
+        cct, bounded, evals, how = r.cct_s, r.bounded, r.evaluations, "in-process find_cct"
+    else:
+        try:
+            cct, bounded, evals = bisect_cct(
+                lambda c: lockstep_stable(ctl, base, c, window, opts), base.study.t_max,
+                opts.cct_tol, guess=none.cct_s)
+        except Stop as e:
+            return check("cct", False, f"a CCT trajectory failed: {e.detail}",
+                         uncontrolled_s=none.cct_s)
+        except ExternalError as e:
+            return check("cct", False, f"a CCT trajectory could not start: {e}",
+                         uncontrolled_s=none.cct_s)
+        how = "bisection on lockstep runs, a fresh process each"
+    data = {"cct_s": cct, "uncontrolled_s": none.cct_s, "bounded": bounded,
+            "tol_s": opts.cct_tol, "window_s": window, "evaluations": evals, "method": how}
+    gain = (cct - none.cct_s) * 1e3
+    more = "" if bounded else f" (stable even at t_max = {cct:g} s)"
+    return check("cct", cct >= none.cct_s - opts.cct_tol,
+                 f"CCT {cct:.4f} s{more} with the controller vs {none.cct_s:.4f} s "
+                 f"uncontrolled ({gain:+.1f} ms; resolution {opts.cct_tol * 1e3:g} ms, window "
+                 f"{window:g} s, {evals} runs, {how})", **data)

@@ -1,0 +1,98 @@
+"""Running the kit: two graded runs, every check, the optional CCT."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from bus.scenario import Scenario
+from swingloop.check.base import CHECKS, Check, Options, Stop, check, skipped
+from swingloop.check.endpoints import Controller
+from swingloop.check.grades import (
+    grade_answers,
+    grade_cct,
+    grade_contract,
+    grade_deterministic,
+    grade_fault,
+    grade_gap,
+    grade_late,
+    grade_once,
+    grade_rating,
+    grade_republish,
+    grade_time,
+    latency_split,
+)
+from swingloop.check.records import Run, RunRecord, graded_run, kit_scenario
+from swingloop.check.report import Report
+
+
+def validate(ctl: Controller, scn: Scenario) -> None:
+    """Bad usage before any run: a law that cannot be loaded is a ParameterError."""
+    if ctl.law is not None:
+        from controller_node.law import make_law
+
+        make_law(scn, ctl.device, ctl.law)
+
+
+def run_kit(ctl: Controller, scn: Scenario, opts: Options | None = None,
+            log: Callable[[str], None] | None = None) -> Report:
+    """Grade ``ctl`` on ``scn`` (the scenario is adapted by :func:`kit_scenario`)."""
+    from controller_node.law import LawError
+    from swingloop.external import ExternalError
+
+    opts = opts or Options()
+    opts.check()
+    say = log or (lambda m: None)
+    t0 = time.perf_counter()
+    kscn = kit_scenario(scn, ctl, opts.duration)
+    f = kscn.fault
+    report = Report(ctl.device, ctl.label, ctl.kind, scn.name, opts.duration,
+                    int(opts.duration / kscn.sim.control_period + 1e-9) + 1,
+                    (f.t_fault, f.t_fault + f.clear), [])
+    try:
+        validate(ctl, kscn)  # an unknown law is bad usage: ParameterError, before any run
+        say(f"run 1: {ctl.label} on {scn.name}")
+        first = graded_run(ctl, kscn, opts, transport=True)
+    except (ExternalError, LawError) as e:
+        report.checks = [check("starts", False, str(e))] + [
+            skipped(n, "the controller did not start") for n in CHECKS[1:]
+            if n != "cct" or opts.cct]
+        report.wall_s = time.perf_counter() - t0
+        return report
+    second = None
+    if first.record.stop is None:
+        say("run 2: the same with a fresh controller")
+        try:
+            second = graded_run(ctl, kscn, opts, transport=False)
+        except (ExternalError, LawError) as e:
+            second = Run(RunRecord(ctl.device, stop=Stop("crash", str(e), 0)), None, None,
+                         None, None, 0.0)
+    report.checks = grade_all(ctl, kscn, first, second, opts)
+    if opts.cct:  # on the scenario as given: its fault instant, not the graded run's
+        say("cct: bisection on the clearing time")
+        t1 = time.perf_counter()
+        c = grade_cct(ctl, scn, opts)
+        c.wall_s = time.perf_counter() - t1
+        report.checks.append(c)
+    report.wall_s = time.perf_counter() - t0
+    return report
+
+
+def grade_all(ctl: Controller, scn: Scenario, first: Run, second: Run | None,
+              opts: Options) -> list[Check]:
+    """Every check but the CCT, from the two runs."""
+    rec, rec2 = first.record, (second.record if second else None)
+    started = ("the law built" if ctl.law is not None else
+               "the process started and declared its liveliness token")
+    lat = rec.latencies() + (rec2.latencies() if rec2 else [])
+    compute = None
+    if first.compute_ns is not None:
+        compute = first.compute_ns + ((second.compute_ns or []) if second else [])
+    split = latency_split(lat, compute, first.transport_ns)
+    checks = [check("starts", True, started), grade_answers(rec), grade_contract(rec),
+              grade_once(rec),
+              grade_republish(rec, first.clock.fault_probe if first.clock else None),
+              grade_deterministic(rec, rec2), grade_fault(rec), grade_gap(rec),
+              grade_late(rec), grade_time(rec, split, opts.latency_bound),
+              grade_rating(rec, scn, opts.strict_rating)]
+    return checks
