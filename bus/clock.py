@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 
 
@@ -23,3 +24,10 @@ def tighten_timer_slack() -> None:
         ctypes.CDLL(None).prctl(29, 1000, 0, 0, 0)
     except (OSError, AttributeError):
         pass
+
+
+def prompt_callbacks(interval_s: float = 1e-4) -> None:
+    """Let Zenoh's callback threads take the GIL within ``interval_s`` of asking (Python's
+    default switch interval is 5 ms): a realtime node's main loop spins the last 200 us of
+    each step, and an answer arriving then would otherwise wait for the spin to end."""
+    sys.setswitchinterval(interval_s)

@@ -55,7 +55,7 @@ class Reply(NamedTuple):
     answers: int  # seq of the measurement
     t_meas: float  # its simulated time, s
     values: tuple[float, ...]  # the device's command fields, table order
-    estimate: Estimate
+    estimate: Any  # (delta rad, omega rad/s, valid): an Estimate or the law's own triple
     transit: float | None  # s (simulated); None: the link lost it
 
     @property
@@ -88,8 +88,6 @@ class Runner:
             out = self.law.step(self.state, frame, self.dt)
             state, values = out[0], tuple(out[1])
             est = out[2] if len(out) > 2 and out[2] is not None else NO_ESTIMATE
-            checked = (*values, est[0], est[1])
-            bad = any(v - v != 0.0 for v in checked)  # inf or nan; also rejects non-numbers
         except LawError:
             raise
         except Exception as e:  # noqa: BLE001 - any failure of user code is named, not fatal
@@ -101,21 +99,28 @@ class Runner:
             raise LawError(f"law {self.name!r} driving {self.device}: returned {len(values)} "
                            f"value(s); the {self.device} command has {len(want)} "
                            f"({', '.join(want)})")
-        if bad:
-            for name, v in zip((*self.row.field_names, "delta", "omega"), checked, strict=True):
-                if not math.isfinite(v):
-                    raise LawError(f"law {self.name!r} driving {self.device}: {name} = {v!r} "
-                                   f"is not finite on measurement {frame.seq} "
-                                   f"(t = {frame.t:.6f} s)")
+        try:  # one C call on the hot path; the slow path names the culprit
+            fine = math.isfinite(sum(values) + est[0] + est[1])
+        except TypeError:
+            fine = False
+        if not fine:
+            self._name_the_bad_value(values, est, frame)
         return state, values, est
+
+    def _name_the_bad_value(self, values: tuple[Any, ...], est: Any, frame: Frame) -> None:
+        for name, v in zip((*self.row.field_names, "delta", "omega"), (*values, *est[:2]),
+                           strict=True):
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise LawError(f"law {self.name!r} driving {self.device}: {name} = {v!r} "
+                               f"is not finite on measurement {frame.seq} "
+                               f"(t = {frame.t:.6f} s)")
 
     def answer(self, frame: Frame) -> Reply:
         state, values, est = self.compute(frame)
         self.state = state
         if self.history is not None:
-            self.history.append((frame.t, est.delta, est.omega, est.valid))
-        return Reply(self.device, frame.seq, frame.t, values, Estimate(*est[:3]),
-                     self.link.transit())
+            self.history.append((frame.t, est[0], est[1], bool(est[2])))
+        return Reply(self.device, frame.seq, frame.t, values, est, self.link.transit())
 
     def counters(self) -> dict[str, int]:
         return {"sent": self.link.sent, "dropped": self.link.dropped}
@@ -124,12 +129,13 @@ class Runner:
 def command_message(reply: Reply, *, seq: int, meas_wall_ns: int, injected_ns: int = 0
                     ) -> Command:
     """The wire command for a reply (``meas_wall_ns`` echoed from the measurement)."""
-    fields = dict(zip(device_row(reply.device).field_names, reply.values, strict=True))
+    fields = {f: float(v) for f, v in zip(device_row(reply.device).field_names, reply.values,
+                                          strict=True)}  # numpy scalars too
     e = reply.estimate
     return make(command_type(reply.device), seq=seq, t=reply.t_meas, answers=reply.answers,
                 t_meas=reply.t_meas, meas_wall_ns=meas_wall_ns, t_apply=reply.t_apply,
-                delivered=reply.delivered, injected_ns=injected_ns, delta_hat=e.delta,
-                omega_hat=e.omega, valid=bool(e.valid), **fields)
+                delivered=reply.delivered, injected_ns=injected_ns, delta_hat=float(e[0]),
+                omega_hat=float(e[1]), valid=bool(e[2]), **fields)
 
 
 @dataclass

@@ -17,7 +17,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from bus.clock import sleep_until, tighten_timer_slack
+from bus.clock import prompt_callbacks, sleep_until, tighten_timer_slack
 from bus.errors import SwingloopError
 from bus.messages import Command, command_values
 from bus.stats import count_and_should_report
@@ -131,6 +131,7 @@ class RealtimeClock:
         self.now = self.t0
         self.last_rx = {d: self.t0 for d in node.devices}
         tighten_timer_slack()
+        prompt_callbacks()
 
     def before(self, k: int) -> None:
         node, bus = self.node, self.node.scn.bus

@@ -79,15 +79,17 @@ class PlantLoop:
 
     def observe(self, truth: bool = False) -> Tick:
         m = self.model
+        k, t = m.k, m.t
         if not self.outputs:
-            return Tick(m.k, m.t, None, None, False)
+            return Tick(k, t, None, None, False)
         out = m.output()
         frame = None
-        if m.k % self.spc == 0:
-            frame = Frame._make((self.seq, m.t, *m.frame(out), m.u,
-                                 m.truth(out) if truth else None))
+        if k % self.spc == 0:
+            f = m.frame(out)
+            frame = Frame(self.seq, t, f[0], f[1], f[2], f[3], f[4], f[5], f[6], m.u,
+                          m.truth(out) if truth else None)
             self.seq += 1
-        return Tick(m.k, m.t, out, frame, m.fault_on())
+        return Tick(k, t, out, frame, m.fault_on())
 
     def deliver(self, d: Delivery) -> None:
         if d.device in self.muted:
@@ -116,8 +118,9 @@ class PlantLoop:
     def step(self) -> bool:
         """Advance one grid step; True when the run has failed (synchronism lost, or a
         non-finite state)."""
-        self.model.step()
-        return self.mon.update(self.model.t, self.model.angle)
+        m = self.model
+        m.step()
+        return self.mon.update(m.t, m.angle)
 
     def counters(self) -> dict[str, Any]:
         q = self.queues

@@ -249,7 +249,7 @@ class Plant:
     @staticmethod
     def frame(out: Output) -> tuple[float, ...]:
         """The bus-M frame values (FRAME_FIELDS order)."""
-        return tuple(out.frame)
+        return out.frame
 
     def truth(self, out: Output) -> tuple[float, float]:
         """(line angle rad, speed deviation rad/s): what the ``ideal`` estimator reads."""

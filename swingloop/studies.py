@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from bus.errors import ParameterError
 from bus.scenario import Scenario
 from swingloop.inprocess import run
 
@@ -92,6 +93,33 @@ def find_cct(scn: Scenario, *, window: float | None = None, tol: float | None = 
     return CctResult(lo, hi, window, scn.sim.step, scn.network.P0, tol, evals, True)
 
 
+def cct_batch(scn: Scenario, p0s: Any, *, window: float | None = None,
+              tol: float | None = None) -> list[float]:
+    """Uncontrolled CCT for every P0 in ``p0s`` at once: the bisection of :func:`find_cct`
+    (bracket [0, study.t_max]) run lane by lane in one numpy pass per step
+    (:func:`plant_node.plant.run_batch`). Each lane takes the same decisions as the scalar
+    search (the two paths agree to 1e-12), so the results equal :func:`find_cct`'s."""
+    from plant_node.plant import run_batch
+
+    if scn.control.device_list:
+        raise ParameterError("cct_batch is the uncontrolled study: control.devices must be "
+                             f"none, not {scn.control.devices!r}")
+    window = scn.study.window if window is None else window
+    tol = scn.study.tol if tol is None else tol
+    p0 = np.asarray(p0s, dtype=float)
+    t_max = scn.study.t_max
+    lo, hi = np.zeros_like(p0), np.full_like(p0, t_max)
+    with np.errstate(all="ignore"):
+        top = run_batch(scn, clears=hi, p0=p0, window=window).stable
+        while np.any(hi - lo > tol):
+            mid = 0.5 * (lo + hi)
+            ok = run_batch(scn, clears=mid, p0=p0, window=window).stable
+            active = hi - lo > tol
+            lo = np.where(active & ok, mid, lo)
+            hi = np.where(active & ~ok, mid, hi)
+    return [float(t_max) if t else float(v) for t, v in zip(top, lo, strict=True)]
+
+
 CONTROLLERS = ("none", "smes", "sssc")
 P0_LIMIT = 1.0  # pu: sweeps stop here (beyond, delta_s + gamma passes the 80 deg set of Table I)
 
@@ -107,6 +135,11 @@ def with_controller(scn: Scenario, controller: str, **changes: Any) -> Scenario:
 def cct_task(scn: Scenario, controller: str, changes: dict[str, Any], tol: float | None = None,
              guess: float | None = None) -> CctResult:
     return find_cct(with_controller(scn, controller, **changes), tol=tol, guess=guess)
+
+
+def cct_batch_task(scn: Scenario, changes: dict[str, Any], p0s: list[float],
+                   tol: float) -> list[float]:
+    return cct_batch(with_controller(scn, "none", **changes), p0s, tol=tol)
 
 
 def survives_task(scn: Scenario, controller: str, changes: dict[str, Any], clear: float) -> bool:
@@ -202,11 +235,17 @@ def loadability(scn: Scenario, *, controllers: tuple[str, ...] = CONTROLLERS,
     todo = [(c, p) for c in controllers for p in grid]
     exact: dict[str, float] = {}
     while todo:
+        # the uncontrolled points in one batched bisection (a task), the rest one by one
+        batch = [p for c, p in todo if c == "none"]
+        if batch:
+            tasks.append((("batch",), cct_batch_task, (scn, ch, batch, curve_tol)))
         tasks += [(("cct", c, p), cct_task, (scn, c, {**ch, "network__P0": p}, curve_tol))
-                  for c, p in todo]
+                  for c, p in todo if c != "none"]
         for key, r in run_tasks(tasks, jobs=jobs, progress=progress).items():
             if key[0] == "max":
                 exact[key[1]] = r
+            elif key[0] == "batch":
+                pts["none"].update(zip(batch, r, strict=True))
             else:
                 pts[key[1]][key[2]] = r.cct_s
         tasks, todo = [], []
