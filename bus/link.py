@@ -86,6 +86,17 @@ class CommandQueue:
         """The command to apply at grid time t, or None to keep holding the last one."""
         if not self.pending:
             return None
+        if len(self.pending) == 1:  # the common case, the same rule without the lists
+            t_apply, seq, payload = self.pending[0]
+            if t_apply > t + APPLY_TOLERANCE:
+                return None
+            self.pending = []
+            if seq <= self.last_seq:
+                self.stale += 1
+                return None
+            self.last_seq = seq
+            self.applied += 1
+            return payload
         due = [c for c in self.pending if c[0] <= t + APPLY_TOLERANCE]
         if not due:
             return None

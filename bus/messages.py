@@ -14,6 +14,7 @@ decoders here.
 from __future__ import annotations
 
 import math
+import operator
 import time
 from typing import Annotated, Any, ClassVar, NamedTuple, TypeVar
 
@@ -98,10 +99,14 @@ class Frame(NamedTuple):
         return self.u[STATUS_FIELDS.index(name)]
 
 
+_STATUS = operator.attrgetter(*STATUS_FIELDS)
+
+
 def frame_of(m: Any, truth: tuple[float, float] | None = None) -> Frame:
     """The law's view of a Measurement message."""
+    u = _STATUS(m)
     return Frame(m.seq, m.t, m.P_A, m.P_B, m.Q_A, m.Q_B, m.I_A, m.I_B, m.V_M,
-                 tuple(getattr(m, f) for f in STATUS_FIELDS), truth)
+                 u if isinstance(u, tuple) else (u,), truth)
 
 
 class PlantState(Message, frozen=True, kw_only=True):

@@ -26,6 +26,7 @@ class Fuzzy:
 
     def __init__(self, scenario: Scenario, device: str) -> None:
         self.impl = _BUILD[device](scenario)
+        self.step = self.impl.step  # type: ignore[method-assign]  # one call less per frame
 
     def initial_state(self) -> Any:
         return self.impl.initial_state()
