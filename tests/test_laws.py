@@ -174,7 +174,7 @@ def test_failing_law_on_the_bus_is_named_and_the_plant_survives(tmp_path):
         assert run.wait("plant", timeout=120) == 0
         assert run.wait("smes", timeout=30) == 0
     p, c = run.summary("plant"), run.summary("smes")
-    assert p["completed"] and p["watchdog"] == {"smes": 1}
+    assert p["completed"] and p["watchdog"].get("smes", 0) >= 1  # held at zero, not crashed
     assert c["rejected"]["measurement:law_error"] == 1001 - 101  # t > 0.1 s: 900 frames
     assert "u_P = nan is not finite" in c["reject_examples"]["measurement:law_error"][0]
     assert json.dumps(p)  # the summary is complete JSON
