@@ -75,11 +75,24 @@ class SwingMonitor:
         """The first local maximum, or NaN when delta never turned back (lost synchronism)."""
         return self.peak
 
-    def verdict(self) -> str:
-        """One line for people."""
+    def verdict(self, t_end: float | None = None, window: float | None = None) -> str:
+        """One line for people; a stable run shorter than the CCT window (``t_end`` the last
+        instant simulated, ``window`` the study's) says it is only stable so far."""
         if self.status == NON_FINITE:
             return (f"FAILED (non-finite state at t = {self.t_non_finite:.4f} s; the step is "
                     "likely too large for the fastest time constant)")
         if self.status == LOST_SYNC:
             return f"UNSTABLE (lost synchronism at t = {self.t_unstable:.3f} s)"
-        return "STABLE"
+        return "STABLE" + so_far(t_end, self.t_fault, window)
+
+
+def so_far(t_end: float | None, t_fault: float, window: float | None) -> str:
+    """" so far (...)" when a run ended before the CCT window after the fault did."""
+    if t_end is None or window is None or not math.isfinite(t_fault):
+        return ""
+    if t_end < t_fault:
+        return f" so far (the run ended before the fault at t = {t_fault:g} s)"
+    if t_end < t_fault + window - 1e-9:
+        return (f" so far (the run ended {t_end - t_fault:.3f} s after the fault instant; "
+                f"the CCT window is {window:g} s)")
+    return ""

@@ -91,4 +91,4 @@ def run(scn: Scenario, *, clear: float | None = None, duration: float | None = N
             counters[r.device] = r.counters()
     m = loop.mon
     return RunResult(m.status, m.max_excursion, m.first_swing_peak, m.t_unstable,
-                     loop.model.k, m.delta0, m.verdict(), counters)
+                     loop.model.k, m.delta0, m.verdict(loop.t, scn.study.window), counters)

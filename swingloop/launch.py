@@ -308,7 +308,8 @@ def format_summary(r: LaunchResult) -> str:
         if p.get("error"):
             lines.append(f"  plant: {p['error']}")
         peak = p.get("first_swing_peak_deg")
-        lines.append(f"  {'STABLE' if p.get('stable') else 'UNSTABLE'}: first-swing peak "
+        verdict = p.get("verdict") or ("STABLE" if p.get("stable") else "UNSTABLE")
+        lines.append(f"  {verdict}: first-swing peak "
                      + ("none (never turned back)" if peak is None else f"{peak:.2f} deg")
                      + f", max excursion {p.get('max_excursion_deg', math.nan):.2f} deg, "
                      f"{p.get('steps')} steps in {p.get('wall_s', 0):.2f} s wall "

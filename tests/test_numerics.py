@@ -56,3 +56,12 @@ def test_plant_node_ends_a_blow_up_as_failed(run_cli, tmp_path):
     assert plant["status"] == "non_finite" and not plant["stable"]
     assert "non-finite" in plant["error"]
     assert "non-finite" in r.stdout
+
+
+def test_a_short_run_is_only_stable_so_far(run_cli):
+    r = run_cli("simulate", "paper_smes", "--duration", "1", check=True)
+    assert r.stdout.startswith("STABLE so far (the run ended 0.500 s after the fault instant")
+    r = run_cli("simulate", "paper_smes", "--duration", "0.01", check=True)
+    assert r.stdout.startswith("STABLE so far (the run ended before the fault at t = 0.5 s)")
+    r = run_cli("simulate", "paper_smes", check=True)  # 5.5 s: the whole window
+    assert r.stdout.startswith("STABLE: ")
