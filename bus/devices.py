@@ -66,22 +66,16 @@ def interval(u: Any, u_max: float) -> Any:
 
 
 def _clamp_disc(u: Vector, u_max: float) -> tuple[Vector, bool]:
+    """:func:`disc`, and whether the command lay outside the circle beyond rounding."""
     p, q = u
-    r = math.hypot(p, q)
-    if r > u_max * (1.0 + 1e-9):
-        s = u_max / r
-        return (p * s, q * s), True
-    if r > u_max:  # within rounding of the circle: put it on the circle, not a clamp
-        s = u_max / r
-        return (p * s, q * s), False
-    return (p, q), False
+    return disc(p, q, u_max), math.hypot(p, q) > u_max * (1.0 + 1e-9)
 
 
 def _clamp_interval(u: Vector, u_max: float) -> tuple[Vector, bool]:
+    """:func:`interval`, and whether the command lay outside it beyond rounding."""
     (v,) = u
     tol = 1e-9 * max(u_max, 1e-12)
-    out = 0.0 if v < 0.0 else u_max if v > u_max else v
-    return (out,), (v < -tol or v > u_max + tol)
+    return (interval(v, u_max),), (v < -tol or v > u_max + tol)
 
 
 CLAMPS: dict[str, Callable[[Vector, float], tuple[Vector, bool]]] = {

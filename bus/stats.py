@@ -23,3 +23,16 @@ def count_and_should_report(counter: dict[str, int], key: str) -> int:
     exact while the event stream stays small under a flood."""
     n = counter[key] = counter.get(key, 0) + 1
     return n if n <= 100 or n % 1000 == 0 else 0
+
+
+EXAMPLES_PER_REASON = 3  # rejection reasons kept in full for a summary, per kind
+
+
+def count_reject(counter: dict[str, int], examples: dict[str, list[str]], key: str,
+                 detail: str) -> int:
+    """:func:`count_and_should_report` for a rejection, also keeping the first
+    :data:`EXAMPLES_PER_REASON` reasons of each kind in full (for the summary)."""
+    kept = examples.setdefault(key, [])
+    if len(kept) < EXAMPLES_PER_REASON:
+        kept.append(detail)
+    return count_and_should_report(counter, key)

@@ -33,10 +33,8 @@ from bus.messages import (
     make,
 )
 from bus.scenario import Scenario
-from bus.stats import count_and_should_report
+from bus.stats import count_reject
 from controller_node.law import Law, LawError, make_law
-
-EXAMPLES_PER_REASON = 3  # rejection reasons kept in full for the summary, per kind
 
 
 class Estimate(NamedTuple):
@@ -169,11 +167,8 @@ class Answerer:
         self.cmd_seq = 0
 
     def reject(self, where: str, reason: str, detail: str) -> None:
-        key = f"{where}:{reason}"
-        n = count_and_should_report(self.stats.rejected, key)
-        ex = self.stats.reject_examples.setdefault(key, [])
-        if len(ex) < EXAMPLES_PER_REASON:
-            ex.append(detail)
+        n = count_reject(self.stats.rejected, self.stats.reject_examples, f"{where}:{reason}",
+                         detail)
         if n and self.report is not None:
             self.report(where, reason, n, detail)
 

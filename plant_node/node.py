@@ -37,12 +37,10 @@ from bus.messages import (
 )
 from bus.scenario import Scenario
 from bus.session import publisher
-from bus.stats import count_and_should_report, percentiles
+from bus.stats import count_and_should_report, count_reject, percentiles
 from plant_node.clocks import LockstepClock, NodeAbort, RealtimeClock
 from plant_node.loop import PlantLoop, Tick, drive
 from plant_node.output import NON_FINITE, csv_header, format_row
-
-EXAMPLES_PER_REASON = 3  # rejection reasons kept in full in the summary, per reason
 
 
 @dataclass
@@ -139,11 +137,8 @@ class PlantNode:
     def reject(self, device: str, reason: str, detail: str) -> None:
         """Count a rejected command; report it on events and in the log (rate-limited) and
         keep the first few reasons per kind, in full, for the summary."""
-        key = f"{device}:{reason}"
-        n = count_and_should_report(self.stats.rejected, key)
-        ex = self.stats.reject_examples.setdefault(key, [])
-        if len(ex) < EXAMPLES_PER_REASON:
-            ex.append(detail)
+        n = count_reject(self.stats.rejected, self.stats.reject_examples,
+                         f"{device}:{reason}", detail)
         if n:
             self.event("rejected", f"{device}/command #{n}: {detail}")
             self.log(f"plant: rejected {device}/command ({reason}, #{n}): {detail}")

@@ -141,7 +141,7 @@ class ExternalController:
                     self.publish(payload)
                     resend_at = time.monotonic() + (resend_after or 0.0)
                 continue
-            if _answers(body) == seq:
+            if peek(body)[0] == seq:
                 return body, others
             others.append(body)
 
@@ -183,10 +183,19 @@ class ExternalController:
         self._tmp.cleanup()
 
 
-def _answers(body: bytes) -> int | None:
-    """The ``answers`` field of a command payload, without trusting it (None when absent)."""
+def peek(body: bytes) -> tuple[int | None, int | None]:
+    """(``answers``, ``meas_wall_ns``) of a command payload without trusting it: None for a
+    field that is missing or not an integer (a payload strict decoding would reject is still
+    told apart by what it claims to answer)."""
     try:
-        v = json.loads(body).get("answers")
-    except (ValueError, AttributeError):
-        return None
-    return v if isinstance(v, int) else None
+        d = json.loads(body)
+    except (ValueError, UnicodeDecodeError):
+        return None, None
+    if not isinstance(d, dict):
+        return None, None
+    a, w = d.get("answers"), d.get("meas_wall_ns")
+    return (a if _is_int(a) else None), (w if _is_int(w) else None)
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)

@@ -20,7 +20,6 @@ DRAIN_S = 0.3  # after a run: wait this long for late or duplicate answers
 ECHO_ROUND_TRIPS = 200
 MIN_MEASUREMENTS = 50  # the probes below need this many
 DEFAULT_CCT_TOL_S = 1e-3
-EXAMPLES_PER_REASON = 3
 
 REPEAT_AT = 10  # re-published (identically) once answered
 GAP_AT = 20  # withheld: the controller sees 19 then 21

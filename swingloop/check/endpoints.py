@@ -15,7 +15,9 @@ from bus.devices import device as device_row
 from bus.errors import ParameterError, SwingloopError
 from bus.scenario import Scenario
 from bus.session import config, open_session, publisher
+from controller_node.runner import Answerer, Runner
 from swingloop.check.base import ECHO_ROUND_TRIPS
+from swingloop.external import ExternalController
 
 
 class LawEndpoint:
@@ -24,8 +26,6 @@ class LawEndpoint:
     waits = False  # nothing arrives later than publish() returns
 
     def __init__(self, scn: Scenario, device: str, law: str) -> None:
-        from controller_node.runner import Answerer, Runner
-
         self.answerer = Answerer(Runner(scn, device, law=law), clock="lockstep",
                                  report=self._report)
         self.out: deque[tuple[bytes, int]] = deque()
@@ -140,8 +140,6 @@ class Controller:
         if self.law is not None:
             yield LawEndpoint(scn, self.device, self.law)
             return
-        from swingloop.external import ExternalController
-
         assert self.command is not None
         with ExternalController(self.device, self.command, scn, clock="lockstep",
                                 startup_timeout=startup_timeout) as ext:

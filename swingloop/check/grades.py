@@ -21,6 +21,8 @@ from swingloop.check.base import (
 )
 from swingloop.check.endpoints import Controller
 from swingloop.check.records import CheckClock, RunRecord
+from swingloop.external import ExternalError
+from swingloop.studies import find_cct
 
 # -- grading -------------------------------------------------------------------------------------
 
@@ -260,9 +262,6 @@ def lockstep_stable(ctl: Controller, scn: Scenario, clear: float, window: float,
 
 def grade_cct(ctl: Controller, scn: Scenario, opts: Options) -> Check:
     """The CCT with the controller against the uncontrolled one (same window, resolution)."""
-    from swingloop.external import ExternalError
-    from swingloop.studies import find_cct
-
     window = scn.study.window if opts.cct_window is None else opts.cct_window
     base = scn.replace(fault__enabled=True, control__devices=ctl.device)
     none = find_cct(base.replace(control__devices="none"), window=window, tol=opts.cct_tol)

@@ -6,6 +6,7 @@ import time
 from collections.abc import Callable
 
 from bus.scenario import Scenario
+from controller_node.law import LawError, make_law
 from swingloop.check.base import CHECKS, Check, Options, Stop, check, skipped
 from swingloop.check.endpoints import Controller
 from swingloop.check.grades import (
@@ -24,22 +25,18 @@ from swingloop.check.grades import (
 )
 from swingloop.check.records import Run, RunRecord, graded_run, kit_scenario
 from swingloop.check.report import Report
+from swingloop.external import ExternalError
 
 
 def validate(ctl: Controller, scn: Scenario) -> None:
     """Bad usage before any run: a law that cannot be loaded is a ParameterError."""
     if ctl.law is not None:
-        from controller_node.law import make_law
-
         make_law(scn, ctl.device, ctl.law)
 
 
 def run_kit(ctl: Controller, scn: Scenario, opts: Options | None = None,
             log: Callable[[str], None] | None = None) -> Report:
     """Grade ``ctl`` on ``scn`` (the scenario is adapted by :func:`kit_scenario`)."""
-    from controller_node.law import LawError
-    from swingloop.external import ExternalError
-
     opts = opts or Options()
     opts.check()
     say = log or (lambda m: None)

@@ -27,11 +27,11 @@ from bus.messages import (
     make,
 )
 from bus.scenario import Scenario
+from bus.stats import count_reject
 from plant_node.loop import Delivery, PlantLoop, Tick, drive
 from swingloop.check.base import (
     DRAIN_S,
     EARLY_SAMPLES,
-    EXAMPLES_PER_REASON,
     GAP_AT,
     LATE_AFTER,
     LATE_OLD,
@@ -42,6 +42,7 @@ from swingloop.check.base import (
     Stop,
 )
 from swingloop.check.endpoints import Controller
+from swingloop.external import peek
 
 # -- what one run records ---------------------------------------------------------------------
 
@@ -96,10 +97,7 @@ class RunRecord:
     stop: Stop | None = None
 
     def violate(self, reason: str, detail: str) -> None:
-        self.violation_count[reason] += 1
-        ex = self.violations.setdefault(reason, [])
-        if len(ex) < EXAMPLES_PER_REASON:
-            ex.append(detail)
+        count_reject(self.violation_count, self.violations, reason, detail)
 
     def commands(self) -> dict[int, tuple[tuple[float, ...], float, bool]]:
         """(values, t_apply, delivered) of every valid reply, by measurement seq."""
@@ -112,22 +110,6 @@ class RunRecord:
 
     def latencies(self) -> list[int]:
         return [a.latency_ns for a in self.replies.values()]
-
-
-def _peek(body: bytes) -> tuple[int | None, int | None]:
-    """(answers, meas_wall_ns) of a payload, without trusting it."""
-    try:
-        d = json.loads(body)
-    except (ValueError, UnicodeDecodeError):
-        return None, None
-    if not isinstance(d, dict):
-        return None, None
-    a, w = d.get("answers"), d.get("meas_wall_ns")
-    return (a if _is_int(a) else None), (w if _is_int(w) else None)
-
-
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
 
 
 def reply_key(device: str, body: bytes) -> tuple[str, ...]:
@@ -287,7 +269,7 @@ class CheckClock:
         after a re-publish, else an answer too many), a late answer, or a stray."""
         rec = self.rec
         rec.payloads += 1
-        j, w = _peek(body)
+        j, w = peek(body)
         cmd, err = _strict(self.device, body)
         if outstanding is not None and (j == outstanding
                                         or w == rec.meas[outstanding].wall_ns):
