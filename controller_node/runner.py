@@ -212,11 +212,5 @@ class Answerer:
         return self.last_answer, delay_wall
 
 
-def reply_of(device: str, cmd: Command) -> tuple[tuple[float, ...], bool, float]:
-    """(values, delivered, t_apply) of a recorded command, for comparisons."""
-    vals = tuple(getattr(cmd, f) for f in device_row(device).field_names)
-    return vals, cmd.delivered, cmd.t_apply
-
-
 __all__ = ["Answerer", "Estimate", "Law", "LawError", "Reply", "Runner", "command_message",
-           "reply_of"]
+]

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 # Statuses of a trajectory (the monitor's verdict, in every mode)
-RUNNING, STABLE, LOST_SYNC, NON_FINITE = "running", "stable", "lost_synchronism", "non_finite"
+STABLE, LOST_SYNC, NON_FINITE = "stable", "lost_synchronism", "non_finite"
 
 
 def csv_header(columns: Sequence[str]) -> str:
