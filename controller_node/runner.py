@@ -212,5 +212,4 @@ class Answerer:
         return self.last_answer, delay_wall
 
 
-__all__ = ["Answerer", "Estimate", "Law", "LawError", "Reply", "Runner", "command_message",
-]
+__all__ = ["Answerer", "Estimate", "Law", "LawError", "Reply", "Runner", "command_message"]
