@@ -16,16 +16,6 @@ def sleep_until(deadline_ns: int) -> None:
             time.sleep((left - 200_000) / 1e9)
 
 
-def tighten_timer_slack() -> None:
-    """prctl(PR_SET_TIMERSLACK, 1 us): halves sleep overshoot on Linux (measured here)."""
-    try:
-        import ctypes
-
-        ctypes.CDLL(None).prctl(29, 1000, 0, 0, 0)
-    except (OSError, AttributeError):
-        pass
-
-
 def prompt_callbacks(interval_s: float = 1e-4) -> None:
     """Let Zenoh's callback threads take the GIL within ``interval_s`` of asking (Python's
     default switch interval is 5 ms): a realtime node's main loop spins the last 200 us of

@@ -44,6 +44,10 @@ class Keys:
     def state(self) -> str:
         return f"{self.root}/plant/state"
 
+    @property
+    def timing(self) -> str:
+        return f"{self.root}/plant/timing"
+
     def command(self, device: str) -> str:
         """Commands of one device of the table (an unknown name is a ParameterError)."""
         device_row(device)

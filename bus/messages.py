@@ -178,11 +178,31 @@ class Event(Message, frozen=True, kw_only=True):
     value: float = 0.0
 
 
+Micros = Annotated[float, msgspec.Meta(ge=0.0)]
+
+
+class Timing(Message, frozen=True, kw_only=True):
+    """The plant's wall timing of steps ``k0 .. k0 + len(late_us) - 1`` (observational: for
+    the recording, the viewer and ``swingloop fidelity``; no controller reads it). ``t`` is
+    the simulated time of step ``k0``. Per step, in microseconds: how late the step woke
+    against its deadline (0 in lockstep), the plant's own computing (outputs, commands
+    applied, CSV, the integration step) and the bus (publishing, taking in commands; in
+    lockstep this includes waiting for every answer)."""
+
+    KIND: ClassVar[str] = "timing"
+    k0: NonNeg
+    step: Annotated[float, msgspec.Meta(gt=0.0)]  # simulated s from one entry to the next
+    late_us: list[Micros]
+    work_us: list[Micros]
+    bus_us: list[Micros]
+    overruns: NonNeg  # overruns so far in the run
+
+
 # Event kinds the nodes publish: started, fault_on, fault_off, overrun, watchdog, resumed,
 # rejected, clamped, silent, summary (detail: the plant's summary JSON), end.
 
 MESSAGE_TYPES: tuple[type[Message], ...] = (Measurement, PlantState, *COMMAND_TYPES.values(),
-                                            Event)
+                                            Event, Timing)
 
 M = TypeVar("M", bound=Message)
 _ENCODER = msgspec.json.Encoder()

@@ -23,6 +23,7 @@ from bus.devices import NAMES as DEVICE_NAMES
 from bus.devices import parse_devices
 from bus.errors import ParameterError, ScenarioError
 from bus.params import Group, param
+from bus.rt import parse_cpus
 
 
 @dataclass(frozen=True)
@@ -325,6 +326,43 @@ class BusParams(Group):
     record_failure: str = param("stop", unit="-", status="setting", choices=("stop", "continue"),
                                 info="launch, the recorder cannot write (a full disk): stop the "
                                      "run, or let it go on without a recording")
+    max_command_rate: float = param(20000.0, unit="1/s", lo=1, hi=1e7, status="setting",
+                                    info="commands per second the plant takes from one "
+                                         "command key; beyond it payloads are dropped unread "
+                                         "and counted (a flood)")
+    max_command_burst: int = param(200, unit="-", lo=1, hi=10**7, status="setting",
+                                   info="commands one key may send at once above that rate")
+    # realtime settings (bus/rt.py); `launch --rt` sets sched = "fifo", mlock, gc = "frozen"
+    sched: str = param("other", unit="-", status="setting", choices=("other", "fifo", "rr"),
+                       info="scheduling class of every node: other (time-sharing), fifo or rr "
+                            "(realtime, needs CAP_SYS_NICE or RLIMIT_RTPRIO)")
+    priority_plant: int = param(80, unit="-", lo=1, hi=99, status="setting",
+                                info="realtime priority of the plant (sched fifo/rr)")
+    priority_controller: int = param(70, unit="-", lo=1, hi=99, status="setting",
+                                     info="realtime priority of our controllers")
+    priority_recorder: int = param(40, unit="-", lo=1, hi=99, status="setting",
+                                   info="realtime priority of the recorder and the viewer")
+    cpus_plant: str = param("", unit="-", status="setting",
+                            info="CPUs the plant may run on ('' any, '1', '0,1', '0-3')")
+    cpus_controller: str = param("", unit="-", status="setting",
+                                 info="CPUs our controllers may run on ('' any)")
+    cpus_recorder: str = param("", unit="-", status="setting",
+                               info="CPUs the recorder and the viewer may run on ('' any)")
+    mlock: bool = param(False, unit="-", status="setting",
+                        info="lock every node's memory (mlockall): no page faults mid-run")
+    gc: str = param("auto", unit="-", status="setting", choices=("auto", "frozen"),
+                    info="frozen: gc.freeze after set-up, young collections only at safe "
+                         "points (slack before a deadline)")
+    trust_overrun_rate: float = param(0.005, unit="-", lo=0, hi=1, status="setting",
+                                      info="realtime: above this overrun fraction the "
+                                           "summary calls the run's timing untrustworthy")
+    trust_max_late: float = param(0.01, unit="s", lo=0, hi=60, status="setting",
+                                  info="realtime: a step later than this makes the run's "
+                                       "timing untrustworthy")
+
+    def check(self) -> None:
+        for tier in ("plant", "controller", "recorder"):
+            parse_cpus(getattr(self, f"cpus_{tier}"), f"bus.cpus_{tier}")
 
 
 @dataclass(frozen=True)

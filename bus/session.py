@@ -21,9 +21,24 @@ DEFAULT_PORT = 7447
 _NO_SCOUTING = {"multicast": {"enabled": False}, "gossip": {"enabled": False}}
 
 
-def router_config_dict(port: int, host: str = "127.0.0.1") -> dict[str, Any]:
+ROUTER_MAX_PAYLOAD = 1 << 20  # bytes: larger puts from clients are dropped by the router
+
+
+def router_limits(max_payload: int = ROUTER_MAX_PAYLOAD) -> dict[str, Any]:
+    """The router's ingress limits: any put from a client larger than ``max_payload`` bytes
+    under ``swingloop/**`` is dropped by Zenoh before it reaches a process (ours are under
+    2 KiB; the nodes refuse, unread, anything above bus.messages.MAX_PAYLOAD = 64 KiB that
+    gets this far)."""
+    return {"low_pass_filter": [{"id": "swingloop-max-payload", "flows": ["ingress"],
+                                 "messages": ["put"], "key_exprs": ["swingloop/**"],
+                                 "size_limit": max_payload}]}
+
+
+def router_config_dict(port: int, host: str = "127.0.0.1", *,
+                       max_payload: int = ROUTER_MAX_PAYLOAD) -> dict[str, Any]:
     return {"mode": "router", "listen": {"endpoints": [f"tcp/{host}:{port}"]},
-            "connect": {"endpoints": []}, "scouting": _NO_SCOUTING}
+            "connect": {"endpoints": []}, "scouting": _NO_SCOUTING,
+            **router_limits(max_payload)}
 
 
 def client_config_dict(port: int, host: str = "127.0.0.1") -> dict[str, Any]:

@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from bus.cli import EXIT_INTERRUPTED, EXIT_OK, check_speed, guarded, write_summary
+from bus.cli import EXIT_INTERRUPTED, EXIT_OK, check_speed, guarded, say, write_summary
 from bus.devices import NAMES
+from bus.rt import configure, report
 from bus.scenario import apply_sets, load_scenario
 from bus.session import add_zenoh_args, session_from_args
 
@@ -60,8 +61,10 @@ def _run(args: argparse.Namespace) -> int:
         node = ControllerNode(session, scn, args.device, args.run_id, clock=args.clock,
                               speed=args.speed, law=args.law,
                               log=lambda m: print(m, file=sys.stderr, flush=True))
+        granted = configure("controller", scn.bus)
+        report(say, args.device, granted)
         try:
-            summary = node.run()
+            summary = {**node.run(), "realtime": granted.as_dict()}
         except KeyboardInterrupt:
             write_summary(args.summary, {**node.summary(), "end": "interrupted"})
             return EXIT_INTERRUPTED

@@ -18,9 +18,10 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from bus.devices import STATUS_FIELDS
 from bus.errors import ParameterError
 from bus.keys import Keys
-from bus.messages import Event, MessageError, decode, encode, make
+from bus.messages import Event, Frame, MessageError, decode, encode, make
 from bus.scenario import Scenario
 from bus.session import publisher
 from bus.stats import percentiles
@@ -41,6 +42,9 @@ class ControllerNode:
         self.answerer = Answerer(Runner(scn, device, law=law), clock=clock, speed=speed,
                                  report=self._report)
         self.runner = self.answerer.runner
+        p0 = scn.network.P0
+        self.runner.warm_up(Frame(0, 0.0, p0, -p0, 0.0, 0.0, p0, p0, 1.0,
+                                  (0.0,) * len(STATUS_FIELDS)))
         self.stats = self.answerer.stats
         self.inbox: queue.Queue[tuple[str, bytes, int]] = queue.Queue()
         self.stop = threading.Event()

@@ -12,6 +12,7 @@ state is left as it was (the node counts and reports it; the in-process mode sto
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections import Counter
@@ -112,6 +113,19 @@ class Runner:
                 raise LawError(f"law {self.name!r} driving {self.device}: {name} = {v!r} "
                                f"is not finite on measurement {frame.seq} "
                                f"(t = {frame.t:.6f} s)")
+
+    def warm_up(self, frame: Frame) -> None:
+        """Run the law once on ``frame`` from a fresh state and forget the result (the
+        state, the link and the history are untouched): first-call costs (imports, caches,
+        allocations) are paid before the run, not on its first measurement (about 5 ms
+        measured here, more with locked memory)."""
+        with contextlib.suppress(LawError):
+            saved = self.state
+            self.state = self.law.initial_state()
+            try:
+                self.compute(frame)
+            finally:
+                self.state = saved
 
     def answer(self, frame: Frame) -> Reply:
         state, values, est = self.compute(frame)

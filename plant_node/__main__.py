@@ -13,9 +13,11 @@ from bus.cli import (
     check_speed,
     err,
     guarded,
+    say,
     write_summary,
 )
 from bus.keys import new_run_id
+from bus.rt import configure, report
 from bus.scenario import apply_sets, load_scenario
 from bus.session import add_zenoh_args, session_from_args
 from plant_node.node import PlantNode
@@ -63,6 +65,8 @@ def _run(args: argparse.Namespace) -> int:
         node = PlantNode(session, scn, run_id, clock=args.clock, speed=args.speed, csv=csv,
                          wait_for=tuple(args.wait_for),
                          log=lambda m: print(m, file=sys.stderr, flush=True))
+        node.granted = configure("plant", scn.bus)  # after set-up: every thread is there
+        report(say, "plant", node.granted)
         print(f"plant: run {run_id}, {args.clock}, waiting for "
               f"{', '.join(node.wait_for) or 'no other node'}", file=sys.stderr, flush=True)
         try:

@@ -17,9 +17,10 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from bus.clock import prompt_callbacks, sleep_until, tighten_timer_slack
+from bus.clock import prompt_callbacks, sleep_until
 from bus.errors import SwingloopError
 from bus.messages import Command, command_values
+from bus.rt import safe_point
 from bus.stats import count_and_should_report
 from plant_node.loop import Delivery, Tick
 
@@ -43,17 +44,22 @@ class LockstepClock:
         self.answered: dict[str, int] = {}  # the last measurement each device answered
 
     def before(self, k: int) -> None:
-        pass
+        now = time.monotonic_ns()
+        self.node.timing.woke(now, now, now)  # no deadline: lateness 0, the rest timed
 
     def exchange(self, tick: Tick) -> list[Delivery]:
         node = self.node
+        x0 = time.monotonic_ns()
         node.publish(tick)
         if tick.frame is None or not node.active:
             # nothing to wait for: still take in what arrived (each one counted)
             for dev, cmd in node.inputs():
                 self._extra(dev, cmd, node.meas_seq - 1)
-            return []
-        return self._await(tick.frame.seq, tick.frame.t)
+            out = []
+        else:
+            out = self._await(tick.frame.seq, tick.frame.t)
+        node.timing.exchanged(x0, time.monotonic_ns())
+        return out
 
     def _extra(self, dev: str, cmd: Command, seq: int) -> None:
         """A command that is not an awaited answer: a repeat, or stale."""
@@ -130,29 +136,32 @@ class RealtimeClock:
         self.t0 = time.monotonic_ns()
         self.now = self.t0
         self.last_rx = {d: self.t0 for d in node.devices}
-        tighten_timer_slack()
         prompt_callbacks()
 
     def before(self, k: int) -> None:
-        node, bus = self.node, self.node.scn.bus
+        node, bus, timing = self.node, self.node.scn.bus, self.node.timing
+        entered = time.monotonic_ns()
         deadline = self.t0 + int(k * self.dt_ns)
         sleep_until(deadline)
         self.now = time.monotonic_ns()
-        late = self.now - deadline
+        late = timing.woke(deadline, self.now, entered)
         if late > self.thr_ns:
-            st = node.stats
-            st.overruns += 1
-            st.max_late_s = max(st.max_late_s, late / 1e9)
-            n_rep = count_and_should_report(st.overrun_reports, "overrun")
+            n_rep = count_and_should_report(node.stats.overrun_reports, "overrun")
             if n_rep:
                 node.event("overrun", f"step {k} started {late / 1e6:.2f} ms late "
                            f"(#{n_rep})", late / 1e9)
-            if st.overruns > bus.max_overruns and bus.overrun_policy == "abort":
-                raise NodeAbort(f"{st.overruns} overruns beyond "
+            if timing.overruns > bus.max_overruns and bus.overrun_policy == "abort":
+                raise NodeAbort(f"{timing.overruns} overruns beyond "
                                 f"{bus.overrun_threshold * 1e3:g} ms (max_overruns = "
                                 f"{bus.max_overruns})")
 
     def exchange(self, tick: Tick) -> list[Delivery]:
+        x0 = time.monotonic_ns()
+        out = self._exchange(tick)
+        self.node.timing.exchanged(x0, time.monotonic_ns())
+        return out
+
+    def _exchange(self, tick: Tick) -> list[Delivery]:
         node = self.node
         node.publish(tick)
         latest: dict[str, Command] = {}
@@ -191,3 +200,6 @@ class RealtimeClock:
 
     def after(self, tick: Tick, clamped: tuple[str, ...]) -> None:
         self.node.after(tick, clamped)
+        # a young-generation collection (gc = "frozen") only with half a step of slack left
+        if self.t0 + (tick.k + 1) * self.dt_ns - time.monotonic_ns() > self.dt_ns / 2:
+            safe_point()

@@ -30,17 +30,21 @@ from bus.messages import (
     Measurement,
     MessageError,
     PlantState,
+    Timing,
     command_type,
     decode,
     encode,
     make,
 )
+from bus.rt import Granted
 from bus.scenario import Scenario
 from bus.session import publisher
 from bus.stats import count_and_should_report, count_reject, percentiles
 from plant_node.clocks import LockstepClock, NodeAbort, RealtimeClock
+from plant_node.ingress import DROPPED, Ingress
 from plant_node.loop import PlantLoop, Tick, drive
 from plant_node.output import NON_FINITE, csv_header, format_row
+from plant_node.timing import StepTiming, histogram
 
 
 @dataclass
@@ -56,8 +60,6 @@ class PlantStats:
     clamped_reports: dict[str, int] = field(default_factory=dict)
     overrun_reports: dict[str, int] = field(default_factory=dict)
     resent: int = 0
-    overruns: int = 0
-    max_late_s: float = 0.0
     rtt_ns: dict[str, list[int]] = field(default_factory=dict)  # transport round trip
     silent: list[str] = field(default_factory=list)
 
@@ -75,7 +77,13 @@ class PlantNode:
         self.devices = self.loop.devices
         self.wait_for = tuple(dict.fromkeys(self.devices + tuple(wait_for)))
         self.stats = PlantStats()
-        self.inbox: queue.Queue[tuple[str, bytes, int]] = queue.Queue()
+        self.timing = StepTiming(scn.bus.overrun_threshold * 1e9)
+        self.granted: Granted | None = None  # realtime settings (bus.rt), set by the caller
+        self.timing_seq = 0
+        self.inbox: queue.Queue[tuple[str, Command | MessageError, int]] = queue.Queue()
+        self.ingress = {d: Ingress(scn.bus.max_command_rate, scn.bus.max_command_burst)
+                        for d in DEVICES}
+        self._ingress_lock = threading.Lock()
         self.active = set(self.devices)  # devices whose controller is still expected
         self.state_seq = 0
         self.event_seq = 0
@@ -84,6 +92,7 @@ class PlantNode:
         self.pub_meas = publisher(session, self.keys.measurement)
         self.pub_state = publisher(session, self.keys.state, realtime=False)
         self.pub_event = publisher(session, self.keys.events, realtime=False)
+        self.pub_timing = publisher(session, self.keys.timing, realtime=False)
         # every device of the table: a command for a device not in this run is rejected
         self._subs = [session.declare_subscriber(self.keys.command(d), self._callback(d))
                       for d in DEVICES]
@@ -102,8 +111,26 @@ class PlantNode:
     # -- inputs ----------------------------------------------------------------------------
 
     def _callback(self, device: str) -> Callable[[Any], None]:
+        """Admission on Zenoh's thread, off the stepping path: the size is checked before
+        the payload is copied into Python, the key's rate limit applied, the payload
+        decoded; the main loop gets a Command or the MessageError to count."""
+        ingress = self.ingress[device]
+        ctype = command_type(device)
+
         def cb(sample: Any) -> None:
-            self.inbox.put((device, sample.payload.to_bytes(), time.time_ns()))
+            recv = time.time_ns()
+            n = len(sample.payload)
+            with self._ingress_lock:
+                refused = ingress.admit(n, time.monotonic())
+            if refused is DROPPED:
+                return
+            item: Command | MessageError | None = refused
+            if item is None:
+                try:
+                    item = decode(ctype, sample.payload.to_bytes())
+                except MessageError as e:
+                    item = e
+            self.inbox.put((device, item, recv))
         return cb
 
     def _on_alive(self, sample: Any) -> None:
@@ -143,13 +170,14 @@ class PlantNode:
             self.event("rejected", f"{device}/command #{n}: {detail}")
             self.log(f"plant: rejected {device}/command ({reason}, #{n}): {detail}")
 
-    def ingest(self, device: str, payload: bytes, recv_ns: int) -> Command | None:
-        """Decode one command; a bad one is counted and reported, never raised."""
-        try:
-            cmd = decode(command_type(device), payload)
-        except MessageError as e:
-            self.reject(device, e.reason, str(e))
+    def ingest(self, device: str, item: Command | MessageError, recv_ns: int
+               ) -> Command | None:
+        """Check one decoded command (or count the error that decoding it raised); a bad
+        one is counted and reported, never raised."""
+        if isinstance(item, MessageError):
+            self.reject(device, item.reason, str(item))
             return None
+        cmd = item
         if device not in self.devices:
             self.reject(device, "unexpected_device", f"no {device} in this run (devices: "
                         f"{', '.join(self.devices) or 'none'})")
@@ -168,12 +196,12 @@ class PlantNode:
         """Valid commands waiting in the inbox (the first one waited for up to ``timeout``)."""
         while True:
             try:
-                dev, payload, recv_ns = (self.inbox.get(timeout=timeout) if timeout
-                                         else self.inbox.get_nowait())
+                dev, item, recv_ns = (self.inbox.get(timeout=timeout) if timeout
+                                      else self.inbox.get_nowait())
             except queue.Empty:
                 return
             timeout = None
-            cmd = self.ingest(dev, payload, recv_ns)
+            cmd = self.ingest(dev, item, recv_ns)
             if cmd is not None:
                 yield dev, cmd
 
@@ -209,6 +237,19 @@ class PlantNode:
             self.event("fault_on" if tick.fault else "fault_off", f"t = {tick.t:.6f} s")
         if self.csv is not None:
             self.csv.write(format_row(self.loop.model.csv_row(tick.out, self.loop.model.u)))
+        self.publish_timing(self.timing.batch())
+
+    def publish_timing(self, batch: tuple[int, list[float], list[float], list[float]] | None
+                       ) -> None:
+        """One Timing message for a batch of closed steps (observational, best effort)."""
+        if batch is None:
+            return
+        k0, late, work, bus = batch
+        msg = make(Timing, seq=self.timing_seq, t=k0 * self.scn.sim.step, k0=k0,
+                   step=self.scn.sim.step,
+                   late_us=late, work_us=work, bus_us=bus, overruns=self.timing.overruns)
+        self.timing_seq += 1
+        self.pub_timing.put(encode(msg))
 
     # -- the run ---------------------------------------------------------------------------
 
@@ -225,7 +266,11 @@ class PlantNode:
                        f"{', '.join(self.devices) or 'none'}")
             self.t0 = time.perf_counter()
             clock = LockstepClock(self) if self.clock == "lockstep" else RealtimeClock(self)
-            drive(self.loop, n, clock)
+            try:
+                drive(self.loop, n, clock)
+            finally:
+                self.timing.finish(time.monotonic_ns())
+                self.publish_timing(self.timing.rest())
             if self.loop.mon.status == NON_FINITE:
                 raise NodeAbort(self.loop.mon.verdict())
         except NodeAbort as e:
@@ -241,7 +286,7 @@ class PlantNode:
         return time.perf_counter() - self.t0
 
     def summary(self, wall: float, error: str | None) -> dict[str, Any]:
-        st, m, c = self.stats, self.loop.mon, self.loop.model.counters
+        st, m, c, tm = self.stats, self.loop.mon, self.loop.model.counters, self.timing
         return {
             "node": "plant", "clock": self.clock, "speed": self.speed, "error": error,
             "completed": error is None, "status": m.status, "devices": list(self.devices),
@@ -261,7 +306,12 @@ class PlantNode:
             "silent": st.silent, "resent": st.resent,
             "clamped": {d: c.clamped.get(d, 0) for d in self.devices},
             "ignored_while_held": dict(self.loop.ignored),
-            "overruns": st.overruns, "overrun_rate": st.overruns / max(c.steps, 1),
-            "max_late_ms": st.max_late_s * 1e3,
-            "rtt_ms": {d: percentiles(v, 1e-6) for d, v in st.rtt_ns.items()},
+            "overruns": tm.overruns, "overrun_rate": tm.overruns / max(len(tm.late_ns), 1),
+            "max_late_ms": max(tm.late_ns, default=0) / 1e6,
+            "rtt_ms": {d: {**percentiles(v, 1e-6), "histogram": histogram(v)}
+                       for d, v in st.rtt_ns.items()},
+            "timing": tm.summary(self.scn.bus, self.clock),
+            "timing_published": self.timing_seq,
+            "realtime": self.granted.as_dict() if self.granted else None,
+            "ingress": {d: g.as_dict() for d, g in self.ingress.items() if g.payloads},
         }

@@ -8,7 +8,10 @@ import threading
 
 from bus.cli import EXIT_FAIL, EXIT_INTERRUPTED, EXIT_OK, err, guarded, say, write_summary
 from bus.errors import ParameterError
+from bus.rt import configure, report
+from bus.scenario import load_scenario
 from bus.session import add_zenoh_args, session_from_args
+from recordings.recorder import record
 
 
 def add_record_args(p: argparse.ArgumentParser) -> None:
@@ -27,20 +30,21 @@ def run_record(args: argparse.Namespace) -> int:
 
 def _record(args: argparse.Namespace) -> int:
     meta: dict = {}
+    scn = None
     if args.scenario:
-        from bus.scenario import load_scenario
-
         scn = load_scenario(args.scenario)
         meta["scenario"] = scn.to_dict()
         with open(args.scenario, encoding="utf-8") as f:
             meta["scenario_toml"] = f.read()
     if not (0.01 <= args.flush_every <= 60):
         raise ParameterError(f"--flush-every {args.flush_every!r} must be in [0.01, 60] s")
-    from recordings.recorder import record
-
     with session_from_args(args, "client") as session:
+        granted = configure("recorder", scn.bus) if scn is not None else None
+        if granted is not None:
+            report(say, "recorder", granted)
         summary = record(session, args.output, args.run, metadata=meta,
                          flush_every=args.flush_every, stop=threading.Event())
+        summary["realtime"] = granted.as_dict() if granted else None
     write_summary(args.summary, summary)
     if summary.get("error"):
         err("recorder", summary["error"])

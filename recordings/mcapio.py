@@ -20,6 +20,7 @@ from bus.messages import (
     Measurement,
     Message,
     PlantState,
+    Timing,
     json_schema,
 )
 
@@ -30,6 +31,7 @@ REJECTED_SUFFIX = "#rejected"
 
 SUFFIX_TYPES: dict[str, type[Message]] = {
     "plant/measurement": Measurement, "plant/state": PlantState, "events": Event,
+    "plant/timing": Timing,
     **{f"{dev}/command": cls for dev, cls in COMMAND_TYPES.items()},  # the device table's
 }
 

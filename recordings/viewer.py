@@ -9,7 +9,12 @@ becomes rows of a few scalar entities, batched and sent with ``send_columns`` (p
 - ``/line/P_A``, ``/line/P_B``, ``/line/V_M`` (pu)
 - ``/control/<status>``: each device's command fields by their measurement names
   (``u_P``, ``u_Q``, ``u_sssc``; from the device table), pu
-- ``/latency/<dev>_ms``: measurement stamp to command receipt, ms
+- ``/latency/<dev>_link_sim_ms``: the link model's delay (``t_apply - t_meas``, simulated
+  ms): in lockstep the whole delay of the loop; ``/latency/<dev>_transport_wall_ms``: the
+  transport's wall round trip (stamp to receipt minus the injected delay), which adds to the
+  loop delay in realtime only
+- ``/timing/late_ms``, ``work_ms``, ``bus_ms``: the plant's per-step wall timing (the
+  ``plant/timing`` channel: lateness, computing, bus), ms
 - ``/phase/<dev>``: the (delta, omega) phase plane of the controller's estimate (Fig 14),
   a static strip (x = delta in deg, y = 20 omega in rad/s, drawn upwards) re-sent whole
 
@@ -25,7 +30,7 @@ from collections import defaultdict
 from collections.abc import Iterable
 from typing import Any
 
-from bus.devices import DEVICES
+from bus.devices import DEVICES, STATUS_FIELDS
 from bus.messages import (
     COMMAND_TYPES,
     Command,
@@ -33,6 +38,7 @@ from bus.messages import (
     Measurement,
     MessageError,
     PlantState,
+    Timing,
     decode,
 )
 from recordings.mcapio import message_type
@@ -40,6 +46,31 @@ from recordings.mcapio import message_type
 TIMELINE = "sim_time"
 _DEVICE_OF = {cls: dev for dev, cls in COMMAND_TYPES.items()}
 BATCH_S = 0.05  # live mode: send what accumulated every 50 ms of wall time
+
+
+# Every series gets an explicit colour (the web viewer otherwise draws some pairs, such as
+# u_P and u_Q, in one colour): per view, the leaves in this order take the palette in turn.
+PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+           (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207))
+LATENCY_KINDS = (("link_sim_ms", "link model delay (simulated ms; the whole loop delay in "
+                  "lockstep)"), ("transport_wall_ms", "transport round trip (wall ms; "
+                                                      "adds to the loop delay in realtime)"))
+SERIES: dict[str, tuple[str, ...]] = {
+    "/swing": ("delta_true", "delta_line", *(f"{d}_estimate" for d in DEVICES)),
+    "/omega": ("true", *(f"{d}_estimate" for d in DEVICES)),
+    "/line": ("P_A", "P_B", "V_M"),
+    "/control": STATUS_FIELDS,
+    "/latency": tuple(f"{d}_{k}" for d in DEVICES for k, _ in LATENCY_KINDS),
+    "/timing": ("late_ms", "work_ms", "bus_ms"),
+}
+
+
+def colour(entity: str) -> tuple[int, int, int]:
+    """The fixed colour of a series entity."""
+    origin, _, leaf = entity.rpartition("/")
+    leaves = SERIES.get(origin, ())
+    i = leaves.index(leaf) if leaf in leaves else sum(map(ord, leaf))
+    return PALETTE[i % len(PALETTE)]
 
 
 def blueprint() -> Any:
@@ -54,7 +85,10 @@ def blueprint() -> Any:
             ),
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="/control", name="device commands (pu)"),
-                rrb.TimeSeriesView(origin="/latency", name="loop latency (ms)"),
+                rrb.TimeSeriesView(origin="/latency", name="loop delay: link model "
+                                   "(simulated ms) and transport (wall ms)"),
+                rrb.TimeSeriesView(origin="/timing", name="plant step timing (wall ms): "
+                                   "lateness, computing, bus"),
                 rrb.Spatial2DView(origin="/phase", name="phase plane: delta (deg) vs omega"),
             ),
         ),
@@ -72,6 +106,15 @@ class Converter:
         self.phase: dict[str, list[tuple[float, float]]] = defaultdict(list)
         self.counts: dict[str, int] = defaultdict(int)
         self.skipped = 0
+        self.styled: set[str] = set()  # entities whose colour and name were sent
+
+    @staticmethod
+    def label(entity: str) -> str:
+        leaf = entity.rpartition("/")[2]
+        for kind, text in LATENCY_KINDS:
+            if leaf.endswith(kind):
+                return f"{leaf[: -len(kind) - 1]}: {text}"
+        return leaf
 
     def _add(self, entity: str, t: float, v: float) -> None:
         if math.isfinite(v):
@@ -105,10 +148,19 @@ class Converter:
                 self._add(f"/swing/{dev}_estimate", t, math.degrees(m.delta_hat))
                 self._add(f"/omega/{dev}_estimate", t, m.omega_hat)
                 self.phase[dev].append((math.degrees(m.delta_hat), m.omega_hat))
-            self._add(f"/latency/{dev}_ms", t, (log_ns - m.meas_wall_ns) / 1e6)
+            self._add(f"/latency/{dev}_link_sim_ms", t, (m.t_apply - m.t_meas) * 1e3)
+            self._add(f"/latency/{dev}_transport_wall_ms", t,
+                      (log_ns - m.meas_wall_ns - m.injected_ns) / 1e6)
             if m.delivered:
                 for f in DEVICES[dev].fields:
                     self._add(f"/control/{f.status}", t, getattr(m, f.name))
+        elif isinstance(m, Timing):
+            for i, (late, work, bus) in enumerate(zip(m.late_us, m.work_us, m.bus_us,
+                                                      strict=True)):
+                ti = t + i * m.step
+                self._add("/timing/late_ms", ti, late / 1e3)
+                self._add("/timing/work_ms", ti, work / 1e3)
+                self._add("/timing/bus_ms", ti, bus / 1e3)
         elif isinstance(m, Event):
             pass  # events are counted; the time series carry the story
 
@@ -119,6 +171,11 @@ class Converter:
 
         n = 0
         for entity, (ts, vs) in self.cols.items():
+            if entity not in self.styled:
+                self.styled.add(entity)
+                rr.log(entity, rr.SeriesLines(colors=[colour(entity)],
+                                              names=[self.label(entity)]),
+                       static=True, recording=rec)
             if ts:
                 rr.send_columns(entity, indexes=[rr.TimeColumn(
                     TIMELINE, duration=np.asarray(ts, dtype=np.float64))],

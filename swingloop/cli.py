@@ -22,6 +22,7 @@ from swingloop.commands import (
     check_controller,
     delay_sweep,
     demo,
+    doctor,
     launch,
     laws,
     loadability,
@@ -48,7 +49,8 @@ def version() -> str:
 
 
 COMMANDS = (demo, simulate, cct, loadability, delay_sweep, reproduce, launch, check_controller,
-            record, recover, replay, view, modes, params, scenarios, laws, schema, validate)
+            record, recover, replay, view, modes, params, scenarios, laws, schema, validate,
+            doctor)
 
 
 def build_parser() -> argparse.ArgumentParser:

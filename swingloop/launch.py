@@ -296,6 +296,55 @@ def _reject_lines(node: str, examples: dict[str, list[str]], per_reason: int = 2
     return out
 
 
+MARGIN_WARN_DEG = 30.0  # a stable run this close to loss of synchronism gets a warning
+
+
+def _hist_text(h: dict[str, int] | None) -> str:
+    return ", ".join(f"{k} {v}" for k, v in (h or {}).items() if v) or "-"
+
+
+def _timing_lines(p: dict[str, Any], clock: str) -> list[str]:
+    """Timing quality: trust verdict, overrun causes, the lateness histogram, what each
+    node was granted (realtime settings)."""
+    tm = p.get("timing") or {}
+    out = []
+    if tm and clock == "realtime":
+        causes = tm.get("overruns_by_cause") or {}
+        out.append("  timing: " + ("trustworthy" if tm.get("trustworthy") else
+                                   "NOT TRUSTWORTHY") + f" ({tm.get('why')}); overruns by "
+                   "cause: " + ", ".join(f"{k.replace('_', ' ')} {v}"
+                                          for k, v in causes.items()))
+        out.append(f"  step lateness: {_hist_text((tm.get('late_ms') or {}).get('histogram'))}")
+    for dev, d in (p.get("rtt_ms") or {}).items():
+        if d.get("histogram"):
+            out.append(f"  round trip {dev}: {_hist_text(d['histogram'])}")
+    return out
+
+
+def _margin_lines(p: dict[str, Any]) -> list[str]:
+    exc = p.get("max_excursion_deg")
+    if p.get("status") != "stable" or exc is None or 180.0 - exc > MARGIN_WARN_DEG:
+        return []
+    return [f"  margin: the swing came within {180.0 - exc:.1f} deg of loss of synchronism "
+            "(180 deg beyond the pre-fault angle): timing noise can decide such a verdict "
+            "(`swingloop fidelity` compares it with the lockstep run)"]
+
+
+def _granted_lines(r: LaunchResult) -> list[str]:
+    out = []
+    for name, s in r.summaries.items():
+        g = (s or {}).get("realtime")
+        if g:
+            out.append(f"  realtime {name}: {_granted_text(g)}")
+    return out
+
+
+def _granted_text(g: dict[str, Any]) -> str:
+    text = (f"{g.get('sched')}, cpus {g.get('cpus')}, mlock {'on' if g.get('mlock') else 'off'},"
+            f" gc {g.get('gc')}")
+    return text + (f"; not granted: {'; '.join(g['refused'])}" if g.get("refused") else "")
+
+
 def format_summary(r: LaunchResult) -> str:
     p = r.summaries.get("plant") or {}
     lines = [f"run {r.run_id} ({r.clock}): " + ("OK" if r.ok else "FAILED")]
@@ -319,6 +368,8 @@ def format_summary(r: LaunchResult) -> str:
         lines.append(f"  overruns (> threshold): {p.get('overruns', 0)} "
                      f"({100 * p.get('overrun_rate', 0):.3f} %), worst "
                      f"{p.get('max_late_ms', 0):.2f} ms late")
+        lines += _timing_lines(p, r.clock)
+        lines += _margin_lines(p)
         lines.append(f"  clamped: {p.get('clamped')}, rejected at the plant: "
                      f"{p.get('rejected_total', 0)} {p.get('rejected') or ''}, stale "
                      f"{p.get('stale') or 0}, watchdog {p.get('watchdog') or 0}")
@@ -342,5 +393,6 @@ def format_summary(r: LaunchResult) -> str:
                      f"{rec.get('gaps', '?')} sequence gaps, {rec.get('rejected', '?')} "
                      f"rejected payloads kept apart" + (" (interrupted, file finished)" if
                                                        rec.get("end") == "interrupted" else ""))
+    lines += _granted_lines(r)
     lines.append(f"  files: {r.run_dir}" + (f", CSV {r.csv}" if r.csv else ""))
     return "\n".join(lines)

@@ -12,6 +12,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from bus.rt import RT_SETTINGS
 from bus.scenario import Scenario
 from plant_node.model import model_class
 from plant_node.output import csv_header, format_row
@@ -83,16 +84,19 @@ def simulate_to_csv(scn: Scenario, *, clear: float | None = None, duration: floa
     return SimulateResult(scn, clear, res, arr, csv, plot)
 
 
-def demo(out: Path) -> int:
-    """The paper's SMES case (28 ms loop delay, t_cl = 0.373 s) through the bus in realtime."""
+def demo(out: Path, *, rt: bool = False) -> int:
+    """The paper's SMES case (28 ms loop delay, t_cl = 0.373 s) through the bus in realtime
+    (``rt``: with the realtime settings, bus/rt.py)."""
     from swingloop.launch import format_summary, launch
     from swingloop.plots import swing_curves
     from swingloop.scenario import resolve
 
     scn = resolve("paper_smes")
+    if rt:
+        scn = scn.replace(**RT_SETTINGS)
     print(f"swingloop demo: {scn.description}")
     print("  plant and SMES controller as separate processes over Zenoh on 127.0.0.1, "
-          f"realtime, {scn.sim.duration} s")
+          f"realtime{' (--rt)' if rt else ''}, {scn.sim.duration} s")
     out.mkdir(parents=True, exist_ok=True)
     csv = out / "paper_smes_realtime.csv"
     res = launch(scn, clock="realtime", csv=str(csv), runs_dir=out / "runs")

@@ -50,7 +50,7 @@ def test_every_message_validates_against_its_channel_schema(lockstep_run):
         schema = schemas.setdefault(rec.schema_name, json.loads(rec.schema))
         jsonschema.validate(json.loads(rec.data), schema)
         n += 1
-    assert n > 4000 and len(schemas) == 4  # measurement, state, sssc command, event
+    assert n > 4000 and len(schemas) == 5  # measurement, state, sssc command, event, timing
 
 
 def test_counts_per_channel_equal_what_was_published(lockstep_run):

@@ -13,6 +13,7 @@ import pytest
 from recordings.mcapio import iter_records
 from recordings.replay import rerun_controller
 from recordings.rerun_env import rerun_bin
+from recordings.viewer import colour
 from swingloop.controllers import law_responder
 from tests.busutil import bus_client
 
@@ -94,18 +95,33 @@ def test_rrd_holds_expected_entities_and_rows(lockstep_mcap, tmp_path, run_cli):
     run_cli("view", str(lockstep_mcap), "--save", str(out), check=True)
     rows: Counter = Counter()
     timelines = set()
+    styled = {}
     for chunk in rr.chunk.RrdReader(str(out)).stream():
+        if chunk.is_static:
+            styled[chunk.entity_path] = chunk.to_record_batch()
+            continue
         rows[chunk.entity_path] += chunk.num_rows
         timelines |= set(chunk.timeline_names)
     n = 2001
-    for e in ("/swing/delta_true", "/swing/delta_line", "/omega/true", "/line/P_A",
-              "/line/P_B", "/line/V_M", "/latency/sssc_ms"):
+    series = ("/swing/delta_true", "/swing/delta_line", "/omega/true", "/line/P_A",
+              "/line/P_B", "/line/V_M", "/latency/sssc_link_sim_ms",
+              "/latency/sssc_transport_wall_ms")
+    for e in series:
         assert rows[e] == n, (e, rows)
+    # every series has its own colour within its view (u_P and u_Q, P_B and V_M differ)
+    assert set(series) <= set(styled)
+    by_view: dict[str, list] = {}
+    for e in rows:
+        if e.count("/") == 2 and not e.startswith("/phase"):
+            by_view.setdefault(e.rsplit("/", 1)[0], []).append(colour(e))
+    assert all(len(set(c)) == len(c) for c in by_view.values()), by_view
+    # the plant's timing channel: one row per step
+    assert rows["/timing/late_ms"] == rows["/timing/work_ms"] == n
     commands = [json.loads(r.data) for r in iter_records(lockstep_mcap)
                 if r.topic.endswith("sssc/command")]
     assert rows["/control/u_sssc"] == sum(c["delivered"] for c in commands)
     assert rows["/swing/sssc_estimate"] == sum(c["valid"] for c in commands)
-    assert rows["/phase/sssc"] >= 1
+    assert "/phase/sssc" in styled  # the phase strip is re-sent whole, as static
     assert "sim_time" in timelines
     v = subprocess.run([str(rerun_bin()), "rrd", "verify", str(out)], capture_output=True,
                        text=True, timeout=120)
@@ -121,7 +137,8 @@ def test_live_viewer_keeps_up_and_saves_every_row(tmp_path):
     rrd = mcap.with_name("run.rrd")
     rows: Counter = Counter()
     for chunk in rr.chunk.RrdReader(str(rrd)).stream():
-        rows[chunk.entity_path] += chunk.num_rows
+        if not chunk.is_static:  # colours and names of the series are static
+            rows[chunk.entity_path] += chunk.num_rows
     assert rows["/swing/delta_true"] == rows["/line/P_A"] == 1001
     assert rows["/control/u_P"] == 1001
     summary = json.loads(mcap.with_name("viewer.json").read_text())

@@ -197,3 +197,12 @@ def test_server_only_tls_run(tmp_path, certs):
                 p.kill()
     s = json.loads((tmp_path / "plant.json").read_text())
     assert s["completed"] and s["commands_received"]["smes"] > 900
+
+
+def test_shipped_router_config_carries_the_default_ingress_limits():
+    """The mTLS + ACL router drops oversized puts exactly as the default router does."""
+    from bus.session import router_config_dict, router_limits
+
+    cfg = _load_json5(ZDIR / "router_mtls_acl.json5")
+    assert cfg["low_pass_filter"] == router_limits()["low_pass_filter"]
+    assert router_config_dict(7447)["low_pass_filter"] == cfg["low_pass_filter"]

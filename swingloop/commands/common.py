@@ -9,6 +9,7 @@ import sys
 
 from bus.devices import NAMES as DEVICE_NAMES
 from bus.errors import ParameterError
+from bus.rt import RT_SETTINGS
 from bus.scenario import Scenario, apply_sets
 from plant_node.model import numerics_warnings
 
@@ -33,7 +34,10 @@ def load(args: argparse.Namespace, *, skip_laws: tuple[str, ...] = ()) -> Scenar
     from controller_node.law import check_scenario
     from swingloop.scenario import resolve
 
-    scn = apply_sets(resolve(getattr(args, "scenario", None)), getattr(args, "set", None))
+    scn = resolve(getattr(args, "scenario", None))
+    if getattr(args, "rt", False):
+        scn = scn.replace(**RT_SETTINGS)
+    scn = apply_sets(scn, getattr(args, "set", None))
     overrides = {key: getattr(args, flag) for flag, key in CONTROL_FLAGS.items()
                  if getattr(args, flag, None) is not None}
     for dev, law in getattr(args, "law", None) or []:
@@ -44,6 +48,15 @@ def load(args: argparse.Namespace, *, skip_laws: tuple[str, ...] = ()) -> Scenar
         print(f"swingloop: warning: {w}", file=sys.stderr)
     return scn
 
+
+
+def add_rt(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--rt", action="store_true",
+                   help="realtime settings for every node: SCHED_FIFO (plant 80, controllers "
+                        "70, recorder and viewer 40), locked memory, the garbage collector "
+                        "frozen after set-up (bus.sched, bus.priority_*, bus.cpus_*, "
+                        "bus.mlock, bus.gc set each; needs root or CAP_SYS_NICE, else each "
+                        "node says what it was refused and runs on; see `swingloop doctor`)")
 
 
 def law_arg(text: str) -> tuple[str, str]:

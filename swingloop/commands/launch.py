@@ -9,6 +9,7 @@ from bus.devices import NAMES as DEVICE_NAMES
 from bus.errors import ParameterError
 from swingloop.commands.common import (
     add_control,
+    add_rt,
     load,
 )
 
@@ -51,6 +52,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
                          "docs/WIRE.md); DEVICE alone: start everything else, print the "
                          "endpoint and run id, and wait for your controller to connect "
                          "(repeatable)")
+    add_rt(sp)
     add_control(sp)
 
 

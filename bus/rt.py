@@ -1,0 +1,160 @@
+"""Realtime settings of a node: scheduling class and priority, CPU affinity, memory locking,
+the garbage collector and timer slack. ``launch --rt`` turns them on together; ``[bus]``
+keys set each (``sched``, ``priority_*``, ``cpus_*``, ``mlock``, ``gc``).
+
+Each node applies its role's settings once it is set up (its Zenoh session open, so every
+thread of the process is there: the policy is set per thread, on every thread in
+``/proc/self/task``; threads created later inherit it from their creator). What the kernel
+refuses (no CAP_SYS_NICE, RLIMIT_RTPRIO 0, a container without the capability, a CPU that
+does not exist) is said once, with the reason, and the node runs on without it. The result,
+:class:`Granted`, goes into the node's summary and into ``swingloop doctor``.
+
+Roles and their default priorities (SCHED_FIFO 1..99, higher preempts lower): the plant 80
+(it owns the deadlines), the controllers 70, the recorder and the viewer 40 (they must keep
+up, but a late write costs nothing in the loop). Under SCHED_FIFO a busy loop of a normal
+process can no longer delay a node; the kernel still keeps 5 % of each second for normal
+processes (``/proc/sys/kernel/sched_rt_runtime_us``), so a runaway node cannot lock up the
+machine.
+
+``gc = "frozen"``: after set-up, :func:`gc.freeze` moves every object alive to a permanent
+generation and automatic collection is disabled; :func:`safe_point` collects the youngest
+generation only when the caller says it has slack (a realtime step finished early), so a
+collection never lands in the middle of a step.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import gc
+import os
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from bus.errors import ParameterError
+
+ROLES = {"plant": "plant", "controller": "controller", "recorder": "recorder",
+         "viewer": "recorder"}  # role -> the [bus] key suffix of its priority and CPUs
+POLICIES = {"fifo": "SCHED_FIFO", "rr": "SCHED_RR"}
+MCL_CURRENT, MCL_FUTURE = 1, 2
+PR_SET_TIMERSLACK = 29
+# what `--rt` turns on (the user's --set still wins: it is applied after)
+RT_SETTINGS = {"bus__sched": "fifo", "bus__mlock": True, "bus__gc": "frozen"}
+GC_SAFE_POINT_COUNT = 2000  # young objects allocated before a safe point collects
+
+
+@dataclass
+class Granted:
+    """What a node asked for and what it got."""
+
+    role: str
+    sched: str = "other"  # e.g. "fifo 80", or "other" (the normal time-sharing class)
+    cpus: str = "any"
+    mlock: bool = False
+    gc: str = "auto"  # "frozen" when gc.freeze + safe-point collections are in force
+    timer_slack_us: float | None = None
+    refused: list[str] = field(default_factory=list)  # what was asked for and not granted
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+
+def parse_cpus(text: str, where: str = "cpus") -> set[int]:
+    """'' (any CPU) -> empty set; '0', '0,1', '0-3,6' -> the CPU numbers."""
+    out: set[int] = set()
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        lo, sep, hi = part.partition("-")
+        try:
+            a, b = int(lo), int(hi) if sep else int(lo)
+        except ValueError:
+            raise ParameterError(f"{where} = {text!r}: expected CPU numbers such as "
+                                 "'1', '0,1' or '0-3'") from None
+        if a < 0 or b < a:
+            raise ParameterError(f"{where} = {text!r}: {part!r} is not a CPU range")
+        out.update(range(a, b + 1))
+    return out
+
+
+def _threads() -> list[int]:
+    try:
+        return sorted(int(t) for t in os.listdir("/proc/self/task"))
+    except OSError:
+        return [0]
+
+
+def _libc() -> Any:
+    return ctypes.CDLL(None, use_errno=True)
+
+
+def timer_slack(ns: int = 1000) -> bool:
+    """prctl(PR_SET_TIMERSLACK): halves sleep overshoot on Linux (measured here)."""
+    try:
+        return bool(_libc().prctl(PR_SET_TIMERSLACK, ns, 0, 0, 0) == 0)
+    except (OSError, AttributeError):
+        return False
+
+
+def configure(role: str, bus: Any) -> Granted:
+    """Apply ``role``'s settings from ``bus`` (a BusParams) to this process; never raises
+    for what the kernel refuses: that lands in ``Granted.refused``."""
+    tier = ROLES[role]
+    g = Granted(role)
+    g.timer_slack_us = 1.0 if timer_slack() else None
+    cpus = parse_cpus(getattr(bus, f"cpus_{tier}"), f"bus.cpus_{tier}")
+    if cpus:
+        _set_affinity(g, cpus)
+    if bus.sched != "other":
+        _set_sched(g, bus.sched, int(getattr(bus, f"priority_{tier}")))
+    if bus.mlock:
+        if _libc().mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+            g.mlock = True
+        else:
+            g.refused.append(f"mlockall ({os.strerror(ctypes.get_errno())})")
+    if bus.gc == "frozen":
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        g.gc = "frozen"
+    return g
+
+
+def _set_affinity(g: Granted, cpus: set[int]) -> None:
+    have = os.sched_getaffinity(0)
+    use = cpus & have
+    if not use:
+        g.refused.append(f"CPUs {sorted(cpus)} (this process may use {sorted(have)})")
+        return
+    if use != cpus:
+        g.refused.append(f"CPUs {sorted(cpus - use)} (not available)")
+    try:
+        for tid in _threads():
+            with contextlib.suppress(ProcessLookupError):  # a thread that just ended
+                os.sched_setaffinity(tid, use)
+        g.cpus = ",".join(map(str, sorted(use)))
+    except OSError as e:
+        g.refused.append(f"CPU affinity {sorted(use)} ({e.strerror})")
+
+
+def _set_sched(g: Granted, policy: str, priority: int) -> None:
+    pol = getattr(os, POLICIES[policy])
+    try:
+        for tid in _threads():
+            with contextlib.suppress(ProcessLookupError):
+                os.sched_setscheduler(tid, pol, os.sched_param(priority))
+        g.sched = f"{policy} {priority}"
+    except OSError as e:
+        g.refused.append(f"{POLICIES[policy]} priority {priority} ({e.strerror})")
+
+
+def safe_point() -> None:
+    """Collect the youngest generation now, if automatic collection is off and enough has
+    piled up; call it only where a pause costs nothing (slack before the next deadline)."""
+    if not gc.isenabled() and gc.get_count()[0] > GC_SAFE_POINT_COUNT:
+        gc.collect(0)
+
+
+def report(log: Any, node: str, g: Granted) -> None:
+    """Say once what was not granted (the node runs on without it)."""
+    for r in g.refused:
+        log(f"{node}: realtime setting not granted: {r}; running on without it")

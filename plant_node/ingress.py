@@ -1,0 +1,58 @@
+"""What a command key lets in: a size limit and a rate limit, applied before decoding.
+
+The plant's Zenoh callback asks :meth:`Ingress.admit` with the payload's length before it
+copies the payload into Python: a payload over :data:`bus.messages.MAX_PAYLOAD` is refused
+unread (``too_large``), and a token bucket (``bus.max_command_rate`` per second, bursts of
+``bus.max_command_burst``) refuses what a key sends beyond its rate (``rate_limited``,
+counted, not decoded, not reported one by one). A legitimate controller sends one command
+per measurement (1 kHz in realtime, a few kHz in lockstep), far inside the defaults.
+
+In front of this, the plant's router drops oversized payloads before they reach any process
+(Zenoh's ``low_pass_filter``, :func:`bus.session.router_config_dict`); those the plant never
+sees, so they are not in its counts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from bus.messages import MAX_PAYLOAD, MessageError
+
+
+@dataclass
+class Ingress:
+    rate: float  # tokens per second
+    burst: float  # bucket size
+    payloads: int = 0
+    bytes: int = 0
+    too_large: int = 0
+    rate_limited: int = 0
+    _tokens: float = field(default=-1.0, repr=False)
+    _last: float = field(default=0.0, repr=False)
+
+    def admit(self, n_bytes: int, now: float) -> MessageError | None:
+        """None: decode it. A MessageError: refused unread, to be counted as a rejection
+        (``too_large``). :data:`DROPPED`: over the rate limit, counted here only (a flood
+        is not reported payload by payload); the caller drops it."""
+        self.payloads += 1
+        self.bytes += n_bytes
+        if n_bytes > MAX_PAYLOAD:
+            self.too_large += 1
+            return MessageError("too_large", f"{n_bytes} bytes > {MAX_PAYLOAD}")
+        if self._tokens < 0:
+            self._tokens, self._last = self.burst, now
+        self._tokens = min(self.burst, self._tokens + (now - self._last) * self.rate)
+        self._last = now
+        if self._tokens < 1.0:
+            self.rate_limited += 1
+            return DROPPED
+        self._tokens -= 1.0
+        return None
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"payloads": self.payloads, "bytes": self.bytes, "too_large": self.too_large,
+                "rate_limited": self.rate_limited}
+
+
+DROPPED = MessageError("rate_limited", "over the key's rate limit")
