@@ -104,8 +104,9 @@ def configure(role: str, bus: Any) -> Granted:
     cpus = parse_cpus(getattr(bus, f"cpus_{tier}"), f"bus.cpus_{tier}")
     if cpus:
         _set_affinity(g, cpus)
-    if bus.sched != "other":
-        _set_sched(g, bus.sched, int(getattr(bus, f"priority_{tier}")))
+    prio = int(getattr(bus, f"priority_{tier}"))
+    if bus.sched != "other" and prio > 0:  # 0: this role stays in the normal class
+        _set_sched(g, bus.sched, prio)
     if bus.mlock:
         if _libc().mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
             g.mlock = True

@@ -340,8 +340,10 @@ class BusParams(Group):
                                 info="realtime priority of the plant (sched fifo/rr)")
     priority_controller: int = param(70, unit="-", lo=1, hi=99, status="setting",
                                      info="realtime priority of our controllers")
-    priority_recorder: int = param(40, unit="-", lo=1, hi=99, status="setting",
-                                   info="realtime priority of the recorder and the viewer")
+    priority_recorder: int = param(0, unit="-", lo=0, hi=99, status="setting",
+                                   info="realtime priority of the recorder and the viewer "
+                                        "(0: they stay in the normal class and cannot take "
+                                        "the loop's realtime budget)")
     cpus_plant: str = param("", unit="-", status="setting",
                             info="CPUs the plant may run on ('' any, '1', '0,1', '0-3')")
     cpus_controller: str = param("", unit="-", status="setting",

@@ -22,12 +22,14 @@ from bus.devices import STATUS_FIELDS
 from bus.errors import ParameterError
 from bus.keys import Keys
 from bus.messages import Event, Frame, MessageError, decode, encode, make
+from bus.rt import safe_point
 from bus.scenario import Scenario
 from bus.session import publisher
 from bus.stats import percentiles
 from controller_node.runner import Answerer, Runner
 
 END_GRACE_S = 2.0  # wall time to wait for measurements still in flight at the end
+
 
 
 class ControllerNode:
@@ -54,14 +56,10 @@ class ControllerNode:
         self.end_deadline: float | None = None
         self.pub = publisher(session, self.keys.command(device))
         self.pub_event = publisher(session, self.keys.events, realtime=False)
-        # With nothing to wait for (lockstep, or no injected delay) a measurement is handled
-        # and answered on the subscriber's own thread: one thread hand-off less per round trip.
-        lk = scn.link
-        self.direct = clock == "lockstep" or (lk.delay == 0.0 and lk.jitter == 0.0)
         self._lock = threading.Lock()
         self._subs = [
             session.declare_subscriber(self.keys.measurement,
-                                       self._direct if self.direct else self._cb("m")),
+                                       self._answer),
             session.declare_subscriber(self.keys.events, self._cb("e")),
         ]
         self._live = session.liveliness().declare_subscriber(
@@ -75,12 +73,21 @@ class ControllerNode:
             self.inbox.put((tag, sample.payload.to_bytes(), time.time_ns()))
         return cb
 
-    def _direct(self, sample: Any) -> None:
+    def _answer(self, sample: Any) -> None:
+        """Answer on the subscriber's thread (one thread hand-off less per round trip);
+        a command the link delays (realtime) goes to the main loop, which holds it for the
+        transit time, due from the measurement's arrival, and publishes it."""
+        arrived = time.monotonic_ns()
         with self._lock:
             out = self.handle(sample.payload.to_bytes())
-            if out is not None:
-                self.pub.put(out[0])
-                self.stats.sent += 1
+        if out is not None:
+            body, delay = out
+            if delay <= 0.0:
+                with self._lock:
+                    self.pub.put(body)
+                    self.stats.sent += 1
+            else:
+                self.inbox.put(("h", body, arrived + int(delay * 1e9)))
 
     def _on_plant_alive(self, sample: Any) -> None:
         import zenoh
@@ -134,30 +141,29 @@ class ControllerNode:
             if pending:
                 timeout = max(0.0, (pending[0][0] - time.monotonic_ns()) / 1e9)
             try:
-                tag, payload, _ = self.inbox.get(timeout=timeout)
+                tag, payload, due = self.inbox.get(timeout=timeout)
             except queue.Empty:
-                tag, payload = "", b""
-            if tag == "m":
-                out = self.handle(payload)
-                if out is not None:
-                    body, delay = out
-                    if delay <= 0.0:
-                        self.pub.put(body)
-                        self.stats.sent += 1
-                    else:
-                        heapq.heappush(pending, (time.monotonic_ns() + int(delay * 1e9),
-                                                 order, body))
-                        order += 1
+                tag, payload, due = "", b"", 0
+            if tag == "h":  # an answer to hold until ``due``
+                heapq.heappush(pending, (due, order, payload))
+                order += 1
             elif tag == "e":
                 self._on_event(payload)
             with self._lock:
                 self._maybe_stop()
-            now = time.monotonic_ns()
-            while pending and pending[0][0] <= now:
-                self.pub.put(heapq.heappop(pending)[2])
-                self.stats.sent += 1
+            self._publish_due(pending)
         with self._lock:
             return self._summary()
+
+    def _publish_due(self, pending: list[tuple[int, int, bytes]]) -> None:
+        """Publish every held command whose hold has ended, oldest first."""
+        now = time.monotonic_ns()
+        while pending and pending[0][0] <= now:
+            body = heapq.heappop(pending)[2]
+            with self._lock:
+                self.pub.put(body)
+                self.stats.sent += 1
+        safe_point()
 
     def summary(self) -> dict[str, Any]:
         with self._lock:
