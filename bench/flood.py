@@ -28,7 +28,7 @@ BLOB = 3_000_000
 KINDS = ("random", "nested", "nan", "duplicate_keys", "wrong_types", "replay", "blob")
 
 
-def _nested(depth: int = 60_000) -> bytes:
+def nested(depth: int = 60_000) -> bytes:
     """About 100 KB of nested arrays: '[[[[...]]]]'."""
     return b"[" * depth + b"]" * depth
 
@@ -37,17 +37,17 @@ def payloads(n: int, replays: list[bytes], seed: int = 0, blob_share: float = 0.
              ) -> Iterator[tuple[str, bytes]]:
     """``n`` (kind, payload) pairs; ``replays``: old valid payloads to send again."""
     rng = random.Random(seed)
-    nested = _nested()
+    deep = nested()
     blob = bytes(rng.getrandbits(8) for _ in range(4096)) * (BLOB // 4096)
     for i in range(n):
         if rng.random() < blob_share:
             yield "blob", blob
             continue
-        kind = KINDS[i % (len(KINDS) - 1)]
+        kind = rng.choice(KINDS[:-1])
         if kind == "random":
             yield kind, bytes(rng.getrandbits(8) for _ in range(rng.randint(1, 512)))
         elif kind == "nested":
-            yield kind, nested
+            yield kind, deep
         elif kind == "nan":
             yield kind, b'{"v":1,"seq":1,"t":NaN,"wall_ns":1,"u_P":NaN,"u_Q":Infinity}'
         elif kind == "duplicate_keys":
@@ -59,7 +59,7 @@ def payloads(n: int, replays: list[bytes], seed: int = 0, blob_share: float = 0.
 
 
 def flood(session: Any, keys: list[str], n: int, seconds: float, replays: list[bytes],
-          seed: int = 0) -> dict[str, Any]:
+          seed: int = 0, blob_share: float = 0.05) -> dict[str, Any]:
     """Publish ``n`` payloads over ``seconds`` (evenly paced), round-robin over ``keys``,
     with BLOCK congestion control (every payload reaches the router). Returns what was
     sent, per key and per kind."""
@@ -70,7 +70,7 @@ def flood(session: Any, keys: list[str], n: int, seconds: float, replays: list[b
     sent: dict[str, dict[str, int]] = {k: {} for k in keys}
     nbytes = {k: 0 for k in keys}
     t0 = time.monotonic()
-    for i, (kind, b) in enumerate(payloads(n, replays, seed)):
+    for i, (kind, b) in enumerate(payloads(n, replays, seed, blob_share)):
         due = t0 + seconds * i / n
         delay = due - time.monotonic()
         if delay > 0:
@@ -83,7 +83,7 @@ def flood(session: Any, keys: list[str], n: int, seconds: float, replays: list[b
 
 
 def run_flooded(n: int, seconds: float, *, rt: bool, runs_dir: Path,
-                duration: float = 8.0) -> dict[str, Any]:
+                duration: float = 8.0, blob_share: float = 0.05) -> dict[str, Any]:
     """One realtime run with both controllers and the recorder, flooded after 1 s."""
     from bus.keys import Keys, new_run_id
     from bus.rt import RT_SETTINGS
@@ -110,9 +110,13 @@ def run_flooded(n: int, seconds: float, *, rt: bool, runs_dir: Path,
             while len(old) < 50 and time.monotonic() < deadline:
                 time.sleep(0.01)  # waiting for the run to start, bounded
             del sub
+            result["started_s"] = time.monotonic() - t_launch
             result.update(flood(s, [keys.command("smes"), keys.command("sssc"),
-                                    keys.measurement, keys.events], n, seconds, old))
+                                    keys.measurement, keys.events], n, seconds, old,
+                                blob_share=blob_share))
+            result["ended_s"] = time.monotonic() - t_launch
 
+    t_launch = time.monotonic()
     th = threading.Thread(target=attack, daemon=True)
     th.start()
     res = launch(scn, clock="realtime", runs_dir=runs_dir, run_id=run_id, port=port,

@@ -16,19 +16,22 @@ from pathlib import Path
 from typing import Any
 
 from bus.errors import ParameterError, SwingloopError
+from bus.messages import MAX_PAYLOAD
 
 DEFAULT_PORT = 7447
 _NO_SCOUTING = {"multicast": {"enabled": False}, "gossip": {"enabled": False}}
 
 
-ROUTER_MAX_PAYLOAD = 1 << 20  # bytes: larger puts from clients are dropped by the router
+# bytes: a larger put from a client is dropped by the router (the nodes refuse it anyway)
+ROUTER_MAX_PAYLOAD = MAX_PAYLOAD
 
 
 def router_limits(max_payload: int = ROUTER_MAX_PAYLOAD) -> dict[str, Any]:
     """The router's ingress limits: any put from a client larger than ``max_payload`` bytes
     under ``swingloop/**`` is dropped by Zenoh before it reaches a process (ours are under
-    2 KiB; the nodes refuse, unread, anything above bus.messages.MAX_PAYLOAD = 64 KiB that
-    gets this far)."""
+    2 KiB). Measured: a flood of 100 KB payloads otherwise reaches the recorder and the plant's
+    measurement put (BLOCK congestion control) waits on the recorder's link, 90 ms at
+    worst."""
     return {"low_pass_filter": [{"id": "swingloop-max-payload", "flows": ["ingress"],
                                  "messages": ["put"], "key_exprs": ["swingloop/**"],
                                  "size_limit": max_payload}]}

@@ -23,6 +23,7 @@ from swingloop.commands import (
     delay_sweep,
     demo,
     doctor,
+    fidelity,
     launch,
     laws,
     loadability,
@@ -50,7 +51,7 @@ def version() -> str:
 
 COMMANDS = (demo, simulate, cct, loadability, delay_sweep, reproduce, launch, check_controller,
             record, recover, replay, view, modes, params, scenarios, laws, schema, validate,
-            doctor)
+            doctor, fidelity)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -26,7 +26,7 @@ from bus.devices import device as device_row
 from bus.errors import SwingloopError
 from bus.keys import new_run_id
 from bus.scenario import Scenario, to_toml
-from bus.session import free_port
+from bus.session import ROUTER_MAX_PAYLOAD, free_port
 
 POLL_S = 0.05  # supervision period (process liveness, not synchronisation)
 
@@ -330,6 +330,22 @@ def _margin_lines(p: dict[str, Any]) -> list[str]:
             "(`swingloop fidelity` compares it with the lockstep run)"]
 
 
+def _ingress_lines(p: dict[str, Any]) -> list[str]:
+    """Per command key, when anything but valid commands came in: what arrived and where
+    the rest was refused (the router's size filter drops larger puts before they arrive)."""
+    out = []
+    for dev, g in (p.get("ingress") or {}).items():
+        bad = sum(v for k, v in (p.get("rejected") or {}).items() if k.startswith(f"{dev}:"))
+        if not (bad or g.get("too_large") or g.get("rate_limited")):
+            continue
+        out.append(f"  ingress {dev}/command: {g['payloads']} payloads, "
+                   f"{g['bytes'] / 1e6:.2f} MB; refused unread: {g['too_large']} too large, "
+                   f"{g['rate_limited']} over the rate limit; rejected after decoding: {bad} "
+                   f"(puts over {ROUTER_MAX_PAYLOAD} bytes never arrive: the router drops "
+                   "them)")
+    return out
+
+
 def _granted_lines(r: LaunchResult) -> list[str]:
     out = []
     for name, s in r.summaries.items():
@@ -373,6 +389,7 @@ def format_summary(r: LaunchResult) -> str:
         lines.append(f"  clamped: {p.get('clamped')}, rejected at the plant: "
                      f"{p.get('rejected_total', 0)} {p.get('rejected') or ''}, stale "
                      f"{p.get('stale') or 0}, watchdog {p.get('watchdog') or 0}")
+    lines += _ingress_lines(p)
     lines += _reject_lines("plant", p.get("reject_examples") or {})
     for name, s in r.summaries.items():
         if name == "plant" or not s:

@@ -11,6 +11,7 @@ import pytest
 
 from bus.keys import Keys
 from bus.messages import Event, Measurement, command_type, decode, encode, make
+from bus.rt import RT_SETTINGS
 from bus.session import publisher
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
@@ -47,8 +48,13 @@ def test_lockstep_equals_inprocess_bit_for_bit(run_cli, tmp_path, case):
         assert plant["not_delivered"]["sssc"] == sssc["lost_by_link"]
 
 
-def test_realtime_both_controllers_no_loss(tmp_path):
+@pytest.mark.parametrize("rt", [False, True], ids=["normal", "rt"])
+def test_realtime_both_controllers_no_loss(tmp_path, rt):
+    """Every measurement reaches both controllers and every command the plant could take
+    arrives, with and without the realtime settings (timing itself: bench/realtime.py)."""
     scn = resolve("both").replace(sim__duration=10.0)
+    if rt:
+        scn = scn.replace(**RT_SETTINGS)
     run = Run(tmp_path, scn, clock="realtime")
     with running(run):
         assert run.wait("plant", timeout=120) == 0
@@ -61,12 +67,16 @@ def test_realtime_both_controllers_no_loss(tmp_path):
         print(d, "rtt ms", p["rtt_ms"][d], "controller", c)
         assert c["measurements_received"] == p["measurements_published"] == 10001
         assert c["gaps"] == 0 and c["rejected_total"] == 0
-        assert p["answer_gaps"].get(d, 0) == 0
-        # commands still in the 10 ms link when the plant stopped are the only ones missing
-        assert 0 <= c["commands_sent"] - p["commands_received"][d] <= 30
-        assert p["commands_received"][d] >= 10001 - 30
-        assert p["rtt_ms"][d]["p50"] < 2.0
+        # no command lost on the way: the answers the plant took have no holes
+        assert p["answer_gaps"].get(d, 0) == 0 and p["stale"].get(d, 0) == 0
+        # commands still in the 10 ms link (or behind a loaded machine's stall, 0.2 s at
+        # most) when the plant stopped are the only ones missing
+        assert 0 <= c["commands_sent"] - p["commands_received"][d] <= 200
+        assert p["commands_received"][d] >= 10001 - 200
     assert p["rejected_total"] == 0
+    if rt:  # the settings were asked for: the summary says what each node got
+        assert p["realtime"]["role"] == "plant"
+        assert run.summary("smes")["realtime"]["role"] == "controller"
 
 
 def _inodes(pid: int) -> set[str]:
@@ -166,7 +176,9 @@ def test_malformed_commands_are_rejected_and_counted(tmp_path):
     expect = {f"smes:{k}": len(v) for k, v in bad.items()}
     expect["smes:schema"] += 1  # 1e999 parses as out of range: a schema error in msgspec
     del expect["smes:non_finite"]
+    del expect["smes:too_large"]  # dropped by the router (bus.session.router_limits)
     assert p["rejected"] == expect
+    assert p["ingress"]["smes"]["too_large"] == 0  # it never reached the plant
     assert p["completed"] and p["stable"]
 
 

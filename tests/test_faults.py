@@ -22,7 +22,7 @@ from bus.messages import (
     encode,
     make,
 )
-from bus.session import publisher
+from bus.session import ROUTER_MAX_PAYLOAD, publisher
 from recordings.mcapio import iter_records
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
@@ -150,7 +150,10 @@ def test_fuzzing_every_key_during_lockstep(tmp_path, fuzz_payloads, run_cli):
     """No node crashes, every payload is rejected and counted, the trajectory is the clean
     one, the recording holds the clean messages and the reject counters."""
     # long enough (about 8 s of wall time) that the whole burst lands while the run is on
-    scn = resolve("paper_smes").replace(sim__duration=15.0)
+    # no ingress rate limit here: this test counts every rejection (tests/test_flood.py
+    # covers the limit)
+    scn = resolve("paper_smes").replace(sim__duration=15.0, bus__max_command_rate=1e7,
+                                        bus__max_command_burst=10**7)
     run = Run(tmp_path, scn, clock="lockstep", record=True)
     keys = Keys("t")
     with running(run):
@@ -181,18 +184,22 @@ def test_fuzzing_every_key_during_lockstep(tmp_path, fuzz_payloads, run_cli):
     plant, smes = run.summary("plant"), run.summary("smes")
     rec = json.loads((tmp_path / "recorder.json").read_text())
     assert sent_at < 14.0, "the burst outlasted the run: lengthen it"
-    n_cmd = N_PER_KEY + 100
+    # the router drops the 1 MB payloads (bus.session.router_limits): no node sees them
+    dropped = sum(len(b) > ROUTER_MAX_PAYLOAD for b in fuzz_payloads["command"])
+    assert dropped == len(ONE_MB)
+    n_cmd = N_PER_KEY + 100 - dropped
     assert plant["completed"] and plant["rejected_total"] == 2 * n_cmd
     assert plant["rejected"]["smes:stale"] == 50 and plant["rejected"]["smes:future"] == 50
     assert sum(v for k, v in plant["rejected"].items() if k.startswith("sssc:")) == n_cmd
-    n_meas = N_PER_KEY + 50
+    n_meas = N_PER_KEY + 50 - dropped
     meas_rej = sum(v for k, v in smes["rejected"].items() if k.startswith("measurement:"))
     ev_rej = sum(v for k, v in smes["rejected"].items() if k.startswith("events:"))
     assert meas_rej == n_meas and smes["rejected"]["measurement:stale"] == 50
-    assert ev_rej == N_PER_KEY
-    # the recorder saw every payload: the bad ones are on #rejected channels
+    assert ev_rej == N_PER_KEY - dropped
+    # the recorder saw every payload the router let through: the bad ones on #rejected
     chans = rec["channels"]
-    want = (3 * N_PER_KEY + sum(_rejected(SsscCommand, b) for b in commands))
+    want = (3 * (N_PER_KEY - dropped)
+            + sum(_rejected(SsscCommand, b) for b in commands if len(b) <= ROUTER_MAX_PAYLOAD))
     assert sum(sum(c["rejected"].values()) for c in chans.values()) == want
     print("plant rejected:", plant["rejected"])
     print("controller rejected:", smes["rejected"])
@@ -203,8 +210,10 @@ def test_fuzzing_every_key_during_lockstep(tmp_path, fuzz_payloads, run_cli):
     # the recording's clean channels validate and count what was published
     counts = Counter(r.topic.split("/", 2)[2] for r in iter_records(tmp_path / "r.mcap"))
     assert counts["plant/state"] == plant["states_published"]
-    assert counts["plant/measurement"] == plant["measurements_published"] + 50  # + stale
-    assert counts["plant/measurement#rejected"] == N_PER_KEY
+    # + the stale ones sent by the test, + lockstep re-publications after a slow answer
+    assert counts["plant/measurement"] == (plant["measurements_published"] + 50
+                                           + plant["resent"])
+    assert counts["plant/measurement#rejected"] == N_PER_KEY - dropped
 
 
 def test_controller_restart_resumes_control(tmp_path):

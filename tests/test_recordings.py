@@ -58,9 +58,13 @@ def test_counts_per_channel_equal_what_was_published(lockstep_run):
     sssc = json.loads((lockstep_run / "sssc.json").read_text())
     rec = json.loads((lockstep_run / "recorder.json").read_text())
     counts = Counter(r.topic.split("/", 2)[2] for r in iter_records(lockstep_run / "run.mcap"))
-    assert counts["plant/measurement"] == plant["measurements_published"] == 1501
+    # a lockstep re-publication (a slow answer, on a loaded machine) is recorded too, and
+    # answered again
+    assert plant["measurements_published"] == 1501
+    assert counts["plant/measurement"] == 1501 + plant["resent"]
     assert counts["plant/state"] == plant["states_published"] == 1501
-    assert counts["sssc/command"] == sssc["commands_sent"] == 1501  # lost ones travel too
+    assert counts["sssc/command"] == sssc["commands_sent"]  # lost ones travel too
+    assert sssc["commands_sent"] == 1501 + sssc["duplicates"]
     assert counts["events"] == plant["events_published"]
     assert rec["gaps"] == 0 and rec["rejected"] == 0
     meta = read_metadata(lockstep_run / "run.mcap")

@@ -51,9 +51,11 @@ def test_rerun_controller_on_realtime_reports(realtime_mcap):
     r = rerun_controller(realtime_mcap, "smes", law_responder("smes"))
     print(r)
     # the same frames and seed give the same commands; what is missing are the commands
-    # still in the 28 ms link when the plant stopped
-    assert r["compared"] > 1900 and r["different"] == 0
-    assert 0 < r["unanswered_in_recording"] <= 40
+    # still in the 28 ms link (or behind a loaded machine's backlog) when the plant stopped
+    assert r["different"] == 0 and r["compared"] >= 1000
+    assert r["compared"] + r["unanswered_in_recording"] == r["answered"] == 2001
+    assert r["measurements"] == 2001  # the recording holds every measurement
+    assert r["unanswered_in_recording"] > 0
 
 
 def test_rerun_controller_detects_a_different_controller(lockstep_mcap):

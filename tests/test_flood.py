@@ -1,0 +1,42 @@
+"""A hostile client floods every subscribed key during a realtime run: nothing is lost,
+every bad payload is refused and counted where it was refused (bench/flood.py measures what
+the flood costs the loop's timing)."""
+
+from __future__ import annotations
+
+from bench.flood import BLOB, nested, run_flooded
+from bus.keys import Keys
+from bus.session import ROUTER_MAX_PAYLOAD
+
+
+def test_flood_on_every_key_loses_nothing(tmp_path):
+    r = run_flooded(1200, 1.5, rt=False, runs_dir=tmp_path, duration=6.0, blob_share=0.03)
+    res = r["launch"]
+    assert res.ok, res.summaries
+    p, rec = res.summaries["plant"], res.summaries["recorder"]
+    run = Keys(res.run_id)
+    sent = r["sent"]
+    assert sum(map(sum, (v.values() for v in sent.values()))) == 1200
+    assert r["ended_s"] < 5.0, "the flood outlasted the run: lengthen it"
+    # the 3 MB blobs and the 100 KB nested arrays are over the router's limit
+    big = {"blob", "nested"}
+    assert BLOB > ROUTER_MAX_PAYLOAD and len(nested()) > ROUTER_MAX_PAYLOAD
+    assert all(v.get("blob") and v.get("nested") for v in sent.values())
+    small = {k: sum(n for kind, n in v.items() if kind not in big) for k, v in sent.items()}
+    # every measurement reached both controllers; no command lost on the way
+    for d in ("smes", "sssc"):
+        c = res.summaries[d]
+        assert c["measurements_received"] == p["measurements_published"] == 6001
+        assert c["gaps"] == 0
+        assert p["answer_gaps"].get(d, 0) == 0
+        # each flood payload on a command key: rejected after decoding or rate-limited;
+        # the big ones never reached the plant (the router dropped them)
+        ing = p["ingress"][d]
+        assert ing["too_large"] == 0
+        rejected = sum(v for k, v in p["rejected"].items() if k.startswith(f"{d}:"))
+        assert rejected + ing["rate_limited"] == small[run.command(d)]
+        # the flood's measurements and events: each controller refused every one it got
+        got_meas = sum(v for k, v in c["rejected"].items() if k.startswith("measurement:"))
+        got_ev = sum(v for k, v in c["rejected"].items() if k.startswith("events:"))
+        assert got_meas == small[run.measurement] and got_ev == small[run.events]
+    assert rec["gaps"] == 0  # the recording has every clean message of the run

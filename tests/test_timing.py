@@ -1,0 +1,161 @@
+"""Timing bookkeeping, realtime settings and ingress limits: counts and attribution from
+synthetic instants (no wall-clock assertion; timing figures are in bench/)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bus.errors import ParameterError
+from bus.messages import MAX_PAYLOAD
+from bus.rt import configure, parse_cpus
+from bus.scenario import BusParams, Scenario
+from plant_node.ingress import DROPPED, Ingress
+from plant_node.timing import BATCH, EDGES_MS, StepTiming, histogram
+
+ROOT = Path(__file__).resolve().parent.parent
+MS = 1_000_000  # ns
+
+
+def _step(tm: StepTiming, k: int, *, entered: int, woke: int, bus: int = 100_000) -> None:
+    """Step k of a 1 ms grid: entered the clock at ``entered``, woke at ``woke``, then an
+    exchange of ``bus`` ns."""
+    tm.woke(k * MS, woke, entered)
+    tm.exchanged(woke + 10_000, woke + 10_000 + bus)
+
+
+def test_overruns_are_attributed_to_their_cause():
+    tm = StepTiming(threshold_ns=1 * MS)
+    _step(tm, 0, entered=0, woke=0)
+    _step(tm, 1, entered=300_000, woke=1 * MS + 20_000)  # on time
+    # step 1 ended at 1.4 ms, in time; the OS woke step 2 1.5 ms late
+    _step(tm, 2, entered=1_400_000, woke=3_500_000)
+    # step 2 computed until 4.8 ms, past step 3's deadline (3 ms): a long step
+    _step(tm, 3, entered=4_800_000, woke=4_800_000)
+    assert tm.overruns == 2 and tm.causes == {"late_wakeup": 1, "long_step": 1}
+    assert tm.late_ns == [0, 20_000, 1_500_000, 1_800_000]
+    # an exchange that ends past the next deadline: the bus
+    tm2 = StepTiming(threshold_ns=1 * MS)
+    _step(tm2, 0, entered=0, woke=0, bus=2_500_000)  # ends at 2.51 ms
+    _step(tm2, 1, entered=2_600_000, woke=2_600_000)
+    assert tm2.causes == {"bus": 1} and tm2.overruns == 1
+    assert tm2.bus_ns[0] == 2_500_000 and tm2.work_ns[0] == 10_000 + 90_000
+
+
+def test_every_step_is_timed_once_and_batched_in_order():
+    tm = StepTiming(threshold_ns=MS)
+    n = 3 * BATCH + 7
+    got = []
+    for k in range(n):
+        _step(tm, k, entered=k * MS, woke=k * MS + 5_000)
+        b = tm.batch()
+        if b is not None:
+            got.append(b)
+    tm.finish(n * MS)
+    rest = tm.rest()
+    assert rest is not None
+    got.append(rest)
+    assert [b[0] for b in got] == [0, BATCH, 2 * BATCH, 3 * BATCH]
+    assert sum(len(b[1]) for b in got) == n == len(tm.work_ns) == len(tm.bus_ns)
+    assert all(len(b[1]) == len(b[2]) == len(b[3]) for b in got)
+    assert tm.rest() is None  # nothing is published twice
+
+
+def test_histogram_has_every_bucket_and_counts_each_value():
+    xs = [0, 50_000, 50_001, 3 * MS, 60 * MS, 10**12]
+    h = histogram(xs)
+    assert len(h) == len(EDGES_MS) + 1 and sum(h.values()) == len(xs)
+    assert h["<=0.05 ms"] == 2 and h["<=0.1 ms"] == 1 and h["<=5 ms"] == 1
+    assert h[">50 ms"] == 2
+
+
+def test_trust_names_what_failed():
+    bus = BusParams()
+    tm = StepTiming(threshold_ns=MS)
+    for k in range(1000):
+        late = 20 * MS if k == 500 else 0
+        _step(tm, k, entered=k * MS, woke=k * MS + late)
+    ok, why = tm.trust(bus, "realtime")
+    assert not ok and "20.0 ms late" in why and "trust_max_late" in why
+    assert tm.trust(bus, "lockstep")[0]
+
+
+def test_cpu_lists_parse_and_bad_ones_name_the_key():
+    assert parse_cpus("") == set() and parse_cpus("0-2,5") == {0, 1, 2, 5}
+    with pytest.raises(ParameterError, match="bus.cpus_plant"):
+        Scenario().replace(bus__cpus_plant="1-x")
+
+
+def _in_child(code: str) -> dict:
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=60, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+def test_refused_settings_are_reported_and_the_node_runs_on():
+    """A CPU that does not exist is refused with the reason; the rest still applies."""
+    g = _in_child("import json; from bus.rt import configure; from bus.scenario import "
+                  "BusParams; import dataclasses; b = dataclasses.replace(BusParams(), "
+                  "cpus_plant='999'); print(json.dumps(configure('plant', b).as_dict()))")
+    assert g["cpus"] == "any" and any("999" in r for r in g["refused"])
+
+
+@pytest.mark.skipif(os.geteuid() != 0 or not Path("/usr/bin/setpriv").exists(),
+                    reason="needs root and setpriv to drop the capability")
+def test_realtime_scheduling_refused_without_the_capability():
+    code = ("import json, dataclasses; from bus.rt import configure; from bus.scenario "
+            "import BusParams; b = dataclasses.replace(BusParams(), sched='fifo', "
+            "mlock=True); print(json.dumps(configure('plant', b).as_dict()))")
+    r = subprocess.run(["/usr/bin/setpriv", "--inh-caps=-all", "--bounding-set=-all",
+                        "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable,
+                        "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 0, r.stderr
+    g = json.loads(r.stdout)
+    assert g["sched"] == "other"
+    assert any("SCHED_FIFO" in x for x in g["refused"])
+
+
+def test_granted_settings_are_what_the_kernel_reports():
+    """Where realtime scheduling is permitted, every thread of the process has it."""
+    code = ("import json, os, dataclasses, threading; from bus.rt import configure; "
+            "from bus.scenario import BusParams; t = threading.Thread(target=lambda: "
+            "__import__('time').sleep(2)); t.start(); b = dataclasses.replace(BusParams(), "
+            "sched='fifo'); g = configure('controller', b).as_dict(); g['policies'] = "
+            "sorted({os.sched_getscheduler(int(x)) for x in os.listdir('/proc/self/task')}); "
+            "print(json.dumps(g))")
+    g = _in_child(code)
+    if g["refused"]:
+        pytest.skip(f"realtime scheduling not permitted here: {g['refused']}")
+    assert g["sched"] == "fifo 70" and g["policies"] == [os.SCHED_FIFO]
+
+
+def test_doctor_reports_every_role(run_cli):
+    r = run_cli("doctor", "--rt", "--no-probe", "--json")
+    assert r.returncode in (0, 1), r.stderr
+    d = json.loads(r.stdout)
+    assert set(d["roles"]) == {"plant", "controller", "recorder", "viewer"}
+    assert d["all_granted"] == (r.returncode == 0)
+    assert d["system"]["cpus"] == os.cpu_count()
+
+
+def test_ingress_refuses_oversized_unread_and_rate_limits():
+    ing = Ingress(rate=100.0, burst=5)
+    assert isinstance(ing.admit(MAX_PAYLOAD + 1, 0.0), Exception)
+    got = [ing.admit(10, 0.0) for _ in range(10)]  # a burst at one instant
+    assert got.count(None) == 5 and got.count(DROPPED) == 5
+    assert ing.admit(10, 0.05) is None  # 50 ms later: 5 more tokens
+    d = ing.as_dict()
+    assert d == {"payloads": 12, "bytes": MAX_PAYLOAD + 1 + 110, "too_large": 1,
+                 "rate_limited": 5}
+
+
+def test_configure_without_settings_changes_nothing():
+    g = configure("recorder", BusParams())
+    assert g.sched == "other" and not g.refused and g.gc == "auto" and not g.mlock
