@@ -39,7 +39,7 @@ POLICIES = {"fifo": "SCHED_FIFO", "rr": "SCHED_RR"}
 MCL_CURRENT, MCL_FUTURE = 1, 2
 PR_SET_TIMERSLACK = 29
 # what `--rt` turns on (the user's --set still wins: it is applied after)
-RT_SETTINGS = {"bus__sched": "fifo", "bus__mlock": True, "bus__gc": "frozen"}
+RT_SETTINGS = {"bus__sched": "fifo", "bus__mlock": True, "bus__gc": "frozen", "bus__spin": 0.0}
 GC_SAFE_POINT_COUNT = 2000  # young objects allocated before a safe point collects
 
 

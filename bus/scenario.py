@@ -332,6 +332,10 @@ class BusParams(Group):
                                          "and counted (a flood)")
     max_command_burst: int = param(200, unit="-", lo=1, hi=10**7, status="setting",
                                    info="commands one key may send at once above that rate")
+    spin: float = param(0.0002, unit="s", lo=0, hi=0.01, status="setting",
+                        info="realtime plant: the last part of each wait spent spinning "
+                             "instead of sleeping (0: sleep all the way; --rt sets 0, a "
+                             "spinning realtime thread uses up the kernel's realtime budget)")
     # realtime settings (bus/rt.py); `launch --rt` sets sched = "fifo", mlock, gc = "frozen"
     sched: str = param("other", unit="-", status="setting", choices=("other", "fifo", "rr"),
                        info="scheduling class of every node: other (time-sharing), fifo or rr "

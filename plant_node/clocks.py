@@ -131,6 +131,7 @@ class RealtimeClock:
         self.dt_ns = h / node.speed * 1e9
         self.thr_ns = bus.overrun_threshold * 1e9
         self.watchdog_ns = bus.watchdog / node.speed * 1e9
+        self.spin_ns = int(bus.spin * 1e9)
         self.last: dict[str, int] = {}  # newest measurement answered, per device
         self.tripped: set[str] = set()
         self.t0 = time.monotonic_ns()
@@ -142,7 +143,7 @@ class RealtimeClock:
         node, bus, timing = self.node, self.node.scn.bus, self.node.timing
         entered = time.monotonic_ns()
         deadline = self.t0 + int(k * self.dt_ns)
-        sleep_until(deadline)
+        sleep_until(deadline, self.spin_ns)
         self.now = time.monotonic_ns()
         late = timing.woke(deadline, self.now, entered)
         if late > self.thr_ns:

@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bus.clock import sleep_until
+from bus.clock import SPIN_NS, sleep_until
 from bus.rt import ROLES, configure
 from bus.scenario import BusParams
 from bus.stats import percentiles
@@ -80,14 +80,15 @@ def _in_child(fn: Any) -> dict[str, Any]:
     return result
 
 
-def pacing_probe(steps: int = PROBE_STEPS, period_ns: int = 1_000_000) -> dict[str, Any]:
+def pacing_probe(steps: int = PROBE_STEPS, period_ns: int = 1_000_000,
+                 spin_ns: int = SPIN_NS) -> dict[str, Any]:
     """Sleep to ``steps`` absolute deadlines ``period_ns`` apart; lateness percentiles (ms)
     and the count later than 1 ms (an overrun at the default threshold)."""
     late = []
     t0 = time.monotonic_ns() + period_ns
     for k in range(steps):
         d = t0 + k * period_ns
-        sleep_until(d)
+        sleep_until(d, spin_ns)
         late.append(time.monotonic_ns() - d)
     return {**percentiles(late, 1e-6), "over_1ms": sum(x > 1_000_000 for x in late)}
 
@@ -100,7 +101,7 @@ def diagnose(bus: BusParams, *, probe: bool = True) -> dict[str, Any]:
     if probe:
         out["pacing_default_ms"] = _in_child(pacing_probe)
         out["pacing_plant_settings_ms"] = _in_child(
-            lambda: (configure("plant", bus), pacing_probe())[1])
+            lambda: (configure("plant", bus), pacing_probe(spin_ns=int(bus.spin * 1e9)))[1])
     out["all_granted"] = all(not g.get("refused") and "error" not in g for g in roles.values())
     return out
 

@@ -296,9 +296,6 @@ def _reject_lines(node: str, examples: dict[str, list[str]], per_reason: int = 2
     return out
 
 
-MARGIN_WARN_DEG = 30.0  # a stable run this close to loss of synchronism gets a warning
-
-
 def _hist_text(h: dict[str, int] | None) -> str:
     return ", ".join(f"{k} {v}" for k, v in (h or {}).items() if v) or "-"
 
@@ -321,15 +318,6 @@ def _timing_lines(p: dict[str, Any], clock: str) -> list[str]:
     return out
 
 
-def _margin_lines(p: dict[str, Any]) -> list[str]:
-    exc = p.get("max_excursion_deg")
-    if p.get("status") != "stable" or exc is None or 180.0 - exc > MARGIN_WARN_DEG:
-        return []
-    return [f"  margin: the swing came within {180.0 - exc:.1f} deg of loss of synchronism "
-            "(180 deg beyond the pre-fault angle): timing noise can decide such a verdict "
-            "(`swingloop fidelity` compares it with the lockstep run)"]
-
-
 def _ingress_lines(p: dict[str, Any]) -> list[str]:
     """Per command key, when anything but valid commands came in: what arrived and where
     the rest was refused (the router's size filter drops larger puts before they arrive)."""
@@ -350,7 +338,9 @@ def _granted_lines(r: LaunchResult) -> list[str]:
     out = []
     for name, s in r.summaries.items():
         g = (s or {}).get("realtime")
-        if g:
+        asked = g and (g.get("sched") != "other" or g.get("mlock") or g.get("gc") != "auto"
+                       or g.get("cpus") != "any" or g.get("refused"))
+        if asked:
             out.append(f"  realtime {name}: {_granted_text(g)}")
     return out
 
@@ -385,7 +375,6 @@ def format_summary(r: LaunchResult) -> str:
                      f"({100 * p.get('overrun_rate', 0):.3f} %), worst "
                      f"{p.get('max_late_ms', 0):.2f} ms late")
         lines += _timing_lines(p, r.clock)
-        lines += _margin_lines(p)
         lines.append(f"  clamped: {p.get('clamped')}, rejected at the plant: "
                      f"{p.get('rejected_total', 0)} {p.get('rejected') or ''}, stale "
                      f"{p.get('stale') or 0}, watchdog {p.get('watchdog') or 0}")

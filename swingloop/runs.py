@@ -84,9 +84,28 @@ def simulate_to_csv(scn: Scenario, *, clear: float | None = None, duration: floa
     return SimulateResult(scn, clear, res, arr, csv, plot)
 
 
-def demo(out: Path, *, rt: bool = False) -> int:
-    """The paper's SMES case (28 ms loop delay, t_cl = 0.373 s) through the bus in realtime
-    (``rt``: with the realtime settings, bus/rt.py)."""
+MARGIN_NOTE_S = 0.01  # a clearing time closer than this to the CCT gets the warning
+
+
+def margin_line(scn: Scenario) -> str:
+    """The case's margin to instability in clearing time, from the in-process engine (the
+    lockstep result, bit for bit): CCT minus the scenario's clearing time."""
+    from swingloop.studies import find_cct
+
+    r = find_cct(scn, guess=scn.fault.clear, step=0.002, tol=2e-4)
+    m = r.cct_s - scn.fault.clear
+    text = (f"  margin: in-process (= lockstep) CCT {r.cct_s:.4f} s, so the fault is cleared "
+            f"{m * 1e3:.1f} ms before instability")
+    if m < MARGIN_NOTE_S:
+        text += ("; that close, a few ms of extra loop delay at the wrong moment can decide "
+                 "the realtime verdict")
+    return text
+
+
+def demo(out: Path, *, rt: bool = True) -> int:
+    """The paper's SMES case (28 ms loop delay, t_cl = 0.373 s) through the bus in realtime,
+    with the realtime settings (bus/rt.py) unless ``rt`` is False; what the kernel refuses
+    is reported and the demo runs on without it."""
     from swingloop.launch import format_summary, launch
     from swingloop.plots import swing_curves
     from swingloop.scenario import resolve
@@ -96,11 +115,18 @@ def demo(out: Path, *, rt: bool = False) -> int:
         scn = scn.replace(**RT_SETTINGS)
     print(f"swingloop demo: {scn.description}")
     print("  plant and SMES controller as separate processes over Zenoh on 127.0.0.1, "
-          f"realtime{' (--rt)' if rt else ''}, {scn.sim.duration} s")
+          f"realtime{' with realtime scheduling' if rt else ''}, {scn.sim.duration} s")
     out.mkdir(parents=True, exist_ok=True)
     csv = out / "paper_smes_realtime.csv"
     res = launch(scn, clock="realtime", csv=str(csv), runs_dir=out / "runs")
     print(format_summary(res))
+    print(margin_line(scn))
+    timing = (res.summaries.get("plant") or {}).get("timing") or {}
+    if timing and not timing.get("trustworthy", True):
+        print("  hint: this machine's timing may have decided this run: "
+              + ("run it without --no-rt (realtime scheduling)" if not rt else
+                 "`swingloop doctor` says what the realtime settings were granted")
+              + "; `swingloop fidelity paper_smes` compares it with the lockstep run")
     if not res.ok:
         return res.exit_code
     rows = np.loadtxt(csv, delimiter=",", skiprows=1)

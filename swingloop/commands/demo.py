@@ -5,18 +5,19 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from swingloop.commands.common import add_rt
-
 NAME = "demo"
 HELP = "the README's main job: run the paper's case, print the results, write the figures"
 
 
 def add_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
-    add_rt(sp)
+    sp.add_argument("--no-rt", action="store_true",
+                    help="run without the realtime settings (by default the demo asks for "
+                         "them, as `launch --rt`; what the kernel refuses is reported and the "
+                         "demo runs on)")
 
 
 def run(args: argparse.Namespace) -> int:
     from swingloop.runs import demo
 
-    return demo(Path(args.out), rt=args.rt)
+    return demo(Path(args.out), rt=not args.no_rt)
