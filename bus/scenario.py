@@ -336,7 +336,8 @@ class BusParams(Group):
                         info="realtime plant: the last part of each wait spent spinning "
                              "instead of sleeping (0: sleep all the way; --rt sets 0, a "
                              "spinning realtime thread uses up the kernel's realtime budget)")
-    # realtime settings (bus/rt.py); `launch --rt` sets sched = "fifo", mlock, gc = "frozen"
+    # realtime settings (bus/rt.py); `launch --rt` sets sched = "fifo", mlock, gc = "frozen",
+    # spin = 0
     sched: str = param("other", unit="-", status="setting", choices=("other", "fifo", "rr"),
                        info="scheduling class of every node: other (time-sharing), fifo or rr "
                             "(realtime, needs CAP_SYS_NICE or RLIMIT_RTPRIO)")
