@@ -58,6 +58,9 @@ def main(argv: list[str] | None = None) -> int:
     cmd = a.command[1:] if a.command[:1] == ["--"] else a.command
     if not cmd:
         ap.error("give the command to run after --")
+    # the command gets SIGINT's default even when this script runs as a background job of a
+    # non-interactive shell (where SIGINT starts ignored, and children inherit that)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     loops = start_load(a.procs, a.max_seconds)
     print(f"load: {a.procs} busy loop(s), pids {', '.join(str(p.pid) for p in loops)}, "
           f"at most {a.max_seconds:g} s", file=sys.stderr, flush=True)

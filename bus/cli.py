@@ -19,10 +19,14 @@ class Terminated(KeyboardInterrupt):
 
 
 def install_signal_handlers() -> None:
+    """SIGTERM raises :class:`Terminated`; SIGINT raises KeyboardInterrupt even when this
+    process started with SIGINT ignored (a background job of a non-interactive shell: its
+    children inherit that, and the launcher stops its nodes with SIGINT first)."""
     def on_term(signum: int, frame: Any) -> None:
         raise Terminated()
 
     signal.signal(signal.SIGTERM, on_term)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def summary_fallback(path: str | Path) -> Path:

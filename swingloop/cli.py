@@ -15,7 +15,7 @@ import sys
 from collections.abc import Sequence
 from importlib import metadata
 
-from bus.cli import EXIT_FAIL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
+from bus.cli import EXIT_FAIL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, install_signal_handlers
 from bus.errors import ParameterError, SwingloopError
 from swingloop.commands import (
     cct,
@@ -73,6 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    install_signal_handlers()  # Ctrl-C and SIGTERM: the clean path, exit 130
     for name in ("clear", "duration", "window", "tol", "delay", "jitter"):
         v = getattr(args, name, None)
         if v is not None and (not math.isfinite(v) or v < 0):

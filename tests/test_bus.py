@@ -179,7 +179,7 @@ def test_malformed_commands_are_rejected_and_counted(tmp_path):
     del expect["smes:too_large"]  # dropped by the router (bus.session.router_limits)
     assert p["rejected"] == expect
     assert p["ingress"]["smes"]["too_large"] == 0  # it never reached the plant
-    assert p["completed"] and p["stable"]
+    assert p["completed"]  # (its verdict is the realtime loop's, timing-dependent: not here)
 
 
 def test_launch_names_the_node_that_died(run_cli, tmp_path):

@@ -300,7 +300,8 @@ def _pid_of(run_dir: Path) -> int | None:
 
 
 def test_ctrl_c_on_launch_leaves_a_valid_recording(tmp_path):
-    """SIGINT to `swingloop launch` mid-run: every node stops, exit 130, the MCAP is whole."""
+    """SIGINT to `swingloop launch` mid-run: every node stops, exit 130, the MCAP is whole;
+    even when launch started with SIGINT ignored (a background job of a script)."""
     import subprocess
     import sys
 
@@ -312,7 +313,8 @@ def test_ctrl_c_on_launch_leaves_a_valid_recording(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "swingloop.cli", "launch", "paper_smes",
                              "--duration", "30", "--port", str(port), "--runs-dir",
                              str(tmp_path / "runs")], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     try:
         with bus_client(port) as s:
             q = subscribe(s, "swingloop/*/plant/measurement")
