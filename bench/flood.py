@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=4.0)
     ap.add_argument("--rt", action="store_true")
     ap.add_argument("--repeat", type=int, default=1)
-    ap.add_argument("--runs-dir", default="/tmp/swingloop-flood")
+    ap.add_argument("--runs-dir", default="runs/bench-flood")
     ap.add_argument("--write", action="store_true", help="update BENCHMARKS.md")
     a = ap.parse_args(argv)
     rows = []

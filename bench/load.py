@@ -69,8 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         child = subprocess.Popen(cmd)
         try:
             code = child.wait()
-        except KeyboardInterrupt:
-            child.send_signal(signal.SIGINT)
+        except KeyboardInterrupt:  # the terminal's Ctrl-C reached the command too
             code = child.wait()
     finally:
         stop_load(loops)

@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--duration", type=float, default=5.0)
-    ap.add_argument("--runs-dir", default="/tmp/swingloop-bench-rt")
+    ap.add_argument("--runs-dir", default="runs/bench-realtime")
     ap.add_argument("--write", action="store_true", help="update BENCHMARKS.md")
     a = ap.parse_args(argv)
     runs_dir = Path(a.runs_dir)

@@ -197,6 +197,13 @@ class Timing(Message, frozen=True, kw_only=True):
     bus_us: list[Micros]
     overruns: NonNeg  # overruns so far in the run
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not len(self.late_us) == len(self.work_us) == len(self.bus_us):
+            raise ValueError(f"late_us, work_us and bus_us have {len(self.late_us)}, "
+                             f"{len(self.work_us)} and {len(self.bus_us)} entries: one per "
+                             "step each")
+
 
 # Event kinds the nodes publish: started, fault_on, fault_off, overrun, watchdog, resumed,
 # rejected, clamped, silent, summary (detail: the plant's summary JSON), end.

@@ -10,16 +10,19 @@ does not exist) is said once, with the reason, and the node runs on without it. 
 :class:`Granted`, goes into the node's summary and into ``swingloop doctor``.
 
 Roles and their default priorities (SCHED_FIFO 1..99, higher preempts lower): the plant 80
-(it owns the deadlines), the controllers 70, the recorder and the viewer 40 (they must keep
-up, but a late write costs nothing in the loop). Under SCHED_FIFO a busy loop of a normal
-process can no longer delay a node; the kernel still keeps 5 % of each second for normal
-processes (``/proc/sys/kernel/sched_rt_runtime_us``), so a runaway node cannot lock up the
-machine.
+(it owns the deadlines), the controllers 70; the recorder and the viewer 0, which keeps them
+in the normal class (a late write costs nothing in the loop, and at FIFO 40 the recorder was
+measured pushing the loop into the kernel's realtime throttling). Under SCHED_FIFO a busy
+loop of a normal process can no longer delay a node; the kernel still keeps 5 % of each
+second for normal processes (``/proc/sys/kernel/sched_rt_runtime_us``), so a runaway node
+cannot lock up the machine.
 
 ``gc = "frozen"``: after set-up, :func:`gc.freeze` moves every object alive to a permanent
-generation and automatic collection is disabled; :func:`safe_point` collects the youngest
-generation only when the caller says it has slack (a realtime step finished early), so a
-collection never lands in the middle of a step.
+generation and automatic collection is disabled; :func:`safe_point` collects (the youngest
+generation, every 10th time also the next, every 100th time all) only where the caller says
+a pause costs nothing (a realtime step finished with slack, a lockstep step, a controller
+after it published, the recorder between flushes), so a collection never lands in the
+middle of a step.
 """
 
 from __future__ import annotations
@@ -148,11 +151,17 @@ def _set_sched(g: Granted, policy: str, priority: int) -> None:
         g.refused.append(f"{POLICIES[policy]} priority {priority} ({e.strerror})")
 
 
+_collections = [0]  # safe-point collections so far (every 10th also collects generation 1,
+# every 100th is a full collection: with the set-up frozen these stay short)
+
+
 def safe_point() -> None:
-    """Collect the youngest generation now, if automatic collection is off and enough has
-    piled up; call it only where a pause costs nothing (slack before the next deadline)."""
+    """Collect now, if automatic collection is off and enough has piled up; call it only
+    where a pause costs nothing (slack before the next deadline, after an answer)."""
     if not gc.isenabled() and gc.get_count()[0] > GC_SAFE_POINT_COUNT:
-        gc.collect(0)
+        _collections[0] += 1
+        n = _collections[0]
+        gc.collect(2 if n % 100 == 0 else 1 if n % 10 == 0 else 0)
 
 
 def report(log: Any, node: str, g: Granted) -> None:

@@ -63,6 +63,7 @@ def _run(args: argparse.Namespace) -> int:
                               log=lambda m: print(m, file=sys.stderr, flush=True))
         granted = configure("controller", scn.bus)
         report(say, args.device, granted)
+        node.ready()
         try:
             summary = {**node.run(), "realtime": granted.as_dict()}
         except KeyboardInterrupt:

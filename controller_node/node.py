@@ -65,8 +65,12 @@ class ControllerNode:
         self._live = session.liveliness().declare_subscriber(
             self.keys.alive("plant"), self._on_plant_alive, history=True)
         self.plant_seen = False
-        # the token goes last: once the plant sees it, this node's subscribers exist
-        self._token = session.liveliness().declare_token(self.keys.alive(device))
+        self._token: Any = None
+
+    def ready(self) -> None:
+        """Declare the liveliness token: once the plant sees it, this node's subscribers
+        exist (and its realtime settings, applied before, are in force)."""
+        self._token = self.s.liveliness().declare_token(self.keys.alive(self.device))
 
     def _cb(self, tag: str) -> Callable[[Any], None]:
         def cb(sample: Any) -> None:
@@ -88,6 +92,7 @@ class ControllerNode:
                     self.stats.sent += 1
             else:
                 self.inbox.put(("h", body, arrived + int(delay * 1e9)))
+        safe_point()  # on the answering thread, after the answer is out
 
     def _on_plant_alive(self, sample: Any) -> None:
         import zenoh
@@ -163,7 +168,6 @@ class ControllerNode:
             with self._lock:
                 self.pub.put(body)
                 self.stats.sent += 1
-        safe_point()
 
     def summary(self) -> dict[str, Any]:
         with self._lock:

@@ -50,16 +50,16 @@ class LockstepClock:
     def exchange(self, tick: Tick) -> list[Delivery]:
         node = self.node
         x0 = time.monotonic_ns()
-        node.publish(tick)
-        if tick.frame is None or not node.active:
-            # nothing to wait for: still take in what arrived (each one counted)
-            for dev, cmd in node.inputs():
-                self._extra(dev, cmd, node.meas_seq - 1)
-            out = []
-        else:
-            out = self._await(tick.frame.seq, tick.frame.t)
-        node.timing.exchanged(x0, time.monotonic_ns())
-        return out
+        try:
+            node.publish(tick)
+            if tick.frame is None or not node.active:
+                # nothing to wait for: still take in what arrived (each one counted)
+                for dev, cmd in node.inputs():
+                    self._extra(dev, cmd, node.meas_seq - 1)
+                return []
+            return self._await(tick.frame.seq, tick.frame.t)
+        finally:  # an aborting step is timed too
+            node.timing.exchanged(x0, time.monotonic_ns())
 
     def _extra(self, dev: str, cmd: Command, seq: int) -> None:
         """A command that is not an awaited answer: a repeat, or stale."""
@@ -116,6 +116,7 @@ class LockstepClock:
 
     def after(self, tick: Tick, clamped: tuple[str, ...]) -> None:
         self.node.after(tick, clamped)
+        safe_point()  # lockstep: no deadline, any point between steps is safe
 
 
 class RealtimeClock:
@@ -158,9 +159,10 @@ class RealtimeClock:
 
     def exchange(self, tick: Tick) -> list[Delivery]:
         x0 = time.monotonic_ns()
-        out = self._exchange(tick)
-        self.node.timing.exchanged(x0, time.monotonic_ns())
-        return out
+        try:
+            return self._exchange(tick)
+        finally:  # an aborting step is timed too
+            self.node.timing.exchanged(x0, time.monotonic_ns())
 
     def _exchange(self, tick: Tick) -> list[Delivery]:
         node = self.node

@@ -1,11 +1,14 @@
 """What a command key lets in: a size limit and a rate limit, applied before decoding.
 
 The plant's Zenoh callback asks :meth:`Ingress.admit` with the payload's length before it
-copies the payload into Python: a payload over :data:`bus.messages.MAX_PAYLOAD` is refused
-unread (``too_large``), and a token bucket (``bus.max_command_rate`` per second, bursts of
-``bus.max_command_burst``) refuses what a key sends beyond its rate (``rate_limited``,
-counted, not decoded, not reported one by one). A legitimate controller sends one command
-per measurement (1 kHz in realtime, a few kHz in lockstep), far inside the defaults.
+copies the payload into Python: a token bucket (``bus.max_command_rate`` per second, bursts
+of ``bus.max_command_burst``) refuses what a key sends beyond its rate (``rate_limited``,
+counted, not decoded, not reported one by one), then a payload over
+:data:`bus.messages.MAX_PAYLOAD` is refused unread (``too_large``). A legitimate controller
+sends one command per measurement (1 kHz in realtime, a few kHz in lockstep), far inside the
+defaults. The bucket is per key, not per sender: a client flooding a command key beyond the
+rate also has the real controller's commands dropped (counted); keeping other clients off
+the command keys is the access-control config's job.
 
 In front of this, the plant's router drops oversized payloads before they reach any process
 (Zenoh's ``low_pass_filter``, :func:`bus.session.router_config_dict`); those the plant never
@@ -37,9 +40,6 @@ class Ingress:
         is not reported payload by payload); the caller drops it."""
         self.payloads += 1
         self.bytes += n_bytes
-        if n_bytes > MAX_PAYLOAD:
-            self.too_large += 1
-            return MessageError("too_large", f"{n_bytes} bytes > {MAX_PAYLOAD}")
         if self._tokens < 0:
             self._tokens, self._last = self.burst, now
         self._tokens = min(self.burst, self._tokens + (now - self._last) * self.rate)
@@ -48,6 +48,9 @@ class Ingress:
             self.rate_limited += 1
             return DROPPED
         self._tokens -= 1.0
+        if n_bytes > MAX_PAYLOAD:
+            self.too_large += 1
+            return MessageError("too_large", f"{n_bytes} bytes > {MAX_PAYLOAD}")
         return None
 
     def as_dict(self) -> dict[str, Any]:

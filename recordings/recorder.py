@@ -20,6 +20,7 @@ from typing import Any
 from bus.errors import SwingloopError
 from bus.keys import Keys
 from bus.messages import Event, MessageError, decode
+from bus.rt import safe_point
 from recordings.mcapio import (
     MESSAGE_TYPES_BY_NAME,
     META_RUN,
@@ -229,6 +230,7 @@ def record(session: Any, path: str | Path, run_id: str, *, metadata: dict[str, A
                     rec.flush()
                 break
             rec.flush()
+            safe_point()  # between flushes (gc = "frozen" under --rt)
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the file is still finished below
         rec.end_detail = "interrupted"
     finally:

@@ -107,7 +107,7 @@ class Converter:
         self.counts: dict[str, int] = defaultdict(int)
         self.skipped = 0
         self.styled: set[str] = set()  # entities whose colour and name were sent
-        self.last_meas_seq = -1
+        self.meas_seen: set[int] = set()
 
     @staticmethod
     def label(entity: str) -> str:
@@ -140,9 +140,9 @@ class Converter:
             self._add("/swing/delta_line", t, math.degrees(m.delta_line))
             self._add("/omega/true", t, self.omega_s * (m.omega - 1.0))
         elif isinstance(m, Measurement):
-            if m.seq <= self.last_meas_seq:
+            if m.seq in self.meas_seen:
                 return  # a lockstep re-publication: already drawn
-            self.last_meas_seq = m.seq
+            self.meas_seen.add(m.seq)
             self._add("/line/P_A", t, m.P_A)
             self._add("/line/P_B", t, m.P_B)
             self._add("/line/V_M", t, m.V_M)

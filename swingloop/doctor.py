@@ -63,20 +63,26 @@ def _in_child(fn: Any) -> dict[str, Any]:
     die with the child."""
     r, w = os.pipe()
     pid = os.fork()
-    if pid == 0:  # the child: never returns
-        code = 0
+    if pid == 0:  # the child: never returns, whatever happens (Ctrl-C included)
+        code = 1
         try:
             out = json.dumps(fn()).encode()
-        except Exception as e:  # noqa: BLE001 - reported to the parent, which names it
-            out, code = json.dumps({"error": f"{type(e).__name__}: {e}"}).encode(), 1
-        with os.fdopen(w, "wb") as f:
-            f.write(out)
-        os._exit(code)
+            code = 0
+        except BaseException as e:  # noqa: BLE001 - reported to the parent, which names it
+            out = json.dumps({"error": f"{type(e).__name__}: {e}"}).encode()
+        finally:
+            try:
+                os.write(w, out)
+            finally:
+                os._exit(code)
     os.close(w)
     with os.fdopen(r, "rb") as f:
         data = f.read()
-    os.waitpid(pid, 0)
-    result: dict[str, Any] = json.loads(data or b"{}")
+    _, status = os.waitpid(pid, 0)
+    try:
+        result: dict[str, Any] = json.loads(data)
+    except ValueError:
+        result = {"error": f"the probe process ended without a report (wait status {status})"}
     return result
 
 

@@ -74,9 +74,9 @@ def test_realtime_both_controllers_no_loss(tmp_path, rt):
         assert 0 <= c["commands_sent"] - p["commands_received"][d] <= 200
         assert p["commands_received"][d] >= 10001 - 200
     assert p["rejected_total"] == 0
-    if rt:  # the settings were asked for: the summary says what each node got
-        assert p["realtime"]["role"] == "plant"
-        assert run.summary("smes")["realtime"]["role"] == "controller"
+    if rt:  # the settings were asked for: each node got them, or says why not
+        for g in (p["realtime"], run.summary("smes")["realtime"]):
+            assert g["sched"].startswith("fifo") or g["refused"], g
 
 
 def _inodes(pid: int) -> set[str]:

@@ -10,14 +10,16 @@ from bus.session import ROUTER_MAX_PAYLOAD
 
 
 def test_flood_on_every_key_loses_nothing(tmp_path):
-    r = run_flooded(1200, 1.5, rt=False, runs_dir=tmp_path, duration=6.0, blob_share=0.03)
+    r = run_flooded(1200, 1.5, rt=False, runs_dir=tmp_path, duration=8.0, blob_share=0.03)
     res = r["launch"]
     assert res.ok, res.summaries
     p, rec = res.summaries["plant"], res.summaries["recorder"]
     run = Keys(res.run_id)
     sent = r["sent"]
     assert sum(map(sum, (v.values() for v in sent.values()))) == 1200
-    assert r["ended_s"] < 5.0, "the flood outlasted the run: lengthen it"
+    # a precondition, not a timing claim: the accounting below needs the whole flood inside
+    # the run (8 s of realtime after start-up; the flood takes 1.5 s)
+    assert r["ended_s"] < 8.0, "the flood outlasted the run: lengthen it"
     # the 3 MB blobs and the 100 KB nested arrays are over the router's limit
     big = {"blob", "nested"}
     assert BLOB > ROUTER_MAX_PAYLOAD and len(nested()) > ROUTER_MAX_PAYLOAD
@@ -26,7 +28,7 @@ def test_flood_on_every_key_loses_nothing(tmp_path):
     # every measurement reached both controllers; no command lost on the way
     for d in ("smes", "sssc"):
         c = res.summaries[d]
-        assert c["measurements_received"] == p["measurements_published"] == 6001
+        assert c["measurements_received"] == p["measurements_published"] == 8001
         assert c["gaps"] == 0
         assert p["answer_gaps"].get(d, 0) == 0
         # each flood payload on a command key: rejected after decoding or rate-limited;

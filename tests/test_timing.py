@@ -13,7 +13,7 @@ import pytest
 
 from bus.errors import ParameterError
 from bus.messages import MAX_PAYLOAD
-from bus.rt import configure, parse_cpus
+from bus.rt import parse_cpus
 from bus.scenario import BusParams, Scenario
 from plant_node.ingress import DROPPED, Ingress
 from plant_node.timing import BATCH, EDGES_MS, StepTiming, histogram
@@ -147,15 +147,31 @@ def test_doctor_reports_every_role(run_cli):
 
 def test_ingress_refuses_oversized_unread_and_rate_limits():
     ing = Ingress(rate=100.0, burst=5)
-    assert isinstance(ing.admit(MAX_PAYLOAD + 1, 0.0), Exception)
+    assert isinstance(ing.admit(MAX_PAYLOAD + 1, 0.0), Exception)  # it takes a token too
     got = [ing.admit(10, 0.0) for _ in range(10)]  # a burst at one instant
-    assert got.count(None) == 5 and got.count(DROPPED) == 5
+    assert got.count(None) == 4 and got.count(DROPPED) == 6
     assert ing.admit(10, 0.05) is None  # 50 ms later: 5 more tokens
     d = ing.as_dict()
     assert d == {"payloads": 12, "bytes": MAX_PAYLOAD + 1 + 110, "too_large": 1,
-                 "rate_limited": 5}
+                 "rate_limited": 6}
 
 
 def test_configure_without_settings_changes_nothing():
-    g = configure("recorder", BusParams())
-    assert g.sched == "other" and not g.refused and g.gc == "auto" and not g.mlock
+    g = _in_child("import json; from bus.rt import configure; from bus.scenario import "
+                  "BusParams; print(json.dumps(configure('recorder', BusParams()).as_dict()))")
+    assert g["sched"] == "other" and not g["refused"] and g["gc"] == "auto" and not g["mlock"]
+
+
+def test_a_timing_message_with_ragged_lists_is_rejected_not_drawn():
+    from bus.messages import MessageError, Timing, decode, encode, make
+    from recordings.viewer import Converter
+
+    good = make(Timing, seq=0, t=0.0, k0=0, step=0.001, late_us=[1.0, 2.0],
+                work_us=[3.0, 4.0], bus_us=[5.0, 6.0], overruns=0)
+    ragged = encode(good).replace(b'"bus_us":[5.0,6.0]', b'"bus_us":[5.0]')
+    with pytest.raises(MessageError, match="one per step"):
+        decode(Timing, ragged)
+    conv = Converter()
+    conv.feed("swingloop/r/plant/timing", ragged, 0)
+    conv.feed("swingloop/r/plant/timing", encode(good), 0)
+    assert conv.skipped == 1 and conv.cols["/timing/bus_ms"][1] == [0.005, 0.006]

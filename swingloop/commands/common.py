@@ -53,10 +53,11 @@ def load(args: argparse.Namespace, *, skip_laws: tuple[str, ...] = ()) -> Scenar
 def add_rt(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rt", action="store_true",
                    help="realtime settings for every node: SCHED_FIFO (plant 80, controllers "
-                        "70, recorder and viewer 40), locked memory, the garbage collector "
-                        "frozen after set-up (bus.sched, bus.priority_*, bus.cpus_*, "
-                        "bus.mlock, bus.gc set each; needs root or CAP_SYS_NICE, else each "
-                        "node says what it was refused and runs on; see `swingloop doctor`)")
+                        "70; recorder and viewer stay in the normal class), locked memory, "
+                        "the garbage collector frozen after set-up, no spinning (bus.sched, "
+                        "bus.priority_*, bus.cpus_*, bus.mlock, bus.gc, bus.spin set each; "
+                        "needs root or CAP_SYS_NICE, else each node says what it was refused "
+                        "and runs on; see `swingloop doctor`)")
 
 
 def law_arg(text: str) -> tuple[str, str]:

@@ -49,9 +49,15 @@ def run(args: argparse.Namespace) -> int:
         rec = open_recording(args.live, save=args.save, connect=url)
         omega_s = 2 * math.pi * 50.0
         if args.scenario:
+            from bus.cli import say
+            from bus.rt import configure, report
             from bus.scenario import load_scenario
 
-            omega_s = load_scenario(args.scenario).machine.omega_s
+            scn = load_scenario(args.scenario)
+            omega_s = scn.machine.omega_s
+            if args.live:  # the run's realtime settings, for the viewer's role
+                report(say, "viewer",
+                       configure("viewer", scn.bus))
         elif args.file:
             from recordings.replay import recorded_scenario
 
