@@ -69,8 +69,14 @@ def main(argv: list[str] | None = None) -> int:
         child = subprocess.Popen(cmd)
         try:
             code = child.wait()
-        except KeyboardInterrupt:  # the terminal's Ctrl-C reached the command too
-            code = child.wait()
+        except KeyboardInterrupt:
+            # a terminal's Ctrl-C reached the command too; a SIGINT to this script alone did
+            # not: pass it on if the command is still running after a moment
+            try:
+                code = child.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                child.send_signal(signal.SIGINT)
+                code = child.wait()
     finally:
         stop_load(loops)
     print(f"load: command exited {code} after {time.monotonic() - t0:.0f} s; loops stopped",

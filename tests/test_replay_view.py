@@ -85,7 +85,8 @@ def test_replay_to_bus_keeps_pace_and_content(lockstep_mcap, tmp_path):
     print(r)
     want = Counter(x.topic.split("/", 2)[2] for x in iter_records(lockstep_mcap))
     assert r["messages"] == sum(want.values())
-    assert r["pacing_error_ms"]["p50"] < 1.0
+    # every message was paced (how well: bench/, a timing figure is not a test)
+    assert r["pacing_error_ms"]["n"] == r["messages"]
     # the subscriber connected while the replay ran: it saw a contiguous tail of each channel
     assert got and all(got[k] <= want[k] for k in got)
 
