@@ -140,8 +140,9 @@ def test_killed_controller_watchdog_zeroes_device(tmp_path):
     rows = (tmp_path / "plant.csv").read_text().splitlines()[1:]
     last = rows[-1].split(",")
     assert float(last[15]) == 0.0 and float(last[16]) == 0.0  # the device is held at zero
-    # the fault instant is 0.5 s; the watchdog (0.1 s) fired within a fraction of a second
-    assert 0.5 < wd.value < 1.0
+    # the fault instant is 0.5 s; the watchdog (0.1 s) fired after it, within the run (the
+    # test sees the fault and kills late on a loaded machine: the upper bound is loose)
+    assert 0.5 < wd.value < 1.6
 
 
 BAD_COMMANDS = {

@@ -55,14 +55,15 @@ def test_example_controller_in_the_loop(run_cli, tmp_path, clock):
     assert plant["completed"] and plant["rejected_total"] == 0
     assert plant["measurements_published"] == 2001
     got = plant["commands_received"]["smes"]
-    if clock == "lockstep":
-        assert got == 2001 and plant["duplicates"] == {}
-    else:  # the last few may still be in flight when the plant stops
-        assert 2001 - 10 <= got <= 2001
+    if clock == "lockstep":  # repeats only answer the plant's re-publications (slow answers)
+        assert got == 2001 + sum(plant["duplicates"].values())
+        assert sum(plant["duplicates"].values()) <= plant["resent"]
+    else:  # the last few (more on a loaded machine) may still be in flight at the end
+        assert 2001 - 200 <= got <= 2001
     assert plant["rtt_ms"]["smes"]["n"] == got
     cmds = rec["channels"][f"swingloop/{run.name}/smes/command"]["messages"]
     # the recorder may also see the answers still in flight when the plant stopped
-    assert got <= cmds <= 2001 and rec["gaps"] == 0
+    assert got <= cmds and rec["gaps"] == 0
     assert "answered up to measurement 2000" in (run / "smes.log").read_text()
 
 

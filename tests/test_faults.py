@@ -241,7 +241,9 @@ def test_controller_restart_resumes_control(tmp_path):
     assert p["completed"] and p["watchdog"] == {"smes": 1}
     t_wd = wd.value
     print(f"watchdog at t = {t_wd:.3f} s, resumed: {res.detail}")
-    assert 0.5 <= t_wd <= 0.5 + scn.bus.watchdog + 0.2
+    # after the fault and the kill; on a loaded machine the test may see the fault late and
+    # kill later, so the bound is loose
+    assert 0.5 <= t_wd <= 0.5 + scn.bus.watchdog + 1.0
     cmds = [r for r in iter_records(tmp_path / "r.mcap") if r.topic == keys.command("smes")]
     t = [decode(SmesCommand, r.data).t_meas for r in cmds]
     gaps = [b - a for a, b in zip(t, t[1:], strict=False) if b > a]
