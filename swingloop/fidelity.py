@@ -104,7 +104,9 @@ def compare(scn: Scenario, *, lockstep_csv: Path, realtime_csv: Path,
     reasons = []
     if not same:
         reasons.append(f"the verdicts differ ({v_r} realtime, {v_l} lockstep)")
-    if not abs(fid.peak_diff_deg) <= TRUST_DEG:  # NaN (no peak on one side) fails too
+    if math.isnan(fid.peak_diff_deg):
+        reasons.append("one of the runs never turned back on its first swing")
+    elif abs(fid.peak_diff_deg) > TRUST_DEG:
         reasons.append(f"the first-swing peaks differ by {fid.peak_diff_deg:+.2f} deg "
                        f"(more than {TRUST_DEG:g} deg)")
     if timing and not timing.get("trustworthy", True):
