@@ -11,7 +11,8 @@ from swingloop.commands.common import add_control, add_rt, load
 
 NAME = "fidelity"
 HELP = ("run a scenario under the lockstep and the realtime clock and report how far the "
-        "realtime trajectory is from the lockstep one, and why (transport latency, timing)")
+        "realtime trajectory is from the lockstep one, and why (transport latency, timing); "
+        "exit 0 when the realtime result can be trusted, 1 when not")
 
 
 def add_arguments(sp: argparse.ArgumentParser) -> None:
@@ -58,4 +59,5 @@ def run(args: argparse.Namespace) -> int:
             print(text)
         else:
             Path(args.json).write_text(text + "\n", encoding="utf-8")
-    return EXIT_OK if f.lockstep_equals_inprocess else EXIT_FAIL
+    # 0: the realtime result can be trusted; 1: it cannot (or lockstep left in-process)
+    return EXIT_OK if f.trustworthy and f.lockstep_equals_inprocess else EXIT_FAIL
