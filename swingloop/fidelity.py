@@ -27,6 +27,7 @@ import numpy as np
 
 from bus.scenario import Scenario
 from plant_node.model import model_class
+from plant_node.output import SwingMonitor
 from swingloop.inprocess import run
 
 # same verdict, the first-swing peak within this of lockstep's, timing within its thresholds:
@@ -60,10 +61,12 @@ def _delta(path: Path | None, rows: list[tuple[float, ...]] | None, col: int) ->
 
 
 def _peak(delta: np.ndarray, t: np.ndarray, t_fault: float) -> float:
-    """The first local maximum after the fault (deg), NaN when it never turns back."""
-    d = delta[t > t_fault]
-    turn = np.nonzero(np.diff(d) < 0)[0]
-    return float(np.degrees(d[turn[0]])) if len(turn) else math.nan
+    """The first-swing peak (deg) as every mode's swing monitor defines it; NaN when the
+    angle never turned back."""
+    mon = SwingMonitor(float(delta[0]), t_fault)
+    for ti, di in zip(t.tolist(), delta.tolist(), strict=True):
+        mon.update(ti, di)
+    return math.degrees(mon.first_swing_peak)
 
 
 def _max_abs_deg(a: np.ndarray, b: np.ndarray) -> float:

@@ -312,9 +312,8 @@ def _timing_lines(p: dict[str, Any], clock: str) -> list[str]:
                    "cause: " + ", ".join(f"{k.replace('_', ' ')} {v}"
                                           for k, v in causes.items()))
         out.append(f"  step lateness: {_hist_text((tm.get('late_ms') or {}).get('histogram'))}")
-        if not tm.get("trustworthy") and not (p.get("realtime") or {}).get("sched", "other"
-                                                                           ).startswith(
-                                                                               ("fifo", "rr")):
+        scheduled = (p.get("realtime") or {}).get("sched", "other").startswith(("fifo", "rr"))
+        if not tm.get("trustworthy") and not scheduled:
             out.append("  hint: --rt runs every node with realtime scheduling (see "
                        "`swingloop doctor`)")
     for dev, d in (p.get("rtt_ms") or {}).items():
