@@ -104,12 +104,17 @@ def run_flooded(n: int, seconds: float, *, rt: bool, runs_dir: Path,
         cfg = zenoh.Config.from_json5(json.dumps(client_config_dict(port)))
         with open_session(cfg, retry_for=20.0) as s:
             old: list[bytes] = []
-            sub = s.declare_subscriber(keys.measurement, lambda smp: old.append(
-                smp.payload.to_bytes()) if len(old) < 50 else None)
-            deadline = time.monotonic() + 30
-            while len(old) < 50 and time.monotonic() < deadline:
-                time.sleep(0.01)  # waiting for the run to start, bounded
-            del sub
+            started = threading.Event()  # set once 50 measurements (to replay) arrived
+
+            def keep(smp: Any) -> None:
+                if len(old) < 50:
+                    old.append(smp.payload.to_bytes())
+                else:
+                    started.set()
+
+            sub = s.declare_subscriber(keys.measurement, keep)
+            started.wait(30.0)  # the run has started (bounded)
+            sub.undeclare()
             result["started_s"] = time.monotonic() - t_launch
             result.update(flood(s, [keys.command("smes"), keys.command("sssc"),
                                     keys.measurement, keys.events], n, seconds, old,
