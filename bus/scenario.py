@@ -330,8 +330,10 @@ class BusParams(Group):
                                     info="commands per second the plant takes from one "
                                          "command key; beyond it payloads are dropped unread "
                                          "and counted (a flood)")
-    max_command_burst: int = param(200, unit="-", lo=1, hi=10**7, status="setting",
-                                   info="commands one key may send at once above that rate")
+    max_command_burst: int = param(2000, unit="-", lo=1, hi=10**7, status="setting",
+                                   info="commands one key may send at once above that rate "
+                                        "(a controller catching up after a stall sends its "
+                                        "backlog at once: 2 s of it at 1 kHz)")
     spin: float = param(0.0002, unit="s", lo=0, hi=0.01, status="setting",
                         info="realtime plant: the last part of each wait spent spinning "
                              "instead of sleeping (0: sleep all the way; --rt sets 0, a "

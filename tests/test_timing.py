@@ -112,10 +112,11 @@ def test_realtime_scheduling_refused_without_the_capability():
     code = ("import json, dataclasses; from bus.rt import configure; from bus.scenario "
             "import BusParams; b = dataclasses.replace(BusParams(), sched='fifo', "
             "mlock=True); print(json.dumps(configure('plant', b).as_dict()))")
+    # root without any capability (the uid stays, so the checkout stays readable wherever
+    # it was cloned): no CAP_SYS_NICE, RLIMIT_RTPRIO 0 here
     r = subprocess.run(["/usr/bin/setpriv", "--inh-caps=-all", "--bounding-set=-all",
-                        "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable,
-                        "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT,
-                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+                        sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=60, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert r.returncode == 0, r.stderr
     g = json.loads(r.stdout)
     assert g["sched"] == "other"
