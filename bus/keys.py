@@ -40,6 +40,16 @@ class Keys:
     def measurement(self) -> str:
         return f"{self.root}/plant/measurement"
 
+    def delivered(self, device: str) -> str:
+        """The frames as one device's impaired uplink delivers them (bus.channel)."""
+        device_row(device)
+        return f"{self.root}/{device}/measurement"
+
+    def frames_for(self, device: str, ideal_uplink: bool) -> str:
+        """The key a device's controller reads its frames from: the plant's own measurement
+        key when its uplink is ideal, else :meth:`delivered`."""
+        return self.measurement if ideal_uplink else self.delivered(device)
+
     @property
     def state(self) -> str:
         return f"{self.root}/plant/state"

@@ -67,19 +67,23 @@ FRAME_FIELDS = ("P_A", "P_B", "Q_A", "Q_B", "I_A", "I_B", "V_M")
 # bus M, current and voltage magnitudes in pu; then each device's commands in force when the
 # frame was taken (the ``status`` fields of the device table, in table order).
 Measurement: Any = msgspec.defstruct(
-    "Measurement", [(f, float) for f in FRAME_FIELDS + STATUS_FIELDS], bases=(Message,),
+    "Measurement", [(f, float) for f in FRAME_FIELDS + STATUS_FIELDS]
+    + [("t_recv", float | None, None)], bases=(Message,),
     module=__name__, frozen=True, kw_only=True, forbid_unknown_fields=True,
+    omit_defaults=True,
     namespace={"KIND": "measurement", "__doc__": "The local frame at bus M (plant -> "
                "controllers): P, Q into M from sides A and B, |I_A|, |I_B|, |V_M| (pu), and "
-               "the device commands in force when the frame was taken."})
+               "the device commands in force when the frame was taken; t_recv: when the uplink "
+               "channel delivered it (simulated s; absent: at t, exact timestamp)."})
 
 
 class Frame(NamedTuple):
     """What a control law sees of one measurement (the same in every mode).
 
-    ``t`` is simulated time (s); the frame and status fields are the Measurement's; ``truth``
-    is (line angle rad, speed deviation rad/s) in-process only (the ``ideal`` estimator),
-    None on the bus.
+    ``t`` is the frame's timestamp (simulated s); the frame and status fields are the
+    Measurement's; ``truth`` is (line angle rad, speed deviation rad/s) in-process only (the
+    ``ideal`` estimator), None on the bus; ``t_recv`` is when the uplink channel delivered
+    it (None: at once, and with an exact timestamp).
     """
 
     seq: int
@@ -93,6 +97,12 @@ class Frame(NamedTuple):
     V_M: float
     u: tuple[float, ...]  # the command vector in force (device table order)
     truth: tuple[float, float] | None = None
+    t_recv: float | None = None  # simulated arrival at the controller (None: at t)
+
+    @property
+    def received(self) -> float:
+        """Simulated time the controller had the frame (s): its arrival, or its t."""
+        return self.t if self.t_recv is None else self.t_recv
 
     def status(self, name: str) -> float:
         """A status field by name (``u_P``, ``u_Q``, ``u_sssc``)."""
@@ -106,7 +116,17 @@ def frame_of(m: Any, truth: tuple[float, float] | None = None) -> Frame:
     """The law's view of a Measurement message."""
     u = _STATUS(m)
     return Frame(m.seq, m.t, m.P_A, m.P_B, m.Q_A, m.Q_B, m.I_A, m.I_B, m.V_M,
-                 u if isinstance(u, tuple) else (u,), truth)
+                 u if isinstance(u, tuple) else (u,), truth, m.t_recv)
+
+
+def measurement_of(f: Frame) -> Any:
+    """The Measurement message of a frame (the inverse of :func:`frame_of`, truth aside)."""
+    values = dict(zip(FRAME_FIELDS + STATUS_FIELDS, (*f[2:9], *f.u), strict=True))
+    return make(Measurement, seq=f.seq, t=f.t, t_recv=f.t_recv, **values)
+
+
+def measurement_payload(f: Frame) -> bytes:
+    return encode(measurement_of(f))
 
 
 class PlantState(Message, frozen=True, kw_only=True):

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bus.channel import DIRECTIONS, JITTER_DISTS, LOSS_MODELS, parse_outages
 from bus.devices import NAMES as DEVICE_NAMES
 from bus.devices import parse_devices
 from bus.errors import ParameterError, ScenarioError
@@ -203,6 +204,19 @@ class SmesParams(Group):
                             info="grid points of the centroid")
     table: str = param("improved", unit="-", status="setting", choices=("improved", "table1"),
                        info="rule table: the paper's Table I, or it with the U/Z cell improved")
+    delay_comp: str = param("off", unit="-", status="setting", choices=("off", "learned"),
+                            info="learned: evaluate the law at delta + omega L, L the loop "
+                                 "delay learned from the commands in force in each frame "
+                                 "(controller_node/delaycomp.py); adds to control.lead")
+    small_gain: float = param(1.0, unit="-", lo=0, hi=1, status="setting",
+                              info="output scale near the operating point (1: the paper's "
+                                   "law everywhere; see small_omega, small_delta_deg)")
+    small_omega: float = param(2.0, unit="rad/s", lo=0, lo_open=True, hi=100,
+                               status="setting",
+                               info="|omega| from which the full gain is back")
+    small_delta_deg: float = param(17.0, unit="deg", lo=0, lo_open=True, hi=180,
+                                   status="setting",
+                                   info="|delta - delta_s| from which the full gain is back")
 
 
 @dataclass(frozen=True)
@@ -279,22 +293,107 @@ ControlParams: type[_ControlBase] = dataclasses.make_dataclass(
 
 @dataclass(frozen=True)
 class LinkParams(Group):
-    """Controller-to-plant link: delay, jitter and loss (seeded; each device's link draws
-    from seed + its offset in the device table)."""
+    """Controller-to-plant channel (the commands): delay, jitter, loss, trace, outages
+    (seeded; each device draws from seed + its offset in the device table; per-device
+    tables ``[link.DEVICE]`` override keys). The model and its closed forms: bus/channel.py
+    and docs/CHANNEL.md."""
 
     SECTION = "link"
     delay: float = param(0.0, unit="s", lo=0, hi=10, status="setting",
-                         info="fixed loop delay tau")
+                         info="fixed one-way delay tau")
     jitter: float = param(0.0, unit="s", lo=0, hi=10, status="setting",
-                          info="jitter scale (see jitter_dist)")
-    jitter_dist: str = param("uniform", unit="-", status="setting",
-                             choices=("uniform", "normal", "exponential"),
-                             info="uniform: +U(0, jitter); normal: +N(0, jitter) clipped at 0 "
-                                  "total; exponential: +Exp(mean jitter)")
+                          info="scale of the random part J (see jitter_dist)")
+    jitter_dist: str = param("uniform", unit="-", status="setting", choices=JITTER_DISTS,
+                             info="uniform: +jitter U(0,1); normal: +jitter N(0,1), total "
+                                  "clipped at 0; exponential: +jitter Exp(1); gamma: +jitter "
+                                  "Gamma(shape); pareto: +jitter Lomax(shape)")
+    shape: float = param(2.0, unit="-", lo=0, lo_open=True, hi=1000, status="setting",
+                         info="shape of the gamma (k) or pareto (alpha) jitter")
+    slot: float = param(0.0, unit="s", lo=0, hi=10, status="setting",
+                        info="pseudo-periodic part: a message waits for the next multiple of "
+                             "slot (0: none)")
+    loss: str = param("bernoulli", unit="-", status="setting", choices=LOSS_MODELS,
+                      info="bernoulli (drop), burst (drop and mean burst length), "
+                           "gilbert_elliott (ge_p, ge_r, ge_loss_good, ge_loss_bad)")
     drop: float = param(0.0, unit="-", lo=0, hi=1, hi_open=True, status="setting",
-                        info="probability that a command is lost")
+                        info="loss probability (bernoulli), or the loss rate (burst)")
+    burst: float = param(1.0, unit="frames", lo=1, hi=1e6, status="setting",
+                         info="mean number of consecutive losses (loss = burst)")
+    ge_p: float = param(0.0, unit="-", lo=0, hi=1, status="setting",
+                        info="Gilbert-Elliott: P(Good -> Bad) per message")
+    ge_r: float = param(1.0, unit="-", lo=0, hi=1, status="setting",
+                        info="Gilbert-Elliott: P(Bad -> Good) per message")
+    ge_loss_good: float = param(0.0, unit="-", lo=0, hi=1, status="setting",
+                                info="Gilbert-Elliott: loss probability in Good")
+    ge_loss_bad: float = param(1.0, unit="-", lo=0, hi=1, status="setting",
+                               info="Gilbert-Elliott: loss probability in Bad")
+    trace: str = param("", unit="-", status="setting",
+                       info="CSV of one-way delays (column delay in s; lost/empty = lost) "
+                            "replayed by message; relative to the scenario file")
+    trace_loop: bool = param(False, unit="-", status="setting",
+                             info="replay the trace from its start when it runs out")
+    reorder: bool = param(True, unit="-", status="setting",
+                          info="a message may overtake an earlier one (the receiver drops the "
+                               "older as stale); false: FIFO, held back instead")
+    outages: str = param("", unit="-", status="setting",
+                         info="windows START:END (simulated s, comma-separated) in which "
+                              "every message is lost")
     seed: int = param(0, unit="-", lo=0, hi=2**63 - 1, status="setting",
                       info="random seed of jitter and loss")
+
+    def check(self) -> None:
+        parse_outages(self.outages, f"{self.SECTION}.outages")
+        if self.loss == "burst" and self.drop > 0:
+            p = self.drop / (self.burst * (1 - self.drop))
+            if p > 1:
+                self.fail(f"drop = {self.drop!r} with burst = {self.burst!r} needs "
+                          f"P(Good -> Bad) = {p:.3g} > 1: lower drop or lengthen the burst")
+        if self.loss == "gilbert_elliott" and self.ge_p + self.ge_r == 0:
+            self.fail("ge_p = ge_r = 0: the chain never moves; set one of them")
+        if self.trace and (self.jitter or self.drop or self.loss != "bernoulli"):
+            self.fail(f"trace = {self.trace!r} gives the delays and losses itself: jitter, "
+                      "drop and loss must stay at their defaults (delay adds to it)")
+        if self.jitter_dist == "pareto" and self.jitter and self.shape <= 1:
+            self.fail(f"shape = {self.shape!r}: a pareto jitter needs shape > 1 for a "
+                      "finite mean delay")
+
+
+@dataclass(frozen=True)
+class UplinkParams(LinkParams):
+    """Plant-to-controller channel (the measurement frames), the same keys as [link];
+    default ideal. Per-device tables ``[uplink.DEVICE]`` override keys."""
+
+    SECTION = "uplink"
+
+
+def reporting_rates(f_nominal: float) -> tuple[int, ...]:
+    """The reporting rates (frames/s) IEEE C37.118.1 lists for a system frequency (the
+    divisors of it from 10 up, and twice it)."""
+    f = int(round(f_nominal))
+    return tuple(r for r in range(10, f + 1) if f % r == 0) + (2 * f,)
+
+
+@dataclass(frozen=True)
+class PmuParams(Group):
+    """The measurement at bus M as a PMU gives it: noise on each phasor and a quantised
+    timestamp (the reporting rate is ``sim.control_period``, see `--rate`)."""
+
+    SECTION = "pmu"
+    mag_noise: float = param(0.0, unit="-", lo=0, hi=0.5, status="setting",
+                             info="relative magnitude error of each phasor (V_M, I_A, I_B), "
+                                  "standard deviation")
+    phase_noise: float = param(0.0, unit="rad", lo=0, hi=0.5, status="setting",
+                               info="phase error of each phasor, standard deviation (rms "
+                                    "TVE ~ sqrt(mag_noise^2 + phase_noise^2))")
+    quantum: float = param(0.0, unit="s", lo=0, hi=1, status="setting",
+                           info="timestamp resolution: the frame's t is rounded down to a "
+                                "multiple (0: exact)")
+    seed: int = param(0, unit="-", lo=0, hi=2**63 - 1, status="setting",
+                      info="random seed of the measurement noise")
+
+    @property
+    def noisy(self) -> bool:
+        return self.mag_noise > 0 or self.phase_noise > 0
 
 
 @dataclass(frozen=True)
@@ -392,16 +491,39 @@ class Scenario:
     sssc: SsscParams = field(default_factory=SsscParams)
     control: _ControlBase = field(default_factory=ControlParams)
     link: LinkParams = field(default_factory=LinkParams)
+    uplink: UplinkParams = field(default_factory=UplinkParams)
+    pmu: PmuParams = field(default_factory=PmuParams)
     bus: BusParams = field(default_factory=BusParams)
     # [law.NAME] tables: each law's own parameters, validated by the law's group when the
     # law is built (bus only checks their shape): ((name, ((key, value), ...)), ...)
     law: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = ()
+    # [link.DEVICE] / [uplink.DEVICE] tables: keys overriding that direction's table for one
+    # device: ((section, device, ((key, value), ...)), ...)
+    channels: tuple[tuple[str, str, tuple[tuple[str, Any], ...]], ...] = ()
 
     def __post_init__(self) -> None:
         n = self.network
         if self.sssc.u_max >= n.x_A + n.x_B:
             raise ParameterError(f"[sssc] u_max = {self.sssc.u_max!r} must be smaller than "
                                  f"x_A + x_B = {n.x_A + n.x_B!r}")
+        for sec, dev, _ in self.channels:
+            if dev not in DEVICE_NAMES:
+                raise ParameterError(f"[{sec}.{dev}]: unknown device {dev!r} (devices: "
+                                     f"{', '.join(DEVICE_NAMES)})")
+            self.channel(dev, "up" if sec == "uplink" else "down")
+
+    def channel(self, device: str, direction: str) -> LinkParams:
+        """The channel table of ``device`` in ``direction`` (``up``: measurements to its
+        controller, ``down``: its commands to the plant), per-device overrides applied."""
+        sec = DIRECTIONS[direction]
+        base = getattr(self, sec)
+        for s, dev, items in self.channels:
+            if s == sec and dev == device:
+                try:
+                    return type(base).from_mapping({**base.to_dict(), **dict(items)})
+                except ParameterError as e:
+                    raise ParameterError(f"[{sec}.{device}] {e}") from None
+        return base
 
     def replace(self, **groups: Any) -> Scenario:
         """A copy with whole groups replaced, or single keys as ``section__key=value``
@@ -420,6 +542,16 @@ class Scenario:
                 per_group.setdefault(sec, {})[key] = v
             else:
                 updates[k] = v
+        chans = {(sec, dev): dict(kv) for sec, dev, kv in self.channels}
+        for sec in DIRECTIONS.values():
+            for key in list(per_group.get(sec, {})):
+                dev, sep, name = key.replace(".", "__", 1).partition("__")
+                if sep and dev in DEVICE_NAMES:
+                    chans.setdefault((sec, dev), {})[name] = per_group[sec].pop(key)
+            if not per_group.get(sec, True):
+                del per_group[sec]
+        if chans:
+            updates["channels"] = _channel_tables(chans)
         for sec, kv in per_group.items():
             if sec not in group_types():
                 raise ParameterError(f"unknown section {sec!r} in {sec}.{next(iter(kv))} "
@@ -440,7 +572,36 @@ class Scenario:
             out[sec] = getattr(self, sec).to_dict()
         if self.law:
             out["law"] = {n: dict(kv) for n, kv in self.law}
+        for sec, dev, kv in self.channels:
+            out[sec][dev] = dict(kv)
         return out
+
+
+def _channel_tables(chans: dict[tuple[str, str], dict[str, Any]]
+                    ) -> tuple[tuple[str, str, tuple[tuple[str, Any], ...]], ...]:
+    return tuple((sec, dev, tuple(sorted(kv.items()))) for (sec, dev), kv in sorted(chans.items()))
+
+
+def _split_channel_tables(sec: str, table: Any, source: str, base_dir: Path | None
+                          ) -> tuple[dict[str, Any], dict[tuple[str, str], dict[str, Any]]]:
+    """A [link]/[uplink] table -> (its own keys, {(sec, device): overrides}); relative
+    trace paths resolved against the scenario file's directory."""
+    if not isinstance(table, dict):
+        return table, {}
+    own, subs = {}, {}
+    for k, v in table.items():
+        if isinstance(v, dict):
+            if k not in DEVICE_NAMES:
+                raise ScenarioError(f"{source}: [{sec}.{k}]: unknown device {k!r} (devices: "
+                                    f"{', '.join(DEVICE_NAMES)})")
+            subs[(sec, k)] = dict(v)
+        else:
+            own[k] = v
+    for kv in (own, *subs.values()):
+        tr = kv.get("trace")
+        if isinstance(tr, str) and tr and base_dir is not None and not Path(tr).is_absolute():
+            kv["trace"] = str((base_dir / tr).resolve())
+    return own, subs
 
 
 def _law_tables(data: Any, source: str) -> tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]:
@@ -463,18 +624,24 @@ def group_types() -> dict[str, type[Group]]:
     """Section name -> group class, in declaration order."""
     out = {}
     for f in dataclasses.fields(Scenario):
-        if f.name in ("name", "description", "law"):
+        if f.name in ("name", "description", "law", "channels"):
             continue
         cls = f.default_factory  # type: ignore[misc]
         out[f.name] = cls
     return out
 
 
-def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Scenario:
-    """Validate a parsed TOML document into a Scenario."""
+def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>",
+                       base_dir: Path | None = None) -> Scenario:
+    """Validate a parsed TOML document into a Scenario (relative paths against
+    ``base_dir``)."""
     groups = group_types()
     kwargs: dict[str, Any] = {}
+    chans: dict[tuple[str, str], dict[str, Any]] = {}
     for key, value in data.items():
+        if key in DIRECTIONS.values():
+            value, subs = _split_channel_tables(key, value, source, base_dir)
+            chans.update(subs)
         if key in ("name", "description"):
             if not isinstance(value, str):
                 raise ScenarioError(f"{source}: {key} = {value!r} must be a string")
@@ -486,6 +653,8 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Scena
         else:
             raise ScenarioError(f"{source}: unknown section or key {key!r} (known: name, "
                                 f"description, {', '.join(groups)}, law.NAME)")
+    if chans:
+        kwargs["channels"] = _channel_tables(chans)
     try:
         return Scenario(**kwargs)
     except ParameterError as e:
@@ -505,7 +674,7 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{p}: not valid TOML: {e}") from None
     data.setdefault("name", p.stem)
     try:
-        return scenario_from_dict(data, source=str(p))
+        return scenario_from_dict(data, source=str(p), base_dir=p.parent)
     except ScenarioError:
         raise
     except ParameterError as e:
@@ -556,7 +725,11 @@ def to_toml(scn: Scenario) -> str:
     laws = d.pop("law", {})
     for sec, kv in d.items():
         lines.append(f"\n[{sec}]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in kv.items()]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in kv.items() if not isinstance(v, dict)]
+        for sub, skv in kv.items():
+            if isinstance(skv, dict):
+                lines.append(f"\n[{sec}.{sub}]")
+                lines += [f"{k} = {_toml_value(v)}" for k, v in skv.items()]
     for name, kv in laws.items():
         lines.append(f"\n[law.{name}]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in kv.items()]

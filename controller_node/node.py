@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from bus.channel import is_ideal
 from bus.devices import STATUS_FIELDS
 from bus.errors import ParameterError
 from bus.keys import Keys
@@ -53,13 +54,15 @@ class ControllerNode:
         self.end_reason = ""
         self.event_seq = 0
         self.end_seq = -1
+        self.uplink_end: int | None = None
         self.end_deadline: float | None = None
         self.pub = publisher(session, self.keys.command(device))
         self.pub_event = publisher(session, self.keys.events, realtime=False)
         self._lock = threading.Lock()
         self._subs = [
-            session.declare_subscriber(self.keys.measurement,
-                                       self._answer),
+            session.declare_subscriber(
+                self.keys.frames_for(device, is_ideal(scn.channel(device, "up"))),
+                self._answer),
             session.declare_subscriber(self.keys.events, self._cb("e")),
         ]
         self._live = session.liveliness().declare_subscriber(
@@ -124,11 +127,13 @@ class ControllerNode:
             with self._lock:
                 self.stats.rejected[f"events:{e.reason}"] += 1  # counted, not re-reported
             return
-        if ev.source == "plant" and ev.kind == "end":
+        if ev.source == "plant" and ev.kind == "uplink_end" and ev.detail == self.device:
+            self.uplink_end = int(ev.value)  # the last frame our impaired uplink delivered
+        elif ev.source == "plant" and ev.kind == "end":
             # the end event may overtake the last measurements (another key, another
             # priority): stop once the last one announced is handled, or after END_GRACE_S
             self.end_reason = f"plant ended the run ({ev.detail})"
-            self.end_seq = int(ev.value)
+            self.end_seq = int(ev.value) if self.uplink_end is None else self.uplink_end
             self.end_deadline = time.monotonic() + END_GRACE_S
             self._maybe_stop()
 

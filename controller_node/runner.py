@@ -20,8 +20,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
+from bus.channel import Channel
 from bus.devices import device as device_row
-from bus.link import LinkModel
 from bus.messages import (
     Command,
     Frame,
@@ -52,10 +52,11 @@ class Reply(NamedTuple):
 
     device: str
     answers: int  # seq of the measurement
-    t_meas: float  # its simulated time, s
+    t_meas: float  # its timestamp, simulated s
     values: tuple[float, ...]  # the device's command fields, table order
     estimate: Any  # (delta rad, omega rad/s, valid): an Estimate or the law's own triple
-    transit: float | None  # s (simulated); None: the link lost it
+    transit: float | None  # s (simulated), the downlink's; None: the link lost it
+    t_sent: float | None = None  # simulated s the command left (the frame's arrival)
 
     @property
     def delivered(self) -> bool:
@@ -63,8 +64,9 @@ class Reply(NamedTuple):
 
     @property
     def t_apply(self) -> float:
-        """Simulated time from which the plant may apply it."""
-        return self.t_meas + (self.transit or 0.0)
+        """Simulated time from which the plant may apply it: the frame's arrival at the
+        controller plus the downlink transit (the law's computing takes no simulated time)."""
+        return (self.t_meas if self.t_sent is None else self.t_sent) + (self.transit or 0.0)
 
 
 class Runner:
@@ -76,15 +78,20 @@ class Runner:
         self.device = self.row.name
         self.name, self.law = make_law(scn, device, law)
         self.state = self.law.initial_state()
-        self.link = LinkModel.from_params(scn.link, self.row.seed_offset)
+        self.link = Channel.for_device(scn, self.device, "down")
         self.dt = scn.sim.control_period
+        self.last_seq = -1
         self.n_fields = len(self.row.fields)
         self.history: list[tuple[float, float, float, bool]] | None = [] if record else None
 
     def compute(self, frame: Frame) -> tuple[Any, tuple[float, ...], Any]:
-        """(new state, command, estimate) for one frame; LawError when the law fails."""
+        """(new state, command, estimate) for one frame; LawError when the law fails.
+
+        The law's ``dt`` is the time since the frame it last used: the reporting period
+        times the seq gap (a frame lost or dropped as stale widens it)."""
+        gap = frame.seq - self.last_seq if 0 <= self.last_seq < frame.seq else 1
         try:
-            out = self.law.step(self.state, frame, self.dt)
+            out = self.law.step(self.state, frame, self.dt * gap)
             state, values = out[0], tuple(out[1])
             est = out[2] if len(out) > 2 and out[2] is not None else NO_ESTIMATE
         except LawError:
@@ -130,12 +137,15 @@ class Runner:
     def answer(self, frame: Frame) -> Reply:
         state, values, est = self.compute(frame)
         self.state = state
+        self.last_seq = frame.seq
         if self.history is not None:
             self.history.append((frame.t, est[0], est[1], bool(est[2])))
-        return Reply(self.device, frame.seq, frame.t, values, est, self.link.transit())
+        sent = frame.received
+        return Reply(self.device, frame.seq, frame.t, values, est,
+                     self.link.transit(frame.seq, sent), None if sent == frame.t else sent)
 
     def counters(self) -> dict[str, int]:
-        return {"sent": self.link.sent, "dropped": self.link.dropped}
+        return self.link.counters()
 
 
 def command_message(reply: Reply, *, seq: int, meas_wall_ns: int, injected_ns: int = 0

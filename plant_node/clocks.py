@@ -52,12 +52,16 @@ class LockstepClock:
         x0 = time.monotonic_ns()
         try:
             node.publish(tick)
-            if tick.frame is None or not node.active:
+            expected: dict[str, set[int]] = {}
+            for dev, f in tick.inbox:
+                if dev in node.active:
+                    expected.setdefault(dev, set()).add(f.seq)
+            if not expected:
                 # nothing to wait for: still take in what arrived (each one counted)
                 for dev, cmd in node.inputs():
                     self._extra(dev, cmd, node.meas_seq - 1)
                 return []
-            return self._await(tick.frame.seq, tick.frame.t)
+            return self._await(expected, tick.t)
         finally:  # an aborting step is timed too
             node.timing.exchanged(x0, time.monotonic_ns())
 
@@ -70,33 +74,37 @@ class LockstepClock:
             node.reject(dev, "stale", f"answers measurement {cmd.answers} while "
                         f"measurement {seq} is awaited")
 
-    def _await(self, seq: int, t: float) -> list[Delivery]:
+    def _await(self, expected: dict[str, set[int]], t: float) -> list[Delivery]:
+        """Wait for an answer to every frame delivered now (``expected``: device -> seqs)."""
         node, bus = self.node, self.node.scn.bus
-        pending = set(node.active)
         out: list[Delivery] = []
         start = time.monotonic()
         resend_at = start + bus.resend_after
-        while pending:
+        while expected:
             now = time.monotonic()
             if now - start > bus.answer_timeout:
-                self._silent(sorted(pending), seq, t)
+                self._silent(sorted(expected), min(min(s) for s in expected.values()), t)
                 return out
             wait = max(1e-4, min(resend_at, start + bus.answer_timeout) - now)
             got = False
             for dev, cmd in node.inputs(timeout=wait):
                 got = True
-                if dev not in pending or cmd.answers != seq:
-                    self._extra(dev, cmd, seq)
+                seqs = expected.get(dev)
+                if not seqs or cmd.answers not in seqs:
+                    self._extra(dev, cmd, min(seqs) if seqs else node.meas_seq - 1)
                     continue
-                pending.discard(dev)
-                self.answered[dev] = seq
+                seqs.discard(cmd.answers)
+                if not seqs:
+                    del expected[dev]
+                self.answered[dev] = cmd.answers
                 if cmd.delivered:
                     out.append(Delivery(dev, cmd.answers, cmd.t_apply,
                                         command_values(dev, cmd)))
                 else:
                     node.stats.not_delivered[dev] += 1
-            if not got and time.monotonic() >= resend_at and node.last_meas is not None:
-                node.pub_meas.put(node.last_meas)  # identical payload: idempotent
+            if not got and time.monotonic() >= resend_at and node.sent_now:
+                for pub, body in node.sent_now:  # identical payloads: idempotent
+                    pub.put(body)
                 node.stats.resent += 1
                 resend_at = time.monotonic() + bus.resend_after
         return out

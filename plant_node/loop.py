@@ -4,27 +4,35 @@ queue, apply at the plant, step", driven by a clock.
 Per grid instant k (simulated time ``t = k h``)::
 
     clock.before(k)                      # realtime: sleep to the deadline; others: nothing
-    tick = loop.observe()                # outputs; a measurement frame every control period
+    tick = loop.observe()                # outputs; a measurement frame every control period,
+                                         # and the frames each uplink delivers now (inbox)
     for delivery in clock.exchange(tick):  # in-process: call the runners; lockstep: publish
         loop.deliver(delivery)           #   and wait for every answer; realtime: publish and
     clamped = loop.apply_due(tick.t)     #   take what has arrived
     clock.after(tick, clamped)           # CSV row, state publication, events
     loop.step()                          # RK4 over [t, t + h); the monitor's verdict
 
-A delivery is applied from the first grid instant at or after its ``t_apply`` (zero-order
-hold); among several due, the one answering the newest measurement wins, older ones are
-stale (counted by the queue). The in-process runner, the lockstep and realtime plant nodes
-and the conformance check are clocks of this one loop; lockstep equals in-process bit for
-bit because it is the same code, fed the same replies.
+A frame goes through the PMU stage (noise on each phasor, timestamp quantisation) and then
+through each device's uplink channel (``bus.channel.Uplink``): an ideal uplink hands it to
+the controller at once, an impaired one when it arrives (``t_recv``), in arrival order,
+older-than-used frames dropped as stale. A delivery is applied from the first grid instant
+at or after its ``t_apply`` (zero-order hold); among several due, the one answering the
+newest measurement wins, older ones are stale (counted by the queue). The in-process
+runner, the lockstep and realtime plant nodes and the conformance check are clocks of this
+one loop; lockstep equals in-process bit for bit because it is the same code, fed the same
+replies.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from typing import Any, NamedTuple, Protocol
 
+import numpy as np
+
+from bus.channel import Channel, CommandQueue, Uplink
 from bus.devices import DEVICES, merge
-from bus.link import CommandQueue
 from bus.messages import Frame
 from bus.scenario import Scenario
 from plant_node.model import PlantModel, make_model
@@ -35,8 +43,9 @@ class Tick(NamedTuple):
     k: int
     t: float  # simulated s
     out: Any  # the model's outputs at t
-    frame: Frame | None  # the measurement on control instants, else None
+    frame: Frame | None  # the measurement on control instants (at its source), else None
     fault: bool
+    inbox: tuple[tuple[str, Frame], ...] = ()  # (device, frame) delivered now, arrival order
 
 
 class Delivery(NamedTuple):
@@ -72,6 +81,11 @@ class PlantLoop:
         self.seq = 0  # the next measurement's seq
         # without controllers nor an observer, outputs are not needed between steps
         self.outputs = outputs or bool(self.devices)
+        self.uplinks = {d: Uplink(Channel.for_device(scn, d, "up")) for d in self.devices}
+        self.ideal_up = tuple(d for d in self.devices if self.uplinks[d].ideal)
+        self.impaired_up = tuple((d, self.uplinks[d]) for d in self.devices
+                                 if not self.uplinks[d].ideal)
+        self.pmu = Pmu(scn.pmu)
 
     @property
     def t(self) -> float:
@@ -84,12 +98,17 @@ class PlantLoop:
             return Tick(k, t, None, None, False)
         out = m.output()
         frame = None
+        inbox: tuple[tuple[str, Frame], ...] = ()
         if k % self.spc == 0:
-            f = m.frame(out)
-            frame = Frame(self.seq, t, f[0], f[1], f[2], f[3], f[4], f[5], f[6], m.u,
-                          m.truth(out) if truth else None)
+            frame = self.pmu.frame(self.seq, t, m.frame(out), m.u,
+                                   m.truth(out) if truth else None)
             self.seq += 1
-        return Tick(k, t, out, frame, m.fault_on())
+            inbox = tuple((d, frame) for d in self.ideal_up)
+            for _, up in self.impaired_up:
+                up.send(frame, t)
+        if self.impaired_up:
+            inbox += tuple((d, f) for d, up in self.impaired_up for f in up.due(t))
+        return Tick(k, t, out, frame, m.fault_on(), inbox)
 
     def deliver(self, d: Delivery) -> None:
         if d.device in self.muted:
@@ -124,10 +143,51 @@ class PlantLoop:
 
     def counters(self) -> dict[str, Any]:
         q = self.queues
-        return {"steps": self.model.k,
-                "clamped": dict(self.model.counters.clamped),
-                "applied": {d: q[d].applied for d in q}, "stale": {d: q[d].stale for d in q},
-                "ignored": dict(self.ignored)}
+        out = {"steps": self.model.k,
+               "clamped": dict(self.model.counters.clamped),
+               "applied": {d: q[d].applied for d in q}, "stale": {d: q[d].stale for d in q},
+               "ignored": dict(self.ignored)}
+        if self.impaired_up:
+            out["uplink"] = {d: up.counters() for d, up in self.impaired_up}
+        return out
+
+
+class Pmu:
+    """The measurement as a PMU reports it: each phasor (V_M, I_A, I_B) with a relative
+    magnitude error e ~ N(0, mag_noise) and a phase error phi ~ N(0, phase_noise), and a
+    timestamp rounded down to ``quantum``. The powers follow from the noisy phasors::
+
+        S_X' = V' conj(I_X') = S_X (1 + e_V)(1 + e_X) exp(j (phi_V - phi_X)),  X = A, B
+
+    (a common phase error cancels). Six normal draws per frame, from ``[pmu] seed``. When
+    the timestamp is rounded, the frame's ``t_recv`` keeps the true instant.
+    """
+
+    def __init__(self, p: Any) -> None:
+        self.p, self.noisy, self.q = p, p.noisy, p.quantum
+        self.rng = np.random.default_rng([p.seed, 0x504D55])
+
+    def frame(self, seq: int, t: float, f: Any, u: tuple[float, ...],
+              truth: Any) -> Frame:
+        if self.noisy:
+            f = self.noise(f)
+        stamp, t_recv = t, None
+        if self.q > 0:
+            stamp = math.floor(t / self.q + 1e-9) * self.q
+            if stamp != t:
+                t_recv = t
+        return Frame(seq, stamp, f[0], f[1], f[2], f[3], f[4], f[5], f[6], u, truth, t_recv)
+
+    def noise(self, f: Any) -> tuple[float, ...]:
+        p = self.p
+        e_v, e_a, e_b = self.rng.standard_normal(3) * p.mag_noise
+        ph_v, ph_a, ph_b = self.rng.standard_normal(3) * p.phase_noise
+        s_a = complex(f[0], f[2]) * ((1 + e_v) * (1 + e_a)) * complex(math.cos(ph_v - ph_a),
+                                                                      math.sin(ph_v - ph_a))
+        s_b = complex(f[1], f[3]) * ((1 + e_v) * (1 + e_b)) * complex(math.cos(ph_v - ph_b),
+                                                                      math.sin(ph_v - ph_b))
+        return (s_a.real, s_b.real, s_a.imag, s_b.imag, f[4] * (1 + e_a), f[5] * (1 + e_b),
+                f[6] * (1 + e_v))
 
 
 def drive(loop: PlantLoop, n: int, clock: Clock, *, stop_on_failure: bool = False) -> None:

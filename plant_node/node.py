@@ -23,11 +23,8 @@ from typing import IO, Any
 from bus.devices import DEVICES
 from bus.keys import Keys
 from bus.messages import (
-    FRAME_FIELDS,
-    STATUS_FIELDS,
     Command,
     Event,
-    Measurement,
     MessageError,
     PlantState,
     Timing,
@@ -35,6 +32,7 @@ from bus.messages import (
     decode,
     encode,
     make,
+    measurement_payload,
 )
 from bus.rt import Granted
 from bus.scenario import Scenario
@@ -90,6 +88,10 @@ class PlantNode:
         self.alive: set[str] = set()
         self._alive_cv = threading.Condition()
         self.pub_meas = publisher(session, self.keys.measurement)
+        # a device whose uplink is impaired reads the frames its channel delivers, here
+        self.pub_up = {d: publisher(session, self.keys.delivered(d))
+                       for d, _ in self.loop.impaired_up}
+        self.sent_now: list[tuple[Any, bytes]] = []  # this instant's frames (lockstep resend)
         self.pub_state = publisher(session, self.keys.state, realtime=False)
         self.pub_event = publisher(session, self.keys.events, realtime=False)
         self.pub_timing = publisher(session, self.keys.timing, realtime=False)
@@ -208,14 +210,20 @@ class PlantNode:
     # -- outputs ---------------------------------------------------------------------------
 
     def publish(self, tick: Tick) -> None:
-        """The measurement (control instants) and the true state (every state_every)."""
+        """The measurement (control instants), the frames impaired uplinks deliver now, and
+        the true state (every state_every)."""
         try:
+            sent = self.sent_now = []
             if tick.frame is not None:
-                f = tick.frame
-                values = dict(zip(FRAME_FIELDS + STATUS_FIELDS, (*f[2:9], *f.u),
-                                  strict=True))
-                self.last_meas = encode(make(Measurement, seq=f.seq, t=f.t, **values))
+                self.last_meas = measurement_payload(tick.frame)
                 self.pub_meas.put(self.last_meas)
+                sent.append((self.pub_meas, self.last_meas))
+            for dev, f in tick.inbox:
+                pub = self.pub_up.get(dev)
+                if pub is not None:
+                    body = measurement_payload(f)
+                    pub.put(body)
+                    sent.append((pub, body))
             if tick.k % self.scn.bus.state_every == 0:
                 st = make(PlantState, seq=self.state_seq, t=tick.t,
                           **self.loop.model.state(tick.out))
@@ -277,6 +285,8 @@ class PlantNode:
             error = str(e)
         summary = self.summary(self.elapsed(), error)
         self.event("summary", json.dumps(summary))
+        for dev, up in self.loop.impaired_up:  # where each impaired uplink's stream ended
+            self.event("uplink_end", dev, up.last_seq)
         # value: the last measurement's seq, so subscribers can finish what is still in flight
         self.event("end", error or "completed", self.meas_seq - 1)
         return summary

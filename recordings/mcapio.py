@@ -33,6 +33,7 @@ SUFFIX_TYPES: dict[str, type[Message]] = {
     "plant/measurement": Measurement, "plant/state": PlantState, "events": Event,
     "plant/timing": Timing,
     **{f"{dev}/command": cls for dev, cls in COMMAND_TYPES.items()},  # the device table's
+    **{f"{dev}/measurement": Measurement for dev in COMMAND_TYPES},  # impaired uplinks
 }
 
 

@@ -27,6 +27,7 @@ from swingloop.commands import (
     launch,
     laws,
     loadability,
+    margin,
     modes,
     params,
     record,
@@ -51,7 +52,7 @@ def version() -> str:
 
 COMMANDS = (demo, simulate, cct, loadability, delay_sweep, reproduce, launch, check_controller,
             record, recover, replay, view, modes, params, scenarios, laws, schema, validate,
-            doctor, fidelity)
+            doctor, fidelity, margin)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -43,21 +43,21 @@ def make_runners(scn: Scenario, *, record: bool = False) -> list[Runner]:
 
 
 class InProcessClock:
-    """Simulated time, no transport: every frame goes to every runner at once."""
+    """Simulated time, no transport: each frame goes to its runner when its uplink delivers
+    it (at once for an ideal uplink)."""
 
     def __init__(self, loop: PlantLoop, runners: Sequence[Any],
                  on_row: Callable[[tuple[float, ...]], None] | None, truth: bool) -> None:
         self.loop, self.runners, self.on_row = loop, runners, on_row
+        self.by_device = {r.device: r for r in runners}
         self.truth = truth or loop.scn.control.estimator == "ideal"
 
     def before(self, k: int) -> None:
         pass
 
     def exchange(self, tick: Tick) -> Iterator[Delivery]:
-        if tick.frame is None:
-            return
-        for r in self.runners:
-            rep = r.answer(tick.frame)
+        for dev, frame in tick.inbox:
+            rep = self.by_device[dev].answer(frame)
             if rep is not None and rep.delivered:
                 yield Delivery(rep.device, rep.answers, rep.t_apply, rep.values)
 

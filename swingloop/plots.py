@@ -104,3 +104,37 @@ def phase_plane(path: Path, title: str, curves: Sequence[Curve]) -> Path:
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def frontier_map(path: Path, cert: dict, *, title: str) -> Path:
+    """The stable fraction of each (x, y) cell, and the frontier through it."""
+    plt = _plt()
+    x, y = cert["x"], cert["y"]
+    z = np.array(cert["stable_fraction"])
+    fig, ax = plt.subplots(figsize=(7, 4.8), dpi=110)
+    xs, ys = np.array(x["values"], float), np.array(y["values"], float)
+    im = ax.pcolormesh(_edges(xs), _edges(ys), z, cmap="RdYlGn", vmin=0, vmax=1,
+                       shading="flat")
+    fig.colorbar(im, ax=ax, label="fraction of seeds stable")
+    fx = [f["x_max"] for f in cert["frontier"]]
+    pts = [(a, b) for a, b in zip(fx, ys, strict=True) if a is not None]
+    if pts:
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], "k-o", ms=4, lw=1.5,
+                label="frontier (largest x, all cells up to it stable)")
+        ax.legend(loc="upper right", fontsize=8)
+    ax.set_xlabel(x["key"])
+    ax.set_ylabel(y["key"])
+    ax.set_title(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _edges(v: np.ndarray) -> np.ndarray:
+    """Cell edges around centres ``v`` (midpoints; half a step beyond the ends)."""
+    if len(v) == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])

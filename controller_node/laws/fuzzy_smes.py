@@ -15,6 +15,8 @@ import numpy as np
 from bus.devices import disc as clamp_smes
 from bus.errors import ParameterError
 from bus.messages import Frame
+from controller_node import delaycomp
+from controller_node.delaycomp import DelayState
 from controller_node.estimation import (
     Estimation,
     EstimatorSetup,
@@ -35,6 +37,9 @@ class SmesSetup:
     estimator: EstimatorSetup
     rb_p: RuleBase
     rb_q: RuleBase
+    learned: bool = False  # delay_comp = "learned"
+    small: tuple[float, float, float] = (1.0, 1.0, 1.0)  # gain, omega rad/s, delta rad
+    period: float = 0.001  # s, the reporting period
 
 
 def breakpoints(delta_s: float, gamma: float, k: float) -> dict[str, float]:
@@ -54,7 +59,10 @@ def smes_setup(scn: Any, spec: dict[str, Any] | None = None) -> SmesSetup:
     rb_q = build_rule_base("smes", spec, "u_Q", bp, p.resolution, variant)
     if rb_p.in1 != rb_q.in1 or rb_p.in2 != rb_q.in2:
         raise ParameterError("smes: the u_P and u_Q tables must share their input sets")
-    return SmesSetup(p.u_max, es.steady.delta_s, gamma, p.k_omega, es, rb_p, rb_q)
+    return SmesSetup(p.u_max, es.steady.delta_s, gamma, p.k_omega, es, rb_p, rb_q,
+                     p.delay_comp == "learned",
+                     (p.small_gain, p.small_omega, math.radians(p.small_delta_deg)),
+                     scn.sim.control_period)
 
 
 class SmesController:
@@ -64,9 +72,13 @@ class SmesController:
 
     def __init__(self, setup: SmesSetup) -> None:
         self.setup = setup
+        if setup.learned or setup.small[0] < 1.0:
+            self.step = self.step_compensated  # type: ignore[method-assign]
 
-    def initial_state(self) -> TrackerState:
-        return initial_tracker(self.setup.estimator)
+    def initial_state(self) -> Any:
+        tr = initial_tracker(self.setup.estimator)
+        s = self.setup
+        return (tr, DelayState()) if s.learned or s.small[0] < 1.0 else tr
 
     def command(self, delta: Any, omega: Any) -> tuple[np.ndarray, np.ndarray]:
         """Vectorised fuzzy law: arrays of delta (rad) and omega (rad/s) -> (u_P, u_Q) in pu."""
@@ -85,3 +97,24 @@ class SmesController:
         u_p = s.rb_p.infer_one(*m) * s.u_max
         u_q = s.rb_q.infer_one(*m) * s.u_max
         return state, clamp_smes(u_p, u_q, s.u_max), est
+
+    def step_compensated(self, state: tuple[TrackerState, DelayState], frame: Frame,
+                         dt: float) -> tuple[Any, tuple[float, float], Estimation]:
+        """The law with the learned loop delay and the small-signal schedule
+        (controller_node/delaycomp.py)."""
+        s = self.setup
+        tr, ds = state
+        if s.learned:
+            ds = delaycomp.observe(ds, frame.t, (frame.status("u_P"), frame.status("u_Q")),
+                                   s.period)
+        tr, est = estimate_frame(s.estimator, tr, frame, dt)
+        if not est.valid:
+            return (tr, delaycomp.remember(ds, frame.t, (0.0, 0.0))), (0.0, 0.0), est
+        delta = est.delta + est.omega * ds.delay
+        m = s.rb_p.memberships_one(delta, est.omega)
+        u_p, u_q = clamp_smes(s.rb_p.infer_one(*m) * s.u_max, s.rb_q.infer_one(*m) * s.u_max,
+                              s.u_max)
+        a = delaycomp.schedule(*s.small, est.omega, delta - s.delta_s)
+        u = (u_p * a, u_q * a) if a < 1.0 else (u_p, u_q)
+        est = Estimation(delta, est.omega, True)
+        return (tr, delaycomp.remember(ds, frame.t, u)), u, est

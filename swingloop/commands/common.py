@@ -7,10 +7,11 @@ from __future__ import annotations
 import argparse
 import sys
 
+from bus.channel import JITTER_DISTS
 from bus.devices import NAMES as DEVICE_NAMES
 from bus.errors import ParameterError
 from bus.rt import RT_SETTINGS
-from bus.scenario import Scenario, apply_sets
+from bus.scenario import Scenario, apply_sets, reporting_rates
 from plant_node.model import numerics_warnings
 
 EPILOG = """\
@@ -24,7 +25,19 @@ Exit codes: 0 ok; 1 run failed; 2 bad usage/scenario/parameter; 130 interrupted.
 
 CONTROL_FLAGS = {"controller": "control__devices", "estimator": "control__estimator",
                  "delay": "link__delay", "jitter": "link__jitter",
-                 "jitter_dist": "link__jitter_dist", "drop": "link__drop", "seed": "link__seed"}
+                 "jitter_dist": "link__jitter_dist", "drop": "link__drop", "seed": "link__seed",
+                 "uplink_delay": "uplink__delay"}
+
+
+def with_rate(scn: Scenario, fps: float) -> Scenario:
+    """The scenario reporting ``fps`` frames/s: a C37.118 rate for its system frequency
+    (``machine.f_nominal``); other periods through --set sim.control_period."""
+    rates = reporting_rates(scn.machine.f_nominal)
+    if fps not in rates:
+        raise ParameterError(f"--rate {fps:g}: not a C37.118 reporting rate for "
+                             f"{scn.machine.f_nominal:g} Hz (one of {', '.join(map(str, rates))}; "
+                             "any other period: --set sim.control_period=S)")
+    return scn.replace(sim__control_period=1.0 / fps)
 
 
 
@@ -43,6 +56,8 @@ def load(args: argparse.Namespace, *, skip_laws: tuple[str, ...] = ()) -> Scenar
     for dev, law in getattr(args, "law", None) or []:
         overrides[f"control__{dev}"] = law
     scn = scn.replace(**overrides) if overrides else scn
+    if getattr(args, "rate", None) is not None:
+        scn = with_rate(scn, args.rate)
     check_scenario(scn, skip=skip_laws)
     for w in numerics_warnings(scn):
         print(f"swingloop: warning: {w}", file=sys.stderr)
@@ -79,12 +94,19 @@ def add_control(p: argparse.ArgumentParser) -> None:
                         "package.module:Class (repeatable)")
     g.add_argument("--estimator", choices=("ideal", "paper", "phasor"),
                    help="delta/omega reconstruction from the bus-M frame (ideal = plant truth)")
-    g.add_argument("--delay", type=float, metavar="S", help="loop delay in s")
-    g.add_argument("--jitter", type=float, metavar="S", help="jitter scale in s")
-    g.add_argument("--jitter-dist", choices=("uniform", "normal", "exponential"),
-                   help="jitter distribution")
+    g.add_argument("--delay", type=float, metavar="S",
+                   help="command delay in s, controller to plant (link.delay)")
+    g.add_argument("--jitter", type=float, metavar="S", help="command jitter scale in s")
+    g.add_argument("--jitter-dist", choices=JITTER_DISTS, help="command jitter distribution")
     g.add_argument("--drop", type=float, metavar="P", help="command loss probability")
     g.add_argument("--seed", type=int, help="link random seed")
+    g.add_argument("--uplink-delay", type=float, metavar="S",
+                   help="measurement delay in s, plant to controller (uplink.delay; the "
+                        "rest of both channels, bursty loss, traces, outages: --set "
+                        "link.KEY / uplink.KEY / link.DEVICE.KEY, see docs/CHANNEL.md)")
+    g.add_argument("--rate", type=float, metavar="FPS",
+                   help="PMU reporting rate in frames/s (a C37.118 rate for machine.f_nominal: "
+                        "10, 25, 50 or 100 at 50 Hz); sets sim.control_period = 1/FPS")
 
 
 
