@@ -209,8 +209,11 @@ class SmesParams(Group):
                                  "delay learned from the commands in force in each frame "
                                  "(controller_node/delaycomp.py); adds to control.lead")
     small_gain: float = param(1.0, unit="-", lo=0, hi=1, status="setting",
-                              info="output scale near the operating point (1: the paper's "
+                              info="output scale at the operating point (1: the paper's "
                                    "law everywhere; see small_omega, small_delta_deg)")
+    small_filter: float = param(0.0, unit="s", lo=0, hi=1, status="setting",
+                                info="low-pass time constant of the output at the operating "
+                                     "point (0: none), fading out towards a large swing")
     small_omega: float = param(2.0, unit="rad/s", lo=0, lo_open=True, hi=100,
                                status="setting",
                                info="|omega| from which the full gain is back")

@@ -13,14 +13,17 @@ or a larger one; the median ignores a few). Matching is on exact values: a comma
 plant had to clamp, or that repeats the previous one, teaches nothing. Until the first
 sample the learned delay is 0.
 
-The gain schedule. With a delay, the estimator's fast response to the device's own command
-(the local frame moves with u before the machine does) closes a loop through the derivative
-filter that the paper's full gain sustains as a limit cycle (about 15 Hz, u_Q +-0.07 pu at
-28 ms). Near the operating point the law's output is scaled by
+The small-signal schedule. With a delay, the estimator's fast response to the device's own
+command (the local frame moves with u before the machine does) closes a loop through the
+derivative filter that the paper's full gain sustains as a limit cycle (about 15 Hz, u_Q
++-0.07 pu at 28 ms). Near the operating point, with
 
-    alpha = min(1, max(small_gain, |omega| / small_omega, |delta - delta_s| / small_delta))
+    s = min(1, max(|omega| / small_omega, |delta - delta_s| / small_delta))
 
-so large swings see the paper's law unchanged and small ones a gain ``small_gain``.
+(1 in a large swing), the law's output is scaled by ``max(small_gain, s)`` and low-passed
+with the time constant ``small_filter (1 - s)``: large swings see the paper's law unchanged,
+small ones a lower gain and a filter that the 15 Hz loop cannot get through (at 30 ms it
+passes a third of it) while the 1 Hz swing keeps most of its damping.
 """
 
 from __future__ import annotations
@@ -62,9 +65,21 @@ def remember(st: DelayState, t: float, values: tuple[float, ...]) -> DelayState:
     return st._replace(sent=(*st.sent[-(HISTORY - 1):], (t, values)))
 
 
-def schedule(small_gain: float, small_omega: float, small_delta: float, omega: float,
-             delta_dev: float) -> float:
-    """The output scale alpha (1 away from the operating point)."""
-    if small_gain >= 1.0:
-        return 1.0
-    return min(1.0, max(small_gain, abs(omega) / small_omega, abs(delta_dev) / small_delta))
+def nearness(small_omega: float, small_delta: float, omega: float, delta_dev: float
+             ) -> float:
+    """s: 1 in a large swing, towards 0 at the operating point."""
+    return min(1.0, max(abs(omega) / small_omega, abs(delta_dev) / small_delta))
+
+
+def smooth(u: tuple[float, ...], held: tuple[float, ...], s: float, small_gain: float,
+           small_filter: float, dt: float) -> tuple[float, ...]:
+    """The scheduled output: scaled by max(small_gain, s), low-passed with
+    small_filter (1 - s) from ``held`` (the previous output)."""
+    a = max(small_gain, s)
+    if a < 1.0:
+        u = tuple(x * a for x in u)
+    tau = small_filter * (1.0 - s)
+    if tau <= 0.0 or len(held) != len(u):
+        return u
+    k = dt / (tau + dt)
+    return tuple(h + (x - h) * k for x, h in zip(u, held, strict=True))

@@ -307,7 +307,9 @@ class PlantNode:
             "first_swing_peak_deg": None if math.isnan(m.peak) else math.degrees(m.peak),
             "max_excursion_deg": math.degrees(m.max_excursion),
             "measurements_published": self.meas_seq, "states_published": self.state_seq,
-            "events_published": self.event_seq + 2,  # + the summary and end events
+            # + the summary, uplink_end (one per impaired uplink) and end events
+            "events_published": self.event_seq + 2 + len(self.loop.impaired_up),
+            "uplink": {d: up.counters() for d, up in self.loop.impaired_up},
             "commands_received": dict(st.received), "rejected": dict(st.rejected),
             "rejected_total": sum(st.rejected.values()),
             "reject_examples": st.reject_examples, "stale": dict(st.stale),

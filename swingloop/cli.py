@@ -19,6 +19,7 @@ from bus.cli import EXIT_FAIL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, install_si
 from bus.errors import ParameterError, SwingloopError
 from swingloop.commands import (
     cct,
+    channel,
     check_controller,
     delay_sweep,
     demo,
@@ -50,9 +51,9 @@ def version() -> str:
         return "unknown (not installed)"
 
 
-COMMANDS = (demo, simulate, cct, loadability, delay_sweep, reproduce, launch, check_controller,
-            record, recover, replay, view, modes, params, scenarios, laws, schema, validate,
-            doctor, fidelity, margin)
+COMMANDS = (demo, simulate, cct, loadability, delay_sweep, margin, reproduce, launch,
+            check_controller, record, recover, replay, view, modes, params, scenarios, laws,
+            schema, validate, channel, doctor, fidelity)
 
 
 def build_parser() -> argparse.ArgumentParser:

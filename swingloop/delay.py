@@ -3,6 +3,7 @@ paper's controlled clearing time."""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Hashable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -58,29 +59,63 @@ def delay_sweep(scn: Scenario, *, controllers: tuple[str, ...] = ("smes", "sssc"
             tasks.append((("cct", c, d), cct_task, (scn, c, ch, tol, ref[c])))
             tasks.append((("ok", c, d), survives_task, (scn, c, ch, ref[c])))
     res = run_tasks(tasks, jobs=jobs, progress=progress)
-    # refine the first failure on the grid to `resolution` by bisection, per controller
-    brackets = {}
-    for c in controllers:
-        ok = [res[("ok", c, d)] for d in delays]
-        first_bad = next((i for i, v in enumerate(ok) if not v), None)
-        brackets[c] = (None if first_bad is None or first_bad == 0
-                       else (delays[first_bad - 1], delays[first_bad]))
-    while any(b is not None and b[1] - b[0] > resolution + 1e-12 for b in brackets.values()):
-        mids = {c: round(0.5 * (b[0] + b[1]), 6) for c, b in brackets.items()
-                if b is not None and b[1] - b[0] > resolution + 1e-12}
-        r = run_tasks([(c, survives_task, (scn, c, changes(m), ref[c]))
-                       for c, m in mids.items()], jobs=jobs, progress=progress)
-        for c, m in mids.items():
-            lo, hi = brackets[c]
-            brackets[c] = (m, hi) if r[c] else (lo, m)
+    limits = refine_limits(
+        scn, {c: (c, changes, ref[c], [res[("ok", c, d)] for d in delays]) for c in controllers},
+        delays, jobs=jobs, progress=progress, resolution=resolution)
     curves = {}
     for c in controllers:
         ok = [res[("ok", c, d)] for d in delays]
-        b = brackets[c]
-        if b is not None:
-            max_d = b[0]
-        else:
-            max_d = delays[-1] if ok[0] else float("nan")
         curves[c] = DelayCurve(c, delays, [res[("cct", c, d)].cct_s for d in delays], ref[c],
-                               ok, max_d, all(ok))
+                               ok, limits[c], all(ok))
     return DelaySweep(scn.name, curves)
+
+
+Changes = Callable[[float], dict[str, Any]]
+
+
+def refine_limits(scn: Scenario, cases: dict[Hashable, tuple[str, Changes, float, list[bool]]],
+                  delays: list[float], *, jobs: int | None = None, progress: Any = None,
+                  resolution: float = 0.001) -> dict[Hashable, float]:
+    """Per case ``(controller, changes(delay), clear, survives at each grid delay)``: the
+    largest delay surviving ``clear`` with every smaller grid delay surviving too, refined
+    by bisection between the last good and the first bad grid point (all cases at once).
+    The largest delay swept when all survive; NaN when even the first fails."""
+    brackets: dict[Hashable, tuple[float, float] | None] = {}
+    out: dict[Hashable, float] = {}
+    for k, (_, _, _, ok) in cases.items():
+        first_bad = next((i for i, v in enumerate(ok) if not v), None)
+        if first_bad is None:
+            out[k] = delays[-1]
+        elif first_bad == 0:
+            out[k] = float("nan")
+        else:
+            brackets[k] = (delays[first_bad - 1], delays[first_bad])
+    while brackets:
+        mids = {k: round(0.5 * (lo + hi), 6) for k, (lo, hi) in brackets.items()}
+        r = run_tasks([(k, survives_task, (scn, cases[k][0], cases[k][1](m), cases[k][2]))
+                       for k, m in mids.items()], jobs=jobs, progress=progress)
+        for k, m in mids.items():
+            lo, hi = brackets[k]
+            lo, hi = (m, hi) if r[k] else (lo, m)
+            if hi - lo > resolution + 1e-12:
+                brackets[k] = (lo, hi)
+            else:
+                del brackets[k]
+                out[k] = lo
+    return out
+
+
+def max_delays(scn: Scenario, cases: dict[Hashable, tuple[str, Changes, float]], *,
+               delays: Any = None, jobs: int | None = None, progress: Any = None,
+               resolution: float = 0.001) -> dict[Hashable, float]:
+    """The largest delay surviving each case's clearing time (``changes(delay)`` gives the
+    scenario changes at a delay): a grid, then bisection (:func:`refine_limits`)."""
+    delays = [round(float(d), 6) for d in
+              (np.arange(0.0, 0.2001, 0.025) if delays is None else delays)]
+    res = run_tasks([((k, d), survives_task, (scn, c, ch(d), clear))
+                     for k, (c, ch, clear) in cases.items() for d in delays],
+                    jobs=jobs, progress=progress)
+    full = {k: (c, ch, clear, [res[(k, d)] for d in delays])
+            for k, (c, ch, clear) in cases.items()}
+    return refine_limits(scn, full, delays, jobs=jobs, progress=progress,
+                         resolution=resolution)

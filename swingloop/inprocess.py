@@ -50,12 +50,17 @@ class InProcessClock:
                  on_row: Callable[[tuple[float, ...]], None] | None, truth: bool) -> None:
         self.loop, self.runners, self.on_row = loop, runners, on_row
         self.by_device = {r.device: r for r in runners}
+        # a runner for no device of the loop is an observer: it sees each frame at its source
+        self.observers = [r for r in runners if r.device not in loop.devices]
         self.truth = truth or loop.scn.control.estimator == "ideal"
 
     def before(self, k: int) -> None:
         pass
 
     def exchange(self, tick: Tick) -> Iterator[Delivery]:
+        if tick.frame is not None:
+            for o in self.observers:
+                o.answer(tick.frame)
         for dev, frame in tick.inbox:
             rep = self.by_device[dev].answer(frame)
             if rep is not None and rep.delivered:
@@ -74,7 +79,8 @@ def run(scn: Scenario, *, clear: float | None = None, duration: float | None = N
 
     ``runners`` answer the measurements (default: the scenario's laws, see
     :func:`make_runners`; any object with ``device`` and ``answer(frame) -> Reply | None``
-    will do); ``on_row`` receives each CSV row; ``stop_unstable`` ends the run at loss of
+    will do; one whose ``device`` is not a device of the table observes every frame at its
+    source); ``on_row`` receives each CSV row; ``stop_unstable`` ends the run at loss of
     synchronism. A non-finite state always ends it (status ``non_finite``). ``truth`` puts
     the plant's truth into every frame (it is there anyway for the ``ideal`` estimator).
     """

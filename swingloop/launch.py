@@ -27,6 +27,7 @@ from bus.errors import SwingloopError
 from bus.keys import new_run_id
 from bus.scenario import Scenario, to_toml
 from bus.session import ROUTER_MAX_PAYLOAD, free_port
+from swingloop.netns import A_IP
 
 POLL_S = 0.05  # supervision period (process liveness, not synchronisation)
 
@@ -126,9 +127,11 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
            view: str | None = None,
            extra_nodes: list[tuple[str, list[str]]] | None = None,
            external: dict[str, str | None] | None = None,
-           log: Any = None) -> LaunchResult:
+           hosts: Any = None, log: Any = None) -> LaunchResult:
     """Run one bus run to the end and return what happened.
 
+    ``hosts`` (a :class:`swingloop.netns.TwoHosts`) puts the plant, the recorder and the
+    viewer in its namespace A and the controllers in B, over its veth pair.
     ``external`` maps a device to the shell command of its controller (started with the
     SWINGLOOP_* environment, supervised like ours) or to None (nothing is started: the plant
     waits for that device's controller to connect, up to ``bus.startup_timeout``).
@@ -150,6 +153,8 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     except OSError as e:
         raise SwingloopError(f"cannot create the run folder {run_dir}: {e.strerror}") from None
     port = port or free_port()
+    if hosts is not None:
+        router_config, client_config = hosts.zenoh_configs(run_dir, port)
     common = ["--scenario", str(scen_path), "--run-id", run_id, "--clock", clock,
               "--speed", repr(speed), "--port", str(port)]
     plant_args = [*common, "--summary", str(run_dir / "plant.json")]
@@ -166,7 +171,7 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
         plant_args += ["--duration", repr(duration)]
     nodes = [Node("plant", node_argv("plant_node", *plant_args), run_dir / "plant.log",
                   run_dir / "plant.json")]
-    endpoint = f"tcp/127.0.0.1:{port}"
+    endpoint = f"tcp/{'127.0.0.1' if hosts is None else A_IP}:{port}"
     for dev in scn.control.device_list:
         if dev in external:
             cmd = external[dev]
@@ -199,9 +204,13 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     for name, argv in extra_nodes or []:
         nodes.append(Node(name, argv + ["--summary", str(run_dir / f"{name}.json")],
                           run_dir / f"{name}.log", run_dir / f"{name}.json"))
+    if hosts is not None:
+        for n in nodes:
+            n.argv = hosts.wrap("b" if n.name in scn.control.device_list else "a", n.argv)
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     log(f"launch: run {run_id} ({clock}{'' if clock == 'lockstep' else f', x{speed:g}'}) on "
-        f"127.0.0.1:{port}; nodes: {', '.join(n.name for n in nodes)}; folder {run_dir}")
+        f"{endpoint}{'' if hosts is None else ' (namespace ' + hosts.ns_a + ')'}; nodes: "
+        f"{', '.join(n.name for n in nodes)}; folder {run_dir}")
     for dev, cmd in external.items():
         if cmd is None:
             log(f"launch: waiting up to {scn.bus.startup_timeout:g} s for your {dev} "

@@ -17,6 +17,9 @@ import numpy as np
 
 from bus.params import markdown_table
 from bus.scenario import Scenario
+from swingloop.channel_study import ChannelResults
+from swingloop.channel_study import compute as channel_compute
+from swingloop.channel_study import section as channel_section
 from swingloop.delay import PAPER_CCT, DelaySweep, delay_sweep
 from swingloop.studies import (
     CCT_DEFINITION,
@@ -73,6 +76,7 @@ class Results:
     delay_016: DelaySweep
     delay_lead: DelaySweep
     survive_28: dict[str, bool]
+    channels: ChannelResults
     wall_s: float = 0.0
 
 
@@ -110,7 +114,8 @@ def compute(scn: Scenario, *, jobs: int | None = None, progress: Any = None) -> 
     dlc = delay_sweep(scn, controllers=("smes",), delays=delays, jobs=jobs, progress=progress,
                       compensate=True)
     surv = {k[1]: v for k, v in res.items() if k[0] == "ok28"}
-    return Results(cct, cap, curves, dl, dl16, dlc, surv, time.perf_counter() - t0)
+    ch = channel_compute(scn, jobs=jobs, progress=progress)
+    return Results(cct, cap, curves, dl, dl16, dlc, surv, ch, time.perf_counter() - t0)
 
 
 def _pct(a: float, b: float) -> float:
@@ -389,6 +394,8 @@ def report(scn: Scenario, res: Results, tr: dict[str, Any], wall: float) -> str:
         f"{e_pp:.3f} S MJ: on any plausible base (hundreds of MVA) far more than the paper's "
         "'10 MJ exchanged' 30 MJ unit. With u_max = 0.345 the modelled device is much larger "
         "than the one the paper describes; we keep the paper's u_max and say so.",
+        "",
+        *channel_section(res.channels),
         "",
         "## Parameter choices behind these numbers",
         "",

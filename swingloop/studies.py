@@ -315,3 +315,30 @@ def estimator_errors(scn: Scenario, kind: str, *, clear: float, duration: float 
     return EstimatorError(kind, scn.control.devices, clear, float(de.max()),
                           float(np.sqrt(np.mean(de**2))), float(we.max()),
                           float(np.sqrt(np.mean(we**2))), int(off.sum()))
+
+
+@dataclass
+class Settling:
+    """How a trajectory ends: stable or not, and the last second's peak-to-peak swings."""
+
+    stable: bool
+    u_pp: dict[str, float]  # each status field (u_P, u_Q, u_sssc): max - min over the last s
+    delta_pp_deg: float  # rotor angle, max - min over the last second
+
+
+def settling(scn: Scenario, clear: float, duration: float = 5.0) -> Settling:
+    """One run of ``duration`` simulated s; the last second's peak-to-peak values."""
+    from plant_node.model import model_class
+
+    rows: list[tuple[float, ...]] = []
+    res = run(scn, clear=clear, duration=duration, on_row=rows.append)
+    cols = model_class(scn.plant.model).csv_columns
+    a = np.asarray(rows)
+    tail = a[a[:, 0] >= duration - 1.0 - 1e-9]
+    u_pp = {c: float(np.ptp(tail[:, cols.index(c)])) for c in ("u_P", "u_Q", "u_sssc")}
+    return Settling(res.stable, u_pp, float(np.degrees(np.ptp(tail[:, cols.index("delta")]))))
+
+
+def settling_task(scn: Scenario, controller: str, changes: dict[str, Any], clear: float
+                  ) -> Settling:
+    return settling(with_controller(scn, controller, **changes), clear)

@@ -24,7 +24,7 @@ ALLOWED = {
 # physics (plant_node/plant.py, network.py), the built-in laws, the estimators and the
 # paper's own studies may name devices, and bus/scenario.py declares the devices' sections
 INFRASTRUCTURE = [
-    "bus/messages.py", "bus/keys.py", "bus/link.py", "bus/session.py", "bus/cli.py",
+    "bus/messages.py", "bus/keys.py", "bus/channel.py", "bus/session.py", "bus/cli.py",
     "plant_node/loop.py", "plant_node/node.py", "plant_node/model.py", "plant_node/__main__.py",
     "controller_node/node.py", "controller_node/runner.py", "controller_node/law.py",
     "controller_node/__main__.py", "recordings/recorder.py", "recordings/replay.py",

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import secrets
-import shutil
 import subprocess
 import sys
 import time
@@ -20,55 +18,25 @@ import pytest
 
 from bus.messages import command_type, decode
 from recordings.mcapio import iter_records
+from swingloop.netns import A_IP, netem_unavailable, netns_unavailable
+from swingloop.netns import two_hosts as netns_two_hosts
 from swingloop.scenario import resolve
 from tests.busutil import ROOT
 
 SmesCommand = command_type("smes")
 
-A_IP, B_IP = "10.201.57.1", "10.201.57.2"  # addresses inside the test's own namespaces
-
-
-def _ip(*args: str) -> None:
-    subprocess.run(["ip", *args], check=True, capture_output=True, timeout=30)
-
-
-def _can_netns() -> str | None:
-    if os.geteuid() != 0:
-        return "needs root to create network namespaces"
-    if shutil.which("ip") is None:
-        return "needs iproute2 (the ip command)"
-    name = "swl-probe-" + secrets.token_hex(2)
-    try:
-        _ip("netns", "add", name)
-        _ip("netns", "del", name)
-    except (subprocess.CalledProcessError, OSError) as e:
-        return f"cannot create a network namespace here: {e}"
-    return None
-
-
-REASON = _can_netns()
+REASON = netns_unavailable()
 pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
 
 
 @pytest.fixture
 def two_hosts():
-    tag = secrets.token_hex(2)
-    a, b = f"swl-a-{tag}", f"swl-b-{tag}"
-    va, vb = f"swa{tag}", f"swb{tag}"
-    _ip("netns", "add", a)
-    _ip("netns", "add", b)
-    try:
-        _ip("link", "add", va, "type", "veth", "peer", "name", vb)
-        _ip("link", "set", va, "netns", a)
-        _ip("link", "set", vb, "netns", b)
-        for ns, dev, addr in ((a, va, A_IP), (b, vb, B_IP)):
-            _ip("-n", ns, "addr", "add", f"{addr}/30", "dev", dev)
-            _ip("-n", ns, "link", "set", dev, "up")
-            _ip("-n", ns, "link", "set", "lo", "up")
-        yield a, b, vb
-    finally:
-        for ns in (a, b):
-            subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=30)
+    with netns_two_hosts() as hosts:
+        yield hosts.ns_a, hosts.ns_b, hosts.dev_b
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True, capture_output=True, timeout=30)
 
 
 def _cfg(mode: str, port: int) -> dict:
@@ -153,3 +121,32 @@ def test_link_cut_and_restore(tmp_path, two_hosts):
     # in the receive times (log_time), the watchdog engaged, and commands carry on after it
     assert gap > 1.0
     assert last_t > 7.5
+
+
+def _launch_netns(tmp_path, *extra: str) -> dict:
+    r = subprocess.run([sys.executable, "-m", "swingloop.cli", "launch", "paper_smes",
+                        "--duration", "3", "--runs-dir", str(tmp_path / "runs"), "--no-record",
+                        *extra], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode in (0, 1), r.stdout + r.stderr  # 1: the verdict may flip, not the run
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    plant = json.loads((run_dir / "plant.json").read_text())
+    assert plant["completed"], r.stdout + r.stderr
+    return plant
+
+
+def test_launch_netns_runs_across_the_veth(tmp_path):
+    """`launch --netns`: the controller in the other namespace answers over the pair."""
+    plant = _launch_netns(tmp_path, "--netns")
+    assert plant["commands_received"]["smes"] > 1000
+
+
+NETEM = netem_unavailable() if REASON is None else REASON
+
+
+@pytest.mark.skipif(NETEM is not None, reason=f"no netem here: {NETEM}")
+def test_netem_round_trip_matches_the_configured_delay(tmp_path):
+    """5 ms of netem each way: the realtime round trip's median is 10 ms plus the local
+    one (measured first, on the same pair without netem), within 1 ms."""
+    base = _launch_netns(tmp_path / "a", "--netns")["rtt_ms"]["smes"]["p50"]
+    got = _launch_netns(tmp_path / "b", "--netem", "delay 5ms")["rtt_ms"]["smes"]["p50"]
+    assert abs(got - (10.0 + base)) < 1.0, (got, base)

@@ -38,7 +38,8 @@ class SmesSetup:
     rb_p: RuleBase
     rb_q: RuleBase
     learned: bool = False  # delay_comp = "learned"
-    small: tuple[float, float, float] = (1.0, 1.0, 1.0)  # gain, omega rad/s, delta rad
+    small: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 0.0)  # gain, omega rad/s,
+    # delta rad, filter s (controller_node/delaycomp.py)
     period: float = 0.001  # s, the reporting period
 
 
@@ -61,7 +62,8 @@ def smes_setup(scn: Any, spec: dict[str, Any] | None = None) -> SmesSetup:
         raise ParameterError("smes: the u_P and u_Q tables must share their input sets")
     return SmesSetup(p.u_max, es.steady.delta_s, gamma, p.k_omega, es, rb_p, rb_q,
                      p.delay_comp == "learned",
-                     (p.small_gain, p.small_omega, math.radians(p.small_delta_deg)),
+                     (p.small_gain, p.small_omega, math.radians(p.small_delta_deg),
+                      p.small_filter),
                      scn.sim.control_period)
 
 
@@ -72,13 +74,13 @@ class SmesController:
 
     def __init__(self, setup: SmesSetup) -> None:
         self.setup = setup
-        if setup.learned or setup.small[0] < 1.0:
+        self.compensated = setup.learned or setup.small[0] < 1.0 or setup.small[3] > 0.0
+        if self.compensated:
             self.step = self.step_compensated  # type: ignore[method-assign]
 
     def initial_state(self) -> Any:
         tr = initial_tracker(self.setup.estimator)
-        s = self.setup
-        return (tr, DelayState()) if s.learned or s.small[0] < 1.0 else tr
+        return (tr, DelayState(), ()) if self.compensated else tr
 
     def command(self, delta: Any, omega: Any) -> tuple[np.ndarray, np.ndarray]:
         """Vectorised fuzzy law: arrays of delta (rad) and omega (rad/s) -> (u_P, u_Q) in pu."""
@@ -98,23 +100,24 @@ class SmesController:
         u_q = s.rb_q.infer_one(*m) * s.u_max
         return state, clamp_smes(u_p, u_q, s.u_max), est
 
-    def step_compensated(self, state: tuple[TrackerState, DelayState], frame: Frame,
-                         dt: float) -> tuple[Any, tuple[float, float], Estimation]:
+    def step_compensated(self, state: tuple[TrackerState, DelayState, tuple[float, ...]],
+                         frame: Frame, dt: float) -> tuple[Any, tuple[float, float], Estimation]:
         """The law with the learned loop delay and the small-signal schedule
         (controller_node/delaycomp.py)."""
         s = self.setup
-        tr, ds = state
+        tr, ds, held = state
         if s.learned:
             ds = delaycomp.observe(ds, frame.t, (frame.status("u_P"), frame.status("u_Q")),
                                    s.period)
         tr, est = estimate_frame(s.estimator, tr, frame, dt)
         if not est.valid:
-            return (tr, delaycomp.remember(ds, frame.t, (0.0, 0.0))), (0.0, 0.0), est
+            return (tr, delaycomp.remember(ds, frame.t, (0.0, 0.0)), ()), (0.0, 0.0), est
         delta = est.delta + est.omega * ds.delay
         m = s.rb_p.memberships_one(delta, est.omega)
-        u_p, u_q = clamp_smes(s.rb_p.infer_one(*m) * s.u_max, s.rb_q.infer_one(*m) * s.u_max,
-                              s.u_max)
-        a = delaycomp.schedule(*s.small, est.omega, delta - s.delta_s)
-        u = (u_p * a, u_q * a) if a < 1.0 else (u_p, u_q)
+        u = clamp_smes(s.rb_p.infer_one(*m) * s.u_max, s.rb_q.infer_one(*m) * s.u_max,
+                       s.u_max)
+        gain, w1, d1, filt = s.small
+        near = delaycomp.nearness(w1, d1, est.omega, delta - s.delta_s)
+        u = delaycomp.smooth(u, held, near, gain, filt, dt)
         est = Estimation(delta, est.omega, True)
-        return (tr, delaycomp.remember(ds, frame.t, u)), u, est
+        return (tr, delaycomp.remember(ds, frame.t, u), u), u, est

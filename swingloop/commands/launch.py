@@ -52,6 +52,14 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
                          "docs/WIRE.md); DEVICE alone: start everything else, print the "
                          "endpoint and run id, and wait for your controller to connect "
                          "(repeatable)")
+    sp.add_argument("--netns", action="store_true",
+                    help="two hosts on this machine: the plant and the recorder in one network "
+                         "namespace, the controllers in another, joined by a veth pair (root)")
+    sp.add_argument("--netem", metavar="ARGS",
+                    help="with --netns implied: `tc netem ARGS` on both ends of the pair, e.g. "
+                         "\"delay 10ms 2ms distribution normal loss 1%%\" (each direction "
+                         "crosses it once; `swingloop channel` prints the line matching a "
+                         "scenario's channel model)")
     add_rt(sp)
     add_control(sp)
 
@@ -66,6 +74,7 @@ def external_arg(text: str) -> tuple[str, str | None]:
 
 def run(args: argparse.Namespace) -> int:
     from swingloop.launch import format_summary, launch
+    from swingloop.netns import two_hosts
 
     external = dict(args.external or [])
     scn = load(args, skip_laws=tuple(external))
@@ -74,11 +83,19 @@ def run(args: argparse.Namespace) -> int:
         scn = scn.replace(bus__startup_timeout=max(scn.bus.startup_timeout, 600.0))
     if not (args.speed > 0):
         raise ParameterError(f"--speed {args.speed!r} must be > 0")
-    res = launch(scn, clock=args.clock, speed=args.speed, csv=args.csv,
-                 runs_dir=Path(args.runs_dir), run_id=args.run_id, port=args.port,
-                 router_config=args.zenoh_router_config,
-                 client_config=args.zenoh_client_config, duration=args.duration,
-                 keep_going=args.keep_going, record=not args.no_record, view=args.view,
-                 external=external)
+    kw = dict(clock=args.clock, speed=args.speed, csv=args.csv,
+              runs_dir=Path(args.runs_dir), run_id=args.run_id, port=args.port,
+              router_config=args.zenoh_router_config,
+              client_config=args.zenoh_client_config, duration=args.duration,
+              keep_going=args.keep_going, record=not args.no_record, view=args.view,
+              external=external)
+    if args.netns or args.netem:
+        if args.zenoh_router_config or args.zenoh_client_config:
+            raise ParameterError("--netns writes its own Zenoh configs: drop "
+                                 "--zenoh-router-config / --zenoh-client-config")
+        with two_hosts(args.netem) as hosts:
+            res = launch(scn, hosts=hosts, **kw)
+    else:
+        res = launch(scn, **kw)
     print(format_summary(res))
     return res.exit_code

@@ -1,0 +1,134 @@
+"""The channel model gives the same draws in every mode: in-process, lockstep and realtime
+runs of one impaired scenario (both directions, gamma jitter, bursty loss, an outage) carry
+exactly the transit times a fresh channel draws for each measurement's seq."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bus.channel import Channel
+from bus.messages import Measurement, command_type, decode
+from recordings.mcapio import iter_records
+from swingloop.inprocess import run
+from swingloop.scenario import resolve
+from tests.busutil import ROOT, Run, running
+
+SmesCommand = command_type("smes")
+SETS = {"uplink.jitter": 0.004, "uplink.jitter_dist": '"gamma"', "uplink.shape": 2.0,
+        "uplink.loss": '"burst"', "uplink.drop": 0.05, "uplink.burst": 3.0,
+        "uplink.seed": 21, "link.jitter": 0.003, "link.jitter_dist": '"exponential"',
+        "link.drop": 0.05, "link.seed": 5, "link.outages": '"0.9:0.95"',
+        "sim.duration": 1.5}
+
+
+def _scenario():
+    from bus.scenario import apply_sets
+
+    return apply_sets(resolve("wams_smes"), [f"{k}={v}" for k, v in SETS.items()])
+
+
+def _set_args() -> list[str]:
+    return [a for k, v in SETS.items() for a in ("--set", f"{k}={v}")]
+
+
+def _check_recording(path: Path, scn) -> dict[str, int]:
+    """Every delivered frame's arrival and every command's t_apply are the draws."""
+    up, down = Channel.for_device(scn, "smes", "up"), Channel.for_device(scn, "smes", "down")
+    source: dict[int, float] = {}
+    recv: dict[int, float] = {}
+    cmds: dict[int, object] = {}
+    for r in iter_records(path):
+        suffix = r.topic.split("/", 2)[2]
+        if suffix == "plant/measurement":
+            m = decode(Measurement, r.data)
+            source[m.seq] = m.t
+        elif suffix == "smes/measurement":
+            m = decode(Measurement, r.data)
+            recv[m.seq] = m.t_recv
+        elif suffix == "smes/command":
+            c = decode(SmesCommand, r.data)
+            cmds[c.answers] = c
+    n = max(source) + 1
+    checked = {"frames": 0, "commands": 0, "lost_up": 0, "lost_down": 0, "stale": 0}
+    arrival = {}
+    for seq in range(n):
+        tau = up.transit(seq, source[seq])
+        if tau is None:
+            checked["lost_up"] += 1
+        else:
+            arrival[seq] = source[seq] + tau
+    # the receiver's rule: arrival order, a frame older than one already used is stale
+    expect, last = set(), -1
+    for seq in sorted(arrival, key=lambda s: (arrival[s], s)):
+        if arrival[seq] > source[n - 1] + 1e-9:
+            continue  # still in flight when the run ended
+        if seq < last:
+            checked["stale"] += 1
+            continue
+        last = seq
+        expect.add(seq)
+    assert set(recv) == expect
+    for seq in sorted(expect):
+        assert recv[seq] == pytest.approx(arrival[seq], abs=1e-12)
+        checked["frames"] += 1
+        if seq not in cmds:  # realtime: a command the link lost is not sent
+            continue
+        c = cmds[seq]
+        d = down.transit(seq, recv[seq])
+        if d is None:
+            assert not c.delivered
+            checked["lost_down"] += 1
+        else:
+            assert c.delivered and c.t_apply == pytest.approx(recv[seq] + d, abs=1e-12)
+            checked["commands"] += 1
+    return checked
+
+
+def test_inprocess_counts_match_fresh_draws():
+    scn = _scenario()
+    res = run(scn, clear=scn.fault.clear)
+    up = res.counters["uplink"]["smes"]
+    ch = Channel.for_device(scn, "smes", "up")
+    lost = sum(ch.transit(k, k * 0.001) is None for k in range(up["sent"]))
+    assert up["dropped"] == lost > 30
+    assert up["delivered"] + up["stale"] + up["in_flight"] + up["dropped"] == up["sent"]
+    down = res.counters["smes"]
+    assert down["sent"] == up["delivered"]  # every delivered frame is answered
+    assert 0 < down["outage"] <= 50  # commands sent within 0.9-0.95 s (at most one per ms)
+
+
+def test_lockstep_equals_inprocess_and_its_recording_carries_the_draws(tmp_path):
+    a, b = tmp_path / "inproc.csv", tmp_path / "lockstep.csv"
+    base = [sys.executable, "-m", "swingloop.cli"]
+    r = subprocess.run([*base, "simulate", "wams_smes", *_set_args(), "--csv", str(a)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([*base, "launch", "wams_smes", *_set_args(), "--clock", "lockstep",
+                        "--csv", str(b), "--runs-dir", str(tmp_path / "runs")],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert a.read_text() == b.read_text(), "lockstep CSV differs from the in-process CSV"
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    got = _check_recording(run_dir / "run.mcap", _scenario())
+    assert got["frames"] > 300 and got["lost_up"] > 30 and got["lost_down"] > 10
+    assert got["stale"] > 100  # gamma jitter reorders, the receiver drops the older ones
+    plant = json.loads((run_dir / "plant.json").read_text())
+    assert plant["uplink"]["smes"]["dropped"] == got["lost_up"]
+
+
+def test_realtime_draws_the_same(tmp_path):
+    scn = _scenario()
+    run_ = Run(tmp_path, scn, clock="realtime", record=True)
+    with running(run_):
+        assert run_.wait("plant", timeout=120) == 0
+        assert run_.wait("smes", timeout=30) == 0
+        assert run_.wait("recorder", timeout=30) == 0
+    got = _check_recording(tmp_path / "r.mcap", scn)
+    # what the transport delivered in time: on a loaded machine a few may be missing, but
+    # every one there carries exactly the drawn transit
+    assert got["frames"] > 300 and got["commands"] > 250
