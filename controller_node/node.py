@@ -30,6 +30,7 @@ from bus.stats import percentiles
 from controller_node.runner import Answerer, Runner
 
 END_GRACE_S = 2.0  # wall time to wait for measurements still in flight at the end
+GONE_GRACE_S = 0.5  # after the plant's token went without an end event seen
 
 
 
@@ -55,6 +56,7 @@ class ControllerNode:
         self.event_seq = 0
         self.end_seq = -1
         self.uplink_end: int | None = None
+        self.gone_deadline: float | None = None
         self.end_deadline: float | None = None
         self.pub = publisher(session, self.keys.command(device))
         self.pub_event = publisher(session, self.keys.events, realtime=False)
@@ -103,8 +105,13 @@ class ControllerNode:
         if sample.kind == zenoh.SampleKind.PUT:
             self.plant_seen = True
         elif self.plant_seen:
-            self.end_reason = "plant gone (liveliness lost)"
-            self.stop.set()
+            # the token goes as the plant exits, possibly before its end event or its last
+            # measurements are through (a busy events queue): take what still arrives for a
+            # moment, then stop
+            with self._lock:
+                if self.end_deadline is None:
+                    self.end_reason = "plant gone (liveliness lost)"
+                self.gone_deadline = time.monotonic() + GONE_GRACE_S
             self.inbox.put(("wake", b"", 0))
 
     def _event(self, kind: str, detail: str) -> None:
@@ -138,8 +145,11 @@ class ControllerNode:
             self._maybe_stop()
 
     def _maybe_stop(self) -> None:
+        now = time.monotonic()
         if self.end_deadline is not None and (self.answerer.last_seq >= self.end_seq
-                                              or time.monotonic() >= self.end_deadline):
+                                              or now >= self.end_deadline):
+            self.stop.set()
+        elif self.gone_deadline is not None and now >= self.gone_deadline:
             self.stop.set()
 
     def run(self) -> dict[str, Any]:
@@ -147,7 +157,7 @@ class ControllerNode:
         pending: list[tuple[int, int, bytes]] = []  # (due wall ns, order, payload)
         order = 0
         while not self.stop.is_set():
-            timeout = 0.5 if self.end_deadline is None else 0.05
+            timeout = 0.5 if self.end_deadline is None and self.gone_deadline is None else 0.05
             if pending:
                 timeout = max(0.0, (pending[0][0] - time.monotonic_ns()) / 1e9)
             try:
