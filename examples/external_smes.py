@@ -31,7 +31,7 @@ X_B = net["x_B"]  # bus M to the infinite bus
 U_MAX, DT = scn["smes"]["u_max"], scn["sim"]["control_period"]
 
 state = {"last_seq": -1, "answer": None, "delta": None, "omega": 0.0, "cmd_seq": 0,
-         "end_seq": None}
+         "end_seq": None, "uplink_end": None}
 done = threading.Event()
 lock = threading.Lock()
 
@@ -68,7 +68,7 @@ def on_measurement(sample):
         u_p, u_q, delta, omega, valid = law(m)
         cmd = {"v": 1, "seq": state["cmd_seq"], "t": m["t"], "wall_ns": time.time_ns(),
                "answers": m["seq"], "t_meas": m["t"], "meas_wall_ns": m["wall_ns"],
-               "t_apply": m["t"], "delivered": True, "injected_ns": 0,
+               "t_apply": m.get("t_recv", m["t"]), "delivered": True, "injected_ns": 0,
                "delta_hat": delta, "omega_hat": omega, "valid": valid,
                "u_P": u_p, "u_Q": u_q}
         state.update(last_seq=m["seq"], answer=json.dumps(cmd).encode(),
@@ -80,9 +80,13 @@ def on_measurement(sample):
 
 def on_event(sample):
     ev = json.loads(sample.payload.to_bytes())
-    if ev.get("source") == "plant" and ev.get("kind") == "end":
+    if ev.get("source") == "plant" and ev.get("kind") == "uplink_end" \
+            and ev.get("detail") == device:  # the last frame our impaired uplink delivered
+        state["uplink_end"] = int(ev.get("value", 0))
+    elif ev.get("source") == "plant" and ev.get("kind") == "end":
         with lock:
-            state["end_seq"] = int(ev.get("value", 0))
+            end = state["uplink_end"]
+            state["end_seq"] = int(ev.get("value", 0)) if end is None else end
             if state["last_seq"] >= state["end_seq"]:
                 done.set()
 
@@ -98,7 +102,8 @@ with zenoh.open(conf) as session:
                                     priority=zenoh.Priority.REAL_TIME,
                                     congestion_control=zenoh.CongestionControl.BLOCK,
                                     express=True)
-    subs = [session.declare_subscriber(f"{root}/plant/measurement", on_measurement),
+    frames = env.get("SWINGLOOP_FRAMES", "plant/measurement")  # <device>/measurement: impaired
+    subs = [session.declare_subscriber(f"{root}/{frames}", on_measurement),
             session.declare_subscriber(f"{root}/events", on_event)]
     token = session.liveliness().declare_token(f"{root}/alive/{device}")  # last: ready
     done.wait(timeout=float(env.get("SWINGLOOP_MAX_S", "3600")))

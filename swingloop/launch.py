@@ -20,11 +20,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from bus.channel import is_ideal
 from bus.cli import summary_fallback
 from bus.devices import NAMES as DEVICE_NAMES
 from bus.devices import device as device_row
 from bus.errors import SwingloopError
-from bus.keys import new_run_id
+from bus.keys import Keys, new_run_id
 from bus.scenario import Scenario, to_toml
 from bus.session import ROUTER_MAX_PAYLOAD, free_port
 from swingloop.netns import A_IP
@@ -109,14 +110,22 @@ def node_argv(module: str, *args: str) -> list[str]:
 
 
 def external_env(run_id: str, endpoint: str, device: str, clock: str, speed: float,
-                 scenario: Path, zenoh_config: str | None = None) -> dict[str, str]:
+                 scenario: Path, zenoh_config: str | None = None,
+                 frames: str = "plant/measurement") -> dict[str, str]:
     """What an external controller finds in its environment (docs/WIRE.md)."""
     env = {"SWINGLOOP_RUN_ID": run_id, "SWINGLOOP_ENDPOINT": endpoint,
            "SWINGLOOP_DEVICE": device, "SWINGLOOP_CLOCK": clock,
-           "SWINGLOOP_SPEED": repr(speed), "SWINGLOOP_SCENARIO": str(scenario)}
+           "SWINGLOOP_SPEED": repr(speed), "SWINGLOOP_SCENARIO": str(scenario),
+           "SWINGLOOP_FRAMES": frames}
     if zenoh_config:
         env["SWINGLOOP_ZENOH_CONFIG"] = zenoh_config
     return env
+
+
+def frames_suffix(scn: Scenario, device: str) -> str:
+    """The key (under the run) a device's controller reads its frames from."""
+    ideal = is_ideal(scn.channel(device, "up"))
+    return Keys("x").frames_for(device, ideal).split("/", 2)[2]
 
 
 def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
@@ -179,7 +188,7 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
                 nodes.append(Node(dev, ["/bin/sh", "-c", cmd], run_dir / f"{dev}.log",
                                   run_dir / f"{dev}.json", env=external_env(
                                       run_id, endpoint, dev, clock, speed, scen_path,
-                                      client_config)))
+                                      client_config, frames_suffix(scn, dev))))
             continue
         nodes.append(Node(dev, node_argv("controller_node", dev, *client, "--summary",
                                          str(run_dir / f"{dev}.json")),
@@ -216,7 +225,8 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
             log(f"launch: waiting up to {scn.bus.startup_timeout:g} s for your {dev} "
                 f"controller: SWINGLOOP_ENDPOINT={endpoint} SWINGLOOP_RUN_ID={run_id} "
                 f"SWINGLOOP_DEVICE={dev} SWINGLOOP_CLOCK={clock} SWINGLOOP_SCENARIO="
-                f"{scen_path} (it must declare the liveliness token "
+                f"{scen_path} SWINGLOOP_FRAMES={frames_suffix(scn, dev)} (it must declare "
+                f"the liveliness token "
                 f"swingloop/{run_id}/alive/{dev}; see docs/WIRE.md)")
     died: list[str] = []
     interrupted = False
