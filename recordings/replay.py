@@ -17,6 +17,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from bus.channel import is_ideal
 from bus.clock import sleep_until
 from bus.keys import Keys
 from bus.messages import Measurement, MessageError, command_type, command_values, decode
@@ -81,6 +82,7 @@ def rerun_controller(path: str | Path, device: str,
     """
     scn, run_id = recorded_scenario(path)
     keys = Keys(run_id)
+    frames_key = keys.frames_for(device, is_ideal(scn.channel(device, "up")))
     cls = command_type(device)
     respond = responder(scn)
     recorded: dict[int, Any] = {}
@@ -91,7 +93,7 @@ def rerun_controller(path: str | Path, device: str,
         if r.topic == keys.command(device):
             c = decode(cls, r.data)
             recorded[c.answers] = c
-        elif r.topic == keys.measurement:
+        elif r.topic == frames_key:  # what this device's controller received
             m = decode(Measurement, r.data)
             if m.seq in seen:
                 continue  # lockstep re-publication of the same measurement

@@ -14,6 +14,8 @@ import pytest
 from bus.channel import Channel
 from bus.messages import Measurement, command_type, decode
 from recordings.mcapio import iter_records
+from recordings.replay import rerun_controller
+from swingloop.controllers import law_responder
 from swingloop.inprocess import run
 from swingloop.scenario import resolve
 from tests.busutil import ROOT, Run, running
@@ -119,6 +121,10 @@ def test_lockstep_equals_inprocess_and_its_recording_carries_the_draws(tmp_path)
     assert got["stale"] > 100  # gamma jitter reorders, the receiver drops the older ones
     plant = json.loads((run_dir / "plant.json").read_text())
     assert plant["uplink"]["smes"]["dropped"] == got["lost_up"]
+    # replay feeds the frames the controller received (its uplink's key): identical answers
+    r = rerun_controller(run_dir / "run.mcap", "smes", law_responder("smes"))
+    assert r["measurements"] == got["frames"] and r["different"] == 0
+    assert r["identical"] == r["compared"] == got["frames"]
 
 
 def test_realtime_draws_the_same(tmp_path):
