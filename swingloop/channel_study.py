@@ -95,8 +95,13 @@ class _Merged:
         return {**self.fixed, **self.f(d)}
 
 
+MAX_SWEPT = 0.2  # s, the largest delay max_delays sweeps
+
+
 def _ms(v: float) -> str:
-    return "fails at 0 ms" if v != v else f"{v * 1e3:.0f} ms"
+    if v != v:
+        return "fails even at 0 ms"
+    return f">= {v * 1e3:.0f} ms (all swept)" if v >= MAX_SWEPT - 1e-9 else f"{v * 1e3:.0f} ms"
 
 
 def section(res: ChannelResults) -> list[str]:
@@ -126,7 +131,10 @@ def section(res: ChannelResults) -> list[str]:
     out += ["", "Largest controller-to-plant delay (1 ms resolution, every smaller one "
             "surviving too) that survives the paper's controlled CCT (0.373 s SMES, 0.330 s "
             "SSSC); told = the law's lead set to the delay; learned = the loop delay learned "
-            "from the bus with the small-signal schedule (SMES fuzzy only):", "",
+            "from the bus with the small-signal schedule (SMES fuzzy only). \"Fails even at 0 "
+            "ms\": the law's CCT without delay is below the paper's (SMES damping: see the "
+            "baseline table). The jitter lets commands overtake each other; the older is "
+            "dropped as stale:", "",
             "| law | compensation | " + " | ".join(imps) + " |",
             "|---|---|" + "---|" * len(imps)]
     for law in laws:

@@ -441,6 +441,8 @@ def results_table(scn: Scenario, res: Results) -> str:
          ("stable" if res.survive_28["smes_28_lead"] else "unstable")
          + f" (CCT {c['smes_28_lead'].cct_s:.4f} s with a 28 ms lead; "
          f"{c['smes_28'].cct_s:.4f} s without)"),
+        ("the same, the law not told the delay (learned from the bus, small-signal "
+         "schedule: `wams_smes`)", "-", _learned_text(res)),
         ("SSSC tolerates delay better than SMES", "yes",
          f"SMES loses {(dl['smes'].cct_s[0] - dl['smes'].cct_s[-1]) * 1e3:.0f} ms of CCT over "
          f"0-{dl['smes'].delays_s[-1] * 1e3:.0f} ms of delay, SSSC "
@@ -455,6 +457,17 @@ def results_table(scn: Scenario, res: Results) -> str:
     ]
     return "\n".join(["| claim | paper | swingloop |", "|---|---|---|",
                       *(f"| {a} | {b} | {c_} |" for a, b, c_ in rows)])
+
+
+def _learned_text(res: Results) -> str:
+    ab = res.channels.ablation
+    ok, cct, st = ab["learned + small-signal schedule (wams_smes)"]
+    _, _, told = ab["told: lead = 28 ms (paper_smes)"]
+    if not st.stable:
+        return f"{'stable' if ok else 'unstable'} at 0.373 s (CCT {cct:.4f} s)"
+    return (f"{'stable' if ok else 'unstable'} (CCT {cct:.4f} s); settles: u_Q "
+            f"{st.u_pp['u_Q']:.3f} pu peak to peak over the last second of 5 s (told: "
+            f"{told.u_pp['u_Q']:.3f} pu, a limit cycle)")
 
 
 def _mode(scn: Scenario) -> Any:

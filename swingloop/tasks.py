@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Hashable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 Task = tuple[Hashable, Callable[..., Any], tuple[Any, ...]]
@@ -30,10 +31,27 @@ def run_tasks(tasks: Iterable[Task], *, jobs: int | None = None, progress: Any =
             if progress is not None:
                 progress.update(1)
         return out
-    with ProcessPoolExecutor(max_workers=jobs) as ex:
-        futs = {ex.submit(fn, *args): key for key, fn, args in tasks}
-        for f in as_completed(futs):
-            out[futs[f]] = f.result()
+    pool = multiprocessing.Pool(processes=jobs, initializer=_quiet_worker)
+    try:
+        for key, value in pool.imap_unordered(_call, tasks):
+            out[key] = value
             if progress is not None:
                 progress.update(1)
+    except BaseException:
+        pool.terminate()  # Ctrl-C, SIGTERM or a failed task: stop the workers now
+        raise
+    finally:
+        pool.close()
+        pool.join()
     return out
+
+
+def _quiet_worker() -> None:
+    """Workers leave Ctrl-C to the parent (which stops them) and die quietly on SIGTERM."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _call(task: Task) -> tuple[Hashable, Any]:
+    key, fn, args = task
+    return key, fn(*args)

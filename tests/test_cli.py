@@ -69,3 +69,29 @@ def test_bad_override_exit_2(run_cli):
 def test_unknown_scenario_name(run_cli):
     r = run_cli("cct", "no_such_case")
     assert r.returncode == 2 and "no scenario file 'no_such_case'" in r.stderr
+
+
+def test_ctrl_c_stops_a_study_and_its_workers(tmp_path):
+    """SIGINT during a long study (the process pool busy): exit 130, no worker left behind."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tests.busutil import ROOT
+
+    p = subprocess.Popen([sys.executable, "-m", "swingloop.cli", "delay-sweep", "paper_smes",
+                          "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(4.0)  # into the sweep (not a timing claim: the assertions are below)
+    os.kill(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130 and "interrupted" in err, err
+    time.sleep(0.5)
+    try:
+        os.killpg(p.pid, 0)  # anything left in the session (a worker) would answer
+        left = True
+    except ProcessLookupError:
+        left = False
+    assert not left, "a worker of the study outlived it"
