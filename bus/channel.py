@@ -45,7 +45,8 @@ used is dropped there as stale and counted (:class:`Uplink` for frames, the plan
 
 Every message consumes the same draws whatever happens to it (loss, then the jitter
 variate, then the chain's transition when the loss model has states), so changing the loss
-never shifts the delay sequence, and skipping to index ``n`` draws the skipped ones.
+never shifts the delay sequence, and skipping to index ``n`` draws the skipped ones. A
+channel with nothing random (no jitter, loss or trace) draws nothing.
 """
 
 from __future__ import annotations
@@ -192,6 +193,9 @@ class Channel:
         self._next = 0  # the next message index the generator is positioned at
         self._last_arrival = -math.inf
         self.ideal = is_ideal(p)
+        # nothing random: no draw is needed (any sequence gives the same transits)
+        self._fixed = (p.jitter == 0 and not p.trace and p.loss == "bernoulli"
+                       and p.drop == 0)
 
     @classmethod
     def for_device(cls, scn: Any, device: str, direction: str) -> Channel:
@@ -242,7 +246,10 @@ class Channel:
         if n == self._next - 1:
             raise ParameterError(f"{self.where}: message {n} drawn twice")
         tr = self._trace
-        if tr is None:
+        if self._fixed:
+            self._next = n + 1
+            lost, base = False, self.params.delay
+        elif tr is None:
             while self._next <= n:
                 lost, extra = self._draw()
                 self._next += 1

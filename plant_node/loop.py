@@ -103,7 +103,7 @@ class PlantLoop:
             frame = self.pmu.frame(self.seq, t, m.frame(out), m.u,
                                    m.truth(out) if truth else None)
             self.seq += 1
-            inbox = tuple((d, frame) for d in self.ideal_up)
+            inbox = tuple([(d, frame) for d in self.ideal_up])
             for _, up in self.impaired_up:
                 up.send(frame, t)
         if self.impaired_up:
@@ -169,6 +169,8 @@ class Pmu:
 
     def frame(self, seq: int, t: float, f: Any, u: tuple[float, ...],
               truth: Any) -> Frame:
+        if not self.noisy and self.q == 0:  # the common case: the exact frame
+            return Frame(seq, t, f[0], f[1], f[2], f[3], f[4], f[5], f[6], u, truth)
         if self.noisy:
             f = self.noise(f)
         stamp, t_recv = t, None
