@@ -30,6 +30,7 @@ from swingloop.commands import (
     loadability,
     margin,
     modes,
+    montecarlo,
     params,
     record,
     recover,
@@ -51,9 +52,9 @@ def version() -> str:
         return "unknown (not installed)"
 
 
-COMMANDS = (demo, simulate, cct, loadability, delay_sweep, margin, reproduce, launch,
-            check_controller, record, recover, replay, view, modes, params, scenarios, laws,
-            schema, validate, channel, doctor, fidelity)
+COMMANDS = (demo, simulate, cct, loadability, delay_sweep, margin, montecarlo, reproduce,
+            launch, check_controller, record, recover, replay, view, modes, params, scenarios,
+            laws, schema, validate, channel, doctor, fidelity)
 
 
 def build_parser() -> argparse.ArgumentParser:

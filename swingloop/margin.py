@@ -104,7 +104,8 @@ def versions() -> dict[str, str]:
 
 
 def margin(scn: Scenario, x: Axis, y: Axis, *, clear: float, seeds: int = 1,
-           jobs: int | None = None, progress: Any = None) -> dict[str, Any]:
+           jobs: int | None = None, progress: Any = None, scheduler: str | None = None
+           ) -> dict[str, Any]:
     """The certificate (a plain dict): grid, stable fractions, frontier, provenance."""
     for ax in (x, y):  # every value must make a valid scenario: fail before the runs
         for v in ax.values:
@@ -113,7 +114,7 @@ def margin(scn: Scenario, x: Axis, y: Axis, *, clear: float, seeds: int = 1,
     tasks = [((i, j, s), _cell, (scn, x, xv, y, yv, s, clear))
              for j, yv in enumerate(y.values) for i, xv in enumerate(x.values)
              for s in range(seeds)]
-    res = run_tasks(tasks, jobs=jobs, progress=progress)
+    res = run_tasks(tasks, jobs=jobs, progress=progress, scheduler=scheduler)
     stable = [[sum(res[(i, j, s)] for s in range(seeds)) / seeds
                for i in range(len(x.values))] for j in range(len(y.values))]
     front, odd = frontier(stable, x)

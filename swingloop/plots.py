@@ -138,3 +138,28 @@ def _edges(v: np.ndarray) -> np.ndarray:
         return np.array([v[0] - 0.5, v[0] + 0.5])
     mid = 0.5 * (v[1:] + v[:-1])
     return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+
+def probability_plot(path: Path, summary: dict, *, title: str) -> Path:
+    """P(stable) per clearing time with its Wilson 95 % interval."""
+    plt = _plt()
+    per = summary["by_clearing_time"]
+    x = np.array([p["t_cl"] for p in per])
+    y = np.array([p["p_stable"] for p in per], dtype=float)
+    lo = np.array([p["wilson95"][0] for p in per])
+    hi = np.array([p["wilson95"][1] for p in per])
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    ax.errorbar(x, y, yerr=[np.maximum(y - lo, 0), np.maximum(hi - y, 0)], fmt="o-",
+                capsize=4, lw=1.3,
+                label=f"P(stable), Wilson 95 % ({summary['runs']} runs each)")
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_xlabel("clearing time t_cl (s)")
+    ax.set_ylabel("probability of staying in synchronism")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path

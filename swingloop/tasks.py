@@ -1,49 +1,96 @@
-"""Run independent study tasks on every core, with an optional progress bar."""
+"""Run independent study tasks on every core, or on a Dask cluster, with a progress bar.
+
+Local: a ``multiprocessing`` pool, one process per core (Ctrl-C or SIGTERM terminates it at
+once). Cluster: ``dask.distributed`` when a scheduler address is given (``--scheduler
+tcp://HOST:PORT`` or the environment variable ``DASK_SCHEDULER_ADDRESS``); the workers need
+swingloop installed. Tasks are deterministic functions of their arguments, so a study gives
+the same results wherever its tasks run; Dask is imported only when a scheduler is named.
+"""
 
 from __future__ import annotations
 
 import multiprocessing
 import os
 import signal
-from collections.abc import Callable, Hashable, Iterable
+from collections.abc import Callable, Hashable, Iterable, Iterator
 from typing import Any
 
+from bus.errors import SwingloopError
+
 Task = tuple[Hashable, Callable[..., Any], tuple[Any, ...]]
+SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
+CONNECT_TIMEOUT_S = 30
 
 
-def run_tasks(tasks: Iterable[Task], *, jobs: int | None = None, progress: Any = None
-              ) -> dict[Hashable, Any]:
+class ClusterError(SwingloopError):
+    """The Dask scheduler cannot be reached, or Dask is not installed."""
+
+
+def scheduler_address(explicit: str | None = None) -> str | None:
+    """The scheduler to use: ``explicit``, else $DASK_SCHEDULER_ADDRESS, else None (local)."""
+    return explicit or os.environ.get(SCHEDULER_ENV) or None
+
+
+def run_tasks(tasks: Iterable[Task], *, jobs: int | None = None, progress: Any = None,
+              scheduler: str | None = None) -> dict[Hashable, Any]:
     """Run ``fn(*args)`` for each ``(key, fn, args)``; returns {key: result}.
 
     Functions and arguments must be picklable (module-level). ``progress`` is a tqdm-like
     bar whose total grows by the number of tasks. One process per core by default; with
     ``jobs=1`` everything runs in this process (easier to debug and profile).
     """
+    return dict(iter_tasks(tasks, jobs=jobs, progress=progress, scheduler=scheduler))
+
+
+def iter_tasks(tasks: Iterable[Task], *, jobs: int | None = None, progress: Any = None,
+               scheduler: str | None = None) -> Iterator[tuple[Hashable, Any]]:
+    """(key, result) pairs as the tasks finish (in any order)."""
     tasks = list(tasks)
     if progress is not None:
         progress.total = (progress.total or 0) + len(tasks)
         progress.refresh()
-    jobs = jobs or min(len(tasks), os.cpu_count() or 1) or 1
-    out: dict[Hashable, Any] = {}
-    if jobs <= 1:
-        for key, fn, args in tasks:
-            out[key] = fn(*args)
-            if progress is not None:
-                progress.update(1)
-        return out
+    address = scheduler_address(scheduler)
+    if address:
+        source = _on_dask(tasks, address)
+    else:
+        jobs = jobs or min(len(tasks), os.cpu_count() or 1) or 1
+        source = (_call(t) for t in tasks) if jobs <= 1 else _on_pool(tasks, jobs)
+    for key, value in source:
+        if progress is not None:
+            progress.update(1)
+        yield key, value
+
+
+def _on_pool(tasks: list[Task], jobs: int) -> Iterator[tuple[Hashable, Any]]:
     pool = multiprocessing.Pool(processes=jobs, initializer=_quiet_worker)
     try:
-        for key, value in pool.imap_unordered(_call, tasks):
-            out[key] = value
-            if progress is not None:
-                progress.update(1)
+        yield from pool.imap_unordered(_call, tasks)
     except BaseException:
         pool.terminate()  # Ctrl-C, SIGTERM or a failed task: stop the workers now
         raise
     finally:
         pool.close()
         pool.join()
-    return out
+
+
+def _on_dask(tasks: list[Task], address: str) -> Iterator[tuple[Hashable, Any]]:
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise ClusterError(f"--scheduler {address}: Dask is not installed (pip install "
+                           "'swingloop[cluster]')") from None
+    try:
+        client = Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+    except OSError as e:
+        raise ClusterError(f"--scheduler {address}: cannot reach the scheduler ({e})") from None
+    with client:
+        futures = client.map(_call, tasks, pure=False)
+        try:
+            for fut in as_completed(futures, loop=client.loop):
+                yield fut.result()
+        except BaseException:
+            client.cancel(futures)
+            raise
 
 
 def _quiet_worker() -> None:

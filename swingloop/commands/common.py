@@ -75,6 +75,13 @@ def add_rt(p: argparse.ArgumentParser) -> None:
                         "and runs on; see `swingloop doctor`)")
 
 
+def add_cluster(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="run the study's tasks on this Dask scheduler's workers (default: "
+                        "$DASK_SCHEDULER_ADDRESS, else every core of this machine; needs "
+                        "swingloop[cluster] here and on the workers)")
+
+
 def law_arg(text: str) -> tuple[str, str]:
     dev, sep, law = text.partition("=")
     if not sep or dev not in DEVICE_NAMES or not law:

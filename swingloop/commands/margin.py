@@ -8,7 +8,7 @@ from pathlib import Path
 
 from bus.cli import EXIT_FAIL, EXIT_OK
 from bus.errors import ParameterError
-from swingloop.commands.common import add_control, add_scenario, load, progress
+from swingloop.commands.common import add_cluster, add_control, add_scenario, load, progress
 
 NAME = "margin"
 HELP = ("the stability frontier over two impairments at once (e.g. delay x burst length, "
@@ -36,6 +36,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--json", action="store_true", help="print the certificate")
     sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_cluster(sp)
     add_control(sp)
 
 
@@ -59,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(f"--seeds {seeds}: need at least 1")
     n = len(x.values) * len(y.values) * seeds
     with progress(0, f"margin ({n} runs)", not args.no_progress) as bar:
-        cert = margin(scn, x, y, clear=clear, seeds=seeds, jobs=args.jobs, progress=bar)
+        cert = margin(scn, x, y, clear=clear, seeds=seeds, jobs=args.jobs, progress=bar,
+                      scheduler=args.scheduler)
     text = dumps(cert)
     if args.rerun:
         same = text == old

@@ -1,0 +1,167 @@
+"""Monte Carlo campaigns: Wilson intervals, seeds independent of the split, resuming a
+killed campaign, and the same results on a Dask cluster (a scheduler and two workers as
+processes on 127.0.0.1)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from swingloop.montecarlo import draw, parse_vary, wilson
+from tests.busutil import ROOT
+
+CAMPAIGN = ["montecarlo", "wams_smes", "--vary", "link.delay=0.01:0.045", "--clears",
+            "0.35,0.373", "--set", "study.window=2.0", "--no-progress", "--json"]
+
+
+def _mc(tmp: Path, runs: int, *extra: str, timeout: float = 300) -> dict:
+    r = subprocess.run([sys.executable, "-m", "swingloop.cli", *CAMPAIGN, "--runs", str(runs),
+                        "--out", str(tmp), *extra], cwd=ROOT, capture_output=True, text=True,
+                       timeout=timeout)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return json.loads(r.stdout)
+
+
+def _rows(tmp: Path) -> list[tuple]:
+    with sqlite3.connect(tmp / "campaign.sqlite") as db:
+        return list(db.execute("SELECT idx, params, results FROM runs ORDER BY idx"))
+
+
+@pytest.mark.parametrize("k, n", [(0, 10), (5, 10), (10, 10), (81, 100), (3, 1000)])
+def test_wilson_interval_is_the_score_test_inversion(k, n):
+    """The interval is the set of p the score test does not reject: its ends solve
+    |k/n - p| = z sqrt(p (1 - p) / n) (found here by root finding, not by the formula)."""
+    from scipy.optimize import brentq
+    from scipy.stats import norm
+
+    z, ph = norm.ppf(0.975), k / n
+
+    def g(p):
+        return abs(ph - p) - z * (p * (1 - p) / n) ** 0.5
+
+    lo = 0.0 if k == 0 else brentq(g, 1e-12, ph - 1e-12)
+    hi = 1.0 if k == n else brentq(g, ph + 1e-12, 1 - 1e-12)
+    a, b = wilson(k, n)
+    assert a == pytest.approx(lo, abs=1e-9) and b == pytest.approx(hi, abs=1e-9)
+    assert wilson(5, 10)[0] == pytest.approx(0.2366, abs=1e-4)  # the textbook example
+
+
+def test_a_runs_draws_depend_on_its_index_only():
+    v = [parse_vary("link.delay=0.01:0.05"), parse_vary("network.P0=0.5:0.6")]
+    a = [draw(7, i, v) for i in range(20)]
+    assert a[:5] == [draw(7, i, v) for i in range(5)]  # N does not matter
+    assert len({x[0]["link.delay"] for x in a}) == 20 and all(0.01 <= x[0]["link.delay"] <= 0.05
+                                                               for x in a)
+    assert draw(8, 0, v) != a[0]
+    with pytest.raises(ValueError, match="expected SECTION.KEY=LO:HI"):
+        parse_vary("link.delay=0.01")
+
+
+def test_split_does_not_change_results_and_a_killed_campaign_resumes(tmp_path):
+    ref = _mc(tmp_path / "ref", 16, "--jobs", "1")
+    assert ref["runs"] == 16 and ref["resumed_from_store"] == 0
+    per = {p["t_cl"]: p for p in ref["by_clearing_time"]}
+    assert per[0.35]["stable"] > per[0.373]["stable"] > 0  # a real probability, both ends
+    # the same campaign on two processes, killed once some runs are stored, then resumed
+    out = tmp_path / "killed"
+    p = subprocess.Popen([sys.executable, "-m", "swingloop.cli", *CAMPAIGN, "--runs", "16",
+                          "--out", str(out), "--jobs", "2"], cwd=ROOT,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         start_new_session=True)
+    deadline = time.monotonic() + 240
+    stored = 0
+    while time.monotonic() < deadline and p.poll() is None:  # bounded poll of the store
+        try:
+            stored = len(_rows(out))
+        except sqlite3.Error:
+            stored = 0
+        if stored >= 2:
+            break
+        time.sleep(0.2)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait(timeout=30)
+    kept = len(_rows(out))
+    assert 2 <= kept < 16, kept
+    res = _mc(out, 16)
+    assert res["resumed_from_store"] == kept  # what was stored was not recomputed
+    assert res["by_clearing_time"] == ref["by_clearing_time"]
+    assert _rows(out) == _rows(tmp_path / "ref")  # every run's draws and results, equal
+    # another campaign in the same store is refused, naming it
+    r = subprocess.run([sys.executable, "-m", "swingloop.cli", *CAMPAIGN, "--runs", "4",
+                        "--out", str(out), "--root-seed", "1"], cwd=ROOT, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 2 and "holds another campaign" in r.stderr
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    pytest.importorskip("distributed")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    logs = [open(tmp_path / f"dask{i}.log", "wb") for i in range(3)]
+    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
+                               "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              stdout=logs[0], stderr=subprocess.STDOUT, cwd=tmp_path)]
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # bounded wait for the scheduler's port
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.2)
+        for i in (1, 2):
+            procs.append(subprocess.Popen(
+                [sys.executable, "-m", "distributed.cli.dask_worker", address, "--host",
+                 "127.0.0.1",
+                 "--nthreads", "1", "--nworkers", "1", "--no-dashboard", "--name", f"w{i}"],
+                stdout=logs[i], stderr=subprocess.STDOUT, cwd=ROOT))
+        from dask.distributed import Client
+
+        with Client(address, timeout=60) as c:
+            c.wait_for_workers(2, timeout=120)
+        yield address
+    finally:
+        for pr in reversed(procs):
+            pr.terminate()
+        for pr in procs:
+            try:
+                pr.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                pr.kill()
+                pr.wait(timeout=10)
+        for f in logs:
+            f.close()
+
+
+def test_dask_cluster_gives_the_same_results(tmp_path, dask_cluster):
+    local = _mc(tmp_path / "local", 8, "--jobs", "2")
+    remote = _mc(tmp_path / "remote", 8, "--scheduler", dask_cluster)
+    assert remote["by_clearing_time"] == local["by_clearing_time"]
+    assert _rows(tmp_path / "remote") == _rows(tmp_path / "local")
+    # the margin study too, through the environment variable
+    env = {**os.environ, "DASK_SCHEDULER_ADDRESS": dask_cluster}
+    args = [sys.executable, "-m", "swingloop.cli", "margin", "wams_smes", "--x",
+            "link.delay=0.01:0.05:2", "--y", "uplink.drop=0,0.05", "--set", "study.window=1.0",
+            "--no-progress"]
+    a = subprocess.run([*args, "--out", str(tmp_path / "ma")], cwd=ROOT, env=env,
+                       capture_output=True, text=True, timeout=300)
+    b = subprocess.run([*args, "--out", str(tmp_path / "mb"), "--jobs", "1"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=300)
+    assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
+    assert (tmp_path / "ma" / "margin.json").read_bytes() == \
+        (tmp_path / "mb" / "margin.json").read_bytes()
