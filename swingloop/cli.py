@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from collections.abc import Sequence
 from importlib import metadata
@@ -43,6 +44,7 @@ from swingloop.commands import (
     view,
 )
 from swingloop.commands.common import EPILOG
+from swingloop.tasks import SCHEDULER_ENV
 
 
 def version() -> str:
@@ -77,6 +79,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     install_signal_handlers()  # Ctrl-C and SIGTERM: the clean path, exit 130
+    if getattr(args, "scheduler", None):  # every study task of this command on that cluster
+        os.environ[SCHEDULER_ENV] = args.scheduler
     for name in ("clear", "duration", "window", "tol", "delay", "jitter"):
         v = getattr(args, name, None)
         if v is not None and (not math.isfinite(v) or v < 0):

@@ -12,6 +12,7 @@ import numpy as np
 from bus.cli import EXIT_OK
 from bus.errors import ParameterError
 from swingloop.commands.common import (
+    add_cluster,
     add_control,
     add_scenario,
     controllers_arg,
@@ -33,6 +34,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--plot", help="write CCT versus delay to this PNG")
     sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_cluster(sp)
     add_control(sp)
 
 

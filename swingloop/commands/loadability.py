@@ -8,6 +8,7 @@ from pathlib import Path
 
 from bus.cli import EXIT_OK
 from swingloop.commands.common import (
+    add_cluster,
     add_control,
     add_scenario,
     controllers_arg,
@@ -28,6 +29,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
                     help="comma-separated controllers to compare (default none,smes,sssc)")
     sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_cluster(sp)
     add_control(sp)
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from bus.cli import EXIT_OK
 from swingloop.commands.common import (
+    add_cluster,
     add_scenario,
     load,
     progress,
@@ -22,6 +23,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--out", default="docs", help="output folder (default docs)")
     sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_cluster(sp)
 
 
 def run(args: argparse.Namespace) -> int:
