@@ -78,13 +78,20 @@ def test_ctrl_c_stops_a_study_and_its_workers(tmp_path):
     import subprocess
     import sys
     import time
+    from pathlib import Path
 
     from tests.busutil import ROOT
 
     p = subprocess.Popen([sys.executable, "-m", "swingloop.cli", "delay-sweep", "paper_smes",
                           "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True)
-    time.sleep(4.0)  # into the sweep (not a timing claim: the assertions are below)
+    children = Path(f"/proc/{p.pid}/task/{p.pid}/children")
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and p.poll() is None:  # bounded: until the pool is up
+        if children.exists() and children.read_text().split():
+            break
+        time.sleep(0.1)
+    time.sleep(0.5)
     os.kill(p.pid, signal.SIGINT)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130 and "interrupted" in err, err
