@@ -9,8 +9,9 @@ becomes rows of a few scalar entities, batched and sent with ``send_columns`` (p
 - ``/line/P_A``, ``/line/P_B``, ``/line/V_M`` (pu)
 - ``/control/<status>``: each device's command fields by their measurement names
   (``u_P``, ``u_Q``, ``u_sssc``; from the device table), pu
-- ``/latency/<dev>_link_sim_ms``: the link model's delay (``t_apply - t_meas``, simulated
-  ms): in lockstep the whole delay of the loop; ``/latency/<dev>_transport_wall_ms``: the
+- ``/latency/<dev>_link_sim_ms``: the channel model's delay both ways (``t_apply - t_meas``,
+  simulated ms): in lockstep the whole delay of the loop; ``<dev>_uplink_sim_ms``: a frame's
+  age when an impaired uplink delivered it; ``/latency/<dev>_transport_wall_ms``: the
   transport's wall round trip (stamp to receipt minus the injected delay), which adds to the
   loop delay in realtime only
 - ``/timing/late_ms``, ``work_ms``, ``bus_ms``: the plant's per-step wall timing (the
@@ -52,9 +53,12 @@ BATCH_S = 0.05  # live mode: send what accumulated every 50 ms of wall time
 # u_P and u_Q, in one colour): per view, the leaves in this order take the palette in turn.
 PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
            (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207))
-LATENCY_KINDS = (("link_sim_ms", "link model delay (simulated ms; the whole loop delay in "
-                  "lockstep)"), ("transport_wall_ms", "transport round trip (wall ms; "
-                                                      "adds to the loop delay in realtime)"))
+LATENCY_KINDS = (("link_sim_ms", "channel delay, both ways (simulated ms, t_apply - t_meas; "
+                  "the whole loop delay in lockstep)"),
+                 ("uplink_sim_ms", "measurement age on arrival (simulated ms, t_recv - t; "
+                  "impaired uplinks only)"),
+                 ("transport_wall_ms", "transport round trip (wall ms; adds to the loop "
+                  "delay in realtime)"))
 SERIES: dict[str, tuple[str, ...]] = {
     "/swing": ("delta_true", "delta_line", *(f"{d}_estimate" for d in DEVICES)),
     "/omega": ("true", *(f"{d}_estimate" for d in DEVICES)),
@@ -139,6 +143,10 @@ class Converter:
             self._add("/swing/delta_true", t, math.degrees(m.delta))
             self._add("/swing/delta_line", t, math.degrees(m.delta_line))
             self._add("/omega/true", t, self.omega_s * (m.omega - 1.0))
+        elif isinstance(m, Measurement) and not topic.endswith("/plant/measurement"):
+            if m.t_recv is not None:  # a frame as an impaired uplink delivered it
+                dev = topic.rsplit("/", 2)[-2]
+                self._add(f"/latency/{dev}_uplink_sim_ms", t, (m.t_recv - t) * 1e3)
         elif isinstance(m, Measurement):
             if m.seq in self.meas_seen:
                 return  # a lockstep re-publication: already drawn

@@ -13,8 +13,9 @@ import pytest
 
 from bus.channel import Channel
 from bus.messages import Measurement, command_type, decode
-from recordings.mcapio import iter_records
+from recordings.mcapio import iter_raw, iter_records
 from recordings.replay import rerun_controller
+from recordings.viewer import Converter
 from swingloop.controllers import law_responder
 from swingloop.inprocess import run
 from swingloop.scenario import resolve
@@ -121,6 +122,13 @@ def test_lockstep_equals_inprocess_and_its_recording_carries_the_draws(tmp_path)
     assert got["stale"] > 100  # gamma jitter reorders, the receiver drops the older ones
     plant = json.loads((run_dir / "plant.json").read_text())
     assert plant["uplink"]["smes"]["dropped"] == got["lost_up"]
+    # the viewer draws each delivered frame's age, and the measurement once (at its source)
+    conv = Converter()
+    for topic, log_time, data in iter_raw(run_dir / "run.mcap"):
+        conv.feed(topic, data, log_time)
+    ages = conv.cols["/latency/smes_uplink_sim_ms"][1]
+    assert len(ages) == got["frames"] and min(ages) >= 0
+    assert len(conv.cols["/line/V_M"][1]) == 1501
     # replay feeds the frames the controller received (its uplink's key): identical answers
     r = rerun_controller(run_dir / "run.mcap", "smes", law_responder("smes"))
     assert r["measurements"] == got["frames"] and r["different"] == 0
