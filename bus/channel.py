@@ -60,6 +60,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from bus.devices import device as device_row
 from bus.errors import ParameterError
 
 JITTER_DISTS = ("uniform", "normal", "exponential", "gamma", "pareto")
@@ -202,8 +203,6 @@ class Channel:
         """The channel of ``device`` in ``direction`` (up or down), seeded from the table's
         seed and the device's offset (the downlink keeps the generator of earlier versions:
         ``default_rng(seed + offset)``)."""
-        from bus.devices import device as device_row
-
         p = scn.channel(device, direction)
         base = p.seed + device_row(device).seed_offset
         seed = base if direction == "down" else [base, UPLINK_SALT]

@@ -18,6 +18,11 @@ def new_run_id() -> str:
     return time.strftime("%Y%m%d-%H%M%S", time.gmtime()) + "-" + secrets.token_hex(2)
 
 
+def frames_suffix(device: str, ideal_uplink: bool) -> str:
+    """:meth:`Keys.frames_for` under the run (what SWINGLOOP_FRAMES says)."""
+    return "plant/measurement" if ideal_uplink else f"{device_row(device).name}/measurement"
+
+
 @dataclass(frozen=True)
 class Keys:
     run_id: str
@@ -48,7 +53,7 @@ class Keys:
     def frames_for(self, device: str, ideal_uplink: bool) -> str:
         """The key a device's controller reads its frames from: the plant's own measurement
         key when its uplink is ideal, else :meth:`delivered`."""
-        return self.measurement if ideal_uplink else self.delivered(device)
+        return f"{self.root}/{frames_suffix(device, ideal_uplink)}"
 
     @property
     def state(self) -> str:

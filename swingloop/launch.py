@@ -25,7 +25,7 @@ from bus.cli import summary_fallback
 from bus.devices import NAMES as DEVICE_NAMES
 from bus.devices import device as device_row
 from bus.errors import SwingloopError
-from bus.keys import Keys, new_run_id
+from bus.keys import frames_suffix, new_run_id
 from bus.scenario import Scenario, to_toml
 from bus.session import ROUTER_MAX_PAYLOAD, free_port
 from swingloop.netns import A_IP
@@ -122,10 +122,9 @@ def external_env(run_id: str, endpoint: str, device: str, clock: str, speed: flo
     return env
 
 
-def frames_suffix(scn: Scenario, device: str) -> str:
+def frames_of(scn: Scenario, device: str) -> str:
     """The key (under the run) a device's controller reads its frames from."""
-    ideal = is_ideal(scn.channel(device, "up"))
-    return Keys("x").frames_for(device, ideal).split("/", 2)[2]
+    return frames_suffix(device, is_ideal(scn.channel(device, "up")))
 
 
 def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
@@ -188,7 +187,7 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
                 nodes.append(Node(dev, ["/bin/sh", "-c", cmd], run_dir / f"{dev}.log",
                                   run_dir / f"{dev}.json", env=external_env(
                                       run_id, endpoint, dev, clock, speed, scen_path,
-                                      client_config, frames_suffix(scn, dev))))
+                                      client_config, frames_of(scn, dev))))
             continue
         nodes.append(Node(dev, node_argv("controller_node", dev, *client, "--summary",
                                          str(run_dir / f"{dev}.json")),
@@ -225,7 +224,7 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
             log(f"launch: waiting up to {scn.bus.startup_timeout:g} s for your {dev} "
                 f"controller: SWINGLOOP_ENDPOINT={endpoint} SWINGLOOP_RUN_ID={run_id} "
                 f"SWINGLOOP_DEVICE={dev} SWINGLOOP_CLOCK={clock} SWINGLOOP_SCENARIO="
-                f"{scen_path} SWINGLOOP_FRAMES={frames_suffix(scn, dev)} (it must declare "
+                f"{scen_path} SWINGLOOP_FRAMES={frames_of(scn, dev)} (it must declare "
                 f"the liveliness token "
                 f"swingloop/{run_id}/alive/{dev}; see docs/WIRE.md)")
     died: list[str] = []
