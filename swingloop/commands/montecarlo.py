@@ -11,7 +11,7 @@ from bus.errors import ParameterError
 from swingloop.commands.common import add_cluster, add_control, add_scenario, load, progress
 
 NAME = "montecarlo"
-HELP = ("probability of stability over random seeds and parameters, with a Wilson 95 %% "
+HELP = ("probability of stability over random seeds and parameters, with a Wilson 95 % "
         "interval per clearing time; results stored as they come (a killed campaign resumes)")
 
 
