@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -15,6 +16,15 @@ def _plt():  # lazy: matplotlib costs ~0.3 s to import
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def _save(plt: Any, fig: Any, path: Path) -> Path:
+    """Lay out, write the PNG (its folder made), close."""
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
 
 
 def swing_curves(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray]], *,
@@ -32,11 +42,7 @@ def swing_curves(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray]
         ax.set_ylim(*ylim)
     ax.grid(True, alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def xy_curves(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray]], *, title: str,
@@ -54,11 +60,7 @@ def xy_curves(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray]], 
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 Curve = tuple[str, np.ndarray, np.ndarray]
@@ -80,11 +82,7 @@ def stacked_time(path: Path, title: str, panels: Sequence[tuple[str, Sequence[Cu
             ax.set_ylim(*ylim)
     axes[-1, 0].set_xlabel("simulated time (s)")
     axes[0, 0].set_title(title)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def phase_plane(path: Path, title: str, curves: Sequence[Curve]) -> Path:
@@ -99,11 +97,7 @@ def phase_plane(path: Path, title: str, curves: Sequence[Curve]) -> Path:
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def frontier_map(path: Path, cert: dict, *, title: str) -> Path:
@@ -125,11 +119,7 @@ def frontier_map(path: Path, cert: dict, *, title: str) -> Path:
     ax.set_xlabel(x["key"])
     ax.set_ylabel(y["key"])
     ax.set_title(title)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def _edges(v: np.ndarray) -> np.ndarray:
@@ -158,8 +148,4 @@ def probability_plot(path: Path, summary: dict, *, title: str) -> Path:
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)

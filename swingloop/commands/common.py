@@ -75,6 +75,13 @@ def add_rt(p: argparse.ArgumentParser) -> None:
                         "and runs on; see `swingloop doctor`)")
 
 
+def add_study(p: argparse.ArgumentParser) -> None:
+    """--jobs, --no-progress and --scheduler: where a study's tasks run, and its bar."""
+    p.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_cluster(p)
+
+
 def add_cluster(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                    help="run the study's tasks on this Dask scheduler's workers (default: "

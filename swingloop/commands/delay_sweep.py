@@ -12,9 +12,9 @@ import numpy as np
 from bus.cli import EXIT_OK
 from bus.errors import ParameterError
 from swingloop.commands.common import (
-    add_cluster,
     add_control,
     add_scenario,
+    add_study,
     controllers_arg,
     load,
     progress,
@@ -32,9 +32,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
                     "(default 0:0.2:0.02)")
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     sp.add_argument("--plot", help="write CCT versus delay to this PNG")
-    sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
-    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_cluster(sp)
+    add_study(sp)
     add_control(sp)
 
 

@@ -8,9 +8,9 @@ from pathlib import Path
 
 from bus.cli import EXIT_OK
 from swingloop.commands.common import (
-    add_cluster,
     add_control,
     add_scenario,
+    add_study,
     controllers_arg,
     load,
     progress,
@@ -27,9 +27,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--plot", help="write CCT versus P0 to this PNG")
     sp.add_argument("--controllers", default="none,smes,sssc",
                     help="comma-separated controllers to compare (default none,smes,sssc)")
-    sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
-    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_cluster(sp)
+    add_study(sp)
     add_control(sp)
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from bus.cli import EXIT_FAIL, EXIT_OK
 from bus.errors import ParameterError
-from swingloop.commands.common import add_cluster, add_control, add_scenario, load, progress
+from swingloop.commands.common import add_control, add_scenario, add_study, load, progress
 
 NAME = "margin"
 HELP = ("the stability frontier over two impairments at once (e.g. delay x burst length, "
@@ -34,9 +34,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
                     help="recompute a certificate and compare byte for byte (exit 1 if "
                          "anything differs); every other option is ignored")
     sp.add_argument("--json", action="store_true", help="print the certificate")
-    sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
-    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_cluster(sp)
+    add_study(sp)
     add_control(sp)
 
 

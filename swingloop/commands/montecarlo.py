@@ -8,7 +8,7 @@ from pathlib import Path
 
 from bus.cli import EXIT_OK
 from bus.errors import ParameterError
-from swingloop.commands.common import add_cluster, add_control, add_scenario, load, progress
+from swingloop.commands.common import add_control, add_scenario, add_study, load, progress
 
 NAME = "montecarlo"
 HELP = ("probability of stability over random seeds and parameters, with a Wilson 95 % "
@@ -29,9 +29,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--out", default="montecarlo", help="folder for campaign.sqlite, "
                     "montecarlo.png and montecarlo.json (default ./montecarlo)")
     sp.add_argument("--json", action="store_true", help="print the summary as JSON")
-    sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
-    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_cluster(sp)
+    add_study(sp)
     add_control(sp)
 
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from bus.cli import EXIT_OK
 from swingloop.commands.common import (
-    add_cluster,
     add_scenario,
+    add_study,
     load,
     progress,
 )
@@ -21,9 +21,7 @@ HELP = ("regenerate every result of the paper into docs/REPRODUCTION.md with PNG
 def add_arguments(sp: argparse.ArgumentParser) -> None:
     add_scenario(sp)
     sp.add_argument("--out", default="docs", help="output folder (default docs)")
-    sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
-    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_cluster(sp)
+    add_study(sp)
 
 
 def run(args: argparse.Namespace) -> int:
