@@ -35,7 +35,12 @@ def _cluster(tmp: Path) -> tuple[str, list[subprocess.Popen]]:
     procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
                                "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp)]
-    time.sleep(3)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:  # bounded wait for the scheduler's port
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                break
+        time.sleep(0.2)
     procs += [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", addr,
                                 "--host", "127.0.0.1", "--nthreads", "1", "--no-dashboard"],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)

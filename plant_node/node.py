@@ -102,7 +102,6 @@ class PlantNode:
             self.keys.alive_all, self._on_alive, history=True)
         self._token = session.liveliness().declare_token(self.keys.alive("plant"))
         self.t0 = time.perf_counter()
-        self.last_meas: bytes | None = None
         self._fault = False
 
     @property
@@ -215,9 +214,9 @@ class PlantNode:
         try:
             sent = self.sent_now = []
             if tick.frame is not None:
-                self.last_meas = measurement_payload(tick.frame)
-                self.pub_meas.put(self.last_meas)
-                sent.append((self.pub_meas, self.last_meas))
+                body = measurement_payload(tick.frame)
+                self.pub_meas.put(body)
+                sent.append((self.pub_meas, body))
             for dev, f in tick.inbox:
                 pub = self.pub_up.get(dev)
                 if pub is not None:

@@ -91,13 +91,11 @@ def test_ctrl_c_stops_a_study_and_its_workers(tmp_path):
         if children.exists() and children.read_text().split():
             break
         time.sleep(0.1)
-    time.sleep(0.5)
-    os.kill(p.pid, signal.SIGINT)
+    os.kill(p.pid, signal.SIGINT)  # the handler is in place before the pool starts
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130 and "interrupted" in err, err
-    time.sleep(0.5)
-    try:
-        os.killpg(p.pid, 0)  # anything left in the session (a worker) would answer
+    try:  # the pool was terminated and joined before the CLI exited: nothing is left
+        os.killpg(p.pid, 0)
         left = True
     except ProcessLookupError:
         left = False
