@@ -7,12 +7,14 @@ scheduler and two single-threaded workers on 127.0.0.1), timed whole, in turn.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import socket
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from bench.common import ROOT, write_section
@@ -27,29 +29,46 @@ def _campaign(out: Path, runs: int, *extra: str) -> float:
     return time.perf_counter() - t0
 
 
-def _cluster(tmp: Path) -> tuple[str, list[subprocess.Popen]]:
+@contextlib.contextmanager
+def local_cluster(folder: Path, workers: int = 2) -> Iterator[str]:
+    """A Dask scheduler and ``workers`` single-threaded workers as processes on 127.0.0.1
+    (logs in ``folder``); yields the scheduler's address; stops them by their pids."""
+    from dask.distributed import Client
+
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     addr = f"tcp://127.0.0.1:{port}"
+    logs = [open(folder / f"dask{i}.log", "wb") for i in range(workers + 1)]
     procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
                                "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp)]
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:  # bounded wait for the scheduler's port
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                break
-        time.sleep(0.2)
-    procs += [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", addr,
-                                "--host", "127.0.0.1", "--nthreads", "1", "--no-dashboard"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
-              for _ in range(2)]
-    from dask.distributed import Client
-
-    with Client(addr, timeout=60) as c:
-        c.wait_for_workers(2, timeout=120)
-    return addr, procs
+                              stdout=logs[0], stderr=subprocess.STDOUT, cwd=folder)]
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # bounded wait for the scheduler's port
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.2)
+        procs += [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", addr,
+                                    "--host", "127.0.0.1", "--nthreads", "1", "--no-dashboard",
+                                    "--name", f"w{i}"],
+                                   stdout=logs[i], stderr=subprocess.STDOUT, cwd=ROOT)
+                  for i in range(1, workers + 1)]
+        with Client(addr, timeout=60) as c:
+            c.wait_for_workers(workers, timeout=120)
+        yield addr
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=10)
+        for f in logs:
+            f.close()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -60,16 +79,11 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        addr, procs = _cluster(tmp)
-        try:
+        with local_cluster(tmp) as addr:
             local, dask = [], []
             for i in range(a.repeat):  # in turn, each campaign fresh (a new store)
                 local.append(_campaign(tmp / f"l{i}", a.runs, "--jobs", "2"))
                 dask.append(_campaign(tmp / f"d{i}", a.runs, "--scheduler", addr))
-        finally:
-            for p in procs:  # stopped by their own pids
-                p.terminate()
-                p.wait(timeout=30)
     ratios = [b / x for x, b in zip(local, dask, strict=True)]
     lines = [f"`swingloop montecarlo wams_smes --runs {a.runs}` (two clearing times: "
              f"{2 * a.runs} trajectories), {a.repeat} pairs in turn:", "",

@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import sqlite3
 import subprocess
 import sys
@@ -102,50 +101,13 @@ def test_split_does_not_change_results_and_a_killed_campaign_resumes(tmp_path):
     assert r.returncode == 2 and "holds another campaign" in r.stderr
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
 def dask_cluster(tmp_path):
     pytest.importorskip("distributed")
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    logs = [open(tmp_path / f"dask{i}.log", "wb") for i in range(3)]
-    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
-                               "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                              stdout=logs[0], stderr=subprocess.STDOUT, cwd=tmp_path)]
-    try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:  # bounded wait for the scheduler's port
-            with socket.socket() as s:
-                if s.connect_ex(("127.0.0.1", port)) == 0:
-                    break
-            time.sleep(0.2)
-        for i in (1, 2):
-            procs.append(subprocess.Popen(
-                [sys.executable, "-m", "distributed.cli.dask_worker", address, "--host",
-                 "127.0.0.1",
-                 "--nthreads", "1", "--nworkers", "1", "--no-dashboard", "--name", f"w{i}"],
-                stdout=logs[i], stderr=subprocess.STDOUT, cwd=ROOT))
-        from dask.distributed import Client
+    from bench.cluster import local_cluster
 
-        with Client(address, timeout=60) as c:
-            c.wait_for_workers(2, timeout=120)
+    with local_cluster(tmp_path) as address:
         yield address
-    finally:
-        for pr in reversed(procs):
-            pr.terminate()
-        for pr in procs:
-            try:
-                pr.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                pr.kill()
-                pr.wait(timeout=10)
-        for f in logs:
-            f.close()
 
 
 def test_dask_cluster_gives_the_same_results(tmp_path, dask_cluster):
