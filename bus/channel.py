@@ -43,9 +43,12 @@ back to the previous arrival); with it, a message older than one the receiver ha
 used is dropped there as stale and counted (:class:`Uplink` for frames, the plant's
 :class:`CommandQueue` for commands).
 
-Every message consumes the same draws whatever happens to it (loss, then the jitter
-variate, then the chain's transition when the loss model has states), so changing the loss
-never shifts the delay sequence, and skipping to index ``n`` draws the skipped ones. A
+Draws come from three independent streams of the channel's seed (``SeedSequence(seed)``
+spawned three ways: the loss uniform, the jitter variate, the chain's transition uniform),
+and message ``n`` takes the ``n``-th value of each whatever happens to it: changing the loss
+never shifts the delay sequence, skipping to index ``n`` draws the skipped ones, and the
+draws of a whole run can be made at once (``Channel.draws``; the batched engine's schedule,
+``bus.schedule``, uses them so its lanes see exactly the scalar channel's transits). A
 channel with nothing random (no jitter, loss or trace) draws nothing.
 """
 
@@ -68,6 +71,42 @@ LOSS_MODELS = ("bernoulli", "burst", "gilbert_elliott")
 DIRECTIONS = {"up": "uplink", "down": "link"}  # direction -> scenario section
 APPLY_TOLERANCE = 1e-9  # s: a message due within this of a step boundary is taken there
 UPLINK_SALT = 1  # the uplink's generator: SeedSequence([seed + offset, UPLINK_SALT])
+BLOCK = 256  # messages drawn at a time by a scalar channel (any size gives the same values)
+
+
+class Draws(NamedTuple):
+    """The random values of messages ``0..n-1`` (arrays of shape (n,))."""
+
+    u_loss: np.ndarray  # U(0, 1): lost when below the loss probability
+    variate: np.ndarray  # the unscaled jitter variate (0 when there is no jitter)
+    u_state: np.ndarray  # U(0, 1): the chain's transition (0 without a chain)
+
+
+def streams(seed: Any) -> tuple[np.random.Generator, ...]:
+    """The three generators of a channel seed (loss, variate, chain transition)."""
+    return tuple(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
+
+
+def draw(gens: tuple[np.random.Generator, ...], p: Any, n: int) -> Draws:
+    """The next ``n`` messages' draws from ``gens`` (a channel's :func:`streams`)."""
+    g_loss, g_var, g_state = gens
+    d = p.jitter_dist
+    if p.jitter == 0:
+        var = np.zeros(n)
+    elif d == "uniform":
+        var = g_var.random(n)
+    elif d == "normal":
+        var = g_var.standard_normal(n)
+    elif d == "exponential":
+        var = g_var.standard_exponential(n)
+    elif d == "gamma":
+        var = g_var.standard_gamma(p.shape, n)
+    else:
+        var = g_var.pareto(p.shape, n)
+    lossy = p.loss != "bernoulli" or p.drop > 0
+    u_loss = g_loss.random(n) if lossy else np.ones(n)
+    u_state = g_state.random(n) if p.loss != "bernoulli" else np.zeros(n)
+    return Draws(u_loss, var, u_state)
 
 
 class GeChain(NamedTuple):
@@ -184,8 +223,9 @@ class Channel:
 
     def __post_init__(self) -> None:
         p = self.params
-        self._rng = np.random.default_rng(self.seed)
-        self._dist = p.jitter_dist
+        self._rng = streams(self.seed)
+        self._block: Draws | None = None
+        self._block_start = 0
         self._chain = ge_chain(p)
         self._bad = False  # the chain starts Good
         self._outages = parse_outages(p.outages, f"{self.where}.outages")
@@ -212,26 +252,26 @@ class Channel:
     def dropped(self) -> int:
         return self.lost + self.outage
 
-    def _variate(self) -> float:
-        rng, d = self._rng, self._dist
-        if d == "uniform":
-            return float(rng.random())
-        if d == "normal":
-            return float(rng.standard_normal())
-        if d == "exponential":
-            return float(rng.standard_exponential())
-        if d == "gamma":
-            return float(rng.standard_gamma(self.params.shape))
-        return float(rng.pareto(self.params.shape))
+    @staticmethod
+    def draws(p: Any, seed: Any, n: int) -> Draws:
+        """Every draw of messages ``0..n-1`` of a channel with table ``p`` and ``seed``, at
+        once (what :meth:`transit` consumes, message by message)."""
+        return draw(streams(seed), p, n)
 
     def _draw(self) -> tuple[bool, float]:
         """(lost, J) for the message the generator is positioned at."""
-        u_loss = float(self._rng.random())
-        extra = self.params.jitter * self._variate()
+        i = self._next - self._block_start
+        if self._block is None or i >= len(self._block.u_loss):
+            self._block_start += 0 if self._block is None else len(self._block.u_loss)
+            self._block = draw(self._rng, self.params, BLOCK)
+            i = self._next - self._block_start
+        b = self._block
+        u_loss = float(b.u_loss[i])
+        extra = self.params.jitter * float(b.variate[i])
         ch = self._chain
         if ch is None:
             return u_loss < self.params.drop, extra
-        u_state = float(self._rng.random())
+        u_state = float(b.u_state[i])
         self._bad = (u_state >= ch.r) if self._bad else (u_state < ch.p)
         return u_loss < (ch.loss_bad if self._bad else ch.loss_good), extra
 

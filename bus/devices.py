@@ -82,6 +82,22 @@ CLAMPS: dict[str, Callable[[Vector, float], tuple[Vector, bool]]] = {
     "disc": _clamp_disc, "interval": _clamp_interval}
 
 
+def _clamp_disc_many(u: tuple[Any, ...], u_max: float) -> tuple[tuple[Any, ...], Any]:
+    p, q = u
+    return disc(p, q, u_max), np.hypot(p, q) > u_max * (1.0 + 1e-9)
+
+
+def _clamp_interval_many(u: tuple[Any, ...], u_max: float) -> tuple[tuple[Any, ...], Any]:
+    (v,) = u
+    tol = 1e-9 * max(u_max, 1e-12)
+    return (np.clip(v, 0.0, u_max),), (v < -tol) | (v > u_max + tol)
+
+
+# the same clamps over lanes (arrays; the mask says which lanes had to be moved)
+CLAMPS_MANY: dict[str, Callable[[tuple[Any, ...], float], tuple[tuple[Any, ...], Any]]] = {
+    "disc": _clamp_disc_many, "interval": _clamp_interval_many}
+
+
 @dataclass(frozen=True)
 class Device:
     """One row of the device table."""

@@ -109,6 +109,27 @@ class Frame(NamedTuple):
         return self.u[STATUS_FIELDS.index(name)]
 
 
+class Frames(NamedTuple):
+    """:class:`Frame` over lanes, for batched laws: each field an array of shape (n,) (one
+    element per lane), ``u`` a tuple of such arrays, ``truth`` a pair of them (or None)."""
+
+    seq: Any
+    t: Any
+    P_A: Any
+    P_B: Any
+    Q_A: Any
+    Q_B: Any
+    I_A: Any
+    I_B: Any
+    V_M: Any
+    u: tuple[Any, ...]
+    truth: tuple[Any, Any] | None = None
+    t_recv: Any = None
+
+    def status(self, name: str) -> Any:
+        return self.u[STATUS_FIELDS.index(name)]
+
+
 _STATUS = operator.attrgetter(*STATUS_FIELDS)
 
 

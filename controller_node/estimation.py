@@ -10,18 +10,23 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+import numpy as np
+
 from bus.errors import ParameterError
-from bus.messages import Frame
+from bus.messages import Frame, Frames
 from measurement.local import LocalFrame
 from measurement.reconstruct import (
     INITIAL_TRACKER,
     LineModel,
     SteadyState,
     TrackerConfig,
+    Trackers,
     TrackerState,
     estimate,
+    estimate_many,
     line_model,
     seeded_tracker,
+    seeded_trackers,
     steady_state,
 )
 
@@ -78,5 +83,23 @@ def estimate_frame(es: EstimatorSetup, s: TrackerState, frame: Frame, dt: float
     return estimation_step(es, s, frame, dt, frame.status("u_sssc"), frame.truth)
 
 
-__all__ = ["INITIAL_TRACKER", "Estimation", "EstimatorSetup", "estimator_setup",
-           "estimation_step", "estimate_frame", "initial_tracker"]
+def initial_trackers(es: EstimatorSetup, n: int) -> Trackers:
+    """:func:`initial_tracker` for n lanes."""
+    return seeded_trackers(es.steady.delta_s, n)
+
+
+def estimate_frames(es: EstimatorSetup, s: Trackers, frames: Frames, dt: Any
+                    ) -> tuple[Trackers, Any, Any, Any]:
+    """:func:`estimate_frame` over lanes: (trackers, delta, omega, valid) arrays."""
+    if es.kind == "ideal":
+        if frames.truth is None:
+            raise ParameterError("control.estimator = 'ideal' reads the plant's truth")
+        d, w = frames.truth
+        return s, d, w, np.ones(len(d), dtype=bool)
+    s = estimate_many(es.kind, s, frames, dt, es.line, es.tracker, frames.status("u_sssc"))
+    return s, s.delta + s.omega * es.lead, s.omega, s.valid
+
+
+__all__ = ["INITIAL_TRACKER", "Estimation", "EstimatorSetup", "Trackers", "estimate_frame",
+           "estimate_frames", "estimation_step", "estimator_setup", "initial_tracker",
+           "initial_trackers"]

@@ -82,7 +82,8 @@ def _ramp(x: np.ndarray, a: float, b: float) -> np.ndarray:
     """0 below a, 1 above b, linear between (a step at a when a == b)."""
     if b <= a:
         return (x >= a).astype(float)
-    return np.clip((x - a) / (b - a), 0.0, 1.0)
+    r = (x - a) / (b - a)
+    return np.minimum(np.maximum(r, 0.0), 1.0)
 
 
 @dataclass(frozen=True)
@@ -137,6 +138,16 @@ class RuleBase:
         self._mf2 = [mf.scalar for mf in in2.sets.values()]
         self._rules_py = [tuple(int(v) for v in r) for r in rules]
         self._n_out = len(lo)
+        # the batched path: rules grouped by output set, and each set's support on the grid
+        order = np.argsort(self.rules[:, 2], kind="stable")
+        self._r1, self._r2 = self.rules[order, 0], self.rules[order, 1]
+        outs = self.rules[order, 2]
+        self._starts = np.flatnonzero(np.diff(outs, prepend=-1))
+        self._sets = [(int(o), *self._support(int(o))) for o in outs[self._starts]]
+
+    def _support(self, s: int) -> tuple[int, int]:
+        nz = np.flatnonzero(self.mu_out[s] > 0)
+        return (int(nz[0]), int(nz[-1]) + 1) if len(nz) else (0, 0)
 
     def strengths(self, x1: Any, x2: Any) -> np.ndarray:
         """(n_out_sets, n) firing strength of each output set (max over its rules)."""
@@ -170,16 +181,33 @@ class RuleBase:
         area = agg @ self._w_area
         return float(agg @ self._w_moment / area) if area > 0 else 0.0
 
+    def memberships(self, x1: Any, x2: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Input memberships over samples, (n_sets, n) each (shareable between rule bases
+        on the same inputs, like :meth:`memberships_one`)."""
+        return (self.in1.memberships(np.atleast_1d(np.asarray(x1, dtype=float))),
+                self.in2.memberships(np.atleast_1d(np.asarray(x2, dtype=float))))
+
+    def infer(self, m1: np.ndarray, m2: np.ndarray) -> np.ndarray:
+        """:meth:`infer_one` over samples: each output set fires with the max over its
+        rules of min(m1, m2); the aggregate (max of the clipped sets) is built on each
+        set's support only, then its centroid."""
+        fire = np.maximum.reduceat(np.minimum(m1[self._r1], m2[self._r2]), self._starts,
+                                   axis=0)
+        agg = np.zeros((m1.shape[1], len(self.grid)))
+        for w, (s, lo, hi) in zip(fire, self._sets, strict=True):
+            if hi > lo:
+                part = agg[:, lo:hi]
+                np.maximum(part, np.minimum(w[:, None], self.mu_out[s, lo:hi]), out=part)
+        area = agg @ self._w_area
+        num = agg @ self._w_moment
+        return np.where(area > 0, num / np.where(area > 0, area, 1.0), 0.0)
+
     def evaluate(self, x1: Any, x2: Any) -> np.ndarray:
         """Crisp outputs, shape (n,): centroid of the max-aggregated clipped output sets.
 
         Where no rule fires at all the output is 0 (no action).
         """
-        w = self.strengths(x1, x2)  # (S, n)
-        agg = np.max(np.minimum(w[:, :, None], self.mu_out[:, None, :]), axis=0)  # (n, G)
-        area = agg @ self._w_area
-        num = agg @ self._w_moment
-        return np.where(area > 0, num / np.where(area > 0, area, 1.0), 0.0)
+        return self.infer(*self.memberships(x1, x2))
 
 
 def build_rule_base(name: str, spec: Mapping[str, Any], table: str,

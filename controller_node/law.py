@@ -42,6 +42,22 @@ class Law(Protocol):
     def step(self, state: Any, frame: Any, dt: float) -> tuple[Any, ...]: ...
 
 
+class BatchLaw(Protocol):
+    """A law's form over lanes (the batched engine, ``plant_node.lanes``): the same law on
+    arrays, one element per lane, lane i following the scalar law on lane i's frames.
+    ``step`` returns (state, the device's command fields as arrays)."""
+
+    def initial_state(self, n: int) -> Any: ...
+    def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any, ...]]: ...
+
+
+def batch_law(law: Any) -> BatchLaw | None:
+    """The law's batched form, or None (a law without ``batch()``, or whose ``batch()``
+    returns None for its settings, runs on the scalar engine)."""
+    make = getattr(law, "batch", None)
+    return make() if callable(make) else None
+
+
 class LawError(SwingloopError):
     """A law that cannot be loaded, or whose step failed (the message names the law)."""
 

@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import cmath
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
+
+import numpy as np
 
 from measurement.local import LocalFrame
 
@@ -164,3 +166,110 @@ def estimate(kind: str, s: TrackerState, f: LocalFrame, dt: float, line: LineMod
         # then about (1 - X_A/x_A) V_M, several times |E'|; the frame is not the machine's.
         return track(s, None, dt, cfg, f.P_A)
     return track(s, delta, dt, cfg, f.P_A)
+
+
+# -- many lanes at once (the batched engine, ``plant_node.lanes``) ---------------------------
+#
+# The same arithmetic on numpy arrays, one element per lane; each branch of :func:`track`
+# becomes a mask. Complex division is written out as CPython does it (Smith's method), so a
+# lane follows the scalar estimator to the last bit wherever numpy's elementary functions
+# are the C library's (tests/test_lanes.py compares them).
+
+
+class Trackers(NamedTuple):
+    """:class:`TrackerState` over lanes (arrays of shape (n,))."""
+
+    delta: Any
+    omega: Any
+    good: Any  # int
+    blanked: Any  # int
+    predicting: Any  # bool
+
+    @property
+    def valid(self) -> Any:
+        return (self.good >= 2) | self.predicting
+
+
+def seeded_trackers(delta_s: float, n: int) -> Trackers:
+    """:func:`seeded_tracker` for n lanes."""
+    return Trackers(np.full(n, delta_s), np.zeros(n), np.full(n, 2, dtype=np.int64),
+                    np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool))
+
+
+def _quot(a_re: Any, a_im: Any, b_re: Any, b_im: Any) -> tuple[Any, Any]:
+    """a / b for complex numbers given by parts, as CPython divides (Smith's method)."""
+    real_big = np.abs(b_re) >= np.abs(b_im)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r1 = b_im / b_re
+        d1 = b_re + b_im * r1
+        r2 = b_re / b_im
+        d2 = b_re * r2 + b_im
+        re = np.where(real_big, (a_re + a_im * r1) / d1, (a_re * r2 + a_im) / d2)
+        im = np.where(real_big, (a_im - a_re * r1) / d1, (a_im * r2 - a_re) / d2)
+    return re, im
+
+
+def delta_phasor_many(f: LocalFrame, line: LineModel, u_sssc: Any) -> tuple[Any, Any]:
+    """:func:`delta_phasor` over lanes: (delta rad, |E_A| pu)."""
+    v = f.V_M
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ia_re, ia_im = f.P_A / v, -f.Q_A / v
+        ib_re, ib_im = -f.P_B / v, f.Q_B / v
+    scale = 1.0 - u_sssc / line.x_line
+    xa, xb = line.X_A - line.x_A * (1.0 - scale), line.X_B * scale
+    ea_re, ea_im = v - xa * ia_im, xa * ia_re
+    q_re, q_im = _quot(ea_re, ea_im, v + xb * ib_im, -xb * ib_re)
+    return np.arctan2(q_im, q_re), np.hypot(ea_re, ea_im)
+
+
+def delta_paper_many(f: LocalFrame, line: LineModel, u_sssc: Any) -> tuple[Any, Any]:
+    """:func:`delta_paper` over lanes: (delta rad, |E_A| pu)."""
+    v = f.V_M
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q1 = (f.P_A - f.P_B) / (2.0 * v)
+    q2 = 0.5 * (f.I_A * f.I_A + f.I_B * f.I_B)
+    iq = np.sqrt(np.maximum(q2 - q1 * q1, 0.0))
+    iq = np.where(f.Q_A - f.Q_B > 0.0, -iq, iq)
+    scale = 1.0 - u_sssc / line.x_line
+    xa, xb = line.X_A - line.x_A * (1.0 - scale), line.X_B * scale
+    ea_re, ea_im = v + (0.0 * q1 - xa * iq), 0.0 + xa * q1
+    q_re, q_im = _quot(ea_re, ea_im, v - (0.0 * q1 - xb * iq), 0.0 - xb * q1)
+    return np.arctan2(q_im, q_re), np.hypot(ea_re, ea_im)
+
+
+def track_many(s: Trackers, raw: Any, blank: Any, dt: Any, cfg: TrackerConfig,
+               p_e: Any) -> Trackers:
+    """:func:`track` over lanes; ``blank`` marks the lanes whose sample is blanked."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pred = blank & (cfg.M > 0.0) & ((s.good >= 2) | s.predicting)
+        om_p = s.omega + dt * (cfg.P_m - p_e) / cfg.M if cfg.M > 0.0 else s.omega
+        first = np.isnan(s.delta)
+        d = s.delta + ((raw - s.delta + math.pi) % (2.0 * math.pi) - math.pi)
+        jump = np.abs(d - s.delta) > cfg.max_jump
+        rate = (d - s.delta) / dt
+        a = dt / (cfg.T_f + dt)
+        om_f = s.omega + a * (rate - s.omega)
+    seed = ~first & ~s.predicting & ((s.good == 0) | jump)
+    reseed = ~first & ~s.predicting & ~seed & (s.good == 1)
+    follow = ~first & ~s.predicting & ~seed & ~reseed
+    delta = np.where(first, raw, d)
+    omega = np.where(reseed, rate, np.where(follow, om_f, s.omega))
+    good = np.where(first | seed | (s.predicting & jump), 1,
+                    np.where(follow, s.good + 1, 2))
+    delta = np.where(blank, np.where(pred, s.delta + dt * om_p, s.delta), delta)
+    omega = np.where(blank, np.where(pred, om_p, s.omega), omega)
+    good = np.where(blank, 0, good)
+    blanked = np.where(blank, s.blanked + 1, s.blanked)
+    return Trackers(delta, omega, good, blanked, pred)
+
+
+def estimate_many(kind: str, s: Trackers, f: LocalFrame, dt: Any, line: LineModel,
+                  cfg: TrackerConfig, u_sssc: Any) -> Trackers:
+    """:func:`estimate` over lanes (``paper`` or ``phasor``)."""
+    fn = delta_phasor_many if kind == "phasor" else delta_paper_many
+    with np.errstate(invalid="ignore", divide="ignore"):
+        delta, e_a = fn(f, line, u_sssc)
+        blank = ~(f.V_M >= cfg.v_fault)
+        if cfg.E_s > 0.0:
+            blank |= e_a > cfg.e_ratio * cfg.E_s
+    return track_many(s, delta, blank, dt, cfg, f.P_A)

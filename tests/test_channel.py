@@ -80,10 +80,19 @@ def test_slot_is_the_pseudo_periodic_sawtooth():
         assert 0 <= wait < 0.02
 
 
-def _burst_stats(xs: list[float | None]) -> tuple[float, float]:
+def _burst_stats(xs: list[float | None], batches: int = 1000
+                 ) -> tuple[float, float, float, float]:
+    """(loss rate, mean burst, and their standard errors by batch means: the losses are
+    correlated, so the binomial error would be too small)."""
     lost = np.array([x is None for x in xs])
-    starts = int(np.sum(lost[1:] & ~lost[:-1])) + int(lost[0])
-    return float(lost.mean()), float(lost.sum() / starts)
+    start = np.r_[lost[0], lost[1:] & ~lost[:-1]]
+    rate, burst = float(lost.mean()), float(lost.sum() / start.sum())
+    lb = lost.reshape(batches, -1).sum(axis=1).astype(float)
+    sb = start.reshape(batches, -1).sum(axis=1).astype(float)
+    se_rate = float(np.std(lb / lost.size * batches, ddof=1) / math.sqrt(batches))
+    # a ratio estimator: var(sum lost - R sum starts) / (n mean(starts))^2
+    se_burst = float(np.std(lb - burst * sb, ddof=1) / (math.sqrt(batches) * sb.mean()))
+    return rate, burst, se_rate, se_burst
 
 
 @pytest.mark.parametrize("kw", [
@@ -91,14 +100,18 @@ def _burst_stats(xs: list[float | None]) -> tuple[float, float]:
     dict(loss="gilbert_elliott", ge_p=0.05, ge_r=0.25, ge_loss_good=0.01, ge_loss_bad=0.7),
 ])
 def test_gilbert_elliott_loss_rate_and_mean_burst_match_the_closed_form(kw):
+    """On 10^6 messages: within 4 standard errors (batch means; about 1 % of the value)."""
     p = link(**kw)
     ch = Channel(p, 5)
     xs = draws(ch, 1_000_000)
-    rate, burst = _burst_stats(xs)
+    rate, burst, se_rate, se_burst = _burst_stats(xs)
     chain = ge_chain(p)
-    assert rate == pytest.approx(chain.loss_rate, rel=0.01)
-    assert burst == pytest.approx(chain.mean_burst, rel=0.01)
+    assert se_rate < 0.01 * chain.loss_rate and se_burst < 0.01 * chain.mean_burst
+    assert abs(rate - chain.loss_rate) < 4 * se_rate, (rate, se_rate)
+    assert abs(burst - chain.mean_burst) < 4 * se_burst, (burst, se_burst)
     assert ch.lost == sum(x is None for x in xs)
+    # a wrong chain is told apart: 10 % more loss is many standard errors away
+    assert abs(rate - 1.1 * chain.loss_rate) > 4 * se_rate
 
 
 def test_burst_form_closed_form():

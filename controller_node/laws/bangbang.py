@@ -14,10 +14,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from bus.messages import Frame
 from bus.params import Group, param
 from bus.scenario import Scenario
-from controller_node.estimation import estimate_frame, estimator_setup, initial_tracker
+from controller_node.estimation import (
+    estimate_frame,
+    estimate_frames,
+    estimator_setup,
+    initial_tracker,
+    initial_trackers,
+)
 from controller_node.law import params
 
 
@@ -48,3 +56,21 @@ class BangBang:
         state, est = estimate_frame(self.es, state, frame, dt)
         on = est.valid and est.omega > self.band
         return state, (self.u_max if on else 0.0,), est
+
+    def batch(self) -> _BangBangBatch:
+        return _BangBangBatch(self)
+
+
+class _BangBangBatch:
+    """:meth:`BangBang.step` over lanes."""
+
+    def __init__(self, law: BangBang) -> None:
+        self.law = law
+
+    def initial_state(self, n: int) -> Any:
+        return initial_trackers(self.law.es, n)
+
+    def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any]]:
+        w = self.law
+        state, _, omega, valid = estimate_frames(w.es, state, frames, dt)
+        return state, (np.where(valid & (omega > w.band), w.u_max, 0.0),)

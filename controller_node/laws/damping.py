@@ -19,10 +19,18 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from bus.messages import Frame
 from bus.params import Group, param
 from bus.scenario import Scenario
-from controller_node.estimation import estimate_frame, estimator_setup, initial_tracker
+from controller_node.estimation import (
+    estimate_frame,
+    estimate_frames,
+    estimator_setup,
+    initial_tracker,
+    initial_trackers,
+)
 from controller_node.law import params
 
 
@@ -63,3 +71,27 @@ class Damping:
         if r > self.u_max:
             u_p, u_q = u_p * self.u_max / r, u_q * self.u_max / r
         return state, (u_p, u_q), est
+
+    def batch(self) -> _DampingBatch:
+        return _DampingBatch(self)
+
+
+class _DampingBatch:
+    """:meth:`Damping.step` over lanes."""
+
+    def __init__(self, law: Damping) -> None:
+        self.law = law
+
+    def initial_state(self, n: int) -> Any:
+        return initial_trackers(self.law.es, n)
+
+    def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any, Any]]:
+        w = self.law
+        state, _, omega, valid = estimate_frames(w.es, state, frames, dt)
+        u_p, u_q = w.k_p * omega, w.k_q * omega
+        r = np.hypot(u_p, u_q)
+        big = r > w.u_max
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u_p = np.where(big, u_p * w.u_max / r, u_p)
+            u_q = np.where(big, u_q * w.u_max / r, u_q)
+        return state, (np.where(valid, u_p, 0.0), np.where(valid, u_q, 0.0))

@@ -31,5 +31,8 @@ class Fuzzy:
     def initial_state(self) -> Any:
         return self.impl.initial_state()
 
+    def batch(self) -> Any:
+        return self.impl.batch()
+
     def step(self, state: Any, frame: Frame, dt: float) -> tuple[Any, ...]:
         return self.impl.step(state, frame, dt)

@@ -21,8 +21,10 @@ from controller_node.estimation import (
     Estimation,
     EstimatorSetup,
     estimate_frame,
+    estimate_frames,
     estimator_setup,
     initial_tracker,
+    initial_trackers,
 )
 from controller_node.fuzzy import RuleBase, build_rule_base, load_spec, rules
 from measurement.reconstruct import TrackerState
@@ -85,9 +87,13 @@ class SmesController:
     def command(self, delta: Any, omega: Any) -> tuple[np.ndarray, np.ndarray]:
         """Vectorised fuzzy law: arrays of delta (rad) and omega (rad/s) -> (u_P, u_Q) in pu."""
         s = self.setup
-        u_p = s.rb_p.evaluate(delta, omega) * s.u_max
-        u_q = s.rb_q.evaluate(delta, omega) * s.u_max
-        return clamp_smes(u_p, u_q, s.u_max)
+        m = s.rb_p.memberships(delta, omega)  # both tables share the inputs
+        return clamp_smes(s.rb_p.infer(*m) * s.u_max, s.rb_q.infer(*m) * s.u_max, s.u_max)
+
+    def batch(self) -> _SmesBatch | None:
+        """The law over lanes; the learned delay and the small-signal schedule have no
+        batched form yet (a scenario using them runs on the scalar engine)."""
+        return None if self.compensated else _SmesBatch(self)
 
     def step(self, state: TrackerState, frame: Frame, dt: float
              ) -> tuple[TrackerState, tuple[float, float], Estimation]:
@@ -121,3 +127,18 @@ class SmesController:
         u = delaycomp.smooth(u, held, near, gain, filt, dt)
         est = Estimation(delta, est.omega, True)
         return (tr, delaycomp.remember(ds, frame.t, u), u), u, est
+
+
+class _SmesBatch:
+    """:meth:`SmesController.step` over lanes."""
+
+    def __init__(self, c: SmesController) -> None:
+        self.c, self.es = c, c.setup.estimator
+
+    def initial_state(self, n: int) -> Any:
+        return initial_trackers(self.es, n)
+
+    def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any, Any]]:
+        state, delta, omega, valid = estimate_frames(self.es, state, frames, dt)
+        u_p, u_q = self.c.command(delta, omega)
+        return state, (np.where(valid, u_p, 0.0), np.where(valid, u_q, 0.0))

@@ -18,8 +18,10 @@ from controller_node.estimation import (
     Estimation,
     EstimatorSetup,
     estimate_frame,
+    estimate_frames,
     estimator_setup,
     initial_tracker,
+    initial_trackers,
 )
 from controller_node.fuzzy import RuleBase, build_rule_base, load_spec, rules
 from measurement.reconstruct import TrackerState
@@ -71,6 +73,9 @@ class SsscController:
         i2 = -np.asarray(omega) * p_e
         return np.clip(s.rb.evaluate(i1, i2) * s.u_max, 0.0, s.u_max)
 
+    def batch(self) -> _SsscBatch:
+        return _SsscBatch(self)
+
     def step(self, state: TrackerState, frame: Frame, dt: float
              ) -> tuple[TrackerState, tuple[float], Estimation]:
         state, est = estimate_frame(self.setup.estimator, state, frame, dt)
@@ -81,3 +86,22 @@ class SsscController:
         i1 = (v / s.V_n) ** (1.0 / 3.0) if v > 0.0 else 0.0
         u = s.rb.evaluate_one(i1, -est.omega * frame.P_A) * s.u_max
         return state, (clamp_sssc(u, s.u_max),), est
+
+
+class _SsscBatch:
+    """:meth:`SsscController.step` over lanes (the scalar arithmetic: ``x ** (1/3)``)."""
+
+    def __init__(self, c: SsscController) -> None:
+        self.c, self.s = c, c.setup
+
+    def initial_state(self, n: int) -> Any:
+        return initial_trackers(self.s.estimator, n)
+
+    def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any]]:
+        s = self.s
+        state, delta, omega, valid = estimate_frames(s.estimator, state, frames, dt)
+        v = energy(s, delta, omega)
+        with np.errstate(invalid="ignore"):
+            i1 = np.where(v > 0.0, np.power(np.maximum(v, 0.0) / s.V_n, 1.0 / 3.0), 0.0)
+        u = s.rb.evaluate(i1, -omega * frames.P_A) * s.u_max
+        return state, (np.where(valid, clamp_sssc(u, s.u_max), 0.0),)
