@@ -19,7 +19,7 @@ With ``tol`` = ``APPLY_TOLERANCE``, a message arriving at ``a`` is taken at the 
 instant ``k`` (``t = k h``) with ``k h + tol >= a``. Frames delivered at one instant are
 handed over in (arrival, seq) order; a frame is stale when a newer one arrived before it::
 
-    stale_n  <=>  a_n > min_{m > n} a_m           (only with reorder: FIFO keeps a monotone)
+    stale_n  <=>  a_n > min_{m > n} a_m           (FIFO keeps a monotone, to rounding)
 
 Commands due at one instant: the newest wins if it is newer than the last applied; the
 others are stale (older) or superseded.
@@ -206,8 +206,25 @@ class Schedule(NamedTuple):
     t_sent: np.ndarray
     gap: np.ndarray
     k_apply: np.ndarray
-    counters: dict[str, np.ndarray]
     ideal_up: bool  # every lane's frames arrive at once (t_recv None)
+    k_due: np.ndarray  # the instant each command is due (-1: never sent or lost)
+    frame_lost: np.ndarray  # (L, N) bool: lost on the uplink (loss model or outage)
+    frame_stale: np.ndarray  # (L, N) bool: dropped at the controller as stale
+    spc: int
+
+    def counters(self, last: np.ndarray) -> dict[str, np.ndarray]:
+        """What the scalar engine counts for lane i when it ran instants 0..last[i]."""
+        last = np.asarray(last)[:, None]
+        k_src = np.arange(self.k_recv.shape[1])[None, :] * self.spc
+        due = np.where(self.k_due <= last, self.k_due, -1)
+        _, applied, stale, superseded = _queue(due)
+        return {"frames_sent": (k_src <= last).sum(axis=1),
+                "frames_lost": (self.frame_lost & (k_src <= last)).sum(axis=1),
+                "frames_stale": (self.frame_stale & (self.k_recv <= last)).sum(axis=1),
+                "frames_delivered": ((self.k_recv >= 0) & (self.k_recv <= last)).sum(axis=1),
+                "commands_lost": ((self.k_recv >= 0) & (self.k_recv <= last)
+                                  & (self.k_due < 0)).sum(axis=1),
+                "applied": applied, "stale": stale, "superseded": superseded}
 
 
 def schedule(scns: Sequence[Any], device: str, n_steps: int, spc: int, h: float
@@ -218,7 +235,8 @@ def schedule(scns: Sequence[Any], device: str, n_steps: int, spc: int, h: float
     t_src = np.broadcast_to(k_src.astype(float) * h, (L, N))  # m.t = k h
     ups = [s.channel(device, "up") for s in scns]
     ideal_up = all(is_ideal(p) for p in ups)
-    counters: dict[str, np.ndarray] = {}
+    frame_lost = np.zeros((L, N), dtype=bool)
+    frame_stale = np.zeros((L, N), dtype=bool)
     if ideal_up:
         k_recv = np.broadcast_to(k_src, (L, N)).copy()
         arrival = t_src
@@ -226,18 +244,17 @@ def schedule(scns: Sequence[Any], device: str, n_steps: int, spc: int, h: float
         up = transits(ups, [channel_seed(s, device, "up") for s in scns], t_src,
                       np.ones((L, N), dtype=bool), [f"uplink.{device}"] * L)
         arrival = t_src + up.tau
+        frame_lost = np.isnan(up.tau)
         k_recv = grid_instant(arrival, h, k_src[None, :])
-        if any(p.reorder for p in ups):
-            with np.errstate(invalid="ignore"):
-                a = np.where(np.isnan(arrival), np.inf, arrival)
-                later = np.minimum.accumulate(a[:, ::-1], axis=1)[:, ::-1]
-                nxt = np.concatenate([later[:, 1:], np.full((L, 1), np.inf)], axis=1)
-                stale = np.isfinite(a) & (a > nxt) & (k_recv <= n_steps)
-            counters["uplink_stale"] = stale.sum(axis=1)
-            k_recv = np.where(stale, -1, k_recv)
-        k_recv = np.where(k_recv > n_steps, -1, k_recv)
-        counters.update(uplink_sent=up.sent, uplink_dropped=up.lost + up.outage,
-                        uplink_held=up.held, uplink_delivered=(k_recv >= 0).sum(axis=1))
+        # stale even without reorder: a frame held back arrives at t + (last - t), which
+        # rounding can put one ulp before the frame it was held behind (the scalar uplink
+        # then drops the older one; so does this)
+        with np.errstate(invalid="ignore"):
+            a = np.where(np.isnan(arrival), np.inf, arrival)
+            later = np.minimum.accumulate(a[:, ::-1], axis=1)[:, ::-1]
+            nxt = np.concatenate([later[:, 1:], np.full((L, 1), np.inf)], axis=1)
+            frame_stale = np.isfinite(a) & (a > nxt) & (k_recv <= n_steps)
+        k_recv = np.where(frame_stale | (k_recv > n_steps), -1, k_recv)
     got = k_recv >= 0
     gap = np.zeros((L, N), dtype=np.int64)
     for i in range(L):
@@ -250,12 +267,11 @@ def schedule(scns: Sequence[Any], device: str, n_steps: int, spc: int, h: float
     down = transits(downs, [channel_seed(s, device, "down") for s in scns],
                     np.where(got, t_sent, 0.0), got, [f"link.{device}"] * L)
     t_apply = t_sent + down.tau
-    k_apply = grid_instant(t_apply, h, np.where(got, k_recv, 0))
-    k_apply = np.where(got & (k_apply <= n_steps), k_apply, -1)
-    k_apply, applied, stale, superseded = _queue(k_apply)
-    counters.update(link_sent=down.sent, link_dropped=down.lost + down.outage,
-                    link_held=down.held, applied=applied, stale=stale, superseded=superseded)
-    return Schedule(k_recv, t_sent, gap, k_apply, counters, ideal_up)
+    k_due = grid_instant(t_apply, h, np.where(got, k_recv, 0))
+    k_due = np.where(got & (k_due <= n_steps), k_due, -1)
+    k_apply = _queue(k_due)[0]
+    return Schedule(k_recv, t_sent, gap, k_apply, ideal_up, k_due, frame_lost, frame_stale,
+                    spc)
 
 
 def _queue(k_apply: np.ndarray) -> tuple[np.ndarray, ...]:

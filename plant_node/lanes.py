@@ -343,8 +343,10 @@ def run_lanes(scns: Sequence[Scenario], *, clears: Any, duration: float,
             live &= ~(failed if stop_unstable else (failed & nf))
             if not live.any():
                 break
-    counters = {d.name: {**{k: np.asarray(v) for k, v in d.sch.counters.items()},
-                         "clamped": d.clamped} for d in dev}
+    # the scalar run processes instants 0..n, or up to the one before the failing step
+    last = np.where(live, n_steps, steps - 1) if stop_unstable else np.where(
+        np.isfinite(mon.t_non_finite), steps - 1, n_steps)
+    counters = {d.name: {**d.sch.counters(last), "clamped": d.clamped} for d in dev}
     return LaneResult(mon.status(), mon.max_exc, mon.peak, mon.t_unstable, steps,
                       float(np.asarray(op.x0[0]).flat[0]), counters, x)
 
