@@ -198,8 +198,9 @@ class RuleBase:
             if hi > lo:
                 part = agg[:, lo:hi]
                 np.maximum(part, np.minimum(w[:, None], self.mu_out[s, lo:hi]), out=part)
-        area = agg @ self._w_area
-        num = agg @ self._w_moment
+        # row sums, not a BLAS product: a lane's value must not depend on the other rows
+        area = (agg * self._w_area).sum(axis=1)
+        num = (agg * self._w_moment).sum(axis=1)
         return np.where(area > 0, num / np.where(area > 0, area, 1.0), 0.0)
 
     def evaluate(self, x1: Any, x2: Any) -> np.ndarray:

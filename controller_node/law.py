@@ -43,7 +43,7 @@ class Law(Protocol):
 
 
 class BatchLaw(Protocol):
-    """A law's form over lanes (the batched engine, ``plant_node.lanes``): the same law on
+    """A law's form over lanes (the batched engine, ``swingloop.lanes``): the same law on
     arrays, one element per lane, lane i following the scalar law on lane i's frames.
     ``step`` returns (state, the device's command fields as arrays)."""
 

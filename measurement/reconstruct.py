@@ -168,7 +168,7 @@ def estimate(kind: str, s: TrackerState, f: LocalFrame, dt: float, line: LineMod
     return track(s, delta, dt, cfg, f.P_A)
 
 
-# -- many lanes at once (the batched engine, ``plant_node.lanes``) ---------------------------
+# -- many lanes at once (the batched engine, ``swingloop.lanes``) ---------------------------
 #
 # The same arithmetic on numpy arrays, one element per lane; each branch of :func:`track`
 # becomes a mask. Complex division is written out as CPython does it (Smith's method), so a

@@ -10,8 +10,9 @@ from typing import Any
 import numpy as np
 
 from bus.scenario import Scenario
-from swingloop.studies import cct_task, survives_task
+from swingloop.studies import cct_task, with_controller
 from swingloop.tasks import run_tasks
+from swingloop.verdicts import stable_map
 
 PAPER_CCT = {"none": 0.294, "smes": 0.373, "sssc": 0.330}
 
@@ -52,13 +53,12 @@ def delay_sweep(scn: Scenario, *, controllers: tuple[str, ...] = ("smes", "sssc"
     delays = [round(float(d), 6) for d in
               (np.arange(0.0, 0.2001, 0.02) if delays is None else delays)]
     ref = {**PAPER_CCT, **(clear_ref or {})}
-    tasks: list[Any] = []
-    for c in controllers:
-        for d in delays:
-            ch = changes(d)
-            tasks.append((("cct", c, d), cct_task, (scn, c, ch, tol, ref[c])))
-            tasks.append((("ok", c, d), survives_task, (scn, c, ch, ref[c])))
+    tasks = [(("cct", c, d), cct_task, (scn, c, changes(d), tol, ref[c]))
+             for c in controllers for d in delays]
     res = run_tasks(tasks, jobs=jobs, progress=progress)
+    res.update(stable_map([(("ok", c, d), with_controller(scn, c, **changes(d)), ref[c])
+                           for c in controllers for d in delays], jobs=jobs,
+                          progress=progress))
     limits = refine_limits(
         scn, {c: (c, changes, ref[c], [res[("ok", c, d)] for d in delays]) for c in controllers},
         delays, jobs=jobs, progress=progress, resolution=resolution)
@@ -92,8 +92,8 @@ def refine_limits(scn: Scenario, cases: dict[Hashable, tuple[str, Changes, float
             brackets[k] = (delays[first_bad - 1], delays[first_bad])
     while brackets:
         mids = {k: round(0.5 * (lo + hi), 6) for k, (lo, hi) in brackets.items()}
-        r = run_tasks([(k, survives_task, (scn, cases[k][0], cases[k][1](m), cases[k][2]))
-                       for k, m in mids.items()], jobs=jobs, progress=progress)
+        r = stable_map([(k, with_controller(scn, cases[k][0], **cases[k][1](m)), cases[k][2])
+                        for k, m in mids.items()], jobs=jobs, progress=progress)
         for k, m in mids.items():
             lo, hi = brackets[k]
             lo, hi = (m, hi) if r[k] else (lo, m)
@@ -112,9 +112,9 @@ def max_delays(scn: Scenario, cases: dict[Hashable, tuple[str, Changes, float]],
     scenario changes at a delay): a grid, then bisection (:func:`refine_limits`)."""
     delays = [round(float(d), 6) for d in
               (np.arange(0.0, 0.2001, 0.025) if delays is None else delays)]
-    res = run_tasks([((k, d), survives_task, (scn, c, ch(d), clear))
-                     for k, (c, ch, clear) in cases.items() for d in delays],
-                    jobs=jobs, progress=progress)
+    res = stable_map([((k, d), with_controller(scn, c, **ch(d)), clear)
+                      for k, (c, ch, clear) in cases.items() for d in delays],
+                     jobs=jobs, progress=progress)
     full = {k: (c, ch, clear, [res[(k, d)] for d in delays])
             for k, (c, ch, clear) in cases.items()}
     return refine_limits(scn, full, delays, jobs=jobs, progress=progress,

@@ -24,8 +24,7 @@ from typing import Any
 
 from bus.errors import ParameterError
 from bus.scenario import Scenario, apply_sets, scenario_from_dict, to_toml
-from swingloop.studies import is_stable
-from swingloop.tasks import run_tasks
+from swingloop.verdicts import stable_map
 
 CERT_VERSION = 1
 VERSION_PACKAGES = ("swingloop", "numpy", "scipy", "msgspec", "scikit-fuzzy")
@@ -73,11 +72,6 @@ def cell_scenario(scn: Scenario, x: Axis, xv: float, y: Axis, yv: float, seed: i
     return apply_sets(scn, sets)
 
 
-def _cell(scn: Scenario, x: Axis, xv: float, y: Axis, yv: float, seed: int,
-          clear: float) -> bool:
-    return is_stable(cell_scenario(scn, x, xv, y, yv, seed), clear)
-
-
 def frontier(stable: list[list[float]], x: Axis) -> tuple[list[float | None], list[int]]:
     """Per y row: the largest x with every cell up to it stable for every seed; and the
     rows with a stable cell beyond a failing one."""
@@ -111,10 +105,10 @@ def margin(scn: Scenario, x: Axis, y: Axis, *, clear: float, seeds: int = 1,
         for v in ax.values:
             cell_scenario(scn, x, v if ax is x else x.values[0], y,
                           v if ax is y else y.values[0], 0)
-    tasks = [((i, j, s), _cell, (scn, x, xv, y, yv, s, clear))
+    items = [((i, j, s), cell_scenario(scn, x, xv, y, yv, s), clear)
              for j, yv in enumerate(y.values) for i, xv in enumerate(x.values)
              for s in range(seeds)]
-    res = run_tasks(tasks, jobs=jobs, progress=progress, scheduler=scheduler)
+    res = stable_map(items, jobs=jobs, progress=progress, scheduler=scheduler)
     stable = [[sum(res[(i, j, s)] for s in range(seeds)) / seeds
                for i in range(len(x.values))] for j in range(len(y.values))]
     front, odd = frontier(stable, x)

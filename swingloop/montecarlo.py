@@ -12,7 +12,9 @@ whatever N is), which gives
 
 so a run's result depends on (scenario, vary, S, i) alone: not on N, the number of workers,
 the order the runs finish in, or the machine they ran on. Each run simulates one trajectory
-per clearing time ``t_cl`` (in-process, the study window) and records stable or not.
+per clearing time ``t_cl`` (the study window) and records stable or not; the runs go through
+``swingloop.verdicts``, which puts runs that differ only in channels and PMU (the seeds,
+``--vary link.*``) on the batched engine, many to a pass, and any other on the scalar one.
 
 For k stable runs out of n, the estimate is k / n and the Wilson score interval (z = 1.96)::
 
@@ -40,8 +42,8 @@ import numpy as np
 
 from bus.errors import ParameterError
 from bus.scenario import Scenario, apply_sets, to_toml
-from swingloop.inprocess import run
-from swingloop.tasks import iter_tasks
+from plant_node.output import STABLE
+from swingloop.verdicts import verdicts
 
 Z95 = 1.959963984540054
 COMMIT_EVERY = 20  # rows, or
@@ -95,17 +97,6 @@ def run_scenario(scn: Scenario, values: dict[str, float], seeds: list[int]) -> S
     sets = [f"{k}={v!r}" for k, v in values.items()]
     sets += [f"{k}={s}" for k, s in zip(SEED_KEYS, seeds, strict=True) if k not in values]
     return apply_sets(scn, sets)
-
-
-def one_run(scn: Scenario, values: dict[str, float], seeds: list[int],
-            clears: tuple[float, ...]) -> list[tuple[float, bool, str]]:
-    """(t_cl, stable, status) for each clearing time (a module-level task)."""
-    s = run_scenario(scn, values, seeds)
-    out = []
-    for c in clears:
-        r = run(s, clear=c, duration=s.fault.t_fault + s.study.window, stop_unstable=True)
-        out.append((c, r.stable, r.status))
-    return out
 
 
 def definition(scn: Scenario, varies: Sequence[Vary], clears: Sequence[float],
@@ -176,10 +167,18 @@ def campaign(scn: Scenario, *, runs: int, varies: Sequence[Vary], clears: Sequen
         done = store.done()
         todo = [i for i in range(runs) if i not in done]
         params = {i: draw(root, i, varies) for i in todo}
-        tasks = [(i, one_run, (scn, *params[i], clears)) for i in todo]
-        for i, res in iter_tasks(tasks, jobs=jobs, progress=progress, scheduler=scheduler):
-            values, seeds = params[i]
-            store.add(int(i), {"values": values, "seeds": seeds}, res)
+        scns = {i: run_scenario(scn, *params[i]) for i in todo}
+        items = [((i, j), scns[i], c) for i in todo for j, c in enumerate(clears)]
+        got: dict[int, dict[int, str]] = {}
+        for batch in verdicts(items, jobs=jobs, progress=progress, scheduler=scheduler,
+                              together=len(clears)):
+            for (i, j), status in batch:
+                got.setdefault(i, {})[j] = status
+                if len(got[i]) == len(clears):
+                    values, seeds = params[i]
+                    res = [(c, got[i][k] == STABLE, got[i][k]) for k, c in enumerate(clears)]
+                    store.add(int(i), {"values": values, "seeds": seeds}, res)
+                    del got[i]
         rows = store.rows(runs)
     return summarize(defn, rows, resumed=len(done & set(range(runs))))
 

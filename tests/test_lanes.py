@@ -1,4 +1,4 @@
-"""The batched closed loop (plant_node.lanes) against the scalar engine, lane by lane.
+"""The batched closed loop (swingloop.lanes) against the scalar engine, lane by lane.
 
 Two levels: the schedule (bus.schedule) must be the scalar channel objects' timing to the
 bit, message by message; the closed loop must give every lane the scalar run's status, its
@@ -15,8 +15,8 @@ from bus.channel import Channel, CommandQueue, Uplink
 from bus.errors import ParameterError
 from bus.messages import Frame
 from bus.schedule import channel_seed, schedule, transits
-from plant_node.lanes import compatible, run_lanes, unbatchable
 from swingloop.inprocess import run
+from swingloop.lanes import compatible, run_lanes, unbatchable
 from swingloop.scenario import resolve
 
 H = 0.001
@@ -212,3 +212,14 @@ def test_the_estimators_over_lanes_are_the_scalar_arithmetic(kind):
             lane = tuple(a[i].item() for a in got)
             assert lane[2:] == tuple(one[2:])  # counters and the predictor flag exactly
             np.testing.assert_allclose(lane[:2], one[:2], rtol=1e-12, atol=1e-12)
+
+
+def test_a_lane_does_not_depend_on_the_others():
+    """The same lane alone and among others: the same bits (so a campaign's results do not
+    depend on how its runs are split into passes)."""
+    scns = _lanes("reorder", "smes,sssc", n=5)
+    duration = scns[0].fault.t_fault + 0.8
+    many = run_lanes(scns, clears=[0.2, 0.3, 0.33, 0.36, 0.4], duration=duration)
+    one = run_lanes(scns[2:3], clears=[0.33], duration=duration)
+    assert [a[2] for a in many.x] == [a[0] for a in one.x]
+    assert many.status[2] == one.status[0]

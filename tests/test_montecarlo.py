@@ -127,3 +127,27 @@ def test_dask_cluster_gives_the_same_results(tmp_path, dask_cluster):
     assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
     assert (tmp_path / "ma" / "margin.json").read_bytes() == \
         (tmp_path / "mb" / "margin.json").read_bytes()
+
+
+BATCHED = ["montecarlo", "paper_smes", "--vary", "link.delay=0:0.03", "--set",
+           "link.jitter=0.004", "--set", "uplink.loss=burst", "--set", "uplink.drop=0.05",
+           "--set", "uplink.burst=3", "--clears", "0.36,0.376", "--set", "study.window=1.5",
+           "--no-progress", "--json"]
+
+
+@pytest.mark.slow
+def test_the_batched_engine_gives_the_scalar_engines_campaign(tmp_path):
+    """20 runs x 2 clearing times: 40 lanes of one batched pass, against 40 scalar runs
+    (SWINGLOOP_ENGINE=scalar): the same stored draws and results, run by run."""
+    out = {}
+    for engine in ("auto", "scalar"):
+        r = subprocess.run([sys.executable, "-m", "swingloop.cli", *BATCHED, "--runs", "20",
+                            "--out", str(tmp_path / engine)], cwd=ROOT, capture_output=True,
+                           text=True, timeout=600,
+                           env={**os.environ, "SWINGLOOP_ENGINE": engine})
+        assert r.returncode == 0, r.stdout + r.stderr
+        out[engine] = json.loads(r.stdout)
+    per = {p["t_cl"]: p for p in out["auto"]["by_clearing_time"]}
+    assert per[0.36]["stable"] > per[0.376]["stable"]  # both outcomes occur
+    assert out["auto"]["by_clearing_time"] == out["scalar"]["by_clearing_time"]
+    assert _rows(tmp_path / "auto") == _rows(tmp_path / "scalar")
