@@ -21,6 +21,11 @@ from tests.busutil import ROOT
 CAMPAIGN = ["montecarlo", "wams_smes", "--vary", "link.delay=0.01:0.045", "--clears",
             "0.35,0.373", "--set", "study.window=2.0", "--no-progress", "--json"]
 
+BATCHED = ["montecarlo", "paper_smes", "--vary", "link.delay=0:0.03", "--set",
+           "link.jitter=0.004", "--set", "uplink.loss=burst", "--set", "uplink.drop=0.05",
+           "--set", "uplink.burst=3", "--clears", "0.36,0.376", "--set", "study.window=1.5",
+           "--no-progress", "--json"]
+
 
 def _mc(tmp: Path, runs: int, *extra: str, timeout: float = 300) -> dict:
     r = subprocess.run([sys.executable, "-m", "swingloop.cli", *CAMPAIGN, "--runs", str(runs),
@@ -127,12 +132,16 @@ def test_dask_cluster_gives_the_same_results(tmp_path, dask_cluster):
     assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
     assert (tmp_path / "ma" / "margin.json").read_bytes() == \
         (tmp_path / "mb" / "margin.json").read_bytes()
+    # and a campaign on the batched engine: its passes travel to the workers whole
+    runs = []
+    for where, extra in (("bl", ["--jobs", "2"]), ("br", ["--scheduler", dask_cluster])):
+        r = subprocess.run([sys.executable, "-m", "swingloop.cli", *BATCHED, "--runs", "16",
+                            "--out", str(tmp_path / where), *extra], cwd=ROOT,
+                           capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stdout + r.stderr
+        runs.append(_rows(tmp_path / where))
+    assert runs[0] == runs[1] and len(runs[0]) == 16
 
-
-BATCHED = ["montecarlo", "paper_smes", "--vary", "link.delay=0:0.03", "--set",
-           "link.jitter=0.004", "--set", "uplink.loss=burst", "--set", "uplink.drop=0.05",
-           "--set", "uplink.burst=3", "--clears", "0.36,0.376", "--set", "study.window=1.5",
-           "--no-progress", "--json"]
 
 
 @pytest.mark.slow
