@@ -29,14 +29,15 @@ from plant_node.model import model_class
 from swingloop.delay import DelaySweep
 from swingloop.delay import delay_sweep as _delay_sweep
 from swingloop.inprocess import RunResult, run
+from swingloop.lanes import LaneResult, run_lanes
 from swingloop.launch import LaunchResult
 from swingloop.launch import launch as _launch
 from swingloop.scenario import available, resolve
 from swingloop.studies import CctResult, Loadability, find_cct
 from swingloop.studies import loadability as _loadability
 
-__all__ = ["Scenario", "Trajectory", "available", "cct", "delay_sweep", "launch",
-           "loadability", "scenario", "simulate"]
+__all__ = ["LaneResult", "Scenario", "Trajectory", "available", "cct", "delay_sweep", "lanes",
+           "launch", "loadability", "scenario", "simulate"]
 
 
 def scenario(name_or_path: str = "uncontrolled", sets: Mapping[str, Any] | None = None,
@@ -117,6 +118,16 @@ def cct(scn: Scenario, *, window: float | None = None, tol: float | None = None)
     """Critical clearing time (bracketing, then bisection to ``tol``) with the scenario's
     loop."""
     return find_cct(scn, window=window, tol=tol)
+
+
+def lanes(scns: Sequence[Scenario], *, clears: Any, duration: float | None = None
+          ) -> LaneResult:
+    """Many trajectories in one batched pass, lane i on ``scns[i]`` cleared at ``clears[i]``
+    (the scenarios may differ only in link, uplink, pmu and the clearing time); per-lane
+    status, max excursion, instant of loss of synchronism and counters."""
+    first = scns[0]
+    d = first.fault.t_fault + first.study.window if duration is None else duration
+    return run_lanes(scns, clears=clears, duration=d)
 
 
 def loadability(scn: Scenario, *, controllers: Sequence[str] = ("none", "smes", "sssc"),
