@@ -88,6 +88,17 @@ def initial_trackers(es: EstimatorSetup, n: int) -> Trackers:
     return seeded_trackers(es.steady.delta_s, n)
 
 
+class TrackedBatch:
+    """Base of a law's batched form whose state is the estimator's trackers: holds the law
+    and its estimator setup ``es``; subclasses write ``step``."""
+
+    def __init__(self, law: Any, es: EstimatorSetup) -> None:
+        self.law, self.es = law, es
+
+    def initial_state(self, n: int) -> Trackers:
+        return initial_trackers(self.es, n)
+
+
 def estimate_frames(es: EstimatorSetup, s: Trackers, frames: Frames, dt: Any
                     ) -> tuple[Trackers, Any, Any, Any]:
     """:func:`estimate_frame` over lanes: (trackers, delta, omega, valid) arrays."""
@@ -100,6 +111,7 @@ def estimate_frames(es: EstimatorSetup, s: Trackers, frames: Frames, dt: Any
     return s, s.delta + s.omega * es.lead, s.omega, s.valid
 
 
-__all__ = ["INITIAL_TRACKER", "Estimation", "EstimatorSetup", "Trackers", "estimate_frame",
+__all__ = ["INITIAL_TRACKER", "Estimation", "EstimatorSetup", "TrackedBatch", "Trackers",
+           "estimate_frame",
            "estimate_frames", "estimation_step", "estimator_setup", "initial_tracker",
            "initial_trackers"]

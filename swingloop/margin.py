@@ -3,10 +3,12 @@
 For a grid ``x_1 < ... < x_n`` (for example ``link.delay``) by ``y_1, ..., y_m`` (for
 example ``uplink.burst`` or ``sim.control_period``) every cell runs the closed loop in
 process for each seed (``link.seed``, ``uplink.seed`` and ``pmu.seed`` all set to it) with
-the fault cleared at ``t_cl``; the cell's value is the fraction of seeds that stay in
-synchronism over the study window. The frontier at ``y_j`` is the largest ``x_i`` such that
-every cell up to it is stable for every seed (None when even ``x_1`` fails); a cell that is
-stable beyond a failing one is reported as non-monotone.
+the fault cleared at ``t_cl`` (through ``swingloop.verdicts``: cells that differ only in
+channels and PMU share batched passes, the same verdicts as one by one); the cell's value
+is the fraction of seeds that stay in synchronism over the study window. The frontier at
+``y_j`` is the largest ``x_i`` such that every cell up to it is stable for every seed (None
+when even ``x_1`` fails); a cell that is stable beyond a failing one is reported as
+non-monotone.
 
 The certificate is a JSON document that holds everything a rerun needs (the complete
 scenario as TOML, the grid, the seeds, the clearing time) and the package versions, and is

@@ -20,11 +20,11 @@ from bus.messages import Frame
 from bus.params import Group, param
 from bus.scenario import Scenario
 from controller_node.estimation import (
+    TrackedBatch,
     estimate_frame,
     estimate_frames,
     estimator_setup,
     initial_tracker,
-    initial_trackers,
 )
 from controller_node.law import params
 
@@ -58,17 +58,11 @@ class BangBang:
         return state, (self.u_max if on else 0.0,), est
 
     def batch(self) -> _BangBangBatch:
-        return _BangBangBatch(self)
+        return _BangBangBatch(self, self.es)
 
 
-class _BangBangBatch:
+class _BangBangBatch(TrackedBatch):
     """:meth:`BangBang.step` over lanes."""
-
-    def __init__(self, law: BangBang) -> None:
-        self.law = law
-
-    def initial_state(self, n: int) -> Any:
-        return initial_trackers(self.law.es, n)
 
     def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any]]:
         w = self.law

@@ -25,11 +25,11 @@ from bus.messages import Frame
 from bus.params import Group, param
 from bus.scenario import Scenario
 from controller_node.estimation import (
+    TrackedBatch,
     estimate_frame,
     estimate_frames,
     estimator_setup,
     initial_tracker,
-    initial_trackers,
 )
 from controller_node.law import params
 
@@ -73,17 +73,11 @@ class Damping:
         return state, (u_p, u_q), est
 
     def batch(self) -> _DampingBatch:
-        return _DampingBatch(self)
+        return _DampingBatch(self, self.es)
 
 
-class _DampingBatch:
+class _DampingBatch(TrackedBatch):
     """:meth:`Damping.step` over lanes."""
-
-    def __init__(self, law: Damping) -> None:
-        self.law = law
-
-    def initial_state(self, n: int) -> Any:
-        return initial_trackers(self.law.es, n)
 
     def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any, Any]]:
         w = self.law

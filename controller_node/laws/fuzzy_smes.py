@@ -20,11 +20,11 @@ from controller_node.delaycomp import DelayState
 from controller_node.estimation import (
     Estimation,
     EstimatorSetup,
+    TrackedBatch,
     estimate_frame,
     estimate_frames,
     estimator_setup,
     initial_tracker,
-    initial_trackers,
 )
 from controller_node.fuzzy import RuleBase, build_rule_base, load_spec, rules
 from measurement.reconstruct import TrackerState
@@ -93,7 +93,7 @@ class SmesController:
     def batch(self) -> _SmesBatch | None:
         """The law over lanes; the learned delay and the small-signal schedule have no
         batched form yet (a scenario using them runs on the scalar engine)."""
-        return None if self.compensated else _SmesBatch(self)
+        return None if self.compensated else _SmesBatch(self, self.setup.estimator)
 
     def step(self, state: TrackerState, frame: Frame, dt: float
              ) -> tuple[TrackerState, tuple[float, float], Estimation]:
@@ -129,16 +129,10 @@ class SmesController:
         return (tr, delaycomp.remember(ds, frame.t, u), u), u, est
 
 
-class _SmesBatch:
+class _SmesBatch(TrackedBatch):
     """:meth:`SmesController.step` over lanes."""
-
-    def __init__(self, c: SmesController) -> None:
-        self.c, self.es = c, c.setup.estimator
-
-    def initial_state(self, n: int) -> Any:
-        return initial_trackers(self.es, n)
 
     def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any, Any]]:
         state, delta, omega, valid = estimate_frames(self.es, state, frames, dt)
-        u_p, u_q = self.c.command(delta, omega)
+        u_p, u_q = self.law.command(delta, omega)
         return state, (np.where(valid, u_p, 0.0), np.where(valid, u_q, 0.0))

@@ -17,11 +17,11 @@ from bus.messages import Frame
 from controller_node.estimation import (
     Estimation,
     EstimatorSetup,
+    TrackedBatch,
     estimate_frame,
     estimate_frames,
     estimator_setup,
     initial_tracker,
-    initial_trackers,
 )
 from controller_node.fuzzy import RuleBase, build_rule_base, load_spec, rules
 from measurement.reconstruct import TrackerState
@@ -74,7 +74,7 @@ class SsscController:
         return np.clip(s.rb.evaluate(i1, i2) * s.u_max, 0.0, s.u_max)
 
     def batch(self) -> _SsscBatch:
-        return _SsscBatch(self)
+        return _SsscBatch(self, self.setup.estimator)
 
     def step(self, state: TrackerState, frame: Frame, dt: float
              ) -> tuple[TrackerState, tuple[float], Estimation]:
@@ -88,17 +88,11 @@ class SsscController:
         return state, (clamp_sssc(u, s.u_max),), est
 
 
-class _SsscBatch:
+class _SsscBatch(TrackedBatch):
     """:meth:`SsscController.step` over lanes (the scalar arithmetic: ``x ** (1/3)``)."""
 
-    def __init__(self, c: SsscController) -> None:
-        self.c, self.s = c, c.setup
-
-    def initial_state(self, n: int) -> Any:
-        return initial_trackers(self.s.estimator, n)
-
     def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any]]:
-        s = self.s
+        s = self.law.setup
         state, delta, omega, valid = estimate_frames(s.estimator, state, frames, dt)
         v = energy(s, delta, omega)
         with np.errstate(invalid="ignore"):
