@@ -30,7 +30,12 @@ from bus.stats import percentiles
 from controller_node.runner import Answerer, Runner
 
 END_GRACE_S = 2.0  # wall time to wait for measurements still in flight at the end
-GONE_GRACE_S = 0.5  # after the plant's token went without an end event seen
+# After the plant's token went without an end event seen: its last frames and its end event
+# may still be on the way (liveliness travels ahead of queued data; a loaded machine holds
+# data back for a second and more), so wait END_GRACE_S, then stop once nothing has arrived
+# for GONE_IDLE_S, and in any case GONE_CAP_S after the token went.
+GONE_IDLE_S = 0.5
+GONE_CAP_S = 10.0
 
 
 
@@ -58,6 +63,7 @@ class ControllerNode:
         self.uplink_end: int | None = None
         self.gone_deadline: float | None = None
         self.end_deadline: float | None = None
+        self.last_rx = time.monotonic()  # the last message from the bus (monotonic s)
         self.pub = publisher(session, self.keys.command(device))
         self.pub_event = publisher(session, self.keys.events, realtime=False)
         self._lock = threading.Lock()
@@ -79,6 +85,7 @@ class ControllerNode:
 
     def _cb(self, tag: str) -> Callable[[Any], None]:
         def cb(sample: Any) -> None:
+            self.last_rx = time.monotonic()
             self.inbox.put((tag, sample.payload.to_bytes(), time.time_ns()))
         return cb
 
@@ -87,6 +94,7 @@ class ControllerNode:
         a command the link delays (realtime) goes to the main loop, which holds it for the
         transit time, due from the measurement's arrival, and publishes it."""
         arrived = time.monotonic_ns()
+        self.last_rx = arrived / 1e9
         with self._lock:
             out = self.handle(sample.payload.to_bytes())
         if out is not None:
@@ -111,7 +119,7 @@ class ControllerNode:
             with self._lock:
                 if self.end_deadline is None:
                     self.end_reason = "plant gone (liveliness lost)"
-                self.gone_deadline = time.monotonic() + GONE_GRACE_S
+                self.gone_deadline = time.monotonic() + END_GRACE_S
             self.inbox.put(("wake", b"", 0))
 
     def _event(self, kind: str, detail: str) -> None:
@@ -149,7 +157,9 @@ class ControllerNode:
         if self.end_deadline is not None and (self.answerer.last_seq >= self.end_seq
                                               or now >= self.end_deadline):
             self.stop.set()
-        elif self.gone_deadline is not None and now >= self.gone_deadline:
+        elif self.gone_deadline is not None and now >= self.gone_deadline and (
+                now - self.last_rx >= GONE_IDLE_S
+                or now >= self.gone_deadline - END_GRACE_S + GONE_CAP_S):
             self.stop.set()
 
     def run(self) -> dict[str, Any]:
