@@ -38,6 +38,8 @@ from bus.scenario import Scenario
 from plant_node.model import PlantModel, make_model
 from plant_node.output import NON_FINITE, SwingMonitor
 
+PMU_SALT = 0x504D55  # the PMU's generator: default_rng([pmu.seed, PMU_SALT])
+
 
 class Tick(NamedTuple):
     k: int
@@ -165,7 +167,7 @@ class Pmu:
 
     def __init__(self, p: Any) -> None:
         self.p, self.noisy, self.q = p, p.noisy, p.quantum
-        self.rng = np.random.default_rng([p.seed, 0x504D55])
+        self.rng = np.random.default_rng([p.seed, PMU_SALT])
 
     def frame(self, seq: int, t: float, f: Any, u: tuple[float, ...],
               truth: Any) -> Frame:
@@ -182,14 +184,28 @@ class Pmu:
 
     def noise(self, f: Any) -> tuple[float, ...]:
         p = self.p
-        e_v, e_a, e_b = self.rng.standard_normal(3) * p.mag_noise
-        ph_v, ph_a, ph_b = self.rng.standard_normal(3) * p.phase_noise
-        s_a = complex(f[0], f[2]) * ((1 + e_v) * (1 + e_a)) * complex(math.cos(ph_v - ph_a),
-                                                                      math.sin(ph_v - ph_a))
-        s_b = complex(f[1], f[3]) * ((1 + e_v) * (1 + e_b)) * complex(math.cos(ph_v - ph_b),
-                                                                      math.sin(ph_v - ph_b))
-        return (s_a.real, s_b.real, s_a.imag, s_b.imag, f[4] * (1 + e_a), f[5] * (1 + e_b),
-                f[6] * (1 + e_v))
+        z = self.rng.standard_normal(6)  # as two draws of 3: the same values
+        return noisy_frame(f, z, p.mag_noise, p.phase_noise, math.cos, math.sin)
+
+
+def noisy_frame(f: Any, z: Any, mag: Any, phase: Any, cos: Any, sin: Any
+                ) -> tuple[Any, ...]:
+    """The PMU's errors on one frame (floats, with ``math``) or on lanes (arrays, with
+    numpy): ``z`` the six standard normals (e_V, e_A, e_B scaled by ``mag``, phi_V, phi_A,
+    phi_B by ``phase``); S_X' = S_X (1 + e_V)(1 + e_X) exp(j (phi_V - phi_X)) in real
+    arithmetic, as CPython multiplies complex numbers."""
+    e_v, e_a, e_b = z[0] * mag, z[1] * mag, z[2] * mag
+    ph_v, ph_a, ph_b = z[3] * phase, z[4] * phase, z[5] * phase
+
+    def power(p: Any, q: Any, e_x: Any, ph_x: Any) -> tuple[Any, Any]:
+        g = (1 + e_v) * (1 + e_x)
+        c, s = cos(ph_v - ph_x), sin(ph_v - ph_x)
+        re, im = p * g, q * g
+        return re * c - im * s, re * s + im * c
+
+    pa, qa = power(f[0], f[2], e_a, ph_a)
+    pb, qb = power(f[1], f[3], e_b, ph_b)
+    return (pa, pb, qa, qb, f[4] * (1 + e_a), f[5] * (1 + e_b), f[6] * (1 + e_v))
 
 
 def drive(loop: PlantLoop, n: int, clock: Clock, *, stop_on_failure: bool = False) -> None:

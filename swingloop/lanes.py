@@ -44,6 +44,7 @@ from bus.messages import Frames
 from bus.scenario import Scenario
 from bus.schedule import Schedule, schedule
 from controller_node.law import BatchLaw, LawError, batch_law, make_law
+from plant_node.loop import PMU_SALT, noisy_frame
 from plant_node.machine import machine_constants
 from plant_node.network import ArrayOps, network_constants, thevenin
 from plant_node.output import LOST_SYNC, NON_FINITE, STABLE
@@ -198,7 +199,7 @@ class _Pmu:
         self.mag = np.array([p.mag_noise for p in ps])
         self.phase = np.array([p.phase_noise for p in ps])
         self.q = np.array([p.quantum for p in ps])
-        self.rngs = [np.random.default_rng([p.seed, 0x504D55]) if p.noisy else None
+        self.rngs = [np.random.default_rng([p.seed, PMU_SALT]) if p.noisy else None
                      for p in ps]
         self.block = np.zeros((len(ps), 0, 6))
         self.block_start = 0
@@ -217,20 +218,8 @@ class _Pmu:
         """(the seven frame values, the timestamp) of frame n over lanes."""
         vals = tuple(f)
         if self.noisy.any():
-            z = self._normals(n)
-            e_v, e_a, e_b = (z[:, j] * self.mag for j in range(3))
-            ph_v, ph_a, ph_b = (z[:, j] * self.phase for j in range(3, 6))
-            p_a, p_b, q_a, q_b, i_a, i_b, v_m = vals
-
-            def power(p: Any, q: Any, e_x: Any, ph_x: Any) -> tuple[Any, Any]:
-                g = (1 + e_v) * (1 + e_x)
-                c, s = np.cos(ph_v - ph_x), np.sin(ph_v - ph_x)
-                re, im = p * g, q * g
-                return re * c - im * s, re * s + im * c
-
-            pa, qa = power(p_a, q_a, e_a, ph_a)
-            pb, qb = power(p_b, q_b, e_b, ph_b)
-            noisy = (pa, pb, qa, qb, i_a * (1 + e_a), i_b * (1 + e_b), v_m * (1 + e_v))
+            z = self._normals(n).T
+            noisy = noisy_frame(vals, z, self.mag, self.phase, np.cos, np.sin)
             vals = tuple(np.where(self.noisy, a, b) for a, b in zip(noisy, vals, strict=True))
         stamp = np.full(len(self.q), t)
         if np.any(self.q > 0):
