@@ -24,8 +24,10 @@ Equality with the scalar path: the plant is the same code (``plant_node.plant`` 
 schedule is the scalar channel's to the bit (its draws are the channel's own). What can
 differ is the last bit of a few elementary functions (numpy's ``hypot`` against Python's,
 a centroid summed by BLAS), so lanes agree with the scalar run to rounding:
-``tests/test_lanes.py`` asserts the same status and state within 1e-9 for every built-in law,
-estimator and channel model.
+``tests/test_lanes.py`` asserts the same status and state within 1e-9 for every built-in law
+and channel model, with the phasor and ideal estimators (with the paper's q1/q2 estimator the
+loop amplifies rounding itself, so there it asserts the status and the estimator's arithmetic
+frame by frame).
 """
 
 from __future__ import annotations
