@@ -206,7 +206,6 @@ class Schedule(NamedTuple):
     t_sent: np.ndarray
     gap: np.ndarray
     k_apply: np.ndarray
-    ideal_up: bool  # every lane's frames arrive at once (t_recv None)
     k_due: np.ndarray  # the instant each command is due (-1: never sent or lost)
     frame_lost: np.ndarray  # (L, N) bool: lost on the uplink (loss model or outage)
     frame_stale: np.ndarray  # (L, N) bool: dropped at the controller as stale
@@ -270,8 +269,7 @@ def schedule(scns: Sequence[Any], device: str, n_steps: int, spc: int, h: float
     k_due = grid_instant(t_apply, h, np.where(got, k_recv, 0))
     k_due = np.where(got & (k_due <= n_steps), k_due, -1)
     k_apply = _queue(k_due)[0]
-    return Schedule(k_recv, t_sent, gap, k_apply, ideal_up, k_due, frame_lost, frame_stale,
-                    spc)
+    return Schedule(k_recv, t_sent, gap, k_apply, k_due, frame_lost, frame_stale, spc)
 
 
 def _queue(k_apply: np.ndarray) -> tuple[np.ndarray, ...]:
