@@ -202,8 +202,10 @@ class SmesParams(Group):
                              info="half-width of [gamma1, gamma2] around delta_s")
     resolution: int = param(301, unit="-", lo=21, hi=10001, status="setting",
                             info="grid points of the centroid")
-    table: str = param("improved", unit="-", status="setting", choices=("improved", "table1"),
-                       info="rule table: the paper's Table I, or it with the U/Z cell improved")
+    table: str = param("improved", unit="-", status="setting",
+                       choices=("improved", "table1", "twoarea"),
+                       info="rule table: the paper's Table I, it with the U/Z cell improved, "
+                            "or that with u_P turned over for the two-area system's bus 8")
     delay_comp: str = param("off", unit="-", status="setting", choices=("off", "learned"),
                             info="learned: evaluate the law at delta + omega L, L the loop "
                                  "delay learned from the commands in force in each frame "
@@ -503,6 +505,9 @@ class Scenario:
     # [link.DEVICE] / [uplink.DEVICE] tables: keys overriding that direction's table for one
     # device: ((section, device, ((key, value), ...)), ...)
     channels: tuple[tuple[str, str, tuple[tuple[str, Any], ...]], ...] = ()
+    # [plant.NAME] tables: the chosen plant model's own groups, validated by the model when
+    # it is built (plant_node.model.plant_sections lists them): ((name, ((key, value), ...)),)
+    plant_tables: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = ()
 
     def __post_init__(self) -> None:
         n = self.network
@@ -534,12 +539,16 @@ class Scenario:
         updates: dict[str, Any] = {}
         per_group: dict[str, dict[str, Any]] = {}
         laws = {n: dict(kv) for n, kv in self.law}
+        tables = {n: dict(kv) for n, kv in self.plant_tables}
         for k, v in groups.items():
             if k.startswith("law__"):
                 name, sep, key = k[5:].replace(".", "__", 1).partition("__")
                 if not sep or not key:
                     raise ParameterError(f"law key {k!r}: expected law.NAME.KEY")
                 laws.setdefault(name, {})[key] = v
+            elif k.startswith("plant__") and ("." in k[7:] or "__" in k[7:]):
+                name, _, key = k[7:].replace(".", "__", 1).partition("__")
+                tables.setdefault(name, {})[key] = v
             elif "__" in k:
                 sec, key = k.split("__", 1)
                 per_group.setdefault(sec, {})[key] = v
@@ -563,7 +572,13 @@ class Scenario:
             updates[sec] = type(base).from_mapping({**base.to_dict(), **kv})
         if laws:
             updates["law"] = _law_tables(laws, "overrides")
+        if tables != {n: dict(kv) for n, kv in self.plant_tables}:
+            updates["plant_tables"] = _named_tables(tables)
         return dataclasses.replace(self, **updates)
+
+    def plant_table(self, name: str) -> dict[str, Any]:
+        """The ``[plant.NAME]`` table (empty when the scenario has none)."""
+        return dict(dict(self.plant_tables).get(name, ()))
 
     def law_table(self, name: str) -> dict[str, Any]:
         """The ``[law.NAME]`` table (empty when the scenario has none)."""
@@ -577,6 +592,8 @@ class Scenario:
             out["law"] = {n: dict(kv) for n, kv in self.law}
         for sec, dev, kv in self.channels:
             out[sec][dev] = dict(kv)
+        for name, kv in self.plant_tables:
+            out["plant"][name] = dict(kv)
         return out
 
 
@@ -607,6 +624,11 @@ def _split_channel_tables(sec: str, table: Any, source: str, base_dir: Path | No
     return own, subs
 
 
+def _named_tables(tables: dict[str, dict[str, Any]]
+                  ) -> tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]:
+    return tuple((n, tuple(sorted(kv.items()))) for n, kv in sorted(tables.items()))
+
+
 def _law_tables(data: Any, source: str) -> tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]:
     """Validate the shape of ``[law.NAME]`` tables (the law's group checks the values)."""
     if not isinstance(data, dict):
@@ -627,7 +649,7 @@ def group_types() -> dict[str, type[Group]]:
     """Section name -> group class, in declaration order."""
     out = {}
     for f in dataclasses.fields(Scenario):
-        if f.name in ("name", "description", "law", "channels"):
+        if f.name in ("name", "description", "law", "channels", "plant_tables"):
             continue
         cls = f.default_factory  # type: ignore[misc]
         out[f.name] = cls
@@ -645,6 +667,10 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>",
         if key in DIRECTIONS.values():
             value, subs = _split_channel_tables(key, value, source, base_dir)
             chans.update(subs)
+        if key == "plant" and isinstance(value, dict):
+            tables = {k: v for k, v in value.items() if isinstance(v, dict)}
+            value = {k: v for k, v in value.items() if k not in tables}
+            kwargs["plant_tables"] = _named_tables(tables)
         if key in ("name", "description"):
             if not isinstance(value, str):
                 raise ScenarioError(f"{source}: {key} = {value!r} must be a string")

@@ -13,20 +13,37 @@ A plant model is a stateful stepper on Python floats over simulated time (grid s
 - ``apply(u)`` -> holds ``u`` from the next step on, clamped to each device's rating;
   returns the devices that were clamped; ``step()`` advances by ``h``;
 - ``angle``, ``t_fault``: what the swing monitor watches; ``fault_on()``: the fault now;
+- ``describe(scn)`` (static) -> :class:`Description`: the operating point, the event and
+  the monitored angle in words, for reports and the CCT definition;
   ``csv_columns`` and ``csv_row(out, u)``: the trajectory file.
 
+A model's own parameters are ``[plant.NAME]`` tables of the scenario: the class lists
+their groups in ``SECTIONS`` (NAME -> group, each ``SECTION = "plant.NAME"``) and reads them
+with :func:`plant_group`; a table the chosen model does not declare is an error.
+
 The single-machine system (``smib``, :class:`plant_node.plant.Plant`) is the first
-implementation. A second one is a module with such a class plus one line in ``MODELS``.
+implementation, Kundur's two-area system (``twoarea``, :mod:`twoarea`) the second. A further
+one is a module with such a class plus one line in ``MODELS``.
 """
 
 from __future__ import annotations
 
 import importlib
 from collections.abc import Sequence
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 from bus.errors import ParameterError
+from bus.params import Group
 from bus.scenario import Scenario
+
+
+class Description(NamedTuple):
+    """What a report says of a scenario's plant."""
+
+    p0: float  # the loading figure, pu (smib: P0; twoarea: the tie flow out of bus 7)
+    operating_point: str  # e.g. "P0 = 0.58 pu"
+    event: str  # e.g. "bolted 3-phase fault at bus S, self-clearing"
+    angle: str  # what the swing monitor watches, e.g. "delta"
 
 
 class PlantModel(Protocol):
@@ -54,7 +71,8 @@ class PlantModel(Protocol):
     def csv_row(self, out: Any, u: Sequence[float]) -> tuple[float, ...]: ...
 
 
-MODELS: dict[str, str] = {"smib": "plant_node.plant:Plant"}
+MODELS: dict[str, str] = {"smib": "plant_node.plant:Plant",
+                          "twoarea": "twoarea.plant:TwoAreaPlant"}
 
 
 def model_class(name: str) -> Any:
@@ -67,6 +85,37 @@ def model_class(name: str) -> Any:
     return getattr(importlib.import_module(module), attr)
 
 
+def plant_sections() -> dict[str, type[Group]]:
+    """The ``[plant.NAME]`` groups of every registered model, by SECTION."""
+    out: dict[str, type[Group]] = {}
+    for name in MODELS:
+        for group in getattr(model_class(name), "SECTIONS", {}).values():
+            out[group.SECTION] = group
+    return out
+
+
+def check_tables(scn: Scenario) -> None:
+    """Every ``[plant.NAME]`` table belongs to the chosen model and its values are valid."""
+    sections = getattr(model_class(scn.plant.model), "SECTIONS", {})
+    for name, _ in scn.plant_tables:
+        if name not in sections:
+            raise ParameterError(f"unknown table [plant.{name}] for plant.model = "
+                                 f"{scn.plant.model!r} (its tables: "
+                                 f"{', '.join(sections) or 'none'})")
+        sections[name].from_mapping(scn.plant_table(name))
+
+
+def plant_group(scn: Scenario, name: str) -> Any:
+    """The scenario's ``[plant.NAME]`` group of its model, defaults filled in."""
+    group = model_class(scn.plant.model).SECTIONS[name]
+    return group.from_mapping(scn.plant_table(name))
+
+
+def describe(scn: Scenario) -> Description:
+    """The scenario's plant in words (operating point, event, monitored angle)."""
+    return model_class(scn.plant.model).describe(scn)
+
+
 def numerics_warnings(scn: Scenario) -> list[str]:
     """What the scenario's plant model says about the step (empty when it is fine)."""
     check = getattr(model_class(scn.plant.model), "numerics", None)
@@ -75,6 +124,7 @@ def numerics_warnings(scn: Scenario) -> list[str]:
 
 def make_model(scn: Scenario, *, clear: float | None = None) -> PlantModel:
     """The scenario's plant at its pre-fault equilibrium; ``clear`` overrides fault.clear."""
+    check_tables(scn)
     model = model_class(scn.plant.model)(scn, clear=clear)
     for d in scn.control.device_list:
         if d not in model.devices:

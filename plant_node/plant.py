@@ -33,6 +33,7 @@ from plant_node.machine import (
     machine_constants,
     stator,
 )
+from plant_node.model import Description
 from plant_node.network import (
     ArrayOps,
     NetworkConstants,
@@ -151,6 +152,32 @@ class PlantCounters:
     clamped: dict[str, int] = field(default_factory=dict)  # commands beyond the rating
 
 
+Clamp = tuple[str, slice, Any, float]  # device, its fields in u, clamp function, rating
+
+
+def device_clamps(scn: Scenario, devices: Sequence[str]) -> list[Clamp]:
+    """Each device's clamp on its rating (from the device table), for clamp_commands."""
+    return [(d, SLICES[d], CLAMPS[DEVICES[d].rating], DEVICES[d].u_max(scn)) for d in devices]
+
+
+def clamp_commands(u: Sequence[float], clamps: Sequence[Clamp], counters: PlantCounters
+                   ) -> tuple[tuple[float, ...], tuple[str, ...]]:
+    """The command vector with each device clamped to its rating, and the devices that had
+    to be (counted). Raises ValueError naming the field for a non-finite command."""
+    for name, v in zip(STATUS_FIELDS, u, strict=True):
+        if v - v != 0.0:  # inf or nan
+            raise ValueError(f"command {name} = {v!r} is not finite")
+    clamped = []
+    new = list(u)
+    for d, sl, clamp, u_max in clamps:
+        vals, c = clamp(tuple(new[sl]), u_max)
+        new[sl] = vals
+        if c:
+            counters.clamped[d] = counters.clamped.get(d, 0) + 1
+            clamped.append(d)
+    return tuple(new), tuple(clamped)
+
+
 class Plant:
     """The single-machine system on Python floats (the :class:`PlantModel` ``smib``):
     ``output()``, ``apply(u)``, ``step()``, repeat."""
@@ -173,8 +200,7 @@ class Plant:
         self.k = 0
         self.u: tuple[float, ...] = ZERO
         self.counters = PlantCounters()
-        self._clamps = [(d, SLICES[d], CLAMPS[DEVICES[d].rating], DEVICES[d].u_max(scn))
-                        for d in self.devices]
+        self._clamps = device_clamps(scn, self.devices)
         self._set_network()
 
     @property
@@ -205,22 +231,11 @@ class Plant:
         """Hold the command vector ``u`` (device table order) from the next step on, each
         device clamped to its rating. Returns the devices that had to be clamped (counted).
         Raises ValueError naming the field for a non-finite command."""
-        for name, v in zip(STATUS_FIELDS, u, strict=True):
-            if v - v != 0.0:  # inf or nan
-                raise ValueError(f"command {name} = {v!r} is not finite")
-        clamped = []
-        new = list(u)
-        for d, sl, clamp, u_max in self._clamps:
-            vals, c = clamp(tuple(new[sl]), u_max)
-            new[sl] = vals
-            if c:
-                self.counters.clamped[d] = self.counters.clamped.get(d, 0) + 1
-                clamped.append(d)
-        t = tuple(new)
+        t, clamped = clamp_commands(u, self._clamps, self.counters)
         if t != self.u:
             self.u = t
             self._set_network()
-        return tuple(clamped)
+        return clamped
 
     def step(self) -> None:
         self.x = advance(self.x, self.t, self.h, self.t_on, self.t_off, self._th_on,
@@ -234,6 +249,11 @@ class Plant:
         return plant_output(self.t, self.x, th, self.mc, ScalarOps)
 
     # -- what the loop engine and the nodes read (the PlantModel protocol) ---------------
+
+    @staticmethod
+    def describe(scn: Scenario) -> Description:
+        return Description(scn.network.P0, f"P0 = {scn.network.P0} pu",
+                           "bolted 3-phase fault at bus S, self-clearing", "delta")
 
     @staticmethod
     def numerics(scn: Scenario) -> list[str]:

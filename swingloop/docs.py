@@ -10,11 +10,14 @@ from pathlib import Path
 from bus.params import markdown_table
 from bus.scenario import Scenario, group_types
 from controller_node.law import law_sections
+from plant_node.model import plant_sections
 
 
 def params_table() -> str:
-    """Every parameter group, the laws' own groups included (what `swingloop params` prints)."""
-    return markdown_table([*group_types().values(), *law_sections(Scenario()).values()])
+    """Every parameter group, the plant models' and the laws' own groups included (what
+    `swingloop params` prints)."""
+    return markdown_table([*group_types().values(), *plant_sections().values(),
+                           *law_sections(Scenario()).values()])
 
 
 def block(text: str, name: str) -> str:

@@ -32,7 +32,7 @@ def resolve(name_or_path: str | None, default: str = "uncontrolled") -> Scenario
     """A scenario from a file path, or the name of a bundled scenario."""
     spec = name_or_path or default
     p = Path(spec)
-    if p.suffix == ".toml" or p.exists():
+    if p.suffix == ".toml" or p.is_file():  # a directory of that name is not a scenario
         return load_scenario(p)
     if spec in available():
         data: dict[str, Any] = tomllib.loads(bundled_text(spec))

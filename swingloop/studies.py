@@ -14,10 +14,18 @@ import numpy as np
 
 from bus.errors import ParameterError
 from bus.scenario import Scenario
+from plant_node.model import describe
 from swingloop.inprocess import run
 
 CCT_DEFINITION = ("largest fault duration t_cl for which delta - delta_0 < pi over the whole "
                   "window after the fault instant (bolted 3-phase fault at bus S, self-clearing)")
+
+
+def cct_definition(scn: Scenario) -> str:
+    """The CCT definition in the words of the scenario's plant model."""
+    d = describe(scn)
+    return (f"largest fault duration t_cl for which {d.angle} - {d.angle}_0 < pi over the whole "
+            f"window after the fault instant ({d.event})")
 
 
 @dataclass
@@ -81,8 +89,8 @@ def find_cct(scn: Scenario, *, window: float | None = None, tol: float | None = 
                 hi -= step
     if hi is None:
         if lo >= t_max or stable(t_max):
-            return CctResult(t_max, t_max, window, scn.sim.step, scn.network.P0, tol, evals,
-                             False)
+            return CctResult(t_max, t_max, window, scn.sim.step, describe(scn).p0, tol, evals,
+                             False, cct_definition(scn))
         hi = t_max
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
@@ -90,7 +98,8 @@ def find_cct(scn: Scenario, *, window: float | None = None, tol: float | None = 
             lo = mid
         else:
             hi = mid
-    return CctResult(lo, hi, window, scn.sim.step, scn.network.P0, tol, evals, True)
+    return CctResult(lo, hi, window, scn.sim.step, describe(scn).p0, tol, evals, True,
+                     cct_definition(scn))
 
 
 def cct_batch(scn: Scenario, p0s: Any, *, window: float | None = None,

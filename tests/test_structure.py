@@ -15,6 +15,7 @@ ALLOWED = {
     "bus": set(),
     "measurement": set(),
     "plant_node": {"bus", "measurement"},
+    "twoarea": {"bus", "measurement", "plant_node"},  # a plant model behind plant_node.model
     "controller_node": {"bus", "measurement"},
     "recordings": {"bus"},  # transport-level: no node, no law
     "swingloop": {"bus", "measurement", "plant_node", "controller_node", "recordings"},

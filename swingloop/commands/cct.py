@@ -26,7 +26,8 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from swingloop.studies import CCT_DEFINITION, find_cct
+    from plant_node.model import describe
+    from swingloop.studies import find_cct
 
     scn = load(args)
     t0 = time.perf_counter()
@@ -41,8 +42,9 @@ def run(args: argparse.Namespace) -> int:
         bound = "" if r.bounded else f" (stable even at t_max = {r.cct_s} s: CCT is larger)"
         ctl = "no control" if not c.device_list else (
             f"controller {c.devices}, estimator {c.estimator}, delay {lk.delay * 1e3:g} ms")
-        print(f"CCT = {r.cct_s:.4f} s{bound}  [scenario {scn.name}, {ctl}, P0 = {r.p0} pu, "
+        print(f"CCT = {r.cct_s:.4f} s{bound}  [scenario {scn.name}, {ctl}, "
+              f"{describe(scn).operating_point}, "
               f"window {r.window_s} s, step {r.step_s * 1e3:g} ms, resolution "
               f"{r.tol_s * 1e3:g} ms, {r.evaluations} runs, {wall:.2f} s]")
-        print(f"definition: {CCT_DEFINITION}")
+        print(f"definition: {r.definition}")
     return EXIT_OK
