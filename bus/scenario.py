@@ -118,6 +118,10 @@ class NetworkParams(Group):
                          info="infinite-bus voltage")
     P0: float = param(0.58, unit="pu", lo=0, lo_open=True, hi=5, status="legible",
                       info="pre-fault transfer (machine output)")
+    sssc: str = param("series", unit="-", status="setting", choices=("series", "parallel_A"),
+                      info="where the SSSC sits, as the estimator models it: series (the "
+                           "whole line x_A + x_B - u) or parallel_A (one of two equal "
+                           "circuits making up x_A: the two-area tie 7-8)")
 
     def check(self) -> None:
         x = self.X_t + self.x_A + self.x_B

@@ -50,7 +50,7 @@ class EstimatorSetup(NamedTuple):
 def estimator_setup(scn: Any) -> EstimatorSetup:
     """The controller's knowledge of the line, derived from the scenario's line data."""
     m, n, c = scn.machine, scn.network, scn.control
-    line = line_model(xd_prime=m.xd_prime, X_t=n.X_t, x_A=n.x_A, x_B=n.x_B)
+    line = line_model(xd_prime=m.xd_prime, X_t=n.X_t, x_A=n.x_A, x_B=n.x_B, sssc=n.sssc)
     ss = steady_state(P0=n.P0, V_t0=n.V_t0, V_inf=n.V_inf, xd_prime=m.xd_prime, X_t=n.X_t,
                       x_A=n.x_A, x_B=n.x_B)
     inertia = 2.0 * m.H / m.omega_s if c.predictor else 0.0

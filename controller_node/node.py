@@ -30,10 +30,12 @@ from bus.stats import percentiles
 from controller_node.runner import Answerer, Runner
 
 END_GRACE_S = 2.0  # wall time to wait for measurements still in flight at the end
-# After the plant's token went without an end event seen: its last frames and its end event
-# may still be on the way (liveliness travels ahead of queued data; a loaded machine holds
-# data back for a second and more), so wait END_GRACE_S, then stop once nothing has arrived
-# for GONE_IDLE_S, and in any case GONE_CAP_S after the token went.
+# The end of a run, announced (the plant's end event, naming its last frame) or not (its
+# token went): the last frames may still be on the way or queued here (liveliness and
+# events travel ahead of queued data; a loaded machine holds data back for a second and
+# more). Stop at once when the announced last frame is answered; otherwise wait
+# END_GRACE_S, then stop once nothing has arrived for GONE_IDLE_S, and in any case
+# GONE_CAP_S after the end began.
 GONE_IDLE_S = 0.5
 GONE_CAP_S = 10.0
 
@@ -154,13 +156,15 @@ class ControllerNode:
 
     def _maybe_stop(self) -> None:
         now = time.monotonic()
-        if self.end_deadline is not None and (self.answerer.last_seq >= self.end_seq
-                                              or now >= self.end_deadline):
+        if self.end_deadline is not None and self.answerer.last_seq >= self.end_seq:
             self.stop.set()
-        elif self.gone_deadline is not None and now >= self.gone_deadline and (
-                now - self.last_rx >= GONE_IDLE_S
-                or now >= self.gone_deadline - END_GRACE_S + GONE_CAP_S):
-            self.stop.set()
+            return
+        deadlines = [d for d in (self.end_deadline, self.gone_deadline) if d is not None]
+        if deadlines:
+            grace = min(deadlines)
+            if now >= grace and (now - self.last_rx >= GONE_IDLE_S
+                                 or now >= grace - END_GRACE_S + GONE_CAP_S):
+                self.stop.set()
 
     def run(self) -> dict[str, Any]:
         """Serve until the plant ends the run, disappears, or we are interrupted."""

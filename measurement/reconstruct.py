@@ -40,6 +40,23 @@ class LineModel(NamedTuple):
     X_B: float  # bus M to the infinite bus: x_B
     x_A: float  # line section S-M (the part the SSSC compensates on side A)
     x_line: float  # x_A + x_B
+    sssc: str = "series"  # where the SSSC sits: a key of SSSC_PLACEMENTS
+
+
+def _series(line: LineModel, u: Any) -> tuple[Any, Any]:
+    """The SSSC in series with the whole line: x_A + x_B - u, shared in proportion."""
+    scale = 1.0 - u / line.x_line
+    return line.X_A - line.x_A * (1.0 - scale), line.X_B * scale
+
+
+def _parallel_a(line: LineModel, u: Any) -> tuple[Any, Any]:
+    """The SSSC in one of two equal circuits that make up x_A (the two-area tie 7-8)."""
+    x_c = 2.0 * line.x_A
+    return line.X_A - line.x_A + x_c * (x_c - u) / (2.0 * x_c - u), line.X_B
+
+
+# (X_A, X_B) the estimator uses under SSSC compensation u (floats or arrays alike)
+SSSC_PLACEMENTS = {"series": _series, "parallel_A": _parallel_a}
 
 
 class SteadyState(NamedTuple):
@@ -47,8 +64,9 @@ class SteadyState(NamedTuple):
     E: float  # |E'|, pu
 
 
-def line_model(*, xd_prime: float, X_t: float, x_A: float, x_B: float) -> LineModel:
-    return LineModel(xd_prime + X_t + x_A, x_B, x_A, x_A + x_B)
+def line_model(*, xd_prime: float, X_t: float, x_A: float, x_B: float,
+               sssc: str = "series") -> LineModel:
+    return LineModel(xd_prime + X_t + x_A, x_B, x_A, x_A + x_B, sssc)
 
 
 def steady_state(*, P0: float, V_t0: float, V_inf: float, xd_prime: float, X_t: float,
@@ -62,9 +80,8 @@ def steady_state(*, P0: float, V_t0: float, V_inf: float, xd_prime: float, X_t: 
     return SteadyState(cmath.phase(e), abs(e))
 
 
-def _reactances(line: LineModel, u_sssc: float) -> tuple[float, float]:
-    scale = 1.0 - u_sssc / line.x_line
-    return line.X_A - line.x_A * (1.0 - scale), line.X_B * scale
+def _reactances(line: LineModel, u_sssc: Any) -> tuple[Any, Any]:
+    return SSSC_PLACEMENTS[line.sssc](line, u_sssc)  # type: ignore[no-any-return]
 
 
 def delta_phasor(f: LocalFrame, line: LineModel, u_sssc: float = 0.0) -> tuple[float, float]:
@@ -215,8 +232,7 @@ def delta_phasor_many(f: LocalFrame, line: LineModel, u_sssc: Any) -> tuple[Any,
     with np.errstate(divide="ignore", invalid="ignore"):
         ia_re, ia_im = f.P_A / v, -f.Q_A / v
         ib_re, ib_im = -f.P_B / v, f.Q_B / v
-    scale = 1.0 - u_sssc / line.x_line
-    xa, xb = line.X_A - line.x_A * (1.0 - scale), line.X_B * scale
+    xa, xb = _reactances(line, u_sssc)
     ea_re, ea_im = v - xa * ia_im, xa * ia_re
     q_re, q_im = _quot(ea_re, ea_im, v + xb * ib_im, -xb * ib_re)
     return np.arctan2(q_im, q_re), np.hypot(ea_re, ea_im)
@@ -230,8 +246,7 @@ def delta_paper_many(f: LocalFrame, line: LineModel, u_sssc: Any) -> tuple[Any, 
     q2 = 0.5 * (f.I_A * f.I_A + f.I_B * f.I_B)
     iq = np.sqrt(np.maximum(q2 - q1 * q1, 0.0))
     iq = np.where(f.Q_A - f.Q_B > 0.0, -iq, iq)
-    scale = 1.0 - u_sssc / line.x_line
-    xa, xb = line.X_A - line.x_A * (1.0 - scale), line.X_B * scale
+    xa, xb = _reactances(line, u_sssc)
     ea_re, ea_im = v + (0.0 * q1 - xa * iq), 0.0 + xa * q1
     q_re, q_im = _quot(ea_re, ea_im, v - (0.0 * q1 - xb * iq), 0.0 - xb * q1)
     return np.arctan2(q_im, q_re), np.hypot(ea_re, ea_im)

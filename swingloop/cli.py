@@ -40,6 +40,7 @@ from swingloop.commands import (
     scenarios,
     schema,
     simulate,
+    twoarea_results,
     validate,
     view,
 )
@@ -55,6 +56,7 @@ def version() -> str:
 
 
 COMMANDS = (demo, simulate, cct, loadability, delay_sweep, margin, montecarlo, reproduce,
+            twoarea_results,
             launch, check_controller, record, recover, replay, view, modes, params, scenarios,
             laws, schema, validate, channel, doctor, fidelity)
 

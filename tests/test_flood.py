@@ -28,7 +28,8 @@ def test_flood_on_every_key_loses_nothing(tmp_path):
     # every measurement reached both controllers; no command lost on the way
     for d in ("smes", "sssc"):
         c = res.summaries[d]
-        assert c["measurements_received"] == p["measurements_published"] == 8001
+        assert c["measurements_received"] == p["measurements_published"] == 8001, (
+            d, c["end"], c["measurements_received"], p["measurements_published"])
         assert c["gaps"] == 0
         assert p["answer_gaps"].get(d, 0) == 0
         # each flood payload on a command key: rejected after decoding or rate-limited;

@@ -18,7 +18,8 @@ ALLOWED = {
     "twoarea": {"bus", "measurement", "plant_node"},  # a plant model behind plant_node.model
     "controller_node": {"bus", "measurement"},
     "recordings": {"bus"},  # transport-level: no node, no law
-    "swingloop": {"bus", "measurement", "plant_node", "controller_node", "recordings"},
+    "swingloop": {"bus", "measurement", "plant_node", "controller_node", "recordings",
+                  "twoarea"},
 }
 
 # modules that must derive every device from the table (bus/devices.py); the device

@@ -160,10 +160,38 @@ def _salient(sd: list[float], cd: list[float], e_d: list[float], e_q: list[float
     return [complex(sol[2 * i], sol[2 * i + 1]) for i in G]
 
 
-def solve(x: list[float], net: Network, c: Constants) -> Solution:
-    """Generator currents and terminal quantities for state x under network net."""
-    sd = [math.sin(x[i]) for i in G]
-    cd = [math.cos(x[i]) for i in G]
+class Scalar:
+    """Maths on Python floats (one trajectory: every mode)."""
+
+    sin = staticmethod(math.sin)
+    cos = staticmethod(math.cos)
+
+    @staticmethod
+    def held(cond: bool, d: float) -> float:  # a limited state's derivative
+        return 0.0 if cond else d
+
+    @staticmethod
+    def clip(v: float, lo: float, hi: float) -> float:
+        return lo if v < lo else hi if v > hi else v
+
+
+class Lanes:
+    """Maths on numpy arrays over lanes (``twoarea.batch``): every state entry an array."""
+
+    sin = staticmethod(np.sin)
+    cos = staticmethod(np.cos)
+    clip = staticmethod(np.clip)
+
+    @staticmethod
+    def held(cond: Any, d: Any) -> Any:
+        return np.where(cond, 0.0, d)
+
+
+def solve(x: list[Any], net: Network, c: Constants, ops: Any = Scalar) -> Solution:
+    """Generator currents and terminal quantities for state x under network net (floats,
+    or with ``ops = Lanes`` arrays over lanes, the network's W entries per lane too)."""
+    sd = [ops.sin(x[i]) for i in G]
+    cd = [ops.cos(x[i]) for i in G]
     if c.level == "subtransient":
         a, b = c.gq1, c.gd1
         e_d = [a * x[ED + i] + (1.0 - a) * x[P2Q + i] for i in G]
@@ -171,7 +199,7 @@ def solve(x: list[float], net: Network, c: Constants) -> Solution:
     else:
         e_d, e_q = x[ED:ED + 4], x[EQ:EQ + 4]
     if net.W is not None:
-        en = [complex(e_d[i] * sd[i] + e_q[i] * cd[i], e_q[i] * sd[i] - e_d[i] * cd[i])
+        en = [(e_d[i] * sd[i] + e_q[i] * cd[i]) + 1j * (e_q[i] * sd[i] - e_d[i] * cd[i])
               for i in G]
         e0, e1, e2, e3 = en
         cur = [w[0] * e0 + w[1] * e1 + w[2] * e2 + w[3] * e3 for w in net.W]
@@ -192,12 +220,12 @@ def solve(x: list[float], net: Network, c: Constants) -> Solution:
     return Solution(cur, v_t, i_d, i_q, p_ag)
 
 
-def derivatives(x: list[float], net: Network, c: Constants, s: Solution | None = None
-                ) -> list[float]:
+def derivatives(x: list[Any], net: Network, c: Constants, s: Solution | None = None,
+                ops: Any = Scalar) -> list[Any]:
     """dx/dt (flat, like x); rows a level does not integrate are zero. ``s``: the solution
     at x when the caller has it already."""
     if s is None:
-        s = solve(x, net, c)
+        s = solve(x, net, c, ops)
     dx = [0.0] * N_X
     hp, ws, dmp, inv2h, p_ag = c.hp, c.omega_s, c.D, c.inv_2H, s.p_ag
     for i in G:
@@ -230,39 +258,35 @@ def derivatives(x: list[float], net: Network, c: Constants, s: Solution | None =
         for i in G:
             e = x[EFD + i]
             d = (c.efd0[i] - e + k_a * (c.V_ref[i] - abs(v_t[i]))) * t_a
-            dx[EFD + i] = 0.0 if (e >= e_max and d > 0) or (e <= e_min and d < 0) else d
+            dx[EFD + i] = ops.held(((e >= e_max) & (d > 0)) | ((e <= e_min) & (d < 0)), d)
     if c.governor:
         p_max, p_min, inv_r, t_1, t_3 = c.P_max, c.P_min, c.inv_R, c.inv_T1, c.inv_T3
         for i in G:
             pv = x[PV + i]
             d = (c.P_ref[i] - pv - (x[W0 + i] - 1.0) * inv_r) * t_1
-            dx[PV + i] = 0.0 if (pv >= p_max and d > 0) or (pv <= p_min and d < 0) else d
+            dx[PV + i] = ops.held(((pv >= p_max) & (d > 0)) | ((pv <= p_min) & (d < 0)), d)
             dx[PR + i] = (pv - x[PR + i]) * t_3
     return dx
 
 
-def _clip(v: float, lo: float, hi: float) -> float:
-    return lo if v < lo else hi if v > hi else v
-
-
-def rk4(x: list[float], net: Network, c: Constants, h: float, s: Solution | None = None
-        ) -> list[float]:
+def rk4(x: list[Any], net: Network, c: Constants, h: Any, s: Solution | None = None,
+        ops: Any = Scalar) -> list[Any]:
     """One classical RK4 step of length h (limited states clipped after it); ``s`` the
     solution at x under net, when known."""
-    k1 = derivatives(x, net, c, s)
+    k1 = derivatives(x, net, c, s, ops)
     hh = 0.5 * h
-    k2 = derivatives([a + hh * b for a, b in zip(x, k1, strict=True)], net, c)
-    k3 = derivatives([a + hh * b for a, b in zip(x, k2, strict=True)], net, c)
-    k4 = derivatives([a + h * b for a, b in zip(x, k3, strict=True)], net, c)
+    k2 = derivatives([a + hh * b for a, b in zip(x, k1, strict=True)], net, c, None, ops)
+    k3 = derivatives([a + hh * b for a, b in zip(x, k2, strict=True)], net, c, None, ops)
+    k4 = derivatives([a + h * b for a, b in zip(x, k3, strict=True)], net, c, None, ops)
     h6 = h / 6.0
     out = [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
            for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)]
     if c.exciter:
         for i in G:
-            out[EFD + i] = _clip(out[EFD + i], c.E_min, c.E_max)
+            out[EFD + i] = ops.clip(out[EFD + i], c.E_min, c.E_max)
     if c.governor:
         for i in G:
-            out[PV + i] = _clip(out[PV + i], c.P_min, c.P_max)
+            out[PV + i] = ops.clip(out[PV + i], c.P_min, c.P_max)
     return out
 
 
