@@ -29,11 +29,13 @@ from bus.scenario import Scenario
 from controller_node.estimation import estimate_frame, estimator_setup, initial_tracker
 from plant_node.model import make_model
 from swingloop.api import simulate
+from swingloop.docs import replace_block
 from swingloop.plots import swing_curves, xy_curves
 from swingloop.prony import dominant
 from swingloop.scenario import resolve
 from swingloop.studies import find_cct
 from swingloop.tasks import run_tasks
+from twoarea.equivalent import bus8_equivalent
 from twoarea.linear import modes as linear_modes
 from twoarea.plant import TwoAreaPlant
 
@@ -105,6 +107,31 @@ def reconstruction(scn: Scenario, label: str) -> tuple[Reconstruction, dict[str,
         float(np.sqrt(np.mean(werr ** 2)) / np.ptp(w[t >= scn.fault.t_fault])),
         float(after.sum() / (t >= scn.fault.t_fault + scn.fault.clear + 0.1).sum()))
     return res, dict(t=t, delta=d, omega=w, delta_hat=de, omega_hat=we, valid=ok)
+
+
+def _fit_cell(xa: float, xb: float) -> tuple[float, float]:
+    """(worst angle RMS deg, worst speed RMS share) over EVENTS with equivalent (xa, xb)."""
+    angle = speed = 0.0
+    for label, ch in EVENTS:
+        scn = case("twoarea_smes", {"control__devices": "none", **ch})
+        eq = bus8_equivalent(scn, xa, xb)
+        scn = scn.replace(**{f"{sec}__{k}": v for sec, kv in eq.items() for k, v in kv.items()})
+        r, _ = reconstruction(scn, label)
+        angle, speed = max(angle, r.angle_rms_deg), max(speed, r.speed_rms)
+    return angle, speed
+
+
+def fit_equivalent(xa: Any = None, xb: Any = None, *, jobs: int | None = None,
+                   progress: Any = None) -> list[tuple[float, float, float, float]]:
+    """The equivalent's (X_A, X_B) grid, best first: (X_A, X_B, worst angle RMS deg, worst
+    speed RMS share), ranked by the worse of angle / 2 deg and speed / 5 %."""
+    xa = np.round(np.arange(0.100, 0.1251, 0.005), 6) if xa is None else xa
+    xb = np.round(np.arange(0.105, 0.1351, 0.005), 6) if xb is None else xb
+    cells = [(float(a), float(b)) for a in xa for b in xb]
+    res = run_tasks([((a, b), _fit_cell, (a, b)) for a, b in cells], jobs=jobs,
+                    progress=progress)
+    rows = [(a, b, *res[(a, b)]) for a, b in cells]
+    return sorted(rows, key=lambda r: max(r[2] / 2.0, r[3] / 0.05))
 
 
 def ringdown(scn: Scenario) -> dict[str, Any]:
@@ -290,13 +317,27 @@ def figures(res: Results, out: Path) -> None:
         xlabel="loop delay (ms)", ylabel="CCT (s)", hline=t[("cct", "none")])
 
 
-def run_study(out_dir: Path, *, jobs: int | None = None, progress: Any = None
-              ) -> tuple[Path, Results]:
-    """Every study into ``out_dir``/TWOAREA_RESULTS.md and ``out_dir``/twoarea/*.png."""
+def headline(res: Results) -> str:
+    """The README's table: CCT and damping ratio per case."""
+    t = res.tasks
+    rows = [f"| {lb} | {t[('cct', lb)]:.3f} s | {t[('ring', lb)]['zeta']:.1%} |"
+            for lb, _, _ in CASES]
+    return ("| two-area, bus-7 fault, 7-8a opened | CCT | inter-area damping |\n|---|---|---|\n"
+            + "\n".join(rows) + "\n\nFrom `swingloop twoarea-results` "
+            "([docs/TWOAREA_RESULTS.md](docs/TWOAREA_RESULTS.md), with the reconstruction "
+            "errors and the delay sweep).")
+
+
+def run_study(out_dir: Path, *, jobs: int | None = None, progress: Any = None,
+              readme: Path | None = None) -> tuple[Path, Results]:
+    """Every study into ``out_dir``/TWOAREA_RESULTS.md and ``out_dir``/twoarea/*.png; the
+    headline table into ``readme`` too (between its ``twoarea`` markers)."""
     t0 = time.perf_counter()
     res = compute(jobs=jobs, progress=progress)
     figures(res, out_dir / "twoarea")
     path = out_dir / "TWOAREA_RESULTS.md"
     path.write_text(report(res, time.perf_counter() - t0, jobs or os.cpu_count() or 1),
                     encoding="utf-8")
+    if readme is not None:
+        replace_block(readme, "twoarea", headline(res))
     return path, res

@@ -22,6 +22,7 @@ from measurement.reconstruct import delta_phasor
 from plant_node.model import make_model, plant_sections
 from swingloop.scenario import resolve
 from swingloop.studies import is_stable
+from twoarea.batch import lanes
 from twoarea.equivalent import bus8_equivalent
 from twoarea.grid import branches, power_flow, tie_flow
 from twoarea.linear import modes
@@ -219,3 +220,31 @@ def test_andes_reruns_to_the_committed_numbers(tmp_path):
     np.testing.assert_allclose(fresh["eig_genrou"], REF["eig_genrou"], atol=1e-6)
     assert fresh["cct_bus7_trip"] == pytest.approx(REF["cct_bus7_trip"], abs=2e-4)
     assert fresh["cct_bus8_self"] == pytest.approx(REF["cct_bus8_self"], abs=2e-4)
+
+
+def test_lockstep_equals_in_process_bit_for_bit(tmp_path, run_cli):
+    """The seam held: both controllers over the bus on the two-area plant, the same CSV."""
+    a, b = tmp_path / "inproc.csv", tmp_path / "lockstep.csv"
+    args = ["twoarea_both", "--duration", "1.5"]
+    run_cli("simulate", *args, "--csv", str(a), check=True)
+    r = run_cli("launch", *args, "--clock", "lockstep", "--csv", str(b), "--runs-dir",
+                str(tmp_path / "runs"), check=True, timeout=600)
+    assert "OK" in r.stdout
+    ta = a.read_text()
+    assert ta.count("\n") == 1502
+    assert ta == b.read_text()
+    head = ta.splitlines()[0].split(",")
+    rows = [line.split(",") for line in ta.splitlines()[1:]]
+    for col in ("u_P", "u_Q", "u_sssc"):  # both devices acted after the fault
+        assert any(float(r[head.index(col)]) != 0.0 for r in rows), col
+
+
+def test_batched_sweep_agrees_with_the_scalar_plant():
+    """twoarea.batch: each lane's verdict is the scalar plant's, at the boundary too."""
+    scn = scenario("classical")
+    clears = np.linspace(0.15, 0.17, 9)
+    sw = lanes(scn, clears)
+    assert sw.stable.any() and not sw.stable.all()
+    for c, ok in zip(clears, sw.stable, strict=True):
+        assert is_stable(scn, float(c)) == bool(ok), c
+    assert sw.cct == pytest.approx(REF["cct_bus7_trip"][0], abs=sw.resolution)

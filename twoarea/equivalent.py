@@ -7,9 +7,11 @@ single-machine model's line). On the two-area system those tables hold this equi
 and the twoarea plant itself never reads them:
 
 - ``X_A`` (bus 8 to area 1's inertia centre) and ``X_B`` (to area 2's): the reactances for
-  which the rebuilt angle follows the inter-area angle ``delta_12`` best, after a constant
-  offset, along three fault trajectories (bus 7 with 7-8a opened, bus 8 self-clearing, bus 9
-  with 8-9a opened; ``bench/twoarea.py --fit``): 0.11 and 0.12 pu;
+  which the controllers' estimate follows the inter-area angle ``delta_12`` and its rate
+  best along three uncontrolled fault trajectories (bus 7 with 7-8a opened, bus 8
+  self-clearing, bus 9 with 8-9a opened), on a 0.005 pu grid, by the worse of the angle RMS
+  after its constant offset over 2 deg and the speed RMS over 5 % of the swing
+  (``swingloop twoarea-results --fit``): 0.115 and 0.11 pu;
 - ``x_A``: the 7-8 pair (the part the SSSC's circuit belongs to), ``X_t = 0``,
   ``x'd = X_A - x_A``;
 - ``V_t0 = |V_8 + j x_A I_A|``, ``V_inf = |V_8 - j X_B I_B|``, ``P0 = P_A``, all at the
@@ -30,8 +32,8 @@ from plant_node.model import plant_group
 from twoarea.grid import BUS_7, BUS_8
 from twoarea.plant import TwoAreaPlant
 
-X_A = 0.11  # bus 8 to area 1's inertia centre, pu on 100 MVA (fitted, see above)
-X_B = 0.12  # bus 8 to area 2's
+X_A = 0.115  # bus 8 to area 1's inertia centre, pu on 100 MVA (fitted, see above)
+X_B = 0.11  # bus 8 to area 2's
 
 
 def bus8_equivalent(scn: Scenario, x_a_total: float = X_A, x_b: float = X_B

@@ -38,10 +38,10 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def readme_of(out: Path) -> Path | None:
-    """The project's README beside the docs folder, when it has the results markers."""
+def readme_of(out: Path, block: str = "results") -> Path | None:
+    """The project's README beside the docs folder, when it has the ``block`` markers."""
     p = out.resolve().parent / "README.md"
     try:
-        return p if "<!-- results:start -->" in p.read_text(encoding="utf-8") else None
+        return p if f"<!-- {block}:start -->" in p.read_text(encoding="utf-8") else None
     except OSError:
         return None

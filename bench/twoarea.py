@@ -1,0 +1,111 @@
+"""The two-area plant's cost: a step with its outputs per machine level, a realtime launch
+at 1 kHz (both controllers and the recorder), and the batched CCT sweep against the
+scalar bisection.
+
+    python -m bench.twoarea [--steps 5000] [--duration 10] [--lanes 256] [--write]
+
+Step cost: ``output()`` and ``step()`` of the plant alone, per step (median, mean, p99 of
+``--steps`` steps after the fault). Realtime: ``launch twoarea_both --clock realtime``; the
+plant's work per tick (outputs, commands, CSV row, RK4 step) from its timing summary.
+Sweep: ``twoarea.batch.lanes`` over ``--lanes`` clearing times in [0, 0.4] s with a 5 s
+window, and ``swingloop cct`` (0.1 ms bisection) on the same plant, in this process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench.common import write_section
+from swingloop.launch import launch
+from swingloop.scenario import resolve
+from swingloop.studies import find_cct
+from twoarea.batch import lanes
+from twoarea.plant import TwoAreaPlant
+
+
+def step_cost(level: str, n: int) -> dict[str, float]:
+    p = TwoAreaPlant(resolve("twoarea").replace(plant__machines__level=level,
+                                                fault__t_fault=0.0, fault__clear=0.05))
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter_ns()
+        p.output()
+        p.step()
+        ts.append((time.perf_counter_ns() - t0) / 1e3)
+    ts.sort()
+    return {"p50": ts[len(ts) // 2], "mean": statistics.fmean(ts),
+            "p99": ts[int(0.99 * (len(ts) - 1))]}
+
+
+def realtime(duration: float) -> dict[str, Any]:
+    scn = resolve("twoarea_both").replace(sim__duration=duration)
+    with tempfile.TemporaryDirectory() as d:
+        res = launch(scn, clock="realtime", runs_dir=Path(d), record=True, log=lambda m: None)
+    p = res.summaries["plant"] or {}
+    t = p.get("timing") or {}
+    return {"ok": res.ok, "work": t.get("work_ms", {}), "late": t.get("late_ms", {}),
+            "overruns": p.get("overruns", sum((t.get("overruns_by_cause") or {}).values())),
+            "steps": p.get("steps")}
+
+
+def sweep(level: str, n: int) -> dict[str, float]:
+    scn = resolve("twoarea").replace(plant__machines__level=level)
+    t0 = time.perf_counter()
+    s = lanes(scn, np.linspace(0.0, 0.4, n))
+    t_batch = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    c = find_cct(scn)
+    t_scalar = time.perf_counter() - t0
+    return {"batch_s": t_batch, "cct_batch": s.cct, "res_ms": s.resolution * 1e3,
+            "scalar_s": t_scalar, "cct_scalar": c.cct_s, "runs": c.evaluations}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=int, default=5000)
+    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--lanes", type=int, default=256)
+    ap.add_argument("--write", action="store_true", help="update BENCHMARKS.md")
+    a = ap.parse_args(argv)
+    rows = ["| machine level | step + outputs p50 | mean | p99 |", "|---|---|---|---|"]
+    for level in ("subtransient", "two_axis", "classical"):
+        c = step_cost(level, a.steps)
+        rows.append(f"| {level} | {c['p50']:.0f} us | {c['mean']:.0f} us | {c['p99']:.0f} us |")
+        print(rows[-1], flush=True)
+    r = realtime(a.duration)
+    w, lt = r["work"], r["late"]
+    rt = (f"`launch twoarea_both --clock realtime`, {a.duration:g} s at 1 kHz with the "
+          f"recorder: {'ok' if r['ok'] else 'FAILED'}; plant work per tick mean "
+          f"{w.get('mean', float('nan')) * 1e3:.0f} us, p50 {w.get('p50', float('nan')) * 1e3:.0f}"
+          f" us, p99 {w.get('p99', float('nan')) * 1e3:.0f} us; lateness p99 "
+          f"{lt.get('p99', float('nan')):.2f} ms, max {lt.get('max', float('nan')):.2f} ms; "
+          f"{r['overruns']} overruns in {r['steps']} steps.")
+    print(rt, flush=True)
+    srows = [f"| machine level | {a.lanes}-lane sweep (5 s window) | its CCT | scalar bisection "
+             "| its CCT |", "|---|---|---|---|---|"]
+    for level in ("subtransient", "classical"):
+        s = sweep(level, a.lanes)
+        srows.append(f"| {level} | {s['batch_s']:.1f} s | {s['cct_batch']:.4f} s "
+                     f"(grid {s['res_ms']:.2f} ms) | {s['scalar_s']:.1f} s ({s['runs']} runs) | "
+                     f"{s['cct_scalar']:.4f} s |")
+        print(srows[-1], flush=True)
+    body = ("## The two-area plant\n\nThe plant alone, per step (`output()` then `step()`, "
+            f"{a.steps} steps from a fault):\n\n" + "\n".join(rows) + "\n\n" + rt +
+            "\n\nCCT sweeps of the uncontrolled plant (bus-7 fault, 7-8a opened):\n\n" +
+            "\n".join(srows))
+    print(body)
+    if a.write:
+        write_section("twoarea", body, f"python -m bench.twoarea --steps {a.steps} "
+                      f"--duration {a.duration:g} --lanes {a.lanes} --write")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
