@@ -43,6 +43,11 @@ def modes(scn: Scenario) -> list[Mode]:
     return sorted(out, key=lambda m: m.freq_hz)
 
 
+def small_signal(scn: Scenario) -> tuple[list[Mode], Mode, str]:
+    """The seam's small-signal entry (plant_node.model.SMALL_SIGNAL)."""
+    return modes(scn), electromechanical_mode(scn), "electromechanical"
+
+
 def electromechanical_mode(scn: Scenario) -> Mode:
     """The rotor-angle mode: the oscillatory eigenvector with the largest delta participation."""
     a = jacobian(scn)

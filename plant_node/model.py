@@ -73,6 +73,21 @@ class PlantModel(Protocol):
 
 MODELS: dict[str, str] = {"smib": "plant_node.plant:Plant",
                           "twoarea": "twoarea.plant:TwoAreaPlant"}
+# each model's small-signal analysis: scn -> (oscillatory modes by frequency, the mode that
+# matters, its name), modes with eigenvalue, freq_hz, damping_ratio
+SMALL_SIGNAL: dict[str, str] = {"smib": "plant_node.linear:small_signal",
+                                "twoarea": "twoarea.linear:small_signal"}
+
+
+def _load(spec: str) -> Any:
+    module, _, attr = spec.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def small_signal(scn: Scenario) -> tuple[list[Any], Any, str]:
+    """The scenario's plant linearised at its pre-fault equilibrium (no devices)."""
+    model_class(scn.plant.model)  # an unknown model is an error naming the key
+    return _load(SMALL_SIGNAL[scn.plant.model])(scn)
 
 
 def model_class(name: str) -> Any:
@@ -81,8 +96,7 @@ def model_class(name: str) -> Any:
     if spec is None:
         raise ParameterError(f"plant.model = {name!r} is not a plant model (known: "
                              f"{', '.join(MODELS)})")
-    module, _, attr = spec.partition(":")
-    return getattr(importlib.import_module(module), attr)
+    return _load(spec)
 
 
 def plant_sections() -> dict[str, type[Group]]:

@@ -15,16 +15,15 @@ a step; the fault is on for ``t_fault <= t < t_fault + clear``.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from bus.devices import CLAMPS, DEVICES, SLICES, STATUS_FIELDS, ZERO, disc, interval, part
+from bus.devices import STATUS_FIELDS, disc, interval, part
 from bus.scenario import Scenario
 from measurement.local import LocalFrame
+from plant_node.base import PlantBase
 from plant_node.machine import (
     MachineConstants,
     State,
@@ -146,39 +145,7 @@ class Output(NamedTuple):
     fault: Any
 
 
-@dataclass
-class PlantCounters:
-    steps: int = 0
-    clamped: dict[str, int] = field(default_factory=dict)  # commands beyond the rating
-
-
-Clamp = tuple[str, slice, Any, float]  # device, its fields in u, clamp function, rating
-
-
-def device_clamps(scn: Scenario, devices: Sequence[str]) -> list[Clamp]:
-    """Each device's clamp on its rating (from the device table), for clamp_commands."""
-    return [(d, SLICES[d], CLAMPS[DEVICES[d].rating], DEVICES[d].u_max(scn)) for d in devices]
-
-
-def clamp_commands(u: Sequence[float], clamps: Sequence[Clamp], counters: PlantCounters
-                   ) -> tuple[tuple[float, ...], tuple[str, ...]]:
-    """The command vector with each device clamped to its rating, and the devices that had
-    to be (counted). Raises ValueError naming the field for a non-finite command."""
-    for name, v in zip(STATUS_FIELDS, u, strict=True):
-        if v - v != 0.0:  # inf or nan
-            raise ValueError(f"command {name} = {v!r} is not finite")
-    clamped = []
-    new = list(u)
-    for d, sl, clamp, u_max in clamps:
-        vals, c = clamp(tuple(new[sl]), u_max)
-        new[sl] = vals
-        if c:
-            counters.clamped[d] = counters.clamped.get(d, 0) + 1
-            clamped.append(d)
-    return tuple(new), tuple(clamped)
-
-
-class Plant:
+class Plant(PlantBase):
     """The single-machine system on Python floats (the :class:`PlantModel` ``smib``):
     ``output()``, ``apply(u)``, ``step()``, repeat."""
 
@@ -187,30 +154,12 @@ class Plant:
     csv_columns = CSV_COLUMNS
 
     def __init__(self, scn: Scenario, *, clear: float | None = None) -> None:
-        self.scn = scn
-        self.h = scn.sim.step
+        super().__init__(scn, clear)
         self.op = operating_point(scn)
         self.nc: NetworkConstants = network_constants(scn.network, scn.machine.xd_prime)
         self.mc = machine_constants(scn, self.op.efd0, self.op.p0)
-        f = scn.fault
-        clear = f.clear if clear is None else clear
-        self.t_on = f.t_fault if f.enabled else math.inf
-        self.t_off = f.t_fault + clear if f.enabled else math.inf
         self.x: State = self.op.x0
-        self.k = 0
-        self.u: tuple[float, ...] = ZERO
-        self.counters = PlantCounters()
-        self._clamps = device_clamps(scn, self.devices)
         self._set_network()
-
-    @property
-    def t(self) -> float:
-        """Simulated time of the current grid instant, s."""
-        return self.k * self.h
-
-    @property
-    def t_fault(self) -> float:
-        return self.t_on
 
     @property
     def angle(self) -> float:
@@ -222,20 +171,6 @@ class Plant:
         (u_s,) = part(self.u, "sssc")
         self._th_on = thevenin(self.nc, u_p, u_q, u_s, True, ScalarOps)
         self._th_off = thevenin(self.nc, u_p, u_q, u_s, False, ScalarOps)
-
-    def fault_on(self, t: float | None = None) -> bool:
-        t = self.t if t is None else t
-        return self.t_on <= t < self.t_off
-
-    def apply(self, u: Sequence[float]) -> tuple[str, ...]:
-        """Hold the command vector ``u`` (device table order) from the next step on, each
-        device clamped to its rating. Returns the devices that had to be clamped (counted).
-        Raises ValueError naming the field for a non-finite command."""
-        t, clamped = clamp_commands(u, self._clamps, self.counters)
-        if t != self.u:
-            self.u = t
-            self._set_network()
-        return clamped
 
     def step(self) -> None:
         self.x = advance(self.x, self.t, self.h, self.t_on, self.t_off, self._th_on,

@@ -42,7 +42,9 @@ def delay_sweep(scn: Scenario, *, controllers: tuple[str, ...] = ("smes", "sssc"
                 delays: Any = None, clear_ref: dict[str, float] | None = None,
                 jobs: int | None = None, progress: Any = None, tol: float = 5e-4,
                 resolution: float = 0.001, compensate: bool = False) -> DelaySweep:
-    """CCT at each delay (jitter and loss as in the scenario) and the survival limit.
+    """CCT at each delay (jitter and loss as in the scenario) and the survival limit: the
+    largest delay that survives the paper's controlled CCT (another plant model: the
+    scenario's own fault.clear), or ``clear_ref``.
 
     ``compensate`` sets the controllers' lead to the delay (they know their loop delay).
     """
@@ -52,7 +54,8 @@ def delay_sweep(scn: Scenario, *, controllers: tuple[str, ...] = ("smes", "sssc"
 
     delays = [round(float(d), 6) for d in
               (np.arange(0.0, 0.2001, 0.02) if delays is None else delays)]
-    ref = {**PAPER_CCT, **(clear_ref or {})}
+    own = {} if scn.plant.model == "smib" else {c: scn.fault.clear for c in controllers}
+    ref = {**PAPER_CCT, **own, **(clear_ref or {})}
     tasks = [(("cct", c, d), cct_task, (scn, c, changes(d), tol, ref[c]))
              for c in controllers for d in delays]
     res = run_tasks(tasks, jobs=jobs, progress=progress)

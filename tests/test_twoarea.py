@@ -19,9 +19,9 @@ from bus.errors import ParameterError
 from bus.scenario import Scenario, apply_sets, load_scenario, scenario_from_dict, to_toml
 from controller_node.estimation import estimator_setup
 from measurement.reconstruct import delta_phasor
-from plant_node.model import make_model, plant_sections
+from plant_node.model import make_model, plant_sections, small_signal
 from swingloop.scenario import resolve
-from swingloop.studies import is_stable
+from swingloop.studies import is_stable, loadability
 from twoarea.batch import lanes
 from twoarea.equivalent import bus8_equivalent
 from twoarea.grid import branches, power_flow, tie_flow
@@ -248,3 +248,16 @@ def test_batched_sweep_agrees_with_the_scalar_plant():
     for c, ok in zip(clears, sw.stable, strict=True):
         assert is_stable(scn, float(c)) == bool(ok), c
     assert sw.cct == pytest.approx(REF["cct_bus7_trip"][0], abs=sw.resolution)
+
+
+def test_small_signal_through_the_seam_names_the_inter_area_mode():
+    modes_, tagged, name = small_signal(resolve("twoarea"))
+    assert name == "inter-area"
+    assert tagged.freq_hz == pytest.approx(0.6259, abs=1e-3)
+    assert tagged.damping_ratio == pytest.approx(0.0070, abs=5e-4)
+    assert [m.freq_hz for m in modes_] == sorted(m.freq_hz for m in modes_)
+
+
+def test_studies_that_only_mean_the_single_machine_system_refuse_it():
+    with pytest.raises(ParameterError, match="loadability varies network.P0"):
+        loadability(resolve("twoarea"), controllers=("none",), jobs=1)

@@ -16,6 +16,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from bus.scenario import Scenario
+from plant_node.linear import Mode as SeamMode
 from twoarea.machines import ROWS, derivatives
 from twoarea.plant import TwoAreaPlant
 
@@ -64,3 +66,13 @@ def modes(p: TwoAreaPlant) -> tuple[np.ndarray, Mode]:
     if best is None:
         raise ValueError("no electromechanical mode")
     return lam, Mode(complex(best), best.imag / (2 * math.pi), -best.real / abs(best))
+
+
+def small_signal(scn: Scenario) -> tuple[list[SeamMode], SeamMode, str]:
+    """The seam's small-signal entry (plant_node.model.SMALL_SIGNAL): every oscillatory mode
+    by frequency, and the inter-area one."""
+    lam, m = modes(TwoAreaPlant(scn))
+    out = sorted((SeamMode(complex(z), z.imag / (2 * math.pi), -z.real / abs(z))
+                  for z in lam if z.imag > 1e-6), key=lambda x: x.freq_hz)
+    tagged = min(out, key=lambda x: abs(x.eigenvalue - m.eigenvalue))
+    return out, tagged, "inter-area"

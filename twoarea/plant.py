@@ -14,18 +14,17 @@ difference between two machines (loss of synchronism when it grows by more than 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from bus.devices import STATUS_FIELDS, ZERO, part
+from bus.devices import STATUS_FIELDS, part
 from bus.errors import ParameterError
 from bus.scenario import Scenario
 from measurement.local import FRAME_FIELDS, LocalFrame, frame_from_phasors
+from plant_node.base import PlantBase
 from plant_node.model import Description, plant_group
-from plant_node.plant import PlantCounters, clamp_commands, device_clamps
 from twoarea.grid import AREA, N_BUS, branches, power_flow, tie_flow, ybus
 from twoarea.machines import (
     ED,
@@ -61,7 +60,7 @@ class Output(NamedTuple):
     omega_12: float  # its rate, rad/s
 
 
-class TwoAreaPlant:
+class TwoAreaPlant(PlantBase):
     """Kundur's two-area system with an SMES at bus 8 and an SSSC in circuit 7-8b."""
 
     name = "twoarea"
@@ -70,16 +69,11 @@ class TwoAreaPlant:
     csv_columns = CSV_COLUMNS
 
     def __init__(self, scn: Scenario, *, clear: float | None = None) -> None:
-        self.scn = scn
+        super().__init__(scn, clear)
         self.grid = g = plant_group(scn, "grid")
         m = plant_group(scn, "machines")
         ex, gov, ev = (plant_group(scn, n) for n in ("exciter", "governor", "event"))
         self.event = ev
-        self.h = scn.sim.step
-        self.k = 0
-        self.u: tuple[float, ...] = ZERO
-        self.counters = PlantCounters()
-        self._clamps = device_clamps(scn, self.devices)
         self.brs = branches(g, m.S_n)
         x_sssc = next(b.x for b in self.brs if b.name == SSSC_CIRCUIT)
         if scn.sssc.u_max >= x_sssc:
@@ -100,10 +94,6 @@ class TwoAreaPlant:
         y_gen = 1.0 / (kk * complex(m.R_a, m.xd_prime)) * np.ones(N_GEN)
         self.z_th8 = thevenin_8(self.y_base, y_gen)
         self.y_f = 1.0 / complex(ev.r_f, ev.x_f)
-        f = scn.fault
-        clear = f.clear if clear is None else clear
-        self.t_on = f.t_fault if f.enabled else math.inf
-        self.t_off = f.t_fault + clear if f.enabled else math.inf
         self._known: tuple[Any, Solution] | None = None
         self._set_network()
 
@@ -115,6 +105,7 @@ class TwoAreaPlant:
         y_s = complex(u_p, u_q) / self.z_th8
         trip = None if self.event.trip == "none" else self.event.trip
         common = dict(y_f=self.y_f, y_s=y_s, u_sssc=u_s, z_gen=self.c.z_gen)
+        self._known = None
         self._pre = configure(self.y_base, self.brs, tripped=None, fault_bus=None, **common)
         self._on = configure(self.y_base, self.brs, tripped=None,
                              fault_bus=self.event.bus - 1, **common)
@@ -129,30 +120,10 @@ class TwoAreaPlant:
     # -- the PlantModel protocol -------------------------------------------------------
 
     @property
-    def t(self) -> float:
-        return self.k * self.h
-
-    @property
-    def t_fault(self) -> float:
-        return self.t_on
-
-    @property
     def angle(self) -> float:
         """The largest rotor-angle difference between two machines, rad."""
         d = self.x[:N_GEN]
         return max(d) - min(d)
-
-    def fault_on(self, t: float | None = None) -> bool:
-        t = self.t if t is None else t
-        return self.t_on <= t < self.t_off
-
-    def apply(self, u: Sequence[float]) -> tuple[str, ...]:
-        t, clamped = clamp_commands(u, self._clamps, self.counters)
-        if t != self.u:
-            self.u = t
-            self._set_network()
-            self._known = None
-        return clamped
 
     def step(self) -> None:
         t0, h = self.t, self.h

@@ -19,12 +19,12 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from plant_node.linear import electromechanical_mode, modes
+    from plant_node.model import small_signal
 
     scn = load(args)
-    em = electromechanical_mode(scn)
-    for m in modes(scn):
-        tag = "  <- electromechanical" if m.eigenvalue == em.eigenvalue else ""
+    modes, em, name = small_signal(scn)
+    for m in modes:
+        tag = f"  <- {name}" if m.eigenvalue == em.eigenvalue else ""
         print(f"lambda = {m.eigenvalue.real:+.4f} {m.eigenvalue.imag:+.4f}j  "
               f"f = {m.freq_hz:.4f} Hz  zeta = {m.damping_ratio:.4f}{tag}")
     return EXIT_OK
