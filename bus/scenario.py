@@ -248,8 +248,9 @@ class PlantParams(Group):
 
     SECTION = "plant"
     model: str = param("smib", unit="-", status="setting",
-                       info="plant model: smib = one machine, a long line, the FACTS bus M "
-                            "(see `swingloop params` for its groups)")
+                       info="plant model: smib = one machine, a long line, the FACTS bus M; "
+                            "twoarea = Kundur's two-area system, the FACTS devices at bus 8 "
+                            "(its own tables: plant.grid, plant.machines, ...)")
 
 
 @dataclass(frozen=True)

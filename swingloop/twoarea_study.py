@@ -225,7 +225,13 @@ angle over {ring:g} s of ringdown after a self-clearing 50 ms bus-7 fault. The l
 of the uncontrolled system gives f = {eig_f:.4f} Hz, zeta = {eig_z:.2%}; the pencil on the
 uncontrolled ringdown, the first row, checks the method against it. With the switching laws
 (fuzzy, bang-bang) the response is not a sum of damped sinusoids: their zeta is the
-envelope the pencil fits, a figure of merit rather than an eigenvalue.
+envelope the pencil fits, a figure of merit rather than an eigenvalue. The SSSC's energy
+laws are not quiet at the operating point here: from the first milliseconds they switch
+some compensation in and out, and the system sits about 2 deg lower when the fault comes
+(the figures); their CCT starts from there. The SMES damping law (u_Q = K_Q omega) damps
+but does not raise the CCT: over the first swing (1.1-2.5 s of the bus-7 fault cleared at
+0.1 s) it sits on its rating 99.9 % of the time with u_P = 0, and the fuzzy table, on its
+rating 99 % of the time, adds active power.
 
 | case | CCT (s) | vs none | f (Hz) | zeta |
 |---|---|---|---|---|
@@ -261,8 +267,8 @@ def _goals(res: Results) -> str:
                      f"{'met' if ok else 'missed'} ({', '.join(ok) or 'no law'}).")
     z = {lb: t[("ring", lb)]["zeta"] for lb, _, _ in CASES}
     good = [lb for lb in z if lb != "none" and z[lb] >= 0.05]
-    lines.append(f"- Local control lifts the inter-area damping ratio from {z['none']:.2%} to "
-                 f"at least 5 %: met by {len(good)} of {len(z) - 1} cases "
+    lines.append(f"- Local control lifts the inter-area damping ratio from {res.eig['zeta']:.2%} "
+                 f"(the linearisation) to at least 5 %: met by {len(good)} of {len(z) - 1} cases "
                  f"({', '.join(f'{lb} {z[lb]:.1%}' for lb in good)}).")
     rec = [t[("rec", lb)][0] for lb, _ in EVENTS]
     worst_a = max(r.angle_rms_deg for r in rec)
