@@ -44,8 +44,8 @@ def step_cost(level: str, n: int) -> dict[str, float]:
             "p99": ts[int(0.99 * (len(ts) - 1))]}
 
 
-def realtime(duration: float) -> dict[str, Any]:
-    scn = resolve("twoarea_both").replace(sim__duration=duration)
+def realtime(name: str, duration: float) -> dict[str, Any]:
+    scn = resolve(name).replace(sim__duration=duration)
     with tempfile.TemporaryDirectory() as d:
         res = launch(scn, clock="realtime", runs_dir=Path(d), record=True, log=lambda m: None)
     p = res.summaries["plant"] or {}
@@ -79,15 +79,21 @@ def main(argv: list[str] | None = None) -> int:
         c = step_cost(level, a.steps)
         rows.append(f"| {level} | {c['p50']:.0f} us | {c['mean']:.0f} us | {c['p99']:.0f} us |")
         print(rows[-1], flush=True)
-    r = realtime(a.duration)
-    w, lt = r["work"], r["late"]
-    rt = (f"`launch twoarea_both --clock realtime`, {a.duration:g} s at 1 kHz with the "
-          f"recorder: {'ok' if r['ok'] else 'FAILED'}; plant work per tick mean "
-          f"{w.get('mean', float('nan')) * 1e3:.0f} us, p50 {w.get('p50', float('nan')) * 1e3:.0f}"
-          f" us, p99 {w.get('p99', float('nan')) * 1e3:.0f} us; lateness p99 "
-          f"{lt.get('p99', float('nan')):.2f} ms, max {lt.get('max', float('nan')):.2f} ms; "
-          f"{r['overruns']} overruns in {r['steps']} steps.")
-    print(rt, flush=True)
+    rrows = ["| `launch ... --clock realtime` | plant work per tick: mean | p50 | p99 | lateness "
+             "p99 | max | overruns |", "|---|---|---|---|---|---|---|"]
+    for name, what in (("twoarea", "no controller"),
+                       ("twoarea_both", "SMES and SSSC fuzzy, 100 frames/s")):
+        r = realtime(name, a.duration)
+        w, lt = r["work"], r["late"]
+        rrows.append(f"| `{name}` ({what}){'' if r['ok'] else ' FAILED'} | "
+                     f"{w.get('mean', float('nan')) * 1e3:.0f} us | "
+                     f"{w.get('p50', float('nan')) * 1e3:.0f} us | "
+                     f"{w.get('p99', float('nan')) * 1e3:.0f} us | "
+                     f"{lt.get('p99', float('nan')):.2f} ms | {lt.get('max', float('nan')):.1f} ms"
+                     f" | {r['overruns']} of {r['steps']} |")
+        print(rrows[-1], flush=True)
+    rt = (f"Real time, {a.duration:g} s runs at 1 kHz with the recorder (the plant's work: "
+          "outputs, commands, RK4 step, publishing):\n\n" + "\n".join(rrows))
     srows = [f"| machine level | {a.lanes}-lane sweep (5 s window) | its CCT | scalar bisection "
              "| its CCT |", "|---|---|---|---|---|"]
     for level in ("subtransient", "classical"):

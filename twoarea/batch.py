@@ -5,7 +5,8 @@ The machines' equations are ``twoarea.machines``' own, run with ``ops = Lanes`` 
 entry an array over lanes). Each lane is in one of the plant's three network
 configurations (before, during, after the fault); the currents use each lane's own
 ``W = (Z_T + z I)^-1``, entry by entry. A step that holds a lane's switching instant is
-split for that lane as the scalar plant splits it (sub-steps of per-lane length). Loss of
+split for that lane as the scalar plant splits it (sub-steps of per-lane length); until
+the fault every lane is the same trajectory, stepped once on the scalar plant. Loss of
 synchronism as the swing monitor decides it: the spread (largest rotor-angle difference)
 more than pi above its pre-fault value. One-reactance stators only (subtransient,
 classical): the salient two-axis stator solves an 8 x 8 system per lane.
@@ -61,9 +62,13 @@ def lanes(scn: Scenario, clears: Any, *, window: float | None = None) -> Sweep:
     spread0 = p.angle
     t_uns = np.full(n, np.inf)
     live = np.arange(n)  # the lanes still in synchronism (finished lanes are dropped)
-    x: list[Any] = [np.full(n, v) for v in p.x]
     t_on = p.t_on
-    for k in range(n_steps):
+    k0 = 0
+    while (k0 + 1) * h <= t_on and k0 < n_steps:  # every lane alike until the fault: one
+        p.step()  # trajectory (the scalar plant's own steps) stands for all of them
+        k0 += 1
+    x: list[Any] = [np.full(n, v) for v in p.x]
+    for k in range(k0, n_steps):
         t_off = t_on + clears[live]
         m = len(live)
         t0 = k * h

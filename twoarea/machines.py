@@ -165,10 +165,7 @@ class Scalar:
 
     sin = staticmethod(math.sin)
     cos = staticmethod(math.cos)
-
-    @staticmethod
-    def held(cond: bool, d: float) -> float:  # a limited state's derivative
-        return 0.0 if cond else d
+    cplx = complex
 
     @staticmethod
     def clip(v: float, lo: float, hi: float) -> float:
@@ -183,15 +180,16 @@ class Lanes:
     clip = staticmethod(np.clip)
 
     @staticmethod
-    def held(cond: Any, d: Any) -> Any:
-        return np.where(cond, 0.0, d)
+    def cplx(re: Any, im: Any) -> Any:
+        return re + 1j * im
 
 
 def solve(x: list[Any], net: Network, c: Constants, ops: Any = Scalar) -> Solution:
     """Generator currents and terminal quantities for state x under network net (floats,
     or with ``ops = Lanes`` arrays over lanes, the network's W entries per lane too)."""
-    sd = [ops.sin(x[i]) for i in G]
-    cd = [ops.cos(x[i]) for i in G]
+    sin, cos = ops.sin, ops.cos
+    sd = [sin(x[0]), sin(x[1]), sin(x[2]), sin(x[3])]
+    cd = [cos(x[0]), cos(x[1]), cos(x[2]), cos(x[3])]
     if c.level == "subtransient":
         a, b = c.gq1, c.gd1
         e_d = [a * x[ED + i] + (1.0 - a) * x[P2Q + i] for i in G]
@@ -199,7 +197,8 @@ def solve(x: list[Any], net: Network, c: Constants, ops: Any = Scalar) -> Soluti
     else:
         e_d, e_q = x[ED:ED + 4], x[EQ:EQ + 4]
     if net.W is not None:
-        en = [(e_d[i] * sd[i] + e_q[i] * cd[i]) + 1j * (e_q[i] * sd[i] - e_d[i] * cd[i])
+        cplx = ops.cplx
+        en = [cplx(e_d[i] * sd[i] + e_q[i] * cd[i], e_q[i] * sd[i] - e_d[i] * cd[i])
               for i in G]
         e0, e1, e2, e3 = en
         cur = [w[0] * e0 + w[1] * e1 + w[2] * e2 + w[3] * e3 for w in net.W]
@@ -255,16 +254,18 @@ def derivatives(x: list[Any], net: Network, c: Constants, s: Solution | None = N
             dx[ED + i] = (a_q * i_qs[i] - x[ED + i]) * t_q
     if c.exciter:
         e_max, e_min, k_a, t_a, v_t = c.E_max, c.E_min, c.K_A, c.inv_TA, s.V_T
-        for i in G:
+        efd0, v_ref = c.efd0, c.V_ref
+        for i in G:  # held at a limit while pushing outwards: d (1 - held), floats or arrays
             e = x[EFD + i]
-            d = (c.efd0[i] - e + k_a * (c.V_ref[i] - abs(v_t[i]))) * t_a
-            dx[EFD + i] = ops.held(((e >= e_max) & (d > 0)) | ((e <= e_min) & (d < 0)), d)
+            d = (efd0[i] - e + k_a * (v_ref[i] - abs(v_t[i]))) * t_a
+            dx[EFD + i] = d * (1.0 - (((e >= e_max) & (d > 0)) | ((e <= e_min) & (d < 0))))
     if c.governor:
-        p_max, p_min, inv_r, t_1, t_3 = c.P_max, c.P_min, c.inv_R, c.inv_T1, c.inv_T3
+        p_max, p_min, inv_r, t_1, t_3, p_ref = (c.P_max, c.P_min, c.inv_R, c.inv_T1, c.inv_T3,
+                                                c.P_ref)
         for i in G:
             pv = x[PV + i]
-            d = (c.P_ref[i] - pv - (x[W0 + i] - 1.0) * inv_r) * t_1
-            dx[PV + i] = ops.held(((pv >= p_max) & (d > 0)) | ((pv <= p_min) & (d < 0)), d)
+            d = (p_ref[i] - pv - (x[W0 + i] - 1.0) * inv_r) * t_1
+            dx[PV + i] = d * (1.0 - (((pv >= p_max) & (d > 0)) | ((pv <= p_min) & (d < 0))))
             dx[PR + i] = (pv - x[PR + i]) * t_3
     return dx
 
