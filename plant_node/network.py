@@ -32,6 +32,7 @@ class ScalarOps:
     cos = staticmethod(math.cos)
     sqrt = staticmethod(math.sqrt)
     atan2 = staticmethod(math.atan2)
+    cplx = complex  # re + j im
 
     @staticmethod
     def where(cond: Any, a: Any, b: Any) -> Any:
@@ -51,6 +52,10 @@ class ArrayOps:
     atan2 = staticmethod(np.arctan2)
     where = staticmethod(np.where)
     clip = staticmethod(np.clip)
+
+    @staticmethod
+    def cplx(re: Any, im: Any) -> Any:
+        return re + 1j * im
 
 
 class NetworkConstants(NamedTuple):

@@ -1,7 +1,7 @@
 """Many trajectories of the uncontrolled two-area plant in one numpy pass: lanes that differ
 in the fault's clearing time, for CCT sweeps.
 
-The machines' equations are ``twoarea.machines``' own, run with ``ops = Lanes`` (every state
+The machines' equations are ``twoarea.machines``' own, run with ``ops = ArrayOps`` (every state
 entry an array over lanes). Each lane is in one of the plant's three network
 configurations (before, during, after the fault); the currents use each lane's own
 ``W = (Z_T + z I)^-1``, entry by entry. A step that holds a lane's switching instant is
@@ -21,7 +21,8 @@ import numpy as np
 
 from bus.errors import ParameterError
 from bus.scenario import Scenario
-from twoarea.machines import N_GEN, Lanes, Network, rk4
+from plant_node.network import ArrayOps
+from twoarea.machines import N_GEN, Network, rk4
 from twoarea.plant import TwoAreaPlant
 
 
@@ -75,7 +76,7 @@ def lanes(scn: Scenario, clears: Any, *, window: float | None = None) -> Sweep:
         t1 = t0 + h
         if not (((t_on > t0) & (t_on < t1)) or ((t_off > t0) & (t_off < t1)).any()):
             phase = np.where(t0 < t_on, 0, np.where(t0 < t_off, 1, 2))
-            x = rk4(x, _networks(p, phase), p.c, h, None, Lanes)
+            x = rk4(x, _networks(p, phase), p.c, h, None, ArrayOps)
         else:
             b1 = np.full(m, min(max(t_on, t0), t1))
             b2 = np.clip(t_off, t0, t1)
@@ -85,7 +86,7 @@ def lanes(scn: Scenario, clears: Any, *, window: float | None = None) -> Sweep:
                     continue
                 mid = 0.5 * (lo + hi)
                 phase = np.where(mid < t_on, 0, np.where(mid < t_off, 1, 2))
-                new = rk4(x, _networks(p, phase), p.c, seg, None, Lanes)
+                new = rk4(x, _networks(p, phase), p.c, seg, None, ArrayOps)
                 x = [np.where(seg > 0, a, b) for a, b in zip(new, x, strict=True)]
         d = np.stack(x[:N_GEN])
         lost = ~(d.max(axis=0) - d.min(axis=0) - spread0 <= math.pi)  # NaN counts as lost

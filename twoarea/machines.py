@@ -50,6 +50,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from plant_node.network import ScalarOps
+
 N_GEN = 4
 STATES = ("delta", "omega", "eqp", "edp", "psi1d", "psi2q", "efd", "pv", "pr")
 N_X = len(STATES) * N_GEN
@@ -160,33 +162,9 @@ def _salient(sd: list[float], cd: list[float], e_d: list[float], e_q: list[float
     return [complex(sol[2 * i], sol[2 * i + 1]) for i in G]
 
 
-class Scalar:
-    """Maths on Python floats (one trajectory: every mode)."""
-
-    sin = staticmethod(math.sin)
-    cos = staticmethod(math.cos)
-    cplx = complex
-
-    @staticmethod
-    def clip(v: float, lo: float, hi: float) -> float:
-        return lo if v < lo else hi if v > hi else v
-
-
-class Lanes:
-    """Maths on numpy arrays over lanes (``twoarea.batch``): every state entry an array."""
-
-    sin = staticmethod(np.sin)
-    cos = staticmethod(np.cos)
-    clip = staticmethod(np.clip)
-
-    @staticmethod
-    def cplx(re: Any, im: Any) -> Any:
-        return re + 1j * im
-
-
-def solve(x: list[Any], net: Network, c: Constants, ops: Any = Scalar) -> Solution:
+def solve(x: list[Any], net: Network, c: Constants, ops: Any = ScalarOps) -> Solution:
     """Generator currents and terminal quantities for state x under network net (floats,
-    or with ``ops = Lanes`` arrays over lanes, the network's W entries per lane too)."""
+    or with ``ops = ArrayOps`` arrays over lanes, the network's W entries per lane too)."""
     sin, cos = ops.sin, ops.cos
     sd = [sin(x[0]), sin(x[1]), sin(x[2]), sin(x[3])]
     cd = [cos(x[0]), cos(x[1]), cos(x[2]), cos(x[3])]
@@ -220,7 +198,7 @@ def solve(x: list[Any], net: Network, c: Constants, ops: Any = Scalar) -> Soluti
 
 
 def derivatives(x: list[Any], net: Network, c: Constants, s: Solution | None = None,
-                ops: Any = Scalar) -> list[Any]:
+                ops: Any = ScalarOps) -> list[Any]:
     """dx/dt (flat, like x); rows a level does not integrate are zero. ``s``: the solution
     at x when the caller has it already."""
     if s is None:
@@ -271,7 +249,7 @@ def derivatives(x: list[Any], net: Network, c: Constants, s: Solution | None = N
 
 
 def rk4(x: list[Any], net: Network, c: Constants, h: Any, s: Solution | None = None,
-        ops: Any = Scalar) -> list[Any]:
+        ops: Any = ScalarOps) -> list[Any]:
     """One classical RK4 step of length h (limited states clipped after it); ``s`` the
     solution at x under net, when known."""
     k1 = derivatives(x, net, c, s, ops)
