@@ -36,8 +36,7 @@ class Sweep(NamedTuple):
 
 def _networks(p: TwoAreaPlant, phase: np.ndarray) -> Network:
     """Each lane's network: phase 0 before the fault, 1 during, 2 after."""
-    nets = [p.config_at(-math.inf).net, p.config_at(p.t_on).net,
-            p.config_at(math.inf).net]
+    nets = [p.config_phase(k).net for k in range(3)]
     if (phase == phase[0]).all():
         return nets[int(phase[0])]
     w = [[np.choose(phase, [n.W[i][j] for n in nets]) for j in range(N_GEN)]

@@ -29,7 +29,7 @@ def state_matrix(p: TwoAreaPlant, eps: float = 1e-6) -> tuple[np.ndarray, list[t
             if (r != 6 or p.c.exciter) and (r < 7 or p.c.governor)]
     n = len(keep)
     a = np.empty((n, n))
-    net = p.config_at(-math.inf).net
+    net = p.config_phase(0).net
     for j, (r, i) in enumerate(keep):
         xp, xm = list(p.x), list(p.x)
         xp[4 * r + i] += eps

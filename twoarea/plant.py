@@ -4,7 +4,7 @@ The machines (``twoarea.machines``, equations there) on the network of ``twoarea
 ``twoarea.network``; fixed-step RK4 with the step split at the fault's switching instants,
 as the single-machine plant. Three network configurations: before the fault, during it
 (fault admittance at ``plant.event.bus``), after it (``plant.event.trip`` open); each is
-rebuilt when a device command changes.
+built when first needed under the commands in force (a command change forgets them).
 
 What the engine sees: the bus-8 frame (side A towards bus 7, side B towards bus 9; the
 single-machine frame's fields); ``angle``, the swing monitor's: the largest rotor-angle
@@ -100,22 +100,30 @@ class TwoAreaPlant(PlantBase):
     # -- configurations --------------------------------------------------------------
 
     def _set_network(self) -> None:
+        """The commands changed: forget the configurations (each is rebuilt when needed:
+        after the fault only one is, at every command change)."""
+        self._known = None
+        self._configs: dict[int, Config] = {}
+
+    def _configure(self, phase: int) -> Config:
         u_p, u_q = part(self.u, "smes")
         (u_s,) = part(self.u, "sssc")
-        y_s = complex(u_p, u_q) / self.z_th8
         trip = None if self.event.trip == "none" else self.event.trip
-        common = dict(y_f=self.y_f, y_s=y_s, u_sssc=u_s, z_gen=self.c.z_gen)
-        self._known = None
-        self._pre = configure(self.y_base, self.brs, tripped=None, fault_bus=None, **common)
-        self._on = configure(self.y_base, self.brs, tripped=None,
-                             fault_bus=self.event.bus - 1, **common)
-        self._post = (self._pre if trip is None else
-                      configure(self.y_base, self.brs, tripped=trip, fault_bus=None, **common))
+        if phase == 2 and trip is None:
+            return self.config_phase(0)
+        return configure(self.y_base, self.brs, tripped=trip if phase == 2 else None,
+                         fault_bus=self.event.bus - 1 if phase == 1 else None, y_f=self.y_f,
+                         y_s=complex(u_p, u_q) / self.z_th8, u_sssc=u_s, z_gen=self.c.z_gen)
+
+    def config_phase(self, phase: int) -> Config:
+        """The network before (0), during (1) and after (2) the fault, commands in force."""
+        cfg = self._configs.get(phase)
+        if cfg is None:
+            cfg = self._configs[phase] = self._configure(phase)
+        return cfg
 
     def config_at(self, t: float) -> Config:
-        if t < self.t_on:
-            return self._pre
-        return self._on if t < self.t_off else self._post
+        return self.config_phase(0 if t < self.t_on else 1 if t < self.t_off else 2)
 
     # -- the PlantModel protocol -------------------------------------------------------
 
