@@ -33,7 +33,6 @@ class Config(NamedTuple):
 
     net: Network  # what the machines need: Z_T, W = (Z_T + z_gen I)^-1, the real form of Z_T
     rows: list[list[complex]]  # V_8, I_A, I_B = rows @ I
-    Y_s: complex  # SMES admittance
 
 
 def real_form(z: np.ndarray) -> np.ndarray:
@@ -95,7 +94,7 @@ def configure(y_base: np.ndarray, brs: tuple[Branch, ...], *, tripped: str | Non
             i_b += ys * (z[BUS_8] - z[BUS_9]) + 0.5j * br.b * z[BUS_8]
     w = None if z_gen is None else _lists(np.linalg.inv(z_t + z_gen * np.eye(len(gen))))
     net = Network(_lists(z_t), w, real_form(z_t))
-    return Config(net, _lists(np.array([z[BUS_8], i_a, i_b])), y_s)
+    return Config(net, _lists(np.array([z[BUS_8], i_a, i_b])))
 
 
 def _lists(a: np.ndarray) -> list[list[complex]]:
