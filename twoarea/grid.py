@@ -79,7 +79,6 @@ class PowerFlow(NamedTuple):
     V: np.ndarray  # complex bus voltages
     S_gen: np.ndarray  # complex generation at G1..G4 (pu)
     S_load: np.ndarray  # complex load at each bus (pu)
-    iterations: int
 
 
 def power_flow(g: GridParams, brs: tuple[Branch, ...], *, tol: float = 1e-12,
@@ -96,8 +95,7 @@ def power_flow(g: GridParams, brs: tuple[Branch, ...], *, tol: float = 1e-12,
     p_gen[1], p_gen[2], p_gen[3] = g.P_2 / g.S_base, g.P_3 / g.S_base, g.P_4 / g.S_base
     pv, pq = [1, 2, 3], [i for i in range(N_BUS) if i not in GEN_BUS]
     non_slack = pv + pq
-    it = 0
-    for it in range(1, max_iter + 1):  # noqa: B007 - the count is returned
+    for _ in range(max_iter):
         v = vm * np.exp(1j * va)
         i_inj = y @ v
         s = v * i_inj.conj()
@@ -118,7 +116,7 @@ def power_flow(g: GridParams, brs: tuple[Branch, ...], *, tol: float = 1e-12,
                              "dispatch or the loads have no solution")
     v = vm * np.exp(1j * va)
     s = v * (y @ v).conj() + s_load
-    return PowerFlow(v, s[list(GEN_BUS)], s_load, it)
+    return PowerFlow(v, s[list(GEN_BUS)], s_load)
 
 
 def tie_flow(g: GridParams, brs: tuple[Branch, ...], v: np.ndarray) -> float:

@@ -170,7 +170,8 @@ class TwoAreaPlant(PlantBase):
     @staticmethod
     def describe(scn: Scenario) -> Description:
         g, m, ev = (plant_group(scn, n) for n in ("grid", "machines", "event"))
-        tie = tie_flow(g, branches(g, m.S_n), power_flow(g, branches(g, m.S_n)).V)
+        brs = branches(g, m.S_n)
+        tie = tie_flow(g, brs, power_flow(g, brs).V)
         trip = "self-clearing" if ev.trip == "none" else f"cleared by opening {ev.trip}"
         return Description(
             tie, f"tie flow {tie * g.S_base:.1f} MW ({m.level} machines)",
