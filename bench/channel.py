@@ -15,7 +15,7 @@ import time
 from bench.common import ROOT, timeit, write_section
 from bus.channel import Channel
 from bus.scenario import LinkParams, apply_sets
-from swingloop.inprocess import run
+from engine.inprocess import run
 from swingloop.scenario import resolve
 
 MODELS = {

@@ -15,7 +15,7 @@ from pathlib import Path
 from bench.common import write_section
 from bus.scenario import Scenario
 from controller_node.runner import Runner
-from swingloop.inprocess import run
+from engine.inprocess import run
 
 
 def frames(scn: Scenario, controller: str) -> list:

@@ -10,7 +10,7 @@ import numpy as np
 from bench.common import timeit, write_section
 from bus.scenario import Scenario
 from plant_node.plant import run_batch
-from swingloop.inprocess import run
+from engine.inprocess import run
 from swingloop.studies import find_cct
 
 

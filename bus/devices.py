@@ -11,22 +11,20 @@ replay and the CLI are all derived from this table; nothing else spells a device
 The plant's **command vector** ``u`` is every device's fields concatenated in table order:
 ``(u_P, u_Q, u_sssc)`` today. :func:`merge` writes one device's fields into it.
 
-Clamps (pure, on floats):
-
-- ``disc``: ``u_P^2 + u_Q^2 <= u_max^2``; outside, scaled back onto the circle along the same
-  direction (the SMES converter's apparent-power rating).
-- ``interval``: ``0 <= u <= u_max`` (the SSSC's capacitive compensation range).
+A device's rating is one of the compiled clamps of ``bus.clamps`` (``disc``: the SMES's
+apparent-power circle; ``interval``: the SSSC's range), named by ``rating``;
+:func:`clamp_table` is the array the compiled engines clamp a command vector with.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from bus.clamps import RATINGS, clamp_vector
 from bus.errors import ParameterError
 
 Vector = tuple[float, ...]
@@ -42,62 +40,6 @@ class CommandField:
     meaning: str  # what a positive value does
 
 
-def disc(u_p: Any, u_q: Any, u_max: float) -> tuple[Any, Any]:
-    """Project (u_P, u_Q) onto the disc of radius u_max, direction kept (floats or arrays)."""
-    if isinstance(u_p, float) and isinstance(u_q, float):  # the node path: no numpy
-        r = math.hypot(u_p, u_q)
-        if r > u_max:
-            return u_p * (u_max / r), u_q * (u_max / r)
-        return u_p, u_q
-    r = np.hypot(u_p, u_q)
-    scale = np.where(r > u_max, u_max / np.where(r > 0, r, 1.0), 1.0)
-    if np.ndim(scale) == 0:
-        s = float(scale)
-        return float(u_p) * s, float(u_q) * s
-    return u_p * scale, u_q * scale
-
-
-def interval(u: Any, u_max: float) -> Any:
-    """Clip to [0, u_max] (floats or arrays)."""
-    if isinstance(u, float):
-        return 0.0 if u < 0.0 else u_max if u > u_max else u
-    out = np.clip(u, 0.0, u_max)
-    return float(out) if np.ndim(out) == 0 else out
-
-
-def _clamp_disc(u: Vector, u_max: float) -> tuple[Vector, bool]:
-    """:func:`disc`, and whether the command lay outside the circle beyond rounding."""
-    p, q = u
-    return disc(p, q, u_max), math.hypot(p, q) > u_max * (1.0 + 1e-9)
-
-
-def _clamp_interval(u: Vector, u_max: float) -> tuple[Vector, bool]:
-    """:func:`interval`, and whether the command lay outside it beyond rounding."""
-    (v,) = u
-    tol = 1e-9 * max(u_max, 1e-12)
-    return (interval(v, u_max),), (v < -tol or v > u_max + tol)
-
-
-CLAMPS: dict[str, Callable[[Vector, float], tuple[Vector, bool]]] = {
-    "disc": _clamp_disc, "interval": _clamp_interval}
-
-
-def _clamp_disc_many(u: tuple[Any, ...], u_max: float) -> tuple[tuple[Any, ...], Any]:
-    p, q = u
-    return disc(p, q, u_max), np.hypot(p, q) > u_max * (1.0 + 1e-9)
-
-
-def _clamp_interval_many(u: tuple[Any, ...], u_max: float) -> tuple[tuple[Any, ...], Any]:
-    (v,) = u
-    tol = 1e-9 * max(u_max, 1e-12)
-    return (np.clip(v, 0.0, u_max),), (v < -tol) | (v > u_max + tol)
-
-
-# the same clamps over lanes (arrays; the mask says which lanes had to be moved)
-CLAMPS_MANY: dict[str, Callable[[tuple[Any, ...], float], tuple[tuple[Any, ...], Any]]] = {
-    "disc": _clamp_disc_many, "interval": _clamp_interval_many}
-
-
 @dataclass(frozen=True)
 class Device:
     """One row of the device table."""
@@ -105,7 +47,7 @@ class Device:
     name: str
     title: str  # for people: "SMES (controllable shunt admittance at M)"
     fields: tuple[CommandField, ...]
-    rating: str  # "disc" or "interval" (see CLAMPS)
+    rating: str  # "disc" or "interval" (see bus.clamps)
     rating_text: str  # the rating in words, with its key
     seed_offset: int  # its link model draws from link.seed + seed_offset
 
@@ -128,7 +70,10 @@ class Device:
 
     def clamp(self, values: Sequence[float], u_max: float) -> tuple[Vector, bool]:
         """Values within the rating, and whether they had to be moved (beyond rounding)."""
-        return CLAMPS[self.rating](tuple(values), u_max)
+        u = np.array(values, dtype=float)
+        moved = np.zeros(1, dtype=np.int64)
+        clamp_vector(u, np.array([[0.0, RATINGS[self.rating], u_max]]), moved)
+        return tuple(u.tolist()), bool(moved[0])
 
 
 SMES = Device(
@@ -206,3 +151,10 @@ def parse_devices(text: str) -> tuple[str, ...]:
     if len(set(names)) != len(names):
         raise ParameterError(f"control.devices = {text!r} names a device twice")
     return tuple(n for n in NAMES if n in names)  # table order
+
+
+def clamp_table(scn: Any, devices: Sequence[str]) -> np.ndarray:
+    """One row (start in the command vector, rating code, u_max) per device of
+    ``devices``: what :func:`bus.clamps.clamp_vector` clamps ``u`` with."""
+    return np.array([[SLICES[d].start, RATINGS[DEVICES[d].rating], DEVICES[d].u_max(scn)]
+                     for d in devices], dtype=float).reshape(len(devices), 3)

@@ -132,6 +132,21 @@ class Frames(NamedTuple):
 
 _STATUS = operator.attrgetter(*STATUS_FIELDS)
 
+# A frame as the compiled laws see it: one float64 row (simulated s, pu, rad; the truth is
+# NaN where the frame has none): t, the FRAME_FIELDS, the STATUS_FIELDS, the truth pair.
+FR_T = 0
+FR_FRAME = 1
+FR_STATUS = FR_FRAME + len(FRAME_FIELDS)
+FR_TRUTH = FR_STATUS + len(STATUS_FIELDS)
+N_FR = FR_TRUTH + 2
+_NO_TRUTH = (math.nan, math.nan)
+
+
+def frame_row(f: Frame) -> list[float]:
+    """The frame's row (see ``FR_*``), as a list (``np.array`` of it is the row)."""
+    return [f.t, f.P_A, f.P_B, f.Q_A, f.Q_B, f.I_A, f.I_B, f.V_M, *f.u,
+            *(_NO_TRUTH if f.truth is None else f.truth)]
+
 
 def frame_of(m: Any, truth: tuple[float, float] | None = None) -> Frame:
     """The law's view of a Measurement message."""

@@ -5,7 +5,7 @@ never on the dynamics: when frame ``n`` (taken at ``t_n = n P``, ``P`` the repor
 reaches the controller, whether it is dropped as stale, when the command answering it
 leaves (``s_n``, the frame's arrival) and arrives (``t_apply``), at which grid instant it is
 applied and whether a newer one supersedes it. So the batched engine
-(``swingloop.lanes``) computes the schedule of every lane first, here, in numpy over
+(``engine.trajectory``) computes the schedule of every lane first, here, in numpy over
 (lanes, messages) arrays, and the run itself only moves numbers along it.
 
 The rules are the scalar ones (``bus.channel``): :class:`~bus.channel.Channel.transit`,

@@ -3,7 +3,8 @@ scenario, and one estimation step per frame (delta in rad, omega = d(delta)/dt i
 
 ``ideal`` reads the plant's truth (``frame.truth``), which only the in-process mode
 provides; ``paper`` and ``phasor`` rebuild delta from the bus-M frame alone (see
-``measurement.reconstruct``).
+``measurement.reconstruct``, whose compiled step these functions call; a compiled law calls
+it through ``controller_node.kernels.estimate_frame_k``).
 """
 
 from __future__ import annotations
@@ -13,20 +14,18 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from bus.errors import ParameterError
-from bus.messages import Frame, Frames
+from bus.messages import Frame
 from measurement.local import LocalFrame
 from measurement.reconstruct import (
     INITIAL_TRACKER,
     LineModel,
     SteadyState,
     TrackerConfig,
-    Trackers,
     TrackerState,
-    estimate,
-    estimate_many,
+    estimate_k,
     line_model,
     seeded_tracker,
-    seeded_trackers,
+    setup_array,
     steady_state,
 )
 
@@ -45,6 +44,11 @@ class EstimatorSetup(NamedTuple):
     tracker: TrackerConfig
     steady: SteadyState
     lead: float = 0.0  # s: the law sees the state extrapolated this far ahead
+
+    @property
+    def array(self) -> np.ndarray:
+        """The compiled estimator's ``es`` array."""
+        return setup_array(self.kind, self.line, self.tracker, self.lead, self.steady.delta_s)
 
 
 def estimator_setup(scn: Any) -> EstimatorSetup:
@@ -65,10 +69,13 @@ def estimation_step(es: EstimatorSetup, s: TrackerState, frame: LocalFrame | Fra
     ``u_sssc`` is the series compensation in force (it changes the line the estimator sees)."""
     if es.kind == "ideal":
         if truth is None:
-            raise ParameterError("control.estimator = 'ideal' reads the plant's truth: it exists "
-                             "in-process only (use phasor or paper on the bus)")
+            raise ParameterError("control.estimator = 'ideal' reads the plant's truth: it "
+                                 "exists in-process only (use phasor or paper on the bus)")
         return s, Estimation(truth[0], truth[1], True)
-    s = estimate(es.kind, s, frame, dt, es.line, es.tracker, u_sssc)
+    ts = s.array()
+    f = frame
+    estimate_k(es.array, ts, f.P_A, f.P_B, f.Q_A, f.Q_B, f.I_A, f.I_B, f.V_M, u_sssc, dt)
+    s = TrackerState.of(ts)
     return s, Estimation(s.delta + s.omega * es.lead, s.omega, s.valid)
 
 
@@ -83,35 +90,5 @@ def estimate_frame(es: EstimatorSetup, s: TrackerState, frame: Frame, dt: float
     return estimation_step(es, s, frame, dt, frame.status("u_sssc"), frame.truth)
 
 
-def initial_trackers(es: EstimatorSetup, n: int) -> Trackers:
-    """:func:`initial_tracker` for n lanes."""
-    return seeded_trackers(es.steady.delta_s, n)
-
-
-class TrackedBatch:
-    """Base of a law's batched form whose state is the estimator's trackers: holds the law
-    and its estimator setup ``es``; subclasses write ``step``."""
-
-    def __init__(self, law: Any, es: EstimatorSetup) -> None:
-        self.law, self.es = law, es
-
-    def initial_state(self, n: int) -> Trackers:
-        return initial_trackers(self.es, n)
-
-
-def estimate_frames(es: EstimatorSetup, s: Trackers, frames: Frames, dt: Any
-                    ) -> tuple[Trackers, Any, Any, Any]:
-    """:func:`estimate_frame` over lanes: (trackers, delta, omega, valid) arrays."""
-    if es.kind == "ideal":
-        if frames.truth is None:
-            raise ParameterError("control.estimator = 'ideal' reads the plant's truth")
-        d, w = frames.truth
-        return s, d, w, np.ones(len(d), dtype=bool)
-    s = estimate_many(es.kind, s, frames, dt, es.line, es.tracker, frames.status("u_sssc"))
-    return s, s.delta + s.omega * es.lead, s.omega, s.valid
-
-
-__all__ = ["INITIAL_TRACKER", "Estimation", "EstimatorSetup", "TrackedBatch", "Trackers",
-           "estimate_frame",
-           "estimate_frames", "estimation_step", "estimator_setup", "initial_tracker",
-           "initial_trackers"]
+__all__ = ["INITIAL_TRACKER", "Estimation", "EstimatorSetup", "estimate_frame",
+           "estimation_step", "estimator_setup", "initial_tracker"]

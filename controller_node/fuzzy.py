@@ -1,13 +1,15 @@
-"""Mamdani fuzzy inference, vectorised over a batch.
+"""Mamdani fuzzy inference, compiled (numba).
 
 Membership functions: triangle, trapezoid and the two shoulders. Inference: min for AND,
 min (clipping) for implication, max aggregation, centroid defuzzification of the aggregate
 sampled on a fixed grid of the output universe (the exact centroid of its piecewise-linear
-interpolant, as scikit-fuzzy computes it). ``RuleBase.evaluate(x1, x2)`` takes arrays of
-shape (n,) and returns (n,) outputs; ``evaluate_one`` is the scalar fast path of the node.
+interpolant, as scikit-fuzzy computes it).
 
 Rule bases are data (see ``controller_node/rules/*.toml``) and are validated when built:
-a missing cell, an unknown label or a duplicate rule is an error that names it.
+a missing cell, an unknown label or a duplicate rule is an error that names it. A built
+:class:`RuleBase` carries its compiled form, ``rb.data`` (a tuple of arrays: the input sets,
+the rules, the output sets on the grid and the centroid weights), which :func:`memberships_k`
+and :func:`infer_k` evaluate; ``evaluate_one`` and ``evaluate`` call them from Python.
 """
 
 from __future__ import annotations
@@ -19,10 +21,119 @@ from importlib import resources
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from bus.errors import ParameterError
 
-MF_KINDS = {"triangle": 3, "trapezoid": 4, "left": 2, "right": 2}
+MF_KINDS = {"triangle": 3, "trapezoid": 4, "left": 2, "right": 2}  # kind codes 0..3
+TRIANGLE, TRAPEZOID, LEFT, RIGHT = range(4)
+
+
+@njit(cache=True)
+def _min(a: float, b: float) -> float:
+    return b if b < a else a
+
+
+@njit(cache=True)
+def _ramp(x: float, a: float, b: float) -> float:
+    """0 below a, 1 above b, linear between (a step at a when a == b)."""
+    if b <= a:
+        return 1.0 if x >= a else 0.0
+    r = (x - a) / (b - a)
+    return 0.0 if r <= 0.0 else 1.0 if r >= 1.0 else r
+
+
+@njit(cache=True)
+def membership_k(mf: np.ndarray, i: int, x: float) -> float:
+    """Membership of x in set i of a variable (``mf`` rows: kind code, points)."""
+    kind, a, b, c, d = mf[i, 0], mf[i, 1], mf[i, 2], mf[i, 3], mf[i, 4]
+    if kind == TRIANGLE:
+        return _min(_ramp(x, a, b), 1.0 - _ramp(x, b, c))
+    if kind == TRAPEZOID:
+        return _min(_ramp(x, a, b), 1.0 - _ramp(x, c, d))
+    if kind == LEFT:
+        return 1.0 - _ramp(x, a, b)
+    return _ramp(x, a, b)
+
+
+@njit(cache=True)
+def memberships_k(mf: np.ndarray, x: float) -> np.ndarray:
+    """Degrees of membership of x in each set of a variable."""
+    out = np.empty(mf.shape[0])
+    for i in range(mf.shape[0]):
+        out[i] = membership_k(mf, i, x)
+    return out
+
+
+@njit(cache=True)
+def infer_k(data: Any, m1: np.ndarray, m2: np.ndarray) -> float:
+    """Inference and centroid from the input memberships (shareable between rule bases on
+    the same inputs): each output set fires with the max over its rules of min(m1, m2);
+    the aggregate is the max of the clipped sets; 0 when no rule fires."""
+    rules, mu, w_area, w_moment, support = data[2], data[3], data[4], data[5], data[6]
+    w, agg = data[7], data[8]  # the rule base's workspace (not re-entrant)
+    n_out = mu.shape[0]
+    w[:] = 0.0
+    for r in range(rules.shape[0]):
+        i, j, o = rules[r, 0], rules[r, 1], rules[r, 2]
+        v = m1[i] if m1[i] < m2[j] else m2[j]
+        if v > w[o]:
+            w[o] = v
+    # the aggregate on the fired sets' supports only (elsewhere it is 0 and adds nothing)
+    lo, hi = mu.shape[1], 0
+    for o in range(n_out):
+        if w[o] != 0.0:
+            lo, hi = min(lo, support[o, 0]), max(hi, support[o, 1])
+    agg[lo:hi] = 0.0
+    for o in range(n_out):
+        wo = w[o]
+        if wo != 0.0:
+            a = support[o, 0]
+            row, seg = mu[o, a:], agg[a:]  # from 0, branch-free: the compiler vectorises it
+            for g in range(support[o, 1] - a):
+                v = _min(wo, row[g])
+                c = seg[g]
+                seg[g] = v if v > c else c
+    if hi <= lo:
+        return 0.0
+    # four interleaved partial sums (from lo, in steps of 4), added in order at the end:
+    # a fixed order that does not wait on one addition at a time
+    a0 = a1 = a2 = a3 = 0.0
+    m0 = m1_ = m2_ = m3 = 0.0
+    g = lo
+    while g + 3 < hi:
+        a0 += agg[g] * w_area[g]
+        a1 += agg[g + 1] * w_area[g + 1]
+        a2 += agg[g + 2] * w_area[g + 2]
+        a3 += agg[g + 3] * w_area[g + 3]
+        m0 += agg[g] * w_moment[g]
+        m1_ += agg[g + 1] * w_moment[g + 1]
+        m2_ += agg[g + 2] * w_moment[g + 2]
+        m3 += agg[g + 3] * w_moment[g + 3]
+        g += 4
+    while g < hi:
+        a0 += agg[g] * w_area[g]
+        m0 += agg[g] * w_moment[g]
+        g += 1
+    area = (a0 + a1) + (a2 + a3)
+    moment = (m0 + m1_) + (m2_ + m3)
+    return moment / area if area > 0 else 0.0
+
+
+@njit(cache=True)
+def on_grid_k(mf: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """(n_sets, len(grid)) degrees of membership of each grid point."""
+    out = np.empty((mf.shape[0], grid.shape[0]))
+    for i in range(mf.shape[0]):
+        for g in range(grid.shape[0]):
+            out[i, g] = membership_k(mf, i, grid[g])
+    return out
+
+
+@njit(cache=True)
+def evaluate_k(data: Any, x1: float, x2: float) -> float:
+    """The crisp output for inputs (x1, x2)."""
+    return infer_k(data, memberships_k(data[0], x1), memberships_k(data[1], x2))
 
 
 @dataclass(frozen=True)
@@ -47,43 +158,10 @@ class MF:
         if any(b < a for a, b in zip(self.points, self.points[1:], strict=False)):
             raise ParameterError(f"{self.kind} points {self.points!r} must be non-decreasing")
 
-    def scalar(self, x: float) -> float:
-        """Membership of one float (the node path: no numpy call)."""
-        p = self.points
-        if self.kind == "triangle":
-            return min(_ramp1(x, p[0], p[1]), 1.0 - _ramp1(x, p[1], p[2]))
-        if self.kind == "trapezoid":
-            return min(_ramp1(x, p[0], p[1]), 1.0 - _ramp1(x, p[2], p[3]))
-        if self.kind == "left":
-            return 1.0 - _ramp1(x, p[0], p[1])
-        return _ramp1(x, p[0], p[1])
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        p = self.points
-        if self.kind == "triangle":
-            a, b, c = p
-            return np.maximum(np.minimum(_ramp(x, a, b), 1.0 - _ramp(x, b, c)), 0.0)
-        if self.kind == "trapezoid":
-            a, b, c, d = p
-            return np.maximum(np.minimum(_ramp(x, a, b), 1.0 - _ramp(x, c, d)), 0.0)
-        if self.kind == "left":
-            return 1.0 - _ramp(x, p[0], p[1])
-        return _ramp(x, p[0], p[1])
-
-
-def _ramp1(x: float, a: float, b: float) -> float:
-    if b <= a:
-        return 1.0 if x >= a else 0.0
-    r = (x - a) / (b - a)
-    return 0.0 if r <= 0.0 else 1.0 if r >= 1.0 else r
-
-
-def _ramp(x: np.ndarray, a: float, b: float) -> np.ndarray:
-    """0 below a, 1 above b, linear between (a step at a when a == b)."""
-    if b <= a:
-        return (x >= a).astype(float)
-    r = (x - a) / (b - a)
-    return np.minimum(np.maximum(r, 0.0), 1.0)
+    def row(self) -> list[float]:
+        """kind code, then the points (padded to four)."""
+        pts = list(self.points) + [0.0] * (4 - len(self.points))
+        return [float(list(MF_KINDS).index(self.kind)), *pts]
 
 
 @dataclass(frozen=True)
@@ -91,9 +169,13 @@ class Variable:
     name: str
     sets: Mapping[str, MF]
 
-    def memberships(self, x: np.ndarray) -> np.ndarray:
-        """(n_sets, n) degrees of membership."""
-        return np.stack([mf(x) for mf in self.sets.values()])
+    def table(self) -> np.ndarray:
+        """(n_sets, 5): each set's kind code and points (the compiled form)."""
+        return np.array([mf.row() for mf in self.sets.values()])
+
+    def on(self, x: np.ndarray) -> np.ndarray:
+        """(n_sets, len(x)) degrees of membership of the points x."""
+        return on_grid_k(self.table(), np.asarray(x, dtype=float))
 
 
 class RuleBase:
@@ -104,7 +186,7 @@ class RuleBase:
                  resolution: int = 301) -> None:
         self.name, self.in1, self.in2, self.out = name, in1, in2, out
         self.grid = np.linspace(universe[0], universe[1], resolution)
-        self.mu_out = out.memberships(self.grid)  # (n_out_sets, n_grid)
+        self.mu_out = out.on(self.grid)  # (n_out_sets, n_grid)
         # Centroid of the piecewise-linear aggregate (exact between grid points, as
         # scikit-fuzzy computes it): area = agg @ w_area, moment = agg @ w_moment.
         x, h = self.grid, np.diff(self.grid)
@@ -132,83 +214,33 @@ class RuleBase:
                     raise ParameterError(f"{name}: cell ({a}, {l2[j]}) = {c!r} is not an "
                                          f"{out.name} label (known: {', '.join(lo)})")
                 rules.append((i, j, lo.index(c)))
-        self.rules = np.array(rules, dtype=np.intp)  # (n_rules, 3)
-        self._by_out = [self.rules[self.rules[:, 2] == s] for s in range(len(lo))]
-        self._mf1 = [mf.scalar for mf in in1.sets.values()]
-        self._mf2 = [mf.scalar for mf in in2.sets.values()]
-        self._rules_py = [tuple(int(v) for v in r) for r in rules]
-        self._n_out = len(lo)
-        # the batched path: rules grouped by output set, and each set's support on the grid
-        order = np.argsort(self.rules[:, 2], kind="stable")
-        self._r1, self._r2 = self.rules[order, 0], self.rules[order, 1]
-        outs = self.rules[order, 2]
-        self._starts = np.flatnonzero(np.diff(outs, prepend=-1))
-        self._sets = [(int(o), *self._support(int(o))) for o in outs[self._starts]]
+        self.rules = np.array(rules, dtype=np.int64)  # (n_rules, 3)
+        nz = [np.flatnonzero(m > 0) for m in self.mu_out]
+        support = np.array([(z[0], z[-1] + 1) if len(z) else (0, 0) for z in nz],
+                           dtype=np.int64).reshape(len(nz), 2)
+        # the compiled form; its last two arrays are the inference's workspace
+        self.data = (in1.table(), in2.table(), self.rules, np.ascontiguousarray(self.mu_out),
+                     self._w_area, self._w_moment, support, np.zeros(len(lo)),
+                     np.zeros(len(self.grid)))
 
-    def _support(self, s: int) -> tuple[int, int]:
-        nz = np.flatnonzero(self.mu_out[s] > 0)
-        return (int(nz[0]), int(nz[-1]) + 1) if len(nz) else (0, 0)
-
-    def strengths(self, x1: Any, x2: Any) -> np.ndarray:
-        """(n_out_sets, n) firing strength of each output set (max over its rules)."""
-        m1 = self.in1.memberships(np.atleast_1d(np.asarray(x1, dtype=float)))
-        m2 = self.in2.memberships(np.atleast_1d(np.asarray(x2, dtype=float)))
-        n = m1.shape[1]
-        out = np.zeros((len(self._by_out), n))
-        for s, r in enumerate(self._by_out):
-            if len(r):
-                out[s] = np.max(np.minimum(m1[r[:, 0]], m2[r[:, 1]]), axis=0)
-        return out
-
-    def memberships_one(self, x1: float, x2: float) -> tuple[list[float], list[float]]:
+    def memberships_one(self, x1: float, x2: float) -> tuple[np.ndarray, np.ndarray]:
         """Input memberships of one sample (shareable between rule bases on the same inputs)."""
-        return [f(x1) for f in self._mf1], [f(x2) for f in self._mf2]
+        return memberships_k(self.data[0], x1), memberships_k(self.data[1], x2)
+
+    def infer_one(self, m1: np.ndarray, m2: np.ndarray) -> float:
+        """Inference and centroid from precomputed input memberships."""
+        return float(infer_k(self.data, m1, m2))
 
     def evaluate_one(self, x1: float, x2: float) -> float:
-        """Scalar fast path of :meth:`evaluate` (same arithmetic, floats until the centroid)."""
-        return self.infer_one(*self.memberships_one(x1, x2))
-
-    def infer_one(self, m1: list[float], m2: list[float]) -> float:
-        """Inference and centroid from precomputed input memberships."""
-        w = [0.0] * self._n_out
-        for i, j, o in self._rules_py:
-            v = m1[i] if m1[i] < m2[j] else m2[j]
-            if v > w[o]:
-                w[o] = v
-        if not any(w):
-            return 0.0
-        agg = np.minimum(np.array(w)[:, None], self.mu_out).max(axis=0)
-        area = agg @ self._w_area
-        return float(agg @ self._w_moment / area) if area > 0 else 0.0
-
-    def memberships(self, x1: Any, x2: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Input memberships over samples, (n_sets, n) each (shareable between rule bases
-        on the same inputs, like :meth:`memberships_one`)."""
-        return (self.in1.memberships(np.atleast_1d(np.asarray(x1, dtype=float))),
-                self.in2.memberships(np.atleast_1d(np.asarray(x2, dtype=float))))
-
-    def infer(self, m1: np.ndarray, m2: np.ndarray) -> np.ndarray:
-        """:meth:`infer_one` over samples: each output set fires with the max over its
-        rules of min(m1, m2); the aggregate (max of the clipped sets) is built on each
-        set's support only, then its centroid."""
-        fire = np.maximum.reduceat(np.minimum(m1[self._r1], m2[self._r2]), self._starts,
-                                   axis=0)
-        agg = np.zeros((m1.shape[1], len(self.grid)))
-        for w, (s, lo, hi) in zip(fire, self._sets, strict=True):
-            if hi > lo:
-                part = agg[:, lo:hi]
-                np.maximum(part, np.minimum(w[:, None], self.mu_out[s, lo:hi]), out=part)
-        # row sums, not a BLAS product: a lane's value must not depend on the other rows
-        area = (agg * self._w_area).sum(axis=1)
-        num = (agg * self._w_moment).sum(axis=1)
-        return np.where(area > 0, num / np.where(area > 0, area, 1.0), 0.0)
+        """The crisp output for one sample."""
+        return float(evaluate_k(self.data, x1, x2))
 
     def evaluate(self, x1: Any, x2: Any) -> np.ndarray:
-        """Crisp outputs, shape (n,): centroid of the max-aggregated clipped output sets.
-
-        Where no rule fires at all the output is 0 (no action).
-        """
-        return self.infer(*self.memberships(x1, x2))
+        """Crisp outputs over samples, shape (n,) (0 where no rule fires)."""
+        a = np.atleast_1d(np.asarray(x1, dtype=float))
+        b = np.atleast_1d(np.asarray(x2, dtype=float))
+        return np.array([evaluate_k(self.data, float(p), float(q))
+                         for p, q in zip(a, b, strict=True)])
 
 
 def build_rule_base(name: str, spec: Mapping[str, Any], table: str,

@@ -17,6 +17,10 @@ and ``PARAMS`` (a :class:`bus.params.Group` whose ``SECTION`` is ``"law.NAME"``:
 own parameters, read from the scenario's ``[law.NAME]`` table, validated like every other
 group and listed by ``swingloop params``). A law reads them with :func:`params`.
 
+Optional: ``kernel()`` returning a compiled form (``controller_node.kernels.Kernel``, or
+None for settings that have none); a law with one runs in the trajectory engine and the
+lanes as well as on the step engine, one without runs on the step engine only.
+
 A law is found by its registered name (entry point group ``swingloop.controllers``; the
 built-ins are registered in this project's pyproject.toml) or by ``"package.module:Class"``.
 """
@@ -24,6 +28,7 @@ built-ins are registered in this project's pyproject.toml) or by ``"package.modu
 from __future__ import annotations
 
 import difflib
+import functools
 import importlib
 from importlib.metadata import entry_points
 from typing import Any, Protocol
@@ -42,28 +47,14 @@ class Law(Protocol):
     def step(self, state: Any, frame: Any, dt: float) -> tuple[Any, ...]: ...
 
 
-class BatchLaw(Protocol):
-    """A law's form over lanes (the batched engine, ``swingloop.lanes``): the same law on
-    arrays, one element per lane, lane i following the scalar law on lane i's frames.
-    ``step`` returns (state, the device's command fields as arrays)."""
-
-    def initial_state(self, n: int) -> Any: ...
-    def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any, ...]]: ...
-
-
-def batch_law(law: Any) -> BatchLaw | None:
-    """The law's batched form, or None (a law without ``batch()``, or whose ``batch()``
-    returns None for its settings, runs on the scalar engine)."""
-    make = getattr(law, "batch", None)
-    return make() if callable(make) else None
-
-
 class LawError(SwingloopError):
     """A law that cannot be loaded, or whose step failed (the message names the law)."""
 
 
+@functools.cache
 def registered() -> dict[str, str]:
-    """Registered law names -> "module:Class" (installed packages' entry points)."""
+    """Registered law names -> "module:Class" (installed packages' entry points, read once
+    per process)."""
     return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 

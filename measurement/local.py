@@ -1,21 +1,23 @@
 """Local measurements at the FACTS bus M, from the network phasors.
 
-Pure functions on Python complex numbers or numpy complex arrays alike. Conventions:
-``I_A`` flows from bus S into bus M through section A, ``I_B`` flows from bus M towards the
-infinite bus through section B. Both active and reactive powers are taken *into* bus M, so
-with no device at M ``P_A = -P_B`` and ``Q_A = -Q_B``, and with an SMES
-``P_A + P_B`` is the active power it absorbs and ``Q_A + Q_B`` the reactive power it absorbs.
+Conventions: ``I_A`` flows from bus S into bus M through section A, ``I_B`` flows from bus
+M towards the infinite bus through section B. Both active and reactive powers are taken
+*into* bus M, so with no device at M ``P_A = -P_B`` and ``Q_A = -Q_B``, and with an SMES
+``P_A + P_B`` is the active power it absorbs and ``Q_A + Q_B`` the reactive power it
+absorbs. :func:`frame_from_phasors` is compiled (numba) and takes complex scalars.
 """
 
 from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+from numba import njit
+
 FRAME_FIELDS = ("P_A", "P_B", "Q_A", "Q_B", "I_A", "I_B", "V_M")
 
 
 class LocalFrame(NamedTuple):
-    """One measurement frame at bus M (per unit; floats, or arrays for a batch)."""
+    """One measurement frame at bus M (per unit)."""
 
     P_A: Any
     P_B: Any
@@ -26,8 +28,11 @@ class LocalFrame(NamedTuple):
     V_M: Any
 
 
-def frame_from_phasors(V_M: Any, I_A: Any, I_B: Any) -> LocalFrame:
-    """Meter readings at bus M from its voltage and the two section currents (phasors, pu)."""
+@njit(cache=True)
+def frame_from_phasors(V_M: complex, I_A: complex, I_B: complex
+                       ) -> tuple[float, float, float, float, float, float, float]:
+    """Meter readings at bus M from its voltage and the two section currents (phasors, pu),
+    in FRAME_FIELDS order."""
     s_a = V_M * I_A.conjugate()  # complex power flowing into M from section A
     s_b = -(V_M * I_B.conjugate())  # into M from section B
-    return LocalFrame(s_a.real, s_b.real, s_a.imag, s_b.imag, abs(I_A), abs(I_B), abs(V_M))
+    return (s_a.real, s_b.real, s_a.imag, s_b.imag, abs(I_A), abs(I_B), abs(V_M))

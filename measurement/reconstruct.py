@@ -1,4 +1,5 @@
-"""Rebuilding the line power angle delta and its rate omega from the local frame at bus M.
+"""Rebuilding the line power angle delta and its rate omega from the local frame at bus M
+(compiled: numba; the Python functions at the end are thin wrappers for people and tests).
 
 Estimators (docs/MODEL.md), all pure functions of the frame and a small state:
 
@@ -18,6 +19,10 @@ the fault is on (``|V_M| < v_fault``, or a reconstructed |E_A| far above the mac
 and re-seeded from the first two good samples afterwards. Optionally (``M > 0``) a fault-on
 predictor integrates the swing equation with the measured P_A while the measurement is
 blanked, so the controller acts from the first sample after clearing.
+
+Arrays: the estimator setup ``es`` (index names ``E_*``: kind, the line, the tracker's
+settings, the lead and the pre-fault angle) and the tracker state ``ts`` (``T_*``: delta,
+omega, good samples, blanked samples, predicting).
 """
 
 from __future__ import annotations
@@ -27,10 +32,17 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
 
-from measurement.local import LocalFrame
-
-ESTIMATORS = ("ideal", "paper", "phasor")
+ESTIMATORS = ("ideal", "paper", "phasor")  # kind codes 0, 1, 2
+IDEAL, PAPER, PHASOR = 0, 1, 2
+SSSC_PLACEMENTS = ("series", "parallel_A")  # codes 0, 1: where the SSSC sits (docstrings
+# of series / parallel_a below)
+(E_KIND, E_XA, E_XB, E_XSEC, E_XLINE, E_PLACE, E_TF, E_VFAULT, E_MAXJUMP, E_M, E_PM, E_ES,
+ E_ERATIO, E_LEAD, E_DS) = range(15)
+N_ES = 15
+T_DELTA, T_OMEGA, T_GOOD, T_BLANKED, T_PRED = range(5)
+N_TS = 5
 
 
 class LineModel(NamedTuple):
@@ -40,23 +52,7 @@ class LineModel(NamedTuple):
     X_B: float  # bus M to the infinite bus: x_B
     x_A: float  # line section S-M (the part the SSSC compensates on side A)
     x_line: float  # x_A + x_B
-    sssc: str = "series"  # where the SSSC sits: a key of SSSC_PLACEMENTS
-
-
-def _series(line: LineModel, u: Any) -> tuple[Any, Any]:
-    """The SSSC in series with the whole line: x_A + x_B - u, shared in proportion."""
-    scale = 1.0 - u / line.x_line
-    return line.X_A - line.x_A * (1.0 - scale), line.X_B * scale
-
-
-def _parallel_a(line: LineModel, u: Any) -> tuple[Any, Any]:
-    """The SSSC in one of two equal circuits that make up x_A (the two-area tie 7-8)."""
-    x_c = 2.0 * line.x_A
-    return line.X_A - line.x_A + x_c * (x_c - u) / (2.0 * x_c - u), line.X_B
-
-
-# (X_A, X_B) the estimator uses under SSSC compensation u (floats or arrays alike)
-SSSC_PLACEMENTS = {"series": _series, "parallel_A": _parallel_a}
+    sssc: str = "series"  # where the SSSC sits: one of SSSC_PLACEMENTS
 
 
 class SteadyState(NamedTuple):
@@ -80,34 +76,6 @@ def steady_state(*, P0: float, V_t0: float, V_inf: float, xd_prime: float, X_t: 
     return SteadyState(cmath.phase(e), abs(e))
 
 
-def _reactances(line: LineModel, u_sssc: Any) -> tuple[Any, Any]:
-    return SSSC_PLACEMENTS[line.sssc](line, u_sssc)  # type: ignore[no-any-return]
-
-
-def delta_phasor(f: LocalFrame, line: LineModel, u_sssc: float = 0.0) -> tuple[float, float]:
-    """Per-side phasor reconstruction: (delta in (-pi, pi] rad, |E_A| pu)."""
-    v = f.V_M
-    i_a = complex(f.P_A, -f.Q_A) / v
-    i_b = -complex(f.P_B, -f.Q_B) / v
-    xa, xb = _reactances(line, u_sssc)
-    e_a = complex(v - xa * i_a.imag, xa * i_a.real)
-    return cmath.phase(e_a / complex(v + xb * i_b.imag, -xb * i_b.real)), abs(e_a)
-
-
-def delta_paper(f: LocalFrame, line: LineModel, u_sssc: float = 0.0) -> tuple[float, float]:
-    """The paper's q1/q2 reconstruction: (delta rad, |E_A| pu)."""
-    v = f.V_M
-    q1 = (f.P_A - f.P_B) / (2.0 * v)
-    q2 = 0.5 * (f.I_A * f.I_A + f.I_B * f.I_B)
-    iq = math.sqrt(max(q2 - q1 * q1, 0.0))
-    if f.Q_A - f.Q_B > 0.0:  # reactive power flowing into M from A: I lags V_M
-        iq = -iq
-    xa, xb = _reactances(line, u_sssc)
-    i = complex(q1, iq)
-    e_a = v + 1j * xa * i
-    return cmath.phase(e_a / (v - 1j * xb * i)), abs(e_a)
-
-
 class TrackerConfig(NamedTuple):
     T_f: float = 0.005  # derivative filter time constant, s
     v_fault: float = 0.6  # |V_M| below this: fault on, estimate blanked, pu
@@ -116,6 +84,123 @@ class TrackerConfig(NamedTuple):
     P_m: float = 0.0  # mechanical power the predictor assumes (the pre-fault P_A), pu
     E_s: float = 0.0  # pre-fault |E'|, pu; > 0 enables the plausibility check below
     e_ratio: float = 1.6  # |E_A| beyond e_ratio E_s cannot be the machine: fault on
+
+
+def setup_array(kind: str, line: LineModel, cfg: TrackerConfig, lead: float = 0.0,
+                delta_s: float = 0.0) -> np.ndarray:
+    """The ``es`` array of an estimator."""
+    return np.array([ESTIMATORS.index(kind), line.X_A, line.X_B, line.x_A, line.x_line,
+                     SSSC_PLACEMENTS.index(line.sssc), cfg.T_f, cfg.v_fault, cfg.max_jump,
+                     cfg.M, cfg.P_m, cfg.E_s, cfg.e_ratio, lead, delta_s], dtype=float)
+
+
+@njit(cache=True)
+def reactances(es: np.ndarray, u: float) -> tuple[float, float]:
+    """(X_A, X_B) the estimator uses under SSSC compensation u. ``series``: the SSSC in
+    series with the whole line, x_A + x_B - u shared in proportion; ``parallel_A``: in one
+    of two equal circuits that make up x_A (the two-area tie 7-8)."""
+    if es[E_PLACE] == 0.0:
+        scale = 1.0 - u / es[E_XLINE]
+        return es[E_XA] - es[E_XSEC] * (1.0 - scale), es[E_XB] * scale
+    x_c = 2.0 * es[E_XSEC]
+    return es[E_XA] - es[E_XSEC] + x_c * (x_c - u) / (2.0 * x_c - u), es[E_XB]
+
+
+@njit(cache=True)
+def delta_phasor_k(P_A: float, P_B: float, Q_A: float, Q_B: float, V_M: float, xa: float,
+                   xb: float) -> tuple[float, float]:
+    """Per-side phasor reconstruction: (delta in (-pi, pi] rad, |E_A| pu)."""
+    v = V_M
+    i_a = complex(P_A, -Q_A) / v
+    i_b = -complex(P_B, -Q_B) / v
+    e_a = complex(v - xa * i_a.imag, xa * i_a.real)
+    return cmath.phase(e_a / complex(v + xb * i_b.imag, -xb * i_b.real)), abs(e_a)
+
+
+@njit(cache=True)
+def delta_paper_k(P_A: float, P_B: float, Q_A: float, Q_B: float, I_A: float, I_B: float,
+                  V_M: float, xa: float, xb: float) -> tuple[float, float]:
+    """The paper's q1/q2 reconstruction: (delta rad, |E_A| pu)."""
+    v = V_M
+    q1 = (P_A - P_B) / (2.0 * v)
+    q2 = 0.5 * (I_A * I_A + I_B * I_B)
+    iq = math.sqrt(max(q2 - q1 * q1, 0.0))
+    if Q_A - Q_B > 0.0:  # reactive power flowing into M from A: I lags V_M
+        iq = -iq
+    i = complex(q1, iq)
+    e_a = v + 1j * xa * i
+    return cmath.phase(e_a / (v - 1j * xb * i)), abs(e_a)
+
+
+@njit(cache=True)
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def track_k(ts: np.ndarray, raw: float, blank: bool, dt: float, es: np.ndarray,
+            p_e: float) -> None:
+    """One sample of the blanked, re-seeded derivative filter, in place on ``ts``.
+
+    While blanked, and when ``M > 0`` and the tracker had a good estimate, the swing
+    equation ``M d(omega)/dt = P_m - P_e`` (P_e the measured P_A) carries delta and omega
+    through the fault; the first good sample afterwards re-anchors delta and keeps omega.
+    """
+    delta, omega, good = ts[T_DELTA], ts[T_OMEGA], ts[T_GOOD]
+    if blank:
+        if es[E_M] > 0.0 and (good >= 2.0 or ts[T_PRED] != 0.0):
+            omega = omega + dt * (es[E_PM] - p_e) / es[E_M]
+            ts[T_DELTA], ts[T_OMEGA], ts[T_PRED] = delta + dt * omega, omega, 1.0
+        else:
+            ts[T_PRED] = 0.0
+        ts[T_GOOD] = 0.0
+        ts[T_BLANKED] += 1.0
+        return
+    predicting = ts[T_PRED] != 0.0
+    ts[T_PRED] = 0.0
+    if math.isnan(delta):
+        ts[T_DELTA], ts[T_GOOD] = raw, 1.0
+        return
+    d = delta + _wrap(raw - delta)
+    ts[T_DELTA] = d
+    if predicting:
+        ts[T_GOOD] = 1.0 if abs(d - delta) > es[E_MAXJUMP] else 2.0
+        return
+    if good == 0.0 or abs(d - delta) > es[E_MAXJUMP]:
+        ts[T_GOOD] = 1.0
+        return
+    rate = (d - delta) / dt
+    if good == 1.0:  # re-seed the rate from the first two good samples
+        ts[T_OMEGA], ts[T_GOOD] = rate, 2.0
+        return
+    a = dt / (es[E_TF] + dt)
+    ts[T_OMEGA], ts[T_GOOD] = omega + a * (rate - omega), good + 1.0
+
+
+@njit(cache=True)
+def valid_k(ts: np.ndarray) -> bool:
+    return ts[T_GOOD] >= 2.0 or ts[T_PRED] != 0.0
+
+
+@njit(cache=True)
+def estimate_k(es: np.ndarray, ts: np.ndarray, P_A: float, P_B: float, Q_A: float,
+               Q_B: float, I_A: float, I_B: float, V_M: float, u_sssc: float, dt: float
+               ) -> None:
+    """Advance a ``paper`` or ``phasor`` estimator by one frame, in place on ``ts``."""
+    if not (V_M >= es[E_VFAULT]):  # also catches NaN
+        track_k(ts, 0.0, True, dt, es, P_A)
+        return
+    xa, xb = reactances(es, u_sssc)
+    if es[E_KIND] == PHASOR:
+        delta, e_a = delta_phasor_k(P_A, P_B, Q_A, Q_B, V_M, xa, xb)
+    else:
+        delta, e_a = delta_paper_k(P_A, P_B, Q_A, Q_B, I_A, I_B, V_M, xa, xb)
+    # A bolted fault at S makes M see -j x_A behind section A: the reconstructed E_A is
+    # then about (1 - X_A/x_A) V_M, several times |E'|; the frame is not the machine's.
+    track_k(ts, delta, es[E_ES] > 0.0 and e_a > es[E_ERATIO] * es[E_ES], dt, es, P_A)
+
+
+# -- thin wrappers on Python values (tests, notebooks, the estimator library) -------------
 
 
 class TrackerState(NamedTuple):
@@ -129,6 +214,15 @@ class TrackerState(NamedTuple):
     def valid(self) -> bool:
         return self.good >= 2 or self.predicting
 
+    def array(self) -> np.ndarray:
+        return np.array([self.delta, self.omega, self.good, self.blanked,
+                         1.0 if self.predicting else 0.0])
+
+    @staticmethod
+    def of(ts: np.ndarray) -> TrackerState:
+        d, w, g, b, p = ts.tolist()
+        return TrackerState(d, w, int(g), int(b), p != 0.0)
+
 
 INITIAL_TRACKER = TrackerState(math.nan, 0.0, 0, 0)
 
@@ -138,153 +232,23 @@ def seeded_tracker(delta_s: float) -> TrackerState:
     return TrackerState(delta_s, 0.0, 2, 0)
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def track(s: TrackerState, raw: float | None, dt: float, cfg: TrackerConfig,
           p_e: float = 0.0) -> TrackerState:
-    """One sample of the blanked, re-seeded derivative filter. ``raw`` None means blanked.
-
-    While blanked, and when ``cfg.M > 0`` and the tracker had a good estimate, the swing
-    equation ``M d(omega)/dt = P_m - P_e`` (P_e the measured P_A) carries delta and omega
-    through the fault; the first good sample afterwards re-anchors delta and keeps omega.
-    """
-    if raw is None:
-        if cfg.M > 0.0 and (s.good >= 2 or s.predicting):
-            omega = s.omega + dt * (cfg.P_m - p_e) / cfg.M
-            return TrackerState(s.delta + dt * omega, omega, 0, s.blanked + 1, True)
-        return TrackerState(s.delta, s.omega, 0, s.blanked + 1)
-    if math.isnan(s.delta):
-        return TrackerState(raw, s.omega, 1, s.blanked)
-    d = s.delta + _wrap(raw - s.delta)
-    if s.predicting:
-        if abs(d - s.delta) > cfg.max_jump:
-            return TrackerState(d, s.omega, 1, s.blanked)
-        return TrackerState(d, s.omega, 2, s.blanked)
-    if s.good == 0 or abs(d - s.delta) > cfg.max_jump:
-        return TrackerState(d, s.omega, 1, s.blanked)
-    rate = (d - s.delta) / dt
-    if s.good == 1:  # re-seed the rate from the first two good samples
-        return TrackerState(d, rate, 2, s.blanked)
-    a = dt / (cfg.T_f + dt)
-    return TrackerState(d, s.omega + a * (rate - s.omega), s.good + 1, s.blanked)
+    """:func:`track_k` on a TrackerState (``raw`` None: blanked)."""
+    ts = s.array()
+    line = LineModel(1.0, 1.0, 0.5, 1.0)
+    track_k(ts, 0.0 if raw is None else raw, raw is None, dt,
+            setup_array("phasor", line, cfg), p_e)
+    return TrackerState.of(ts)
 
 
-def estimate(kind: str, s: TrackerState, f: LocalFrame, dt: float, line: LineModel,
-             cfg: TrackerConfig, u_sssc: float = 0.0) -> TrackerState:
-    """Advance the estimator by one frame (``paper`` or ``phasor``)."""
-    if not (f.V_M >= cfg.v_fault):  # also catches NaN
-        return track(s, None, dt, cfg, f.P_A)
-    fn = delta_phasor if kind == "phasor" else delta_paper
-    delta, e_a = fn(f, line, u_sssc)
-    if cfg.E_s > 0.0 and e_a > cfg.e_ratio * cfg.E_s:
-        # A bolted fault at S makes M see -j x_A behind section A: the reconstructed E_A is
-        # then about (1 - X_A/x_A) V_M, several times |E'|; the frame is not the machine's.
-        return track(s, None, dt, cfg, f.P_A)
-    return track(s, delta, dt, cfg, f.P_A)
+def delta_phasor(f: Any, line: LineModel, u_sssc: float = 0.0) -> tuple[float, float]:
+    """:func:`delta_phasor_k` on a frame (anything with P_A ... V_M): (delta rad, |E_A|)."""
+    xa, xb = reactances(setup_array("phasor", line, TrackerConfig()), u_sssc)
+    return delta_phasor_k(f.P_A, f.P_B, f.Q_A, f.Q_B, f.V_M, xa, xb)
 
 
-# -- many lanes at once (the batched engine, ``swingloop.lanes``) ---------------------------
-#
-# The same arithmetic on numpy arrays, one element per lane; each branch of :func:`track`
-# becomes a mask. Complex division is written out as CPython does it (Smith's method), so a
-# lane follows the scalar estimator to the last bit wherever numpy's elementary functions
-# are the C library's (tests/test_lanes.py compares them).
-
-
-class Trackers(NamedTuple):
-    """:class:`TrackerState` over lanes (arrays of shape (n,))."""
-
-    delta: Any
-    omega: Any
-    good: Any  # int
-    blanked: Any  # int
-    predicting: Any  # bool
-
-    @property
-    def valid(self) -> Any:
-        return (self.good >= 2) | self.predicting
-
-
-def seeded_trackers(delta_s: float, n: int) -> Trackers:
-    """:func:`seeded_tracker` for n lanes."""
-    return Trackers(np.full(n, delta_s), np.zeros(n), np.full(n, 2, dtype=np.int64),
-                    np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool))
-
-
-def _quot(a_re: Any, a_im: Any, b_re: Any, b_im: Any) -> tuple[Any, Any]:
-    """a / b for complex numbers given by parts, as CPython divides (Smith's method)."""
-    real_big = np.abs(b_re) >= np.abs(b_im)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r1 = b_im / b_re
-        d1 = b_re + b_im * r1
-        r2 = b_re / b_im
-        d2 = b_re * r2 + b_im
-        re = np.where(real_big, (a_re + a_im * r1) / d1, (a_re * r2 + a_im) / d2)
-        im = np.where(real_big, (a_im - a_re * r1) / d1, (a_im * r2 - a_re) / d2)
-    return re, im
-
-
-def delta_phasor_many(f: LocalFrame, line: LineModel, u_sssc: Any) -> tuple[Any, Any]:
-    """:func:`delta_phasor` over lanes: (delta rad, |E_A| pu)."""
-    v = f.V_M
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ia_re, ia_im = f.P_A / v, -f.Q_A / v
-        ib_re, ib_im = -f.P_B / v, f.Q_B / v
-    xa, xb = _reactances(line, u_sssc)
-    ea_re, ea_im = v - xa * ia_im, xa * ia_re
-    q_re, q_im = _quot(ea_re, ea_im, v + xb * ib_im, -xb * ib_re)
-    return np.arctan2(q_im, q_re), np.hypot(ea_re, ea_im)
-
-
-def delta_paper_many(f: LocalFrame, line: LineModel, u_sssc: Any) -> tuple[Any, Any]:
-    """:func:`delta_paper` over lanes: (delta rad, |E_A| pu)."""
-    v = f.V_M
-    with np.errstate(divide="ignore", invalid="ignore"):
-        q1 = (f.P_A - f.P_B) / (2.0 * v)
-    q2 = 0.5 * (f.I_A * f.I_A + f.I_B * f.I_B)
-    iq = np.sqrt(np.maximum(q2 - q1 * q1, 0.0))
-    iq = np.where(f.Q_A - f.Q_B > 0.0, -iq, iq)
-    xa, xb = _reactances(line, u_sssc)
-    ea_re, ea_im = v + (0.0 * q1 - xa * iq), 0.0 + xa * q1
-    q_re, q_im = _quot(ea_re, ea_im, v - (0.0 * q1 - xb * iq), 0.0 - xb * q1)
-    return np.arctan2(q_im, q_re), np.hypot(ea_re, ea_im)
-
-
-def track_many(s: Trackers, raw: Any, blank: Any, dt: Any, cfg: TrackerConfig,
-               p_e: Any) -> Trackers:
-    """:func:`track` over lanes; ``blank`` marks the lanes whose sample is blanked."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        pred = blank & (cfg.M > 0.0) & ((s.good >= 2) | s.predicting)
-        om_p = s.omega + dt * (cfg.P_m - p_e) / cfg.M if cfg.M > 0.0 else s.omega
-        first = np.isnan(s.delta)
-        d = s.delta + ((raw - s.delta + math.pi) % (2.0 * math.pi) - math.pi)
-        jump = np.abs(d - s.delta) > cfg.max_jump
-        rate = (d - s.delta) / dt
-        a = dt / (cfg.T_f + dt)
-        om_f = s.omega + a * (rate - s.omega)
-    seed = ~first & ~s.predicting & ((s.good == 0) | jump)
-    reseed = ~first & ~s.predicting & ~seed & (s.good == 1)
-    follow = ~first & ~s.predicting & ~seed & ~reseed
-    delta = np.where(first, raw, d)
-    omega = np.where(reseed, rate, np.where(follow, om_f, s.omega))
-    good = np.where(first | seed | (s.predicting & jump), 1,
-                    np.where(follow, s.good + 1, 2))
-    delta = np.where(blank, np.where(pred, s.delta + dt * om_p, s.delta), delta)
-    omega = np.where(blank, np.where(pred, om_p, s.omega), omega)
-    good = np.where(blank, 0, good)
-    blanked = np.where(blank, s.blanked + 1, s.blanked)
-    return Trackers(delta, omega, good, blanked, pred)
-
-
-def estimate_many(kind: str, s: Trackers, f: LocalFrame, dt: Any, line: LineModel,
-                  cfg: TrackerConfig, u_sssc: Any) -> Trackers:
-    """:func:`estimate` over lanes (``paper`` or ``phasor``)."""
-    fn = delta_phasor_many if kind == "phasor" else delta_paper_many
-    with np.errstate(invalid="ignore", divide="ignore"):
-        delta, e_a = fn(f, line, u_sssc)
-        blank = ~(f.V_M >= cfg.v_fault)
-        if cfg.E_s > 0.0:
-            blank |= e_a > cfg.e_ratio * cfg.E_s
-    return track_many(s, delta, blank, dt, cfg, f.P_A)
+def delta_paper(f: Any, line: LineModel, u_sssc: float = 0.0) -> tuple[float, float]:
+    """:func:`delta_paper_k` on a frame: (delta rad, |E_A|)."""
+    xa, xb = reactances(setup_array("paper", line, TrackerConfig()), u_sssc)
+    return delta_paper_k(f.P_A, f.P_B, f.Q_A, f.Q_B, f.I_A, f.I_B, f.V_M, xa, xb)

@@ -9,7 +9,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from bus.devices import CLAMPS, DEVICES, SLICES, STATUS_FIELDS, ZERO
+import numpy as np
+
+from bus.clamps import clamp_vector
+from bus.devices import STATUS_FIELDS, ZERO, clamp_table
 from bus.scenario import Scenario
 
 
@@ -19,30 +22,27 @@ class PlantCounters:
     clamped: dict[str, int] = field(default_factory=dict)  # commands beyond the rating
 
 
-Clamp = tuple[str, slice, Any, float]  # device, its fields in u, clamp function, rating
+class Clamps:
+    """The model's devices' ratings (from the device table) as the compiled clamp's table."""
 
+    def __init__(self, scn: Scenario, devices: Sequence[str]) -> None:
+        self.devices = tuple(devices)
+        self.table = clamp_table(scn, devices)
+        self.moved = np.zeros(len(devices), dtype=np.int64)
 
-def device_clamps(scn: Scenario, devices: Sequence[str]) -> list[Clamp]:
-    """Each device's clamp on its rating (from the device table), for clamp_commands."""
-    return [(d, SLICES[d], CLAMPS[DEVICES[d].rating], DEVICES[d].u_max(scn)) for d in devices]
-
-
-def clamp_commands(u: Sequence[float], clamps: Sequence[Clamp], counters: PlantCounters
-                   ) -> tuple[tuple[float, ...], tuple[str, ...]]:
-    """The command vector with each device clamped to its rating, and the devices that had
-    to be (counted). Raises ValueError naming the field for a non-finite command."""
-    for name, v in zip(STATUS_FIELDS, u, strict=True):
-        if v - v != 0.0:  # inf or nan
-            raise ValueError(f"command {name} = {v!r} is not finite")
-    clamped = []
-    new = list(u)
-    for d, sl, clamp, u_max in clamps:
-        vals, c = clamp(tuple(new[sl]), u_max)
-        new[sl] = vals
-        if c:
+    def __call__(self, u: Sequence[float], counters: PlantCounters
+                 ) -> tuple[tuple[float, ...], tuple[str, ...]]:
+        """The command vector with each device clamped to its rating, and the devices that
+        had to be (counted). Raises ValueError naming the field for a non-finite command."""
+        for name, v in zip(STATUS_FIELDS, u, strict=True):
+            if v - v != 0.0:  # inf or nan
+                raise ValueError(f"command {name} = {v!r} is not finite")
+        arr = np.array(u, dtype=float)
+        clamp_vector(arr, self.table, self.moved)
+        clamped = tuple(d for d, m in zip(self.devices, self.moved.tolist(), strict=True) if m)
+        for d in clamped:
             counters.clamped[d] = counters.clamped.get(d, 0) + 1
-            clamped.append(d)
-    return tuple(new), tuple(clamped)
+        return tuple(arr.tolist()), clamped
 
 
 class PlantBase:
@@ -62,7 +62,7 @@ class PlantBase:
         self.k = 0
         self.u: tuple[float, ...] = ZERO
         self.counters = PlantCounters()
-        self._clamps = device_clamps(scn, self.devices)
+        self._clamps = Clamps(scn, self.devices)
 
     @property
     def t(self) -> float:
@@ -84,7 +84,7 @@ class PlantBase:
         """Hold the command vector ``u`` (device table order) from the next step on, each
         device clamped to its rating. Returns the devices that had to be clamped (counted).
         Raises ValueError naming the field for a non-finite command."""
-        t, clamped = clamp_commands(u, self._clamps, self.counters)
+        t, clamped = self._clamps(u, self.counters)
         if t != self.u:
             self.u = t
             self._set_network()

@@ -8,7 +8,7 @@ import numpy as np
 
 from bus.scenario import Scenario
 from plant_node.machine import derivatives, machine_constants
-from plant_node.network import ScalarOps, network_constants, thevenin
+from plant_node.network import N_TH, network_constants, thevenin
 from plant_node.plant import operating_point
 
 
@@ -23,14 +23,15 @@ def jacobian(scn: Scenario, eps: float = 1e-7) -> np.ndarray:
     op = operating_point(scn)
     nc = network_constants(scn.network, scn.machine.xd_prime)
     mc = machine_constants(scn, op.efd0, op.p0)
-    th = thevenin(nc, 0.0, 0.0, 0.0, False, ScalarOps)
+    th = np.zeros(N_TH)
+    thevenin(nc, 0.0, 0.0, 0.0, False, th)
     x0 = np.array(op.x0, dtype=float)
     a = np.empty((6, 6))
     for j in range(6):
         dx = np.zeros(6)
         dx[j] = eps
-        fp = np.array(derivatives(tuple(x0 + dx), th, mc, ScalarOps))
-        fm = np.array(derivatives(tuple(x0 - dx), th, mc, ScalarOps))
+        fp = np.array(derivatives(tuple(x0 + dx), th, mc))
+        fm = np.array(derivatives(tuple(x0 - dx), th, mc))
         a[:, j] = (fp - fm) / (2 * eps)
     return a
 

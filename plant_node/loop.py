@@ -25,7 +25,6 @@ replies.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
 from typing import Any, NamedTuple, Protocol
 
@@ -35,6 +34,7 @@ from bus.channel import Channel, CommandQueue, Uplink
 from bus.devices import DEVICES, merge
 from bus.messages import Frame
 from bus.scenario import Scenario
+from measurement.pmu import pmu_noise, pmu_stamp
 from plant_node.model import PlantModel, make_model
 from plant_node.output import NON_FINITE, SwingMonitor
 
@@ -155,57 +155,31 @@ class PlantLoop:
 
 
 class Pmu:
-    """The measurement as a PMU reports it: each phasor (V_M, I_A, I_B) with a relative
-    magnitude error e ~ N(0, mag_noise) and a phase error phi ~ N(0, phase_noise), and a
-    timestamp rounded down to ``quantum``. The powers follow from the noisy phasors::
-
-        S_X' = V' conj(I_X') = S_X (1 + e_V)(1 + e_X) exp(j (phi_V - phi_X)),  X = A, B
-
-    (a common phase error cancels). Six normal draws per frame, from ``[pmu] seed``. When
-    the timestamp is rounded, the frame's ``t_recv`` keeps the true instant.
+    """The measurement as a PMU reports it (``measurement.pmu``: noise on each phasor, the
+    timestamp rounded down to ``quantum``). Six normal draws per frame, from ``[pmu] seed``
+    (``default_rng([seed, PMU_SALT])``). When the timestamp is rounded, the frame's
+    ``t_recv`` keeps the true instant.
     """
 
     def __init__(self, p: Any) -> None:
         self.p, self.noisy, self.q = p, p.noisy, p.quantum
         self.rng = np.random.default_rng([p.seed, PMU_SALT])
+        self._out = np.zeros(7)
 
     def frame(self, seq: int, t: float, f: Any, u: tuple[float, ...],
               truth: Any) -> Frame:
         if not self.noisy and self.q == 0:  # the common case: the exact frame
             return Frame(seq, t, f[0], f[1], f[2], f[3], f[4], f[5], f[6], u, truth)
         if self.noisy:
-            f = self.noise(f)
+            pmu_noise(np.array(f, dtype=float), self.rng.standard_normal(6), self.p.mag_noise,
+                      self.p.phase_noise, self._out)
+            f = self._out.tolist()
         stamp, t_recv = t, None
         if self.q > 0:
-            stamp = math.floor(t / self.q + 1e-9) * self.q
+            stamp = pmu_stamp(t, self.q)
             if stamp != t:
                 t_recv = t
         return Frame(seq, stamp, f[0], f[1], f[2], f[3], f[4], f[5], f[6], u, truth, t_recv)
-
-    def noise(self, f: Any) -> tuple[float, ...]:
-        p = self.p
-        z = self.rng.standard_normal(6)  # as two draws of 3: the same values
-        return noisy_frame(f, z, p.mag_noise, p.phase_noise, math.cos, math.sin)
-
-
-def noisy_frame(f: Any, z: Any, mag: Any, phase: Any, cos: Any, sin: Any
-                ) -> tuple[Any, ...]:
-    """The PMU's errors on one frame (floats, with ``math``) or on lanes (arrays, with
-    numpy): ``z`` the six standard normals (e_V, e_A, e_B scaled by ``mag``, phi_V, phi_A,
-    phi_B by ``phase``); S_X' = S_X (1 + e_V)(1 + e_X) exp(j (phi_V - phi_X)) in real
-    arithmetic, as CPython multiplies complex numbers."""
-    e_v, e_a, e_b = z[0] * mag, z[1] * mag, z[2] * mag
-    ph_v, ph_a, ph_b = z[3] * phase, z[4] * phase, z[5] * phase
-
-    def power(p: Any, q: Any, e_x: Any, ph_x: Any) -> tuple[Any, Any]:
-        g = (1 + e_v) * (1 + e_x)
-        c, s = cos(ph_v - ph_x), sin(ph_v - ph_x)
-        re, im = p * g, q * g
-        return re * c - im * s, re * s + im * c
-
-    pa, qa = power(f[0], f[2], e_a, ph_a)
-    pb, qb = power(f[1], f[3], e_b, ph_b)
-    return (pa, pb, qa, qb, f[4] * (1 + e_a), f[5] * (1 + e_b), f[6] * (1 + e_v))
 
 
 def drive(loop: PlantLoop, n: int, clock: Clock, *, stop_on_failure: bool = False) -> None:

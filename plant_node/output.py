@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
 
 # Statuses of a trajectory (the monitor's verdict, in every mode)
 STABLE, LOST_SYNC, NON_FINITE = "stable", "lost_synchronism", "non_finite"
@@ -19,46 +21,66 @@ def format_row(row: Sequence[float]) -> str:
     return ",".join(map(repr, map(float, row))) + "\n"
 
 
-@dataclass
+# the monitor's array: the reference angle and the fault instant, then what it found
+M_DELTA0, M_T_FAULT, M_MAX_EXC, M_PEAK, M_T_UNSTABLE, M_T_NON_FINITE, M_PREV = range(7)
+N_MON = 7
+
+
+def monitor_array(delta0: float, t_fault: float) -> np.ndarray:
+    return np.array([delta0, t_fault, 0.0, math.nan, math.inf, math.inf, math.nan])
+
+
+@njit(cache=True)
+def monitor_update(m: np.ndarray, t: float, delta: float) -> bool:
+    """Feed delta (rad) at simulated time t (s); True at the step the run has failed
+    (synchronism lost, or a non-finite angle)."""
+    if not math.isfinite(delta):
+        if math.isinf(m[M_T_NON_FINITE]):
+            m[M_T_NON_FINITE] = t
+            return True
+        return False
+    prev = m[M_DELTA0] if math.isnan(m[M_PREV]) else m[M_PREV]
+    exc = delta - m[M_DELTA0]
+    if t > m[M_T_FAULT]:
+        m[M_MAX_EXC] = max(m[M_MAX_EXC], exc)
+        if math.isnan(m[M_PEAK]) and delta < prev:
+            m[M_PEAK] = prev
+    m[M_PREV] = delta
+    if exc > math.pi and math.isinf(m[M_T_UNSTABLE]):
+        m[M_T_UNSTABLE] = t
+        return True
+    return False
+
+
 class SwingMonitor:
-    """Loss of synchronism, the first-swing peak and numerical failure, fed one angle a step.
+    """Loss of synchronism, the first-swing peak and numerical failure, fed one angle a step
+    (:func:`monitor_update`, compiled; the trajectory engine calls the same function).
 
     A non-finite angle is a numerical failure (the step is too large for the fastest time
     constant, or a law drove the plant somewhere it cannot be integrated): it ends the run
     with status ``non_finite``, never "stable" and never "lost synchronism".
     """
 
-    delta0: float
-    t_fault: float
-    max_excursion: float = 0.0  # max of delta - delta_0 after the fault, rad
-    peak: float = math.nan  # first local maximum of delta after the fault, rad
-    t_unstable: float = math.inf  # first instant delta - delta_0 > pi
-    t_non_finite: float = math.inf  # first instant the angle was not finite
-    _prev: float = math.nan
+    def __init__(self, delta0: float, t_fault: float, m: np.ndarray | None = None) -> None:
+        self.m = monitor_array(delta0, t_fault) if m is None else m
 
     def update(self, t: float, delta: float) -> bool:
-        """Feed delta at time t; returns True at the step the run has failed (synchronism
-        lost, or a non-finite state)."""
-        if not math.isfinite(delta):
-            if math.isinf(self.t_non_finite):
-                self.t_non_finite = t
-                return True
-            return False
-        prev = self.delta0 if math.isnan(self._prev) else self._prev
-        exc = delta - self.delta0
-        if t > self.t_fault:
-            self.max_excursion = max(self.max_excursion, exc)
-            if math.isnan(self.peak) and delta < prev:
-                self.peak = prev
-        self._prev = delta
-        if exc > math.pi and math.isinf(self.t_unstable):
-            self.t_unstable = t
-            return True
-        return False
+        return bool(monitor_update(self.m, t, delta))
 
     def mark_non_finite(self, t: float) -> None:
         """Record a numerical failure seen elsewhere (a non-finite output at time t)."""
-        self.t_non_finite = min(self.t_non_finite, t)
+        self.m[M_T_NON_FINITE] = min(self.m[M_T_NON_FINITE], t)
+
+    delta0 = property(lambda self: float(self.m[M_DELTA0]))
+    t_fault = property(lambda self: float(self.m[M_T_FAULT]))
+    max_excursion = property(lambda self: float(self.m[M_MAX_EXC]),
+                             doc="max of delta - delta_0 after the fault, rad")
+    peak = property(lambda self: float(self.m[M_PEAK]),
+                    doc="first local maximum of delta after the fault, rad")
+    t_unstable = property(lambda self: float(self.m[M_T_UNSTABLE]),
+                          doc="first instant delta - delta_0 > pi")
+    t_non_finite = property(lambda self: float(self.m[M_T_NON_FINITE]),
+                            doc="first instant the angle was not finite")
 
     @property
     def status(self) -> str:

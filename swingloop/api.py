@@ -28,8 +28,9 @@ from controller_node.law import check_scenario
 from plant_node.model import model_class
 from swingloop.delay import DelaySweep
 from swingloop.delay import delay_sweep as _delay_sweep
-from swingloop.inprocess import RunResult, run
-from swingloop.lanes import LaneResult, run_lanes
+from engine.dispatch import simulate as _simulate
+from engine.inprocess import RunResult
+from engine.trajectory import LaneResult, run_lanes
 from swingloop.launch import LaunchResult
 from swingloop.launch import launch as _launch
 from swingloop.scenario import available, resolve
@@ -106,9 +107,11 @@ class Trajectory:
 
 def simulate(scn: Scenario, *, clear: float | None = None,
              duration: float | None = None) -> Trajectory:
-    """One trajectory in-process from the pre-fault equilibrium, with the scenario's loop."""
+    """One trajectory in-process from the pre-fault equilibrium, with the scenario's loop
+    (on the compiled trajectory engine where the loop has a compiled form: ``result.engine``
+    and ``result.why`` say which ran)."""
     rows: list[tuple[float, ...]] = []
-    res = run(scn, clear=clear, duration=duration, on_row=rows.append)
+    res = _simulate(scn, clear=clear, duration=duration, on_row=rows.append)
     cols = tuple(model_class(scn.plant.model).csv_columns)
     data = np.asarray(rows, dtype=float).reshape(len(rows), len(cols))
     return Trajectory(scn, scn.fault.clear if clear is None else clear, cols, data, res)
@@ -122,9 +125,9 @@ def cct(scn: Scenario, *, window: float | None = None, tol: float | None = None)
 
 def lanes(scns: Sequence[Scenario], *, clears: Any, duration: float | None = None
           ) -> LaneResult:
-    """Many trajectories in one batched pass, lane i on ``scns[i]`` cleared at ``clears[i]``
-    (the scenarios may differ only in link, uplink, pmu and the clearing time); per-lane
-    status, max excursion, instant of loss of synchronism and counters."""
+    """Many trajectories on the compiled engine, lane i on ``scns[i]`` cleared at
+    ``clears[i]`` (the scenarios may differ only in link, uplink, pmu and the clearing time);
+    per-lane status, max excursion, instant of loss of synchronism and counters."""
     first = scns[0]
     d = first.fault.t_fault + first.study.window if duration is None else duration
     return run_lanes(scns, clears=clears, duration=d)

@@ -123,7 +123,7 @@ def _pct(a: float, b: float) -> float:
 
 
 def _trajectory(scn: Scenario, controller: str, clear: float, **changes: Any) -> dict[str, Any]:
-    from swingloop.inprocess import make_runners
+    from engine.inprocess import make_runners
     from swingloop.runs import simulate_to_csv
 
     s = scn.replace(control__devices=controller, **changes)

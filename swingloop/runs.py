@@ -16,7 +16,7 @@ from bus.rt import RT_SETTINGS
 from bus.scenario import Scenario
 from plant_node.model import model_class
 from plant_node.output import csv_header, format_row
-from swingloop.inprocess import RunResult, run
+from engine.inprocess import RunResult, run
 
 
 @contextlib.contextmanager

@@ -1,4 +1,6 @@
-"""Studies on the in-process core: CCT, loadability (CCT versus P0).
+"""Studies on the in-process core: CCT, loadability (CCT versus P0). Every trajectory goes
+through ``engine.dispatch.simulate`` (the compiled trajectory engine where the loop has a
+compiled form, the step engine otherwise).
 
 CCT definition (printed with every result): the largest fault duration t_cl for which the
 rotor angle relative to the infinite bus stays below delta_0 + pi over the whole window
@@ -14,8 +16,10 @@ import numpy as np
 
 from bus.errors import ParameterError
 from bus.scenario import Scenario
-from plant_node.model import describe
-from swingloop.inprocess import run
+from controller_node.estimation import estimation_step, estimator_setup, initial_tracker
+from plant_node.model import describe, model_class
+from engine.dispatch import simulate
+from engine.inprocess import make_runners, run
 
 CCT_DEFINITION = ("largest fault duration t_cl for which delta - delta_0 < pi over the whole "
                   "window after the fault instant (bolted 3-phase fault at bus S, self-clearing)")
@@ -47,7 +51,7 @@ class CctResult:
 def is_stable(scn: Scenario, clear: float, *, window: float | None = None) -> bool:
     """One trajectory with the scenario's loop; a non-finite state counts as unstable."""
     window = scn.study.window if window is None else window
-    res = run(scn, clear=clear, duration=scn.fault.t_fault + window, stop_unstable=True)
+    res = simulate(scn, clear=clear, duration=scn.fault.t_fault + window, stop_unstable=True)
     return res.stable
 
 
@@ -102,33 +106,6 @@ def find_cct(scn: Scenario, *, window: float | None = None, tol: float | None = 
                      cct_definition(scn))
 
 
-def cct_batch(scn: Scenario, p0s: Any, *, window: float | None = None,
-              tol: float | None = None) -> list[float]:
-    """Uncontrolled CCT for every P0 in ``p0s`` at once: the bisection of :func:`find_cct`
-    (bracket [0, study.t_max]) run lane by lane in one numpy pass per step
-    (:func:`plant_node.plant.run_batch`). Each lane takes the same decisions as the scalar
-    search (the two paths agree to 1e-12), so the results equal :func:`find_cct`'s."""
-    from plant_node.plant import run_batch
-
-    if scn.control.device_list:
-        raise ParameterError("cct_batch is the uncontrolled study: control.devices must be "
-                             f"none, not {scn.control.devices!r}")
-    window = scn.study.window if window is None else window
-    tol = scn.study.tol if tol is None else tol
-    p0 = np.asarray(p0s, dtype=float)
-    t_max = scn.study.t_max
-    lo, hi = np.zeros_like(p0), np.full_like(p0, t_max)
-    with np.errstate(all="ignore"):
-        top = run_batch(scn, clears=hi, p0=p0, window=window).stable
-        while np.any(hi - lo > tol):
-            mid = 0.5 * (lo + hi)
-            ok = run_batch(scn, clears=mid, p0=p0, window=window).stable
-            active = hi - lo > tol
-            lo = np.where(active & ok, mid, lo)
-            hi = np.where(active & ~ok, mid, hi)
-    return [float(t_max) if t else float(v) for t, v in zip(top, lo, strict=True)]
-
-
 CONTROLLERS = ("none", "smes", "sssc")
 P0_LIMIT = 1.0  # pu: sweeps stop here (beyond, delta_s + gamma passes the 80 deg set of Table I)
 
@@ -144,11 +121,6 @@ def with_controller(scn: Scenario, controller: str, **changes: Any) -> Scenario:
 def cct_task(scn: Scenario, controller: str, changes: dict[str, Any], tol: float | None = None,
              guess: float | None = None) -> CctResult:
     return find_cct(with_controller(scn, controller, **changes), tol=tol, guess=guess)
-
-
-def cct_batch_task(scn: Scenario, changes: dict[str, Any], p0s: list[float],
-                   tol: float) -> list[float]:
-    return cct_batch(with_controller(scn, "none", **changes), p0s, tol=tol)
 
 
 def survives_task(scn: Scenario, controller: str, changes: dict[str, Any], clear: float) -> bool:
@@ -249,17 +221,11 @@ def loadability(scn: Scenario, *, controllers: tuple[str, ...] = CONTROLLERS,
     todo = [(c, p) for c in controllers for p in grid]
     exact: dict[str, float] = {}
     while todo:
-        # the uncontrolled points in one batched bisection (a task), the rest one by one
-        batch = [p for c, p in todo if c == "none"]
-        if batch:
-            tasks.append((("batch",), cct_batch_task, (scn, ch, batch, curve_tol)))
         tasks += [(("cct", c, p), cct_task, (scn, c, {**ch, "network__P0": p}, curve_tol))
-                  for c, p in todo if c != "none"]
+                  for c, p in todo]
         for key, r in run_tasks(tasks, jobs=jobs, progress=progress).items():
             if key[0] == "max":
                 exact[key[1]] = r
-            elif key[0] == "batch":
-                pts["none"].update(zip(batch, r, strict=True))
             else:
                 pts[key[1]][key[2]] = r.cct_s
         tasks, todo = [], []
@@ -296,8 +262,6 @@ class EstimatorError:
 def estimator_errors(scn: Scenario, kind: str, *, clear: float, duration: float = 3.0
                      ) -> EstimatorError:
     """Run the scenario's loop (or none) and shadow it with an estimator of ``kind``."""
-    from controller_node.estimation import estimation_step, estimator_setup, initial_tracker
-    from swingloop.inprocess import make_runners
 
     es = estimator_setup(scn.replace(control__estimator=kind))
     state = initial_tracker(es)
@@ -342,10 +306,8 @@ class Settling:
 
 def settling(scn: Scenario, clear: float, duration: float = 5.0) -> Settling:
     """One run of ``duration`` simulated s; the last second's peak-to-peak values."""
-    from plant_node.model import model_class
-
     rows: list[tuple[float, ...]] = []
-    res = run(scn, clear=clear, duration=duration, on_row=rows.append)
+    res = simulate(scn, clear=clear, duration=duration, on_row=rows.append)
     cols = model_class(scn.plant.model).csv_columns
     a = np.asarray(rows)
     tail = a[a[:, 0] >= duration - 1.0 - 1e-9]

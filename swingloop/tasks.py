@@ -9,6 +9,7 @@ the same results wherever its tasks run; Dask is imported only when a scheduler 
 
 from __future__ import annotations
 
+import itertools
 import multiprocessing
 import os
 import signal
@@ -50,11 +51,15 @@ def iter_tasks(tasks: Iterable[Task], *, jobs: int | None = None, progress: Any 
         progress.total = (progress.total or 0) + len(tasks)
         progress.refresh()
     address = scheduler_address(scheduler)
-    if address:
-        source = _on_dask(tasks, address)
+    jobs = jobs or min(len(tasks), os.cpu_count() or 1) or 1
+    if (address or jobs > 1) and len(tasks) > 1:
+        # the first task here, before fanning out: it compiles (or loads) the kernels the
+        # others need, so workers never race on the compile cache (forked pool workers
+        # inherit them; Dask workers load the cache this process wrote)
+        source = itertools.chain([_call(tasks[0])], _on_dask(tasks[1:], address) if address
+                                 else _on_pool(tasks[1:], jobs))
     else:
-        jobs = jobs or min(len(tasks), os.cpu_count() or 1) or 1
-        source = (_call(t) for t in tasks) if jobs <= 1 else _on_pool(tasks, jobs)
+        source = (_call(t) for t in tasks)
     for key, value in source:
         if progress is not None:
             progress.update(1)

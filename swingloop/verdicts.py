@@ -1,22 +1,17 @@
-"""Stable or not, for many (scenario, clearing time) pairs: on the batched engine where the
-pairs can share a pass, on the scalar one otherwise, in tasks for the pool or a cluster.
+"""Stable or not, for many (scenario, clearing time) pairs, in tasks for the pool or a
+cluster: lanes of the compiled trajectory engine where the pairs can share a task, one
+trajectory each otherwise.
 
 A pair is one trajectory of the study window (``fault.t_fault + study.window``, stopped at
-loss of synchronism) and its verdict is the scalar engine's status (``stable``,
+loss of synchronism) and its verdict is the engine's status (``stable``,
 ``lost_synchronism``, ``non_finite``). Pairs whose scenarios are lanes of one another
-(``swingloop.lanes.compatible``: they differ only in channels, PMU and clearing time) and
-whose laws have a batched form run ``LANES`` at a time in one numpy pass
-(``swingloop.lanes.run_lanes``; tests/test_lanes.py holds each lane to its scalar run);
-the others run one by one. Either way the verdict of a pair depends on the pair alone, not on
-which others share its pass, so results do not depend on how the work is split.
-
-Why numpy, not a compiler: the plant already had its array form (``plant_node.plant`` with
-``ArrayOps``), so the batched loop reuses the plant code and restates only the estimator
-and the laws; numba would need a third copy of all of it. The cost is numpy's per-call
-overhead: a pass costs about as much as 10 scalar trajectories whatever the lane count up to
-a few dozen, so the batched engine pays from about 16 lanes (BENCHMARKS.md, "The batched
-closed loop"), and studies of a few trajectories stay scalar. ``SWINGLOOP_ENGINE=scalar``
-runs everything on the scalar engine (to compare, or to rule the batched one out).
+(``engine.trajectory.compatible``: they differ only in channels, PMU and clearing time) and
+whose loop is compiled run ``LANES`` at a time in one task (``engine.trajectory.run_lanes``);
+the others run one by one (``engine.dispatch.simulate``: the step engine for a loop with a
+Python law). Either way the verdict of a pair depends on the pair alone, not on which
+others share its task (a lane alone equals the same lane among others, bit for bit), so
+results do not depend on how the work is split. ``SWINGLOOP_ENGINE=step`` runs everything
+on the step engine (to compare, or to rule the trajectory engine out).
 """
 
 from __future__ import annotations
@@ -28,13 +23,11 @@ from typing import Any
 
 from bus.scenario import Scenario
 from plant_node.output import STABLE
-from swingloop.inprocess import run
-from swingloop.lanes import compatible, run_lanes, unbatchable
+from engine.dispatch import ENGINE_ENV, STEP, simulate
+from engine.trajectory import compatible, run_lanes, unbatchable
 from swingloop.tasks import Task, iter_tasks
 
-LANES = 1024  # lanes per pass (per task)
-MIN_LANES = 16  # fewer pairs than this run on the scalar engine
-ENGINE_ENV = "SWINGLOOP_ENGINE"  # "scalar": every pair on the scalar engine (comparisons)
+LANES = 1024  # lanes per task
 
 Item = tuple[Hashable, Scenario, float]  # (key, scenario, clearing time s)
 
@@ -49,13 +42,13 @@ def lanes_task(scns: list[Scenario], clears: list[float]) -> list[str]:
 
 
 def scalar_task(scn: Scenario, clear: float) -> list[str]:
-    return [run(scn, clear=clear, duration=_duration(scn), stop_unstable=True).status]
+    return [simulate(scn, clear=clear, duration=_duration(scn), stop_unstable=True).status]
 
 
 def groups(items: Sequence[Item]) -> list[list[int]]:
     """Indices of ``items`` that can share batched passes (one list per group; a group of
     one is a pair for the scalar engine)."""
-    if os.environ.get(ENGINE_ENV, "auto") == "scalar":
+    if os.environ.get(ENGINE_ENV, "auto") == STEP:
         return [[i] for i in range(len(items))]
     bases: list[tuple[Scenario, bool, list[int]]] = []  # (base, batchable, members)
     for i, (_, scn, _) in enumerate(items):
@@ -67,7 +60,7 @@ def groups(items: Sequence[Item]) -> list[list[int]]:
             bases.append((scn, unbatchable(scn) is None, [i]))
     out: list[list[int]] = []
     for _, ok, idx in bases:
-        if ok and len(idx) >= MIN_LANES:
+        if ok and len(idx) > 1:
             out.append(idx)
         else:
             out.extend([i] for i in idx)

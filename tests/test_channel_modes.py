@@ -17,7 +17,7 @@ from recordings.mcapio import iter_raw, iter_records
 from recordings.replay import rerun_controller
 from recordings.viewer import Converter
 from swingloop.controllers import law_responder
-from swingloop.inprocess import run
+from engine.inprocess import run
 from swingloop.scenario import resolve
 from tests.busutil import ROOT, Run, running
 

@@ -1,4 +1,4 @@
-"""The batched closed loop (swingloop.lanes) against the scalar engine, lane by lane.
+"""The batched closed loop (engine.trajectory) against the scalar engine, lane by lane.
 
 Two levels: the schedule (bus.schedule) must be the scalar channel objects' timing to the
 bit, message by message; the closed loop must give every lane the scalar run's status, its
@@ -15,8 +15,8 @@ from bus.channel import Channel, CommandQueue, Uplink
 from bus.errors import ParameterError
 from bus.messages import Frame
 from bus.schedule import channel_seed, schedule, transits
-from swingloop.inprocess import run
-from swingloop.lanes import compatible, run_lanes, unbatchable
+from engine.inprocess import run
+from engine.trajectory import compatible, run_lanes, unbatchable
 from swingloop.scenario import resolve
 
 H = 0.001

@@ -23,7 +23,7 @@ from bus.messages import (
 from bus.scenario import Scenario
 from controller_node.law import LawError, check_scenario, load, make_law, registered
 from controller_node.runner import Answerer, Runner
-from swingloop.inprocess import make_runners, run
+from engine.inprocess import make_runners, run
 from swingloop.scenario import resolve
 from tests.busutil import Run, running
 

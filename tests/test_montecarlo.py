@@ -145,11 +145,11 @@ def test_dask_cluster_gives_the_same_results(tmp_path, dask_cluster):
 
 
 @pytest.mark.slow
-def test_the_batched_engine_gives_the_scalar_engines_campaign(tmp_path):
-    """20 runs x 2 clearing times: 40 lanes of one batched pass, against 40 scalar runs
-    (SWINGLOOP_ENGINE=scalar): the same stored draws and results, run by run."""
+def test_the_lanes_give_the_step_engines_campaign(tmp_path):
+    """20 runs x 2 clearing times: 40 lanes of the trajectory engine, against 40 runs on the
+    step engine (SWINGLOOP_ENGINE=step): the same stored draws and results, run by run."""
     out = {}
-    for engine in ("auto", "scalar"):
+    for engine in ("auto", "step"):
         r = subprocess.run([sys.executable, "-m", "swingloop.cli", *BATCHED, "--runs", "20",
                             "--out", str(tmp_path / engine)], cwd=ROOT, capture_output=True,
                            text=True, timeout=600,
@@ -158,5 +158,5 @@ def test_the_batched_engine_gives_the_scalar_engines_campaign(tmp_path):
         out[engine] = json.loads(r.stdout)
     per = {p["t_cl"]: p for p in out["auto"]["by_clearing_time"]}
     assert per[0.36]["stable"] > per[0.376]["stable"]  # both outcomes occur
-    assert out["auto"]["by_clearing_time"] == out["scalar"]["by_clearing_time"]
-    assert _rows(tmp_path / "auto") == _rows(tmp_path / "scalar")
+    assert out["auto"]["by_clearing_time"] == out["step"]["by_clearing_time"]
+    assert _rows(tmp_path / "auto") == _rows(tmp_path / "step")

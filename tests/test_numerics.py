@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
-
 from bus.scenario import Scenario
 from plant_node.model import numerics_warnings
-from plant_node.plant import run_batch
-from swingloop.inprocess import run
+from engine.trajectory import run_lanes
+from engine.inprocess import run
 from swingloop.studies import is_stable
 
 BLOWUP = ["--set", "sim.step=0.01", "--set", "sim.control_period=0.01", "--set",
@@ -37,15 +35,25 @@ def test_in_process_status_and_studies_count_it_unstable():
     assert numerics_warnings(_blowup()) and not numerics_warnings(Scenario())
 
 
-def test_batch_path_counts_it_unstable():
-    with np.errstate(all="ignore"):
-        r = run_batch(_blowup(), clears=[0.05, 0.1], window=2.0)
-    assert not r.stable.any() and np.isfinite(r.t_unstable).all()
+def test_the_trajectory_engine_names_it_too():
+    s = _blowup()
+    r = run_lanes([s, s], clears=[0.05, 0.1], duration=2.0)
+    assert list(r.status) == ["non_finite", "non_finite"]
+    assert (r.steps < 200).all() and not r.stable.any()
+    one = run(s, clear=0.1, duration=2.0)
+    assert r.steps[1] == one.steps and r.monitor(1).t_non_finite == one_t(s, 0.1)
     # a lane that turns NaN without passing pi first is caught too (it is not 'stable')
-    with np.errstate(all="ignore"):
-        r = run_batch(_blowup().replace(fault__enabled=False, machine__Tq0_prime=0.0004),
-                      clears=[0.0], window=1.0)
-    assert not r.stable.any()
+    q = _blowup().replace(fault__enabled=False, machine__Tq0_prime=0.0004)
+    assert list(run_lanes([q], clears=[0.0], duration=1.0).status) == ["non_finite"]
+
+
+def one_t(s: Scenario, clear: float) -> float:
+    """The step engine's instant of the numerical failure."""
+    from engine.inprocess import InProcessClock, PlantLoop, drive
+
+    loop = PlantLoop(s, clear=clear, devices=(), outputs=False)
+    drive(loop, 2000, InProcessClock(loop, [], None, False))
+    return loop.mon.t_non_finite
 
 
 def test_plant_node_ends_a_blow_up_as_failed(run_cli, tmp_path):

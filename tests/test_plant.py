@@ -1,4 +1,4 @@
-"""The plant model: equilibrium, one implementation for scalar and batch, oracle, measurements."""
+"""The plant model (compiled pieces): equilibrium, the DOP853 oracle, measurements."""
 
 from __future__ import annotations
 
@@ -9,58 +9,30 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from bus.scenario import Scenario
-from plant_node.machine import derivatives, machine_constants
-from plant_node.network import ArrayOps, ScalarOps, network_constants, thevenin
-from plant_node.plant import Plant, operating_point, run_batch
+from plant_node.machine import derivatives, machine_constants, stator
+from plant_node.network import N_TH, XA, XB, Z_THM, X, network_constants, thevenin
+from plant_node.plant import Plant, operating_point
+
+
+def _th(nc, fault: bool) -> np.ndarray:
+    th = np.zeros(N_TH)
+    thevenin(nc, 0.0, 0.0, 0.0, fault, th)
+    return th
 
 
 @pytest.mark.parametrize("p0", [0.3, 0.58, 0.8])
 def test_equilibrium_derivatives_are_zero(p0):
     scn = Scenario().replace(network__P0=p0)
     p = Plant(scn)
-    d = derivatives(p.x, p._th_off, p.mc, ScalarOps)
+    d = derivatives(p.x, p.th[0], p.mc)
     assert max(abs(v) for v in d) < 1e-9, d
-
-
-def test_equilibrium_batch_of_operating_points():
-    scn = Scenario()
-    p0s = np.linspace(0.4, 0.8, 5)
-    op = operating_point(scn, p0s)
-    nc = network_constants(scn.network, scn.machine.xd_prime)
-    mc = machine_constants(scn, op.efd0, op.p0)
-    th = thevenin(nc, 0.0, 0.0, 0.0, False, ArrayOps)
-    d = derivatives(op.x0, th, mc, ArrayOps)
-    assert max(np.max(np.abs(v)) for v in d) < 1e-9
-    np.testing.assert_allclose(op.p0, p0s, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(operating_point(scn).p0, p0, rtol=0, atol=1e-12)
 
 
 def test_terminal_voltage_matches_set_point():
     p = Plant(Scenario().replace(fault__enabled=False))
-    from plant_node.machine import stator
-
-    v_t = stator(p.x, p._th_off, p.mc, ScalarOps)[4]
+    v_t = stator(p.x, p.th[0], p.mc)[4]
     assert v_t == pytest.approx(1.03, abs=1e-12)
-
-
-def test_scalar_and_batch_agree_to_1e12():
-    """The realtime path (floats) and the study path (numpy) are one implementation."""
-    scn = Scenario()
-    clears = np.array([0.1, 0.2537, 0.31])
-    p0s = np.array([0.58, 0.5, 0.62])
-    cmd = (0.05, -0.1, 0.03)
-    hist = []
-    run_batch(scn, clears=clears, p0=p0s, window=2.0,
-              policy=lambda out: tuple(np.full(3, c) for c in cmd),
-              observer=lambda out: hist.append(np.array(out.x)))
-    worst = 0.0
-    for i in range(3):
-        p = Plant(scn.replace(network__P0=float(p0s[i])), clear=float(clears[i]))
-        p.apply(cmd)
-        for k in range(len(hist)):
-            assert p.k == k
-            worst = max(worst, float(np.max(np.abs(np.array(p.x) - hist[k][:, i]))))
-            p.step()
-    assert worst < 1e-12, worst
 
 
 def _ivp_reference(scn: Scenario, clear: float, t_eval: np.ndarray) -> np.ndarray:
@@ -68,8 +40,7 @@ def _ivp_reference(scn: Scenario, clear: float, t_eval: np.ndarray) -> np.ndarra
     op = operating_point(scn)
     nc = network_constants(scn.network, scn.machine.xd_prime)
     mc = machine_constants(scn, op.efd0, op.p0)
-    th_f = thevenin(nc, 0.0, 0.0, 0.0, True, ScalarOps)
-    th_n = thevenin(nc, 0.0, 0.0, 0.0, False, ScalarOps)
+    th_f, th_n = _th(nc, True), _th(nc, False)
     t0, t_end = scn.fault.t_fault, float(t_eval[-1])
     pieces = [(0.0, t0, th_n), (t0, t0 + clear, th_f), (t0 + clear, t_end, th_n)]
     x = np.array(op.x0)
@@ -77,7 +48,7 @@ def _ivp_reference(scn: Scenario, clear: float, t_eval: np.ndarray) -> np.ndarra
     for a, b, th in pieces:
         if b <= a:
             continue
-        sol = solve_ivp(lambda t, y, th=th: derivatives(tuple(y), th, mc, ScalarOps), (a, b), x,
+        sol = solve_ivp(lambda t, y, th=th: derivatives(tuple(y), th, mc), (a, b), x,
                         method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True)
         assert sol.success
         sel = (t_eval >= a) & (t_eval <= b)
@@ -135,7 +106,7 @@ def test_smes_power_is_the_bus_m_difference(u):
         p.step()
     out = p.output()
     f = out.frame
-    z = p.nc.z_thm
+    z = p.nc[Z_THM]
     # SMES absorbs P = u_P V^2/|Z| and injects Q = u_Q V^2/|Z| (absorbs -Q)
     assert f.P_A + f.P_B == pytest.approx(u[0] * f.V_M**2 / z, abs=1e-12)
     assert f.Q_A + f.Q_B == pytest.approx(-u[1] * f.V_M**2 / z, abs=1e-12)
@@ -147,10 +118,10 @@ def test_sssc_changes_only_line_reactance():
     scn = Scenario().replace(fault__enabled=False)
     a, b = Plant(scn), Plant(scn)
     b.apply((0.0, 0.0, 0.16))
-    th = b._th_off
-    assert th.X == pytest.approx(0.4 + 0.4 - 0.16)
-    assert th.xa + th.xb == pytest.approx(0.4 - 0.16)
-    assert a._th_off.X == pytest.approx(0.8)
+    th = b.th[0]
+    assert th[X] == pytest.approx(0.4 + 0.4 - 0.16)
+    assert th[XA] + th[XB] == pytest.approx(0.4 - 0.16)
+    assert a.th[0][X] == pytest.approx(0.8)
 
 
 def test_commands_are_clamped_and_counted():

@@ -11,7 +11,7 @@ import pytest
 
 from bus.scenario import Scenario
 from plant_node.loop import Pmu
-from swingloop.inprocess import make_runners, run
+from engine.inprocess import make_runners, run
 from swingloop.scenario import resolve
 
 

@@ -6,7 +6,7 @@ import pytest
 
 from bus.scenario import Scenario
 from plant_node.linear import electromechanical_mode
-from swingloop.studies import cct_batch, find_cct, is_stable, max_p0_at
+from swingloop.studies import find_cct, is_stable, max_p0_at
 
 
 @pytest.fixture(scope="module")
@@ -72,12 +72,15 @@ def test_max_p0_interpolation():
     assert str(max_p0_at([0.5, 0.6], [0.1, 0.05], 0.2)) == "nan"
 
 
-def test_batched_uncontrolled_cct_equals_the_scalar_search():
-    """The batch path (one numpy pass per bisection step, a lane per P0) takes the scalar
-    search's decisions: the same CCTs, exactly."""
-    scn = Scenario()
-    p0s = [0.5, 0.58, 0.7]
-    batch = cct_batch(scn, p0s, tol=1e-3)
-    scalar = [find_cct(scn.replace(network__P0=p), tol=1e-3).cct_s for p in p0s]
-    assert batch == scalar
-    assert batch[0] > batch[1] > batch[2] > 0.05
+@pytest.mark.parametrize("name", ["uncontrolled", "paper_smes"])
+def test_the_cct_search_decides_alike_on_both_engines(name, monkeypatch):
+    """The CCT search on the trajectory engine takes the step engine's decisions: the same
+    CCT, exactly (SWINGLOOP_ENGINE=step forces the step engine)."""
+    from swingloop.scenario import resolve
+
+    scn = resolve(name)
+    fast = find_cct(scn, tol=1e-3)
+    monkeypatch.setenv("SWINGLOOP_ENGINE", "step")
+    slow = find_cct(scn, tol=1e-3)
+    assert (fast.cct_s, fast.evaluations) == (slow.cct_s, slow.evaluations)
+    assert 0.05 < fast.cct_s < fast.unstable_s

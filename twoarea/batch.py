@@ -21,7 +21,7 @@ import numpy as np
 
 from bus.errors import ParameterError
 from bus.scenario import Scenario
-from plant_node.network import ArrayOps
+from twoarea.ops import ArrayOps
 from twoarea.machines import N_GEN, Network, rk4
 from twoarea.plant import TwoAreaPlant
 

@@ -50,7 +50,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from plant_node.network import ScalarOps
+from twoarea.ops import ScalarOps
 
 N_GEN = 4
 STATES = ("delta", "omega", "eqp", "edp", "psi1d", "psi2q", "efd", "pv", "pr")

@@ -15,17 +15,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
-from bus.messages import Frame
 from bus.params import Group, param
 from bus.scenario import Scenario
-from controller_node.estimation import (
-    TrackedBatch,
-    estimate_frame,
-    estimate_frames,
-    estimator_setup,
-    initial_tracker,
-)
+from controller_node.estimation import estimator_setup, initial_tracker
+from controller_node.kernels import OUT_OMEGA, CompiledLaw, Kernel, estimate_frame_k
 from controller_node.law import params
 
 
@@ -38,33 +33,25 @@ class BangBangParams(Group):
                         info="omega above this switches full compensation in")
 
 
-class BangBang:
+@njit(cache=True)
+def bangbang_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float, out: np.ndarray
+                  ) -> None:
+    """The compiled law; ``data[1]`` = (band, u_max)."""
+    es, p = data
+    on = estimate_frame_k(es, state, fr, dt, out) and out[OUT_OMEGA] > p[0]
+    out[0] = p[1] if on else 0.0
+
+
+class BangBang(CompiledLaw):
     """Full series compensation while omega > band, none otherwise."""
 
     DEVICES = ("sssc",)
     PARAMS = BangBangParams
+    width = 1
 
     def __init__(self, scenario: Scenario, device: str) -> None:
         self.band = params(BangBang, scenario).band
         self.u_max = scenario.sssc.u_max
         self.es = estimator_setup(scenario)
-
-    def initial_state(self) -> Any:
-        return initial_tracker(self.es)
-
-    def step(self, state: Any, frame: Frame, dt: float) -> tuple[Any, ...]:
-        state, est = estimate_frame(self.es, state, frame, dt)
-        on = est.valid and est.omega > self.band
-        return state, (self.u_max if on else 0.0,), est
-
-    def batch(self) -> _BangBangBatch:
-        return _BangBangBatch(self, self.es)
-
-
-class _BangBangBatch(TrackedBatch):
-    """:meth:`BangBang.step` over lanes."""
-
-    def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any]]:
-        w = self.law
-        state, _, omega, valid = estimate_frames(w.es, state, frames, dt)
-        return state, (np.where(valid & (omega > w.band), w.u_max, 0.0),)
+        self._kernel = Kernel(bangbang_step, (self.es.array, np.array([self.band, self.u_max])),
+                              initial_tracker(self.es).array())

@@ -20,17 +20,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
-from bus.messages import Frame
 from bus.params import Group, param
 from bus.scenario import Scenario
-from controller_node.estimation import (
-    TrackedBatch,
-    estimate_frame,
-    estimate_frames,
-    estimator_setup,
-    initial_tracker,
-)
+from controller_node.estimation import estimator_setup, initial_tracker
+from controller_node.kernels import OUT_OMEGA, CompiledLaw, Kernel, estimate_frame_k
 from controller_node.law import params
 
 
@@ -47,45 +42,34 @@ class DampingParams(Group):
                             "accelerating)")
 
 
-class Damping:
+@njit(cache=True)
+def damping_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float, out: np.ndarray
+                 ) -> None:
+    """The compiled law; ``data[1]`` = (K_P, K_Q, u_max)."""
+    es, p = data
+    if not estimate_frame_k(es, state, fr, dt, out):
+        out[0], out[1] = 0.0, 0.0
+        return
+    w = out[OUT_OMEGA]
+    u_p, u_q = p[0] * w, p[1] * w
+    r = math.hypot(u_p, u_q)
+    if r > p[2]:
+        u_p, u_q = u_p * p[2] / r, u_q * p[2] / r
+    out[0], out[1] = u_p, u_q
+
+
+class Damping(CompiledLaw):
     """Linear damping on the estimated omega: u_Q = K_Q omega (and u_P = K_P omega)."""
 
     DEVICES = ("smes",)
     PARAMS = DampingParams
+    width = 2
 
     def __init__(self, scenario: Scenario, device: str) -> None:
         p = params(Damping, scenario)
         self.k_p, self.k_q = p.K_P, p.K_Q
         self.u_max = scenario.smes.u_max
         self.es = estimator_setup(scenario)
-
-    def initial_state(self) -> Any:
-        return initial_tracker(self.es)
-
-    def step(self, state: Any, frame: Frame, dt: float) -> tuple[Any, ...]:
-        state, est = estimate_frame(self.es, state, frame, dt)
-        if not est.valid:
-            return state, (0.0, 0.0), est
-        u_p, u_q = self.k_p * est.omega, self.k_q * est.omega
-        r = math.hypot(u_p, u_q)
-        if r > self.u_max:
-            u_p, u_q = u_p * self.u_max / r, u_q * self.u_max / r
-        return state, (u_p, u_q), est
-
-    def batch(self) -> _DampingBatch:
-        return _DampingBatch(self, self.es)
-
-
-class _DampingBatch(TrackedBatch):
-    """:meth:`Damping.step` over lanes."""
-
-    def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any, Any]]:
-        w = self.law
-        state, _, omega, valid = estimate_frames(w.es, state, frames, dt)
-        u_p, u_q = w.k_p * omega, w.k_q * omega
-        r = np.hypot(u_p, u_q)
-        big = r > w.u_max
-        with np.errstate(invalid="ignore", divide="ignore"):
-            u_p = np.where(big, u_p * w.u_max / r, u_p)
-            u_q = np.where(big, u_q * w.u_max / r, u_q)
-        return state, (np.where(valid, u_p, 0.0), np.where(valid, u_q, 0.0))
+        self._kernel = Kernel(damping_step,
+                              (self.es.array, np.array([self.k_p, self.k_q, self.u_max])),
+                              initial_tracker(self.es).array())

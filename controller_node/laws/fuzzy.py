@@ -27,12 +27,14 @@ class Fuzzy:
     def __init__(self, scenario: Scenario, device: str) -> None:
         self.impl = _BUILD[device](scenario)
         self.step = self.impl.step  # type: ignore[method-assign]  # one call less per frame
+        self.initial_state = self.impl.initial_state  # type: ignore[method-assign]
 
     def initial_state(self) -> Any:
         return self.impl.initial_state()
 
-    def batch(self) -> Any:
-        return self.impl.batch()
+    def kernel(self) -> Any:
+        """The compiled form (None where the settings have none)."""
+        return self.impl.kernel()
 
     def step(self, state: Any, frame: Frame, dt: float) -> tuple[Any, ...]:
         return self.impl.step(state, frame, dt)

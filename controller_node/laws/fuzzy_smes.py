@@ -1,7 +1,9 @@
 """Fuzzy SMES controller (docs/MODEL.md): (delta, omega) -> (u_P, u_Q) on the rating circle.
 
 A controller is a pure step: ``step(state, frame, dt) -> (state, command, estimation)``;
-the state is the estimator's.
+the state is the estimator's. The law without delay compensation is compiled
+(:func:`smes_step`, the law's ``kernel()``); with the learned delay or the small-signal
+schedule it is a Python step on the same compiled pieces (no compiled form yet).
 """
 
 from __future__ import annotations
@@ -11,8 +13,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
-from bus.devices import disc as clamp_smes
+from bus.clamps import disc as clamp_smes
 from bus.errors import ParameterError
 from bus.messages import Frame
 from controller_node import delaycomp
@@ -20,13 +23,14 @@ from controller_node.delaycomp import DelayState
 from controller_node.estimation import (
     Estimation,
     EstimatorSetup,
-    TrackedBatch,
     estimate_frame,
-    estimate_frames,
     estimator_setup,
     initial_tracker,
 )
-from controller_node.fuzzy import RuleBase, build_rule_base, load_spec, rules
+from controller_node.fuzzy import RuleBase, build_rule_base, infer_k, load_spec, \
+    memberships_k, rules
+from controller_node.kernels import OUT_DELTA, OUT_OMEGA, CompiledLaw, Kernel, \
+    estimate_frame_k
 from measurement.reconstruct import TrackerState
 
 
@@ -69,42 +73,57 @@ def smes_setup(scn: Any, spec: dict[str, Any] | None = None) -> SmesSetup:
                      scn.sim.control_period)
 
 
-class SmesController:
+@njit(cache=True)
+def smes_command(data: Any, delta: float, omega: float) -> tuple[float, float]:
+    """The fuzzy law at (delta rad, omega rad/s): (u_P, u_Q) on the rating circle, pu."""
+    u_max, rb_p, rb_q = data[1][0], data[2], data[3]
+    m1 = memberships_k(rb_p[0], delta)  # both tables share the inputs
+    m2 = memberships_k(rb_p[1], omega)
+    return clamp_smes(infer_k(rb_p, m1, m2) * u_max, infer_k(rb_q, m1, m2) * u_max, u_max)
+
+
+@njit(cache=True)
+def smes_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float, out: np.ndarray
+              ) -> None:
+    """The compiled law (the kernel protocol of controller_node.kernels): zero while the
+    estimate is invalid."""
+    if not estimate_frame_k(data[0], state, fr, dt, out):
+        out[0], out[1] = 0.0, 0.0
+        return
+    out[0], out[1] = smes_command(data, out[OUT_DELTA], out[OUT_OMEGA])
+
+
+class SmesController(CompiledLaw):
     """The fuzzy SMES law on the scenario's estimator (a pure step)."""
 
     device = "smes"
+    width = 2
 
     def __init__(self, setup: SmesSetup) -> None:
         self.setup = setup
+        self.es = setup.estimator
+        self.data = (self.es.array, np.array([setup.u_max]), setup.rb_p.data,
+                     setup.rb_q.data)
+        self._kernel = Kernel(smes_step, self.data, initial_tracker(self.es).array())
         self.compensated = setup.learned or setup.small[0] < 1.0 or setup.small[3] > 0.0
         if self.compensated:
             self.step = self.step_compensated  # type: ignore[method-assign]
+            self.initial_state = self.initial_compensated  # type: ignore[method-assign]
 
-    def initial_state(self) -> Any:
-        tr = initial_tracker(self.setup.estimator)
-        return (tr, DelayState(), ()) if self.compensated else tr
+    def kernel(self) -> Kernel | None:
+        """The compiled form; None with the learned delay or the small-signal schedule."""
+        return None if self.compensated else self._kernel
+
+    def initial_compensated(self) -> Any:
+        return (initial_tracker(self.setup.estimator), DelayState(), ())
 
     def command(self, delta: Any, omega: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Vectorised fuzzy law: arrays of delta (rad) and omega (rad/s) -> (u_P, u_Q) in pu."""
-        s = self.setup
-        m = s.rb_p.memberships(delta, omega)  # both tables share the inputs
-        return clamp_smes(s.rb_p.infer(*m) * s.u_max, s.rb_q.infer(*m) * s.u_max, s.u_max)
-
-    def batch(self) -> _SmesBatch | None:
-        """The law over lanes; the learned delay and the small-signal schedule have no
-        batched form yet (a scenario using them runs on the scalar engine)."""
-        return None if self.compensated else _SmesBatch(self, self.setup.estimator)
-
-    def step(self, state: TrackerState, frame: Frame, dt: float
-             ) -> tuple[TrackerState, tuple[float, float], Estimation]:
-        state, est = estimate_frame(self.setup.estimator, state, frame, dt)
-        if not est.valid:
-            return state, (0.0, 0.0), est
-        s = self.setup
-        m = s.rb_p.memberships_one(est.delta, est.omega)  # both tables share the inputs
-        u_p = s.rb_p.infer_one(*m) * s.u_max
-        u_q = s.rb_q.infer_one(*m) * s.u_max
-        return state, clamp_smes(u_p, u_q, s.u_max), est
+        """The law over arrays of delta (rad) and omega (rad/s) -> (u_P, u_Q) in pu."""
+        d = np.atleast_1d(np.asarray(delta, dtype=float))
+        w = np.atleast_1d(np.asarray(omega, dtype=float))
+        u = np.array([smes_command(self.data, float(a), float(b))
+                      for a, b in zip(d, w, strict=True)]).reshape(-1, 2)
+        return u[:, 0], u[:, 1]
 
     def step_compensated(self, state: tuple[TrackerState, DelayState, tuple[float, ...]],
                          frame: Frame, dt: float) -> tuple[Any, tuple[float, float], Estimation]:
@@ -119,20 +138,9 @@ class SmesController:
         if not est.valid:
             return (tr, delaycomp.remember(ds, frame.t, (0.0, 0.0)), ()), (0.0, 0.0), est
         delta = est.delta + est.omega * ds.delay
-        m = s.rb_p.memberships_one(delta, est.omega)
-        u = clamp_smes(s.rb_p.infer_one(*m) * s.u_max, s.rb_q.infer_one(*m) * s.u_max,
-                       s.u_max)
+        u = smes_command(self.data, delta, est.omega)
         gain, w1, d1, filt = s.small
         near = delaycomp.nearness(w1, d1, est.omega, delta - s.delta_s)
         u = delaycomp.smooth(u, held, near, gain, filt, dt)
         est = Estimation(delta, est.omega, True)
         return (tr, delaycomp.remember(ds, frame.t, u), u), u, est
-
-
-class _SmesBatch(TrackedBatch):
-    """:meth:`SmesController.step` over lanes."""
-
-    def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any, Any]]:
-        state, delta, omega, valid = estimate_frames(self.es, state, frames, dt)
-        u_p, u_q = self.law.command(delta, omega)
-        return state, (np.where(valid, u_p, 0.0), np.where(valid, u_q, 0.0))

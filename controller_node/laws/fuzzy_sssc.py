@@ -3,6 +3,7 @@
 Energy function (classical, Bononi-type), with M = 2H/omega_s and P_max = E' V_inf / X:
 ``V = 1/2 M omega^2 - P_m (delta - delta_s) - P_max (cos delta - cos delta_s)``.
 Inputs ``i1 = (max(V, 0)/V_n)^(1/3)`` and ``i2 = -omega P_e`` with P_e the measured P_A.
+Compiled (:func:`sssc_step`, the law's ``kernel()``).
 """
 
 from __future__ import annotations
@@ -10,21 +11,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
+import math
 
-from bus.devices import interval as clamp_sssc
-from bus.messages import Frame
-from controller_node.estimation import (
-    Estimation,
-    EstimatorSetup,
-    TrackedBatch,
-    estimate_frame,
-    estimate_frames,
-    estimator_setup,
-    initial_tracker,
-)
-from controller_node.fuzzy import RuleBase, build_rule_base, load_spec, rules
-from measurement.reconstruct import TrackerState
+import numpy as np
+from numba import njit
+
+from bus.clamps import interval as clamp_sssc
+from bus.messages import FR_FRAME
+from controller_node.estimation import EstimatorSetup, estimator_setup, initial_tracker
+from controller_node.fuzzy import RuleBase, build_rule_base, evaluate_k, load_spec, rules
+from controller_node.kernels import OUT_DELTA, OUT_OMEGA, CompiledLaw, Kernel, \
+    estimate_frame_k
 
 
 @dataclass(frozen=True)
@@ -49,53 +46,54 @@ def sssc_setup(scn: Any, spec: dict[str, Any] | None = None) -> SsscSetup:
                      es, rb)
 
 
-def energy(s: SsscSetup, delta: Any, omega: Any) -> Any:
-    """Transient energy V (pu), omega in rad/s."""
-    return (0.5 * s.M * omega * omega - s.P_m * (delta - s.delta_s)
-            - s.P_max * (np.cos(delta) - np.cos(s.delta_s)))
+# the law's constants, in its data[1]
+U_MAX, V_N, M_, P_M, P_MAX_, DELTA_S = range(6)
 
 
-class SsscController:
+@njit(cache=True)
+def energy(p: np.ndarray, delta: float, omega: float) -> float:
+    """Transient energy V (pu), omega in rad/s (``p``: the law's constants)."""
+    return (0.5 * p[M_] * omega * omega - p[P_M] * (delta - p[DELTA_S])
+            - p[P_MAX_] * (math.cos(delta) - math.cos(p[DELTA_S])))
+
+
+@njit(cache=True)
+def sssc_command(data: Any, delta: float, omega: float, p_e: float) -> float:
+    """The fuzzy law at (delta rad, omega rad/s, P_e pu) -> u in pu, within [0, u_max]."""
+    p, rb = data[1], data[2]
+    v = energy(p, delta, omega)
+    i1 = (v / p[V_N]) ** (1.0 / 3.0) if v > 0.0 else 0.0
+    return clamp_sssc(evaluate_k(rb, i1, -omega * p_e) * p[U_MAX], p[U_MAX])
+
+
+@njit(cache=True)
+def sssc_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float, out: np.ndarray
+              ) -> None:
+    """The compiled law (the kernel protocol of controller_node.kernels): zero while the
+    estimate is invalid."""
+    if not estimate_frame_k(data[0], state, fr, dt, out):
+        out[0] = 0.0
+        return
+    out[0] = sssc_command(data, out[OUT_DELTA], out[OUT_OMEGA], fr[FR_FRAME])
+
+
+class SsscController(CompiledLaw):
     """The fuzzy SSSC law on the scenario's estimator (a pure step)."""
 
     device = "sssc"
+    width = 1
 
     def __init__(self, setup: SsscSetup) -> None:
         self.setup = setup
-
-    def initial_state(self) -> TrackerState:
-        return initial_tracker(self.setup.estimator)
+        self.es = setup.estimator
+        s = setup
+        self.data = (self.es.array, np.array([s.u_max, s.V_n, s.M, s.P_m, s.P_max, s.delta_s]),
+                     s.rb.data)
+        self._kernel = Kernel(sssc_step, self.data, initial_tracker(self.es).array())
 
     def command(self, delta: Any, omega: Any, p_e: Any) -> np.ndarray:
-        """Vectorised fuzzy law -> u in pu, clipped to [0, u_max]."""
-        s = self.setup
-        i1 = np.cbrt(np.maximum(energy(s, delta, omega), 0.0) / s.V_n)
-        i2 = -np.asarray(omega) * p_e
-        return np.clip(s.rb.evaluate(i1, i2) * s.u_max, 0.0, s.u_max)
-
-    def batch(self) -> _SsscBatch:
-        return _SsscBatch(self, self.setup.estimator)
-
-    def step(self, state: TrackerState, frame: Frame, dt: float
-             ) -> tuple[TrackerState, tuple[float], Estimation]:
-        state, est = estimate_frame(self.setup.estimator, state, frame, dt)
-        if not est.valid:
-            return state, (0.0,), est
-        s = self.setup
-        v = float(energy(s, est.delta, est.omega))
-        i1 = (v / s.V_n) ** (1.0 / 3.0) if v > 0.0 else 0.0
-        u = s.rb.evaluate_one(i1, -est.omega * frame.P_A) * s.u_max
-        return state, (clamp_sssc(u, s.u_max),), est
-
-
-class _SsscBatch(TrackedBatch):
-    """:meth:`SsscController.step` over lanes (the scalar arithmetic: ``x ** (1/3)``)."""
-
-    def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any]]:
-        s = self.law.setup
-        state, delta, omega, valid = estimate_frames(s.estimator, state, frames, dt)
-        v = energy(s, delta, omega)
-        with np.errstate(invalid="ignore"):
-            i1 = np.where(v > 0.0, np.power(np.maximum(v, 0.0) / s.V_n, 1.0 / 3.0), 0.0)
-        u = s.rb.evaluate(i1, -omega * frames.P_A) * s.u_max
-        return state, (np.where(valid, clamp_sssc(u, s.u_max), 0.0),)
+        """The law over arrays -> u in pu, clipped to [0, u_max]."""
+        d, w, p = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (delta, omega, p_e))
+        d, w, p = np.broadcast_arrays(d, w, p)
+        return np.array([sssc_command(self.data, float(a), float(b), float(c))
+                         for a, b, c in zip(d, w, p, strict=True)])

@@ -16,17 +16,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
-from bus.messages import Frame
 from bus.params import Group, param
 from bus.scenario import Scenario
-from controller_node.estimation import (
-    TrackedBatch,
-    estimate_frame,
-    estimate_frames,
-    estimator_setup,
-    initial_tracker,
-)
+from controller_node.estimation import estimator_setup, initial_tracker
+from controller_node.kernels import OUT_OMEGA, CompiledLaw, Kernel, estimate_frame_k
 from controller_node.law import params
 
 
@@ -41,35 +36,28 @@ class ModulationParams(Group):
                      info="compensation added per rad/s of omega")
 
 
-class Modulation:
+@njit(cache=True)
+def modulation_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float,
+                    out: np.ndarray) -> None:
+    """The compiled law; ``data[1]`` = (bias u_max, K, u_max)."""
+    es, p = data
+    u = p[0] + p[1] * out[OUT_OMEGA] if estimate_frame_k(es, state, fr, dt, out) else p[0]
+    u = 0.0 if 0.0 > u else u
+    out[0] = p[2] if p[2] < u else u
+
+
+class Modulation(CompiledLaw):
     """u = clip(bias u_max + K omega, 0, u_max)."""
 
     DEVICES = ("sssc",)
     PARAMS = ModulationParams
+    width = 1
 
     def __init__(self, scenario: Scenario, device: str) -> None:
         p = params(Modulation, scenario)
         self.u_max = scenario.sssc.u_max
         self.u0, self.k = p.bias * self.u_max, p.K
         self.es = estimator_setup(scenario)
-
-    def initial_state(self) -> Any:
-        return initial_tracker(self.es)
-
-    def step(self, state: Any, frame: Frame, dt: float) -> tuple[Any, ...]:
-        state, est = estimate_frame(self.es, state, frame, dt)
-        u = self.u0 + self.k * est.omega if est.valid else self.u0
-        return state, (min(max(u, 0.0), self.u_max),), est
-
-    def batch(self) -> _ModulationBatch:
-        return _ModulationBatch(self, self.es)
-
-
-class _ModulationBatch(TrackedBatch):
-    """:meth:`Modulation.step` over lanes."""
-
-    def step(self, state: Any, frames: Any, dt: Any) -> tuple[Any, tuple[Any]]:
-        w = self.law
-        state, _, omega, valid = estimate_frames(w.es, state, frames, dt)
-        u = np.where(valid, w.u0 + w.k * omega, w.u0)
-        return state, (np.clip(u, 0.0, w.u_max),)
+        self._kernel = Kernel(modulation_step,
+                              (self.es.array, np.array([self.u0, self.k, self.u_max])),
+                              initial_tracker(self.es).array())

@@ -1,8 +1,10 @@
-"""In-process mode: the loop engine with runners called directly, in simulated time.
+"""In-process mode on the step engine: the loop engine with runners called directly, in
+simulated time.
 
-This is the reference every other mode must equal: lockstep over the bus drives the same
-:class:`~plant_node.loop.PlantLoop` with the same replies (bit for bit), realtime differs
-only by what the clock and the transport really did.
+Lockstep over the bus drives the same :class:`~plant_node.loop.PlantLoop` with the same
+replies (bit for bit), realtime differs only by what the clock and the transport really
+did; the trajectory engine (``engine.trajectory``) runs the same compiled pieces in one
+call and equals it bit for bit. ``engine.dispatch`` picks between them.
 """
 
 from __future__ import annotations
@@ -31,6 +33,8 @@ class RunResult:
     delta0: float
     verdict: str
     counters: dict[str, Any] = field(default_factory=dict)
+    engine: str = "step"  # which engine ran it: step or trajectory
+    why: str = ""  # why that engine (engine.dispatch)
 
     @property
     def stable(self) -> bool:

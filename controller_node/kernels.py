@@ -1,0 +1,88 @@
+"""Compiled laws: the kernel protocol, the estimator step every built-in law shares, and
+the adapter that gives a compiled law its Python ``step``.
+
+A law may offer a compiled form: ``kernel()`` returning a :class:`Kernel`, whose ``step``
+is a numba function ``step(data, state, fr, dt, out) -> None`` that reads the frame row
+``fr`` (``bus.messages.FR_*``: t, the frame, the commands in force, the truth), advances
+``state`` (a float64 array) in place and writes ``out``: the device's command fields from
+``out[0]``, then the estimate (delta rad, omega rad/s, valid as 1.0/0.0) at ``OUT_DELTA``,
+``OUT_OMEGA``, ``OUT_VALID``. ``data`` is whatever the step reads (an array or a tuple of
+arrays), ``state`` the initial state. The trajectory engine and the lanes
+(``engine.trajectory``) call that step inside their compiled loop; the step engine calls
+the same step through :class:`CompiledLaw`, so every mode runs one implementation.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+from numba import njit
+
+from bus.devices import STATUS_FIELDS
+from bus.errors import ParameterError
+from bus.messages import FR_FRAME, FR_STATUS, FR_TRUTH, Frame, frame_row
+from measurement.reconstruct import E_KIND, E_LEAD, IDEAL, T_DELTA, T_OMEGA, estimate_k, \
+    valid_k
+
+OUT_DELTA, OUT_OMEGA, OUT_VALID = 2, 3, 4
+N_OUT = 5
+U_SSSC = FR_STATUS + STATUS_FIELDS.index("u_sssc")  # the compensation the estimator sees
+
+
+class Kernel(NamedTuple):
+    """A law's compiled form (see the module docstring)."""
+
+    step: Any  # numba function (data, state, fr, dt, out) -> None
+    data: Any
+    state: np.ndarray
+
+
+@njit(cache=True)
+def estimate_frame_k(es: np.ndarray, ts: np.ndarray, fr: np.ndarray, dt: float,
+                     out: np.ndarray) -> bool:
+    """The estimator step on a frame row: ``ts`` advanced in place, the estimate (delta
+    extrapolated by the lead, omega, valid) into ``out``; returns valid."""
+    if es[E_KIND] == IDEAL:
+        out[OUT_DELTA], out[OUT_OMEGA], out[OUT_VALID] = fr[FR_TRUTH], fr[FR_TRUTH + 1], 1.0
+        return True
+    f = FR_FRAME
+    estimate_k(es, ts, fr[f], fr[f + 1], fr[f + 2], fr[f + 3], fr[f + 4], fr[f + 5],
+               fr[f + 6], fr[U_SSSC], dt)
+    valid = valid_k(ts)
+    out[OUT_DELTA] = ts[T_DELTA] + ts[T_OMEGA] * es[E_LEAD]
+    out[OUT_OMEGA] = ts[T_OMEGA]
+    out[OUT_VALID] = 1.0 if valid else 0.0
+    return valid
+
+
+def need_truth(es: Any, frame: Frame) -> None:
+    """The ``ideal`` estimator on a frame without truth is an error naming the key."""
+    if es.kind == "ideal" and frame.truth is None:
+        raise ParameterError("control.estimator = 'ideal' reads the plant's truth: it exists "
+                             "in-process only (use phasor or paper on the bus)")
+
+
+class CompiledLaw:
+    """Base of a law written as a kernel: ``initial_state`` and ``step`` call the kernel
+    (the state is copied, so a step stays pure). Subclasses set ``self.es`` (the
+    estimator setup), ``self.width`` (command fields) and ``self._kernel``."""
+
+    es: Any
+    width: int
+    _kernel: Kernel
+
+    def kernel(self) -> Kernel:
+        return self._kernel
+
+    def initial_state(self) -> np.ndarray:
+        return self._kernel.state.copy()
+
+    def step(self, state: np.ndarray, frame: Frame, dt: float) -> tuple[Any, ...]:
+        need_truth(self.es, frame)
+        k = self._kernel
+        s = state.copy()
+        out = np.zeros(N_OUT)
+        k.step(k.data, s, np.array(frame_row(frame)), dt, out)
+        o = out.tolist()
+        return s, tuple(o[:self.width]), (o[OUT_DELTA], o[OUT_OMEGA], o[OUT_VALID] != 0.0)

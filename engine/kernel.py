@@ -1,0 +1,169 @@
+"""The closed loop of one trajectory inside one compiled call (numba): plant, PMU stage,
+uplink, estimator and law, downlink, command queue and swing monitor, with the channel's
+timing computed beforehand (``bus.schedule``) and passed in as arrays.
+
+Per grid instant k (``t = k h``), the step engine's order (``plant_node.loop``)::
+
+    frame n at its source (k = n spc): outputs, PMU stage, into the frame ring
+    each device: the frames delivered now (arrival order), one law step each; the command
+      into the command ring
+    each device: the command applied now (the schedule's winner), then every device's
+      clamp; the network rebuilt if the command vector changed
+    the CSV row (outputs at t, commands held from t)
+    RK4 over [t, t + h); the swing monitor
+
+Every piece is the step engine's own compiled function, so both engines agree bit for bit
+by construction; what remains to test is the orchestration (tests/test_engines.py).
+Two device slots, in device-table order (the single-machine plant's SMES and SSSC).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from bus.clamps import clamp_vector
+from bus.messages import FR_FRAME, FR_STATUS, FR_T, FR_TRUTH, N_FR
+from controller_node.kernels import N_OUT, OUT_DELTA, OUT_OMEGA
+from measurement.pmu import pmu_noise, pmu_stamp
+from plant_node.network import N_TH, networks
+from plant_node.output import M_T_NON_FINITE, monitor_update
+from plant_node.plant import N_OUT as N_PLANT_OUT
+from plant_node.plant import O_DL, O_FRAME, O_W, advance, fault_on, outputs
+
+N_U = 3  # the command vector (u_P, u_Q, u_sssc)
+# the result row: steps, last instant processed, error code (0 none, 1 a law's value not
+# finite), the device slot, the measurement and the field index of the error
+R_STEPS, R_LAST, R_ERR, R_ERR_DEV, R_ERR_SEQ, R_ERR_FIELD = range(6)
+N_RES = 6
+N_ROW = 1 + 14 + N_U  # t, the state, P_e, the frame, the commands held
+
+
+@njit(cache=True)
+def idle_step(data: np.ndarray, state: np.ndarray, fr: np.ndarray, dt: float,
+              out: np.ndarray) -> None:
+    """The law of an empty device slot (never called: its schedule is empty)."""
+    out[0] = 0.0
+
+
+@njit(cache=True)
+def _answer(step, data, state, ring, seq: int, dt: float, lout, cmd, width: int) -> int:
+    """One law step on frame ``seq``; its command into the command ring. Returns the index
+    of the first non-finite value (command fields, then delta, omega), or -1."""
+    r = ring.shape[0]
+    step(data, state, ring[seq % r], dt, lout)
+    for j in range(width):
+        cmd[seq % r, j] = lout[j]
+    for j in range(width):
+        if not math.isfinite(lout[j]):
+            return j
+    if not math.isfinite(lout[OUT_DELTA]):
+        return width
+    if not math.isfinite(lout[OUT_OMEGA]):
+        return width + 1
+    return -1
+
+
+@njit(cache=True)
+def run_lane(x0, mc, nc, t_on, t_off, h, n_steps, spc, stop_on_failure,
+             pmu_z, pmu_mag, pmu_phase, pmu_q, clamps,
+             law0, data0, state0, law1, data1, state1,
+             active, starts, widths, period,
+             dk, dseq, dcount, gap, ak, aseq, acount, ring_size,
+             rows, mon, res, resf, clamped) -> None:
+    """One trajectory (see the module docstring). Device slot j: ``active[j]``, its law
+    (``law0``/``law1`` with data and state, advanced in place), its fields ``starts[j]`` ..
+    ``+ widths[j]`` in the command vector; its deliveries ``dk[j, :dcount[j]]`` (instant)
+    and ``dseq`` (frame), sorted by instant then arrival; ``gap[j, n]`` the seq gap the law
+    sees at frame n; its applications ``ak``/``aseq`` (``acount[j]`` of them) sorted by
+    instant. ``rows`` (n_steps + 1 rows, or none) gets the CSV rows; ``mon`` is the swing
+    monitor's array, ``res`` the result row (``resf``: a failing law's value and frame
+    time), ``clamped[j]`` the commands clamped."""
+    x = (x0[0], x0[1], x0[2], x0[3], x0[4], x0[5])
+    u = np.zeros(N_U)
+    u_new = np.zeros(N_U)
+    th = np.zeros((2, N_TH))
+    networks(nc, u, th)
+    out = np.zeros(N_PLANT_OUT)
+    ring = np.zeros((ring_size, N_FR))
+    cmd = np.zeros((2, ring_size, 2))
+    lout = np.zeros(N_OUT)
+    moved = np.zeros(clamps.shape[0], dtype=np.int64)
+    noisy_f = np.zeros(7)
+    dptr = np.zeros(2, dtype=np.int64)
+    aptr = np.zeros(2, dtype=np.int64)
+    record = rows.shape[0] > 0
+    need_out = record or active[0] or active[1]
+    res[R_ERR] = 0
+    k = 0
+    for k in range(n_steps + 1):
+        t = k * h
+        if need_out and (record or k % spc == 0):
+            outputs(x, th[1] if fault_on(t, t_on, t_off) else th[0], mc, out)
+        if (active[0] or active[1]) and k % spc == 0:
+            n = k // spc
+            fr = ring[n % ring_size]
+            f = out[O_FRAME:O_FRAME + 7]
+            if pmu_z.shape[0] > 0:
+                pmu_noise(f, pmu_z[n], pmu_mag, pmu_phase, noisy_f)
+                f = noisy_f
+            fr[FR_T] = pmu_stamp(t, pmu_q)
+            for i in range(7):
+                fr[FR_FRAME + i] = f[i]
+            for i in range(N_U):
+                fr[FR_STATUS + i] = u[i]
+            fr[FR_TRUTH], fr[FR_TRUTH + 1] = out[O_DL], out[O_W]
+        for j in range(2):
+            if not active[j]:
+                continue
+            while dptr[j] < dcount[j] and dk[j, dptr[j]] == k:
+                seq = dseq[j, dptr[j]]
+                dt = period * gap[j, seq]
+                if j == 0:
+                    bad = _answer(law0, data0, state0, ring, seq, dt, lout, cmd[0], widths[0])
+                else:
+                    bad = _answer(law1, data1, state1, ring, seq, dt, lout, cmd[1], widths[1])
+                if bad >= 0:
+                    res[R_ERR], res[R_ERR_DEV], res[R_ERR_SEQ], res[R_ERR_FIELD] = 1, j, seq, bad
+                    resf[0] = lout[bad] if bad < widths[j] else lout[OUT_DELTA + bad - widths[j]]
+                    resf[1] = ring[seq % ring_size, FR_T]
+                    res[R_STEPS], res[R_LAST] = k, k
+                    return
+                dptr[j] += 1
+        changed = False
+        u_new[:] = u
+        for j in range(2):
+            if active[j] and aptr[j] < acount[j] and ak[j, aptr[j]] == k:
+                seq = aseq[j, aptr[j]]
+                for i in range(widths[j]):
+                    u_new[starts[j] + i] = cmd[j, seq % ring_size, i]
+                aptr[j] += 1
+                changed = True
+        if changed:
+            clamp_vector(u_new, clamps, moved)
+            for j in range(clamps.shape[0]):
+                clamped[j] += moved[j]
+            same = True
+            for i in range(N_U):
+                if u_new[i] != u[i]:
+                    same = False
+            if not same:
+                u[:] = u_new
+                networks(nc, u, th)
+        if record:
+            row = rows[k]
+            row[0] = t
+            for i in range(14):
+                row[1 + i] = out[i]
+            for i in range(N_U):
+                row[15 + i] = u[i]
+        if k == n_steps:
+            break
+        x = advance(x, t, h, t_on, t_off, th, mc)
+        failed = monitor_update(mon, (k + 1) * h, x[0])
+        if failed and (stop_on_failure or math.isfinite(mon[M_T_NON_FINITE])):
+            res[R_STEPS], res[R_LAST] = k + 1, k
+            return
+    res[R_STEPS], res[R_LAST] = n_steps, n_steps
