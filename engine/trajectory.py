@@ -195,7 +195,7 @@ def run_lanes(scns: Sequence[Scenario], *, clears: Any, duration: float,
             dev = SLOTS[int(res[R_ERR_DEV])]
             names = (*DEVICES[dev].field_names, "delta", "omega")
             raise LawError(f"law {laws[dev][0]!r} driving {dev}: "
-                           f"{names[int(res[R_ERR_FIELD])]} = {resf[0]!r} is not finite on "
+                           f"{names[int(res[R_ERR_FIELD])]} = {float(resf[0])!r} is not finite on "
                            f"measurement {int(res[R_ERR_SEQ])} (t = {resf[1]:.6f} s)"
                            + (f" of lane {i}" if L > 1 else ""))
         out.add(i, mon, int(res[R_STEPS]), int(res[R_LAST]), clamped, rws)

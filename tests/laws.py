@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+from numba import njit
+
 from controller_node.estimation import estimate_frame, estimator_setup, initial_tracker
+from controller_node.kernels import OUT_OMEGA, CompiledLaw, Kernel, estimate_frame_k
 from controller_node.laws.fuzzy_sssc import SsscController, sssc_setup
 
 
@@ -68,3 +72,42 @@ class ReturnsNan:
 
     def step(self, state, frame, dt):
         return state, (float("nan"), 0.0) if frame.t > 0.1 else (0.0, 0.0)
+
+
+@njit(cache=True)
+def _proportional(data, state, fr, dt, out):
+    es, u_max = data
+    w = out[OUT_OMEGA] if estimate_frame_k(es, state, fr, dt, out) else 0.0
+    p, q = 0.2 * w, 0.1 * w
+    r = math.hypot(p, q)
+    if r > u_max[0]:
+        p, q = p * u_max[0] / r, q * u_max[0] / r
+    out[0], out[1] = p, q
+
+
+class CompiledProportionalSmes(CompiledLaw):
+    """ProportionalSmes written as a kernel (the compiled-law protocol a user follows)."""
+
+    DEVICES = ("smes",)
+    width = 2
+
+    def __init__(self, scenario, device):
+        self.es = estimator_setup(scenario)
+        self._kernel = Kernel(_proportional, (self.es.array, np.array([scenario.smes.u_max])),
+                              initial_tracker(self.es).array())
+
+
+@njit(cache=True)
+def _nan_after(data, state, fr, dt, out):
+    out[0] = np.nan if fr[0] > 0.1 else 0.0
+    out[1] = 0.0
+
+
+class CompiledNanSmes(CompiledLaw):
+    """Returns NaN from t > 0.1 s (frame 101 at 1 ms)."""
+
+    width = 2
+
+    def __init__(self, scenario, device):
+        self.es = estimator_setup(scenario)
+        self._kernel = Kernel(_nan_after, np.zeros(1), np.zeros(1))

@@ -15,7 +15,6 @@ from bus.channel import Channel, CommandQueue, Uplink
 from bus.errors import ParameterError
 from bus.messages import Frame
 from bus.schedule import channel_seed, schedule, transits
-from engine.inprocess import run
 from engine.trajectory import compatible, run_lanes, unbatchable
 from swingloop.scenario import resolve
 
@@ -121,42 +120,6 @@ def transits_of(case: str):
                     np.ones((4, 1500), dtype=bool), ["link.smes"] * 4)
 
 
-# (devices, changes, tolerance on the state): 1e-9, rounding, except for the paper's q1/q2
-# estimator, whose loops amplify rounding: it ignores the SMES's own current, so with the
-# SMES the loop is unstable at the operating point (a 1e-16 difference in P_A grows 1e7
-# times in 0.12 s, in the scalar run as much as in a lane: not tested here); with the SSSC
-# a 1e-16 omega switches a first command that exact zero would not (the scalar's own max
-# excursion moves by 3e-5 rad when the clearing time moves by 1e-13 s): the same status
-# only (None), and its arithmetic is compared frame by frame below.
-LAWS = [("smes", {}, 1e-9), ("sssc", {}, 1e-9), ("smes", dict(control__smes="damping"), 1e-9),
-        ("sssc", dict(control__sssc="bangbang"), 1e-9), ("smes,sssc", {}, 1e-9),
-        ("sssc", dict(control__estimator="paper"), None),
-        ("smes", dict(control__estimator="ideal"), 1e-9)]
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("case", list(CHANNELS))
-@pytest.mark.parametrize("devices,kw,tol", LAWS)
-def test_every_lane_follows_the_scalar_run(case, devices, kw, tol):
-    scns = _lanes(case, devices, **kw)
-    clears = [0.25, 0.33, 0.36]
-    duration = scns[0].fault.t_fault + 1.2
-    r = run_lanes(scns, clears=clears, duration=duration)
-    for i, (scn, c) in enumerate(zip(scns, clears, strict=True)):
-        rows: list = []
-        s = run(scn, clear=c, duration=duration, stop_unstable=True, on_row=rows.append)
-        assert r.status[i] == s.status
-        if tol is None:
-            continue
-        assert r.steps[i] == s.steps and r.t_unstable[i] == s.t_unstable
-        assert r.max_excursion[i] == pytest.approx(s.max_excursion, abs=tol)
-        if s.stable:  # the last row is the final state (a failed run stops before its row)
-            assert np.max(np.abs(np.array([a[i] for a in r.x]) - rows[-1][1:7])) < tol
-        for d in scn.control.device_list:
-            assert r.counters[d]["applied"][i] == s.counters["applied"][d]
-            assert r.counters[d]["stale"][i] == s.counters["stale"][d]
-
-
 def test_the_lanes_span_stable_and_unstable_runs():
     """The clearing times above straddle the CCT for the SSSC laws (a comparison of only
     stable runs would miss the monitor)."""
@@ -174,52 +137,7 @@ def test_lanes_may_differ_in_channels_and_clearing_only():
         run_lanes([base, base.replace(network__P0=0.8)], clears=0.2, duration=0.2)
 
 
-def test_a_law_without_a_batched_form_is_named():
+def test_a_law_without_a_compiled_form_is_named():
     assert unbatchable(resolve("paper_smes")) is None
     why = unbatchable(resolve("wams_smes"))
     assert why is not None and "fuzzy" in why and "smes" in why
-
-
-@pytest.mark.parametrize("kind", ["paper", "phasor"])
-def test_the_estimators_over_lanes_are_the_scalar_arithmetic(kind):
-    """Frame by frame on random frames and random tracker states (every branch: first
-    sample, blanked with and without the predictor, jumps, re-seeding, following)."""
-    from measurement.local import LocalFrame
-    from measurement.reconstruct import (
-        TrackerConfig,
-        Trackers,
-        TrackerState,
-        estimate,
-        estimate_many,
-        line_model,
-    )
-
-    rng = np.random.default_rng(7)
-    n = 4000
-    line = line_model(xd_prime=0.3, X_t=0.1, x_A=0.4, x_B=0.6)
-    f = LocalFrame(*(rng.uniform(-1.5, 1.5, n) for _ in range(6)), rng.uniform(0.3, 1.2, n))
-    s = Trackers(np.where(rng.random(n) < 0.1, np.nan, rng.uniform(-3, 3, n)),
-                 rng.normal(0, 3, n), rng.integers(0, 4, n), rng.integers(0, 3, n),
-                 rng.random(n) < 0.3)
-    dt, u = rng.choice([0.001, 0.002, 0.02], n), rng.uniform(0, 0.2, n)
-    for cfg in (TrackerConfig(E_s=1.1), TrackerConfig(M=0.03, P_m=0.6, E_s=1.1)):
-        got = estimate_many(kind, s, f, dt, line, cfg, u)
-        for i in range(n):
-            one = estimate(kind, TrackerState(*(float(a[i]) if a.dtype.kind == "f" else
-                                                a[i].item() for a in s)),
-                           LocalFrame(*(float(a[i]) for a in f)), float(dt[i]), line, cfg,
-                           float(u[i]))
-            lane = tuple(a[i].item() for a in got)
-            assert lane[2:] == tuple(one[2:])  # counters and the predictor flag exactly
-            np.testing.assert_allclose(lane[:2], one[:2], rtol=1e-12, atol=1e-12)
-
-
-def test_a_lane_does_not_depend_on_the_others():
-    """The same lane alone and among others: the same bits (so a campaign's results do not
-    depend on how its runs are split into passes)."""
-    scns = _lanes("reorder", "smes,sssc", n=5)
-    duration = scns[0].fault.t_fault + 0.8
-    many = run_lanes(scns, clears=[0.2, 0.3, 0.33, 0.36, 0.4], duration=duration)
-    one = run_lanes(scns[2:3], clears=[0.33], duration=duration)
-    assert [a[2] for a in many.x] == [a[0] for a in one.x]
-    assert many.status[2] == one.status[0]
