@@ -9,8 +9,8 @@ import numpy as np
 
 from bench.common import timeit, write_section
 from bus.scenario import Scenario
-from plant_node.plant import run_batch
 from engine.inprocess import run
+from plant_node.plant import run_batch
 from swingloop.studies import find_cct
 
 

@@ -15,13 +15,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from bus.jit import njit
 
 DISC, INTERVAL = 0, 1
 RATINGS = {"disc": DISC, "interval": INTERVAL}  # the device table's rating -> kernel code
 
 
-@njit(cache=True)
+@njit
 def disc(p: float, q: float, u_max: float) -> tuple[float, float]:
     """(u_P, u_Q) projected onto the disc of radius u_max, direction kept."""
     r = math.hypot(p, q)
@@ -30,13 +31,13 @@ def disc(p: float, q: float, u_max: float) -> tuple[float, float]:
     return p, q
 
 
-@njit(cache=True)
+@njit
 def interval(u: float, u_max: float) -> float:
     """u clipped to [0, u_max]."""
     return 0.0 if u < 0.0 else u_max if u > u_max else u
 
 
-@njit(cache=True)
+@njit
 def clamp_vector(u: np.ndarray, devs: np.ndarray, moved: np.ndarray) -> None:
     """Clamp the command vector ``u`` in place, device by device. ``devs`` has a row
     (start in u, rating code, u_max) per device; ``moved[j]`` is set to 1 where device j's

@@ -21,20 +21,20 @@ from importlib import resources
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from bus.errors import ParameterError
+from bus.jit import njit
 
 MF_KINDS = {"triangle": 3, "trapezoid": 4, "left": 2, "right": 2}  # kind codes 0..3
 TRIANGLE, TRAPEZOID, LEFT, RIGHT = range(4)
 
 
-@njit(cache=True)
+@njit
 def _min(a: float, b: float) -> float:
     return b if b < a else a
 
 
-@njit(cache=True)
+@njit
 def _ramp(x: float, a: float, b: float) -> float:
     """0 below a, 1 above b, linear between (a step at a when a == b)."""
     if b <= a:
@@ -43,7 +43,7 @@ def _ramp(x: float, a: float, b: float) -> float:
     return 0.0 if r <= 0.0 else 1.0 if r >= 1.0 else r
 
 
-@njit(cache=True)
+@njit
 def membership_k(mf: np.ndarray, i: int, x: float) -> float:
     """Membership of x in set i of a variable (``mf`` rows: kind code, points)."""
     kind, a, b, c, d = mf[i, 0], mf[i, 1], mf[i, 2], mf[i, 3], mf[i, 4]
@@ -56,7 +56,7 @@ def membership_k(mf: np.ndarray, i: int, x: float) -> float:
     return _ramp(x, a, b)
 
 
-@njit(cache=True)
+@njit
 def memberships_k(mf: np.ndarray, x: float) -> np.ndarray:
     """Degrees of membership of x in each set of a variable."""
     out = np.empty(mf.shape[0])
@@ -65,7 +65,7 @@ def memberships_k(mf: np.ndarray, x: float) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit
 def infer_k(data: Any, m1: np.ndarray, m2: np.ndarray) -> float:
     """Inference and centroid from the input memberships (shareable between rule bases on
     the same inputs): each output set fires with the max over its rules of min(m1, m2);
@@ -120,7 +120,7 @@ def infer_k(data: Any, m1: np.ndarray, m2: np.ndarray) -> float:
     return moment / area if area > 0 else 0.0
 
 
-@njit(cache=True)
+@njit
 def on_grid_k(mf: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """(n_sets, len(grid)) degrees of membership of each grid point."""
     out = np.empty((mf.shape[0], grid.shape[0]))
@@ -130,7 +130,7 @@ def on_grid_k(mf: np.ndarray, grid: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit
 def evaluate_k(data: Any, x1: float, x2: float) -> float:
     """The crisp output for inputs (x1, x2)."""
     return infer_k(data, memberships_k(data[0], x1), memberships_k(data[1], x2))

@@ -17,13 +17,12 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 
 from bus.devices import STATUS_FIELDS
 from bus.errors import ParameterError
+from bus.jit import njit
 from bus.messages import FR_FRAME, FR_STATUS, FR_TRUTH, Frame, frame_row
-from measurement.reconstruct import E_KIND, E_LEAD, IDEAL, T_DELTA, T_OMEGA, estimate_k, \
-    valid_k
+from measurement.reconstruct import E_KIND, E_LEAD, IDEAL, T_DELTA, T_OMEGA, estimate_k, valid_k
 
 OUT_DELTA, OUT_OMEGA, OUT_VALID = 2, 3, 4
 N_OUT = 5
@@ -38,7 +37,7 @@ class Kernel(NamedTuple):
     state: np.ndarray
 
 
-@njit(cache=True)
+@njit
 def estimate_frame_k(es: np.ndarray, ts: np.ndarray, fr: np.ndarray, dt: float,
                      out: np.ndarray) -> bool:
     """The estimator step on a frame row: ``ts`` advanced in place, the estimate (delta

@@ -22,9 +22,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from bus.clamps import clamp_vector
+from bus.jit import njit
 from bus.messages import FR_FRAME, FR_STATUS, FR_T, FR_TRUTH, N_FR
 from controller_node.kernels import N_OUT, OUT_DELTA, OUT_OMEGA
 from measurement.pmu import pmu_noise, pmu_stamp
@@ -41,21 +41,17 @@ N_RES = 6
 N_ROW = 1 + 14 + N_U  # t, the state, P_e, the frame, the commands held
 
 
-@njit(cache=True)
+@njit
 def idle_step(data: np.ndarray, state: np.ndarray, fr: np.ndarray, dt: float,
               out: np.ndarray) -> None:
     """The law of an empty device slot (never called: its schedule is empty)."""
     out[0] = 0.0
 
 
-@njit(cache=True)
-def _answer(step, data, state, ring, seq: int, dt: float, lout, cmd, width: int) -> int:
-    """One law step on frame ``seq``; its command into the command ring. Returns the index
-    of the first non-finite value (command fields, then delta, omega), or -1."""
-    r = ring.shape[0]
-    step(data, state, ring[seq % r], dt, lout)
-    for j in range(width):
-        cmd[seq % r, j] = lout[j]
+@njit
+def bad_value(lout: np.ndarray, width: int) -> int:
+    """The index of a law's first non-finite value (command fields, then delta, omega), or
+    -1."""
     for j in range(width):
         if not math.isfinite(lout[j]):
             return j
@@ -66,15 +62,16 @@ def _answer(step, data, state, ring, seq: int, dt: float, lout, cmd, width: int)
     return -1
 
 
-@njit(cache=True)
-def run_lane(x0, mc, nc, t_on, t_off, h, n_steps, spc, stop_on_failure,
+def run_lane(x0, mc, nc, t_on, t_off, h, n_steps, spc, stop_on_failure,  # noqa: C901
              pmu_z, pmu_mag, pmu_phase, pmu_q, clamps,
-             law0, data0, state0, law1, data1, state1,
+             data0, state0, data1, state1,
              active, starts, widths, period,
              dk, dseq, dcount, gap, ak, aseq, acount, ring_size,
              rows, mon, res, resf, clamped) -> None:
-    """One trajectory (see the module docstring). Device slot j: ``active[j]``, its law
-    (``law0``/``law1`` with data and state, advanced in place), its fields ``starts[j]`` ..
+    """One trajectory (see the module docstring): the template ``engine.lanes`` compiles
+    once per pair of laws, with the laws' steps as the globals ``law0`` and ``law1`` (a
+    compiled function that took them as arguments could not be cached safely). Device slot
+    j: ``active[j]``, its law's data and state (advanced in place), its fields ``starts[j]`` ..
     ``+ widths[j]`` in the command vector; its deliveries ``dk[j, :dcount[j]]`` (instant)
     and ``dseq`` (frame), sorted by instant then arrival; ``gap[j, n]`` the seq gap the law
     sees at frame n; its applications ``ak``/``aseq`` (``acount[j]`` of them) sorted by
@@ -122,9 +119,12 @@ def run_lane(x0, mc, nc, t_on, t_off, h, n_steps, spc, stop_on_failure,
                 seq = dseq[j, dptr[j]]
                 dt = period * gap[j, seq]
                 if j == 0:
-                    bad = _answer(law0, data0, state0, ring, seq, dt, lout, cmd[0], widths[0])
+                    law0(data0, state0, ring[seq % ring_size], dt, lout)  # noqa: F821
                 else:
-                    bad = _answer(law1, data1, state1, ring, seq, dt, lout, cmd[1], widths[1])
+                    law1(data1, state1, ring[seq % ring_size], dt, lout)  # noqa: F821
+                for i in range(widths[j]):
+                    cmd[j, seq % ring_size, i] = lout[i]
+                bad = bad_value(lout, widths[j])
                 if bad >= 0:
                     res[R_ERR], res[R_ERR_DEV], res[R_ERR_SEQ], res[R_ERR_FIELD] = 1, j, seq, bad
                     resf[0] = lout[bad] if bad < widths[j] else lout[OUT_DELTA + bad - widths[j]]

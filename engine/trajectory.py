@@ -29,8 +29,18 @@ from bus.scenario import Scenario
 from bus.schedule import Schedule, schedule
 from controller_node.kernels import Kernel
 from controller_node.law import LawError, make_law
-from engine.kernel import N_RES, N_ROW, R_ERR, R_ERR_DEV, R_ERR_FIELD, R_ERR_SEQ, R_LAST, \
-    R_STEPS, idle_step, run_lane
+from engine.kernel import (
+    N_RES,
+    N_ROW,
+    R_ERR,
+    R_ERR_DEV,
+    R_ERR_FIELD,
+    R_ERR_SEQ,
+    R_LAST,
+    R_STEPS,
+    idle_step,
+)
+from engine.lanes import EngineError, run_lane_for, where
 from plant_node.loop import PMU_SALT
 from plant_node.output import M_MAX_EXC, M_PEAK, M_T_UNSTABLE, SwingMonitor, monitor_array
 from plant_node.plant import plant_arrays
@@ -64,6 +74,10 @@ def kernels(scn: Scenario) -> tuple[dict[str, tuple[str, Kernel]], str | None]:
         k = make() if callable(make) else None
         if k is None:
             return {}, f"law {name!r} for {d} (with these settings) has no compiled form"
+        try:
+            where(k.step)
+        except EngineError as e:
+            return {}, f"law {name!r} for {d}: {e}"
         out[d] = (name, k)
     return out, None
 
@@ -159,10 +173,11 @@ def run_lanes(scns: Sequence[Scenario], *, clears: Any, duration: float,
     active = np.array([d in laws for d in SLOTS])
     starts = np.array([SLICES[d].start for d in SLOTS], dtype=np.int64)
     widths = np.array([len(DEVICES[d].fields) for d in SLOTS], dtype=np.int64)
-    idle = (idle_step, np.zeros(1), np.zeros(1))
+    idle = (idle_step, np.zeros(1), np.zeros(1))  # an empty slot's law
     slot_law = [(laws[d][1].step, laws[d][1].data, laws[d][1].state) if d in laws else idle
                 for d in SLOTS]
     clamps = clamp_table(base, SLOTS)
+    run_lane = run_lane_for(slot_law[0][0], slot_law[1][0])
     empty = np.zeros(0, dtype=np.int64)
     out = _Collect(L, devices, rows)
     for i in range(L):
@@ -185,10 +200,10 @@ def run_lanes(scns: Sequence[Scenario], *, clears: Any, duration: float,
         clamped = np.zeros(len(SLOTS), dtype=np.int64)
         rws = np.zeros((n_steps + 1 if rows else 0, N_ROW))
         p = scns[i].pmu
-        (l0, d0, s0), (l1, d1, s1) = slot_law
+        (_, d0, s0), (_, d1, s1) = slot_law
         run_lane(pa.x0, pa.mc, pa.nc, pa.t_on, pa.t_off, h, n_steps, spc, stop_unstable,
                  _pmu_normals(scns[i], n_frames), p.mag_noise, p.phase_noise, p.quantum,
-                 clamps, l0, d0, s0.copy(), l1, d1, s1.copy(), active, starts, widths,
+                 clamps, d0, s0.copy(), d1, s1.copy(), active, starts, widths,
                  base.sim.control_period, dk_a, _pad(dseq)[0], dcount, np.stack(gap),
                  ak_a, _pad(aseq)[0], acount, ring, rws, mon, res, resf, clamped)
         if res[R_ERR]:

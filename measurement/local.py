@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-from numba import njit
+from bus.jit import njit
 
 FRAME_FIELDS = ("P_A", "P_B", "Q_A", "Q_B", "I_A", "I_B", "V_M")
 
@@ -28,7 +28,7 @@ class LocalFrame(NamedTuple):
     V_M: Any
 
 
-@njit(cache=True)
+@njit
 def frame_from_phasors(V_M: complex, I_A: complex, I_B: complex
                        ) -> tuple[float, float, float, float, float, float, float]:
     """Meter readings at bus M from its voltage and the two section currents (phasors, pu),

@@ -15,17 +15,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from bus.jit import njit
 
 
-@njit(cache=True)
+@njit
 def _power(p: float, q: float, g: float, ph: float) -> tuple[float, float]:
     c, s = math.cos(ph), math.sin(ph)
     re, im = p * g, q * g
     return re * c - im * s, re * s + im * c
 
 
-@njit(cache=True)
+@njit
 def pmu_noise(f: np.ndarray, z: np.ndarray, mag: float, phase: float, out: np.ndarray) -> None:
     """The frame ``f`` (FRAME_FIELDS order) with the PMU's errors, into ``out``; ``z`` the six
     standard normals (e_V, e_A, e_B scaled by ``mag``, phi_V, phi_A, phi_B by ``phase``).
@@ -38,7 +39,7 @@ def pmu_noise(f: np.ndarray, z: np.ndarray, mag: float, phase: float, out: np.nd
     out[4], out[5], out[6] = f[4] * (1 + e_a), f[5] * (1 + e_b), f[6] * (1 + e_v)
 
 
-@njit(cache=True)
+@njit
 def pmu_stamp(t: float, quantum: float) -> float:
     """The timestamp a PMU reports for instant t: rounded down to ``quantum`` (0: exact)."""
     if quantum > 0:

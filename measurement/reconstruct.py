@@ -32,7 +32,8 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
+
+from bus.jit import njit
 
 ESTIMATORS = ("ideal", "paper", "phasor")  # kind codes 0, 1, 2
 IDEAL, PAPER, PHASOR = 0, 1, 2
@@ -94,7 +95,7 @@ def setup_array(kind: str, line: LineModel, cfg: TrackerConfig, lead: float = 0.
                      cfg.M, cfg.P_m, cfg.E_s, cfg.e_ratio, lead, delta_s], dtype=float)
 
 
-@njit(cache=True)
+@njit
 def reactances(es: np.ndarray, u: float) -> tuple[float, float]:
     """(X_A, X_B) the estimator uses under SSSC compensation u. ``series``: the SSSC in
     series with the whole line, x_A + x_B - u shared in proportion; ``parallel_A``: in one
@@ -106,7 +107,7 @@ def reactances(es: np.ndarray, u: float) -> tuple[float, float]:
     return es[E_XA] - es[E_XSEC] + x_c * (x_c - u) / (2.0 * x_c - u), es[E_XB]
 
 
-@njit(cache=True)
+@njit
 def delta_phasor_k(P_A: float, P_B: float, Q_A: float, Q_B: float, V_M: float, xa: float,
                    xb: float) -> tuple[float, float]:
     """Per-side phasor reconstruction: (delta in (-pi, pi] rad, |E_A| pu)."""
@@ -117,7 +118,7 @@ def delta_phasor_k(P_A: float, P_B: float, Q_A: float, Q_B: float, V_M: float, x
     return cmath.phase(e_a / complex(v + xb * i_b.imag, -xb * i_b.real)), abs(e_a)
 
 
-@njit(cache=True)
+@njit
 def delta_paper_k(P_A: float, P_B: float, Q_A: float, Q_B: float, I_A: float, I_B: float,
                   V_M: float, xa: float, xb: float) -> tuple[float, float]:
     """The paper's q1/q2 reconstruction: (delta rad, |E_A| pu)."""
@@ -132,12 +133,12 @@ def delta_paper_k(P_A: float, P_B: float, Q_A: float, Q_B: float, I_A: float, I_
     return cmath.phase(e_a / (v - 1j * xb * i)), abs(e_a)
 
 
-@njit(cache=True)
+@njit
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True)
+@njit
 def track_k(ts: np.ndarray, raw: float, blank: bool, dt: float, es: np.ndarray,
             p_e: float) -> None:
     """One sample of the blanked, re-seeded derivative filter, in place on ``ts``.
@@ -177,12 +178,12 @@ def track_k(ts: np.ndarray, raw: float, blank: bool, dt: float, es: np.ndarray,
     ts[T_OMEGA], ts[T_GOOD] = omega + a * (rate - omega), good + 1.0
 
 
-@njit(cache=True)
+@njit
 def valid_k(ts: np.ndarray) -> bool:
     return ts[T_GOOD] >= 2.0 or ts[T_PRED] != 0.0
 
 
-@njit(cache=True)
+@njit
 def estimate_k(es: np.ndarray, ts: np.ndarray, P_A: float, P_B: float, Q_A: float,
                Q_B: float, I_A: float, I_B: float, V_M: float, u_sssc: float, dt: float
                ) -> None:

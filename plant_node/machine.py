@@ -23,9 +23,9 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit
 
-from plant_node.network import R, V_IM, V_RE, X
+from bus.jit import njit
+from plant_node.network import V_IM, V_RE, R, X
 
 STATE_NAMES = ("delta", "omega", "eqp", "edp", "efd", "pm")
 # the machine constants mc: machine, AVR and governor data plus the operating point's
@@ -44,12 +44,12 @@ def machine_constants(scn: Any, efd0: float, p_ref: float) -> np.ndarray:
         g.K_g, 1.0 / g.T_g, g.P_min, g.P_max, efd0, scn.network.V_t0, p_ref], dtype=float)
 
 
-@njit(cache=True)
+@njit
 def clip(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
 
 
-@njit(cache=True)
+@njit
 def stator(x: Any, th: np.ndarray, mc: np.ndarray
            ) -> tuple[float, float, float, float, float, float, float, float]:
     """Currents and terminal quantities: (i_d, i_q, v_d, v_q, V_t, P_e, sin d, cos d)."""
@@ -71,7 +71,7 @@ def stator(x: Any, th: np.ndarray, mc: np.ndarray
     return i_d, i_q, v_d, v_q, v_t, p_e, sd, cd
 
 
-@njit(cache=True)
+@njit
 def derivatives(x: Any, th: np.ndarray, mc: np.ndarray
                 ) -> tuple[float, float, float, float, float, float]:
     """dx/dt of the 6th-order model for a fixed network configuration ``th``."""
@@ -93,7 +93,7 @@ def derivatives(x: Any, th: np.ndarray, mc: np.ndarray
     return d_delta, d_omega, d_eqp, d_edp, d_efd, d_pm
 
 
-@njit(cache=True)
+@njit
 def emf_angle(x: Any) -> float:
     """Angle of the transient EMF E' (network frame): the line's sending-end angle."""
     return x[0] - math.atan2(x[3], x[2])

@@ -20,8 +20,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from bus.jit import njit
 from measurement.local import frame_from_phasors
 
 # the network constants nc (per unit)
@@ -42,7 +42,7 @@ def network_constants(net: Any, xd_prime: float) -> np.ndarray:
                      xa_tot * net.x_B / (xa_tot + net.x_B)])
 
 
-@njit(cache=True)
+@njit
 def thevenin(nc: np.ndarray, u_P: float, u_Q: float, u_s: float, fault: bool,
              out: np.ndarray) -> None:
     """The Thevenin row for device commands (u_P, u_Q, u_s) and the fault state, into out."""
@@ -65,14 +65,14 @@ def thevenin(nc: np.ndarray, u_P: float, u_Q: float, u_s: float, fault: bool,
     out[FAULT] = 1.0 if fault else 0.0
 
 
-@njit(cache=True)
+@njit
 def networks(nc: np.ndarray, u: np.ndarray, th: np.ndarray) -> None:
     """Both rows of ``th`` (fault off, on) for the command vector u = (u_P, u_Q, u_s)."""
     thevenin(nc, u[0], u[1], u[2], False, th[0])
     thevenin(nc, u[0], u[1], u[2], True, th[1])
 
 
-@njit(cache=True)
+@njit
 def bus_m_frame(th: np.ndarray, current: complex
                 ) -> tuple[tuple[float, float, float, float, float, float, float], complex]:
     """Measurement frame at bus M given the machine current (network frame, complex), and

@@ -6,7 +6,8 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
+
+from bus.jit import njit
 
 # Statuses of a trajectory (the monitor's verdict, in every mode)
 STABLE, LOST_SYNC, NON_FINITE = "stable", "lost_synchronism", "non_finite"
@@ -30,7 +31,7 @@ def monitor_array(delta0: float, t_fault: float) -> np.ndarray:
     return np.array([delta0, t_fault, 0.0, math.nan, math.inf, math.inf, math.nan])
 
 
-@njit(cache=True)
+@njit
 def monitor_update(m: np.ndarray, t: float, delta: float) -> bool:
     """Feed delta (rad) at simulated time t (s); True at the step the run has failed
     (synchronism lost, or a non-finite angle)."""

@@ -21,14 +21,24 @@ from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 
 from bus.devices import STATUS_FIELDS, part
+from bus.jit import njit
 from bus.scenario import Scenario
 from measurement.local import LocalFrame
 from plant_node.base import PlantBase
-from plant_node.machine import E_MAX, E_MIN, OMEGA_S, P_MAX, P_MIN, clip, derivatives, \
-    emf_angle, machine_constants, stator
+from plant_node.machine import (
+    E_MAX,
+    E_MIN,
+    OMEGA_S,
+    P_MAX,
+    P_MIN,
+    clip,
+    derivatives,
+    emf_angle,
+    machine_constants,
+    stator,
+)
 from plant_node.model import Description
 from plant_node.network import N_TH, bus_m_frame, network_constants, networks
 
@@ -69,7 +79,7 @@ def operating_point(scn: Scenario, p0: float | None = None) -> OperatingPoint:
     return OperatingPoint((delta, 1.0, eqp, edp, efd0, pe), efd0, pe, theta)
 
 
-@njit(cache=True)
+@njit
 def rk4(x: Any, th: np.ndarray, mc: np.ndarray, h: float) -> State:
     """One classical RK4 step of length h; the AVR and governor states clipped to their
     limits afterwards."""
@@ -92,12 +102,12 @@ def rk4(x: Any, th: np.ndarray, mc: np.ndarray, h: float) -> State:
             clip(x[5] + h6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]), mc[P_MIN], mc[P_MAX]))
 
 
-@njit(cache=True)
+@njit
 def fault_on(t: float, t_on: float, t_off: float) -> bool:
     return t_on <= t < t_off
 
 
-@njit(cache=True)
+@njit
 def advance(x: Any, t0: float, h: float, t_on: float, t_off: float, th: np.ndarray,
             mc: np.ndarray) -> State:
     """Advance from grid time t0 by h (``th[0]`` fault off, ``th[1]`` on), splitting the
@@ -116,7 +126,7 @@ def advance(x: Any, t0: float, h: float, t_on: float, t_off: float, th: np.ndarr
     return y
 
 
-@njit(cache=True)
+@njit
 def step_in_place(x: np.ndarray, t0: float, h: float, t_on: float, t_off: float,
                   th: np.ndarray, mc: np.ndarray) -> None:
     """:func:`advance` on the state array x (the step engine's call)."""
@@ -125,7 +135,7 @@ def step_in_place(x: np.ndarray, t0: float, h: float, t_on: float, t_off: float,
         x[i] = y[i]
 
 
-@njit(cache=True)
+@njit
 def outputs(x: Any, th: np.ndarray, mc: np.ndarray, out: np.ndarray) -> None:
     """The outputs row for state x under the network row th."""
     i_d, i_q, _, _, _, p_e, sd, cd = stator(x, th, mc)
@@ -142,7 +152,7 @@ def outputs(x: Any, th: np.ndarray, mc: np.ndarray, out: np.ndarray) -> None:
     out[O_W] = mc[OMEGA_S] * (x[1] - 1.0)
 
 
-@njit(cache=True)
+@njit
 def outputs_at(x: np.ndarray, t: float, t_on: float, t_off: float, th: np.ndarray,
                mc: np.ndarray, out: np.ndarray) -> None:
     """:func:`outputs` at grid time t (the step engine's call)."""

@@ -25,12 +25,12 @@ import numpy as np
 
 from bus.scenario import Scenario, apply_sets
 from controller_node.law import check_scenario
-from plant_node.model import model_class
-from swingloop.delay import DelaySweep
-from swingloop.delay import delay_sweep as _delay_sweep
 from engine.dispatch import simulate as _simulate
 from engine.inprocess import RunResult
 from engine.trajectory import LaneResult, run_lanes
+from plant_node.model import model_class
+from swingloop.delay import DelaySweep
+from swingloop.delay import delay_sweep as _delay_sweep
 from swingloop.launch import LaunchResult
 from swingloop.launch import launch as _launch
 from swingloop.scenario import available, resolve

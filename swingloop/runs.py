@@ -14,9 +14,9 @@ import numpy as np
 
 from bus.rt import RT_SETTINGS
 from bus.scenario import Scenario
+from engine.inprocess import RunResult, run
 from plant_node.model import model_class
 from plant_node.output import csv_header, format_row
-from engine.inprocess import RunResult, run
 
 
 @contextlib.contextmanager

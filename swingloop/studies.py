@@ -17,9 +17,9 @@ import numpy as np
 from bus.errors import ParameterError
 from bus.scenario import Scenario
 from controller_node.estimation import estimation_step, estimator_setup, initial_tracker
-from plant_node.model import describe, model_class
 from engine.dispatch import simulate
 from engine.inprocess import make_runners, run
+from plant_node.model import describe, model_class
 
 CCT_DEFINITION = ("largest fault duration t_cl for which delta - delta_0 < pi over the whole "
                   "window after the fault instant (bolted 3-phase fault at bus S, self-clearing)")

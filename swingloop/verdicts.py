@@ -22,9 +22,9 @@ from collections.abc import Hashable, Iterator, Sequence
 from typing import Any
 
 from bus.scenario import Scenario
-from plant_node.output import STABLE
 from engine.dispatch import ENGINE_ENV, STEP, simulate
 from engine.trajectory import compatible, run_lanes, unbatchable
+from plant_node.output import STABLE
 from swingloop.tasks import Task, iter_tasks
 
 LANES = 1024  # lanes per task

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from bus.jit import njit
 from controller_node.estimation import estimate_frame, estimator_setup, initial_tracker
 from controller_node.kernels import OUT_OMEGA, CompiledLaw, Kernel, estimate_frame_k
 from controller_node.laws.fuzzy_sssc import SsscController, sssc_setup
@@ -74,7 +74,7 @@ class ReturnsNan:
         return state, (float("nan"), 0.0) if frame.t > 0.1 else (0.0, 0.0)
 
 
-@njit(cache=True)
+@njit
 def _proportional(data, state, fr, dt, out):
     es, u_max = data
     w = out[OUT_OMEGA] if estimate_frame_k(es, state, fr, dt, out) else 0.0
@@ -97,7 +97,7 @@ class CompiledProportionalSmes(CompiledLaw):
                               initial_tracker(self.es).array())
 
 
-@njit(cache=True)
+@njit
 def _nan_after(data, state, fr, dt, out):
     out[0] = np.nan if fr[0] > 0.1 else 0.0
     out[1] = 0.0

@@ -13,11 +13,11 @@ import pytest
 
 from bus.channel import Channel
 from bus.messages import Measurement, command_type, decode
+from engine.inprocess import run
 from recordings.mcapio import iter_raw, iter_records
 from recordings.replay import rerun_controller
 from recordings.viewer import Converter
 from swingloop.controllers import law_responder
-from engine.inprocess import run
 from swingloop.scenario import resolve
 from tests.busutil import ROOT, Run, running
 

@@ -8,8 +8,8 @@ import pytest
 
 from bus.scenario import Scenario
 from controller_node.runner import Runner
-from plant_node.plant import CSV_COLUMNS
 from engine.inprocess import make_runners, run
+from plant_node.plant import CSV_COLUMNS
 from swingloop.studies import find_cct, is_stable, max_transfer, with_controller
 
 

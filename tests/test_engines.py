@@ -96,8 +96,8 @@ def test_a_users_compiled_law_runs_in_the_lanes_and_equals_its_python_step():
     r = _check(scns, scns[0].fault.t_fault + 1.2)
     assert r.counters["smes"]["applied"][0] > 1000
     # and its Python step is a pure function of its state: the same call twice, the same
-    from controller_node.law import make_law
     from bus.messages import Frame
+    from controller_node.law import make_law
 
     _, law = make_law(scns[0], "smes")
     s0 = law.initial_state()

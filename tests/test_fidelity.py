@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import math
 
+from engine.inprocess import run
 from plant_node.model import model_class
 from plant_node.output import csv_header, format_row
 from swingloop.fidelity import compare
-from engine.inprocess import run
 from swingloop.scenario import resolve
 
 SCN = resolve("paper_smes").replace(sim__duration=2.5)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 
 from bus.scenario import Scenario
-from plant_node.model import numerics_warnings
-from engine.trajectory import run_lanes
 from engine.inprocess import run
+from engine.trajectory import run_lanes
+from plant_node.model import numerics_warnings
 from swingloop.studies import is_stable
 
 BLOWUP = ["--set", "sim.step=0.01", "--set", "sim.control_period=0.01", "--set",

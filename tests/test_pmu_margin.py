@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from bus.scenario import Scenario
-from plant_node.loop import Pmu
 from engine.inprocess import make_runners, run
+from plant_node.loop import Pmu
 from swingloop.scenario import resolve
 
 

@@ -21,8 +21,8 @@ import numpy as np
 
 from bus.errors import ParameterError
 from bus.scenario import Scenario
-from twoarea.ops import ArrayOps
 from twoarea.machines import N_GEN, Network, rk4
+from twoarea.ops import ArrayOps
 from twoarea.plant import TwoAreaPlant
 
 

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from bus.jit import njit
 from bus.params import Group, param
 from bus.scenario import Scenario
 from controller_node.estimation import estimator_setup, initial_tracker
@@ -33,7 +33,7 @@ class BangBangParams(Group):
                         info="omega above this switches full compensation in")
 
 
-@njit(cache=True)
+@njit
 def bangbang_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float, out: np.ndarray
                   ) -> None:
     """The compiled law; ``data[1]`` = (band, u_max)."""

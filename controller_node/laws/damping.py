@@ -20,8 +20,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from bus.jit import njit
 from bus.params import Group, param
 from bus.scenario import Scenario
 from controller_node.estimation import estimator_setup, initial_tracker
@@ -42,7 +42,7 @@ class DampingParams(Group):
                             "accelerating)")
 
 
-@njit(cache=True)
+@njit
 def damping_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float, out: np.ndarray
                  ) -> None:
     """The compiled law; ``data[1]`` = (K_P, K_Q, u_max)."""

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from bus.clamps import disc as clamp_smes
 from bus.errors import ParameterError
+from bus.jit import njit
 from bus.messages import Frame
 from controller_node import delaycomp
 from controller_node.delaycomp import DelayState
@@ -27,10 +27,15 @@ from controller_node.estimation import (
     estimator_setup,
     initial_tracker,
 )
-from controller_node.fuzzy import RuleBase, build_rule_base, infer_k, load_spec, \
-    memberships_k, rules
-from controller_node.kernels import OUT_DELTA, OUT_OMEGA, CompiledLaw, Kernel, \
-    estimate_frame_k
+from controller_node.fuzzy import (
+    RuleBase,
+    build_rule_base,
+    infer_k,
+    load_spec,
+    memberships_k,
+    rules,
+)
+from controller_node.kernels import OUT_DELTA, OUT_OMEGA, CompiledLaw, Kernel, estimate_frame_k
 from measurement.reconstruct import TrackerState
 
 
@@ -73,7 +78,7 @@ def smes_setup(scn: Any, spec: dict[str, Any] | None = None) -> SmesSetup:
                      scn.sim.control_period)
 
 
-@njit(cache=True)
+@njit
 def smes_command(data: Any, delta: float, omega: float) -> tuple[float, float]:
     """The fuzzy law at (delta rad, omega rad/s): (u_P, u_Q) on the rating circle, pu."""
     u_max, rb_p, rb_q = data[1][0], data[2], data[3]
@@ -82,7 +87,7 @@ def smes_command(data: Any, delta: float, omega: float) -> tuple[float, float]:
     return clamp_smes(infer_k(rb_p, m1, m2) * u_max, infer_k(rb_q, m1, m2) * u_max, u_max)
 
 
-@njit(cache=True)
+@njit
 def smes_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float, out: np.ndarray
               ) -> None:
     """The compiled law (the kernel protocol of controller_node.kernels): zero while the

@@ -8,20 +8,18 @@ Compiled (:func:`sssc_step`, the law's ``kernel()``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
-import math
-
 import numpy as np
-from numba import njit
 
 from bus.clamps import interval as clamp_sssc
+from bus.jit import njit
 from bus.messages import FR_FRAME
 from controller_node.estimation import EstimatorSetup, estimator_setup, initial_tracker
 from controller_node.fuzzy import RuleBase, build_rule_base, evaluate_k, load_spec, rules
-from controller_node.kernels import OUT_DELTA, OUT_OMEGA, CompiledLaw, Kernel, \
-    estimate_frame_k
+from controller_node.kernels import OUT_DELTA, OUT_OMEGA, CompiledLaw, Kernel, estimate_frame_k
 
 
 @dataclass(frozen=True)
@@ -50,14 +48,14 @@ def sssc_setup(scn: Any, spec: dict[str, Any] | None = None) -> SsscSetup:
 U_MAX, V_N, M_, P_M, P_MAX_, DELTA_S = range(6)
 
 
-@njit(cache=True)
+@njit
 def energy(p: np.ndarray, delta: float, omega: float) -> float:
     """Transient energy V (pu), omega in rad/s (``p``: the law's constants)."""
     return (0.5 * p[M_] * omega * omega - p[P_M] * (delta - p[DELTA_S])
             - p[P_MAX_] * (math.cos(delta) - math.cos(p[DELTA_S])))
 
 
-@njit(cache=True)
+@njit
 def sssc_command(data: Any, delta: float, omega: float, p_e: float) -> float:
     """The fuzzy law at (delta rad, omega rad/s, P_e pu) -> u in pu, within [0, u_max]."""
     p, rb = data[1], data[2]
@@ -66,7 +64,7 @@ def sssc_command(data: Any, delta: float, omega: float, p_e: float) -> float:
     return clamp_sssc(evaluate_k(rb, i1, -omega * p_e) * p[U_MAX], p[U_MAX])
 
 
-@njit(cache=True)
+@njit
 def sssc_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float, out: np.ndarray
               ) -> None:
     """The compiled law (the kernel protocol of controller_node.kernels): zero while the

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from bus.jit import njit
 from bus.params import Group, param
 from bus.scenario import Scenario
 from controller_node.estimation import estimator_setup, initial_tracker
@@ -36,7 +36,7 @@ class ModulationParams(Group):
                      info="compensation added per rad/s of omega")
 
 
-@njit(cache=True)
+@njit
 def modulation_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float,
                     out: np.ndarray) -> None:
     """The compiled law; ``data[1]`` = (bias u_max, K, u_max)."""
