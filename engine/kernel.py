@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from bus.clamps import clamp_vector
+from bus.devices import STATUS_FIELDS
 from bus.jit import njit
 from bus.messages import FR_FRAME, FR_STATUS, FR_T, FR_TRUTH, N_FR
 from controller_node.kernels import N_OUT, OUT_DELTA, OUT_OMEGA
@@ -33,7 +34,7 @@ from plant_node.output import M_T_NON_FINITE, monitor_update
 from plant_node.plant import N_OUT as N_PLANT_OUT
 from plant_node.plant import O_DL, O_FRAME, O_W, advance, fault_on, outputs
 
-N_U = 3  # the command vector (u_P, u_Q, u_sssc)
+N_U = len(STATUS_FIELDS)  # the command vector (device table order)
 # the result row: steps, last instant processed, error code (0 none, 1 a law's value not
 # finite), the device slot, the measurement and the field index of the error
 R_STEPS, R_LAST, R_ERR, R_ERR_DEV, R_ERR_SEQ, R_ERR_FIELD = range(6)

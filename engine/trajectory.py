@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from bus.devices import DEVICES, SLICES, clamp_table
+from bus.devices import DEVICES, NAMES, SLICES, clamp_table
 from bus.errors import ParameterError
 from bus.scenario import Scenario
 from bus.schedule import Schedule, schedule
@@ -46,7 +46,8 @@ from plant_node.output import M_MAX_EXC, M_PEAK, M_T_UNSTABLE, SwingMonitor, mon
 from plant_node.plant import plant_arrays
 
 LANE_SECTIONS = ("link", "uplink", "pmu", "channels")  # what lanes may differ in (and clear)
-SLOTS = ("smes", "sssc")  # the kernel's device slots, device-table order
+SLOTS = NAMES  # the kernel's device slots: the device table, in order
+assert len(SLOTS) == 2, "engine.kernel.run_lane has two device slots"
 
 
 def compatible(base: Scenario, other: Scenario) -> str | None:

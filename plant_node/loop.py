@@ -112,6 +112,17 @@ class PlantLoop:
             inbox += tuple((d, f) for d, up in self.impaired_up for f in up.due(t))
         return Tick(k, t, out, frame, m.fault_on(), inbox)
 
+    def warm_up(self) -> None:
+        """Run every compiled piece once on throwaway copies (the model, the PMU, the
+        monitor), so that a realtime node compiles or loads its kernels before it announces
+        itself, never mid-run. The loop's own state is untouched."""
+        m = make_model(self.scn)
+        m.frame(m.output())
+        m.apply(m.u)
+        m.step()
+        Pmu(self.scn.pmu).frame(0, 0.0, (1.0,) * 7, m.u, None)
+        SwingMonitor(0.0, 0.0).update(0.0, 0.0)
+
     def deliver(self, d: Delivery) -> None:
         if d.device in self.muted:
             self.ignored[d.device] = self.ignored.get(d.device, 0) + 1

@@ -72,6 +72,7 @@ class PlantNode:
         self.s, self.scn, self.keys = session, scn, Keys(run_id)
         self.clock, self.speed, self.csv, self.log = clock, speed, csv, log
         self.loop = PlantLoop(scn)
+        self.loop.warm_up()  # kernels compiled or loaded now, before the token below
         self.devices = self.loop.devices
         self.wait_for = tuple(dict.fromkeys(self.devices + tuple(wait_for)))
         self.stats = PlantStats()

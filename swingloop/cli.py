@@ -33,6 +33,7 @@ from swingloop.commands import (
     modes,
     montecarlo,
     params,
+    prepare,
     record,
     recover,
     replay,
@@ -58,7 +59,22 @@ def version() -> str:
 COMMANDS = (demo, simulate, cct, loadability, delay_sweep, margin, montecarlo, reproduce,
             twoarea_results,
             launch, check_controller, record, recover, replay, view, modes, params, scenarios,
-            laws, schema, validate, channel, doctor, fidelity)
+            laws, schema, validate, channel, doctor, fidelity, prepare)
+
+
+# commands that never run a kernel (no notice about compiling)
+NO_KERNELS = {"scenarios", "laws", "schema", "params", "validate", "record", "recover", "view",
+              "prepare", "doctor"}
+
+
+def cold_notice(command: str) -> None:
+    """One line on stderr when this source's compile cache is still empty: the kernels are
+    compiled once now (later commands load them), or ahead with `swingloop prepare`."""
+    from swingloop.prepare import is_warm
+
+    if command not in NO_KERNELS and not is_warm():
+        print("swingloop: compiling the numerical kernels once (about a minute here; later "
+              "commands load them; `swingloop prepare` does it ahead)", file=sys.stderr)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -90,6 +106,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"swingloop: error: --{name} = {v!r} must be a finite number >= 0",
                   file=sys.stderr)
             return EXIT_USAGE
+    cold_notice(args.command)
     try:
         return int(args.func(args))
     except ParameterError as e:

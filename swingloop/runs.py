@@ -14,6 +14,7 @@ import numpy as np
 
 from bus.rt import RT_SETTINGS
 from bus.scenario import Scenario
+from engine.dispatch import simulate
 from engine.inprocess import RunResult, run
 from plant_node.model import model_class
 from plant_node.output import csv_header, format_row
@@ -73,7 +74,8 @@ def simulate_to_csv(scn: Scenario, *, clear: float | None = None, duration: floa
                 f.write(format_row(row))
         else:
             on_row = rows.append  # type: ignore[assignment]
-        res = run(scn, clear=clear, duration=duration, runners=runners, on_row=on_row)
+        res = (simulate(scn, clear=clear, duration=duration, on_row=on_row) if runners is None
+               else run(scn, clear=clear, duration=duration, runners=runners, on_row=on_row))
     arr = np.asarray(rows)
     clear = scn.fault.clear if clear is None else clear
     if plot:

@@ -9,6 +9,7 @@ the same results wherever its tasks run; Dask is imported only when a scheduler 
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import multiprocessing
 import os
@@ -66,16 +67,35 @@ def iter_tasks(tasks: Iterable[Task], *, jobs: int | None = None, progress: Any 
         yield key, value
 
 
-def _on_pool(tasks: list[Task], jobs: int) -> Iterator[tuple[Hashable, Any]]:
-    pool = multiprocessing.Pool(processes=jobs, initializer=_quiet_worker)
+HELD = {signal.SIGINT, signal.SIGTERM}
+
+
+@contextlib.contextmanager
+def signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held back (blocked) inside the block and delivered at its end: a
+    signal that arrives while the pool forks would otherwise raise inside an at-fork
+    handler, where Python ignores the exception, and be lost."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, HELD)
     try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _on_pool(tasks: list[Task], jobs: int) -> Iterator[tuple[Hashable, Any]]:
+    pool = None
+    try:
+        with signals_held():
+            pool = multiprocessing.Pool(processes=jobs, initializer=_quiet_worker)
         yield from pool.imap_unordered(_call, tasks)
     except BaseException:
-        pool.terminate()  # Ctrl-C, SIGTERM or a failed task: stop the workers now
+        if pool is not None:
+            pool.terminate()  # Ctrl-C, SIGTERM or a failed task: stop the workers now
         raise
     finally:
-        pool.close()
-        pool.join()
+        if pool is not None:
+            pool.close()
+            pool.join()
 
 
 def _on_dask(tasks: list[Task], address: str) -> Iterator[tuple[Hashable, Any]]:
@@ -102,6 +122,7 @@ def _quiet_worker() -> None:
     """Workers leave Ctrl-C to the parent (which stops them) and die quietly on SIGTERM."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)  # forked while the parent held them
 
 
 def _call(task: Task) -> tuple[Hashable, Any]:

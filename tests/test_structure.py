@@ -8,18 +8,21 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("bus", "measurement", "plant_node", "controller_node", "recordings", "swingloop")
+PACKAGES = ("bus", "measurement", "plant_node", "twoarea", "controller_node", "engine",
+            "recordings", "swingloop")
 
 # what each package may import of the project (besides itself)
 ALLOWED = {
     "bus": set(),
-    "measurement": set(),
+    "measurement": {"bus.jit"},  # the compile settings only (see MODULE_ONLY)
     "plant_node": {"bus", "measurement"},
     "twoarea": {"bus", "measurement", "plant_node"},  # a plant model behind plant_node.model
     "controller_node": {"bus", "measurement"},
+    # the engines: below the application, above the nodes' compiled pieces
+    "engine": {"bus", "measurement", "plant_node", "controller_node"},
     "recordings": {"bus"},  # transport-level: no node, no law
-    "swingloop": {"bus", "measurement", "plant_node", "controller_node", "recordings",
-                  "twoarea"},
+    "swingloop": {"bus", "measurement", "plant_node", "controller_node", "engine",
+                  "recordings", "twoarea"},
 }
 
 # modules that must derive every device from the table (bus/devices.py); the device
@@ -31,7 +34,8 @@ INFRASTRUCTURE = [
     "controller_node/node.py", "controller_node/runner.py", "controller_node/law.py",
     "controller_node/__main__.py", "recordings/recorder.py", "recordings/replay.py",
     "recordings/mcapio.py", "recordings/viewer.py", "recordings/__main__.py",
-    "swingloop/inprocess.py", "swingloop/launch.py", "swingloop/external.py",
+    "engine/inprocess.py", "engine/dispatch.py", "engine/trajectory.py", "engine/lanes.py",
+    "swingloop/launch.py", "swingloop/external.py",
     "swingloop/controllers.py", "swingloop/commands/launch.py", "swingloop/commands/replay.py",
     "swingloop/commands/check_controller.py", *(f"swingloop/check/{m}.py" for m in (
         "__init__", "base", "endpoints", "records", "grades", "report", "kit")),
@@ -72,7 +76,7 @@ def test_packages_import_only_what_they_may():
         pkg = name.split(".")[0]
         for dep in _imports(path, modules):
             dpkg = dep.split(".")[0]
-            if dpkg != pkg and dpkg not in ALLOWED[pkg]:
+            if dpkg != pkg and dpkg not in ALLOWED[pkg] and dep not in ALLOWED[pkg]:
                 bad.append(f"{name} imports {dep}")
     assert not bad, "\n".join(bad)
 

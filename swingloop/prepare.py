@@ -1,0 +1,80 @@
+"""Compile every built-in kernel once, ahead of the runs that need it (``swingloop
+prepare``), and tell when a run will have to.
+
+What is compiled: the step engine's pieces (a short step-engine run of each built-in law,
+first, in this process) and then the trajectory engine for each pair of built-in laws
+(``engine.lanes``: one module per pair, so the pairs compile in parallel without racing on
+a cache entry), every law the registry lists whose ``kernel()`` exists with default
+settings, each device also empty. Everything lands in the compile cache
+(``bus.jit.CACHE_DIR``); a later process loads it.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from typing import Any, NamedTuple
+
+from bus.jit import CACHE_DIR
+from bus.scenario import Scenario
+from controller_node.law import load, registered
+from engine.inprocess import run
+from engine.trajectory import kernels, run_lanes
+from swingloop.tasks import run_tasks
+
+BASE = "paper_smes"  # the bundled scenario the built-in pairs are compiled on
+
+
+class Job(NamedTuple):
+    label: str
+    scenario: Scenario
+
+
+def is_warm() -> bool:
+    """Whether the compile cache of this source already holds compiled kernels."""
+    return CACHE_DIR.is_dir() and any(CACHE_DIR.rglob("*.nbi"))
+
+
+def _laws_for(device: str) -> list[str]:
+    out = []
+    for name in sorted(registered()):
+        cls = load(name)
+        if device in (getattr(cls, "DEVICES", None) or (device,)):
+            out.append(name)
+    return out
+
+
+def jobs(base: Scenario) -> list[Job]:
+    """One job per pair of built-in laws with a compiled form (and each device empty)."""
+    out = []
+    for smes, sssc in itertools.product([None, *_laws_for("smes")],
+                                        [None, *_laws_for("sssc")]):
+        devices = ",".join(d for d, law in (("smes", smes), ("sssc", sssc)) if law) or "none"
+        scn = base.replace(control__devices=devices, control__smes=smes or "fuzzy",
+                           control__sssc=sssc or "fuzzy")
+        if kernels(scn)[1] is None:
+            out.append(Job(f"smes={smes or '-'} sssc={sssc or '-'}", scn))
+    return out
+
+
+def compile_pieces(scns: list[Scenario]) -> None:
+    """The step engine's pieces of every job (each law's kernel and what it inlines)."""
+    for scn in scns:
+        run(scn, clear=0.001, duration=0.02)
+
+
+def compile_lanes(scn: Scenario) -> None:
+    """One pair's trajectory engine, on a 20 ms run."""
+    run_lanes([scn], clears=[0.001], duration=0.02)
+
+
+def prepare(base: Scenario, *, jobs_n: int | None = None, progress: Any = None
+            ) -> dict[str, Any]:
+    """Compile every job; returns what was done and how long it took (s)."""
+    t0 = time.perf_counter()
+    todo = jobs(base)
+    tasks = [(("pieces",), compile_pieces, ([j.scenario for j in todo],))]
+    tasks += [((j.label,), compile_lanes, (j.scenario,)) for j in todo]
+    run_tasks(tasks, jobs=jobs_n, progress=progress)
+    return {"cache": str(CACHE_DIR), "jobs": len(todo),
+            "total_s": round(time.perf_counter() - t0, 2)}
