@@ -1,4 +1,5 @@
-"""Learning the loop delay from the bus, and a small-signal gain schedule.
+"""Learning the loop delay from the bus, and a small-signal gain schedule (compiled: the
+fuzzy SMES law's ``delay_comp = "learned"`` and ``small_*`` options, ``smes_compensated``).
 
 The loop delay. Every frame carries the commands in force when it was taken (its status
 fields). A controller that remembers what it sent, and when (the timestamp of the frame each
@@ -24,62 +25,92 @@ derivative filter that the paper's full gain sustains as a limit cycle (about 15
 with the time constant ``small_filter (1 - s)``: large swings see the paper's law unchanged,
 small ones a lower gain and a filter that the 15 Hz loop cannot get through (at 30 ms it
 passes a third of it) while the 1 Hz swing keeps most of its damping.
+
+The state is one float64 array after the estimator's (index names ``D_*``): the last
+commands in force seen, the window of round-trip samples (oldest first), the learned delay,
+the output held from the previous frame, and a ring of the last ``HISTORY`` commands sent
+with the time of the frame each answered.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import numpy as np
+
+from bus.jit import njit
 
 WINDOW = 15  # samples of the round trip the median is taken over
 HISTORY = 400  # commands remembered (400 ms at 1 kHz; longer round trips are not learned)
+# the delay state, after the estimator's N_TS entries of the law's state
+D_SEEN, D_SEEN_V = 0, 1  # flag, then the two values
+D_NS, D_SAMPLES = 3, 4  # count, then WINDOW samples, oldest first
+D_DELAY = D_SAMPLES + WINDOW
+D_HELD, D_HELD_V = D_DELAY + 1, D_DELAY + 2  # flag, then the two values
+D_NSENT, D_HEAD, D_SENT = D_DELAY + 4, D_DELAY + 5, D_DELAY + 6  # count, oldest, ring
+N_DELAY = D_SENT + 3 * HISTORY
 
 
-class DelayState(NamedTuple):
-    sent: tuple[tuple[float, tuple[float, ...]], ...] = ()  # (t of the frame answered, values)
-    seen: tuple[float, ...] | None = None  # the commands in force in the previous frame
-    samples: tuple[float, ...] = ()
-    delay: float = 0.0  # s, the learned round trip
+@njit
+def observe(d: np.ndarray, t: float, v0: float, v1: float, period: float) -> None:
+    """Learn from one frame (timestamp ``t``, its commands in force (v0, v1)), in place."""
+    if d[D_SEEN] != 0.0 and d[D_SEEN_V] == v0 and d[D_SEEN_V + 1] == v1:
+        return
+    d[D_SEEN], d[D_SEEN_V], d[D_SEEN_V + 1] = 1.0, v0, v1
+    n = int(d[D_NSENT])
+    head = int(d[D_HEAD])
+    for i in range(n - 1, -1, -1):  # newest first
+        j = D_SENT + 3 * ((head + i) % HISTORY)
+        if d[j + 1] == v0 and d[j + 2] == v1:
+            ns = int(d[D_NS])
+            if ns == WINDOW:
+                for m in range(WINDOW - 1):
+                    d[D_SAMPLES + m] = d[D_SAMPLES + m + 1]
+                ns -= 1
+            d[D_SAMPLES + ns] = t - d[j] - 0.5 * period
+            d[D_NS] = ns + 1
+            ordered = np.sort(d[D_SAMPLES:D_SAMPLES + ns + 1])
+            m = ordered[(ns + 1) // 2]
+            d[D_DELAY] = m if m > 0.0 else 0.0
+            return
 
 
-def observe(st: DelayState, t: float, in_force: tuple[float, ...], period: float
-            ) -> DelayState:
-    """Learn from one frame (timestamp ``t``, its commands in force)."""
-    if in_force == st.seen:
-        return st
-    samples = st.samples
-    for t_j, values in reversed(st.sent):
-        if values == in_force:
-            samples = (*samples[-(WINDOW - 1):], t - t_j - 0.5 * period)
-            break
-    if samples is st.samples:
-        return st._replace(seen=in_force)
-    ordered = sorted(samples)
-    return DelayState(st.sent, in_force, samples, max(0.0, ordered[len(ordered) // 2]))
+@njit
+def remember(d: np.ndarray, t: float, v0: float, v1: float) -> None:
+    """Note the command answering the frame at ``t`` (a repeat of the last one is not
+    kept: it could not be told apart)."""
+    n, head = int(d[D_NSENT]), int(d[D_HEAD])
+    if n > 0:
+        j = D_SENT + 3 * ((head + n - 1) % HISTORY)
+        if d[j + 1] == v0 and d[j + 2] == v1:
+            return
+    if n < HISTORY:
+        j = D_SENT + 3 * ((head + n) % HISTORY)
+        d[D_NSENT] = n + 1
+    else:
+        j = D_SENT + 3 * head
+        d[D_HEAD] = (head + 1) % HISTORY
+    d[j], d[j + 1], d[j + 2] = t, v0, v1
 
 
-def remember(st: DelayState, t: float, values: tuple[float, ...]) -> DelayState:
-    """Note the command answering the frame at ``t`` (a repeat of the last one is not kept:
-    it could not be told apart)."""
-    if st.sent and st.sent[-1][1] == values:
-        return st
-    return st._replace(sent=(*st.sent[-(HISTORY - 1):], (t, values)))
-
-
+@njit
 def nearness(small_omega: float, small_delta: float, omega: float, delta_dev: float
              ) -> float:
     """s: 1 in a large swing, towards 0 at the operating point."""
-    return min(1.0, max(abs(omega) / small_omega, abs(delta_dev) / small_delta))
+    a, b = abs(omega) / small_omega, abs(delta_dev) / small_delta
+    m = b if b > a else a
+    return m if m < 1.0 else 1.0
 
 
-def smooth(u: tuple[float, ...], held: tuple[float, ...], s: float, small_gain: float,
-           small_filter: float, dt: float) -> tuple[float, ...]:
+@njit
+def smooth(u0: float, u1: float, d: np.ndarray, s: float, small_gain: float,
+           small_filter: float, dt: float) -> tuple[float, float]:
     """The scheduled output: scaled by max(small_gain, s), low-passed with
-    small_filter (1 - s) from ``held`` (the previous output)."""
-    a = max(small_gain, s)
+    small_filter (1 - s) from the output held in ``d`` (none after an invalid frame)."""
+    a = s if s > small_gain else small_gain
     if a < 1.0:
-        u = tuple(x * a for x in u)
+        u0, u1 = u0 * a, u1 * a
     tau = small_filter * (1.0 - s)
-    if tau <= 0.0 or len(held) != len(u):
-        return u
+    if tau <= 0.0 or d[D_HELD] == 0.0:
+        return u0, u1
     k = dt / (tau + dt)
-    return tuple(h + (x - h) * k for x, h in zip(u, held, strict=True))
+    h0, h1 = d[D_HELD_V], d[D_HELD_V + 1]
+    return h0 + (u0 - h0) * k, h1 + (u1 - h1) * k

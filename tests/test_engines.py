@@ -23,7 +23,10 @@ LAWS = {"fuzzy-smes": ("smes", {}), "fuzzy-sssc": ("sssc", {}),
         "both": ("smes,sssc", {}),
         "paper-estimator": ("smes,sssc", dict(control__estimator="paper")),
         "ideal-estimator": ("smes", dict(control__estimator="ideal")),
-        "predictor-lead": ("smes,sssc", dict(control__predictor=True, control__lead=0.01))}
+        "predictor-lead": ("smes,sssc", dict(control__predictor=True, control__lead=0.01)),
+        # the learned delay and the small-signal schedule (wams_smes's settings)
+        "learned-delay": ("smes", dict(smes__delay_comp="learned", smes__small_gain=0.8,
+                                       smes__small_filter=0.03, control__lead=0.0))}
 CLEARS = [0.25, 0.33, 0.36]
 
 
@@ -57,7 +60,7 @@ def test_every_law_equals_the_step_engine_bit_for_bit(law):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("case", [c for c in CHANNELS if c != "ideal"])
-@pytest.mark.parametrize("law", ["both", "damping", "bangbang"])
+@pytest.mark.parametrize("law", ["both", "damping", "bangbang", "learned-delay"])
 def test_every_channel_case_equals_the_step_engine_bit_for_bit(case, law):
     devices, kw = LAWS[law]
     scns = _lanes(case, devices, **kw)
@@ -85,7 +88,9 @@ def test_a_lane_does_not_depend_on_the_others():
 def test_the_dispatch_says_which_engine_ran_and_why():
     fast = simulate(resolve("paper_smes"), duration=1.0)
     assert fast.engine == "trajectory" and "compiled" in fast.why
-    slow = simulate(resolve("wams_smes"), duration=1.0)  # the learned delay: no kernel
+    assert simulate(resolve("wams_smes"), duration=1.0).engine == "trajectory"
+    slow = simulate(resolve("paper_smes").replace(control__smes="tests.laws:ProportionalSmes"),
+                    duration=1.0)  # a law in plain Python
     assert slow.engine == "step" and "no compiled form" in slow.why
     other = simulate(resolve("twoarea"), duration=0.2)
     assert other.engine == "step" and "twoarea" in other.why

@@ -139,5 +139,5 @@ def test_lanes_may_differ_in_channels_and_clearing_only():
 
 def test_a_law_without_a_compiled_form_is_named():
     assert unbatchable(resolve("paper_smes")) is None
-    why = unbatchable(resolve("wams_smes"))
-    assert why is not None and "fuzzy" in why and "smes" in why
+    why = unbatchable(resolve("paper_smes").replace(control__smes="tests.laws:ProportionalSmes"))
+    assert why is not None and "ProportionalSmes" in why and "smes" in why

@@ -156,7 +156,7 @@ class TwoAreaPlant(PlantBase):
         self._known = (cfg.net, sol)  # k1 of the next step, if the network stays
         i0, i1, i2, i3 = sol.I
         v8, i_a, i_b = (r[0] * i0 + r[1] * i1 + r[2] * i2 + r[3] * i3 for r in cfg.rows)
-        frame = frame_from_phasors(v8, i_a, i_b)
+        frame = LocalFrame(*frame_from_phasors(v8, i_a, i_b))
         d12, w12 = self.inter_area(self.x)
         return Output(t, self.x, sol, frame, self.fault_on(t), d12, w12)
 

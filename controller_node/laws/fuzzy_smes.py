@@ -1,9 +1,9 @@
 """Fuzzy SMES controller (docs/MODEL.md): (delta, omega) -> (u_P, u_Q) on the rating circle.
 
 A controller is a pure step: ``step(state, frame, dt) -> (state, command, estimation)``;
-the state is the estimator's. The law without delay compensation is compiled
-(:func:`smes_step`, the law's ``kernel()``); with the learned delay or the small-signal
-schedule it is a Python step on the same compiled pieces (no compiled form yet).
+the state is the estimator's (and, with the learned delay or the small-signal schedule, the
+delay learner's). Compiled: :func:`smes_step`, or :func:`smes_compensated_step` with those
+options (the law's ``kernel()``).
 """
 
 from __future__ import annotations
@@ -15,18 +15,12 @@ from typing import Any
 import numpy as np
 
 from bus.clamps import disc as clamp_smes
+from bus.devices import STATUS_FIELDS
 from bus.errors import ParameterError
 from bus.jit import njit
-from bus.messages import Frame
+from bus.messages import FR_STATUS, FR_T
 from controller_node import delaycomp
-from controller_node.delaycomp import DelayState
-from controller_node.estimation import (
-    Estimation,
-    EstimatorSetup,
-    estimate_frame,
-    estimator_setup,
-    initial_tracker,
-)
+from controller_node.estimation import EstimatorSetup, estimator_setup, initial_tracker
 from controller_node.fuzzy import (
     RuleBase,
     build_rule_base,
@@ -35,8 +29,18 @@ from controller_node.fuzzy import (
     memberships_k,
     rules,
 )
-from controller_node.kernels import OUT_DELTA, OUT_OMEGA, CompiledLaw, Kernel, estimate_frame_k
-from measurement.reconstruct import TrackerState
+from controller_node.kernels import (
+    OUT_DELTA,
+    OUT_OMEGA,
+    OUT_VALID,
+    CompiledLaw,
+    Kernel,
+    estimate_frame_k,
+)
+from measurement.reconstruct import N_TS
+
+U_P = FR_STATUS + STATUS_FIELDS.index("u_P")  # the SMES command in force, in a frame row
+U_Q = FR_STATUS + STATUS_FIELDS.index("u_Q")
 
 
 @dataclass(frozen=True)
@@ -98,6 +102,32 @@ def smes_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float, out: np.n
     out[0], out[1] = smes_command(data, out[OUT_DELTA], out[OUT_OMEGA])
 
 
+@njit
+def smes_compensated_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float,
+                          out: np.ndarray) -> None:
+    """The law with the learned loop delay and the small-signal schedule
+    (controller_node/delaycomp.py); ``data[1]`` = (u_max, learned, small_gain, small_omega,
+    small_delta, small_filter, period, delta_s)."""
+    p = data[1]
+    tr, d = state[:N_TS], state[N_TS:]
+    t = fr[FR_T]
+    if p[1] != 0.0:
+        delaycomp.observe(d, t, fr[U_P], fr[U_Q], p[6])
+    if not estimate_frame_k(data[0], tr, fr, dt, out):
+        delaycomp.remember(d, t, 0.0, 0.0)
+        d[delaycomp.D_HELD] = 0.0
+        out[0], out[1] = 0.0, 0.0
+        return
+    omega = out[OUT_OMEGA]
+    delta = out[OUT_DELTA] + omega * d[delaycomp.D_DELAY]
+    u0, u1 = smes_command(data, delta, omega)
+    near = delaycomp.nearness(p[3], p[4], omega, delta - p[7])
+    u0, u1 = delaycomp.smooth(u0, u1, d, near, p[2], p[5], dt)
+    d[delaycomp.D_HELD], d[delaycomp.D_HELD_V], d[delaycomp.D_HELD_V + 1] = 1.0, u0, u1
+    delaycomp.remember(d, t, u0, u1)
+    out[0], out[1], out[OUT_DELTA], out[OUT_VALID] = u0, u1, delta, 1.0
+
+
 class SmesController(CompiledLaw):
     """The fuzzy SMES law on the scenario's estimator (a pure step)."""
 
@@ -107,20 +137,20 @@ class SmesController(CompiledLaw):
     def __init__(self, setup: SmesSetup) -> None:
         self.setup = setup
         self.es = setup.estimator
-        self.data = (self.es.array, np.array([setup.u_max]), setup.rb_p.data,
-                     setup.rb_q.data)
-        self._kernel = Kernel(smes_step, self.data, initial_tracker(self.es).array())
         self.compensated = setup.learned or setup.small[0] < 1.0 or setup.small[3] > 0.0
+        tracker = initial_tracker(self.es).array()
         if self.compensated:
-            self.step = self.step_compensated  # type: ignore[method-assign]
-            self.initial_state = self.initial_compensated  # type: ignore[method-assign]
-
-    def kernel(self) -> Kernel | None:
-        """The compiled form; None with the learned delay or the small-signal schedule."""
-        return None if self.compensated else self._kernel
-
-    def initial_compensated(self) -> Any:
-        return (initial_tracker(self.setup.estimator), DelayState(), ())
+            gain, w1, d1, filt = setup.small
+            self.data = (self.es.array, np.array([setup.u_max, 1.0 if setup.learned else 0.0,
+                                                  gain, w1, d1, filt, setup.period,
+                                                  setup.delta_s]),
+                         setup.rb_p.data, setup.rb_q.data)
+            state = np.concatenate([tracker, np.zeros(delaycomp.N_DELAY)])
+            self._kernel = Kernel(smes_compensated_step, self.data, state)
+        else:
+            self.data = (self.es.array, np.array([setup.u_max]), setup.rb_p.data,
+                         setup.rb_q.data)
+            self._kernel = Kernel(smes_step, self.data, tracker)
 
     def command(self, delta: Any, omega: Any) -> tuple[np.ndarray, np.ndarray]:
         """The law over arrays of delta (rad) and omega (rad/s) -> (u_P, u_Q) in pu."""
@@ -129,23 +159,3 @@ class SmesController(CompiledLaw):
         u = np.array([smes_command(self.data, float(a), float(b))
                       for a, b in zip(d, w, strict=True)]).reshape(-1, 2)
         return u[:, 0], u[:, 1]
-
-    def step_compensated(self, state: tuple[TrackerState, DelayState, tuple[float, ...]],
-                         frame: Frame, dt: float) -> tuple[Any, tuple[float, float], Estimation]:
-        """The law with the learned loop delay and the small-signal schedule
-        (controller_node/delaycomp.py)."""
-        s = self.setup
-        tr, ds, held = state
-        if s.learned:
-            ds = delaycomp.observe(ds, frame.t, (frame.status("u_P"), frame.status("u_Q")),
-                                   s.period)
-        tr, est = estimate_frame(s.estimator, tr, frame, dt)
-        if not est.valid:
-            return (tr, delaycomp.remember(ds, frame.t, (0.0, 0.0)), ()), (0.0, 0.0), est
-        delta = est.delta + est.omega * ds.delay
-        u = smes_command(self.data, delta, est.omega)
-        gain, w1, d1, filt = s.small
-        near = delaycomp.nearness(w1, d1, est.omega, delta - s.delta_s)
-        u = delaycomp.smooth(u, held, near, gain, filt, dt)
-        est = Estimation(delta, est.omega, True)
-        return (tr, delaycomp.remember(ds, frame.t, u), u), u, est
