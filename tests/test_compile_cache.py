@@ -46,13 +46,12 @@ def test_an_edited_kernel_is_compiled_again_not_loaded_stale(tmp_path):
     assert _probe(tree, env) == before  # the second run loads the cache
     clamps = tree / "bus" / "clamps.py"
     text = clamps.read_text()
-    edited = text.replace("        return p * (u_max / r), q * (u_max / r)\n    return p, q",
-                          "        return p * (u_max / r), q * (u_max / r)\n"
-                          "    return 0.5 * p, 0.5 * q")
+    edited = text.replace("    r = math.hypot(p, q)\n", "    p, q = 0.25 * p, 0.25 * q\n"
+                                                          "    r = math.hypot(p, q)\n", 1)
     assert edited != text
     clamps.write_text(edited)
     after = _probe(tree, env)
-    assert float(after) == 0.5 * float(before) != 0.0
+    assert 0.0 < float(after) < float(before)  # the edit is seen through the law
     assert len(list((tmp_path / "cache").glob("kernels-*"))) == 2  # a folder per source
 
 
