@@ -1,6 +1,6 @@
-"""The batched closed loop against the scalar one: wall time per 5 s closed-loop trajectory
-(fuzzy SMES law, gamma uplink jitter, bursty frame loss, downlink jitter and loss) by lane
-count, and whole campaigns of the command line on both engines.
+"""The lanes (the compiled trajectory engine) against the step engine: wall time per 5 s
+closed-loop trajectory (fuzzy SMES law, gamma uplink jitter, bursty frame loss, downlink
+jitter and loss) by lane count, and whole campaigns of the command line on both engines.
 
     python -m bench.lanes [--campaign-runs 10000] [--write]
 """
@@ -56,25 +56,25 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--campaign-runs", type=int, default=10000)
     ap.add_argument("--scalar-runs", type=int, default=200,
-                    help="the scalar engine's campaign (its time per run is extrapolated)")
+                    help="the step engine's campaign (its time per run is extrapolated)")
     ap.add_argument("--write", action="store_true")
     a = ap.parse_args(argv)
-    rows = ["| engine | lanes | law | wall per trajectory (ms) | against scalar |",
+    rows = ["| engine | lanes | law | wall per trajectory (ms) | against the step engine |",
             "| --- | ---: | --- | ---: | ---: |"]
     scalar = {}
     for law in ("fuzzy", "damping"):
         scalar[law] = per_trajectory(1, law)
-        rows.append(f"| scalar | 1 | {law} | {scalar[law] * 1e3:.0f} | 1.0 |")
+        rows.append(f"| step | 1 | {law} | {scalar[law] * 1e3:.0f} | 1.0 |")
         for n in ((16, 64, 256, 1024) if law == "fuzzy" else (1024,)):
             t = per_trajectory(n, law)
-            rows.append(f"| batched | {n} | {law} | {t * 1e3:.1f} | "
+            rows.append(f"| lanes | {n} | {law} | {t * 1e3:.1f} | "
                         f"{scalar[law] / t:.1f}x |")
             print(rows[-1], flush=True)
-    t_scalar = campaign(a.scalar_runs, "scalar")
+    t_scalar = campaign(a.scalar_runs, "step")
     t_batch = campaign(a.campaign_runs, "auto")
     est = t_scalar / a.scalar_runs * a.campaign_runs
     body = "\n".join([
-        "## The batched closed loop", "",
+        "## The lanes against the step engine", "",
         "Wall time per closed-loop trajectory (paper_smes, 5.1 s simulated, 1 kHz, gamma uplink "
         "jitter, 2 % bursty frame loss, 5 ms uniform downlink jitter, 2 % command loss), one "
         "process:", "", *rows, "",
@@ -82,12 +82,12 @@ def main(argv: list[str] | None = None) -> int:
         "cores: ",
         "",
         "| engine | runs | wall (s) | per run (ms) |", "| --- | ---: | ---: | ---: |",
-        f"| scalar (`SWINGLOOP_ENGINE=scalar`) | {a.scalar_runs} | {t_scalar:.1f} | "
+        f"| step (`SWINGLOOP_ENGINE=step`) | {a.scalar_runs} | {t_scalar:.1f} | "
         f"{t_scalar / a.scalar_runs * 1e3:.0f} |",
-        f"| batched | {a.campaign_runs} | {t_batch:.1f} | "
+        f"| lanes | {a.campaign_runs} | {t_batch:.1f} | "
         f"{t_batch / a.campaign_runs * 1e3:.1f} |", "",
-        f"{a.campaign_runs} runs on the scalar engine would take about {est:.0f} s "
-        f"(extrapolated from its {a.scalar_runs}): the batched engine is "
+        f"{a.campaign_runs} runs on the step engine would take about {est:.0f} s "
+        f"(extrapolated from its {a.scalar_runs}): the lanes are "
         f"{est / t_batch:.1f}x faster on the campaign."])
     print(body)
     if a.write:

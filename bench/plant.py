@@ -1,4 +1,5 @@
-"""Plant throughput: one trajectory, a batch of 64, a CCT search.
+"""Plant throughput: one trajectory (step engine and trajectory engine), 64 lanes, a CCT
+search.
 
 Run: python -m bench.plant   (writes the `plant` section of BENCHMARKS.md)
 """
@@ -10,21 +11,24 @@ import numpy as np
 from bench.common import timeit, write_section
 from bus.scenario import Scenario
 from engine.inprocess import run
-from plant_node.plant import run_batch
+from engine.trajectory import run_lanes
 from swingloop.studies import find_cct
 
 
 def main() -> None:
     scn = Scenario()
     one, _ = timeit(lambda: run(scn, clear=0.2, duration=5.0), repeat=7)
-    batch, _ = timeit(lambda: run_batch(scn, clears=np.linspace(0.05, 0.28, 64), window=5.0),
-                      repeat=3)
+    fast, _ = timeit(lambda: run_lanes([scn], clears=[0.2], duration=5.0), repeat=7)
+    batch, _ = timeit(lambda: run_lanes([scn] * 64, clears=np.linspace(0.05, 0.28, 64),
+                                        duration=5.1), repeat=3)
     cct, _ = timeit(lambda: find_cct(scn), repeat=3)
     rows = [
-        ("one 5 s trajectory, 1 ms RK4 (scalar path)", f"{one * 1e3:.1f} ms",
+        ("one 5 s trajectory, 1 ms RK4 (step engine)", f"{one * 1e3:.1f} ms",
          f"{5.0 / one:.0f}x", "< 100 ms (50x)"),
-        ("batch of 64 x 5 s, one numpy pass", f"{batch * 1e3:.0f} ms",
-         f"{64 * 5.0 / batch:.0f}x (aggregate)", "-"),
+        ("one 5 s trajectory (trajectory engine)", f"{fast * 1e3:.2f} ms",
+         f"{5.0 / fast:.0f}x", "<= 2 ms"),
+        ("64 lanes x 5 s", f"{batch * 1e3:.0f} ms", f"{64 * 5.0 / batch:.0f}x (aggregate)",
+         "-"),
         ("CCT search (bisection to 0.1 ms, 5 s window)", f"{cct * 1e3:.0f} ms", "-", "< 1 s"),
     ]
     body = ["## Plant (issue 2)", "",

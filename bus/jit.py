@@ -51,4 +51,4 @@ config.CACHE_DIR = str(CACHE_DIR)
 
 def njit(fn: Any) -> Any:
     """``numba.njit(cache=True)`` (no fastmath: results equal in every engine and run)."""
-    return numba.njit(cache=True)(fn)
+    return numba.njit(cache=True, error_model="numpy")(fn)

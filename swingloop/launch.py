@@ -28,6 +28,7 @@ from bus.errors import SwingloopError
 from bus.keys import frames_suffix, new_run_id
 from bus.scenario import Scenario, to_toml
 from bus.session import ROUTER_MAX_PAYLOAD, free_port
+from engine.inprocess import run
 from swingloop.netns import A_IP
 
 POLL_S = 0.05  # supervision period (process liveness, not synchronisation)
@@ -127,6 +128,16 @@ def frames_of(scn: Scenario, device: str) -> str:
     return frames_suffix(device, is_ideal(scn.channel(device, "up")))
 
 
+def compile_first(scn: Scenario, skip: tuple[str, ...] = ()) -> None:
+    """The kernels the nodes will need, compiled (or loaded) here before they start: 20 ms
+    of the scenario in-process, its laws but those of ``skip`` (external controllers). The
+    plant and controller processes then load them from the cache instead of compiling
+    the same kernels at once (which costs both a cold start and risks racing on the
+    cache); on a warm cache this costs a fraction of a second."""
+    own = ",".join(d for d in scn.control.device_list if d not in skip) or "none"
+    run(scn.replace(control__devices=own), duration=min(0.02, scn.sim.duration))
+
+
 def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
            csv: str | None = None, runs_dir: Path = Path("runs"), run_id: str | None = None,
            port: int | None = None, router_config: str | None = None,
@@ -152,6 +163,7 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     if missing:  # an external controller puts its device in the loop
         devs = tuple(d for d in DEVICE_NAMES if d in scn.control.device_list or d in missing)
         scn = scn.replace(control__devices=",".join(devs))
+    compile_first(scn, skip=tuple(external))
     run_id = run_id or new_run_id()
     run_dir = runs_dir / run_id
     scen_path = run_dir / "scenario.toml"
