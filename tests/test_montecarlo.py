@@ -76,11 +76,13 @@ def test_split_does_not_change_results_and_a_killed_campaign_resumes(tmp_path):
     per = {p["t_cl"]: p for p in ref["by_clearing_time"]}
     assert per[0.35]["stable"] > per[0.373]["stable"] > 0  # a real probability, both ends
     # the same campaign on two processes, killed once some runs are stored, then resumed
+    # (on the step engine: one task per run and clearing time, so the store fills run by
+    # run; the lanes finish all 16 runs between two polls; the engines agree bit for bit)
     out = tmp_path / "killed"
     p = subprocess.Popen([sys.executable, "-m", "swingloop.cli", *CAMPAIGN, "--runs", "16",
                           "--out", str(out), "--jobs", "2"], cwd=ROOT,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                         start_new_session=True)
+                         start_new_session=True, env={**os.environ, "SWINGLOOP_ENGINE": "step"})
     deadline = time.monotonic() + 240
     stored = 0
     while time.monotonic() < deadline and p.poll() is None:  # bounded poll of the store
