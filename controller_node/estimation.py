@@ -62,15 +62,21 @@ def estimator_setup(scn: Any) -> EstimatorSetup:
     return EstimatorSetup(c.estimator, line, cfg, ss, c.lead)
 
 
+def require_truth(es: EstimatorSetup, truth: tuple[float, float] | None) -> None:
+    """The ``ideal`` estimator without the plant's truth is an error naming the key."""
+    if es.kind == "ideal" and truth is None:
+        raise ParameterError("control.estimator = 'ideal' reads the plant's truth: it "
+                             "exists in-process only (use phasor or paper on the bus)")
+
+
 def estimation_step(es: EstimatorSetup, s: TrackerState, frame: LocalFrame | Frame,
                     dt: float, u_sssc: float, truth: tuple[float, float] | None
                     ) -> tuple[TrackerState, Estimation]:
     """One sample: ``truth`` (line angle, speed deviation in rad/s) is used by ``ideal`` only;
     ``u_sssc`` is the series compensation in force (it changes the line the estimator sees)."""
     if es.kind == "ideal":
-        if truth is None:
-            raise ParameterError("control.estimator = 'ideal' reads the plant's truth: it "
-                                 "exists in-process only (use phasor or paper on the bus)")
+        require_truth(es, truth)
+        assert truth is not None
         return s, Estimation(truth[0], truth[1], True)
     ts = s.array()
     f = frame

@@ -19,9 +19,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from bus.devices import STATUS_FIELDS
-from bus.errors import ParameterError
 from bus.jit import njit
 from bus.messages import FR_FRAME, FR_STATUS, FR_TRUTH, Frame, frame_row
+from controller_node.estimation import require_truth
 from measurement.reconstruct import E_KIND, E_LEAD, IDEAL, T_DELTA, T_OMEGA, estimate_k, valid_k
 
 OUT_DELTA, OUT_OMEGA, OUT_VALID = 2, 3, 4
@@ -55,13 +55,6 @@ def estimate_frame_k(es: np.ndarray, ts: np.ndarray, fr: np.ndarray, dt: float,
     return valid
 
 
-def need_truth(es: Any, frame: Frame) -> None:
-    """The ``ideal`` estimator on a frame without truth is an error naming the key."""
-    if es.kind == "ideal" and frame.truth is None:
-        raise ParameterError("control.estimator = 'ideal' reads the plant's truth: it exists "
-                             "in-process only (use phasor or paper on the bus)")
-
-
 class CompiledLaw:
     """Base of a law written as a kernel: ``initial_state`` and ``step`` call the kernel
     (the state is copied, so a step stays pure). Subclasses set ``self.es`` (the
@@ -78,7 +71,7 @@ class CompiledLaw:
         return self._kernel.state.copy()
 
     def step(self, state: np.ndarray, frame: Frame, dt: float) -> tuple[Any, ...]:
-        need_truth(self.es, frame)
+        require_truth(self.es, frame.truth)
         k = self._kernel
         s = state.copy()
         out = np.zeros(N_OUT)
