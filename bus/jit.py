@@ -23,7 +23,7 @@ import numba
 from numba.core import config
 
 ROOT = Path(__file__).resolve().parent.parent
-COMPILED = ("bus", "measurement", "plant_node", "controller_node", "engine")
+COMPILED = ("bus", "measurement", "plant_node", "controller_node", "engine", "twoarea")
 
 
 def source_hash() -> str:

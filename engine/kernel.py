@@ -14,7 +14,11 @@ Per grid instant k (``t = k h``), the step engine's order (``plant_node.loop``):
 
 Every piece is the step engine's own compiled function, so both engines agree bit for bit
 by construction; what remains to test is the orchestration (tests/test_engines.py).
-Two device slots, in device-table order (the single-machine plant's SMES and SSSC).
+Two device slots, in device-table order (SMES and SSSC). The plant is a model's compiled
+form (``plant_node.model.PlantKernel``): its functions are the template's free names
+``p_network``, ``p_outputs``, ``p_advance``, ``p_angle`` and its outputs row's layout
+``P_FRAME``, ``P_TRUTH``, ``P_CSV``, bound (with the laws ``law0`` and ``law1``) by the
+module ``engine.lanes`` generates for each plant and pair of laws.
 """
 
 from __future__ import annotations
@@ -29,17 +33,22 @@ from bus.jit import njit
 from bus.messages import FR_FRAME, FR_STATUS, FR_T, FR_TRUTH, N_FR
 from controller_node.kernels import N_OUT, OUT_DELTA, OUT_OMEGA
 from measurement.pmu import pmu_noise, pmu_stamp
-from plant_node.network import N_TH, networks
 from plant_node.output import M_T_NON_FINITE, monitor_update
-from plant_node.plant import N_OUT as N_PLANT_OUT
-from plant_node.plant import O_DL, O_FRAME, O_W, advance, fault_on, outputs
 
 N_U = len(STATUS_FIELDS)  # the command vector (device table order)
 # the result row: steps, last instant processed, error code (0 none, 1 a law's value not
 # finite), the device slot, the measurement and the field index of the error
 R_STEPS, R_LAST, R_ERR, R_ERR_DEV, R_ERR_SEQ, R_ERR_FIELD = range(6)
 N_RES = 6
-N_ROW = 1 + 14 + N_U  # t, the state, P_e, the frame, the commands held
+
+# the template's free names, bound in each generated module (engine.lanes)
+law0 = law1 = p_network = p_outputs = p_advance = p_angle = None
+P_FRAME = P_TRUTH = P_CSV = 0
+
+
+def row_width(n_csv: int) -> int:
+    """A CSV row's length: t, the plant's ``n_csv`` values, the commands held."""
+    return 1 + n_csv + N_U
 
 
 @njit
@@ -63,15 +72,18 @@ def bad_value(lout: np.ndarray, width: int) -> int:
     return -1
 
 
-def run_lane(x0, mc, nc, t_on, t_off, h, n_steps, spc, stop_on_failure,  # noqa: C901
+def run_lane(x0, pd, net0, n_out, t_on, t_off, h, n_steps, spc, stop_on_failure,  # noqa: C901
              pmu_z, pmu_mag, pmu_phase, pmu_q, clamps,
              data0, state0, data1, state1,
              active, starts, widths, period,
              dk, dseq, dcount, gap, ak, aseq, acount, ring_size,
              rows, mon, res, resf, clamped) -> None:
     """One trajectory (see the module docstring): the template ``engine.lanes`` compiles
-    once per pair of laws, with the laws' steps as the globals ``law0`` and ``law1`` (a
-    compiled function that took them as arguments could not be cached safely). Device slot
+    once per plant and pair of laws, with the plant's functions and the laws' steps as its
+    globals (a compiled function that took them as arguments could not be cached safely).
+    The plant: its pre-fault state ``x0``, its arrays ``pd``, its network array ``net0``
+    (copied), its outputs row's length ``n_out``, the fault on for ``t_on <= t < t_off``.
+    Device slot
     j: ``active[j]``, its law's data and state (advanced in place), its fields ``starts[j]`` ..
     ``+ widths[j]`` in the command vector; its deliveries ``dk[j, :dcount[j]]`` (instant)
     and ``dseq`` (frame), sorted by instant then arrival; ``gap[j, n]`` the seq gap the law
@@ -79,12 +91,12 @@ def run_lane(x0, mc, nc, t_on, t_off, h, n_steps, spc, stop_on_failure,  # noqa:
     instant. ``rows`` (n_steps + 1 rows, or none) gets the CSV rows; ``mon`` is the swing
     monitor's array, ``res`` the result row (``resf``: a failing law's value and frame
     time), ``clamped[j]`` the commands clamped."""
-    x = (x0[0], x0[1], x0[2], x0[3], x0[4], x0[5])
+    x = x0.copy()
     u = np.zeros(N_U)
     u_new = np.zeros(N_U)
-    th = np.zeros((2, N_TH))
-    networks(nc, u, th)
-    out = np.zeros(N_PLANT_OUT)
+    net = net0.copy()
+    p_network(pd, u, net, 0.0, t_on, t_off)
+    out = np.zeros(n_out)
     ring = np.zeros((ring_size, N_FR))
     cmd = np.zeros((2, ring_size, 2))
     lout = np.zeros(N_OUT)
@@ -99,11 +111,11 @@ def run_lane(x0, mc, nc, t_on, t_off, h, n_steps, spc, stop_on_failure,  # noqa:
     for k in range(n_steps + 1):
         t = k * h
         if need_out and (record or k % spc == 0):
-            outputs(x, th[1] if fault_on(t, t_on, t_off) else th[0], mc, out)
+            p_outputs(pd, net, x, t, t_on, t_off, out)
         if (active[0] or active[1]) and k % spc == 0:
             n = k // spc
             fr = ring[n % ring_size]
-            f = out[O_FRAME:O_FRAME + 7]
+            f = out[P_FRAME:P_FRAME + 7]
             if pmu_z.shape[0] > 0:
                 pmu_noise(f, pmu_z[n], pmu_mag, pmu_phase, noisy_f)
                 f = noisy_f
@@ -112,7 +124,7 @@ def run_lane(x0, mc, nc, t_on, t_off, h, n_steps, spc, stop_on_failure,  # noqa:
                 fr[FR_FRAME + i] = f[i]
             for i in range(N_U):
                 fr[FR_STATUS + i] = u[i]
-            fr[FR_TRUTH], fr[FR_TRUTH + 1] = out[O_DL], out[O_W]
+            fr[FR_TRUTH], fr[FR_TRUTH + 1] = out[P_TRUTH], out[P_TRUTH + 1]
         for j in range(2):
             if not active[j]:
                 continue
@@ -120,9 +132,9 @@ def run_lane(x0, mc, nc, t_on, t_off, h, n_steps, spc, stop_on_failure,  # noqa:
                 seq = dseq[j, dptr[j]]
                 dt = period * gap[j, seq]
                 if j == 0:
-                    law0(data0, state0, ring[seq % ring_size], dt, lout)  # noqa: F821
+                    law0(data0, state0, ring[seq % ring_size], dt, lout)
                 else:
-                    law1(data1, state1, ring[seq % ring_size], dt, lout)  # noqa: F821
+                    law1(data1, state1, ring[seq % ring_size], dt, lout)
                 for i in range(widths[j]):
                     cmd[j, seq % ring_size, i] = lout[i]
                 bad = bad_value(lout, widths[j])
@@ -152,18 +164,18 @@ def run_lane(x0, mc, nc, t_on, t_off, h, n_steps, spc, stop_on_failure,  # noqa:
                     same = False
             if not same:
                 u[:] = u_new
-                networks(nc, u, th)
+                p_network(pd, u, net, t, t_on, t_off)
         if record:
             row = rows[k]
             row[0] = t
-            for i in range(14):
+            for i in range(P_CSV):
                 row[1 + i] = out[i]
             for i in range(N_U):
-                row[15 + i] = u[i]
+                row[1 + P_CSV + i] = u[i]
         if k == n_steps:
             break
-        x = advance(x, t, h, t_on, t_off, th, mc)
-        failed = monitor_update(mon, (k + 1) * h, x[0])
+        p_advance(pd, net, x, t, h, t_on, t_off)
+        failed = monitor_update(mon, (k + 1) * h, p_angle(x))
         if failed and (stop_on_failure or math.isfinite(mon[M_T_NON_FINITE])):
             res[R_STEPS], res[R_LAST] = k + 1, k
             return

@@ -31,7 +31,6 @@ from controller_node.kernels import Kernel
 from controller_node.law import LawError, make_law
 from engine.kernel import (
     N_RES,
-    N_ROW,
     R_ERR,
     R_ERR_DEV,
     R_ERR_FIELD,
@@ -39,11 +38,12 @@ from engine.kernel import (
     R_LAST,
     R_STEPS,
     idle_step,
+    row_width,
 )
 from engine.lanes import EngineError, run_lane_for, where
 from plant_node.loop import PMU_SALT
+from plant_node.model import PlantKernel, model_class
 from plant_node.output import M_MAX_EXC, M_PEAK, M_T_UNSTABLE, SwingMonitor, monitor_array
-from plant_node.plant import plant_arrays
 
 LANE_SECTIONS = ("link", "uplink", "pmu", "channels")  # what lanes may differ in (and clear)
 SLOTS = NAMES  # the kernel's device slots: the device table, in order
@@ -66,8 +66,8 @@ def compatible(base: Scenario, other: Scenario) -> str | None:
 def kernels(scn: Scenario) -> tuple[dict[str, tuple[str, Kernel]], str | None]:
     """The compiled laws of the scenario's loop ({device: (law name, kernel)}) and why the
     trajectory engine cannot run it (None when it can)."""
-    if scn.plant.model != "smib":
-        return {}, f"plant.model = {scn.plant.model!r} has no compiled form yet"
+    if not callable(getattr(model_class(scn.plant.model), "kernel", None)):
+        return {}, f"plant.model = {scn.plant.model!r} has no compiled form"
     out = {}
     for d in scn.control.device_list:
         name, law = make_law(scn, d)
@@ -178,11 +178,13 @@ def run_lanes(scns: Sequence[Scenario], *, clears: Any, duration: float,
     slot_law = [(laws[d][1].step, laws[d][1].data, laws[d][1].state) if d in laws else idle
                 for d in SLOTS]
     clamps = clamp_table(base, SLOTS)
-    run_lane = run_lane_for(slot_law[0][0], slot_law[1][0])
+    pk: PlantKernel = model_class(base.plant.model).kernel(base)
+    run_lane = run_lane_for(pk.module, slot_law[0][0], slot_law[1][0])
     empty = np.zeros(0, dtype=np.int64)
     out = _Collect(L, devices, rows)
+    width = row_width(pk.n_csv)
     for i in range(L):
-        pa = plant_arrays(base, float(clears[i]))
+        t_off = pk.t_on + float(clears[i])  # the plant's own fault window (inf: no fault)
         dk, dseq, ak, aseq, gap = [], [], [], [], []
         for d in SLOTS:
             if d in scheds:
@@ -195,14 +197,14 @@ def run_lanes(scns: Sequence[Scenario], *, clears: Any, duration: float,
             dk.append(a), dseq.append(b), ak.append(c), aseq.append(e), gap.append(g)
         dk_a, dcount = _pad(dk)
         ak_a, acount = _pad(ak)
-        mon = monitor_array(float(pa.x0[0]), pa.t_on)
+        mon = monitor_array(pk.angle0, pk.t_on)
         res = np.zeros(N_RES, dtype=np.int64)
         resf = np.zeros(2)
         clamped = np.zeros(len(SLOTS), dtype=np.int64)
-        rws = np.zeros((n_steps + 1 if rows else 0, N_ROW))
+        rws = np.zeros((n_steps + 1 if rows else 0, width))
         p = scns[i].pmu
         (_, d0, s0), (_, d1, s1) = slot_law
-        run_lane(pa.x0, pa.mc, pa.nc, pa.t_on, pa.t_off, h, n_steps, spc, stop_unstable,
+        run_lane(pk.x0, pk.pd, pk.net, pk.n_out, pk.t_on, t_off, h, n_steps, spc, stop_unstable,
                  _pmu_normals(scns[i], n_frames), p.mag_noise, p.phase_noise, p.quantum,
                  clamps, d0, s0.copy(), d1, s1.copy(), active, starts, widths,
                  base.sim.control_period, dk_a, _pad(dseq)[0], dcount, np.stack(gap),
@@ -215,7 +217,7 @@ def run_lanes(scns: Sequence[Scenario], *, clears: Any, duration: float,
                            f"measurement {int(res[R_ERR_SEQ])} (t = {resf[1]:.6f} s)"
                            + (f" of lane {i}" if L > 1 else ""))
         out.add(i, mon, int(res[R_STEPS]), int(res[R_LAST]), clamped, rws)
-    return out.result(float(plant_arrays(base).x0[0]), scheds)
+    return out.result(pk.angle0, scheds)
 
 
 class _Collect:

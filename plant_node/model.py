@@ -46,6 +46,28 @@ class Description(NamedTuple):
     angle: str  # what the swing monitor watches, e.g. "delta"
 
 
+class PlantKernel(NamedTuple):
+    """A plant model's compiled form, for the trajectory engine (``engine.kernel``): the
+    module ``module`` defines the compiled ``kernel_network(pd, u, net, t, t_on, t_off)``
+    (the network under the command vector u from grid time t on, into ``net``),
+    ``kernel_outputs(pd, net, x, t, t_on, t_off, out)`` (the outputs row at t: ``K_CSV``
+    values that are the CSV row between t and the commands, the frame at ``K_FRAME``, the
+    truth at ``K_TRUTH``), ``kernel_advance(pd, net, x, t, h, t_on, t_off)`` (x in place
+    over [t, t + h)) and ``kernel_angle(x)`` (the swing monitor's angle). A model class
+    with a ``kernel(scn, clear)`` classmethod returning one runs in the trajectory engine
+    and the lanes; one without runs on the step engine."""
+
+    module: str
+    pd: tuple[Any, ...]  # the model's arrays
+    net: Any  # the network array (a template: the engine copies it)
+    x0: Any  # the pre-fault state, float64
+    t_on: float
+    t_off: float
+    n_out: int  # the outputs row's length
+    n_csv: int  # K_CSV
+    angle0: float  # the monitor's reference angle at x0
+
+
 class PlantModel(Protocol):
     name: str
     devices: tuple[str, ...]

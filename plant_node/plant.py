@@ -39,7 +39,7 @@ from plant_node.machine import (
     machine_constants,
     stator,
 )
-from plant_node.model import Description
+from plant_node.model import Description, PlantKernel
 from plant_node.network import N_TH, bus_m_frame, network_constants, networks
 
 State = tuple[float, float, float, float, float, float]
@@ -127,15 +127,6 @@ def advance(x: Any, t0: float, h: float, t_on: float, t_off: float, th: np.ndarr
 
 
 @njit
-def step_in_place(x: np.ndarray, t0: float, h: float, t_on: float, t_off: float,
-                  th: np.ndarray, mc: np.ndarray) -> None:
-    """:func:`advance` on the state array x (the step engine's call)."""
-    y = advance((x[0], x[1], x[2], x[3], x[4], x[5]), t0, h, t_on, t_off, th, mc)
-    for i in range(6):
-        x[i] = y[i]
-
-
-@njit
 def outputs(x: Any, th: np.ndarray, mc: np.ndarray, out: np.ndarray) -> None:
     """The outputs row for state x under the network row th."""
     i_d, i_q, _, _, _, p_e, sd, cd = stator(x, th, mc)
@@ -152,12 +143,39 @@ def outputs(x: Any, th: np.ndarray, mc: np.ndarray, out: np.ndarray) -> None:
     out[O_W] = mc[OMEGA_S] * (x[1] - 1.0)
 
 
+# the trajectory engine's names (plant_node.model.PlantKernel): pd = (mc, nc), the network
+# rows th, the outputs row's frame and truth, and how much of it the CSV row holds
+K_FRAME, K_TRUTH, K_CSV = O_FRAME, O_DL, O_FRAME + 7
+
+
 @njit
-def outputs_at(x: np.ndarray, t: float, t_on: float, t_off: float, th: np.ndarray,
-               mc: np.ndarray, out: np.ndarray) -> None:
-    """:func:`outputs` at grid time t (the step engine's call)."""
+def kernel_angle(x: np.ndarray) -> float:
+    """The swing monitor's angle: the rotor angle relative to the infinite bus."""
+    return x[0]
+
+
+@njit
+def kernel_network(pd: Any, u: np.ndarray, th: np.ndarray, t: float, t_on: float,
+                   t_off: float) -> None:
+    """The network rows under the command vector u (both fault states, at any t)."""
+    networks(pd[1], u, th)
+
+
+@njit
+def kernel_advance(pd: Any, th: np.ndarray, x: np.ndarray, t0: float, h: float, t_on: float,
+                   t_off: float) -> None:
+    """:func:`advance` on the state array x."""
+    y = advance((x[0], x[1], x[2], x[3], x[4], x[5]), t0, h, t_on, t_off, th, pd[0])
+    for i in range(6):
+        x[i] = y[i]
+
+
+@njit
+def kernel_outputs(pd: Any, th: np.ndarray, x: np.ndarray, t: float, t_on: float,
+                   t_off: float, out: np.ndarray) -> None:
+    """:func:`outputs` at grid time t."""
     outputs((x[0], x[1], x[2], x[3], x[4], x[5]), th[1] if fault_on(t, t_on, t_off) else th[0],
-            mc, out)
+            pd[0], out)
 
 
 CSV_COLUMNS = ("t", "delta", "omega", "eqp", "edp", "efd", "pm", "pe", "P_A", "P_B", "Q_A",
@@ -177,26 +195,6 @@ class Output(NamedTuple):
     omega_dev: float  # omega_s (omega - 1), rad/s
 
 
-class PlantArrays(NamedTuple):
-    """What the compiled pieces need of a scenario's plant (the trajectory engine's)."""
-
-    x0: np.ndarray  # (6,)
-    mc: np.ndarray
-    nc: np.ndarray
-    t_on: float
-    t_off: float
-
-
-def plant_arrays(scn: Scenario, clear: float | None = None) -> PlantArrays:
-    op = operating_point(scn)
-    f = scn.fault
-    clear = f.clear if clear is None else clear
-    t_on = f.t_fault if f.enabled else math.inf
-    t_off = f.t_fault + clear if f.enabled else math.inf
-    return PlantArrays(np.array(op.x0), machine_constants(scn, op.efd0, op.p0),
-                       network_constants(scn.network, scn.machine.xd_prime), t_on, t_off)
-
-
 class Plant(PlantBase):
     """The single-machine system (the :class:`PlantModel` ``smib``): ``output()``,
     ``apply(u)``, ``step()``, repeat; each a call of the compiled pieces."""
@@ -211,6 +209,7 @@ class Plant(PlantBase):
         self.nc = network_constants(scn.network, scn.machine.xd_prime)
         self.mc = machine_constants(scn, self.op.efd0, self.op.p0)
         self.xa = np.array(self.op.x0)
+        self.pd = (self.mc, self.nc)
         self.th = np.zeros((2, N_TH))
         self._out = np.zeros(N_OUT)
         self._set_network()
@@ -232,19 +231,27 @@ class Plant(PlantBase):
     def _set_network(self) -> None:
         u_p, u_q = part(self.u, "smes")
         (u_s,) = part(self.u, "sssc")
-        networks(self.nc, np.array([u_p, u_q, u_s]), self.th)
+        kernel_network(self.pd, np.array([u_p, u_q, u_s]), self.th, self.t, self.t_on,
+                       self.t_off)
 
     def step(self) -> None:
-        step_in_place(self.xa, self.t, self.h, self.t_on, self.t_off, self.th, self.mc)
+        kernel_advance(self.pd, self.th, self.xa, self.t, self.h, self.t_on, self.t_off)
         self.k += 1
         self.counters.steps += 1
 
     def output(self) -> Output:
         t = self.t
-        outputs_at(self.xa, t, self.t_on, self.t_off, self.th, self.mc, self._out)
+        kernel_outputs(self.pd, self.th, self.xa, t, self.t_on, self.t_off, self._out)
         o = self._out.tolist()
         return Output(t, tuple(o[0:6]), o[O_PE], LocalFrame(*o[O_FRAME:O_FRAME + 7]),
                       complex(o[O_S_RE], o[O_S_IM]), o[O_DL], self.fault_on(t), o[O_W])
+
+    @classmethod
+    def kernel(cls, scn: Scenario, clear: float | None = None) -> PlantKernel:
+        """The compiled pieces and their data, for the trajectory engine."""
+        p = cls(scn, clear=clear)
+        return PlantKernel(__name__, p.pd, p.th.copy(), p.xa.copy(), p.t_on, p.t_off, N_OUT,
+                           K_CSV, p.angle)
 
     # -- what the loop engine and the nodes read (the PlantModel protocol) ---------------
 

@@ -13,6 +13,7 @@ from controller_node.law import LawError
 from engine.dispatch import simulate
 from engine.inprocess import run
 from engine.trajectory import run_lanes
+from plant_node.model import model_class
 from swingloop.scenario import resolve
 from tests.test_lanes import CHANNELS, _lanes
 
@@ -67,6 +68,30 @@ def test_every_channel_case_equals_the_step_engine_bit_for_bit(case, law):
     _check(scns, scns[0].fault.t_fault + 1.2)
 
 
+# the two-area plant: each machine level, each device, a channel case (clearing times that
+# straddle each case's CCT: a stable, an unstable and a boundary lane)
+TWOAREA = {"uncontrolled": ("twoarea", {}),
+           "smes": ("twoarea_smes", {}),
+           "sssc": ("twoarea_sssc", {}),
+           "both-reorder": ("twoarea_both", CHANNELS["reorder"]),
+           "both-pmu": ("twoarea_both", CHANNELS["pmu"]),
+           "two-axis": ("twoarea_both", dict(plant__machines__level="two_axis")),
+           "classical": ("twoarea_smes", dict(plant__machines__level="classical")),
+           "ideal-estimator": ("twoarea_smes", dict(control__estimator="ideal"))}
+TWOAREA_CLEARS = [0.1, 0.2, 0.45]
+
+
+@pytest.mark.parametrize("case", list(TWOAREA))
+def test_the_two_area_plant_equals_the_step_engine_bit_for_bit(case):
+    name, kw = TWOAREA[case]
+    base = resolve(name).replace(**kw)
+    scns = [base.replace(link__seed=10 + i, uplink__seed=20 + i, pmu__seed=30 + i)
+            for i in range(3)]
+    r = _check(scns, base.fault.t_fault + 1.5, TWOAREA_CLEARS)
+    assert len(r.rows[0]) > 1000 and r.rows[0].shape[1] == len(model_class(base.plant.model).csv_columns)
+    assert r.status[0] == "stable" and r.status[2] == "lost_synchronism"  # the monitor, too
+
+
 def test_the_cases_span_stable_and_unstable_runs():
     """The clearing times straddle the CCT for the SSSC law (a comparison of only stable
     runs would not check the monitor)."""
@@ -92,8 +117,11 @@ def test_the_dispatch_says_which_engine_ran_and_why():
     slow = simulate(resolve("paper_smes").replace(control__smes="tests.laws:ProportionalSmes"),
                     duration=1.0)  # a law in plain Python
     assert slow.engine == "step" and "no compiled form" in slow.why
-    other = simulate(resolve("twoarea"), duration=0.2)
-    assert other.engine == "step" and "twoarea" in other.why
+    other = simulate(resolve("twoarea_both"), duration=0.2)
+    assert other.engine == "trajectory"
+    slow = simulate(resolve("twoarea_smes").replace(control__smes="tests.laws:ProportionalSmes"),
+                    duration=0.2)
+    assert slow.engine == "step" and "no compiled form" in slow.why
 
 
 def test_a_users_compiled_law_runs_in_the_lanes_and_equals_its_python_step():

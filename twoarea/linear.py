@@ -1,5 +1,5 @@
 """Small-signal analysis of the two-area plant: the state matrix at the pre-fault equilibrium
-(central differences of ``twoarea.plant.derivatives``, the stepper's own right-hand side),
+(central differences of ``twoarea.machines.derivatives``, the stepper's own right-hand side),
 its eigenvalues and the inter-area mode.
 
 The inter-area mode is the oscillatory eigenvalue whose right eigenvector swings the two
@@ -25,16 +25,16 @@ from twoarea.plant import TwoAreaPlant
 def state_matrix(p: TwoAreaPlant, eps: float = 1e-6) -> tuple[np.ndarray, list[tuple[int, int]]]:
     """A = df/dx at the plant's current state and pre-fault configuration; the states kept
     (row, machine) are those the level integrates."""
-    keep = [(r, i) for r in ROWS[p.c.level] for i in range(4)
-            if (r != 6 or p.c.exciter) and (r < 7 or p.c.governor)]
+    keep = [(r, i) for r in ROWS[p.level] for i in range(4)
+            if (r != 6 or p.exciter) and (r < 7 or p.governor)]
     n = len(keep)
     a = np.empty((n, n))
-    net = p.config_phase(0).net
+    net = p.nets[0]
     for j, (r, i) in enumerate(keep):
         xp, xm = list(p.x), list(p.x)
         xp[4 * r + i] += eps
         xm[4 * r + i] -= eps
-        fp, fm = derivatives(xp, net, p.c), derivatives(xm, net, p.c)
+        fp, fm = derivatives(xp, net, p.tc), derivatives(xm, net, p.tc)
         a[:, j] = [(fp[4 * rr + ii] - fm[4 * rr + ii]) / (2 * eps) for rr, ii in keep]
     return a, keep
 

@@ -1,4 +1,4 @@
-"""The two-area system's machines: derivatives, currents and RK4, on Python floats.
+"""The two-area system's machines: derivatives, currents and RK4 (compiled, numba).
 
 Four generators (G1, G2 in area 1; G3, G4 in area 2); nine states per machine,
 ``delta, omega, e'q, e'd, psi1d, psi2q, e_fd, p_v, p_r`` (p_v valve, p_r reheater).
@@ -34,13 +34,13 @@ Exciter and governor (subtransient and two_axis; held at their limits without wi
 
 The network (``twoarea.network``) is linear with ``V_T = Z_T I``. A stator with one
 reactance on both axes (subtransient, classical) gives the currents from one complex 4 x 4
-product, ``I = (Z_T + z I_4)^-1 E_net`` computed once per configuration; the salient
-two-axis stator solves a real 8 x 8 system per evaluation,
-``(A + blockdiag(R_i Z_i R_i^T)) I = [R_i (e'd_i, e'q_i)]``.
+product, ``I = W E_net`` with ``W = (Z_T + z I_4)^-1`` computed once per configuration; the
+salient two-axis stator solves a real 8 x 8 system per evaluation,
+``(A + blockdiag(R_i Z_i R_i^T)) I = [R_i (e'd_i, e'q_i)]``, A the real form of Z_T.
 
-The state is one flat list, row-major: ``x[4 r + i]`` is row r of machine i (rows above),
-so RK4 is a comprehension over 36 floats and a step costs about 0.1 ms in CPython (numpy on
-arrays of four would cost several times that in call overhead).
+Arrays: the state ``x`` is float64 (36,), row-major, ``x[4 r + i]`` row r of machine i; the
+constants ``tc`` float64 (index names ``C_*`` below); a configuration ``net`` complex128
+(11, 4): rows 0-3 W, rows 4-7 Z_T, rows 8-10 the bus-8 rows (``twoarea.network``).
 """
 
 from __future__ import annotations
@@ -50,175 +50,173 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from twoarea.ops import ScalarOps
+from bus.jit import njit
 
 N_GEN = 4
 STATES = ("delta", "omega", "eqp", "edp", "psi1d", "psi2q", "efd", "pv", "pr")
 N_X = len(STATES) * N_GEN
 ROWS = {"subtransient": (0, 1, 2, 3, 4, 5, 6, 7, 8), "two_axis": (0, 1, 2, 3, 6, 7, 8),
         "classical": (0, 1)}  # the rows each level integrates (exciter, governor on)
-G = range(N_GEN)
+LEVELS = ("subtransient", "two_axis", "classical")
+SUBTRANSIENT, TWO_AXIS, CLASSICAL = range(3)
 # offsets of the rows in the flat state
 D0, W0, EQ, ED, P1D, P2Q, EFD, PV, PR = (4 * r for r in range(len(STATES)))
+# the configuration's rows: W (one-reactance stator), Z_T, then V_8, I_A, I_B
+NET_W, NET_Z, NET_ROWS = 0, 4, 8
+N_NET = 11
 
-
-class Constants(NamedTuple):
-    """Machine, exciter and governor data on the machine base (per-machine lists)."""
-
-    level: str
-    k: float  # S_base / S_n: machine-base impedance -> system base, system current -> machine
-    omega_s: float
-    inv_2H: tuple[float, ...]
-    D: float
-    x_d: float
-    xd_p: float
-    x_q: float
-    xq_p: float  # = xd_p at the classical level
-    x_l: float
-    R_a: float
-    inv_Td0: float
-    inv_Tq0: float
-    inv_Td0pp: float
-    inv_Tq0pp: float
-    gd1: float
-    gq1: float
-    gd2: float
-    gq2: float
-    K_A: float
-    inv_TA: float
-    E_min: float
-    E_max: float
-    inv_R: float
-    inv_T1: float
-    inv_T3: float
-    hp: float  # T_2 / T_3
-    P_min: float
-    P_max: float
-    efd0: tuple[float, ...]
-    V_ref: tuple[float, ...]
-    P_ref: tuple[float, ...]
-    Z: np.ndarray  # (2, 2) two-axis stator impedance, system base: v_dq = e_dq - Z i_dq
-    z_gen: complex | None  # one-reactance stator impedance, system base (None: salient)
-    exciter: bool
-    governor: bool
+# the constants tc (machine base; per-machine entries at C_* + i)
+(C_LEVEL, C_K, C_OMEGA_S, C_D, C_XD, C_XDP, C_XQ, C_XQP, C_XL, C_RA, C_TD0, C_TQ0, C_TD0PP,
+ C_TQ0PP, C_GD1, C_GQ1, C_GD2, C_GQ2, C_KA, C_TA, C_EMIN, C_EMAX, C_INVR, C_T1, C_T3, C_HP,
+ C_PMIN, C_PMAX, C_ZRE, C_ZIM, C_SALIENT, C_EXC, C_GOV) = range(33)
+C_INV2H, C_EFD0, C_VREF, C_PREF, C_ZS, C_COI = 33, 37, 41, 45, 49, 53  # 4 entries each
+N_TC = 57
 
 
 def constants(m: Any, ex: Any, gov: Any, k: float, f_nominal: float, h: Any,
-              efd0: Any, v_ref: Any, p_ref: Any) -> Constants:
+              efd0: Any, v_ref: Any, p_ref: Any) -> np.ndarray:
+    """``tc`` for the machines' data: ``k = S_base / S_n`` (machine-base impedance to the
+    system base), ``h`` the four inertias, the operating point's references. ``C_ZS`` is the
+    two-axis stator's impedance on the system base (``v_dq = e_dq - Z i_dq``, row-major),
+    ``C_ZRE``/``C_ZIM`` the one-reactance stator's (``C_SALIENT`` 1 when there is none),
+    ``C_COI`` the inertia-centre weights of each area."""
     lvl = m.level
     xq_p = m.xq_prime if lvl != "classical" else m.xd_prime
     x_s = {"subtransient": m.xd_pp, "classical": m.xd_prime}.get(lvl)
     dyn = lvl != "classical"
-    tup = lambda a: tuple(float(v) for v in a)  # noqa: E731
-    return Constants(
-        lvl, k, 2.0 * math.pi * f_nominal, tup(0.5 / np.asarray(h)), m.D, m.x_d, m.xd_prime,
-        m.x_q, xq_p, m.x_l, m.R_a, 1.0 / m.Td0_prime, 1.0 / m.Tq0_prime, 1.0 / m.Td0_pp,
-        1.0 / m.Tq0_pp, (m.xd_pp - m.x_l) / (m.xd_prime - m.x_l),
-        (m.xd_pp - m.x_l) / (m.xq_prime - m.x_l),
+    h = np.asarray(h, dtype=float)
+    tc = np.zeros(N_TC)
+    tc[:C_INV2H] = [
+        LEVELS.index(lvl), k, 2.0 * math.pi * f_nominal, m.D, m.x_d, m.xd_prime, m.x_q, xq_p,
+        m.x_l, m.R_a, 1.0 / m.Td0_prime, 1.0 / m.Tq0_prime, 1.0 / m.Td0_pp, 1.0 / m.Tq0_pp,
+        (m.xd_pp - m.x_l) / (m.xd_prime - m.x_l), (m.xd_pp - m.x_l) / (m.xq_prime - m.x_l),
         (m.xd_prime - m.xd_pp) / (m.xd_prime - m.x_l) ** 2,
         (m.xq_prime - m.xd_pp) / (m.xq_prime - m.x_l) ** 2, ex.K_A, 1.0 / ex.T_A, ex.E_min,
         ex.E_max, 1.0 / gov.R, 1.0 / gov.T_1, 1.0 / gov.T_3, gov.T_2 / gov.T_3, gov.P_min,
-        gov.P_max, tup(efd0), tup(v_ref), tup(p_ref),
-        k * np.array([[m.R_a, -xq_p], [m.xd_prime, m.R_a]]),
-        None if x_s is None else k * complex(m.R_a, x_s), dyn and ex.enabled,
-        dyn and gov.enabled)
-
-
-class Network(NamedTuple):
-    """A network configuration as the machines need it (complex entries as lists)."""
-
-    Z_T: list[list[complex]]  # V_T = Z_T I
-    W: list[list[complex]] | None  # I = W E_net for a one-reactance stator
-    A: np.ndarray  # (8, 8) real form of Z_T, for the salient stator
+        gov.P_max, 0.0 if x_s is None else k * m.R_a, 0.0 if x_s is None else k * x_s,
+        float(x_s is None), float(dyn and ex.enabled), float(dyn and gov.enabled)]
+    tc[C_INV2H:C_INV2H + 4] = 0.5 / h
+    tc[C_EFD0:C_EFD0 + 4] = efd0
+    tc[C_VREF:C_VREF + 4] = v_ref
+    tc[C_PREF:C_PREF + 4] = p_ref
+    tc[C_ZS:C_ZS + 4] = (k * m.R_a, -k * xq_p, k * m.xd_prime, k * m.R_a)
+    tc[C_COI:C_COI + 2] = h[:2] / h[:2].sum()
+    tc[C_COI + 2:C_COI + 4] = h[2:] / h[2:].sum()
+    return tc
 
 
 class Solution(NamedTuple):
-    """The algebraic part at one state (per-machine lists)."""
+    """The algebraic part at one state (per-machine arrays of four)."""
 
-    I: list[complex]  # noqa: E741 - generator currents, system base, network frame
-    V_T: list[complex]  # terminal voltages
-    i_d: list[float]  # machine-base dq currents
-    i_q: list[float]
-    p_ag: list[float]  # air-gap power, machine base
-
-
-# indices of the 2x2 diagonal blocks of the 8 x 8 system, for a (4, 2, 2) array of blocks
-_BR = np.array([2 * i + a for i in G for a in (0, 0, 1, 1)])
-_BC = np.array([2 * i + b for i in G for b in (0, 1, 0, 1)])
+    I: np.ndarray  # noqa: E741 - generator currents, system base, network frame (complex)
+    V_T: np.ndarray  # terminal voltages (complex)
+    i_d: np.ndarray  # machine-base dq currents
+    i_q: np.ndarray
+    p_ag: np.ndarray  # air-gap power, machine base
 
 
-def _salient(sd: list[float], cd: list[float], e_d: list[float], e_q: list[float],
-             net: Network, c: Constants) -> list[complex]:
+@njit
+def _salient(sd: np.ndarray, cd: np.ndarray, e_d: np.ndarray, e_q: np.ndarray,
+             net: np.ndarray, tc: np.ndarray, cur: np.ndarray) -> None:
     """Currents of the two-axis stator: (A + blockdiag(R Z R^T)) I = [R e_dq]."""
-    s, co = np.array(sd), np.array(cd)
-    rot = np.empty((N_GEN, 2, 2))  # [d, q] -> [Re, Im]
-    rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1] = s, co, -co, s
-    big = net.A.copy()
-    big[_BR, _BC] += (rot @ c.Z @ rot.transpose(0, 2, 1)).reshape(-1)
+    big = np.empty((2 * N_GEN, 2 * N_GEN))
+    for i in range(N_GEN):
+        for j in range(N_GEN):
+            z = net[NET_Z + i, j]
+            big[2 * i, 2 * j], big[2 * i, 2 * j + 1] = z.real, -z.imag
+            big[2 * i + 1, 2 * j], big[2 * i + 1, 2 * j + 1] = z.imag, z.real
+    z00, z01, z10, z11 = tc[C_ZS], tc[C_ZS + 1], tc[C_ZS + 2], tc[C_ZS + 3]
     e = np.empty(2 * N_GEN)
-    e[0::2] = np.array(e_d) * s + np.array(e_q) * co
-    e[1::2] = np.array(e_q) * s - np.array(e_d) * co
+    for i in range(N_GEN):
+        s, c = sd[i], cd[i]  # R = [[s, c], [-c, s]]: [d, q] -> [Re, Im]
+        a00, a01 = s * z00 + c * z10, s * z01 + c * z11  # R Z
+        a10, a11 = -c * z00 + s * z10, -c * z01 + s * z11
+        big[2 * i, 2 * i] += a00 * s + a01 * c  # (R Z) R^T
+        big[2 * i, 2 * i + 1] += -a00 * c + a01 * s
+        big[2 * i + 1, 2 * i] += a10 * s + a11 * c
+        big[2 * i + 1, 2 * i + 1] += -a10 * c + a11 * s
+        e[2 * i] = e_d[i] * s + e_q[i] * c
+        e[2 * i + 1] = e_q[i] * s - e_d[i] * c
     sol = np.linalg.solve(big, e)
-    return [complex(sol[2 * i], sol[2 * i + 1]) for i in G]
+    for i in range(N_GEN):
+        cur[i] = complex(sol[2 * i], sol[2 * i + 1])
 
 
-def solve(x: list[Any], net: Network, c: Constants, ops: Any = ScalarOps) -> Solution:
-    """Generator currents and terminal quantities for state x under network net (floats,
-    or with ``ops = ArrayOps`` arrays over lanes, the network's W entries per lane too)."""
-    sin, cos = ops.sin, ops.cos
-    sd = [sin(x[0]), sin(x[1]), sin(x[2]), sin(x[3])]
-    cd = [cos(x[0]), cos(x[1]), cos(x[2]), cos(x[3])]
-    if c.level == "subtransient":
-        a, b = c.gq1, c.gd1
-        e_d = [a * x[ED + i] + (1.0 - a) * x[P2Q + i] for i in G]
-        e_q = [b * x[EQ + i] + (1.0 - b) * x[P1D + i] for i in G]
+@njit
+def solve_k(x: np.ndarray, net: np.ndarray, tc: np.ndarray, cur: np.ndarray,
+            v_t: np.ndarray, i_d: np.ndarray, i_q: np.ndarray, p_ag: np.ndarray) -> None:
+    """Generator currents ``cur`` and terminal voltages ``v_t`` (system base, network frame),
+    the machine-base dq currents and air-gap powers, for state x under configuration net."""
+    sd = np.empty(N_GEN)
+    cd = np.empty(N_GEN)
+    e_d = np.empty(N_GEN)
+    e_q = np.empty(N_GEN)
+    a, b = tc[C_GQ1], tc[C_GD1]
+    sub = tc[C_LEVEL] == SUBTRANSIENT
+    for i in range(N_GEN):
+        sd[i], cd[i] = math.sin(x[i]), math.cos(x[i])
+        if sub:
+            e_d[i] = a * x[ED + i] + (1.0 - a) * x[P2Q + i]
+            e_q[i] = b * x[EQ + i] + (1.0 - b) * x[P1D + i]
+        else:
+            e_d[i], e_q[i] = x[ED + i], x[EQ + i]
+    if tc[C_SALIENT] == 0.0:
+        z = complex(tc[C_ZRE], tc[C_ZIM])  # one reactance: V_t = E_net - z I, in any frame
+        en = np.empty(N_GEN, dtype=np.complex128)
+        for i in range(N_GEN):
+            en[i] = complex(e_d[i] * sd[i] + e_q[i] * cd[i], e_q[i] * sd[i] - e_d[i] * cd[i])
+        for i in range(N_GEN):
+            w = net[NET_W + i]
+            cur[i] = w[0] * en[0] + w[1] * en[1] + w[2] * en[2] + w[3] * en[3]
+            v_t[i] = en[i] - z * cur[i]
     else:
-        e_d, e_q = x[ED:ED + 4], x[EQ:EQ + 4]
-    if net.W is not None:
-        cplx = ops.cplx
-        en = [cplx(e_d[i] * sd[i] + e_q[i] * cd[i], e_q[i] * sd[i] - e_d[i] * cd[i])
-              for i in G]
-        e0, e1, e2, e3 = en
-        cur = [w[0] * e0 + w[1] * e1 + w[2] * e2 + w[3] * e3 for w in net.W]
-        z = c.z_gen  # one reactance: V_t = E_net - z I, in any frame
-        v_t = [e - z * i for e, i in zip(en, cur, strict=True)]
-    else:
-        cur = _salient(sd, cd, e_d, e_q, net, c)
-        i0, i1, i2, i3 = cur
-        v_t = [z[0] * i0 + z[1] * i1 + z[2] * i2 + z[3] * i3 for z in net.Z_T]
-    k, r = c.k, c.R_a * c.k
-    i_d, i_q, p_ag = [], [], []
-    for i in G:
-        ii, v = cur[i], v_t[i]
-        re, im = ii.real, ii.imag
-        i_d.append((sd[i] * re - cd[i] * im) * k)
-        i_q.append((cd[i] * re + sd[i] * im) * k)
-        p_ag.append((v.real * re + v.imag * im + r * (re * re + im * im)) * k)
-    return Solution(cur, v_t, i_d, i_q, p_ag)
+        _salient(sd, cd, e_d, e_q, net, tc, cur)
+        for i in range(N_GEN):
+            zr = net[NET_Z + i]
+            v_t[i] = zr[0] * cur[0] + zr[1] * cur[1] + zr[2] * cur[2] + zr[3] * cur[3]
+    k, r = tc[C_K], tc[C_RA] * tc[C_K]
+    for i in range(N_GEN):
+        re, im = cur[i].real, cur[i].imag
+        v = v_t[i]
+        i_d[i] = (sd[i] * re - cd[i] * im) * k
+        i_q[i] = (cd[i] * re + sd[i] * im) * k
+        p_ag[i] = (v.real * re + v.imag * im + r * (re * re + im * im)) * k
 
 
-def derivatives(x: list[Any], net: Network, c: Constants, s: Solution | None = None,
-                ops: Any = ScalarOps) -> list[Any]:
-    """dx/dt (flat, like x); rows a level does not integrate are zero. ``s``: the solution
-    at x when the caller has it already."""
-    if s is None:
-        s = solve(x, net, c, ops)
-    dx = [0.0] * N_X
-    hp, ws, dmp, inv2h, p_ag = c.hp, c.omega_s, c.D, c.inv_2H, s.p_ag
-    for i in G:
+@njit
+def _held(v: float, d: float, lo: float, hi: float) -> float:
+    """d, or 0 while v is at a limit and d pushes outwards (no windup)."""
+    if (v >= hi and d > 0.0) or (v <= lo and d < 0.0):
+        return 0.0
+    return d
+
+
+@njit
+def derivatives_k(x: np.ndarray, net: np.ndarray, tc: np.ndarray, dx: np.ndarray) -> None:
+    """dx/dt into dx (flat, like x); rows a level does not integrate are zero."""
+    cur = np.empty(N_GEN, dtype=np.complex128)
+    v_t = np.empty(N_GEN, dtype=np.complex128)
+    i_ds = np.empty(N_GEN)
+    i_qs = np.empty(N_GEN)
+    p_ag = np.empty(N_GEN)
+    solve_k(x, net, tc, cur, v_t, i_ds, i_qs, p_ag)
+    dx[:] = 0.0
+    hp, ws, dmp = tc[C_HP], tc[C_OMEGA_S], tc[C_D]
+    for i in range(N_GEN):
         dw = x[W0 + i] - 1.0
         dx[D0 + i] = ws * dw
         pr = x[PR + i]
-        dx[W0 + i] = (pr + hp * (x[PV + i] - pr) - p_ag[i] - dmp * dw) * inv2h[i]
-    if c.level == "classical":
-        return dx
-    a_d, a_q = c.x_d - c.xd_p, c.x_q - c.xq_p
-    i_ds, i_qs = s.i_d, s.i_q
-    if c.level == "subtransient":
-        gd1, gd2, gq1, gq2 = c.gd1, c.gd2, c.gq1, c.gq2
-        b_d, b_q = c.xd_p - c.x_l, c.xq_p - c.x_l
-        t_d, t_q, t_dd, t_qq = c.inv_Td0, c.inv_Tq0, c.inv_Td0pp, c.inv_Tq0pp
-        for i in G:
+        dx[W0 + i] = (pr + hp * (x[PV + i] - pr) - p_ag[i] - dmp * dw) * tc[C_INV2H + i]
+    level = tc[C_LEVEL]
+    if level == CLASSICAL:
+        return
+    a_d, a_q = tc[C_XD] - tc[C_XDP], tc[C_XQ] - tc[C_XQP]
+    t_d, t_q = tc[C_TD0], tc[C_TQ0]
+    if level == SUBTRANSIENT:
+        gd1, gd2, gq1, gq2 = tc[C_GD1], tc[C_GD2], tc[C_GQ1], tc[C_GQ2]
+        b_d, b_q = tc[C_XDP] - tc[C_XL], tc[C_XQP] - tc[C_XL]
+        t_dd, t_qq = tc[C_TD0PP], tc[C_TQ0PP]
+        for i in range(N_GEN):
             eqp, edp, i_d, i_q = x[EQ + i], x[ED + i], i_ds[i], i_qs[i]
             p1, p2 = x[P1D + i], x[P2Q + i]
             dx[EQ + i] = (x[EFD + i] - eqp - a_d * (gd1 * i_d + gd2 * (eqp - p1))) * t_d
@@ -226,51 +224,72 @@ def derivatives(x: list[Any], net: Network, c: Constants, s: Solution | None = N
             dx[P1D + i] = (eqp - p1 - b_d * i_d) * t_dd
             dx[P2Q + i] = (edp - p2 + b_q * i_q) * t_qq
     else:
-        t_d, t_q = c.inv_Td0, c.inv_Tq0
-        for i in G:
+        for i in range(N_GEN):
             dx[EQ + i] = (x[EFD + i] - x[EQ + i] - a_d * i_ds[i]) * t_d
             dx[ED + i] = (a_q * i_qs[i] - x[ED + i]) * t_q
-    if c.exciter:
-        e_max, e_min, k_a, t_a, v_t = c.E_max, c.E_min, c.K_A, c.inv_TA, s.V_T
-        efd0, v_ref = c.efd0, c.V_ref
-        for i in G:  # held at a limit while pushing outwards: d (1 - held), floats or arrays
+    if tc[C_EXC] != 0.0:
+        for i in range(N_GEN):
             e = x[EFD + i]
-            d = (efd0[i] - e + k_a * (v_ref[i] - abs(v_t[i]))) * t_a
-            dx[EFD + i] = d * (1.0 - (((e >= e_max) & (d > 0)) | ((e <= e_min) & (d < 0))))
-    if c.governor:
-        p_max, p_min, inv_r, t_1, t_3, p_ref = (c.P_max, c.P_min, c.inv_R, c.inv_T1, c.inv_T3,
-                                                c.P_ref)
-        for i in G:
+            d = (tc[C_EFD0 + i] - e + tc[C_KA] * (tc[C_VREF + i] - abs(v_t[i]))) * tc[C_TA]
+            dx[EFD + i] = _held(e, d, tc[C_EMIN], tc[C_EMAX])
+    if tc[C_GOV] != 0.0:
+        for i in range(N_GEN):
             pv = x[PV + i]
-            d = (p_ref[i] - pv - (x[W0 + i] - 1.0) * inv_r) * t_1
-            dx[PV + i] = d * (1.0 - (((pv >= p_max) & (d > 0)) | ((pv <= p_min) & (d < 0))))
-            dx[PR + i] = (pv - x[PR + i]) * t_3
+            d = (tc[C_PREF + i] - pv - (x[W0 + i] - 1.0) * tc[C_INVR]) * tc[C_T1]
+            dx[PV + i] = _held(pv, d, tc[C_PMIN], tc[C_PMAX])
+            dx[PR + i] = (pv - x[PR + i]) * tc[C_T3]
+
+
+@njit
+def _clip(v: float, lo: float, hi: float) -> float:
+    return lo if v < lo else hi if v > hi else v
+
+
+@njit
+def rk4_k(x: np.ndarray, net: np.ndarray, tc: np.ndarray, h: float) -> None:
+    """One classical RK4 step of length h on x in place (limited states clipped after it)."""
+    k1, k2, k3, k4 = np.empty(N_X), np.empty(N_X), np.empty(N_X), np.empty(N_X)
+    y = np.empty(N_X)
+    derivatives_k(x, net, tc, k1)
+    hh = 0.5 * h
+    for j in range(N_X):
+        y[j] = x[j] + hh * k1[j]
+    derivatives_k(y, net, tc, k2)
+    for j in range(N_X):
+        y[j] = x[j] + hh * k2[j]
+    derivatives_k(y, net, tc, k3)
+    for j in range(N_X):
+        y[j] = x[j] + h * k3[j]
+    derivatives_k(y, net, tc, k4)
+    h6 = h / 6.0
+    for j in range(N_X):
+        x[j] = x[j] + h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    if tc[C_EXC] != 0.0:
+        for i in range(N_GEN):
+            x[EFD + i] = _clip(x[EFD + i], tc[C_EMIN], tc[C_EMAX])
+    if tc[C_GOV] != 0.0:
+        for i in range(N_GEN):
+            x[PV + i] = _clip(x[PV + i], tc[C_PMIN], tc[C_PMAX])
+
+
+def solve(x: Any, net: np.ndarray, tc: np.ndarray) -> Solution:
+    """:func:`solve_k` for Python callers (reports, tests)."""
+    cur = np.empty(N_GEN, dtype=complex)
+    v_t = np.empty(N_GEN, dtype=complex)
+    i_d, i_q, p_ag = np.empty(N_GEN), np.empty(N_GEN), np.empty(N_GEN)
+    solve_k(np.asarray(x, dtype=float), net, tc, cur, v_t, i_d, i_q, p_ag)
+    return Solution(cur, v_t, i_d, i_q, p_ag)
+
+
+def derivatives(x: Any, net: np.ndarray, tc: np.ndarray) -> np.ndarray:
+    """:func:`derivatives_k` for Python callers (the linearisation, tests)."""
+    dx = np.empty(N_X)
+    derivatives_k(np.asarray(x, dtype=float), net, tc, dx)
     return dx
 
 
-def rk4(x: list[Any], net: Network, c: Constants, h: Any, s: Solution | None = None,
-        ops: Any = ScalarOps) -> list[Any]:
-    """One classical RK4 step of length h (limited states clipped after it); ``s`` the
-    solution at x under net, when known."""
-    k1 = derivatives(x, net, c, s, ops)
-    hh = 0.5 * h
-    k2 = derivatives([a + hh * b for a, b in zip(x, k1, strict=True)], net, c, None, ops)
-    k3 = derivatives([a + hh * b for a, b in zip(x, k2, strict=True)], net, c, None, ops)
-    k4 = derivatives([a + h * b for a, b in zip(x, k3, strict=True)], net, c, None, ops)
-    h6 = h / 6.0
-    out = [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-           for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)]
-    if c.exciter:
-        for i in G:
-            out[EFD + i] = ops.clip(out[EFD + i], c.E_min, c.E_max)
-    if c.governor:
-        for i in G:
-            out[PV + i] = ops.clip(out[PV + i], c.P_min, c.P_max)
-    return out
-
-
 class Initial(NamedTuple):
-    x0: list[float]
+    x0: np.ndarray  # (36,)
     efd0: np.ndarray
     V_t: np.ndarray  # |V_t| from the power flow
     P_m: np.ndarray  # machine base
@@ -299,4 +318,4 @@ def initial_state(s_gen: np.ndarray, v_t: np.ndarray, m: Any, k: float) -> Initi
             x[5] = x[3] + (m.xq_prime - m.x_l) * i_q
     x[6] = efd0
     x[7] = x[8] = s_gen.real * k + m.R_a * np.abs(i_m) ** 2
-    return Initial([float(v) for v in x.reshape(-1)], efd0, np.abs(v_t), x[7].copy())
+    return Initial(x.reshape(-1).copy(), efd0, np.abs(v_t), x[7].copy())

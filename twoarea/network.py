@@ -1,4 +1,5 @@
-"""The network as the machines see it, for one configuration (fault, trip, device commands).
+"""The network as the machines see it, for one configuration (fault, trip, device commands),
+built in compiled code (numba) whenever the commands in force change.
 
 Everything but the generators is linear: loads (constant admittance from the power flow),
 capacitors, the fault ``y_f = 1 / (r_f + j x_f)`` at its bus, the SMES admittance at bus 8
@@ -14,91 +15,128 @@ SMES: ``Y_s = (u_P + j u_Q) / |Z_th,8|`` with ``|Z_th,8|`` the pre-fault Theveni
 at bus 8 (generators behind R_a + j x'd, no devices), the single-machine model's definition.
 SSSC: circuit 7-8b's reactance is ``x - u_s`` (capacitive compensation ``0 <= u_s < x``),
 lumped into its series branch.
+
+The compiled form: the branches as the float64 table ``bt`` (rows ``f, t, r, x, b``), the
+static part as ``nd`` (index names ``N_*``: the tripped branch's row or -1, the SSSC's row,
+the fault bus, ``|Z_th,8|``, ``y_f``, the one-reactance stator's impedance), the pre-fault
+admittance matrix ``y_base`` (loads included); a configuration is written into a complex
+(11, 4) array (``twoarea.machines``: W, Z_T, the bus-8 rows).
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 
+from bus.jit import njit
 from twoarea.grid import BUS_7, BUS_8, BUS_9, GEN_BUS, N_BUS, Branch
-from twoarea.machines import Network
+from twoarea.machines import N_GEN, N_NET, NET_ROWS, NET_W, NET_Z
 
 SSSC_CIRCUIT = "7-8b"
+# the static network data nd
+N_TRIP, N_SSSC, N_FAULT_BUS, N_ZTH8, N_YF_RE, N_YF_IM, N_ZG_RE, N_ZG_IM, N_SALIENT = range(9)
+N_ND = 9
+BEFORE, DURING, AFTER = range(3)  # the fault's phases
+assert GEN_BUS == tuple(range(N_GEN))  # generators at buses 1-4: Z[:, gen] = Z[:, :4]
 
 
-class Config(NamedTuple):
-    """One network configuration in the form the stepper uses."""
-
-    net: Network  # what the machines need: Z_T, W = (Z_T + z_gen I)^-1, the real form of Z_T
-    rows: list[list[complex]]  # V_8, I_A, I_B = rows @ I
+def branch_table(brs: tuple[Branch, ...]) -> np.ndarray:
+    return np.array([(b.f, b.t, b.r, b.x, b.b) for b in brs], dtype=float)
 
 
-def real_form(z: np.ndarray) -> np.ndarray:
-    """(n, n) complex -> (2n, 2n) real acting on [Re x_1, Im x_1, Re x_2, ...]."""
-    n = z.shape[0]
-    a = np.empty((2 * n, 2 * n))
-    a[0::2, 0::2] = z.real
-    a[0::2, 1::2] = -z.imag
-    a[1::2, 0::2] = z.imag
-    a[1::2, 1::2] = z.real
-    return a
+def network_data(brs: tuple[Branch, ...], *, tripped: str | None, fault_bus: int,
+                 z_th8: float, y_f: complex, z_gen: complex | None) -> np.ndarray:
+    names = [b.name for b in brs]
+    zg = 0j if z_gen is None else z_gen
+    return np.array([names.index(tripped) if tripped is not None else -1,
+                     names.index(SSSC_CIRCUIT), fault_bus, z_th8, y_f.real, y_f.imag,
+                     zg.real, zg.imag, float(z_gen is None)])
 
 
-def admittance(y_base: np.ndarray, brs: tuple[Branch, ...], *, tripped: str | None,
-               fault_bus: int | None, y_f: complex, y_s: complex, u_sssc: float) -> np.ndarray:
-    """The network's admittance matrix (loads included, generators not)."""
+@njit
+def _stamp(y: np.ndarray, f: int, t: int, ys: complex, sign: float) -> None:
+    y[f, f] += sign * ys
+    y[t, t] += sign * ys
+    y[f, t] -= sign * ys
+    y[t, f] -= sign * ys
+
+
+@njit
+def admittance_k(y_base: np.ndarray, bt: np.ndarray, nd: np.ndarray, phase: int,
+                 u_p: float, u_q: float, u_s: float) -> np.ndarray:
+    """The admittance matrix of the configuration (loads included, generators not)."""
     y = y_base.copy()
-    for br in brs:
-        if br.name == tripped or (br.name == SSSC_CIRCUIT and u_sssc != 0.0):
-            old = 1.0 / complex(br.r, br.x)
-            y[br.f, br.f] -= old
-            y[br.t, br.t] -= old
-            y[br.f, br.t] += old
-            y[br.t, br.f] += old
-            if br.name == tripped:
-                y[br.f, br.f] -= 0.5j * br.b
-                y[br.t, br.t] -= 0.5j * br.b
+    trip = int(nd[N_TRIP]) if phase == AFTER else -1
+    sssc = int(nd[N_SSSC])
+    for b in range(bt.shape[0]):
+        if b == trip or (b == sssc and u_s != 0.0):
+            f, t, r, x, bsh = int(bt[b, 0]), int(bt[b, 1]), bt[b, 2], bt[b, 3], bt[b, 4]
+            _stamp(y, f, t, 1.0 / complex(r, x), -1.0)
+            if b == trip:
+                y[f, f] -= 0.5j * bsh
+                y[t, t] -= 0.5j * bsh
                 continue
-            new = 1.0 / complex(br.r, br.x - u_sssc)
-            y[br.f, br.f] += new
-            y[br.t, br.t] += new
-            y[br.f, br.t] -= new
-            y[br.t, br.f] -= new
-    if fault_bus is not None:
-        y[fault_bus, fault_bus] += y_f
-    y[BUS_8, BUS_8] += y_s
+            _stamp(y, f, t, 1.0 / complex(r, x - u_s), 1.0)
+    if phase == DURING:
+        fb = int(nd[N_FAULT_BUS])
+        y[fb, fb] += complex(nd[N_YF_RE], nd[N_YF_IM])
+    z8 = nd[N_ZTH8]
+    y[BUS_8, BUS_8] += complex(u_p / z8, u_q / z8)
     return y
 
 
-def configure(y_base: np.ndarray, brs: tuple[Branch, ...], *, tripped: str | None,
-              fault_bus: int | None, y_f: complex, y_s: complex, u_sssc: float,
-              z_gen: complex | None = None) -> Config:
-    """The configuration's terminal impedance matrix and bus-8 rows."""
-    y = admittance(y_base, brs, tripped=tripped, fault_bus=fault_bus, y_f=y_f, y_s=y_s,
-                   u_sssc=u_sssc)
-    gen = list(GEN_BUS)
-    z = np.linalg.inv(y)[:, gen]  # (11, 4): bus voltages per unit generator current
-    z_t = z[gen, :]
-    i_a = np.zeros(4, dtype=complex)
-    i_b = np.zeros(4, dtype=complex)
-    for br in brs:
-        if br.name == tripped:
+@njit
+def configure_k(y_base: np.ndarray, bt: np.ndarray, nd: np.ndarray, phase: int, u_p: float,
+                u_q: float, u_s: float, net: np.ndarray) -> None:
+    """The configuration (phase BEFORE, DURING or AFTER the fault; commands u) into net."""
+    y = admittance_k(y_base, bt, nd, phase, u_p, u_q, u_s)
+    z = np.linalg.inv(y)[:, :N_GEN].copy()  # bus voltages per unit generator current
+    trip = int(nd[N_TRIP]) if phase == AFTER else -1
+    sssc = int(nd[N_SSSC])
+    for i in range(N_GEN):
+        for j in range(N_GEN):
+            net[NET_Z + i, j] = z[i, j]
+    for j in range(N_GEN):
+        net[NET_ROWS, j] = z[BUS_8, j]
+        net[NET_ROWS + 1, j] = 0.0
+        net[NET_ROWS + 2, j] = 0.0
+    for b in range(bt.shape[0]):
+        if b == trip:
             continue
-        x = br.x - (u_sssc if br.name == SSSC_CIRCUIT else 0.0)
-        ys = 1.0 / complex(br.r, x)
-        if (br.f, br.t) == (BUS_7, BUS_8):
-            i_a += ys * (z[BUS_7] - z[BUS_8]) - 0.5j * br.b * z[BUS_8]
-        elif (br.f, br.t) == (BUS_8, BUS_9):
-            i_b += ys * (z[BUS_8] - z[BUS_9]) + 0.5j * br.b * z[BUS_8]
-    w = None if z_gen is None else _lists(np.linalg.inv(z_t + z_gen * np.eye(len(gen))))
-    net = Network(_lists(z_t), w, real_form(z_t))
-    return Config(net, _lists(np.array([z[BUS_8], i_a, i_b])))
+        f, t, r, x, bsh = int(bt[b, 0]), int(bt[b, 1]), bt[b, 2], bt[b, 3], bt[b, 4]
+        ys = 1.0 / complex(r, x - (u_s if b == sssc else 0.0))
+        if f == BUS_7 and t == BUS_8:
+            for j in range(N_GEN):
+                net[NET_ROWS + 1, j] += ys * (z[BUS_7, j] - z[BUS_8, j]) - 0.5j * bsh * z[BUS_8, j]
+        elif f == BUS_8 and t == BUS_9:
+            for j in range(N_GEN):
+                net[NET_ROWS + 2, j] += ys * (z[BUS_8, j] - z[BUS_9, j]) + 0.5j * bsh * z[BUS_8, j]
+    if nd[N_SALIENT] == 0.0:
+        zg = complex(nd[N_ZG_RE], nd[N_ZG_IM])
+        m = np.empty((N_GEN, N_GEN), dtype=np.complex128)
+        for i in range(N_GEN):
+            for j in range(N_GEN):
+                m[i, j] = z[i, j] + (zg if i == j else 0.0)
+        w = np.linalg.inv(m)
+        for i in range(N_GEN):
+            for j in range(N_GEN):
+                net[NET_W + i, j] = w[i, j]
 
 
-def _lists(a: np.ndarray) -> list[list[complex]]:
-    return [[complex(v) for v in row] for row in a]
+@njit
+def networks_k(y_base: np.ndarray, bt: np.ndarray, nd: np.ndarray, u: np.ndarray, t: float,
+               t_on: float, t_off: float, nets: np.ndarray) -> None:
+    """The configurations still ahead at grid time t under the commands u (u_P, u_Q, u_s)
+    into ``nets[phase]``: before the fault while it has not come, during it while it has not
+    cleared, after it (the pre-fault network again when nothing trips)."""
+    tripped = nd[N_TRIP] >= 0
+    if t < t_on or not tripped:
+        configure_k(y_base, bt, nd, BEFORE, u[0], u[1], u[2], nets[BEFORE])
+    if t < t_off and t_on < np.inf:
+        configure_k(y_base, bt, nd, DURING, u[0], u[1], u[2], nets[DURING])
+    if tripped:
+        configure_k(y_base, bt, nd, AFTER, u[0], u[1], u[2], nets[AFTER])
+    else:
+        nets[AFTER] = nets[BEFORE]
 
 
 def thevenin_8(y_base: np.ndarray, y_gen: np.ndarray) -> float:
@@ -109,5 +147,9 @@ def thevenin_8(y_base: np.ndarray, y_gen: np.ndarray) -> float:
     return float(abs(np.linalg.inv(y)[BUS_8, BUS_8]))
 
 
-__all__ = ["N_BUS", "SSSC_CIRCUIT", "Config", "admittance", "configure", "real_form",
-           "thevenin_8"]
+def empty_nets() -> np.ndarray:
+    return np.zeros((3, N_NET, N_GEN), dtype=complex)
+
+
+__all__ = ["N_BUS", "SSSC_CIRCUIT", "branch_table", "configure_k", "empty_nets",
+           "network_data", "networks_k", "thevenin_8"]

@@ -14,38 +14,123 @@ difference between two machines (loss of synchronism when it grows by more than 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from bus.devices import STATUS_FIELDS, part
+from bus.devices import STATUS_FIELDS
 from bus.errors import ParameterError
+from bus.jit import njit
 from bus.scenario import Scenario
 from measurement.local import FRAME_FIELDS, LocalFrame, frame_from_phasors
 from plant_node.base import PlantBase
-from plant_node.model import Description, plant_group
+from plant_node.model import Description, PlantKernel, plant_group
 from twoarea.grid import AREA, N_BUS, branches, power_flow, tie_flow, ybus
 from twoarea.machines import (
+    C_COI,
+    C_GOV,
+    C_EXC,
+    C_HP,
+    C_LEVEL,
+    C_OMEGA_S,
     ED,
     EFD,
     EQ,
+    LEVELS,
     N_GEN,
+    N_X,
+    NET_ROWS,
     PR,
     PV,
     STATES,
     W0,
-    Solution,
     constants,
     initial_state,
-    rk4,
-    solve,
+    rk4_k,
+    solve_k,
 )
-from twoarea.network import SSSC_CIRCUIT, Config, configure, thevenin_8
+from twoarea.network import (
+    SSSC_CIRCUIT,
+    branch_table,
+    empty_nets,
+    network_data,
+    networks_k,
+    thevenin_8,
+)
 from twoarea.params import SECTIONS
 
 CSV_COLUMNS = ("t", *(f"{s}_{i}" for s in STATES for i in range(1, N_GEN + 1)), "delta_12",
                "omega_12", *FRAME_FIELDS, *STATUS_FIELDS)
+# the outputs row: the state, the inter-area angle and its rate, the bus-8 frame
+K_TRUTH, K_FRAME = N_X, N_X + 2
+K_CSV = N_OUT = N_X + 2 + len(FRAME_FIELDS)  # the outputs row is the CSV row's middle
+
+
+@njit
+def phase_at(t: float, t_on: float, t_off: float) -> int:
+    """The network configuration at time t: 0 before the fault, 1 during, 2 after."""
+    return 0 if t < t_on else 1 if t < t_off else 2
+
+
+@njit
+def kernel_angle(x: np.ndarray) -> float:
+    """The swing monitor's angle: the largest rotor-angle difference between two machines."""
+    return max(x[0], x[1], x[2], x[3]) - min(x[0], x[1], x[2], x[3])
+
+
+@njit
+def kernel_network(pd: Any, u: np.ndarray, nets: np.ndarray, t: float, t_on: float,
+                   t_off: float) -> None:
+    """The configurations under the command vector u from grid time t on."""
+    networks_k(pd[1], pd[2], pd[3], u, t, t_on, t_off, nets)
+
+
+@njit
+def kernel_outputs(pd: Any, nets: np.ndarray, x: np.ndarray, t: float, t_on: float,
+                   t_off: float, out: np.ndarray) -> None:
+    """The outputs row at grid time t: x, (delta_12 rad, omega_12 rad/s), the bus-8 frame.
+    ``delta_12`` is the angle between the areas' inertia centres."""
+    tc = pd[0]
+    net = nets[phase_at(t, t_on, t_off)]
+    cur = np.empty(N_GEN, dtype=np.complex128)
+    v_t = np.empty(N_GEN, dtype=np.complex128)
+    i_d, i_q, p_ag = np.empty(N_GEN), np.empty(N_GEN), np.empty(N_GEN)
+    solve_k(x, net, tc, cur, v_t, i_d, i_q, p_ag)
+    for i in range(N_X):
+        out[i] = x[i]
+    a0, a1, a2, a3 = tc[C_COI], tc[C_COI + 1], tc[C_COI + 2], tc[C_COI + 3]
+    out[K_TRUTH] = a0 * x[0] + a1 * x[1] - a2 * x[2] - a3 * x[3]
+    w = a0 * x[W0] + a1 * x[W0 + 1] - a2 * x[W0 + 2] - a3 * x[W0 + 3]
+    out[K_TRUTH + 1] = w * tc[C_OMEGA_S]
+    r0, r1, r2 = net[NET_ROWS], net[NET_ROWS + 1], net[NET_ROWS + 2]
+    i0, i1, i2, i3 = cur[0], cur[1], cur[2], cur[3]
+    frame = frame_from_phasors(r0[0] * i0 + r0[1] * i1 + r0[2] * i2 + r0[3] * i3,
+                               r1[0] * i0 + r1[1] * i1 + r1[2] * i2 + r1[3] * i3,
+                               r2[0] * i0 + r2[1] * i1 + r2[2] * i2 + r2[3] * i3)
+    for i in range(7):
+        out[K_FRAME + i] = frame[i]
+
+
+@njit
+def kernel_advance(pd: Any, nets: np.ndarray, x: np.ndarray, t0: float, h: float,
+                   t_on: float, t_off: float) -> None:
+    """Advance x from grid time t0 by h, the step split at a switching instant inside it
+    (each piece on the configuration at its middle)."""
+    tc = pd[0]
+    t1 = t0 + h
+    a = t_on if t0 < t_on < t1 else math.inf
+    b = t_off if t0 < t_off < t1 else math.inf
+    if a == math.inf and b == math.inf:
+        rk4_k(x, nets[phase_at(t0, t_on, t_off)], tc, h)
+        return
+    lo = t0
+    for hi in (min(a, b), max(a, b), t1):
+        if hi == math.inf or hi <= lo:
+            continue
+        rk4_k(x, nets[phase_at(0.5 * (lo + hi), t_on, t_off)], tc, hi - lo)
+        lo = hi
 
 
 class Output(NamedTuple):
@@ -53,7 +138,6 @@ class Output(NamedTuple):
 
     t: float
     x: list[float]  # flat state (twoarea.machines)
-    sol: Solution
     frame: LocalFrame
     fault: bool
     delta_12: float  # inter-area angle between the inertia centres, rad
@@ -61,7 +145,9 @@ class Output(NamedTuple):
 
 
 class TwoAreaPlant(PlantBase):
-    """Kundur's two-area system with an SMES at bus 8 and an SSSC in circuit 7-8b."""
+    """Kundur's two-area system with an SMES at bus 8 and an SSSC in circuit 7-8b: each
+    method one call of the compiled pieces above (``kernel()`` hands them to the
+    trajectory engine)."""
 
     name = "twoarea"
     SECTIONS = SECTIONS
@@ -81,91 +167,87 @@ class TwoAreaPlant(PlantBase):
                                  f"reactance of circuit {SSSC_CIRCUIT}, {x_sssc:.4g} pu")
         self.pf = power_flow(g, self.brs)
         kk = g.S_base / m.S_n
-        v_t = self.pf.V[:N_GEN]
-        init = initial_state(self.pf.S_gen, v_t, m, kk)
-        h_of = np.array([m.H_1 if a == 1 else m.H_2 for a in AREA])
-        self.H = h_of
-        self._coi = tuple(float(v) for v in np.concatenate([h_of[:2] / h_of[:2].sum(),
-                                                             h_of[2:] / h_of[2:].sum()]))
-        self.c = constants(m, ex, gov, kk, g.f_nominal, h_of, init.efd0, init.V_t, init.P_m)
-        self.x = init.x0
+        init = initial_state(self.pf.S_gen, self.pf.V[:N_GEN], m, kk)
+        self.H = np.array([m.H_1 if a == 1 else m.H_2 for a in AREA])
+        self.tc = constants(m, ex, gov, kk, g.f_nominal, self.H, init.efd0, init.V_t,
+                            init.P_m)
+        self.x0 = init.x0
+        self.xa = init.x0.copy()
         y_load = self.pf.S_load.conj() / np.abs(self.pf.V) ** 2
-        self.y_base = ybus(self.brs, g) + np.diag(y_load)
+        y_base = ybus(self.brs, g) + np.diag(y_load)
         y_gen = 1.0 / (kk * complex(m.R_a, m.xd_prime)) * np.ones(N_GEN)
-        self.z_th8 = thevenin_8(self.y_base, y_gen)
-        self.y_f = 1.0 / complex(ev.r_f, ev.x_f)
-        self._known: tuple[Any, Solution] | None = None
+        self.z_th8 = thevenin_8(y_base, y_gen)
+        x_s = {"subtransient": m.xd_pp, "classical": m.xd_prime}.get(m.level)
+        nd = network_data(self.brs, tripped=None if ev.trip == "none" else ev.trip,
+                          fault_bus=ev.bus - 1, z_th8=self.z_th8,
+                          y_f=1.0 / complex(ev.r_f, ev.x_f),
+                          z_gen=None if x_s is None else kk * complex(m.R_a, x_s))
+        self.pd = (self.tc, y_base, branch_table(self.brs), nd)
+        self.nets = empty_nets()
+        self._out = np.zeros(N_OUT)
         self._set_network()
 
-    # -- configurations --------------------------------------------------------------
+    @property
+    def level(self) -> str:
+        return LEVELS[int(self.tc[C_LEVEL])]
+
+    @property
+    def exciter(self) -> bool:
+        return bool(self.tc[C_EXC])
+
+    @property
+    def governor(self) -> bool:
+        return bool(self.tc[C_GOV])
+
+    @property
+    def x(self) -> list[float]:
+        """The flat state (``twoarea.machines``) as floats."""
+        return self.xa.tolist()
+
+    @x.setter
+    def x(self, value: Sequence[float]) -> None:
+        self.xa[:] = value
 
     def _set_network(self) -> None:
-        """The commands changed: forget the configurations (each is rebuilt when needed:
-        after the fault only one is, at every command change)."""
-        self._known = None
-        self._configs: dict[int, Config] = {}
+        """The commands changed: the configurations still ahead, rebuilt."""
+        kernel_network(self.pd, np.array(self.u), self.nets, self.t, self.t_on, self.t_off)
 
-    def _configure(self, phase: int) -> Config:
-        u_p, u_q = part(self.u, "smes")
-        (u_s,) = part(self.u, "sssc")
-        trip = None if self.event.trip == "none" else self.event.trip
-        if phase == 2 and trip is None:
-            return self.config_phase(0)
-        return configure(self.y_base, self.brs, tripped=trip if phase == 2 else None,
-                         fault_bus=self.event.bus - 1 if phase == 1 else None, y_f=self.y_f,
-                         y_s=complex(u_p, u_q) / self.z_th8, u_sssc=u_s, z_gen=self.c.z_gen)
-
-    def config_phase(self, phase: int) -> Config:
-        """The network before (0), during (1) and after (2) the fault, commands in force."""
-        cfg = self._configs.get(phase)
-        if cfg is None:
-            cfg = self._configs[phase] = self._configure(phase)
-        return cfg
-
-    def config_at(self, t: float) -> Config:
-        return self.config_phase(0 if t < self.t_on else 1 if t < self.t_off else 2)
+    def net_at(self, t: float) -> np.ndarray:
+        """The configuration the machines see at time t (``twoarea.machines``' layout)."""
+        return self.nets[phase_at(t, self.t_on, self.t_off)]
 
     # -- the PlantModel protocol -------------------------------------------------------
 
     @property
     def angle(self) -> float:
         """The largest rotor-angle difference between two machines, rad."""
-        d = self.x[:N_GEN]
-        return max(d) - min(d)
+        return float(kernel_angle(self.xa))
 
     def step(self) -> None:
-        t0, h = self.t, self.h
-        t1 = t0 + h
-        cuts = sorted(e for e in (self.t_on, self.t_off) if t0 < e < t1)
-        x, lo = self.x, t0
-        known = self._known
-        for hi in (*cuts, t1):
-            net = self.config_at(0.5 * (lo + hi)).net
-            s = known[1] if known is not None and known[0] is net and lo == t0 else None
-            x = rk4(x, net, self.c, hi - lo, s)
-            lo = hi
-        self._known = None
-        self.x = x
+        kernel_advance(self.pd, self.nets, self.xa, self.t, self.h, self.t_on, self.t_off)
         self.k += 1
         self.counters.steps += 1
 
     def output(self) -> Output:
         t = self.t
-        cfg = self.config_at(t)
-        sol = solve(self.x, cfg.net, self.c)
-        self._known = (cfg.net, sol)  # k1 of the next step, if the network stays
-        i0, i1, i2, i3 = sol.I
-        v8, i_a, i_b = (r[0] * i0 + r[1] * i1 + r[2] * i2 + r[3] * i3 for r in cfg.rows)
-        frame = LocalFrame(*frame_from_phasors(v8, i_a, i_b))
-        d12, w12 = self.inter_area(self.x)
-        return Output(t, self.x, sol, frame, self.fault_on(t), d12, w12)
+        kernel_outputs(self.pd, self.nets, self.xa, t, self.t_on, self.t_off, self._out)
+        o = self._out.tolist()
+        return Output(t, o[:N_X], LocalFrame(*o[K_FRAME:K_FRAME + 7]), self.fault_on(t),
+                      o[K_TRUTH], o[K_TRUTH + 1])
 
     def inter_area(self, x: Sequence[float]) -> tuple[float, float]:
         """(angle between the areas' inertia centres rad, its rate rad/s)."""
-        a = self._coi
-        d = a[0] * x[0] + a[1] * x[1] - a[2] * x[2] - a[3] * x[3]
-        w = a[0] * x[W0] + a[1] * x[W0 + 1] - a[2] * x[W0 + 2] - a[3] * x[W0 + 3]
-        return d, w * self.c.omega_s
+        out = np.zeros(N_OUT)
+        kernel_outputs(self.pd, self.nets, np.asarray(x, dtype=float), self.t, self.t_on,
+                       self.t_off, out)
+        return float(out[K_TRUTH]), float(out[K_TRUTH + 1])
+
+    @classmethod
+    def kernel(cls, scn: Scenario, clear: float | None = None) -> PlantKernel:
+        """The compiled pieces and their data, for the trajectory engine."""
+        p = cls(scn, clear=clear)
+        return PlantKernel(__name__, p.pd, p.nets.copy(), p.x0.copy(), p.t_on, p.t_off,
+                           N_OUT, K_CSV, p.angle)
 
     @staticmethod
     def describe(scn: Scenario) -> Description:
@@ -204,10 +286,10 @@ class TwoAreaPlant(PlantBase):
     def state(self, out: Output) -> dict[str, Any]:
         """The PlantState fields: delta and delta_line the inter-area angle, omega 1 + its
         rate in pu, eqp, edp, efd, pm those of G1, pe the tie flow into bus 8 (P_A)."""
-        x = out.x
-        return dict(delta=out.delta_12, omega=1.0 + out.omega_12 / self.c.omega_s,
+        x, tc = out.x, self.tc
+        return dict(delta=out.delta_12, omega=1.0 + out.omega_12 / tc[C_OMEGA_S],
                     eqp=x[EQ], edp=x[ED], efd=x[EFD],
-                    pm=x[PR] + self.c.hp * (x[PV] - x[PR]), pe=out.frame.P_A,
+                    pm=x[PR] + tc[C_HP] * (x[PV] - x[PR]), pe=out.frame.P_A,
                     delta_line=out.delta_12, fault=bool(out.fault))
 
     @staticmethod
