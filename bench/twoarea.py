@@ -7,8 +7,9 @@ scalar bisection.
 Step cost: ``output()`` and ``step()`` of the plant alone, per step (median, mean, p99 of
 ``--steps`` steps after the fault). Realtime: ``launch twoarea_both --clock realtime``; the
 plant's work per tick (outputs, commands, CSV row, RK4 step) from its timing summary.
-Sweep: ``twoarea.batch.lanes`` over ``--lanes`` clearing times in [0, 0.4] s with a 5 s
-window, and ``swingloop cct`` (0.1 ms bisection) on the same plant, in this process.
+Sweep: ``swingloop.api.lanes`` (the compiled lanes) over ``--lanes`` clearing times in
+[0, 0.4] s with a 5 s window, and ``swingloop cct`` (0.1 ms bisection, the trajectory
+engine) on the same plant, in this process.
 """
 
 from __future__ import annotations
@@ -23,10 +24,10 @@ from typing import Any
 import numpy as np
 
 from bench.common import write_section
+from swingloop.api import lanes
 from swingloop.launch import launch
 from swingloop.scenario import resolve
 from swingloop.studies import find_cct
-from twoarea.batch import lanes
 from twoarea.plant import TwoAreaPlant
 
 
@@ -57,14 +58,19 @@ def realtime(name: str, duration: float) -> dict[str, Any]:
 
 def sweep(level: str, n: int) -> dict[str, float]:
     scn = resolve("twoarea").replace(plant__machines__level=level)
+    clears = np.linspace(0.0, 0.4, n)
+    lanes([scn], clears=[0.1], duration=0.01)  # the kernels loaded before the clock starts
     t0 = time.perf_counter()
-    s = lanes(scn, np.linspace(0.0, 0.4, n))
+    s = lanes([scn] * n, clears=clears)
     t_batch = time.perf_counter() - t0
+    stable = s.stable
+    first_bad = int(np.argmin(stable)) if not stable.all() else n
     t0 = time.perf_counter()
     c = find_cct(scn)
     t_scalar = time.perf_counter() - t0
-    return {"batch_s": t_batch, "cct_batch": s.cct, "res_ms": s.resolution * 1e3,
-            "scalar_s": t_scalar, "cct_scalar": c.cct_s, "runs": c.evaluations}
+    return {"batch_s": t_batch, "cct_batch": float(clears[max(first_bad - 1, 0)]),
+            "res_ms": float(clears[1] - clears[0]) * 1e3, "scalar_s": t_scalar,
+            "cct_scalar": c.cct_s, "runs": c.evaluations}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -96,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
           "outputs, commands, RK4 step, publishing):\n\n" + "\n".join(rrows))
     srows = [f"| machine level | {a.lanes}-lane sweep (5 s window) | its CCT | scalar bisection "
              "| its CCT |", "|---|---|---|---|---|"]
-    for level in ("subtransient", "classical"):
+    for level in ("subtransient", "two_axis", "classical"):
         s = sweep(level, a.lanes)
         srows.append(f"| {level} | {s['batch_s']:.1f} s | {s['cct_batch']:.4f} s "
                      f"(grid {s['res_ms']:.2f} ms) | {s['scalar_s']:.1f} s ({s['runs']} runs) | "

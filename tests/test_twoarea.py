@@ -18,11 +18,12 @@ import pytest
 from bus.errors import ParameterError
 from bus.scenario import Scenario, apply_sets, load_scenario, scenario_from_dict, to_toml
 from controller_node.estimation import estimator_setup
+from engine.dispatch import ENGINE_ENV
 from measurement.reconstruct import delta_phasor
 from plant_node.model import make_model, plant_sections, small_signal
+from swingloop.api import lanes
 from swingloop.scenario import resolve
 from swingloop.studies import is_stable, loadability
-from twoarea.batch import lanes
 from twoarea.equivalent import bus8_equivalent
 from twoarea.grid import branches, power_flow, tie_flow
 from twoarea.linear import modes
@@ -56,8 +57,8 @@ def test_power_flow_matches_andes():
 @pytest.mark.parametrize("level", ["subtransient", "two_axis", "classical"])
 def test_initial_state_is_an_equilibrium(level):
     p = TwoAreaPlant(scenario(level))
-    dx = derivatives(p.x, p.config_at(0.0).net, p.c)
-    assert max(map(abs, dx)) < 1e-9
+    dx = derivatives(p.x, p.net_at(0.0), p.tc)
+    assert np.max(np.abs(dx)) < 1e-9
     # and the bus-8 frame with no device: what enters from side A leaves through side B
     f = p.frame(p.output())
     assert f.P_A == pytest.approx(-f.P_B, abs=1e-9)
@@ -239,15 +240,21 @@ def test_lockstep_equals_in_process_bit_for_bit(tmp_path, run_cli):
         assert any(float(r[head.index(col)]) != 0.0 for r in rows), col
 
 
-def test_batched_sweep_agrees_with_the_scalar_plant():
-    """twoarea.batch: each lane's verdict is the scalar plant's, at the boundary too."""
-    scn = scenario("classical")
-    clears = np.linspace(0.15, 0.17, 9)
-    sw = lanes(scn, clears)
+@pytest.mark.parametrize(("level", "lo"), [("classical", 0.15), ("two_axis", 0.196)])
+def test_the_lanes_agree_with_the_step_engine_at_the_boundary(level, lo, monkeypatch):
+    """The compiled lanes over clearing times around the CCT: each lane's verdict is the
+    step engine's, and the classical boundary is ANDES's."""
+    scn = scenario(level)
+    clears = np.linspace(lo, lo + 0.02, 9)
+    sw = lanes([scn] * len(clears), clears=clears)
     assert sw.stable.any() and not sw.stable.all()
+    monkeypatch.setenv(ENGINE_ENV, "step")
     for c, ok in zip(clears, sw.stable, strict=True):
         assert is_stable(scn, float(c)) == bool(ok), c
-    assert sw.cct == pytest.approx(REF["cct_bus7_trip"][0], abs=sw.resolution)
+    if level == "classical":
+        last = clears[sw.stable].max()
+        assert abs(last - REF["cct_bus7_trip"][0]) <= clears[1] - clears[0]
+
 
 
 def test_small_signal_through_the_seam_names_the_inter_area_mode():

@@ -286,10 +286,10 @@ class TwoAreaPlant(PlantBase):
     def state(self, out: Output) -> dict[str, Any]:
         """The PlantState fields: delta and delta_line the inter-area angle, omega 1 + its
         rate in pu, eqp, edp, efd, pm those of G1, pe the tie flow into bus 8 (P_A)."""
-        x, tc = out.x, self.tc
-        return dict(delta=out.delta_12, omega=1.0 + out.omega_12 / tc[C_OMEGA_S],
+        x, omega_s, hp = out.x, float(self.tc[C_OMEGA_S]), float(self.tc[C_HP])
+        return dict(delta=out.delta_12, omega=1.0 + out.omega_12 / omega_s,
                     eqp=x[EQ], edp=x[ED], efd=x[EFD],
-                    pm=x[PR] + tc[C_HP] * (x[PV] - x[PR]), pe=out.frame.P_A,
+                    pm=x[PR] + hp * (x[PV] - x[PR]), pe=out.frame.P_A,
                     delta_line=out.delta_12, fault=bool(out.fault))
 
     @staticmethod
