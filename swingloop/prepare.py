@@ -1,12 +1,14 @@
 """Compile every built-in kernel once, ahead of the runs that need it (``swingloop
 prepare``), and tell when a run will have to.
 
-What is compiled: the step engine's pieces (a short step-engine run of each built-in law,
-first, in this process) and then the trajectory engine for each pair of built-in laws
-(``engine.lanes``: one module per pair, so the pairs compile in parallel without racing on
-a cache entry), every law the registry lists whose ``kernel()`` exists with default
-settings, each device also empty. Everything lands in the compile cache
-(``bus.jit.CACHE_DIR``); a later process loads it.
+What is compiled: the step engine's pieces (a short step-engine run of each built-in law
+on each plant model, first, in this process) and then the trajectory engine for each plant
+and pair of laws (``engine.lanes``: one module per plant and pair, so they compile in
+parallel without racing on a cache entry): on the single-machine plant every pair of laws
+the registry lists whose ``kernel()`` exists with default settings, each device also
+empty; on the two-area plant the pairs of its bundled scenarios (another pair compiles on
+first use, once). Everything lands in the compile cache (``bus.jit.CACHE_DIR``); a later
+process loads it.
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ from engine.inprocess import run
 from engine.trajectory import kernels, run_lanes
 from swingloop.tasks import run_tasks
 
-BASE = "paper_smes"  # the bundled scenario the built-in pairs are compiled on
+BASE = "paper_smes"  # the bundled scenario every built-in pair is compiled on
+TWOAREA = ("twoarea", "twoarea_smes", "twoarea_sssc", "twoarea_both")  # compiled as they are
 
 
 class Job(NamedTuple):
@@ -44,9 +47,10 @@ def _laws_for(device: str) -> list[str]:
     return out
 
 
-def jobs(base: Scenario) -> list[Job]:
-    """One job per pair of built-in laws with a compiled form (and each device empty)."""
-    out = []
+def jobs(base: Scenario, others: tuple[Scenario, ...] = ()) -> list[Job]:
+    """One job per pair of built-in laws with a compiled form (and each device empty) on
+    ``base``, and one per scenario of ``others`` (another plant's)."""
+    out = [Job(f"{s.name} ({s.plant.model})", s) for s in others if kernels(s)[1] is None]
     for smes, sssc in itertools.product([None, *_laws_for("smes")],
                                         [None, *_laws_for("sssc")]):
         devices = ",".join(d for d, law in (("smes", smes), ("sssc", sssc)) if law) or "none"
@@ -68,11 +72,11 @@ def compile_lanes(scn: Scenario) -> None:
     run_lanes([scn], clears=[0.001], duration=0.02)
 
 
-def prepare(base: Scenario, *, jobs_n: int | None = None, progress: Any = None
-            ) -> dict[str, Any]:
+def prepare(base: Scenario, others: tuple[Scenario, ...] = (), *, jobs_n: int | None = None,
+            progress: Any = None) -> dict[str, Any]:
     """Compile every job; returns what was done and how long it took (s)."""
     t0 = time.perf_counter()
-    todo = jobs(base)
+    todo = jobs(base, others)
     tasks = [(("pieces",), compile_pieces, ([j.scenario for j in todo],))]
     tasks += [((j.label,), compile_lanes, (j.scenario,)) for j in todo]
     run_tasks(tasks, jobs=jobs_n, progress=progress)

@@ -51,6 +51,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from bus.jit import njit
+from plant_node.linalg import solve_into
 
 N_GEN = 4
 STATES = ("delta", "omega", "eqp", "edp", "psi1d", "psi2q", "efd", "pv", "pr")
@@ -126,7 +127,7 @@ def _salient(sd: np.ndarray, cd: np.ndarray, e_d: np.ndarray, e_q: np.ndarray,
             big[2 * i, 2 * j], big[2 * i, 2 * j + 1] = z.real, -z.imag
             big[2 * i + 1, 2 * j], big[2 * i + 1, 2 * j + 1] = z.imag, z.real
     z00, z01, z10, z11 = tc[C_ZS], tc[C_ZS + 1], tc[C_ZS + 2], tc[C_ZS + 3]
-    e = np.empty(2 * N_GEN)
+    e = np.empty((2 * N_GEN, 1))
     for i in range(N_GEN):
         s, c = sd[i], cd[i]  # R = [[s, c], [-c, s]]: [d, q] -> [Re, Im]
         a00, a01 = s * z00 + c * z10, s * z01 + c * z11  # R Z
@@ -135,11 +136,11 @@ def _salient(sd: np.ndarray, cd: np.ndarray, e_d: np.ndarray, e_q: np.ndarray,
         big[2 * i, 2 * i + 1] += -a00 * c + a01 * s
         big[2 * i + 1, 2 * i] += a10 * s + a11 * c
         big[2 * i + 1, 2 * i + 1] += -a10 * c + a11 * s
-        e[2 * i] = e_d[i] * s + e_q[i] * c
-        e[2 * i + 1] = e_q[i] * s - e_d[i] * c
-    sol = np.linalg.solve(big, e)
+        e[2 * i, 0] = e_d[i] * s + e_q[i] * c
+        e[2 * i + 1, 0] = e_q[i] * s - e_d[i] * c
+    solve_into(big, e)
     for i in range(N_GEN):
-        cur[i] = complex(sol[2 * i], sol[2 * i + 1])
+        cur[i] = complex(e[2 * i, 0], e[2 * i + 1, 0])
 
 
 @njit

@@ -25,16 +25,20 @@ admittance matrix ``y_base`` (loads included); a configuration is written into a
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from bus.jit import njit
+from plant_node.linalg import solve_into
 from twoarea.grid import BUS_7, BUS_8, BUS_9, GEN_BUS, N_BUS, Branch
 from twoarea.machines import N_GEN, N_NET, NET_ROWS, NET_W, NET_Z
 
 SSSC_CIRCUIT = "7-8b"
 # the static network data nd
-N_TRIP, N_SSSC, N_FAULT_BUS, N_ZTH8, N_YF_RE, N_YF_IM, N_ZG_RE, N_ZG_IM, N_SALIENT = range(9)
-N_ND = 9
+(N_TRIP, N_SSSC, N_FAULT_BUS, N_ZTH8, N_YF_RE, N_YF_IM, N_ZG_RE, N_ZG_IM, N_SALIENT,
+ N_PHASES) = range(10)
+N_ND = 10
 BEFORE, DURING, AFTER = range(3)  # the fault's phases
 assert GEN_BUS == tuple(range(N_GEN))  # generators at buses 1-4: Z[:, gen] = Z[:, :4]
 
@@ -49,7 +53,7 @@ def network_data(brs: tuple[Branch, ...], *, tripped: str | None, fault_bus: int
     zg = 0j if z_gen is None else z_gen
     return np.array([names.index(tripped) if tripped is not None else -1,
                      names.index(SSSC_CIRCUIT), fault_bus, z_th8, y_f.real, y_f.imag,
-                     zg.real, zg.imag, float(z_gen is None)])
+                     zg.real, zg.imag, float(z_gen is None), 3.0])
 
 
 @njit
@@ -89,7 +93,10 @@ def configure_k(y_base: np.ndarray, bt: np.ndarray, nd: np.ndarray, phase: int, 
                 u_q: float, u_s: float, net: np.ndarray) -> None:
     """The configuration (phase BEFORE, DURING or AFTER the fault; commands u) into net."""
     y = admittance_k(y_base, bt, nd, phase, u_p, u_q, u_s)
-    z = np.linalg.inv(y)[:, :N_GEN].copy()  # bus voltages per unit generator current
+    z = np.zeros((y.shape[0], N_GEN), dtype=np.complex128)  # Z[:, gen] = Y^-1 [I_4; 0]:
+    for i in range(N_GEN):  # bus voltages per unit generator current
+        z[i, i] = 1.0
+    solve_into(y, z)
     trip = int(nd[N_TRIP]) if phase == AFTER else -1
     sssc = int(nd[N_SSSC])
     for i in range(N_GEN):
@@ -113,10 +120,12 @@ def configure_k(y_base: np.ndarray, bt: np.ndarray, nd: np.ndarray, phase: int, 
     if nd[N_SALIENT] == 0.0:
         zg = complex(nd[N_ZG_RE], nd[N_ZG_IM])
         m = np.empty((N_GEN, N_GEN), dtype=np.complex128)
+        w = np.zeros((N_GEN, N_GEN), dtype=np.complex128)
         for i in range(N_GEN):
+            w[i, i] = 1.0
             for j in range(N_GEN):
                 m[i, j] = z[i, j] + (zg if i == j else 0.0)
-        w = np.linalg.inv(m)
+        solve_into(m, w)
         for i in range(N_GEN):
             for j in range(N_GEN):
                 net[NET_W + i, j] = w[i, j]
@@ -129,14 +138,21 @@ def networks_k(y_base: np.ndarray, bt: np.ndarray, nd: np.ndarray, u: np.ndarray
     into ``nets[phase]``: before the fault while it has not come, during it while it has not
     cleared, after it (the pre-fault network again when nothing trips)."""
     tripped = nd[N_TRIP] >= 0
-    if t < t_on or not tripped:
-        configure_k(y_base, bt, nd, BEFORE, u[0], u[1], u[2], nets[BEFORE])
-    if t < t_off and t_on < np.inf:
-        configure_k(y_base, bt, nd, DURING, u[0], u[1], u[2], nets[DURING])
-    if tripped:
-        configure_k(y_base, bt, nd, AFTER, u[0], u[1], u[2], nets[AFTER])
-    else:
-        nets[AFTER] = nets[BEFORE]
+    # the phases' count from the data, not a constant: LLVM would unroll the loop and
+    # specialise the configuration three times over (four times the compile time)
+    for phase in range(int(nd[N_PHASES])):
+        if phase == BEFORE:
+            need = t < t_on or not tripped
+        elif phase == DURING:
+            need = t < t_off and t_on < math.inf
+        else:
+            need = tripped
+        if need:
+            configure_k(y_base, bt, nd, phase, u[0], u[1], u[2], nets[phase])
+    if not tripped:
+        for i in range(N_NET):
+            for j in range(N_GEN):
+                nets[AFTER, i, j] = nets[BEFORE, i, j]
 
 
 def thevenin_8(y_base: np.ndarray, y_gen: np.ndarray) -> float:

@@ -10,7 +10,8 @@ from swingloop.commands.common import progress
 
 NAME = "prepare"
 HELP = ("compile every built-in numerical kernel now (the plant, the estimators, the fuzzy "
-        "engine, each law and the trajectory engine for each pair of laws) into the compile "
+        "engine, each law and the trajectory engine for each plant and pair of laws) into the "
+        "compile "
         "cache, with a progress bar; later commands load them (a fraction of a second) "
         "instead of compiling on first use")
 
@@ -21,18 +22,19 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from swingloop.prepare import BASE, is_warm, prepare
+    from swingloop.prepare import BASE, TWOAREA, is_warm, prepare
     from swingloop.scenario import resolve
 
     base = resolve(BASE)
     warm = is_warm()
     with progress(0, "compiling", not args.no_progress) as bar:
-        out = prepare(base, progress=bar)
+        out = prepare(base, tuple(resolve(n) for n in TWOAREA), progress=bar)
     out["was_warm"] = warm
     if args.json:
         print(json.dumps(out, indent=1))
     else:
-        print(f"compiled the pieces and the trajectory engine of {out['jobs']} law pairs in "
+        print(f"compiled the pieces and the trajectory engine of {out['jobs']} plant and law "
+              "pairs in "
               f"{out['total_s']:.1f} s ({'most were cached already' if warm else 'cold cache'})"
               f"; cache: {out['cache']}")
     return EXIT_OK
