@@ -88,7 +88,8 @@ def test_the_two_area_plant_equals_the_step_engine_bit_for_bit(case):
     scns = [base.replace(link__seed=10 + i, uplink__seed=20 + i, pmu__seed=30 + i)
             for i in range(3)]
     r = _check(scns, base.fault.t_fault + 1.5, TWOAREA_CLEARS)
-    assert len(r.rows[0]) > 1000 and r.rows[0].shape[1] == len(model_class(base.plant.model).csv_columns)
+    columns = model_class(base.plant.model).csv_columns
+    assert len(r.rows[0]) > 1000 and r.rows[0].shape[1] == len(columns)
     assert r.status[0] == "stable" and r.status[2] == "lost_synchronism"  # the monitor, too
 
 

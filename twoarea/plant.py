@@ -30,8 +30,8 @@ from plant_node.model import Description, PlantKernel, plant_group
 from twoarea.grid import AREA, N_BUS, branches, power_flow, tie_flow, ybus
 from twoarea.machines import (
     C_COI,
-    C_GOV,
     C_EXC,
+    C_GOV,
     C_HP,
     C_LEVEL,
     C_OMEGA_S,
