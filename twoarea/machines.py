@@ -72,6 +72,19 @@ N_NET = 11
  C_PMIN, C_PMAX, C_ZRE, C_ZIM, C_SALIENT, C_EXC, C_GOV) = range(33)
 C_INV2H, C_EFD0, C_VREF, C_PREF, C_ZS, C_COI = 33, 37, 41, 45, 49, 53  # 4 entries each
 N_TC = 57
+# the workspaces (no allocation inside a step): wr float64, wc complex128, index names W*_
+WR_SD, WR_CD, WR_ED, WR_EQ, WR_ID, WR_IQ, WR_PAG = (4 * i for i in range(7))
+WR_K1, WR_K2, WR_K3, WR_K4, WR_Y = (28 + N_X * i for i in range(5))
+WR_BIG = 28 + 5 * N_X  # the salient stator's 8 x 8 system and its right-hand side
+WR_E = WR_BIG + 64
+N_WR = WR_E + 8
+WC_CUR, WC_VT, WC_EN = 0, 4, 8
+N_WC = 12
+
+
+def workspaces() -> tuple[np.ndarray, np.ndarray]:
+    """(wr, wc): the scratch arrays the compiled pieces below write into."""
+    return np.zeros(N_WR), np.zeros(N_WC, dtype=complex)
 
 
 def constants(m: Any, ex: Any, gov: Any, k: float, f_nominal: float, h: Any,
@@ -118,16 +131,16 @@ class Solution(NamedTuple):
 
 @njit
 def _salient(sd: np.ndarray, cd: np.ndarray, e_d: np.ndarray, e_q: np.ndarray,
-             net: np.ndarray, tc: np.ndarray, cur: np.ndarray) -> None:
+             net: np.ndarray, tc: np.ndarray, cur: np.ndarray, wr: np.ndarray) -> None:
     """Currents of the two-axis stator: (A + blockdiag(R Z R^T)) I = [R e_dq]."""
-    big = np.empty((2 * N_GEN, 2 * N_GEN))
+    big = wr[WR_BIG:WR_BIG + 64].reshape((2 * N_GEN, 2 * N_GEN))
     for i in range(N_GEN):
         for j in range(N_GEN):
             z = net[NET_Z + i, j]
             big[2 * i, 2 * j], big[2 * i, 2 * j + 1] = z.real, -z.imag
             big[2 * i + 1, 2 * j], big[2 * i + 1, 2 * j + 1] = z.imag, z.real
     z00, z01, z10, z11 = tc[C_ZS], tc[C_ZS + 1], tc[C_ZS + 2], tc[C_ZS + 3]
-    e = np.empty((2 * N_GEN, 1))
+    e = wr[WR_E:WR_E + 8].reshape((2 * N_GEN, 1))
     for i in range(N_GEN):
         s, c = sd[i], cd[i]  # R = [[s, c], [-c, s]]: [d, q] -> [Re, Im]
         a00, a01 = s * z00 + c * z10, s * z01 + c * z11  # R Z
@@ -144,14 +157,15 @@ def _salient(sd: np.ndarray, cd: np.ndarray, e_d: np.ndarray, e_q: np.ndarray,
 
 
 @njit
-def solve_k(x: np.ndarray, net: np.ndarray, tc: np.ndarray, cur: np.ndarray,
-            v_t: np.ndarray, i_d: np.ndarray, i_q: np.ndarray, p_ag: np.ndarray) -> None:
-    """Generator currents ``cur`` and terminal voltages ``v_t`` (system base, network frame),
-    the machine-base dq currents and air-gap powers, for state x under configuration net."""
-    sd = np.empty(N_GEN)
-    cd = np.empty(N_GEN)
-    e_d = np.empty(N_GEN)
-    e_q = np.empty(N_GEN)
+def solve_k(x: np.ndarray, net: np.ndarray, tc: np.ndarray, wr: np.ndarray,
+            wc: np.ndarray) -> None:
+    """Generator currents (``wc[WC_CUR:]``) and terminal voltages (``wc[WC_VT:]``), system
+    base, network frame; the machine-base dq currents and air-gap powers (``wr[WR_ID:]``,
+    ``wr[WR_IQ:]``, ``wr[WR_PAG:]``), for state x under configuration net."""
+    sd, cd = wr[WR_SD:WR_SD + 4], wr[WR_CD:WR_CD + 4]
+    e_d, e_q = wr[WR_ED:WR_ED + 4], wr[WR_EQ:WR_EQ + 4]
+    i_d, i_q, p_ag = wr[WR_ID:WR_ID + 4], wr[WR_IQ:WR_IQ + 4], wr[WR_PAG:WR_PAG + 4]
+    cur, v_t, en = wc[WC_CUR:WC_CUR + 4], wc[WC_VT:WC_VT + 4], wc[WC_EN:WC_EN + 4]
     a, b = tc[C_GQ1], tc[C_GD1]
     sub = tc[C_LEVEL] == SUBTRANSIENT
     for i in range(N_GEN):
@@ -163,7 +177,6 @@ def solve_k(x: np.ndarray, net: np.ndarray, tc: np.ndarray, cur: np.ndarray,
             e_d[i], e_q[i] = x[ED + i], x[EQ + i]
     if tc[C_SALIENT] == 0.0:
         z = complex(tc[C_ZRE], tc[C_ZIM])  # one reactance: V_t = E_net - z I, in any frame
-        en = np.empty(N_GEN, dtype=np.complex128)
         for i in range(N_GEN):
             en[i] = complex(e_d[i] * sd[i] + e_q[i] * cd[i], e_q[i] * sd[i] - e_d[i] * cd[i])
         for i in range(N_GEN):
@@ -171,7 +184,7 @@ def solve_k(x: np.ndarray, net: np.ndarray, tc: np.ndarray, cur: np.ndarray,
             cur[i] = w[0] * en[0] + w[1] * en[1] + w[2] * en[2] + w[3] * en[3]
             v_t[i] = en[i] - z * cur[i]
     else:
-        _salient(sd, cd, e_d, e_q, net, tc, cur)
+        _salient(sd, cd, e_d, e_q, net, tc, cur, wr)
         for i in range(N_GEN):
             zr = net[NET_Z + i]
             v_t[i] = zr[0] * cur[0] + zr[1] * cur[1] + zr[2] * cur[2] + zr[3] * cur[3]
@@ -193,14 +206,12 @@ def _held(v: float, d: float, lo: float, hi: float) -> float:
 
 
 @njit
-def derivatives_k(x: np.ndarray, net: np.ndarray, tc: np.ndarray, dx: np.ndarray) -> None:
+def derivatives_k(x: np.ndarray, net: np.ndarray, tc: np.ndarray, dx: np.ndarray,
+                  wr: np.ndarray, wc: np.ndarray) -> None:
     """dx/dt into dx (flat, like x); rows a level does not integrate are zero."""
-    cur = np.empty(N_GEN, dtype=np.complex128)
-    v_t = np.empty(N_GEN, dtype=np.complex128)
-    i_ds = np.empty(N_GEN)
-    i_qs = np.empty(N_GEN)
-    p_ag = np.empty(N_GEN)
-    solve_k(x, net, tc, cur, v_t, i_ds, i_qs, p_ag)
+    solve_k(x, net, tc, wr, wc)
+    v_t = wc[WC_VT:WC_VT + 4]
+    i_ds, i_qs, p_ag = wr[WR_ID:WR_ID + 4], wr[WR_IQ:WR_IQ + 4], wr[WR_PAG:WR_PAG + 4]
     dx[:] = 0.0
     hp, ws, dmp = tc[C_HP], tc[C_OMEGA_S], tc[C_D]
     for i in range(N_GEN):
@@ -247,21 +258,22 @@ def _clip(v: float, lo: float, hi: float) -> float:
 
 
 @njit
-def rk4_k(x: np.ndarray, net: np.ndarray, tc: np.ndarray, h: float) -> None:
+def rk4_k(x: np.ndarray, net: np.ndarray, tc: np.ndarray, h: float, wr: np.ndarray,
+          wc: np.ndarray) -> None:
     """One classical RK4 step of length h on x in place (limited states clipped after it)."""
-    k1, k2, k3, k4 = np.empty(N_X), np.empty(N_X), np.empty(N_X), np.empty(N_X)
-    y = np.empty(N_X)
-    derivatives_k(x, net, tc, k1)
+    k1, k2 = wr[WR_K1:WR_K1 + N_X], wr[WR_K2:WR_K2 + N_X]
+    k3, k4, y = wr[WR_K3:WR_K3 + N_X], wr[WR_K4:WR_K4 + N_X], wr[WR_Y:WR_Y + N_X]
+    derivatives_k(x, net, tc, k1, wr, wc)
     hh = 0.5 * h
     for j in range(N_X):
         y[j] = x[j] + hh * k1[j]
-    derivatives_k(y, net, tc, k2)
+    derivatives_k(y, net, tc, k2, wr, wc)
     for j in range(N_X):
         y[j] = x[j] + hh * k2[j]
-    derivatives_k(y, net, tc, k3)
+    derivatives_k(y, net, tc, k3, wr, wc)
     for j in range(N_X):
         y[j] = x[j] + h * k3[j]
-    derivatives_k(y, net, tc, k4)
+    derivatives_k(y, net, tc, k4, wr, wc)
     h6 = h / 6.0
     for j in range(N_X):
         x[j] = x[j] + h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
@@ -275,17 +287,17 @@ def rk4_k(x: np.ndarray, net: np.ndarray, tc: np.ndarray, h: float) -> None:
 
 def solve(x: Any, net: np.ndarray, tc: np.ndarray) -> Solution:
     """:func:`solve_k` for Python callers (reports, tests)."""
-    cur = np.empty(N_GEN, dtype=complex)
-    v_t = np.empty(N_GEN, dtype=complex)
-    i_d, i_q, p_ag = np.empty(N_GEN), np.empty(N_GEN), np.empty(N_GEN)
-    solve_k(np.asarray(x, dtype=float), net, tc, cur, v_t, i_d, i_q, p_ag)
-    return Solution(cur, v_t, i_d, i_q, p_ag)
+    wr, wc = workspaces()
+    solve_k(np.asarray(x, dtype=float), net, tc, wr, wc)
+    return Solution(wc[WC_CUR:WC_CUR + 4].copy(), wc[WC_VT:WC_VT + 4].copy(),
+                    wr[WR_ID:WR_ID + 4].copy(), wr[WR_IQ:WR_IQ + 4].copy(),
+                    wr[WR_PAG:WR_PAG + 4].copy())
 
 
 def derivatives(x: Any, net: np.ndarray, tc: np.ndarray) -> np.ndarray:
     """:func:`derivatives_k` for Python callers (the linearisation, tests)."""
     dx = np.empty(N_X)
-    derivatives_k(np.asarray(x, dtype=float), net, tc, dx)
+    derivatives_k(np.asarray(x, dtype=float), net, tc, dx, *workspaces())
     return dx
 
 

@@ -46,10 +46,12 @@ from twoarea.machines import (
     PV,
     STATES,
     W0,
+    WC_CUR,
     constants,
     initial_state,
     rk4_k,
     solve_k,
+    workspaces,
 )
 from twoarea.network import (
     SSSC_CIRCUIT,
@@ -92,12 +94,10 @@ def kernel_outputs(pd: Any, nets: np.ndarray, x: np.ndarray, t: float, t_on: flo
                    t_off: float, out: np.ndarray) -> None:
     """The outputs row at grid time t: x, (delta_12 rad, omega_12 rad/s), the bus-8 frame.
     ``delta_12`` is the angle between the areas' inertia centres."""
-    tc = pd[0]
+    tc, wc = pd[0], pd[5]
     net = nets[phase_at(t, t_on, t_off)]
-    cur = np.empty(N_GEN, dtype=np.complex128)
-    v_t = np.empty(N_GEN, dtype=np.complex128)
-    i_d, i_q, p_ag = np.empty(N_GEN), np.empty(N_GEN), np.empty(N_GEN)
-    solve_k(x, net, tc, cur, v_t, i_d, i_q, p_ag)
+    solve_k(x, net, tc, pd[4], wc)
+    cur = wc[WC_CUR:WC_CUR + 4]
     for i in range(N_X):
         out[i] = x[i]
     a0, a1, a2, a3 = tc[C_COI], tc[C_COI + 1], tc[C_COI + 2], tc[C_COI + 3]
@@ -118,18 +118,18 @@ def kernel_advance(pd: Any, nets: np.ndarray, x: np.ndarray, t0: float, h: float
                    t_on: float, t_off: float) -> None:
     """Advance x from grid time t0 by h, the step split at a switching instant inside it
     (each piece on the configuration at its middle)."""
-    tc = pd[0]
+    tc, wr, wc = pd[0], pd[4], pd[5]
     t1 = t0 + h
     a = t_on if t0 < t_on < t1 else math.inf
     b = t_off if t0 < t_off < t1 else math.inf
     if a == math.inf and b == math.inf:
-        rk4_k(x, nets[phase_at(t0, t_on, t_off)], tc, h)
+        rk4_k(x, nets[phase_at(t0, t_on, t_off)], tc, h, wr, wc)
         return
     lo = t0
     for hi in (min(a, b), max(a, b), t1):
         if hi == math.inf or hi <= lo:
             continue
-        rk4_k(x, nets[phase_at(0.5 * (lo + hi), t_on, t_off)], tc, hi - lo)
+        rk4_k(x, nets[phase_at(0.5 * (lo + hi), t_on, t_off)], tc, hi - lo, wr, wc)
         lo = hi
 
 
@@ -182,7 +182,8 @@ class TwoAreaPlant(PlantBase):
                           fault_bus=ev.bus - 1, z_th8=self.z_th8,
                           y_f=1.0 / complex(ev.r_f, ev.x_f),
                           z_gen=None if x_s is None else kk * complex(m.R_a, x_s))
-        self.pd = (self.tc, y_base, branch_table(self.brs), nd)
+        # the model's arrays: constants, network data, and the pieces' scratch arrays
+        self.pd = (self.tc, y_base, branch_table(self.brs), nd, *workspaces())
         self.nets = empty_nets()
         self._out = np.zeros(N_OUT)
         self._set_network()
