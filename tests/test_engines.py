@@ -91,6 +91,9 @@ def test_the_two_area_plant_equals_the_step_engine_bit_for_bit(case):
     columns = model_class(base.plant.model).csv_columns
     assert len(r.rows[0]) > 1000 and r.rows[0].shape[1] == len(columns)
     assert r.status[0] == "stable" and r.status[2] == "lost_synchronism"  # the monitor, too
+    one = run_lanes(scns[1:2], clears=TWOAREA_CLEARS[1:2], duration=base.fault.t_fault + 1.5,
+                    rows=True)  # the model's scratch arrays carry nothing from lane to lane
+    assert np.array_equal(one.rows[0], r.rows[1])
 
 
 def test_the_cases_span_stable_and_unstable_runs():

@@ -119,16 +119,6 @@ def constants(m: Any, ex: Any, gov: Any, k: float, f_nominal: float, h: Any,
     return tc
 
 
-class Solution(NamedTuple):
-    """The algebraic part at one state (per-machine arrays of four)."""
-
-    I: np.ndarray  # noqa: E741 - generator currents, system base, network frame (complex)
-    V_T: np.ndarray  # terminal voltages (complex)
-    i_d: np.ndarray  # machine-base dq currents
-    i_q: np.ndarray
-    p_ag: np.ndarray  # air-gap power, machine base
-
-
 @njit
 def _salient(sd: np.ndarray, cd: np.ndarray, e_d: np.ndarray, e_q: np.ndarray,
              net: np.ndarray, tc: np.ndarray, cur: np.ndarray, wr: np.ndarray) -> None:
@@ -283,15 +273,6 @@ def rk4_k(x: np.ndarray, net: np.ndarray, tc: np.ndarray, h: float, wr: np.ndarr
     if tc[C_GOV] != 0.0:
         for i in range(N_GEN):
             x[PV + i] = _clip(x[PV + i], tc[C_PMIN], tc[C_PMAX])
-
-
-def solve(x: Any, net: np.ndarray, tc: np.ndarray) -> Solution:
-    """:func:`solve_k` for Python callers (reports, tests)."""
-    wr, wc = workspaces()
-    solve_k(np.asarray(x, dtype=float), net, tc, wr, wc)
-    return Solution(wc[WC_CUR:WC_CUR + 4].copy(), wc[WC_VT:WC_VT + 4].copy(),
-                    wr[WR_ID:WR_ID + 4].copy(), wr[WR_IQ:WR_IQ + 4].copy(),
-                    wr[WR_PAG:WR_PAG + 4].copy())
 
 
 def derivatives(x: Any, net: np.ndarray, tc: np.ndarray) -> np.ndarray:

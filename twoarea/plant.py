@@ -236,13 +236,6 @@ class TwoAreaPlant(PlantBase):
         return Output(t, o[:N_X], LocalFrame(*o[K_FRAME:K_FRAME + 7]), self.fault_on(t),
                       o[K_TRUTH], o[K_TRUTH + 1])
 
-    def inter_area(self, x: Sequence[float]) -> tuple[float, float]:
-        """(angle between the areas' inertia centres rad, its rate rad/s)."""
-        out = np.zeros(N_OUT)
-        kernel_outputs(self.pd, self.nets, np.asarray(x, dtype=float), self.t, self.t_on,
-                       self.t_off, out)
-        return float(out[K_TRUTH]), float(out[K_TRUTH + 1])
-
     @classmethod
     def kernel(cls, scn: Scenario, clear: float | None = None) -> PlantKernel:
         """The compiled pieces and their data, for the trajectory engine."""
