@@ -100,8 +100,8 @@ def main(argv: list[str] | None = None) -> int:
         print(rrows[-1], flush=True)
     rt = (f"Real time, {a.duration:g} s runs at 1 kHz with the recorder (the plant's work: "
           "outputs, commands, RK4 step, publishing):\n\n" + "\n".join(rrows))
-    srows = [f"| machine level | {a.lanes}-lane sweep (5 s window) | its CCT | scalar bisection "
-             "| its CCT |", "|---|---|---|---|---|"]
+    srows = [f"| machine level | {a.lanes}-lane sweep (5 s window) | its CCT | bisection "
+             "(trajectory engine) | its CCT |", "|---|---|---|---|---|"]
     for level in ("subtransient", "two_axis", "classical"):
         s = sweep(level, a.lanes)
         srows.append(f"| {level} | {s['batch_s']:.1f} s | {s['cct_batch']:.4f} s "

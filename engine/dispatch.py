@@ -60,6 +60,21 @@ def simulate(scn: Scenario, *, clear: float | None = None, duration: float | Non
     return lane_result(scn, r, 0, c.why)
 
 
+def trajectory(scn: Scenario, *, clear: float | None = None, duration: float | None = None
+               ) -> tuple[RunResult, np.ndarray]:
+    """:func:`simulate` with its CSV rows as one float64 array (n rows, the model's
+    ``csv_columns``): the trajectory engine's own array, without a Python tuple per row."""
+    c = choose(scn)
+    if c.engine == STEP:
+        rows: list[tuple[float, ...]] = []
+        res = simulate(scn, clear=clear, duration=duration, on_row=rows.append)
+        return res, np.asarray(rows, dtype=float)
+    duration = scn.sim.duration if duration is None else duration
+    clear = scn.fault.clear if clear is None else clear
+    r = run_lanes([scn], clears=[clear], duration=duration, rows=True)
+    return lane_result(scn, r, 0, c.why), r.rows[0]
+
+
 def lane_result(scn: Scenario, r: LaneResult, i: int, why: str) -> RunResult:
     """Lane i of a :class:`~engine.trajectory.LaneResult` as a RunResult."""
     steps = int(r.steps[i])

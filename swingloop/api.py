@@ -25,7 +25,7 @@ import numpy as np
 
 from bus.scenario import Scenario, apply_sets
 from controller_node.law import check_scenario
-from engine.dispatch import simulate as _simulate
+from engine.dispatch import trajectory as _trajectory
 from engine.inprocess import RunResult
 from engine.trajectory import LaneResult, run_lanes
 from plant_node.model import model_class
@@ -110,10 +110,9 @@ def simulate(scn: Scenario, *, clear: float | None = None,
     """One trajectory in-process from the pre-fault equilibrium, with the scenario's loop
     (on the compiled trajectory engine where the loop has a compiled form: ``result.engine``
     and ``result.why`` say which ran)."""
-    rows: list[tuple[float, ...]] = []
-    res = _simulate(scn, clear=clear, duration=duration, on_row=rows.append)
+    res, data = _trajectory(scn, clear=clear, duration=duration)
     cols = tuple(model_class(scn.plant.model).csv_columns)
-    data = np.asarray(rows, dtype=float).reshape(len(rows), len(cols))
+    data = data.reshape(len(data), len(cols))
     return Trajectory(scn, scn.fault.clear if clear is None else clear, cols, data, res)
 
 
