@@ -18,15 +18,41 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, turned into the same clean path as Ctrl-C."""
 
 
+# the signal this process was asked to stop by (0: none): set before the handler raises,
+# so an exception swallowed where it was raised (an at-fork handler, a __del__, a weakref
+# callback: Python ignores exceptions there) is raised again at the next safe point
+_received = [0]
+
+
 def install_signal_handlers() -> None:
-    """SIGTERM raises :class:`Terminated`; SIGINT raises KeyboardInterrupt even when this
-    process started with SIGINT ignored (a background job of a non-interactive shell: its
-    children inherit that, and the launcher stops its nodes with SIGINT first)."""
+    """SIGTERM raises :class:`Terminated`, SIGINT KeyboardInterrupt (even when this process
+    started with SIGINT ignored: a background job of a non-interactive shell, whose children
+    inherit that, and the launcher stops its nodes with SIGINT first). Either is also
+    remembered, for :func:`check_interrupted`."""
     def on_term(signum: int, frame: Any) -> None:
+        _received[0] = signum
         raise Terminated()
 
+    def on_int(signum: int, frame: Any) -> None:
+        _received[0] = signum
+        raise KeyboardInterrupt
+
     signal.signal(signal.SIGTERM, on_term)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGINT, on_int)
+
+
+def interrupted() -> bool:
+    """Whether SIGINT or SIGTERM has arrived since :func:`install_signal_handlers`."""
+    return _received[0] != 0
+
+
+def check_interrupted() -> None:
+    """A safe point of a long loop: raise the interrupt again if one arrived and was lost
+    (the handler's exception swallowed where it was raised)."""
+    if _received[0] == signal.SIGTERM:
+        raise Terminated()
+    if _received[0]:
+        raise KeyboardInterrupt
 
 
 def summary_fallback(path: str | Path) -> Path:

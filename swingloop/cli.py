@@ -16,7 +16,14 @@ import sys
 from collections.abc import Sequence
 from importlib import metadata
 
-from bus.cli import EXIT_FAIL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, install_signal_handlers
+from bus.cli import (
+    EXIT_FAIL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    check_interrupted,
+    install_signal_handlers,
+)
 from bus.errors import ParameterError, SwingloopError
 from swingloop.commands import (
     cct,
@@ -108,7 +115,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return EXIT_USAGE
     cold_notice(args.command)
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        if code != EXIT_INTERRUPTED:
+            check_interrupted()  # a Ctrl-C that was swallowed somewhere still ends in 130
+        return code
     except ParameterError as e:
         print(f"swingloop: error: {e}", file=sys.stderr)
         return EXIT_USAGE

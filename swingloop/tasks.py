@@ -17,6 +17,7 @@ import signal
 from collections.abc import Callable, Hashable, Iterable, Iterator
 from typing import Any
 
+from bus.cli import check_interrupted
 from bus.errors import SwingloopError
 
 Task = tuple[Hashable, Callable[..., Any], tuple[Any, ...]]
@@ -61,7 +62,9 @@ def iter_tasks(tasks: Iterable[Task], *, jobs: int | None = None, progress: Any 
                                  else _on_pool(tasks[1:], jobs))
     else:
         source = (_call(t) for t in tasks)
+    check_interrupted()
     for key, value in source:
+        check_interrupted()  # a safe point: a signal lost where it arrived is raised here
         if progress is not None:
             progress.update(1)
         yield key, value

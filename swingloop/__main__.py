@@ -1,0 +1,24 @@
+"""The ``swingloop`` command (and ``python -m swingloop``): the command line of
+:mod:`swingloop.cli`, with Ctrl-C and SIGTERM handled from the first instant. Loading the
+command line takes about a second (numba); a signal in that second ends the command with
+"swingloop: interrupted" and exit 130, as it does later, never with a traceback."""
+
+from __future__ import annotations
+
+import sys
+
+from bus.cli import EXIT_INTERRUPTED, install_signal_handlers
+
+
+def main() -> int:
+    install_signal_handlers()
+    try:
+        from swingloop.cli import main as cli_main  # the heavy import, interruptible
+    except KeyboardInterrupt:
+        print("swingloop: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return cli_main()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""Ctrl-C is never lost: SIGINT delivered at 20 instants, from the process's start (the
+command line still loading) through the pool's start to the middle of the run, ends
+`delay-sweep` and `montecarlo` with exit 130 every time, no process of the study left, and
+a campaign's store consistent (every stored run is the uninterrupted campaign's own) and
+resumable to the same result.
+
+The instants are fractions of the command's own uninterrupted wall time, measured first in
+the same test, so they span the same phases on a quiet and on a loaded machine."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.busutil import ROOT
+
+N_INSTANTS = 20
+CAMPAIGN = ["montecarlo", "wams_smes", "--vary", "link.delay=0.01:0.045", "--clears",
+            "0.35,0.373", "--set", "study.window=2.0", "--runs", "16", "--no-progress",
+            "--json"]
+# the campaign on the step engine: a task per run and clearing time, so the store fills run
+# by run and the instants find it part full (the lanes would store all runs at once)
+STEP = {"SWINGLOOP_ENGINE": "step"}
+SWEEP = ["delay-sweep", "paper_smes", "--no-progress"]
+
+
+def _start(argv: list[str], env: dict[str, str] | None = None) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "swingloop", *argv], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, env={**os.environ, **(env or {})})
+
+
+def _full_run(argv: list[str], env: dict[str, str] | None = None) -> tuple[float, str]:
+    t0 = time.monotonic()
+    p = _start(argv, env)
+    out, err = p.communicate(timeout=600)
+    assert p.returncode == 0, err
+    return time.monotonic() - t0, out
+
+
+def _group_left(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def _interrupt_at(argv: list[str], after: float, env: dict[str, str] | None = None
+                  ) -> tuple[int, str]:
+    """SIGINT ``after`` s after the start: the exit status as a shell reports it and stderr.
+    In the first tenth of a second the interpreter itself is starting, before any code of
+    ours runs: Python's own default ends the process by the signal (the shell's 130, 128 +
+    SIGINT). The study must not have finished: no result on stdout."""
+    p = _start(argv, env)
+    time.sleep(after)
+    if p.poll() is None:
+        os.kill(p.pid, signal.SIGINT)
+    out, err = p.communicate(timeout=300)
+    assert not out.strip(), f"the study finished despite SIGINT at {after} s"
+    deadline = time.monotonic() + 30  # the pool was joined before the CLI exited; bounded
+    while _group_left(p.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _group_left(p.pid), f"a process of the study outlived it (SIGINT at {after} s)"
+    if p.returncode == -signal.SIGINT:
+        return 128 + signal.SIGINT, "interrupted by the signal itself: " + err
+    return p.returncode, err
+
+
+def _rows(out: Path) -> list[tuple]:
+    with sqlite3.connect(out / "campaign.sqlite") as db:
+        return list(db.execute("SELECT idx, params, results FROM runs ORDER BY idx"))
+
+
+@pytest.mark.slow
+def test_ctrl_c_at_any_instant_of_a_delay_sweep_exits_130():
+    full, _ = _full_run(SWEEP)
+    ours = 0
+    for i in range(N_INSTANTS):
+        code, err = _interrupt_at(SWEEP, 0.4 * full * i / N_INSTANTS)
+        assert code == 130 and "interrupted" in err, (i, code, err[-2000:])
+        ours += "swingloop: interrupted" in err
+    assert ours >= N_INSTANTS - 2  # all but the instants of the interpreter's own start
+
+
+@pytest.mark.slow
+def test_ctrl_c_at_any_instant_of_a_campaign_exits_130_and_the_store_resumes(tmp_path):
+    ref_dir = tmp_path / "ref"
+    full, out = _full_run([*CAMPAIGN, "--out", str(ref_dir)], STEP)
+    ref, ref_rows = json.loads(out), set(_rows(ref_dir))
+    assert len(ref_rows) == 16
+    again, out = _full_run([*CAMPAIGN, "--out", str(tmp_path / "again")], STEP)
+    assert json.loads(out)["by_clearing_time"] == ref["by_clearing_time"]
+    full = min(full, again)  # the first run may load what the second finds ready
+    stored = []
+    ours = 0
+    for i in range(N_INSTANTS):
+        d = tmp_path / f"cut{i}"
+        code, err = _interrupt_at([*CAMPAIGN, "--out", str(d)], 0.4 * full * i / N_INSTANTS,
+                                  STEP)
+        assert code == 130 and "interrupted" in err, (i, code, err[-2000:])
+        ours += "swingloop: interrupted" in err
+        rows = set(_rows(d)) if (d / "campaign.sqlite").exists() else set()
+        assert rows <= ref_rows, i  # what was stored is the campaign's own, whole rows
+        stored.append((len(rows), d))
+    assert ours >= N_INSTANTS - 2
+    n, most = max(stored, key=lambda s: s[0])
+    assert n > 0  # some instant fell mid-run, with runs stored (the resume below means it)
+    r = subprocess.run([sys.executable, "-m", "swingloop", *CAMPAIGN, "--out", str(most)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=600,
+                       env={**os.environ, **STEP})
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout)
+    assert res["resumed_from_store"] == n
+    assert res["by_clearing_time"] == ref["by_clearing_time"]
+    assert set(_rows(most)) == ref_rows
