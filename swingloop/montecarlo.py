@@ -113,9 +113,11 @@ class Store:
     def __init__(self, path: Path, defn: dict[str, Any]) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         self.db = sqlite3.connect(path)
-        self.db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
-        self.db.execute("CREATE TABLE IF NOT EXISTS runs (idx INTEGER PRIMARY KEY, "
-                        "params TEXT NOT NULL, results TEXT NOT NULL)")
+        # the schema in one transaction: an interrupt leaves no store or a whole one
+        self.db.executescript("BEGIN; CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, "
+                              "value TEXT); CREATE TABLE IF NOT EXISTS runs (idx INTEGER "
+                              "PRIMARY KEY, params TEXT NOT NULL, results TEXT NOT NULL); "
+                              "COMMIT;")
         want = json.dumps(defn, sort_keys=True)
         row = self.db.execute("SELECT value FROM meta WHERE key = 'campaign'").fetchone()
         if row is None:

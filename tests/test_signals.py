@@ -76,7 +76,14 @@ def _interrupt_at(argv: list[str], after: float, env: dict[str, str] | None = No
 
 
 def _rows(out: Path) -> list[tuple]:
+    """The store's runs; a store the interrupt left before its schema holds none (sqlite
+    creates the file when it opens it; the schema comes in one transaction after)."""
     with sqlite3.connect(out / "campaign.sqlite") as db:
+        assert db.execute("PRAGMA integrity_check").fetchone() == ("ok",)
+        tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master")}
+        if not tables:
+            return []
+        assert {"meta", "runs"} <= tables, tables  # the whole schema or none of it
         return list(db.execute("SELECT idx, params, results FROM runs ORDER BY idx"))
 
 
