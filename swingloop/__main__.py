@@ -7,14 +7,18 @@ from __future__ import annotations
 
 import sys
 
-from bus.cli import EXIT_INTERRUPTED, install_signal_handlers
+from bus.cli import EXIT_INTERRUPTED, install_signal_handlers, interrupted
 
 
 def main() -> int:
     install_signal_handlers()
     try:
         from swingloop.cli import main as cli_main  # the heavy import, interruptible
-    except KeyboardInterrupt:
+    except BaseException:
+        # the interrupt itself, or what it became where it was raised (Python 3.11 turns
+        # an exception inside a class body's __set_name__ into a RuntimeError)
+        if not interrupted():
+            raise
         print("swingloop: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     return cli_main()

@@ -23,6 +23,7 @@ from bus.cli import (
     EXIT_USAGE,
     check_interrupted,
     install_signal_handlers,
+    interrupted,
 )
 from bus.errors import ParameterError, SwingloopError
 from swingloop.commands import (
@@ -131,9 +132,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:
         return EXIT_OK
     except OSError as e:  # a file the command needed: named, never a traceback
+        if interrupted():
+            print("swingloop: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
         where = f" ({e.filename})" if e.filename else ""
         print(f"swingloop: error: {e.strerror or e}{where}", file=sys.stderr)
         return EXIT_FAIL
+    except Exception:
+        if interrupted():  # what the interrupt became where it was raised: still Ctrl-C
+            print("swingloop: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        raise
 
 
 if __name__ == "__main__":
