@@ -81,7 +81,7 @@ def cold_notice(command: str) -> None:
     from swingloop.prepare import is_warm
 
     if command not in NO_KERNELS and not is_warm():
-        print("swingloop: compiling the numerical kernels once (about a minute here; later "
+        print("swingloop: compiling the numerical kernels once (a minute or two here; later "
               "commands load them; `swingloop prepare` does it ahead)", file=sys.stderr)
 
 
@@ -127,22 +127,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"swingloop: error: {e}", file=sys.stderr)
         return EXIT_FAIL
     except KeyboardInterrupt:
-        print("swingloop: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _interrupted()
     except BrokenPipeError:
         return EXIT_OK
     except OSError as e:  # a file the command needed: named, never a traceback
         if interrupted():
-            print("swingloop: interrupted", file=sys.stderr)
-            return EXIT_INTERRUPTED
+            return _interrupted()
         where = f" ({e.filename})" if e.filename else ""
         print(f"swingloop: error: {e.strerror or e}{where}", file=sys.stderr)
         return EXIT_FAIL
     except Exception:
         if interrupted():  # what the interrupt became where it was raised: still Ctrl-C
-            print("swingloop: interrupted", file=sys.stderr)
-            return EXIT_INTERRUPTED
+            return _interrupted()
         raise
+
+
+def _interrupted() -> int:
+    print("swingloop: interrupted", file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -36,9 +36,8 @@ from twoarea.machines import N_GEN, N_NET, NET_ROWS, NET_W, NET_Z
 
 SSSC_CIRCUIT = "7-8b"
 # the static network data nd
-(N_TRIP, N_SSSC, N_FAULT_BUS, N_ZTH8, N_YF_RE, N_YF_IM, N_ZG_RE, N_ZG_IM, N_SALIENT,
- N_PHASES) = range(10)
-N_ND = 10
+N_TRIP, N_SSSC, N_FAULT_BUS, N_ZTH8, N_YF_RE, N_YF_IM, N_ZG_RE, N_ZG_IM, N_SALIENT = range(9)
+N_ND = 9
 BEFORE, DURING, AFTER = range(3)  # the fault's phases
 assert GEN_BUS == tuple(range(N_GEN))  # generators at buses 1-4: Z[:, gen] = Z[:, :4]
 
@@ -53,7 +52,7 @@ def network_data(brs: tuple[Branch, ...], *, tripped: str | None, fault_bus: int
     zg = 0j if z_gen is None else z_gen
     return np.array([names.index(tripped) if tripped is not None else -1,
                      names.index(SSSC_CIRCUIT), fault_bus, z_th8, y_f.real, y_f.imag,
-                     zg.real, zg.imag, float(z_gen is None), 3.0])
+                     zg.real, zg.imag, float(z_gen is None)])
 
 
 @njit
@@ -138,9 +137,7 @@ def networks_k(y_base: np.ndarray, bt: np.ndarray, nd: np.ndarray, u: np.ndarray
     into ``nets[phase]``: before the fault while it has not come, during it while it has not
     cleared, after it (the pre-fault network again when nothing trips)."""
     tripped = nd[N_TRIP] >= 0
-    # the phases' count from the data, not a constant: LLVM would unroll the loop and
-    # specialise the configuration three times over (four times the compile time)
-    for phase in range(int(nd[N_PHASES])):
+    for phase in range(3):  # one call site of the configuration
         if phase == BEFORE:
             need = t < t_on or not tripped
         elif phase == DURING:
