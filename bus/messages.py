@@ -2,10 +2,15 @@
 
 Every message carries the schema version ``v``, the sender's sequence number ``seq``,
 simulated time ``t`` (s) and the sender's wall clock ``wall_ns`` (ns since the epoch).
-A command also carries the ``seq`` and ``t`` of the measurement it answers. Decoding is
-strict: wrong types, missing or unknown fields, a wrong schema version, negative counters
-and non-finite numbers are all rejected with a :class:`MessageError` that names the field
-and value. Payloads larger than :data:`MAX_PAYLOAD` are rejected before parsing.
+A command also carries the ``seq`` of the measurement it answers (``answers``; its ``t`` is
+that measurement's ``t``), the device's fields and, optionally, the controller's estimate.
+Version 2: the plant owns both directions of the channel, so a command carries nothing
+about links or timing (v1's ``t_meas``, ``meas_wall_ns``, ``t_apply``, ``delivered`` and
+``injected_ns`` are gone, and v1 payloads are rejected with :data:`V1_CHANGES` as the
+reason). Decoding is strict: wrong types, missing or unknown fields, a wrong schema version,
+negative counters and non-finite numbers are all rejected with a :class:`MessageError` that
+names the field and value; an optional field is absent or a value, never ``null``. Payloads
+larger than :data:`MAX_PAYLOAD` are rejected before parsing.
 
 Nodes and the recorder never build payloads by hand: they call :func:`encode` and the
 decoders here.
@@ -19,12 +24,19 @@ import time
 from typing import Annotated, Any, ClassVar, NamedTuple, TypeVar
 
 import msgspec
+from msgspec import UNSET, UnsetType
 
 from bus.devices import DEVICES, STATUS_FIELDS, Device
 from bus.devices import device as device_row
 from bus.errors import SwingloopError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+# What a version-1 sender must change (the reason a v1 payload is rejected with).
+V1_CHANGES = ("wire contract v1: this plant speaks v2, where the plant draws the downlink "
+              "and times the loop itself; a command is v, seq, t, wall_ns, answers, the "
+              "device's fields and an optional estimate {delta, omega, valid}: drop "
+              "t_meas, meas_wall_ns, t_apply, delivered, injected_ns and move delta_hat, "
+              "omega_hat, valid into estimate (docs/WIRE.md, 'What v2 changed')")
 MAX_PAYLOAD = 64 * 1024  # bytes; every message here is well under 1 KiB
 
 NonNeg = Annotated[int, msgspec.Meta(ge=0)]
@@ -68,13 +80,13 @@ FRAME_FIELDS = ("P_A", "P_B", "Q_A", "Q_B", "I_A", "I_B", "V_M")
 # frame was taken (the ``status`` fields of the device table, in table order).
 Measurement: Any = msgspec.defstruct(
     "Measurement", [(f, float) for f in FRAME_FIELDS + STATUS_FIELDS]
-    + [("t_recv", float | None, None)], bases=(Message,),
+    + [("t_recv", float | UnsetType, UNSET)], bases=(Message,),
     module=__name__, frozen=True, kw_only=True, forbid_unknown_fields=True,
     omit_defaults=True,
     namespace={"KIND": "measurement", "__doc__": "The local frame at bus M (plant -> "
                "controllers): P, Q into M from sides A and B, |I_A|, |I_B|, |V_M| (pu), and "
                "the device commands in force when the frame was taken; t_recv: when the uplink "
-               "channel delivered it (simulated s; absent: at t, exact timestamp)."})
+               "channel delivered it (simulated s; absent: at t, exact timestamp; never null)."})
 
 
 class Frame(NamedTuple):
@@ -109,27 +121,6 @@ class Frame(NamedTuple):
         return self.u[STATUS_FIELDS.index(name)]
 
 
-class Frames(NamedTuple):
-    """:class:`Frame` over lanes, for batched laws: each field an array of shape (n,) (one
-    element per lane), ``u`` a tuple of such arrays, ``truth`` a pair of them (or None)."""
-
-    seq: Any
-    t: Any
-    P_A: Any
-    P_B: Any
-    Q_A: Any
-    Q_B: Any
-    I_A: Any
-    I_B: Any
-    V_M: Any
-    u: tuple[Any, ...]
-    truth: tuple[Any, Any] | None = None
-    t_recv: Any = None
-
-    def status(self, name: str) -> Any:
-        return self.u[STATUS_FIELDS.index(name)]
-
-
 _STATUS = operator.attrgetter(*STATUS_FIELDS)
 
 # A frame as the compiled laws see it: one float64 row (simulated s, pu, rad; the truth is
@@ -152,13 +143,15 @@ def frame_of(m: Any, truth: tuple[float, float] | None = None) -> Frame:
     """The law's view of a Measurement message."""
     u = _STATUS(m)
     return Frame(m.seq, m.t, m.P_A, m.P_B, m.Q_A, m.Q_B, m.I_A, m.I_B, m.V_M,
-                 u if isinstance(u, tuple) else (u,), truth, m.t_recv)
+                 u if isinstance(u, tuple) else (u,), truth,
+                 None if m.t_recv is UNSET else m.t_recv)
 
 
 def measurement_of(f: Frame) -> Any:
     """The Measurement message of a frame (the inverse of :func:`frame_of`, truth aside)."""
     values = dict(zip(FRAME_FIELDS + STATUS_FIELDS, (*f[2:9], *f.u), strict=True))
-    return make(Measurement, seq=f.seq, t=f.t, t_recv=f.t_recv, **values)
+    return make(Measurement, seq=f.seq, t=f.t, t_recv=UNSET if f.t_recv is None else f.t_recv,
+                **values)
 
 
 def measurement_payload(f: Frame) -> bytes:
@@ -180,25 +173,31 @@ class PlantState(Message, frozen=True, kw_only=True):
     fault: bool
 
 
-class Command(Message, frozen=True, kw_only=True):
-    """A controller's answer to measurement ``answers``.
+class Estimate(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """A controller's estimate of the swing, for recording and viewing (the plant ignores
+    it): the line angle ``delta`` (rad), its rate ``omega`` (rad/s), and whether it is
+    usable (``valid`` false while, say, a fault hides the machine; the viewer hides it)."""
 
-    ``t_apply`` is the simulated time from which the link delivers it (lockstep); in realtime
-    the link delay is spent in wall time before publishing and ``t_apply`` is informative.
-    ``delivered`` false means the link model lost it: in lockstep the message still travels,
-    so the plant knows the controller answered, but is never applied; in realtime a lost
-    command is simply not sent. ``injected_ns`` is the wall delay the link added.
-    """
+    delta: float
+    omega: float
+    valid: bool = True
+
+
+class Command(Message, frozen=True, kw_only=True):
+    """A controller's answer to measurement ``answers`` (``t`` is that measurement's ``t``).
+
+    Only the answer: the plant draws the downlink channel for it (delay, jitter, loss, in
+    simulated time in lockstep and in-process, held in wall time in realtime) and times the
+    round trip from its own clock. ``estimate`` is optional (absent, never null)."""
 
     answers: NonNeg
-    t_meas: Time
-    meas_wall_ns: NonNeg
-    t_apply: Time
-    delivered: bool = True
-    injected_ns: NonNeg = 0
-    delta_hat: float = 0.0  # the controller's estimate, rad (for recording)
-    omega_hat: float = 0.0  # rad/s
-    valid: bool = True
+    estimate: Estimate | UnsetType = UNSET
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        e = self.estimate
+        if e is not UNSET and not (math.isfinite(e.delta) and math.isfinite(e.omega)):
+            raise ValueError(f"estimate {e!r} is not finite")
 
 
 def _command_type(d: Device) -> type[Command]:
@@ -261,8 +260,9 @@ class Timing(Message, frozen=True, kw_only=True):
                              "step each")
 
 
-# Event kinds the nodes publish: started, fault_on, fault_off, overrun, watchdog, resumed,
-# rejected, clamped, silent, summary (detail: the plant's summary JSON), end.
+# Event kinds the nodes publish (docs/WIRE.md lists each; a test holds the two together).
+EVENT_KINDS = ("started", "fault_on", "fault_off", "overrun", "watchdog", "resumed",
+               "rejected", "clamped", "silent", "summary", "uplink_end", "end")
 
 MESSAGE_TYPES: tuple[type[Message], ...] = (Measurement, PlantState, *COMMAND_TYPES.values(),
                                             Event, Timing)
@@ -303,11 +303,31 @@ def decode(cls: type[M], payload: bytes | bytearray | memoryview) -> M:
         return dec.decode(payload)
     except msgspec.ValidationError as e:
         text = str(e)
+        v = version_of(payload)
+        if v is not None and v != SCHEMA_VERSION:
+            why = V1_CHANGES if v == 1 else (f"schema version v = {v!r}, this build speaks "
+                                             f"{SCHEMA_VERSION}")
+            raise MessageError("version", f"{cls.__name__}: {why}") from None
         reason = ("version" if "schema version" in text else
                   "non_finite" if "not finite" in text else "schema")
         raise MessageError(reason, f"{cls.__name__}: {text}") from None
     except msgspec.DecodeError as e:
         raise MessageError("json", f"{cls.__name__}: {e}") from None
+
+
+class _Versioned(msgspec.Struct):
+    v: int
+
+
+_VERSION = msgspec.json.Decoder(_Versioned)
+
+
+def version_of(payload: bytes | bytearray | memoryview) -> int | None:
+    """The ``v`` of a JSON object payload, whatever else it holds (None: no integer ``v``)."""
+    try:
+        return _VERSION.decode(payload).v
+    except (msgspec.ValidationError, msgspec.DecodeError):
+        return None
 
 
 def json_schema(cls: type[Message]) -> dict[str, Any]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from bus.cli import EXIT_INTERRUPTED, EXIT_OK, check_speed, guarded, say, write_summary
+from bus.cli import EXIT_INTERRUPTED, EXIT_OK, guarded, say, write_summary
 from bus.devices import NAMES
 from bus.rt import configure, report
 from bus.scenario import apply_sets, load_scenario
@@ -17,8 +17,9 @@ def parser() -> argparse.ArgumentParser:
         prog="python -m controller_node",
         description="A controller of a swingloop bus run: subscribes to the bus-M "
                     "measurements, runs the device's law (the scenario's control.DEVICE, or "
-                    "--law), passes each command through the link model (delay, jitter, "
-                    "loss) and publishes it.",
+                    "--law) and publishes each command at once. The channel both ways "
+                    "(the scenario's [uplink] and [link] tables) is the plant's: it draws "
+                    "the delay, jitter and loss of every command it receives.",
         epilog="Exit codes: 0 the plant ended the run; 1 bus error; 2 bad arguments, "
                "scenario or law; 130 interrupted.")
     p.add_argument("device", choices=NAMES)
@@ -27,15 +28,9 @@ def parser() -> argparse.ArgumentParser:
                    help="override one parameter (repeatable)")
     p.add_argument("--run-id", required=True, help="run namespace (the plant's)")
     p.add_argument("--clock", choices=("lockstep", "realtime"), default="realtime")
-    p.add_argument("--speed", type=float, default=1.0, help="realtime speed factor")
     p.add_argument("--law", help="the law: a registered name or package.module:Class "
                                  "(default: the scenario's control.DEVICE)")
     p.add_argument("--estimator", choices=("paper", "phasor"), help="override the scenario")
-    p.add_argument("--latency", type=float, metavar="S", help="link delay (simulated s)")
-    p.add_argument("--jitter", type=float, metavar="S", help="jitter scale (simulated s)")
-    p.add_argument("--jitter-dist", choices=("uniform", "normal", "exponential"))
-    p.add_argument("--drop", type=float, metavar="P", help="loss probability")
-    p.add_argument("--seed", type=int, help="link seed")
     p.add_argument("--summary", help="write the end-of-run summary JSON here")
     add_zenoh_args(p)
     return p
@@ -47,19 +42,14 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    check_speed(args.speed)
     scn = apply_sets(load_scenario(args.scenario), args.set)
-    over = {k: v for k, v in (("control__estimator", args.estimator),
-                              ("link__delay", args.latency), ("link__jitter", args.jitter),
-                              ("link__jitter_dist", args.jitter_dist),
-                              ("link__drop", args.drop), ("link__seed", args.seed))
-            if v is not None}
-    scn = scn.replace(**over) if over else scn
+    if args.estimator is not None:
+        scn = scn.replace(control__estimator=args.estimator)
     from controller_node.node import ControllerNode
 
     with session_from_args(args, "client") as session:
         node = ControllerNode(session, scn, args.device, args.run_id, clock=args.clock,
-                              speed=args.speed, law=args.law,
+                              law=args.law,
                               log=lambda m: print(m, file=sys.stderr, flush=True))
         granted = configure("controller", scn.bus)
         report(say, args.device, granted)

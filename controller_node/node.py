@@ -1,17 +1,14 @@
 """A controller process: subscribe to the frame, answer it through the runner, publish.
 
 The answer is :meth:`controller_node.runner.Runner.answer`, the same call the in-process
-mode makes (law step, then the link draw). In lockstep the reply's ``t_apply`` tells the
-plant from which simulated instant the command takes effect; in realtime the node holds the
-command for the drawn transit time (wall seconds, divided by the speed factor) before
-publishing. A lost command is still announced in lockstep (``delivered = false``) so the
-plant knows the controller answered. A law that fails on a frame is named, counted and
-reported; the node goes on with its state untouched.
+mode makes, published at once on the subscriber's thread. The node draws no channel: the
+plant owns both directions (it delays, jitters and loses the command it receives, in
+simulated time in lockstep and in wall time in realtime). A law that fails on a frame is
+named, counted and reported; the node goes on with its state untouched.
 """
 
 from __future__ import annotations
 
-import heapq
 import queue
 import threading
 import time
@@ -43,14 +40,14 @@ GONE_CAP_S = 10.0
 
 class ControllerNode:
     def __init__(self, session: Any, scn: Scenario, device: str, run_id: str, *, clock: str,
-                 speed: float = 1.0, law: str | None = None,
+                 law: str | None = None,
                  log: Callable[[str], None] = print) -> None:
         if scn.control.estimator == "ideal":
             raise ParameterError("control.estimator = 'ideal' reads plant truth: it exists "
                                  "in-process only (use --estimator phasor or paper on the bus)")
         self.s, self.scn, self.device, self.keys = session, scn, device, Keys(run_id)
-        self.clock, self.speed, self.log = clock, speed, log
-        self.answerer = Answerer(Runner(scn, device, law=law), clock=clock, speed=speed,
+        self.clock, self.log = clock, log
+        self.answerer = Answerer(Runner(scn, device, law=law), clock=clock,
                                  report=self._report)
         self.runner = self.answerer.runner
         p0 = scn.network.P0
@@ -92,21 +89,13 @@ class ControllerNode:
         return cb
 
     def _answer(self, sample: Any) -> None:
-        """Answer on the subscriber's thread (one thread hand-off less per round trip);
-        a command the link delays (realtime) goes to the main loop, which holds it for the
-        transit time, due from the measurement's arrival, and publishes it."""
-        arrived = time.monotonic_ns()
-        self.last_rx = arrived / 1e9
+        """Answer on the subscriber's thread (one thread hand-off less per round trip)."""
+        self.last_rx = time.monotonic()
         with self._lock:
-            out = self.handle(sample.payload.to_bytes())
-        if out is not None:
-            body, delay = out
-            if delay <= 0.0:
-                with self._lock:
-                    self.pub.put(body)
-                    self.stats.sent += 1
-            else:
-                self.inbox.put(("h", body, arrived + int(delay * 1e9)))
+            body = self.handle(sample.payload.to_bytes())
+            if body is not None:
+                self.pub.put(body)
+                self.stats.sent += 1
         safe_point()  # on the answering thread, after the answer is out
 
     def _on_plant_alive(self, sample: Any) -> None:
@@ -133,8 +122,8 @@ class ControllerNode:
         self._event("rejected", f"{self.device}: {where} #{n}: {detail}")
         self.log(f"{self.device}: rejected {where} ({reason}, #{n}): {detail}")
 
-    def handle(self, payload: bytes) -> tuple[bytes, float] | None:
-        """One measurement payload -> (command payload, wall delay in s), or None."""
+    def handle(self, payload: bytes) -> bytes | None:
+        """One measurement payload -> the command payload answering it, or None."""
         return self.answerer.handle(payload)
 
     def _on_event(self, payload: bytes) -> None:
@@ -168,35 +157,18 @@ class ControllerNode:
 
     def run(self) -> dict[str, Any]:
         """Serve until the plant ends the run, disappears, or we are interrupted."""
-        pending: list[tuple[int, int, bytes]] = []  # (due wall ns, order, payload)
-        order = 0
         while not self.stop.is_set():
             timeout = 0.5 if self.end_deadline is None and self.gone_deadline is None else 0.05
-            if pending:
-                timeout = max(0.0, (pending[0][0] - time.monotonic_ns()) / 1e9)
             try:
-                tag, payload, due = self.inbox.get(timeout=timeout)
+                tag, payload, _ = self.inbox.get(timeout=timeout)
             except queue.Empty:
-                tag, payload, due = "", b"", 0
-            if tag == "h":  # an answer to hold until ``due``
-                heapq.heappush(pending, (due, order, payload))
-                order += 1
-            elif tag == "e":
+                tag, payload = "", b""
+            if tag == "e":
                 self._on_event(payload)
             with self._lock:
                 self._maybe_stop()
-            self._publish_due(pending)
         with self._lock:
             return self._summary()
-
-    def _publish_due(self, pending: list[tuple[int, int, bytes]]) -> None:
-        """Publish every held command whose hold has ended, oldest first."""
-        now = time.monotonic_ns()
-        while pending and pending[0][0] <= now:
-            body = heapq.heappop(pending)[2]
-            with self._lock:
-                self.pub.put(body)
-                self.stats.sent += 1
 
     def summary(self) -> dict[str, Any]:
         with self._lock:
@@ -209,6 +181,5 @@ class ControllerNode:
                 "duplicates": st.duplicates, "rejected": dict(st.rejected),
                 "rejected_total": sum(st.rejected.values()),
                 "reject_examples": st.reject_examples, "commands_sent": st.sent,
-                "lost_by_link": st.lost_by_link, "link_sent": self.runner.link.sent,
                 "law": self.runner.name,
                 "step_us": percentiles(st.step_ns, 1e-3)}

@@ -1,9 +1,10 @@
-"""One answer path for every mode: frame -> law.step -> link draw -> reply (-> command message).
+"""One answer path for every mode: frame -> law.step -> reply (-> command message).
 
 The in-process engine, the controller node (lockstep and realtime), replay and the
 conformance check all answer a measurement through :meth:`Runner.answer`; only what they do
-with the reply differs (queue it at the plant, publish it now, publish it after the drawn
-wall delay, compare it with a recording).
+with the reply differs (hand it to the plant loop, publish it, compare it with a
+recording). A controller only answers: the channel back to the plant is the plant's (it
+draws the downlink for each answer it takes in, ``plant_node.loop``), in every mode.
 
 Guarded: a law whose step raises, returns the wrong number of values or a non-finite value
 raises :class:`LawError` naming the law, the device and the measurement, and the runner's
@@ -20,10 +21,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
-from bus.channel import Channel
 from bus.devices import device as device_row
 from bus.messages import (
     Command,
+    Estimate,
     Frame,
     Measurement,
     MessageError,
@@ -37,40 +38,21 @@ from bus.scenario import Scenario
 from bus.stats import count_reject
 from controller_node.law import Law, LawError, make_law
 
-
-class Estimate(NamedTuple):
-    delta: float  # rad
-    omega: float  # rad/s
-    valid: bool
-
-
-NO_ESTIMATE = Estimate(0.0, 0.0, True)
+NO_ESTIMATE = (0.0, 0.0, True)
 
 
 class Reply(NamedTuple):
-    """A law's answer to one measurement, after the link model."""
+    """A law's answer to one measurement."""
 
     device: str
     answers: int  # seq of the measurement
     t_meas: float  # its timestamp, simulated s
     values: tuple[float, ...]  # the device's command fields, table order
-    estimate: Any  # (delta rad, omega rad/s, valid): an Estimate or the law's own triple
-    transit: float | None  # s (simulated), the downlink's; None: the link lost it
-    t_sent: float | None = None  # simulated s the command left (the frame's arrival)
-
-    @property
-    def delivered(self) -> bool:
-        return self.transit is not None
-
-    @property
-    def t_apply(self) -> float:
-        """Simulated time from which the plant may apply it: the frame's arrival at the
-        controller plus the downlink transit (the law's computing takes no simulated time)."""
-        return (self.t_meas if self.t_sent is None else self.t_sent) + (self.transit or 0.0)
+    estimate: Any  # (delta rad, omega rad/s, valid): the law's triple
 
 
 class Runner:
-    """A device's law with its state and its link model (seeded from the device table)."""
+    """A device's law with its state."""
 
     def __init__(self, scn: Scenario, device: str, *, law: str | None = None,
                  record: bool = False) -> None:
@@ -78,7 +60,6 @@ class Runner:
         self.device = self.row.name
         self.name, self.law = make_law(scn, device, law)
         self.state = self.law.initial_state()
-        self.link = Channel.for_device(scn, self.device, "down")
         self.dt = scn.sim.control_period
         self.last_seq = -1
         self.n_fields = len(self.row.fields)
@@ -123,7 +104,7 @@ class Runner:
 
     def warm_up(self, frame: Frame) -> None:
         """Run the law once on ``frame`` from a fresh state and forget the result (the
-        state, the link and the history are untouched): first-call costs (imports, caches,
+        state and the history are untouched): first-call costs (imports, caches,
         allocations) are paid before the run, not on its first measurement (about 5 ms
         measured here, more with locked memory)."""
         with contextlib.suppress(LawError):
@@ -140,24 +121,17 @@ class Runner:
         self.last_seq = frame.seq
         if self.history is not None:
             self.history.append((frame.t, est[0], est[1], bool(est[2])))
-        sent = frame.received
-        return Reply(self.device, frame.seq, frame.t, values, est,
-                     self.link.transit(frame.seq, sent), None if sent == frame.t else sent)
-
-    def counters(self) -> dict[str, int]:
-        return self.link.counters()
+        return Reply(self.device, frame.seq, frame.t, values, est)
 
 
-def command_message(reply: Reply, *, seq: int, meas_wall_ns: int, injected_ns: int = 0
-                    ) -> Command:
-    """The wire command for a reply (``meas_wall_ns`` echoed from the measurement)."""
+def command_message(reply: Reply, *, seq: int) -> Command:
+    """The wire command for a reply."""
     fields = {f: float(v) for f, v in zip(device_row(reply.device).field_names, reply.values,
                                           strict=True)}  # numpy scalars too
     e = reply.estimate
     return make(command_type(reply.device), seq=seq, t=reply.t_meas, answers=reply.answers,
-                t_meas=reply.t_meas, meas_wall_ns=meas_wall_ns, t_apply=reply.t_apply,
-                delivered=reply.delivered, injected_ns=injected_ns, delta_hat=float(e[0]),
-                omega_hat=float(e[1]), valid=bool(e[2]), **fields)
+                estimate=Estimate(delta=float(e[0]), omega=float(e[1]), valid=bool(e[2])),
+                **fields)
 
 
 @dataclass
@@ -168,7 +142,6 @@ class AnswerStats:
     rejected: Counter = field(default_factory=Counter)
     reject_examples: dict[str, list[str]] = field(default_factory=dict)
     sent: int = 0
-    lost_by_link: int = 0
     step_ns: list[int] = field(default_factory=list)
 
 
@@ -182,9 +155,9 @@ class Answerer:
     first 100 of a kind, then every 1000th); the counters stay exact.
     """
 
-    def __init__(self, runner: Runner, *, clock: str, speed: float = 1.0,
+    def __init__(self, runner: Runner, *, clock: str,
                  report: Callable[[str, str, int, str], None] | None = None) -> None:
-        self.runner, self.clock, self.speed, self.report = runner, clock, speed, report
+        self.runner, self.clock, self.report = runner, clock, report
         self.stats = AnswerStats()
         self.last_seq = -1
         self.last_answer: bytes | None = None
@@ -196,8 +169,8 @@ class Answerer:
         if n and self.report is not None:
             self.report(where, reason, n, detail)
 
-    def handle(self, payload: bytes) -> tuple[bytes, float] | None:
-        """One measurement payload -> (command payload, wall delay in s), or None."""
+    def handle(self, payload: bytes) -> bytes | None:
+        """One measurement payload -> the command payload answering it, or None."""
         try:
             m = decode(Measurement, payload)
         except MessageError as e:
@@ -209,7 +182,7 @@ class Answerer:
         if m.seq == self.last_seq:
             self.stats.duplicates += 1
             if self.clock == "lockstep" and self.last_answer:
-                return self.last_answer, 0.0  # the plant re-asked: answer again, identically
+                return self.last_answer  # the plant re-asked: answer again, identically
             return None
         t0 = time.perf_counter_ns()
         try:
@@ -223,17 +196,10 @@ class Answerer:
             self.stats.gaps += m.seq - self.last_seq - 1
         self.last_seq = m.seq
         self.stats.received += 1
-        if not reply.delivered:
-            self.stats.lost_by_link += 1
-            if self.clock != "lockstep":
-                return None  # realtime: a lost command is simply not sent
-        realtime = self.clock == "realtime"
-        delay_wall = (reply.transit or 0.0) / self.speed if realtime else 0.0
-        msg = command_message(reply, seq=self.cmd_seq, meas_wall_ns=m.wall_ns,
-                              injected_ns=int(delay_wall * 1e9))
+        msg = command_message(reply, seq=self.cmd_seq)
         self.cmd_seq += 1
         self.last_answer = encode(msg)
-        return self.last_answer, delay_wall
+        return self.last_answer
 
 
-__all__ = ["Answerer", "Estimate", "Law", "LawError", "Reply", "Runner", "command_message"]
+__all__ = ["Answerer", "Law", "LawError", "Reply", "Runner", "command_message"]

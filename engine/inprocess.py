@@ -16,7 +16,7 @@ from typing import Any
 from bus.devices import DEVICES
 from bus.scenario import Scenario
 from controller_node.runner import Runner
-from plant_node.loop import Delivery, PlantLoop, Tick, drive
+from plant_node.loop import Answer, PlantLoop, Tick, drive
 
 __all__ = ["RunResult", "make_runners", "run"]
 
@@ -61,14 +61,14 @@ class InProcessClock:
     def before(self, k: int) -> None:
         pass
 
-    def exchange(self, tick: Tick) -> Iterator[Delivery]:
+    def exchange(self, tick: Tick) -> Iterator[Answer]:
         if tick.frame is not None:
             for o in self.observers:
                 o.answer(tick.frame)
         for dev, frame in tick.inbox:
             rep = self.by_device[dev].answer(frame)
-            if rep is not None and rep.delivered:
-                yield Delivery(rep.device, rep.answers, rep.t_apply, rep.values)
+            if rep is not None:  # it leaves when the frame arrived: computing takes no time
+                yield Answer(rep.device, rep.answers, frame.received, rep.values)
 
     def after(self, tick: Tick, clamped: tuple[str, ...]) -> None:
         if self.on_row is not None:
@@ -96,9 +96,6 @@ def run(scn: Scenario, *, clear: float | None = None, duration: float | None = N
     n = int(round(duration / scn.sim.step))
     drive(loop, n, InProcessClock(loop, runners, on_row, truth), stop_on_failure=stop_unstable)
     counters = loop.counters()
-    for r in runners:
-        if hasattr(r, "counters"):
-            counters[r.device] = r.counters()
     m = loop.mon
     return RunResult(m.status, m.max_excursion, m.first_swing_peak, m.t_unstable,
                      loop.model.k, m.delta0, m.verdict(loop.t, scn.study.window), counters)

@@ -1,6 +1,7 @@
 """An SMES controller that speaks swingloop's wire contract with zenoh and json alone.
 
-It imports nothing of swingloop: everything it needs is in docs/WIRE.md. Run it through
+It imports nothing of swingloop: everything it needs is in docs/WIRE.md. It only answers:
+the channel both ways (the scenario's delay, jitter, loss) is the plant's. Run it through
 `swingloop launch paper_smes --external smes="python examples/external_smes.py"`, or start
 it yourself with the SWINGLOOP_* variables that `launch --external smes` prints.
 
@@ -66,11 +67,9 @@ def on_measurement(sample):
         if m["seq"] < state["last_seq"]:
             return  # stale
         u_p, u_q, delta, omega, valid = law(m)
-        cmd = {"v": 1, "seq": state["cmd_seq"], "t": m["t"], "wall_ns": time.time_ns(),
-               "answers": m["seq"], "t_meas": m["t"], "meas_wall_ns": m["wall_ns"],
-               "t_apply": m.get("t_recv", m["t"]), "delivered": True, "injected_ns": 0,
-               "delta_hat": delta, "omega_hat": omega, "valid": valid,
-               "u_P": u_p, "u_Q": u_q}
+        cmd = {"v": 2, "seq": state["cmd_seq"], "t": m["t"], "wall_ns": time.time_ns(),
+               "answers": m["seq"], "u_P": u_p, "u_Q": u_q,
+               "estimate": {"delta": delta, "omega": omega, "valid": valid}}
         state.update(last_seq=m["seq"], answer=json.dumps(cmd).encode(),
                      cmd_seq=state["cmd_seq"] + 1)
         pub.put(state["answer"])

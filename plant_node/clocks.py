@@ -1,12 +1,16 @@
 """The plant node's two clocks: thin drivers of :func:`plant_node.loop.drive`.
 
 - :class:`LockstepClock`: step k waits until every active controller has answered
-  measurement k (re-publishing it identically after ``bus.resend_after``); each answer's
-  ``t_apply`` says from which simulated instant it applies. Deterministic: equal to the
-  in-process run bit for bit.
-- :class:`RealtimeClock`: absolute wall deadlines ``t0 + k h / speed``; each step applies
-  the newest command that has arrived per device (``t_apply`` = now); a device silent past
+  measurement k (re-publishing it identically after ``bus.resend_after``); each answer
+  leaves the controller when its frame arrived there (``t_recv``, or ``t``) and crosses the
+  downlink the loop draws. Deterministic: equal to the in-process run bit for bit.
+- :class:`RealtimeClock`: absolute wall deadlines ``t0 + k h / speed``; an answer taken in
+  at step k leaves at ``t_k`` and applies from the first step at or after ``t_k + tau`` (the
+  downlink's draw, so it is held ``tau / speed`` of wall time); a device silent past
   ``bus.watchdog`` is held at zero until it speaks again.
+
+Both time the loop from the plant's own clock only (:meth:`PlantNode.first_answer`): the
+first valid answer to a published frame, its arrival minus the frame's publication.
 
 Both publish through the node (:meth:`PlantNode.publish`) and take its inbox
 (:meth:`PlantNode.inputs`); neither touches the plant but through the loop.
@@ -22,7 +26,7 @@ from bus.errors import SwingloopError
 from bus.messages import Command, command_values
 from bus.rt import safe_point
 from bus.stats import count_and_should_report
-from plant_node.loop import Delivery, Tick
+from plant_node.loop import Answer, Tick
 
 PlantNode = Any  # plant_node.node.PlantNode (not imported: the node imports this module)
 
@@ -47,21 +51,22 @@ class LockstepClock:
         now = time.monotonic_ns()
         self.node.timing.woke(now, now, now)  # no deadline: lateness 0, the rest timed
 
-    def exchange(self, tick: Tick) -> list[Delivery]:
+    def exchange(self, tick: Tick) -> list[Answer]:
         node = self.node
         x0 = time.monotonic_ns()
         try:
             node.publish(tick)
-            expected: dict[str, set[int]] = {}
+            expected: dict[str, dict[int, float]] = {}  # device -> {seq: arrival there}
             for dev, f in tick.inbox:
                 if dev in node.active:
-                    expected.setdefault(dev, set()).add(f.seq)
+                    expected.setdefault(dev, {})[f.seq] = f.received
             if not expected:
                 # nothing to wait for: still take in what arrived (each one counted)
-                for dev, cmd in node.inputs():
+                for dev, cmd, _ in node.inputs():
                     self._extra(dev, cmd, node.meas_seq - 1)
                 return []
-            return self._await(expected, tick.t)
+            # the downlink draws in message order: answers sorted, whatever order they came
+            return sorted(self._await(expected, tick.t), key=lambda a: a.answers)
         finally:  # an aborting step is timed too
             node.timing.exchanged(x0, time.monotonic_ns())
 
@@ -74,10 +79,10 @@ class LockstepClock:
             node.reject(dev, "stale", f"answers measurement {cmd.answers} while "
                         f"measurement {seq} is awaited")
 
-    def _await(self, expected: dict[str, set[int]], t: float) -> list[Delivery]:
+    def _await(self, expected: dict[str, dict[int, float]], t: float) -> list[Answer]:
         """Wait for an answer to every frame delivered now (``expected``: device -> seqs)."""
         node, bus = self.node, self.node.scn.bus
-        out: list[Delivery] = []
+        out: list[Answer] = []
         start = time.monotonic()
         resend_at = start + bus.resend_after
         while expected:
@@ -87,21 +92,18 @@ class LockstepClock:
                 return out
             wait = max(1e-4, min(resend_at, start + bus.answer_timeout) - now)
             got = False
-            for dev, cmd in node.inputs(timeout=wait):
+            for dev, cmd, recv_ns in node.inputs(timeout=wait):
                 got = True
                 seqs = expected.get(dev)
                 if not seqs or cmd.answers not in seqs:
                     self._extra(dev, cmd, min(seqs) if seqs else node.meas_seq - 1)
                     continue
-                seqs.discard(cmd.answers)
+                t_sent = seqs.pop(cmd.answers)
                 if not seqs:
                     del expected[dev]
                 self.answered[dev] = cmd.answers
-                if cmd.delivered:
-                    out.append(Delivery(dev, cmd.answers, cmd.t_apply,
-                                        command_values(dev, cmd)))
-                else:
-                    node.stats.not_delivered[dev] += 1
+                node.first_answer(dev, cmd.answers, recv_ns)
+                out.append(Answer(dev, cmd.answers, t_sent, command_values(dev, cmd)))
             if not got and time.monotonic() >= resend_at and node.sent_now:
                 for pub, body in node.sent_now:  # identical payloads: idempotent
                     pub.put(body)
@@ -165,40 +167,46 @@ class RealtimeClock:
                                 f"{bus.overrun_threshold * 1e3:g} ms (max_overruns = "
                                 f"{bus.max_overruns})")
 
-    def exchange(self, tick: Tick) -> list[Delivery]:
+    def exchange(self, tick: Tick) -> list[Answer]:
         x0 = time.monotonic_ns()
         try:
-            return self._exchange(tick)
+            self._exchange(tick)
+            return []  # the answers went through the downlink here, as they came
         finally:  # an aborting step is timed too
             self.node.timing.exchanged(x0, time.monotonic_ns())
 
-    def _exchange(self, tick: Tick) -> list[Delivery]:
-        node = self.node
+    def _exchange(self, tick: Tick) -> None:
+        """Publish, then take in every fresh answer: it leaves at this grid instant and
+        crosses the downlink (lost there, or queued to apply ``tau`` later); only an answer
+        that crossed counts as the controller heard by the device (the watchdog)."""
+        node, loop = self.node, self.node.loop
         node.publish(tick)
-        latest: dict[str, Command] = {}
-        for dev, cmd in node.inputs():
+        heard: set[str] = set()
+        for dev, cmd, recv_ns in node.inputs():
             seen = self.last.get(dev, -1)
             if cmd.answers <= seen:
                 node.stats.stale[dev] += 1
                 continue
+            if not node.first_answer(dev, cmd.answers, recv_ns):
+                continue  # answers a frame never delivered to it: counted as forged
             if seen >= 0 and cmd.answers > seen + 1:
                 node.stats.answer_gaps[dev] += cmd.answers - seen - 1
             self.last[dev] = cmd.answers
-            latest[dev] = cmd
-        out = []
+            a = Answer(dev, cmd.answers, tick.t, command_values(dev, cmd))
+            tau = loop.transit(a)
+            if tau is None:
+                continue  # lost by the downlink (counted by the channel)
+            heard.add(dev)
+            if dev in self.tripped:
+                self.tripped.discard(dev)
+                loop.unmute(dev)
+                node.event("resumed", f"{dev} commands again at t = {tick.t:.6f} s")
+            loop.enqueue(a, tau)
         for dev in node.devices:
-            cmd = latest.get(dev)
-            if cmd is not None:
+            if dev in heard:
                 self.last_rx[dev] = self.now
-                if dev in self.tripped:
-                    self.tripped.discard(dev)
-                    node.loop.unmute(dev)
-                    node.event("resumed", f"{dev} commands again at t = {tick.t:.6f} s")
-                if cmd.delivered:
-                    out.append(Delivery(dev, cmd.answers, tick.t, command_values(dev, cmd)))
             elif dev not in self.tripped and self.now - self.last_rx[dev] > self.watchdog_ns:
                 self._trip(dev, tick.t)
-        return out
 
     def _trip(self, dev: str, t: float) -> None:
         node = self.node

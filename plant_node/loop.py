@@ -6,8 +6,8 @@ Per grid instant k (simulated time ``t = k h``)::
     clock.before(k)                      # realtime: sleep to the deadline; others: nothing
     tick = loop.observe()                # outputs; a measurement frame every control period,
                                          # and the frames each uplink delivers now (inbox)
-    for delivery in clock.exchange(tick):  # in-process: call the runners; lockstep: publish
-        loop.deliver(delivery)           #   and wait for every answer; realtime: publish and
+    for answer in clock.exchange(tick):  # in-process: call the runners; lockstep: publish
+        loop.deliver(answer)             #   and wait for every answer; realtime: publish and
     clamped = loop.apply_due(tick.t)     #   take what has arrived
     clock.after(tick, clamped)           # CSV row, state publication, events
     loop.step()                          # RK4 over [t, t + h); the monitor's verdict
@@ -15,9 +15,13 @@ Per grid instant k (simulated time ``t = k h``)::
 A frame goes through the PMU stage (noise on each phasor, timestamp quantisation) and then
 through each device's uplink channel (``bus.channel.Uplink``): an ideal uplink hands it to
 the controller at once, an impaired one when it arrives (``t_recv``), in arrival order,
-older-than-used frames dropped as stale. A delivery is applied from the first grid instant
-at or after its ``t_apply`` (zero-order hold); among several due, the one answering the
-newest measurement wins, older ones are stale (counted by the queue). The in-process
+older-than-used frames dropped as stale. The plant owns the other direction too: each
+answer goes through the device's downlink channel (``bus.channel.Channel``, drawn for the
+``seq`` it answers, sent at ``t_sent``: the instant its frame reached the controller, or in
+realtime the grid instant the plant took it in), is lost there (counted) or applied from
+the first grid instant at or after ``t_sent + tau`` (zero-order hold); among several due,
+the one answering the newest measurement wins, older ones are stale (counted by the
+queue). A controller only answers; it draws nothing. The in-process
 runner, the lockstep and realtime plant nodes and the conformance check are clocks of this
 one loop; lockstep equals in-process bit for bit because it is the same code, fed the same
 replies.
@@ -50,12 +54,12 @@ class Tick(NamedTuple):
     inbox: tuple[tuple[str, Frame], ...] = ()  # (device, frame) delivered now, arrival order
 
 
-class Delivery(NamedTuple):
-    """A controller's command, as the plant receives it."""
+class Answer(NamedTuple):
+    """A controller's command as the plant takes it in, before the downlink channel."""
 
     device: str
     answers: int  # seq of the measurement it answers
-    t_apply: float  # simulated time from which it may take effect, s
+    t_sent: float  # simulated s it left the controller (its frame's arrival there)
     values: tuple[float, ...]  # the device's fields, table order
 
 
@@ -63,7 +67,7 @@ class Clock(Protocol):
     truth: bool  # frames carry the plant's truth (in-process ``ideal`` estimator only)
 
     def before(self, k: int) -> None: ...
-    def exchange(self, tick: Tick) -> Iterable[Delivery]: ...
+    def exchange(self, tick: Tick) -> Iterable[Answer]: ...
     def after(self, tick: Tick, clamped: tuple[str, ...]) -> None: ...
 
 
@@ -84,6 +88,7 @@ class PlantLoop:
         # without controllers nor an observer, outputs are not needed between steps
         self.outputs = outputs or bool(self.devices)
         self.uplinks = {d: Uplink(Channel.for_device(scn, d, "up")) for d in self.devices}
+        self.downlinks = {d: Channel.for_device(scn, d, "down") for d in self.devices}
         self.ideal_up = tuple(d for d in self.devices if self.uplinks[d].ideal)
         self.impaired_up = tuple((d, self.uplinks[d]) for d in self.devices
                                  if not self.uplinks[d].ideal)
@@ -123,11 +128,24 @@ class PlantLoop:
         Pmu(self.scn.pmu).frame(0, 0.0, (1.0,) * 7, m.u, None)
         SwingMonitor(0.0, 0.0).update(0.0, 0.0)
 
-    def deliver(self, d: Delivery) -> None:
-        if d.device in self.muted:
-            self.ignored[d.device] = self.ignored.get(d.device, 0) + 1
+    def transit(self, a: Answer) -> float | None:
+        """The downlink's draw for an answer (message index: the ``seq`` it answers, sent at
+        ``t_sent``): its transit in s, or None when the channel loses it (counted there)."""
+        return self.downlinks[a.device].transit(a.answers, a.t_sent)
+
+    def enqueue(self, a: Answer, tau: float) -> None:
+        """Queue an answer that crossed the downlink, to apply from ``t_sent + tau``; a
+        device held at zero ignores it (counted in ``ignored``)."""
+        if a.device in self.muted:
+            self.ignored[a.device] = self.ignored.get(a.device, 0) + 1
             return
-        self.queues[d.device].push(d.t_apply, d.answers, d.values)
+        self.queues[a.device].push(a.t_sent + tau, a.answers, a.values)
+
+    def deliver(self, a: Answer) -> None:
+        """An answer through its downlink and into its device's queue (or lost there)."""
+        tau = self.transit(a)
+        if tau is not None:
+            self.enqueue(a, tau)
 
     def apply_due(self, t: float) -> tuple[str, ...]:
         """Apply every device's due command; returns the devices that had to be clamped."""
@@ -162,6 +180,7 @@ class PlantLoop:
                "ignored": dict(self.ignored)}
         if self.impaired_up:
             out["uplink"] = {d: up.counters() for d, up in self.impaired_up}
+        out["downlink"] = {d: ch.counters() for d, ch in self.downlinks.items()}
         return out
 
 

@@ -1,11 +1,17 @@
 """The plant process: the Zenoh router, and the loop engine under a lockstep or realtime clock.
 
 The node is a driver of :func:`plant_node.loop.drive`: its clocks publish each measurement
-(and the true state), take in the controllers' commands and hand them to the loop as
-deliveries. Lockstep waits for every expected controller's answer to each measurement (the
-answer's ``t_apply`` says when the link delivers it, in simulated time); realtime paces steps
-to absolute wall deadlines and applies whatever has arrived. Bad input is rejected, counted,
-reported on ``events`` and logged with its reason; nothing a client sends can crash the plant.
+(and the true state), take in the controllers' commands and hand them to the loop, which
+draws each one's downlink (the plant owns the channel both ways). Lockstep waits for every
+expected controller's answer to each measurement; realtime paces steps to absolute wall
+deadlines and takes in whatever has arrived. Bad input is rejected, counted, reported on
+``events`` and logged with its reason; nothing a client sends can crash the plant.
+
+The loop's round trip is timed from the plant's clock alone: for each device, the instant
+the plant published each frame to it (the last :data:`PUBLISHED_RING` kept) and the
+arrival of the first valid answer to it. Nothing a command says enters the figure;
+duplicates, stale, rejected answers and answers to frames the device never received
+(``forged``) are counted apart.
 """
 
 from __future__ import annotations
@@ -44,6 +50,8 @@ from plant_node.loop import PlantLoop, Tick, drive
 from plant_node.output import NON_FINITE, csv_header, format_row
 from plant_node.timing import StepTiming, histogram
 
+PUBLISHED_RING = 4096  # frames per device whose publication instant the plant keeps
+
 
 @dataclass
 class PlantStats:
@@ -53,13 +61,31 @@ class PlantStats:
     stale: Counter = field(default_factory=Counter)
     duplicates: Counter = field(default_factory=Counter)
     answer_gaps: Counter = field(default_factory=Counter)  # measurements never answered
-    not_delivered: Counter = field(default_factory=Counter)  # lockstep: lost by the link
+    forged: Counter = field(default_factory=Counter)  # answers to frames never sent to it
     watchdog: Counter = field(default_factory=Counter)
     clamped_reports: dict[str, int] = field(default_factory=dict)
     overrun_reports: dict[str, int] = field(default_factory=dict)
     resent: int = 0
-    rtt_ns: dict[str, list[int]] = field(default_factory=dict)  # transport round trip
+    rtt_ns: dict[str, list[int]] = field(default_factory=dict)  # the plant's round trip
     silent: list[str] = field(default_factory=list)
+
+
+class Published:
+    """When the plant published each of a device's last :data:`PUBLISHED_RING` frames
+    (monotonic ns): a fixed ring, whatever the run's length; a re-publish keeps the first."""
+
+    def __init__(self, size: int = PUBLISHED_RING) -> None:
+        self.seq = [-1] * size
+        self.ns = [0] * size
+
+    def put(self, seq: int, ns: int) -> None:
+        i = seq % len(self.seq)
+        if self.seq[i] != seq:
+            self.seq[i], self.ns[i] = seq, ns
+
+    def get(self, seq: int) -> int | None:
+        i = seq % len(self.seq)
+        return self.ns[i] if self.seq[i] == seq else None
 
 
 class PlantNode:
@@ -93,6 +119,8 @@ class PlantNode:
         self.pub_up = {d: publisher(session, self.keys.delivered(d))
                        for d, _ in self.loop.impaired_up}
         self.sent_now: list[tuple[Any, bytes]] = []  # this instant's frames (lockstep resend)
+        # per device: the plant's monotonic ns when it first published frame seq to it
+        self.published = {d: Published() for d in self.devices}
         self.pub_state = publisher(session, self.keys.state, realtime=False)
         self.pub_event = publisher(session, self.keys.events, realtime=False)
         self.pub_timing = publisher(session, self.keys.timing, realtime=False)
@@ -120,7 +148,7 @@ class PlantNode:
         ctype = command_type(device)
 
         def cb(sample: Any) -> None:
-            recv = time.time_ns()
+            recv = time.monotonic_ns()
             n = len(sample.payload)
             with self._ingress_lock:
                 refused = ingress.admit(n, time.monotonic())
@@ -189,13 +217,23 @@ class PlantNode:
                         f"published (last published: {self.meas_seq - 1})")
             return None
         self.stats.received[device] += 1
-        if cmd.delivered:
-            rtt = recv_ns - cmd.meas_wall_ns - cmd.injected_ns
-            self.stats.rtt_ns.setdefault(device, []).append(rtt)
         return cmd
 
-    def inputs(self, timeout: float | None = None) -> Iterator[tuple[str, Command]]:
-        """Valid commands waiting in the inbox (the first one waited for up to ``timeout``)."""
+    def first_answer(self, device: str, seq: int, recv_ns: int) -> bool:
+        """The first valid answer of ``device`` to frame ``seq`` arrived at ``recv_ns``
+        (monotonic): its round trip, from the plant's own publication of that frame, enters
+        the statistics. False (counted as ``forged``) when the plant never published that
+        frame to this device, or too long ago to tell."""
+        sent = self.published[device].get(seq)
+        if sent is None:
+            self.stats.forged[device] += 1
+            return False
+        self.stats.rtt_ns.setdefault(device, []).append(recv_ns - sent)
+        return True
+
+    def inputs(self, timeout: float | None = None) -> Iterator[tuple[str, Command, int]]:
+        """Valid commands waiting in the inbox with their arrival (monotonic ns; the first
+        one waited for up to ``timeout``)."""
         while True:
             try:
                 dev, item, recv_ns = (self.inbox.get(timeout=timeout) if timeout
@@ -205,7 +243,7 @@ class PlantNode:
             timeout = None
             cmd = self.ingest(dev, item, recv_ns)
             if cmd is not None:
-                yield dev, cmd
+                yield dev, cmd, recv_ns
 
     # -- outputs ---------------------------------------------------------------------------
 
@@ -218,12 +256,16 @@ class PlantNode:
                 body = measurement_payload(tick.frame)
                 self.pub_meas.put(body)
                 sent.append((self.pub_meas, body))
+                now = time.monotonic_ns()
+                for dev in self.loop.ideal_up:
+                    self.published[dev].put(tick.frame.seq, now)
             for dev, f in tick.inbox:
                 pub = self.pub_up.get(dev)
                 if pub is not None:
                     body = measurement_payload(f)
                     pub.put(body)
                     sent.append((pub, body))
+                    self.published[dev].put(f.seq, time.monotonic_ns())
             if tick.k % self.scn.bus.state_every == 0:
                 st = make(PlantState, seq=self.state_seq, t=tick.t,
                           **self.loop.model.state(tick.out))
@@ -314,7 +356,8 @@ class PlantNode:
             "rejected_total": sum(st.rejected.values()),
             "reject_examples": st.reject_examples, "stale": dict(st.stale),
             "duplicates": dict(st.duplicates), "answer_gaps": dict(st.answer_gaps),
-            "not_delivered": dict(st.not_delivered), "watchdog": dict(st.watchdog),
+            "forged": dict(st.forged), "watchdog": dict(st.watchdog),
+            "downlink": {d: ch.counters() for d, ch in self.loop.downlinks.items()},
             "silent": st.silent, "resent": st.resent,
             "clamped": {d: c.clamped.get(d, 0) for d in self.devices},
             "ignored_while_held": dict(self.loop.ignored),

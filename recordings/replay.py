@@ -20,9 +20,18 @@ from typing import Any
 from bus.channel import is_ideal
 from bus.clock import sleep_until
 from bus.keys import Keys
-from bus.messages import Measurement, MessageError, command_type, command_values, decode
+from bus.messages import (
+    Measurement,
+    MessageError,
+    command_type,
+    command_values,
+    decode,
+    encode,
+    version_of,
+)
 from bus.scenario import Scenario, scenario_from_dict
 from bus.stats import percentiles
+from recordings.legacy import lost_in_v1, read
 from recordings.mcapio import REJECTED_SUFFIX, iter_records, read_metadata
 
 
@@ -70,6 +79,14 @@ def to_bus(path: str | Path, session: Any, new_run_id: str, *, speed: float = 1.
 Responder = Callable[[bytes], "bytes | None"]
 
 
+def _current(payload: bytes) -> bytes:
+    """A recorded measurement payload in the current version (a v1 one re-encoded), so a
+    fresh controller, which speaks only the current version, can answer it."""
+    if version_of(payload) == 1:
+        return encode(read(Measurement, payload))
+    return payload
+
+
 def rerun_controller(path: str | Path, device: str,
                      responder: Callable[[Scenario], Responder]) -> dict[str, Any]:
     """Recorded measurement payloads -> a fresh controller; compare with the recorded
@@ -91,14 +108,16 @@ def rerun_controller(path: str | Path, device: str,
     rejected = 0
     for r in iter_records(path):
         if r.topic == keys.command(device):
-            c = decode(cls, r.data)
+            if lost_in_v1(r.data):
+                continue  # a v1 controller drew its own link and lost this one
+            c = read(cls, r.data)
             recorded[c.answers] = c
         elif r.topic == frames_key:  # what this device's controller received
-            m = decode(Measurement, r.data)
+            m = read(Measurement, r.data)
             if m.seq in seen:
                 continue  # lockstep re-publication of the same measurement
             seen.add(m.seq)
-            out = respond(r.data)
+            out = respond(_current(r.data))
             if out is None:
                 rejected += 1
                 continue
@@ -113,8 +132,7 @@ def rerun_controller(path: str | Path, device: str,
             continue
         u, ru = command_values(device, c), command_values(device, rc)
         d = max(abs(a - b) for a, b in zip(u, ru, strict=True))
-        if d == 0.0 and c.delivered == rc.delivered and (not c.delivered
-                                                         or c.t_apply == rc.t_apply):
+        if d == 0.0:
             same += 1
         else:
             diff += 1

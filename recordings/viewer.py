@@ -7,13 +7,12 @@ becomes rows of a few scalar entities, batched and sent with ``send_columns`` (p
 - ``/swing/delta_true``, ``/swing/delta_line`` (plant truth, deg), ``/swing/<dev>_estimate``
 - ``/omega/true``, ``/omega/<dev>_estimate`` (rad/s)
 - ``/line/P_A``, ``/line/P_B``, ``/line/V_M`` (pu)
-- ``/control/<status>``: each device's command fields by their measurement names
-  (``u_P``, ``u_Q``, ``u_sssc``; from the device table), pu
-- ``/latency/<dev>_link_sim_ms``: the channel model's delay both ways (``t_apply - t_meas``,
-  simulated ms): in lockstep the whole delay of the loop; ``<dev>_uplink_sim_ms``: a frame's
-  age when an impaired uplink delivered it; ``/latency/<dev>_transport_wall_ms``: the
-  transport's wall round trip (stamp to receipt minus the injected delay), which adds to the
-  loop delay in realtime only
+- ``/control/<status>``: the commands in force at the plant (``u_P``, ``u_Q``, ``u_sssc``,
+  the status fields every measurement carries: after the downlink and the clamp), pu
+- ``/latency/<dev>_uplink_sim_ms``: a frame's age when an impaired uplink delivered it
+  (simulated ms); ``/latency/<dev>_transport_wall_ms``: the wall round trip as the recorder
+  saw it (a command's arrival minus the arrival of the frame it answers, one clock; no
+  stamp a sender wrote enters it), which adds to the loop delay in realtime only
 - ``/timing/late_ms``, ``work_ms``, ``bus_ms``: the plant's per-step wall timing (the
   ``plant/timing`` channel: lateness, computing, bus), ms
 - ``/phase/<dev>``: the (delta, omega) phase plane of the controller's estimate (Fig 14),
@@ -31,6 +30,8 @@ from collections import defaultdict
 from collections.abc import Iterable
 from typing import Any
 
+from msgspec import UNSET
+
 from bus.devices import DEVICES, STATUS_FIELDS
 from bus.messages import (
     COMMAND_TYPES,
@@ -42,10 +43,12 @@ from bus.messages import (
     Timing,
     decode,
 )
+from recordings.legacy import read
 from recordings.mcapio import message_type
 
 TIMELINE = "sim_time"
 _DEVICE_OF = {cls: dev for dev, cls in COMMAND_TYPES.items()}
+FRAME_LOG = 8192  # frames whose arrival is kept for the round trip
 BATCH_S = 0.05  # live mode: send what accumulated every 50 ms of wall time
 
 
@@ -53,9 +56,7 @@ BATCH_S = 0.05  # live mode: send what accumulated every 50 ms of wall time
 # u_P and u_Q, in one colour): per view, the leaves in this order take the palette in turn.
 PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
            (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207))
-LATENCY_KINDS = (("link_sim_ms", "channel delay, both ways (simulated ms, t_apply - t_meas; "
-                  "the whole loop delay in lockstep)"),
-                 ("uplink_sim_ms", "measurement age on arrival (simulated ms, t_recv - t; "
+LATENCY_KINDS = (("uplink_sim_ms", "measurement age on arrival (simulated ms, t_recv - t; "
                   "impaired uplinks only)"),
                  ("transport_wall_ms", "transport round trip (wall ms; adds to the loop "
                   "delay in realtime)"))
@@ -112,6 +113,7 @@ class Converter:
         self.skipped = 0
         self.styled: set[str] = set()  # entities whose colour and name were sent
         self.meas_seen: set[int] = set()
+        self.frame_log: dict[tuple[str, int], int] = {}  # (frames key, seq) -> log ns
 
     @staticmethod
     def label(entity: str) -> str:
@@ -133,7 +135,7 @@ class Converter:
             self.skipped += 1
             return
         try:
-            m = decode(cls, payload)
+            m = read(cls, payload)
         except MessageError:
             self.skipped += 1
             return
@@ -144,28 +146,33 @@ class Converter:
             self._add("/swing/delta_line", t, math.degrees(m.delta_line))
             self._add("/omega/true", t, self.omega_s * (m.omega - 1.0))
         elif isinstance(m, Measurement) and not topic.endswith("/plant/measurement"):
-            if m.t_recv is not None:  # a frame as an impaired uplink delivered it
-                dev = topic.rsplit("/", 2)[-2]
+            dev = topic.rsplit("/", 2)[-2]
+            self.frame_log.setdefault((dev, m.seq), log_ns)
+            if m.t_recv is not UNSET:  # a frame as an impaired uplink delivered it
                 self._add(f"/latency/{dev}_uplink_sim_ms", t, (m.t_recv - t) * 1e3)
         elif isinstance(m, Measurement):
+            self.frame_log.setdefault(("plant", m.seq), log_ns)
             if m.seq in self.meas_seen:
                 return  # a lockstep re-publication: already drawn
             self.meas_seen.add(m.seq)
             self._add("/line/P_A", t, m.P_A)
             self._add("/line/P_B", t, m.P_B)
             self._add("/line/V_M", t, m.V_M)
+            for name in STATUS_FIELDS:
+                self._add(f"/control/{name}", t, getattr(m, name))
         elif isinstance(m, Command):
             dev = _DEVICE_OF[type(m)]
-            if m.valid:
-                self._add(f"/swing/{dev}_estimate", t, math.degrees(m.delta_hat))
-                self._add(f"/omega/{dev}_estimate", t, m.omega_hat)
-                self.phase[dev].append((math.degrees(m.delta_hat), m.omega_hat))
-            self._add(f"/latency/{dev}_link_sim_ms", t, (m.t_apply - m.t_meas) * 1e3)
-            self._add(f"/latency/{dev}_transport_wall_ms", t,
-                      (log_ns - m.meas_wall_ns - m.injected_ns) / 1e6)
-            if m.delivered:
-                for f in DEVICES[dev].fields:
-                    self._add(f"/control/{f.status}", t, getattr(m, f.name))
+            e = m.estimate
+            if e is not UNSET and e.valid:
+                self._add(f"/swing/{dev}_estimate", t, math.degrees(e.delta))
+                self._add(f"/omega/{dev}_estimate", t, e.omega)
+                self.phase[dev].append((math.degrees(e.delta), e.omega))
+            log = self.frame_log
+            sent = log.get((dev, m.answers), log.get(("plant", m.answers)))
+            while len(log) > FRAME_LOG:  # bounded, whatever the run's length
+                del log[next(iter(log))]
+            if sent is not None:
+                self._add(f"/latency/{dev}_transport_wall_ms", t, (log_ns - sent) / 1e6)
         elif isinstance(m, Timing):
             for i, (late, work, bus) in enumerate(zip(m.late_us, m.work_us, m.bus_us,
                                                       strict=True)):

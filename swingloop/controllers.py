@@ -17,16 +17,10 @@ Responder = Callable[[bytes], "bytes | None"]
 
 def law_responder(device: str, law: str | None = None) -> Callable[[Scenario], Responder]:
     """A factory of responders running ``law`` (default: the scenario's) for ``device``,
-    answering as a lockstep controller node does (lost commands announced, not dropped)."""
+    answering as a lockstep controller node does."""
 
     def make(scn: Scenario) -> Responder:
-        ans = Answerer(Runner(scn, device, law=law), clock="lockstep")
-
-        def respond(payload: bytes) -> bytes | None:
-            out = ans.handle(payload)
-            return None if out is None else out[0]
-
-        return respond
+        return Answerer(Runner(scn, device, law=law), clock="lockstep").handle
 
     return make
 

@@ -114,6 +114,14 @@ class ExternalController:
             return ""
         return "\n".join(text.splitlines()[-n:])
 
+    def cpu_ns(self) -> int | None:
+        """On-CPU time so far (ns) of every thread of every process in the controller's
+        session (the shell and what it started), from /proc's per-thread schedstat; None
+        where /proc cannot tell (another OS, the process gone)."""
+        if self.proc is None:
+            return None
+        return session_cpu_ns(self.proc.pid)
+
     def publish(self, payload: bytes) -> int:
         """Publish a measurement payload; returns the wall time (monotonic ns)."""
         t = time.monotonic_ns()
@@ -141,7 +149,7 @@ class ExternalController:
                     self.publish(payload)
                     resend_at = time.monotonic() + (resend_after or 0.0)
                 continue
-            if peek(body)[0] == seq:
+            if peek(body) == seq:
                 return body, others
             others.append(body)
 
@@ -183,18 +191,39 @@ class ExternalController:
         self._tmp.cleanup()
 
 
-def peek(body: bytes) -> tuple[int | None, int | None]:
-    """(``answers``, ``meas_wall_ns``) of a command payload without trusting it: None for a
-    field that is missing or not an integer (a payload strict decoding would reject is still
-    told apart by what it claims to answer)."""
+def session_cpu_ns(sid: int) -> int | None:
+    """Sum of the run time (ns) of every thread of the processes whose session id is
+    ``sid`` (/proc/PID/stat field 6, /proc/PID/task/TID/schedstat field 1)."""
+    total, found = 0, False
+    try:
+        pids = [p for p in os.listdir("/proc") if p.isdigit()]
+    except OSError:
+        return None
+    for pid in pids:
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+            if int(stat.rsplit(")", 1)[1].split()[3]) != sid:
+                continue
+            for tid in os.listdir(f"/proc/{pid}/task"):
+                total += int(Path(f"/proc/{pid}/task/{tid}/schedstat").read_text().split()[0])
+            found = True
+        except (OSError, ValueError, IndexError):
+            continue  # a process or thread that ended meanwhile
+    return total if found else None
+
+
+def peek(body: bytes) -> int | None:
+    """The ``answers`` of a command payload without trusting it: None when it is missing or
+    not an integer (a payload strict decoding would reject is still told apart by what it
+    claims to answer)."""
     try:
         d = json.loads(body)
     except (ValueError, UnicodeDecodeError):
-        return None, None
+        return None
     if not isinstance(d, dict):
-        return None, None
-    a, w = d.get("answers"), d.get("meas_wall_ns")
-    return (a if _is_int(a) else None), (w if _is_int(w) else None)
+        return None
+    a = d.get("answers")
+    return a if _is_int(a) else None
 
 
 def _is_int(v: Any) -> bool:

@@ -176,8 +176,8 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     if hosts is not None:
         router_config, client_config = hosts.zenoh_configs(run_dir, port)
     common = ["--scenario", str(scen_path), "--run-id", run_id, "--clock", clock,
-              "--speed", repr(speed), "--port", str(port)]
-    plant_args = [*common, "--summary", str(run_dir / "plant.json")]
+              "--port", str(port)]
+    plant_args = [*common, "--speed", repr(speed), "--summary", str(run_dir / "plant.json")]
     if record:
         plant_args += ["--wait-for", "recorder"]
     if view:
@@ -387,7 +387,10 @@ def _granted_text(g: dict[str, Any]) -> str:
 
 def format_summary(r: LaunchResult) -> str:
     p = r.summaries.get("plant") or {}
-    lines = [f"run {r.run_id} ({r.clock}): " + ("OK" if r.ok else "FAILED")]
+    verdict = (p.get("verdict") or ("STABLE" if p.get("stable") else "UNSTABLE")) if p else ""
+    # the verdict first: a run that completed is not a run that stayed in synchronism
+    lines = [f"run {r.run_id} ({r.clock}): " + (f"{verdict.split(' ')[0]}; " if p else "")
+             + ("the run completed" if r.ok else "the run FAILED")]
     if r.interrupted:
         lines.append("  interrupted by the user")
     if r.died:
@@ -397,14 +400,19 @@ def format_summary(r: LaunchResult) -> str:
         if p.get("error"):
             lines.append(f"  plant: {p['error']}")
         peak = p.get("first_swing_peak_deg")
-        verdict = p.get("verdict") or ("STABLE" if p.get("stable") else "UNSTABLE")
         lines.append(f"  {verdict}: first-swing peak "
                      + ("none (never turned back)" if peak is None else f"{peak:.2f} deg")
                      + f", max excursion {p.get('max_excursion_deg', math.nan):.2f} deg, "
                      f"{p.get('steps')} steps in {p.get('wall_s', 0):.2f} s wall "
                      f"({p.get('steps_per_s', 0):.0f} steps/s)")
         for dev, d in (p.get("rtt_ms") or {}).items():
-            lines.append(f"  loop round trip {dev}: {_fmt_ms(d)}")
+            lines.append(f"  loop round trip {dev} (the plant's clock): {_fmt_ms(d)}")
+        for dev, c in (p.get("downlink") or {}).items():
+            if c.get("dropped") or c.get("held") or p.get("forged", {}).get(dev):
+                lines.append(f"  downlink {dev}: {c['sent']} answers, {c['lost']} lost, "
+                             f"{c['outage']} in outages, {c['held']} held back (FIFO); "
+                             f"{(p.get('forged') or {}).get(dev, 0)} answers to frames it "
+                             "never received (forged)")
         lines.append(f"  overruns (> threshold): {p.get('overruns', 0)} "
                      f"({100 * p.get('overrun_rate', 0):.3f} %), worst "
                      f"{p.get('max_late_ms', 0):.2f} ms late")
@@ -420,8 +428,7 @@ def format_summary(r: LaunchResult) -> str:
         if "measurements_received" in s:
             lines.append(f"  {name} ({s.get('law', '?')}): {s['measurements_received']} "
                          f"measurements, {s['gaps']} missed, {s['commands_sent']} commands "
-                         f"sent, {s['lost_by_link']} dropped by the link model, "
-                         f"{s['rejected_total']} rejected")
+                         f"sent, {s['rejected_total']} rejected")
             lines += _reject_lines(name, s.get("reject_examples") or {})
     rec = r.summaries.get("recorder")
     if rec and rec.get("error"):

@@ -160,14 +160,12 @@ def test_malformed_commands_are_rejected_and_counted(tmp_path):
         q = subscribe(s, keys.measurement)
         m = decode(Measurement, first(q, lambda b: decode(Measurement, b).seq >= 10))
         pub = publisher(s, keys.command("smes"))  # BLOCK: every bad payload must arrive
-        good = make(SmesCommand, seq=0, t=m.t, answers=m.seq, t_meas=m.t,
-                    meas_wall_ns=m.wall_ns, t_apply=m.t, u_P=0.0, u_Q=0.0)
+        good = make(SmesCommand, seq=0, t=m.t, answers=m.seq, u_P=0.0, u_Q=0.0)
         raw = encode(good)
         bad = {**BAD_COMMANDS,
-               "version": [raw.replace(b'"v":1', b'"v":7')],
+               "version": [raw.replace(b'"v":2', b'"v":7')],
                "non_finite": [raw.replace(b'"u_P":0.0', b'"u_P":1e999')],
-               "future": [encode(make(SmesCommand, seq=0, t=m.t, answers=10**9, t_meas=m.t,
-                                      meas_wall_ns=m.wall_ns, t_apply=m.t, u_P=0.0,
+               "future": [encode(make(SmesCommand, seq=0, t=m.t, answers=10**9, u_P=0.0,
                                       u_Q=0.0))]}
         for payloads in bad.values():
             for b in payloads:

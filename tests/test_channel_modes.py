@@ -1,6 +1,8 @@
 """The channel model gives the same draws in every mode: in-process, lockstep and realtime
 runs of one impaired scenario (both directions, gamma jitter, bursty loss, an outage) carry
-exactly the transit times a fresh channel draws for each measurement's seq."""
+exactly the transit times a fresh channel draws for each measurement's seq. The plant owns
+both directions: the uplink's arrivals are in the frames it publishes, and the downlink's
+are seen in the commands in force that every later frame carries."""
 
 from __future__ import annotations
 
@@ -39,10 +41,14 @@ def _set_args() -> list[str]:
     return [a for k, v in SETS.items() for a in ("--set", f"{k}={v}")]
 
 
-def _check_recording(path: Path, scn) -> dict[str, int]:
-    """Every delivered frame's arrival and every command's t_apply are the draws."""
+def _check_recording(path: Path, scn, *, applied: bool) -> dict[str, int]:
+    """Every delivered frame's arrival is the uplink's draw; with ``applied`` (lockstep),
+    every command is in force from the first grid instant at or after its frame's arrival
+    plus the downlink's draw (newest answer wins), as the commands in force that every
+    frame carries show."""
     up, down = Channel.for_device(scn, "smes", "up"), Channel.for_device(scn, "smes", "down")
     source: dict[int, float] = {}
+    status: dict[int, tuple[float, float]] = {}
     recv: dict[int, float] = {}
     cmds: dict[int, object] = {}
     for r in iter_records(path):
@@ -50,6 +56,7 @@ def _check_recording(path: Path, scn) -> dict[str, int]:
         if suffix == "plant/measurement":
             m = decode(Measurement, r.data)
             source[m.seq] = m.t
+            status[m.seq] = (m.u_P, m.u_Q)
         elif suffix == "smes/measurement":
             m = decode(Measurement, r.data)
             recv[m.seq] = m.t_recv
@@ -57,7 +64,8 @@ def _check_recording(path: Path, scn) -> dict[str, int]:
             c = decode(SmesCommand, r.data)
             cmds[c.answers] = c
     n = max(source) + 1
-    checked = {"frames": 0, "commands": 0, "lost_up": 0, "lost_down": 0, "stale": 0}
+    checked = {"frames": 0, "commands": 0, "lost_up": 0, "lost_down": 0, "stale": 0,
+               "applied_checked": 0}
     arrival = {}
     for seq in range(n):
         tau = up.transit(seq, source[seq])
@@ -76,19 +84,29 @@ def _check_recording(path: Path, scn) -> dict[str, int]:
         last = seq
         expect.add(seq)
     assert set(recv) == expect
+    due: list[tuple[float, int]] = []
     for seq in sorted(expect):
         assert recv[seq] == pytest.approx(arrival[seq], abs=1e-12)
         checked["frames"] += 1
-        if seq not in cmds:  # realtime: a command the link lost is not sent
+        if seq not in cmds:
             continue
-        c = cmds[seq]
+        checked["commands"] += 1
         d = down.transit(seq, recv[seq])
         if d is None:
-            assert not c.delivered
             checked["lost_down"] += 1
         else:
-            assert c.delivered and c.t_apply == pytest.approx(recv[seq] + d, abs=1e-12)
-            checked["commands"] += 1
+            due.append((recv[seq] + d, seq))
+    if applied:  # the zero-order hold, replayed from the draws: newest answer due wins
+        h, spc = scn.sim.step, scn.sim.steps_per_control
+        in_force, best, pending = (0.0, 0.0), -1, sorted(due)
+        for k in range(1, n):
+            t_k = k * spc * h
+            while pending and pending[0][0] <= t_k - h + 1e-9:  # applied before t_k
+                _, j = pending.pop(0)
+                if j > best:
+                    best, in_force = j, (cmds[j].u_P, cmds[j].u_Q)
+            assert status[k] == pytest.approx(in_force, abs=1e-12), f"frame {k}"
+            checked["applied_checked"] += 1
     return checked
 
 
@@ -100,7 +118,7 @@ def test_inprocess_counts_match_fresh_draws():
     lost = sum(ch.transit(k, k * 0.001) is None for k in range(up["sent"]))
     assert up["dropped"] == lost > 30
     assert up["delivered"] + up["stale"] + up["in_flight"] + up["dropped"] == up["sent"]
-    down = res.counters["smes"]
+    down = res.counters["downlink"]["smes"]
     assert down["sent"] == up["delivered"]  # every delivered frame is answered
     assert 0 < down["outage"] <= 50  # commands sent within 0.9-0.95 s (at most one per ms)
 
@@ -117,11 +135,13 @@ def test_lockstep_equals_inprocess_and_its_recording_carries_the_draws(tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
     assert a.read_text() == b.read_text(), "lockstep CSV differs from the in-process CSV"
     (run_dir,) = (tmp_path / "runs").iterdir()
-    got = _check_recording(run_dir / "run.mcap", _scenario())
+    got = _check_recording(run_dir / "run.mcap", _scenario(), applied=True)
     assert got["frames"] > 300 and got["lost_up"] > 30 and got["lost_down"] > 10
+    assert got["applied_checked"] == 1500
     assert got["stale"] > 100  # gamma jitter reorders, the receiver drops the older ones
     plant = json.loads((run_dir / "plant.json").read_text())
     assert plant["uplink"]["smes"]["dropped"] == got["lost_up"]
+    assert plant["downlink"]["smes"]["sent"] == got["commands"]
     # the viewer draws each delivered frame's age, and the measurement once (at its source)
     conv = Converter()
     for topic, log_time, data in iter_raw(run_dir / "run.mcap"):
@@ -142,7 +162,16 @@ def test_realtime_draws_the_same(tmp_path):
         assert run_.wait("plant", timeout=120) == 0
         assert run_.wait("smes", timeout=30) == 0
         assert run_.wait("recorder", timeout=30) == 0
-    got = _check_recording(tmp_path / "r.mcap", scn)
+    got = _check_recording(tmp_path / "r.mcap", scn, applied=False)
     # what the transport delivered in time: on a loaded machine a few may be missing, but
     # every one there carries exactly the drawn transit
     assert got["frames"] > 300 and got["commands"] > 250
+    # the plant drew the downlink for each answer it took in: the random losses (which do
+    # not depend on the instant sent) are the fresh channel's for those seqs
+    plant = json.loads((tmp_path / "plant.json").read_text())
+    fresh = Channel.for_device(scn.replace(link__outages=""), "smes", "down")
+    taken = sorted(decode(SmesCommand, r.data).answers for r in iter_records(tmp_path / "r.mcap")
+                   if r.topic.endswith("smes/command"))
+    lost = sum(fresh.transit(j, 0.0) is None for j in taken)
+    assert plant["downlink"]["smes"]["sent"] == len(taken)
+    assert plant["downlink"]["smes"]["lost"] == lost > 5

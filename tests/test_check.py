@@ -54,19 +54,25 @@ def test_example_controller_passes_with_reports(run_cli, tmp_path):
     assert all(c["status"] == PASS for c in d["checks"])
     by = {c["name"]: c for c in d["checks"]}
     answers = by["answers-every-measurement"]["data"]
-    assert answers["published"] == answers["answered"] == d["measurements"] - 1  # one withheld
+    # the header's count is the check's: published (the gap probe's one withheld apart)
+    assert answers["published"] == answers["valid"] == d["measurements"] == 1000
+    assert d["withheld"] == 1
     assert by["one-answer-each"]["data"]["extra_answers"] == 0
     assert by["wire-contract"]["data"]["violations"] == {}
     assert by["within-rating"]["data"]["beyond_rating"] == 0
     assert by["republish"]["data"]["fault_probe"] is not None
     split = by["answers-in-time"]["data"]
     assert {"latency_ms", "compute_ms", "transport_ms"} <= split.keys()
-    assert split["transport_ms"]["n"] > 0
+    assert split["transport_ms"]["n"] > 0  # measured by an echo
+    assert split["compute_ms"]["mean"] > 0  # measured: the process's CPU time per answer
     root = ET.parse(xml).getroot()
     cases = root.findall(".//testcase")
     assert [c.get("name") for c in cases] == list(GRADED)
     assert not root.findall(".//failure") and not root.findall(".//skipped")
     assert root.find("testsuite").get("failures") == "0"
+    assert all(float(c.get("time")) > 0 for c in cases)  # each testcase timed
+    props = {p.get("name"): p.get("value") for p in root.iter("property")}
+    assert props["measurements"] == "1000" and props["withheld"] == "1"
 
 
 def test_builtin_fuzzy_law_passes(run_cli):
@@ -86,10 +92,10 @@ def test_fuzzy_law_latency_split_and_cct():
 
 
 @pytest.mark.parametrize("defect, check, words", [
-    ("wrong_answers", "wire-contract", "answers = 1, not the measurement asked (0)"),
+    ("wrong_answers", "wire-contract", "answers measurement 1, never published"),
     ("nan", "wire-contract", "non_finite"),
-    ("version", "wire-contract", "schema version v = 2"),
-    ("no_echo", "wire-contract", "meas_wall_ns = 0"),
+    ("version", "wire-contract", "wire contract v1: this plant speaks v2"),
+    ("wrong_t", "wire-contract", "t = 0.0, not the measurement's t"),
     ("twice", "one-answer-each", "answered 2 times, published 1 time"),
     ("silent", "answers-every-measurement", "3 unanswered in a row"),
     ("slow", "answers-in-time", "exceeds twice the p90 bound"),
@@ -105,9 +111,45 @@ def test_broken_external_controller_fails_the_right_check(defect, check, words):
 
 def test_broken_defects_are_isolated():
     """A controller wrong in one way fails that check only (no cascade)."""
-    for defect, only in (("version", {"wire-contract"}), ("twice", {"one-answer-each"})):
+    for defect, only in (("wrong_t", {"wire-contract", "answers-every-measurement"}),
+                         ("twice", {"one-answer-each"})):
         rep = grade(external(defect))
         assert failed(rep) == only, rep.table()
+
+
+def test_every_answer_invalid_fails_and_judges_nothing_on_nothing():
+    """No valid answer: the checks that judge answers skip, with the reason; nothing
+    passes on what it did not see, and the controller fails."""
+    rep = grade(external("all_invalid"))
+    assert not rep.passed
+    assert failed(rep) == {"wire-contract", "answers-every-measurement"}, rep.table()
+    a = rep.check("answers-every-measurement")
+    assert a.data["valid"] == 0 and a.data["invalid"] == a.data["published"] == 1000
+    for name in ("republish", "deterministic", "within-rating", "fault-frames",
+                 "sequence-gap", "late-republish"):
+        c = rep.check(name)
+        assert c.status == "skip", (name, c.detail)
+        assert "wire-contract" in c.detail
+    assert "PASS " not in rep.table().replace("PASS  starts", "").replace(
+        "PASS  one-answer-each", "").replace("PASS  answers-in-time", "")
+
+
+def test_a_slow_run_says_its_payloads_were_late():
+    rep = grade(external("slow"), timeout=0.1)
+    c = rep.check("wire-contract")
+    assert rep.check("answers-every-measurement").status == "fail"
+    assert c.status != "pass" or "after their measurement's timeout" in c.detail, c.detail
+
+
+def test_a_moved_fault_is_said_with_its_instant_and_why():
+    from swingloop.check.records import fault_note, kit_scenario
+
+    scn = resolve("twoarea_smes")
+    k = kit_scenario(scn, Controller("smes", law="fuzzy"), 1.0)
+    note = fault_note(scn, k)
+    assert f"fault moved to {k.fault.t_fault:g}" in note and "does not fit" in note
+    assert fault_note(resolve("paper_smes"), kit_scenario(
+        resolve("paper_smes"), Controller("smes", law="fuzzy"), 1.0)) == ""
 
 
 def test_ignoring_a_republish_fails_republish():
@@ -144,8 +186,8 @@ def test_broken_controller_cli_exit_1_and_junit_failure(run_cli, tmp_path):
     assert r.returncode == 1, r.stdout + r.stderr
     assert "FAIL  wire-contract" in r.stdout
     fails = ET.parse(xml).getroot().findall(".//testcase/failure/..")
-    assert [c.get("name") for c in fails] == ["wire-contract"]
-    assert "schema version" in fails[0].find("failure").text
+    assert [c.get("name") for c in fails] == ["answers-every-measurement", "wire-contract"]
+    assert "wire contract v1" in fails[1].find("failure").text
 
 
 def test_external_cct_by_bisection(run_cli, tmp_path):

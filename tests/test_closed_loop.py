@@ -82,8 +82,8 @@ def test_seeded_jitter_and_loss_are_deterministic(base):
     c, _ = go(s.replace(link__seed=12))
     assert a == b and ca == cb
     assert a != c
-    assert 140 < ca["sssc"]["dropped"] < 260  # 20 % of 1001
-    assert ca["sssc"]["sent"] == 1001
+    assert 140 < ca["downlink"]["sssc"]["dropped"] < 260  # 20 % of 1001
+    assert ca["downlink"]["sssc"]["sent"] == 1001
 
 
 def test_simulate_fills_device_columns(run_cli, tmp_path):

@@ -120,8 +120,7 @@ def test_command_for_a_device_not_in_the_run_is_rejected_and_counted(tmp_path):
         with bus_client(run.port) as s:
             q = subscribe(s, Keys("t").measurement)
             m = decode(M, first(q, lambda b: decode(M, b).seq >= 5))
-            cmd = make(command_type("sssc"), seq=0, t=m.t, answers=m.seq, t_meas=m.t,
-                       meas_wall_ns=m.wall_ns, t_apply=m.t, u=0.1)
+            cmd = make(command_type("sssc"), seq=0, t=m.t, answers=m.seq, u=0.1)
             pub = publisher(s, Keys("t").command("sssc"))
             for _ in range(5):
                 pub.put(encode(cmd))

@@ -39,8 +39,7 @@ def _valid_measurement(seq: int) -> bytes:
 
 
 def _valid_command(answers: int) -> bytes:
-    return encode(make(SmesCommand, seq=0, t=0.0, answers=answers, t_meas=0.0,
-                       meas_wall_ns=1, t_apply=0.0, u_P=0.0, u_Q=0.0))
+    return encode(make(SmesCommand, seq=0, t=0.0, answers=answers, u_P=0.0, u_Q=0.0))
 
 
 def _valid_event() -> bytes:
@@ -245,7 +244,7 @@ def test_controller_restart_resumes_control(tmp_path):
     # kill later, so the bound is loose
     assert 0.5 <= t_wd <= 0.5 + scn.bus.watchdog + 1.0
     cmds = [r for r in iter_records(tmp_path / "r.mcap") if r.topic == keys.command("smes")]
-    t = [decode(SmesCommand, r.data).t_meas for r in cmds]
+    t = [decode(SmesCommand, r.data).t for r in cmds]
     gaps = [b - a for a, b in zip(t, t[1:], strict=False) if b > a]
     assert max(gaps) > scn.bus.watchdog  # the outage is in the recording
     assert t[-1] > 3.9  # and control came back

@@ -211,7 +211,7 @@ def test_law_invariants_on_the_node_path(device, law):
         out = ans.handle(encode(m))
         if out is None:  # a frame the law cannot use is rejected and counted
             continue
-        values = command_values(device, decode(command_type(device), out[0]))
+        values = command_values(device, decode(command_type(device), out))
         first = values if first is None else first
         assert all(np.isfinite(values))
         assert not row.clamp(values, u_max)[1], (seq, values)

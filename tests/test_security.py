@@ -117,8 +117,7 @@ def test_mtls_run_and_only_controllers_command(tmp_path, certs, acl):
             monitor.declare_subscriber(keys.measurement, lambda s: q.put(s.payload.to_bytes()))
             m = decode(Measurement, first(q, lambda b: decode(Measurement, b).seq >= 5))
             pub = publisher(intruder, keys.command("smes"))  # BLOCK: none may be dropped
-            bad = encode(make(SmesCommand, seq=0, t=m.t, answers=10**9, t_meas=m.t,
-                              meas_wall_ns=m.wall_ns, t_apply=m.t, u_P=0.3, u_Q=-0.3))
+            bad = encode(make(SmesCommand, seq=0, t=m.t, answers=10**9, u_P=0.3, u_Q=-0.3))
             for _ in range(100):
                 pub.put(bad)
             assert plant.wait(timeout=120) == 0, (tmp_path / "plant.log").read_text()

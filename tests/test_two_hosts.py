@@ -114,7 +114,7 @@ def test_link_cut_and_restore(tmp_path, two_hosts):
     recs = [r for r in iter_records(tmp_path / "r.mcap") if r.topic.endswith("smes/command")]
     arrivals = [r.log_time / 1e9 for r in recs]
     gap = max(b - a for a, b in zip(arrivals, arrivals[1:], strict=False))
-    last_t = decode(SmesCommand, recs[-1].data).t_meas
+    last_t = decode(SmesCommand, recs[-1].data).t
     print(f"outage {outage:.2f} s wall; largest gap between recorded commands {gap:.2f} s; "
           f"watchdog {plant['watchdog']}; commands received {plant['commands_received']}")
     # TCP held the link: the commands of the outage arrive late, in a burst, so the gap is

@@ -44,7 +44,7 @@ class LawEndpoint:
             self.crash = f"the answer path raised {type(e).__name__}: {e}"
             return t0
         if out is not None:
-            self.out.append((out[0], time.monotonic_ns()))
+            self.out.append((out, time.monotonic_ns()))
         return t0
 
     def receive(self, timeout: float) -> tuple[bytes, int] | None:
@@ -60,6 +60,9 @@ class LawEndpoint:
         return list(self.answerer.stats.step_ns)
 
     def transport_ns(self) -> list[int] | None:
+        return None
+
+    def cpu_ns(self) -> int | None:
         return None
 
     def finish(self, last_seq: int) -> None:
@@ -96,6 +99,9 @@ class ExternalEndpoint:
 
     def compute_ns(self) -> list[int] | None:
         return None
+
+    def cpu_ns(self) -> int | None:
+        return self.ext.cpu_ns()
 
     def transport_ns(self) -> list[int] | None:
         try:

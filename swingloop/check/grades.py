@@ -32,38 +32,46 @@ def _stopped(rec: RunRecord) -> str:
 
 
 def grade_answers(rec: RunRecord) -> Check:
+    """Every published measurement gets a *valid* answer: one the plant would apply (an
+    invalid one it rejects, and a lockstep plant then waits until it gives up)."""
     asked = sorted(rec.meas.keys() - {rec.withheld})
     answered = [s for s in asked if s in rec.replies]
-    invalid = sum(1 for s in answered if not rec.replies[s].valid)
-    n, a = len(asked), len(answered)
-    data = {"published": n, "answered": a, "invalid": invalid,
+    valid = [s for s in answered if rec.replies[s].valid]
+    invalid = len(answered) - len(valid)
+    n, a, v = len(asked), len(answered), len(valid)
+    data = {"published": n, "answered": a, "valid": v, "invalid": invalid,
             "unanswered": [s for s, _ in rec.unanswered], "late": len(rec.late)}
+    head = f"{v} of {n} published measurements answered validly"
+    if invalid:
+        head += f" ({invalid} more answered invalidly: see wire-contract)"
     if rec.stop is not None and rec.stop.kind == "unanswered":
-        return check("answers-every-measurement", False, f"{a} of {n} published measurements "
-                     f"answered; first unanswered: {rec.unanswered[0][1]}; the run stopped "
-                     f"after {MAX_UNANSWERED_IN_A_ROW} unanswered in a row (at measurement "
+        return check("answers-every-measurement", False, f"{head}; first unanswered: "
+                     f"{rec.unanswered[0][1]}; the run stopped after "
+                     f"{MAX_UNANSWERED_IN_A_ROW} unanswered in a row (at measurement "
                      f"{rec.stop.seq})", **data)
     if rec.stop is not None and rec.stop.kind == "crash":
-        return check("answers-every-measurement", False, f"{a} of {n} published measurements "
-                     f"answered; {rec.stop.detail}", **data)
+        return check("answers-every-measurement", False, f"{head}; {rec.stop.detail}", **data)
     if rec.unanswered:
         late = f"; {len(rec.late)} answer(s) arrived late" if rec.late else ""
-        return check("answers-every-measurement", False, f"{a} of {n} published measurements "
-                     f"answered; first unanswered: {rec.unanswered[0][1]}{late}", **data)
-    bad = f" ({invalid} of them invalid: see wire-contract)" if invalid else ""
+        return check("answers-every-measurement", False, f"{head}; first unanswered: "
+                     f"{rec.unanswered[0][1]}{late}", **data)
+    if not n:
+        return skipped("answers-every-measurement", "no measurement was published")
     stop = f" ({_stopped(rec)})" if rec.stop else ""
-    return check("answers-every-measurement", True,
-                 f"{a} of {n} published measurements answered{bad}{stop}", **data)
+    return check("answers-every-measurement", v == n, head + stop, **data)
 
 
 def grade_contract(rec: RunRecord) -> Check:
     total = sum(rec.violation_count.values())
     data = {"payloads": rec.payloads, "violations": dict(rec.violation_count),
             "examples": rec.violations}
+    late = f" ({len(rec.late)} of them after their measurement's timeout)" if rec.late else ""
+    if not rec.payloads:
+        return skipped("wire-contract", _stopped(rec) or "no command payload arrived")
     if not total:
-        return check("wire-contract", True, f"all {rec.payloads} command payloads decode "
-                     "strictly and answer the measurement asked, echoing meas_wall_ns and "
-                     "t_meas", **data)
+        return check("wire-contract", True, f"all {rec.payloads} command payloads{late} "
+                     "decode strictly (v2) and answer the measurement asked, with its t",
+                     **data)
     parts = [f"{r} x{c} (first: {rec.violations[r][0]})"
              for r, c in rec.violation_count.most_common()]
     return check("wire-contract", False, f"{total} violation(s) in {rec.payloads} payloads: "
@@ -88,7 +96,8 @@ def grade_republish(rec: RunRecord, fault_probe: int | None) -> Check:
     probes = rec.repeat_probes
     data = {"probes": [s for s, _ in probes], "fault_probe": fault_probe}
     if not probes:
-        return skipped("republish", _stopped(rec) or "no measurement was re-published")
+        return skipped("republish", _stopped(rec) or "no measurement with a valid answer "
+                       "was there to re-publish (see wire-contract)")
     bad = [e for _, e in probes if e]
     if bad:
         return check("republish", False, f"{len(bad)} of {len(probes)} re-published "
@@ -97,7 +106,7 @@ def grade_republish(rec: RunRecord, fault_probe: int | None) -> Check:
     missing = "" if fault_probe is not None else (
         f"; the fault-on probe was not reached ({_stopped(rec) or 'no fault frames'})")
     return check("republish", True, f"measurement(s) {seqs} published again: the same "
-                 f"answers, values and t_apply{missing}", **data)
+                 f"answers, t and values{missing}", **data)
 
 
 def grade_deterministic(a: RunRecord, b: RunRecord | None) -> Check:
@@ -106,6 +115,9 @@ def grade_deterministic(a: RunRecord, b: RunRecord | None) -> Check:
     if b.stop is not None:
         return check("deterministic", False, f"the second run stopped early: {b.stop.detail}")
     ca, cb = a.replied(), b.replied()
+    if not a.valid_replied():
+        return skipped("deterministic", "no valid answer in the first run to compare (see "
+                       "wire-contract)")
     for s in sorted(ca.keys() | cb.keys()):
         x, y = ca.get(s), cb.get(s)
         if x != y:
@@ -115,14 +127,27 @@ def grade_deterministic(a: RunRecord, b: RunRecord | None) -> Check:
             return check("deterministic", False, f"measurement {s}: run 1 answered "
                          f"{say(x)}; run 2 {say(y)}", first_difference=s, compared=len(ca))
     return check("deterministic", True, f"two runs with a fresh controller: {len(ca)} "
-                 "identical answers (values, t_apply, delivered)", compared=len(ca))
+                 "identical answers (answers, t, values)", compared=len(ca))
+
+
+def _judged(a: Any) -> str:
+    """How a robustness check sees one reply: ``ok`` (valid), ``bad`` (none, or a
+    non-finite value: the robustness defect itself) or ``other`` (invalid for another
+    reason, the wire contract's to judge: nothing valid here to judge)."""
+    if a is None or not a.finite:
+        return "bad"
+    return "ok" if a.valid else "other"
 
 
 def grade_fault(rec: RunRecord) -> Check:
     seqs = [s for s, m in sorted(rec.meas.items()) if m.fault and s != rec.withheld]
     if not seqs:
         return skipped("fault-frames", _stopped(rec) or "no fault-on measurement")
-    bad = [s for s in seqs if s not in rec.replies or not rec.replies[s].finite]
+    how = {s: _judged(rec.replies.get(s)) for s in seqs}
+    if all(h == "other" for h in how.values()):
+        return skipped("fault-frames", f"none of the {len(seqs)} fault-on answers is valid "
+                       "(see wire-contract): nothing valid to judge")
+    bad = [s for s in seqs if how[s] == "bad"]
     data = {"fault_on": len(seqs), "bad": len(bad)}
     if bad:
         s = bad[0]
@@ -132,8 +157,10 @@ def grade_fault(rec: RunRecord) -> Check:
                      f"without a finite answer; first: measurement {s} "
                      f"(t = {rec.meas[s].t:.3f} s) {why}", **data)
     stop = f" ({_stopped(rec)})" if rec.stop else ""
+    other = sum(h == "other" for h in how.values())
+    note = f" ({other} answered invalidly: see wire-contract)" if other else ""
     return check("fault-frames", True, f"all {len(seqs)} fault-on measurements answered, with "
-                 f"finite values{stop}", **data)
+                 f"finite values{note}{stop}", **data)
 
 
 def grade_gap(rec: RunRecord) -> Check:
@@ -141,9 +168,12 @@ def grade_gap(rec: RunRecord) -> Check:
     if rec.withheld is None or nxt not in rec.meas:
         return skipped("sequence-gap", _stopped(rec) or "no gap was made")
     a = rec.replies.get(nxt)
-    ok = a is not None and a.finite
-    how = "answered" if ok else ("not answered" if a is None else "answered with NaN")
-    return check("sequence-gap", ok, f"measurement {nxt} after {GAP_AT - 1} "
+    j = _judged(a)
+    if j == "other":
+        return skipped("sequence-gap", f"the answer to measurement {nxt} after the gap is "
+                       "invalid (see wire-contract): nothing valid to judge")
+    how = "answered" if j == "ok" else ("not answered" if a is None else "answered with NaN")
+    return check("sequence-gap", j == "ok", f"measurement {nxt} after {GAP_AT - 1} "
                  f"({GAP_AT} withheld) {how}")
 
 
@@ -156,7 +186,11 @@ def grade_late(rec: RunRecord) -> Check:
         return check("late-republish", False, f"measurement {old} re-published after "
                      f"{LATE_AFTER}: {rec.stop.detail}")
     a = rec.replies.get(nxt)
-    ok = a is not None and a.finite
+    j = _judged(a)
+    if j == "other":
+        return skipped("late-republish", f"the answer to measurement {nxt} is invalid (see "
+                       "wire-contract): nothing valid to judge")
+    ok = j == "ok"
     again = len(rec.repeats.get(old, []))
     note = (f"; it answered the old measurement again ({again}x)" if again else
             "; the old measurement was ignored")
@@ -165,25 +199,30 @@ def grade_late(rec: RunRecord) -> Check:
                  f"no crash, measurement {nxt} {how}{note}", answered_old=again)
 
 
-def latency_split(lat: list[int], compute: list[int] | None, transport: list[int] | None
-                  ) -> dict[str, Any]:
-    """p50/p90 (ms) of the answer latency, the controller's compute and the transport."""
+def latency_split(lat: list[int], compute: list[int] | None, transport: list[int] | None,
+                  cpu_per_answer_ns: float | None = None) -> dict[str, Any]:
+    """The answer latency (ms, measured at the kit: publication to receipt) beside what was
+    measured of its parts, each from its own source (nothing derived by subtraction): a
+    Python law's compute per answer (the law's step inside the answer path; no transport:
+    it runs in the kit's process); an external process's transport (an echo round trip
+    over the same router) and its compute as the on-CPU time of its processes during the
+    run per answer (a mean: the kernel's per-thread run time, its bus threads included)."""
     out: dict[str, Any] = {"latency_ms": percentiles(lat, 1e-6)}
-    if compute is not None:  # a Python law: compute measured, transport = the rest
+    if compute is not None:
         out["compute_ms"] = percentiles(compute, 1e-6)
-        out["transport_ms"] = _difference(out["latency_ms"], out["compute_ms"])
-        out["transport_source"] = "in-process: decode + encode (latency - compute)"
-    elif transport:  # external: transport measured by an echo, compute = the rest
+        out["compute_source"] = "the law's step, timed inside the answer path, per answer"
+        out["transport_ms"] = None
+        out["transport_source"] = "none: the law runs in the kit's own process"
+        return out
+    if transport:
         out["transport_ms"] = percentiles(transport, 1e-6)
-        out["compute_ms"] = _difference(out["latency_ms"], out["transport_ms"])
         out["transport_source"] = (f"echo round trip over the same router "
-                                   f"({len(transport)} samples); compute = latency - "
-                                   "transport")
+                                   f"({len(transport)} samples)")
+    if cpu_per_answer_ns is not None:
+        out["compute_ms"] = {"mean": cpu_per_answer_ns * 1e-6}
+        out["compute_source"] = ("on-CPU time of the controller's processes during the run "
+                                 "(/proc schedstat) per answer, its bus threads included")
     return out
-
-
-def _difference(a: dict[str, float], b: dict[str, float]) -> dict[str, float]:
-    return {k: max(0.0, a[k] - b[k]) for k in ("p50", "p90") if k in a and k in b}
 
 
 def grade_time(rec: RunRecord, split: dict[str, Any], bound: float) -> Check:
@@ -195,11 +234,16 @@ def grade_time(rec: RunRecord, split: dict[str, Any], bound: float) -> Check:
     p90 = lat["p90"]
 
     def ms(d: dict[str, float] | None) -> str:
-        return f"p50 {d['p50']:.3f} / p90 {d['p90']:.3f} ms" if d and "p90" in d else "n/a"
+        if d and "p90" in d:
+            return f"p50 {d['p50']:.3f} / p90 {d['p90']:.3f} ms"
+        if d and "mean" in d:
+            return f"mean {d['mean']:.3f} ms of CPU"
+        return "not measured"
 
+    transport = ("none (in-process)" if split.get("transport_source", "").startswith("none")
+                 else ms(split.get("transport_ms")))
     text = (f"latency {ms(lat)} (compute {ms(split.get('compute_ms'))}, transport "
-            f"{ms(split.get('transport_ms'))}) over {lat['n']} answers; bound p90 <= "
-            f"{bound * 1e3:g} ms")
+            f"{transport}) over {lat['n']} answers; bound p90 <= {bound * 1e3:g} ms")
     return check("answers-in-time", p90 <= bound * 1e3, text, **split)
 
 
@@ -207,8 +251,10 @@ def grade_rating(rec: RunRecord, scn: Scenario, strict: bool) -> Check:
     row = device_row(rec.device)
     u_max = row.u_max(scn)
     cmds = rec.commands()
-    beyond = sum(1 for v, _, _ in cmds.values() if row.clamp(v, u_max)[1])
+    beyond = sum(1 for v in cmds.values() if row.clamp(v, u_max)[1])
     data = {"commands": len(cmds), "beyond_rating": beyond, "u_max": u_max}
+    if not cmds:
+        return skipped("within-rating", "no valid command to judge (see wire-contract)")
     if not beyond:
         return check("within-rating", True, f"all {len(cmds)} commands within the rating "
                      f"({row.rating_text}, u_max = {u_max:g})", **data)

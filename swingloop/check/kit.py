@@ -23,7 +23,7 @@ from swingloop.check.grades import (
     grade_time,
     latency_split,
 )
-from swingloop.check.records import Run, RunRecord, graded_run, kit_scenario
+from swingloop.check.records import Run, RunRecord, fault_note, graded_run, kit_scenario
 from swingloop.check.report import Report
 from swingloop.external import ExternalError
 
@@ -43,9 +43,10 @@ def run_kit(ctl: Controller, scn: Scenario, opts: Options | None = None,
     t0 = time.perf_counter()
     kscn = kit_scenario(scn, ctl, opts.duration)
     f = kscn.fault
-    report = Report(ctl.device, ctl.label, ctl.kind, scn.name, opts.duration,
-                    int(opts.duration / kscn.sim.control_period + 1e-9) + 1,
-                    (f.t_fault, f.t_fault + f.clear), [])
+    report = Report(ctl.device, ctl.label, ctl.kind, scn.name, opts.duration, 0,
+                    (f.t_fault, f.t_fault + f.clear), [], fault_note=fault_note(scn, kscn))
+    if report.fault_note:
+        say(f"note: {report.fault_note}")
     try:
         validate(ctl, kscn)  # an unknown law is bad usage: ParameterError, before any run
         say(f"run 1: {ctl.label} on {scn.name}")
@@ -64,6 +65,9 @@ def run_kit(ctl: Controller, scn: Scenario, opts: Options | None = None,
         except (ExternalError, LawError) as e:
             second = Run(RunRecord(ctl.device, stop=Stop("crash", str(e), 0)), None, None,
                          None, None, 0.0)
+    rec = first.record
+    report.withheld = int(rec.withheld is not None)
+    report.measurements = len(rec.meas) - report.withheld
     report.checks = grade_all(ctl, kscn, first, second, opts)
     if opts.cct:  # on the scenario as given: its fault instant, not the graded run's
         say("cct: bisection on the clearing time")
@@ -85,11 +89,25 @@ def grade_all(ctl: Controller, scn: Scenario, first: Run, second: Run | None,
     compute = None
     if first.compute_ns is not None:
         compute = first.compute_ns + ((second.compute_ns or []) if second else [])
-    split = latency_split(lat, compute, first.transport_ns)
-    checks = [check("starts", True, started), grade_answers(rec), grade_contract(rec),
-              grade_once(rec),
-              grade_republish(rec, first.clock.fault_probe if first.clock else None),
-              grade_deterministic(rec, rec2), grade_fault(rec), grade_gap(rec),
-              grade_late(rec), grade_time(rec, split, opts.latency_bound),
-              grade_rating(rec, scn, opts.strict_rating)]
+    cpu = None
+    if first.cpu_ns is not None and first.record.replies:
+        cpu = first.cpu_ns / len(first.record.replies)
+    split = latency_split(lat, compute, first.transport_ns, cpu)
+    probe = first.clock.fault_probe if first.clock else None
+    graders: list[tuple[Callable[[], Check], float]] = [  # (grader, wall of a run it needed)
+        (lambda: check("starts", True, started), 0.0),
+        (lambda: grade_answers(rec), first.wall_s),  # the first run is this check's
+        (lambda: grade_contract(rec), 0.0), (lambda: grade_once(rec), 0.0),
+        (lambda: grade_republish(rec, probe), 0.0),
+        (lambda: grade_deterministic(rec, rec2), second.wall_s if second else 0.0),
+        (lambda: grade_fault(rec), 0.0), (lambda: grade_gap(rec), 0.0),
+        (lambda: grade_late(rec), 0.0),
+        (lambda: grade_time(rec, split, opts.latency_bound), 0.0),
+        (lambda: grade_rating(rec, scn, opts.strict_rating), 0.0)]
+    checks = []
+    for grade, run_wall in graders:
+        t = time.perf_counter()
+        c = grade()
+        c.wall_s = run_wall + time.perf_counter() - t  # JUnit: each testcase its own time
+        checks.append(c)
     return checks

@@ -28,7 +28,8 @@ from bus.messages import (
 )
 from bus.scenario import Scenario
 from bus.stats import count_reject
-from plant_node.loop import Delivery, PlantLoop, Tick, drive
+from plant_node.loop import Answer as LoopAnswer
+from plant_node.loop import PlantLoop, Tick, drive
 from swingloop.check.base import (
     DRAIN_S,
     EARLY_SAMPLES,
@@ -89,7 +90,6 @@ class RunRecord:
     unanswered: list[tuple[int, str]] = field(default_factory=list)
     violations: dict[str, list[str]] = field(default_factory=dict)
     violation_count: Counter = field(default_factory=Counter)
-    by_wall: dict[int, int] = field(default_factory=dict)  # measurement wall_ns -> seq
     payloads: int = 0
     withheld: int | None = None
     late_probe: int | None = None
@@ -99,10 +99,15 @@ class RunRecord:
     def violate(self, reason: str, detail: str) -> None:
         count_reject(self.violation_count, self.violations, reason, detail)
 
-    def commands(self) -> dict[int, tuple[tuple[float, ...], float, bool]]:
-        """(values, t_apply, delivered) of every valid reply, by measurement seq."""
-        return {s: (command_values(self.device, a.cmd), a.cmd.t_apply, a.cmd.delivered)
+    def commands(self) -> dict[int, tuple[float, ...]]:
+        """The device's fields of every valid reply, by measurement seq."""
+        return {s: command_values(self.device, a.cmd)
                 for s, a in sorted(self.replies.items()) if a.valid and a.cmd is not None}
+
+    def valid_replied(self) -> dict[int, tuple[str, ...]]:
+        """What every valid reply said, by measurement seq."""
+        return {s: reply_key(self.device, a.body) for s, a in sorted(self.replies.items())
+                if a.valid}
 
     def replied(self) -> dict[int, tuple[str, ...]]:
         """What every reply said (valid or not, see :func:`reply_key`), by measurement seq."""
@@ -113,15 +118,15 @@ class RunRecord:
 
 
 def reply_key(device: str, body: bytes) -> tuple[str, ...]:
-    """(answers, the device's fields, t_apply, delivered) of a payload as written, parsed
-    leniently (repr'd, so NaN equals NaN): what a repeat and a second run must reproduce."""
+    """(answers, t, the device's fields) of a payload as written, parsed leniently (repr'd,
+    so NaN equals NaN): what a repeat and a second run must reproduce."""
     try:
         d = json.loads(body)
     except (ValueError, UnicodeDecodeError):
         return ("not JSON", repr(body))
     if not isinstance(d, dict):
         return ("not an object", repr(d))
-    names = ("answers", *device_row(device).field_names, "t_apply", "delivered")
+    names = ("answers", "t", *device_row(device).field_names)
     return tuple(f"{n}={d.get(n)!r}" for n in names)
 
 
@@ -161,7 +166,7 @@ class CheckClock:
     def after(self, tick: Tick, clamped: tuple[str, ...]) -> None:
         pass
 
-    def exchange(self, tick: Tick) -> list[Delivery]:
+    def exchange(self, tick: Tick) -> list[LoopAnswer]:
         f = tick.frame
         if f is None:
             return []
@@ -174,8 +179,8 @@ class CheckClock:
             self._probes(info, ans)
         if ans is None or not ans.valid or ans.cmd is None:
             return []
-        c = ans.cmd
-        return [Delivery(self.device, c.answers, c.t_apply, command_values(self.device, c))]
+        c = ans.cmd  # it leaves when its frame arrived; the loop draws the downlink
+        return [LoopAnswer(self.device, c.answers, f.received, command_values(self.device, c))]
 
     def _measurement(self, f: Frame, fault: bool) -> MeasInfo:
         self._wall = max(time.time_ns(), self._wall + 1)  # distinct: answers are told apart
@@ -184,7 +189,6 @@ class CheckClock:
         payload = encode(make(Measurement, seq=f.seq, t=f.t, wall_ns=self._wall, **values))
         info = MeasInfo(f.seq, f.t, self._wall, fault, payload)
         self.rec.meas[f.seq] = info
-        self.rec.by_wall[self._wall] = f.seq
         return info
 
     # -- waiting and telling payloads apart ---------------------------------------------------
@@ -264,19 +268,15 @@ class CheckClock:
 
     def classify(self, body: bytes, recv_ns: int, outstanding: int | None, pub_ns: int
                  ) -> None:
-        """Attribute one command payload: the reply to the outstanding measurement (it
-        names it or echoes its wall clock), a repeat answer to an earlier one (expected
-        after a re-publish, else an answer too many), a late answer, or a stray."""
+        """Attribute one command payload by the ``answers`` it claims: the reply to the
+        outstanding measurement, a repeat answer to an earlier one (expected after a
+        re-publish, else an answer too many), a late answer, or a stray."""
         rec = self.rec
         rec.payloads += 1
-        j, w = peek(body)
+        j = peek(body)
         cmd, err = _strict(self.device, body)
-        if outstanding is not None and (j == outstanding
-                                        or w == rec.meas[outstanding].wall_ns):
+        if outstanding is not None and j == outstanding:
             self._reply(outstanding, body, cmd, err, recv_ns - pub_ns)
-            return
-        if w in rec.by_wall and rec.by_wall[w] in rec.replies:  # it echoes an earlier one
-            self._again(rec.by_wall[w], body, cmd, err, j)
             return
         if j is not None and j in rec.meas and j in rec.replies:
             self._again(j, body, cmd, err, j)
@@ -337,18 +337,9 @@ class CheckClock:
                         f"asked ({seq})" + ("" if cmd.answers in rec.meas else
                                             "; no such measurement was published"))
             out.append("answers")
-        if cmd.meas_wall_ns != m.wall_ns:
-            rec.violate("meas_wall_ns", f"{where}: meas_wall_ns = {cmd.meas_wall_ns}, not "
-                        f"the measurement's wall_ns echoed ({m.wall_ns})")
-            out.append("meas_wall_ns")
-        if cmd.t_meas != m.t:
-            rec.violate("t_meas", f"{where}: t_meas = {cmd.t_meas!r}, not the measurement's "
-                        f"t ({m.t!r})")
-            out.append("t_meas")
-        if cmd.t_apply < cmd.t_meas:
-            rec.violate("t_apply", f"{where}: t_apply = {cmd.t_apply!r} is before t_meas = "
-                        f"{cmd.t_meas!r}")
-            out.append("t_apply")
+        if cmd.t != m.t:
+            rec.violate("t", f"{where}: t = {cmd.t!r}, not the measurement's t ({m.t!r})")
+            out.append("t")
         return out
 
     # -- probes --------------------------------------------------------------------------------
@@ -367,8 +358,8 @@ class CheckClock:
 
     def _probe_repeat(self, info: MeasInfo, ans: Answer | None) -> None:
         rec, seq = self.rec, info.seq
-        if ans is None:
-            return  # not answered at all: answers-every-measurement says so
+        if ans is None or not ans.valid:
+            return  # nothing valid to re-ask: answers-every-measurement, wire-contract say so
         before = len(rec.repeats.get(seq, []))
         self._publish(seq)
         self.pump(lambda: len(rec.repeats.get(seq, [])) > before, self.opts.timeout)
@@ -395,6 +386,7 @@ class Run:
     compute_ns: list[int] | None
     transport_ns: list[int] | None
     wall_s: float
+    cpu_ns: int | None = None  # the controller's processes' on-CPU time during the run
 
 
 def graded_run(ctl: Controller, scn: Scenario, opts: Options, *, transport: bool) -> Run:
@@ -406,15 +398,30 @@ def graded_run(ctl: Controller, scn: Scenario, opts: Options, *, transport: bool
         loop = PlantLoop(scn, devices=(ctl.device,))
         clock = CheckClock(ep, scn, ctl.device, rec, opts)
         n = int(round(opts.duration / scn.sim.step))
+        cpu0 = ep.cpu_ns()
         try:
             drive(loop, n, clock)
         except Stop as e:
             rec.stop = e
+        cpu1 = ep.cpu_ns()
         clock.pump(lambda: False, DRAIN_S if ep.waits else 0.0)
         trans = ep.transport_ns() if transport and rec.stop is None else None
         clock.pump(lambda: False, 0.0)
         ep.finish(max(rec.meas) if rec.meas else 0)
-        return Run(rec, loop, clock, ep.compute_ns(), trans, time.perf_counter() - t0)
+        cpu = cpu1 - cpu0 if cpu0 is not None and cpu1 is not None else None
+        return Run(rec, loop, clock, ep.compute_ns(), trans, time.perf_counter() - t0, cpu)
+
+
+def fault_note(scn: Scenario, kscn: Scenario) -> str:
+    """Why the graded run's fault is not the scenario's (empty when it is)."""
+    f, g = scn.fault, kscn.fault
+    if f.enabled and (f.t_fault, f.clear) == (g.t_fault, g.clear):
+        return ""
+    was = (f"the scenario's fault at {f.t_fault:g} s cleared after {f.clear:g} s"
+           if f.enabled else "the scenario has no fault")
+    return (f"fault moved to {g.t_fault:g}-{g.t_fault + g.clear:g} s: {was}, which does "
+            f"not fit a {kscn.sim.duration:g} s graded run with a 10 % margin at its end "
+            "(--duration lengthens the run; cct uses the scenario's own fault)")
 
 
 def kit_scenario(scn: Scenario, ctl: Controller, duration: float) -> Scenario:

@@ -24,6 +24,9 @@ class Report:
     fault_s: tuple[float, float]
     checks: list[Check]
     wall_s: float = 0.0
+    fault_note: str = ""  # why the graded fault is not the scenario's
+    withheld: int = 0  # measurements taken but withheld on purpose (the gap probe)
+    clock: str = "lockstep"
 
     @property
     def passed(self) -> bool:
@@ -48,9 +51,13 @@ class Report:
         """The terminal report: a header, one row per check, a verdict line."""
         w = max(len(c.name) for c in self.checks)
         on, off = self.fault_s
+        held = f" ({self.withheld} more withheld: the gap probe)" if self.withheld else ""
         lines = [f"check-controller: {self.device} <- {self.controller}",
-                 f"scenario {self.scenario}: {self.duration_s:g} s simulated, lockstep, "
-                 f"{self.measurements} measurements, fault {on:.3f}-{off:.3f} s"]
+                 f"scenario {self.scenario}: {self.duration_s:g} s simulated, {self.clock}, "
+                 f"{self.measurements} measurements published{held}, fault "
+                 f"{on:.3f}-{off:.3f} s"]
+        if self.fault_note:
+            lines.append(f"  note: {self.fault_note}")
         lines += [f"  {c.status.upper():4}  {c.name:{w}}  {_one_line(c.detail)}"
                   for c in self.checks]
         n = Counter(c.status for c in self.checks)
@@ -67,12 +74,14 @@ class Report:
                            skipped=str(n[SKIP]), time=f"{self.wall_s:.3f}")
         props = ET.SubElement(suite, "properties")
         for k, v in (("controller", self.controller), ("scenario", self.scenario),
-                     ("duration_s", self.duration_s)):
+                     ("duration_s", self.duration_s), ("clock", self.clock),
+                     ("measurements", self.measurements), ("withheld", self.withheld),
+                     ("fault_note", self.fault_note)):
             ET.SubElement(props, "property", name=k, value=str(v))
         for c in self.checks:
             tc = ET.SubElement(suite, "testcase", name=c.name,
                                classname=f"swingloop.check_controller.{self.device}",
-                               time=f"{c.wall_s:.3f}")
+                               time=f"{c.wall_s:.6f}")
             if c.status == FAIL:
                 ET.SubElement(tc, "failure", message=c.detail[:500],
                               type="CheckFailed").text = c.detail

@@ -9,8 +9,9 @@ first argument or by SWINGLOOP_BROKEN (an argument wins):
     nan            u_Q is NaN from measurement 5 on (json.dumps writes the token NaN)
     silent         connects (liveliness token) but never answers
     twice          publishes every answer twice
-    version        schema version v = 2
-    no_echo        meas_wall_ns is 0 instead of the measurement's wall_ns
+    version        a version-1 command (the contract before the plant owned the channel)
+    wrong_t        t is 0 instead of the t of the measurement answered
+    all_invalid    every command lacks its u_Q field (no answer the plant could apply)
     slow           sleeps SWINGLOOP_BROKEN_SLOW_S (default 0.2) s before each of the first
                    SWINGLOOP_BROKEN_SLOW_N (default 40) new measurements
     stale_crash    exits (code 3) when it receives a measurement older than its last
@@ -29,8 +30,8 @@ import tomllib
 
 import zenoh
 
-DEFECTS = ("none", "wrong_answers", "nan", "silent", "twice", "version", "no_echo", "slow",
-           "stale_crash", "no_repeat")
+DEFECTS = ("none", "wrong_answers", "nan", "silent", "twice", "version", "wrong_t",
+           "all_invalid", "slow", "stale_crash", "no_repeat")
 K = 2.0  # pu of u_Q per pu of voltage dip
 
 env = os.environ
@@ -53,16 +54,20 @@ def command(m):
     u_q = min(max(K * (1.0 - m["V_M"]), 0.0), U_MAX)
     if defect == "nan" and m["seq"] >= 5:
         u_q = math.nan
-    cmd = {"v": 1, "seq": state["cmd_seq"], "t": m["t"], "wall_ns": time.time_ns(),
-           "answers": m["seq"], "t_meas": m["t"], "meas_wall_ns": m["wall_ns"],
-           "t_apply": m["t"], "delivered": True, "injected_ns": 0, "delta_hat": 0.0,
-           "omega_hat": 0.0, "valid": True, "u_P": 0.0, "u_Q": u_q}
+    cmd = {"v": 2, "seq": state["cmd_seq"], "t": m["t"], "wall_ns": time.time_ns(),
+           "answers": m["seq"], "u_P": 0.0, "u_Q": u_q,
+           "estimate": {"delta": 0.0, "omega": 0.0, "valid": True}}
     if defect == "wrong_answers":
         cmd["answers"] = m["seq"] + 1
-    elif defect == "version":
-        cmd["v"] = 2
-    elif defect == "no_echo":
-        cmd["meas_wall_ns"] = 0
+    elif defect == "version":  # what a v1 controller sent
+        cmd = {"v": 1, "seq": cmd["seq"], "t": m["t"], "wall_ns": cmd["wall_ns"],
+               "answers": m["seq"], "t_meas": m["t"], "meas_wall_ns": m["wall_ns"],
+               "t_apply": m["t"], "delivered": True, "injected_ns": 0, "delta_hat": 0.0,
+               "omega_hat": 0.0, "valid": True, "u_P": 0.0, "u_Q": u_q}
+    elif defect == "wrong_t":
+        cmd["t"] = 0.0
+    elif defect == "all_invalid":
+        del cmd["u_Q"]
     return json.dumps(cmd).encode()
 
 

@@ -1,0 +1,67 @@
+"""Reading recordings made under an older wire contract.
+
+A live node speaks exactly one version and rejects the others (docs/WIRE.md). A recording
+outlives its version, so the readers here (replay, the viewer, ``swingloop inspect``) take a
+version-1 payload too: :func:`read` upgrades it to the current message, field by field, and
+decodes that strictly. What v2 changed (docs/WIRE.md, "What v2 changed"):
+
+- every message: ``v`` is 2;
+- a measurement: unchanged (``t_recv`` was optional and is still);
+- a command: ``t_meas``, ``meas_wall_ns``, ``t_apply``, ``delivered`` and ``injected_ns``
+  are gone (the plant owns the channel and its own clock), and ``delta_hat``, ``omega_hat``
+  and ``valid`` became the optional ``estimate`` {delta, omega, valid}. A v1 command that
+  its controller's link model lost (``delivered`` false) has no v2 equivalent: it is read
+  as the answer it was, and :func:`lost_in_v1` tells it apart.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, TypeVar
+
+from bus.messages import (
+    SCHEMA_VERSION,
+    Command,
+    Message,
+    MessageError,
+    decode,
+    version_of,
+)
+
+M = TypeVar("M", bound=Message)
+V1_COMMAND_ONLY = ("t_meas", "meas_wall_ns", "t_apply", "delivered", "injected_ns")
+
+
+def read(cls: type[M], payload: bytes) -> M:
+    """A recorded payload as the current ``cls``: decoded strictly, a v1 payload upgraded
+    first. MessageError as :func:`bus.messages.decode` for anything else."""
+    try:
+        return decode(cls, payload)
+    except MessageError as e:
+        if e.reason != "version" or version_of(payload) != 1:
+            raise
+    return decode(cls, upgrade_v1(cls, payload))
+
+
+def upgrade_v1(cls: type[Message], payload: bytes) -> bytes:
+    """The current-version JSON of a v1 payload of type ``cls``."""
+    d: dict[str, Any] = json.loads(payload)
+    d["v"] = SCHEMA_VERSION
+    if issubclass(cls, Command):
+        for k in V1_COMMAND_ONLY:
+            d.pop(k, None)
+        est = {k: d.pop(f"{k}_hat") for k in ("delta", "omega") if f"{k}_hat" in d}
+        if "valid" in d:
+            est["valid"] = d.pop("valid")
+        if "delta" in est and "omega" in est:
+            d["estimate"] = est
+    return json.dumps(d).encode()
+
+
+def lost_in_v1(payload: bytes) -> bool:
+    """True for a v1 command its controller's link model lost (``delivered`` false)."""
+    try:
+        d = json.loads(payload)
+    except ValueError:
+        return False
+    return isinstance(d, dict) and d.get("v") == 1 and d.get("delivered") is False
