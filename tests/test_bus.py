@@ -37,15 +37,16 @@ def test_lockstep_equals_inprocess_bit_for_bit(run_cli, tmp_path, case):
     run_cli("simulate", *args, "--csv", str(a), check=True)
     r = run_cli("launch", *args, "--clock", "lockstep", "--csv", str(b), "--runs-dir",
                 str(tmp_path / "runs"), check=True)
-    assert "OK" in r.stdout
+    assert "the run completed" in r.stdout
     _cmp(a, b)
     if case != "paper_smes":
         # the link really lost commands, and the plant counted them
         runs = list((tmp_path / "runs").iterdir())
         plant = json.loads((runs[0] / "plant.json").read_text())
         sssc = json.loads((runs[0] / "sssc.json").read_text())
-        assert sssc["lost_by_link"] > 400
-        assert plant["not_delivered"]["sssc"] == sssc["lost_by_link"]
+        # the plant drew the downlink for every answer: the losses are its, counted
+        down = plant["downlink"]["sssc"]
+        assert down["sent"] == sssc["commands_sent"] and down["lost"] > 400
 
 
 @pytest.mark.parametrize("rt", [False, True], ids=["normal", "rt"])
@@ -147,7 +148,7 @@ def test_killed_controller_watchdog_zeroes_device(tmp_path):
 
 BAD_COMMANDS = {
     "json": [b"{", b"not json at all", b"\xff\xfe"],
-    "schema": [b"{}", b'{"v": 1}', b"[1, 2, 3]"],
+    "schema": [b"{}", b'{"v": 2}', b"[1, 2, 3]"],
     "too_large": [b" " * 70000],
 }
 
@@ -221,4 +222,4 @@ def test_messages_roundtrip_and_schema():
     m = make(Measurement, seq=3, t=0.003, P_A=0.5, P_B=-0.5, Q_A=0.1, Q_B=-0.1, I_A=0.6,
              I_B=0.6, V_M=1.0, u_P=0.0, u_Q=0.0, u_sssc=0.0)
     assert decode(Measurement, encode(m)) == m
-    assert json.loads(encode(m))["v"] == 1
+    assert json.loads(encode(m))["v"] == 2

@@ -13,9 +13,12 @@ import pytest
 from mcap.exceptions import McapError
 
 from bus.keys import Keys
-from bus.messages import Measurement, decode
+from bus.messages import SCHEMA_VERSION, Measurement, MessageError, command_type, decode
 from bus.session import publisher
-from recordings.mcapio import iter_records, read_metadata, recover
+from recordings.legacy import read
+from recordings.mcapio import iter_records, message_type, read_metadata, recover
+from recordings.replay import rerun_controller
+from swingloop.controllers import law_responder
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
 
@@ -90,7 +93,7 @@ def test_bad_payloads_are_kept_apart_and_counted(tmp_path):
             q = subscribe(s, keys.measurement)
             first(q)
             pub = publisher(s, keys.state)
-            for b in (b"{", b'{"v": 1}', b"\x00" * 10):
+            for b in (b"{", b'{"v": 2}', b"\x00" * 10):
                 pub.put(b)
             assert run.wait("plant") == 0
             assert run.wait("recorder") == 0
@@ -98,7 +101,7 @@ def test_bad_payloads_are_kept_apart_and_counted(tmp_path):
     st = rec["channels"]["swingloop/t/plant/state"]
     assert st["rejected"] == {"json": 2, "schema": 1}
     rejected = [r for r in iter_records(tmp_path / "r.mcap") if r.topic.endswith("#rejected")]
-    assert sorted(r.data for r in rejected) == sorted([b"{", b'{"v": 1}', b"\x00" * 10])
+    assert sorted(r.data for r in rejected) == sorted([b"{", b'{"v": 2}', b"\x00" * 10])
 
 
 def _realtime_recorded(tmp_path: Path, duration: float) -> Run:
@@ -148,14 +151,34 @@ def test_sigkill_loses_at_most_half_a_second(tmp_path):
     assert sum(1 for _ in iter_records(tmp_path / "fixed.mcap")) == r.messages
 
 
-def test_golden_mcap():
-    """A small committed recording, read back against a JSON of what it must contain."""
-    want = json.loads((DATA / "golden.json").read_text())
-    recs = list(iter_records(DATA / "golden.mcap"))
+@pytest.mark.parametrize("name", ["golden", "golden_v1"])
+def test_golden_mcap(name):
+    """Small committed recordings, read back against a JSON of what each must contain: the
+    current wire contract's, and one recorded under v1 that the readers still read."""
+    want = json.loads((DATA / f"{name}.json").read_text())
+    recs = list(iter_records(DATA / f"{name}.mcap"))
     counts = Counter(r.topic for r in recs)
     assert dict(counts) == want["counts"]
     assert sorted({r.schema_name for r in recs}) == want["schemas"]
     m0 = next(json.loads(r.data) for r in recs if r.topic.endswith("plant/measurement"))
     assert {k: m0[k] for k in want["first_measurement"]} == want["first_measurement"]
-    meta = read_metadata(DATA / "golden.mcap")
+    meta = read_metadata(DATA / f"{name}.mcap")
     assert meta["swingloop.run"]["scenario"]["name"] == want["scenario"]
+    # every message reads as the current one (a v1 payload upgraded), none rejected
+    for r in recs:
+        cls = message_type(r.topic)
+        assert cls is not None and read(cls, r.data).v == SCHEMA_VERSION
+    # and replay answers its frames with a fresh controller: the same commands (the v1 file
+    # predates the compiled law, whose sums run in another order: 1e-18 apart)
+    got = rerun_controller(DATA / f"{name}.mcap", "smes", law_responder("smes"))
+    assert got["compared"] == got["measurements"] == 21
+    assert got["identical"] == 21 if name == "golden" else got["max_abs_difference"] < 1e-12
+
+
+def test_a_v1_command_is_refused_live_with_what_changed():
+    v1 = next(r.data for r in iter_records(DATA / "golden_v1.mcap")
+              if r.topic.endswith("smes/command"))
+    with pytest.raises(MessageError) as e:
+        decode(command_type("smes"), v1)
+    assert e.value.reason == "version" and "t_apply" in str(e.value)
+    assert "wire contract v1" in str(e.value)

@@ -50,12 +50,12 @@ def test_rerun_controller_on_lockstep_is_identical(lockstep_mcap):
 def test_rerun_controller_on_realtime_reports(realtime_mcap):
     r = rerun_controller(realtime_mcap, "smes", law_responder("smes"))
     print(r)
-    # the same frames and seed give the same commands; what is missing are the commands
-    # still in the 28 ms link (or behind a loaded machine's backlog) when the plant stopped
+    # the same frames give the same commands; the controller publishes each at once (the
+    # plant holds it for the link's 28 ms), so what can be missing are only the answers a
+    # loaded machine still had on the way when the recorder stopped
     assert r["different"] == 0 and r["compared"] >= 1000
     assert r["compared"] + r["unanswered_in_recording"] == r["answered"] == 2001
     assert r["measurements"] == 2001  # the recording holds every measurement
-    assert r["unanswered_in_recording"] > 0
 
 
 def test_rerun_controller_detects_a_different_controller(lockstep_mcap):
@@ -107,12 +107,14 @@ def test_rrd_holds_expected_entities_and_rows(lockstep_mcap, tmp_path, run_cli):
         timelines |= set(chunk.timeline_names)
     n = 2001
     series = ("/swing/delta_true", "/swing/delta_line", "/omega/true", "/line/P_A",
-              "/line/P_B", "/line/V_M", "/latency/sssc_link_sim_ms",
-              "/latency/sssc_transport_wall_ms")
+              "/line/P_B", "/line/V_M", "/control/u_sssc")
     for e in series:
         assert rows[e] == n, (e, rows)
+    # the round trip as the recorder saw it: only where it saw the frame before the answer
+    # (two keys, no order between them on a loaded machine)
+    assert 0 < rows["/latency/sssc_transport_wall_ms"] <= n
     # every series has its own colour within its view (u_P and u_Q, P_B and V_M differ)
-    assert set(series) <= set(styled)
+    assert {*series, "/latency/sssc_transport_wall_ms"} <= set(styled)
     by_view: dict[str, list] = {}
     for e in rows:
         if e.count("/") == 2 and not e.startswith("/phase"):
@@ -120,10 +122,15 @@ def test_rrd_holds_expected_entities_and_rows(lockstep_mcap, tmp_path, run_cli):
     assert all(len(set(c)) == len(c) for c in by_view.values()), by_view
     # the plant's timing channel: one row per step
     assert rows["/timing/late_ms"] == rows["/timing/work_ms"] == n
+    # the commands in force come from the frames (after the plant's downlink, 10 % lost):
+    # they hold between applications, so fewer distinct values than frames
+    frames = [json.loads(r.data) for r in iter_records(lockstep_mcap)
+              if r.topic.endswith("plant/measurement")]
+    changes = sum(a["u_sssc"] != b["u_sssc"] for a, b in zip(frames, frames[1:], strict=False))
+    assert 0 < changes < n - 1
     commands = [json.loads(r.data) for r in iter_records(lockstep_mcap)
                 if r.topic.endswith("sssc/command")]
-    assert rows["/control/u_sssc"] == sum(c["delivered"] for c in commands)
-    assert rows["/swing/sssc_estimate"] == sum(c["valid"] for c in commands)
+    assert rows["/swing/sssc_estimate"] == sum(c["estimate"]["valid"] for c in commands)
     assert "/phase/sssc" in styled  # the phase strip is re-sent whole, as static
     assert "sim_time" in timelines
     v = subprocess.run([str(rerun_bin()), "rrd", "verify", str(out)], capture_output=True,

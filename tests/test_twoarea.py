@@ -230,7 +230,7 @@ def test_lockstep_equals_in_process_bit_for_bit(tmp_path, run_cli):
     run_cli("simulate", *args, "--csv", str(a), check=True)
     r = run_cli("launch", *args, "--clock", "lockstep", "--csv", str(b), "--runs-dir",
                 str(tmp_path / "runs"), check=True, timeout=600)
-    assert "OK" in r.stdout
+    assert "the run completed" in r.stdout
     ta = a.read_text()
     assert ta.count("\n") == 1502
     assert ta == b.read_text()

@@ -3,6 +3,9 @@
     .venv/bin/python tests/data/make_golden.py
 
 Only when the wire format changes on purpose: the golden test exists to catch accidents.
+golden_v1.mcap / golden_v1.json are the same run recorded under wire contract v1 (before
+the plant owned the channel); they are kept, never regenerated, so that the readers and
+replay keep reading old recordings.
 """
 
 from __future__ import annotations
