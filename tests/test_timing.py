@@ -5,18 +5,26 @@ from __future__ import annotations
 
 import json
 import os
+import queue
+import random
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
 
 from bus.errors import ParameterError
-from bus.messages import MAX_PAYLOAD
+from bus.keys import Keys
+from bus.messages import MAX_PAYLOAD, Measurement, command_type, decode, encode, make
 from bus.rt import parse_cpus
 from bus.scenario import BusParams, Scenario
+from bus.session import publisher
 from plant_node.ingress import DROPPED, Ingress
+from plant_node.node import Published
 from plant_node.timing import BATCH, EDGES_MS, StepTiming, histogram
+from swingloop.scenario import resolve
+from tests.busutil import Run, bus_client, first, running, subscribe
 
 ROOT = Path(__file__).resolve().parent.parent
 MS = 1_000_000  # ns
@@ -176,3 +184,63 @@ def test_a_timing_message_with_ragged_lists_is_rejected_not_drawn():
     conv.feed("swingloop/r/plant/timing", ragged, 0)
     conv.feed("swingloop/r/plant/timing", encode(good), 0)
     assert conv.skipped == 1 and conv.cols["/timing/bus_ms"][1] == [0.005, 0.006]
+
+
+def test_published_ring_is_bounded_and_keeps_the_first_instant():
+    r = Published(size=8)
+    r.put(3, 100)
+    r.put(3, 999)  # a lockstep re-publish: the first instant stays
+    assert r.get(3) == 100 and r.get(4) is None
+    for k in range(4, 20):
+        r.put(k, k * 10)
+    assert r.get(3) is None  # overwritten: too old to tell (counted as forged)
+    assert r.get(19) == 190 and len(r.seq) == 8
+
+
+def test_forged_commands_cannot_move_the_round_trip(tmp_path):
+    """A client that answers every measurement with valid commands carrying arbitrary
+    stamps (and stale or future ``answers``) beside the real controller: the plant's round
+    trip is its own clock's, so the forged stamps enter nothing; every command is counted
+    once, as a first answer (its round trip timed) or apart (stale, future)."""
+    scn = resolve("paper_smes").replace(sim__duration=3.0)
+    run = Run(tmp_path, scn, clock="realtime")
+    keys, rng = Keys("t"), random.Random(5)
+    sent = {"stale": 0, "future": 0}
+    with running(run), bus_client(run.port) as s:
+        q = subscribe(s, keys.measurement)
+        first(q)
+        pub = publisher(s, keys.command("smes"))
+        stop = threading.Event()
+
+        def forge() -> None:
+            while not stop.is_set() and sum(sent.values()) < 4000:  # bounded
+                try:
+                    m = decode(Measurement, q.get(timeout=0.5))
+                except queue.Empty:  # the run is over
+                    continue
+                for kind, answers in (("stale", max(0, m.seq - 50)),
+                                      ("future", m.seq + 10**6)):
+                    pub.put(encode(make(command_type("smes"), seq=rng.randrange(10**9),
+                                        t=rng.uniform(0, 1e6), wall_ns=rng.randrange(2**62),
+                                        answers=answers, u_P=0.0, u_Q=0.0)))
+                    sent[kind] += 1
+
+        th = threading.Thread(target=forge, daemon=True)
+        th.start()
+        assert run.wait("plant", timeout=120) == 0
+        stop.set()
+        th.join(timeout=10)
+        assert run.wait("smes", timeout=30) == 0
+    p, c = run.summary("plant"), run.summary("smes")
+    rtt = p["rtt_ms"]["smes"]
+    assert sent["stale"] > 1000 and p["ingress"]["smes"]["rate_limited"] == 0
+    # every command accounted for exactly once; only first valid answers are timed
+    assert p["rejected"].get("smes:future", 0) == sent["future"]
+    stale = p["stale"].get("smes", 0)
+    taken = rtt["n"] + stale  # what the plant took in before its last step
+    in_flight = c["commands_sent"] + sent["stale"] - taken  # answers to its last frames
+    assert 0 <= in_flight <= 5, (taken, c["commands_sent"], sent)
+    assert rtt["n"] <= p["measurements_published"]
+    # a forged stamp of up to 2**62 ns would put years into the figure: it is the plant's
+    # own publication-to-arrival time, bounded by the run's wall time
+    assert 0 <= rtt["p50"] <= rtt["max"] <= 1e3 * p["wall_s"]
