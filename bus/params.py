@@ -20,7 +20,7 @@ from typing import Any, ClassVar
 
 from bus.errors import ParameterError
 
-STATUSES = ("legible", "inferred", "calibrated", "assumed", "setting")
+STATUSES = ("legible", "inferred", "calibrated", "assumed", "setting", "derived")
 
 
 def param(

@@ -71,9 +71,12 @@ class LockstepClock:
             node.timing.exchanged(x0, time.monotonic_ns())
 
     def _extra(self, dev: str, cmd: Command, seq: int) -> None:
-        """A command that is not an awaited answer: a repeat, or stale."""
+        """A command that is not an awaited answer: a repeat, stale, or an answer to a
+        frame this device never received (forged)."""
         node = self.node
-        if cmd.answers == self.answered.get(dev) or cmd.answers >= seq:
+        if dev in node.published and node.published[dev].get(cmd.answers) is None:
+            node.stats.forged[dev] += 1
+        elif cmd.answers == self.answered.get(dev) or cmd.answers >= seq:
             node.stats.duplicates[dev] += 1  # a repeat answer (after a re-publish)
         else:
             node.reject(dev, "stale", f"answers measurement {cmd.answers} while "

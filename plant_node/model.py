@@ -71,6 +71,7 @@ class PlantKernel(NamedTuple):
 class PlantModel(Protocol):
     name: str
     devices: tuple[str, ...]
+    z_th: float  # |Z_th| at the device bus before the fault, without devices (pu)
     csv_columns: tuple[str, ...]
     h: float
     k: int
@@ -167,4 +168,15 @@ def make_model(scn: Scenario, *, clear: float | None = None) -> PlantModel:
             raise ParameterError(f"control.devices = {scn.control.devices!r}: the "
                                  f"{scn.plant.model} plant has no {d} (it has: "
                                  f"{', '.join(model.devices) or 'none'})")
+    z = scn.network.z_th
+    if z and abs(z - model.z_th) > 1e-6 * max(1.0, model.z_th):
+        raise ParameterError(f"network.z_th = {z!r}: the {scn.plant.model} plant's |Z_th| "
+                             f"at its device bus is {model.z_th!r} (the key is written by "
+                             "swingloop for controllers: leave it out, or 0)")
     return model
+
+
+def for_controllers(scn: Scenario) -> Scenario:
+    """The scenario as controllers read it: ``network.z_th`` written from the plant, so a
+    law can scale its output on any plant without the plant's code."""
+    return scn.replace(network__z_th=make_model(scn.replace(network__z_th=0.0)).z_th)

@@ -40,7 +40,7 @@ from plant_node.machine import (
     stator,
 )
 from plant_node.model import Description, PlantKernel
-from plant_node.network import N_TH, bus_m_frame, network_constants, networks
+from plant_node.network import N_TH, Z_THM, bus_m_frame, network_constants, networks
 
 State = tuple[float, float, float, float, float, float]
 # the outputs row
@@ -207,6 +207,7 @@ class Plant(PlantBase):
         super().__init__(scn, clear)
         self.op = operating_point(scn)
         self.nc = network_constants(scn.network, scn.machine.xd_prime)
+        self.z_th = float(self.nc[Z_THM])  # |Z_th,M|: the SMES scale
         self.mc = machine_constants(scn, self.op.efd0, self.op.p0)
         self.xa = np.array(self.op.x0)
         self.pd = (self.mc, self.nc)

@@ -26,6 +26,7 @@ from bus.keys import Keys, new_run_id
 from bus.messages import Event, encode, make
 from bus.scenario import Scenario, to_toml
 from bus.session import config, free_port, open_session, publisher
+from plant_node.model import for_controllers
 from swingloop.launch import external_env
 
 
@@ -76,7 +77,7 @@ class ExternalController:
         self.pub_meas = publisher(s, self.keys.measurement)
         self.pub_event = publisher(s, self.keys.events, realtime=False)
         scen = Path(self._tmp.name) / "scenario.toml"
-        scen.write_text(to_toml(self.scn), encoding="utf-8")
+        scen.write_text(to_toml(for_controllers(self.scn)), encoding="utf-8")
         env = {**os.environ, "PYTHONUNBUFFERED": "1",
                **external_env(self.run_id, f"tcp/127.0.0.1:{self.port}", self.device,
                               self.clock, 1.0, scen)}

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -29,6 +30,7 @@ from bus.keys import frames_suffix, new_run_id
 from bus.scenario import Scenario, to_toml
 from bus.session import ROUTER_MAX_PAYLOAD, free_port
 from engine.inprocess import run
+from plant_node.model import for_controllers
 from swingloop.netns import A_IP
 
 POLL_S = 0.05  # supervision period (process liveness, not synchronisation)
@@ -166,10 +168,11 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     compile_first(scn, skip=tuple(external))
     run_id = run_id or new_run_id()
     run_dir = runs_dir / run_id
-    scen_path = run_dir / "scenario.toml"
+    scen_path = (run_dir / "scenario.toml").absolute()  # external controllers may cd
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
-        scen_path.write_text(to_toml(scn), encoding="utf-8")
+        # every node and external controller reads this file: network.z_th written in
+        scen_path.write_text(to_toml(for_controllers(scn)), encoding="utf-8")
     except OSError as e:
         raise SwingloopError(f"cannot create the run folder {run_dir}: {e.strerror}") from None
     port = port or free_port()
@@ -233,11 +236,11 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
         f"{', '.join(n.name for n in nodes)}; folder {run_dir}")
     for dev, cmd in external.items():
         if cmd is None:
+            env_text = " ".join(f"{k}={shlex.quote(v)}" for k, v in external_env(
+                run_id, endpoint, dev, clock, speed, scen_path, client_config,
+                frames_of(scn, dev)).items())
             log(f"launch: waiting up to {scn.bus.startup_timeout:g} s for your {dev} "
-                f"controller: SWINGLOOP_ENDPOINT={endpoint} SWINGLOOP_RUN_ID={run_id} "
-                f"SWINGLOOP_DEVICE={dev} SWINGLOOP_CLOCK={clock} SWINGLOOP_SCENARIO="
-                f"{scen_path} SWINGLOOP_FRAMES={frames_of(scn, dev)} (it must declare "
-                f"the liveliness token "
+                f"controller: {env_text} (it must declare the liveliness token "
                 f"swingloop/{run_id}/alive/{dev}; see docs/WIRE.md)")
     died: list[str] = []
     interrupted = False

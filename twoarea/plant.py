@@ -177,6 +177,7 @@ class TwoAreaPlant(PlantBase):
         y_base = ybus(self.brs, g) + np.diag(y_load)
         y_gen = 1.0 / (kk * complex(m.R_a, m.xd_prime)) * np.ones(N_GEN)
         self.z_th8 = thevenin_8(y_base, y_gen)
+        self.z_th = self.z_th8  # the PlantModel name
         x_s = {"subtransient": m.xd_pp, "classical": m.xd_prime}.get(m.level)
         nd = network_data(self.brs, tripped=None if ev.trip == "none" else ev.trip,
                           fault_bus=ev.bus - 1, z_th8=self.z_th8,
