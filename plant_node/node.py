@@ -360,6 +360,11 @@ class PlantNode:
             "downlink": {d: ch.counters() for d, ch in self.loop.downlinks.items()},
             "silent": st.silent, "resent": st.resent,
             "clamped": {d: c.clamped.get(d, 0) for d in self.devices},
+            # what the devices' queues did with the answers that crossed the downlink
+            "applied": {d: q.applied for d, q in self.loop.queues.items()},
+            "superseded": {d: q.superseded for d, q in self.loop.queues.items()},
+            "stale_at_device": {d: q.stale for d, q in self.loop.queues.items()},
+            "pending_at_end": {d: len(q.pending) for d, q in self.loop.queues.items()},
             "ignored_while_held": dict(self.loop.ignored),
             "overruns": tm.overruns, "overrun_rate": tm.overruns / max(len(tm.late_ns), 1),
             "max_late_ms": max(tm.late_ns, default=0) / 1e6,

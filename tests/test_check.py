@@ -20,6 +20,7 @@ from swingloop.check import (
     bisect_cct,
     run_kit,
 )
+from swingloop.check.realtime import RT_CHECKS, grade_realtime
 from swingloop.commands.check_controller import shell_command
 from swingloop.scenario import resolve
 
@@ -230,3 +231,50 @@ def test_bisect_cct():
     assert bisect_cct(lambda t: True, 1.0, 1e-3) == (1.0, False, 1)
     cct, bounded, evals = bisect_cct(lambda t: t <= 0.3, 1.0, 1e-3, guess=0.29)
     assert bounded and abs(cct - 0.3) <= 1e-3
+
+
+def _plant_summary(**over: object) -> dict:
+    p = {"completed": True, "measurements_published": 1001, "overruns": 0,
+         "max_late_ms": 0.2, "timing": {"trustworthy": True, "why": "within"},
+         "rtt_ms": {"smes": {"n": 1000, "p50": 0.3, "p90": 0.4, "p99": 0.6, "max": 0.9}},
+         "answer_gaps": {}, "downlink": {"smes": {"sent": 1000, "dropped": 10}},
+         "applied": {"smes": 950}, "superseded": {"smes": 30}, "stale_at_device": {},
+         "pending_at_end": {"smes": 10}, "forged": {}, "stale": {}, "watchdog": {},
+         "ignored_while_held": {}}
+    p.update(over)
+    return p
+
+
+def test_realtime_grades_from_the_plants_summary():
+    by = {c.name: c for c in grade_realtime(_plant_summary(), "smes", 0.001)}
+    assert list(by) == list(RT_CHECKS) and all(c.passed for c in by.values()), by
+    late = _plant_summary(rtt_ms={"smes": {"n": 1000, "p50": 0.3, "p90": 0.9, "p99": 1.4,
+                                           "max": 3.0}})
+    by = {c.name: c for c in grade_realtime(late, "smes", 0.001)}
+    assert by["rt-answers-in-period"].status == "fail" and by["rt-jitter"].status == "fail"
+    # an answer unaccounted for (taken in, then neither applied nor held nor lost) fails
+    by = {c.name: c for c in grade_realtime(_plant_summary(applied={"smes": 949}), "smes",
+                                            0.001)}
+    assert by["rt-applied-as-held"].status == "fail"
+    # an untrustworthy plant judges nobody: the rest skip, with the reason
+    bad = _plant_summary(timing={"trustworthy": False, "why": "2 % of steps overran"})
+    by = {c.name: c for c in grade_realtime(bad, "smes", 0.001)}
+    assert by["rt-timing"].status == "fail"
+    assert all(by[n].status == "skip" and "not trustworthy" in by[n].detail
+               for n in RT_CHECKS[1:])
+
+
+def test_realtime_kit_run_is_graded_and_accounts_for_every_answer():
+    rep = grade(Controller("smes", law="fuzzy"), clock="realtime")
+    names = [c.name for c in rep.checks]
+    assert names == [*GRADED, *RT_CHECKS]
+    assert "realtime" in rep.clock
+    timing = rep.check("rt-timing")
+    held = rep.check("rt-applied-as-held")
+    if timing.passed:  # a loaded machine may make the plant's own timing untrustworthy
+        d = held.data
+        assert held.passed, held.detail
+        assert d["applied"] + d["superseded"] + d["overtaken"] + d["pending"] + d["lost"] \
+            == d["taken"] >= 995
+    else:
+        assert held.status == "skip"

@@ -42,12 +42,18 @@ class Options:
     cct: bool = False
     cct_tol: float = DEFAULT_CCT_TOL_S
     cct_window: float | None = None  # default: the scenario's study.window
+    clock: str = "lockstep"  # realtime: also one realtime run, graded (swingloop.check.realtime)
+    rt: bool = False  # that run with the realtime settings (bus.rt.RT_SETTINGS)
 
     def check(self) -> None:
         for name in ("duration", "timeout", "latency_bound", "startup_timeout", "cct_tol"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ParameterError(f"{name} = {v!r} must be a finite number > 0")
+        if self.clock not in ("lockstep", "realtime"):
+            raise ParameterError(f"clock = {self.clock!r}: lockstep or realtime")
+        if self.rt and self.clock != "realtime":
+            raise ParameterError("--rt sets up the realtime run: it needs --clock realtime")
         if self.cct_window is not None and not (math.isfinite(self.cct_window)
                                                 and self.cct_window > 0):
             raise ParameterError(f"cct_window = {self.cct_window!r} must be a finite number "

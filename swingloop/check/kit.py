@@ -23,6 +23,7 @@ from swingloop.check.grades import (
     grade_time,
     latency_split,
 )
+from swingloop.check.realtime import realtime_checks
 from swingloop.check.records import Run, RunRecord, fault_note, graded_run, kit_scenario
 from swingloop.check.report import Report
 from swingloop.external import ExternalError
@@ -69,6 +70,10 @@ def run_kit(ctl: Controller, scn: Scenario, opts: Options | None = None,
     report.withheld = int(rec.withheld is not None)
     report.measurements = len(rec.meas) - report.withheld
     report.checks = grade_all(ctl, kscn, first, second, opts)
+    if opts.clock == "realtime":
+        say("realtime run" + (" with the realtime settings (--rt)" if opts.rt else ""))
+        report.clock = "lockstep and realtime" + (" (--rt)" if opts.rt else "")
+        report.checks += realtime_checks(ctl, kscn, opts)
     if opts.cct:  # on the scenario as given: its fault instant, not the graded run's
         say("cct: bisection on the clearing time")
         t1 = time.perf_counter()

@@ -25,16 +25,33 @@ from swingloop.scenario import available, resolve
 
 NAME = "check-controller"
 HELP = ("run a controller (a Python law, or an external process after --) against the plant "
-        "in lockstep and grade it: answers, wire contract, repeats, determinism, robustness, "
-        "latency, rating, optionally the CCT")
+        "in lockstep (and with --clock realtime in real time) and grade it: answers, wire "
+        "contract, repeats, determinism, robustness, latency, rating, optionally the CCT")
 
 EPILOG_EXTRA = """\
 Examples:
   swingloop check-controller smes --law fuzzy
   swingloop check-controller smes paper_smes --junit report.xml -- python examples/external_smes.py
 
-A graded run is lockstep, 1 s of simulated time by default, with the scenario's fault moved
-into the run when it does not fit. The default scenario is paper_<DEVICE> when it is bundled.
+  swingloop check-controller smes --clock realtime --rt -- python examples/external_smes.py
+
+A graded run is lockstep, 1 s of simulated time by default (--duration). When the scenario's
+fault does not fit in it with a 10 % margin at the end, the graded fault is moved to 0.1 of
+the run and the report's header says so, with both instants (--cct always uses the
+scenario's own fault). A check with nothing to judge (no valid answer, a run that stopped)
+is SKIP with the reason, never PASS. The default scenario is paper_<DEVICE> when bundled.
+
+--cct passes when the CCT with the controller is at least the uncontrolled CCT minus the
+resolution (--tol): the controller must not make the system less stable. Both CCTs are
+found with the same window (--window) and resolution.
+
+--clock realtime adds one realtime run of the same scenario, graded from the plant's own
+clock: rt-timing (the plant's timing was trustworthy; otherwise the next three are SKIP),
+rt-answers-in-period (every frame answered, round trip p99 within one control period),
+rt-jitter (round trip p99 - p50 within half a period), rt-applied-as-held (every answer
+taken in was applied, superseded, overtaken in the channel or lost by it, as the zero-order
+hold says; none forged, stale or ignored; no watchdog trip). --rt runs it with the realtime
+settings (see `swingloop doctor`).
 """
 
 
@@ -65,6 +82,12 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--strict-rating", action="store_true",
                     help="fail within-rating when any command is beyond the device rating "
                          "(default: count them, the plant clamps)")
+    r = sp.add_argument_group("real time")
+    r.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
+                   help="realtime: also grade one realtime run (see below)")
+    r.add_argument("--rt", action="store_true",
+                   help="run the realtime run with the realtime settings (SCHED_FIFO, "
+                        "mlock, frozen gc; needs --clock realtime)")
     g = sp.add_argument_group("critical clearing time")
     g.add_argument("--cct", action="store_true",
                    help="also find the CCT with the controller and without any")
@@ -128,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
     opts = Options(duration=args.duration, timeout=args.timeout,
                    latency_bound=args.latency_bound, startup_timeout=args.startup_timeout,
                    strict_rating=args.strict_rating, cct=args.cct, cct_tol=args.tol,
-                   cct_window=args.window)
+                   cct_window=args.window, clock=args.clock, rt=args.rt)
     report = run_kit(ctl, scn, opts,
                      log=lambda m: print(f"check-controller: {m}", file=sys.stderr, flush=True))
     print(report.table(), flush=True)
