@@ -8,6 +8,9 @@ it yourself with the SWINGLOOP_* variables that `launch --external smes` prints.
 Its law is a plain damping law on the line angle rate, rebuilt from the bus-M frame:
     delta = angle(E_A / E_B),  E_A = V_M + j X_A I_A,  E_B = V_M - j X_B I_B
     omega = filtered d(delta)/dt,  u_P = K_P omega,  u_Q = K_Q omega  (within u_max)
+While the fault is on the frame describes the fault, not the machine: the rebuilt |E_A|
+leaves its band (beyond E_BAND times its pre-fault value) and the estimate is blanked
+(docs/MODEL.md: why not a threshold on |V_M|).
 """
 
 import cmath
@@ -20,7 +23,7 @@ import tomllib
 
 import zenoh
 
-K_P, K_Q, T_F, V_FAULT = 0.0, 1.0, 0.005, 0.6  # pu/(rad/s), pu/(rad/s), s, pu
+K_P, K_Q, T_F, E_BAND = 0.0, 1.0, 0.005, 1.6  # pu/(rad/s), pu/(rad/s), s, -
 
 env = os.environ
 run, device = env["SWINGLOOP_RUN_ID"], env.get("SWINGLOOP_DEVICE", "smes")
@@ -32,20 +35,23 @@ X_B = net["x_B"]  # bus M to the infinite bus
 U_MAX, DT = scn["smes"]["u_max"], scn["sim"]["control_period"]
 
 state = {"last_seq": -1, "answer": None, "delta": None, "omega": 0.0, "cmd_seq": 0,
-         "end_seq": None, "uplink_end": None}
+         "end_seq": None, "uplink_end": None, "e0": None}
 done = threading.Event()
 lock = threading.Lock()
 
 
 def law(m):
     """(u_P, u_Q, delta, omega, valid) for one measurement."""
-    v = m["V_M"]
-    if v < V_FAULT:  # fault on: the frame does not describe the machine
-        state["delta"] = None
-        return 0.0, 0.0, 0.0, 0.0, False
+    v = max(m["V_M"], 1e-6)
     i_a = complex(m["P_A"], -m["Q_A"]) / v
     i_b = -complex(m["P_B"], -m["Q_B"]) / v
-    delta = cmath.phase((v + 1j * X_A * i_a) / (v - 1j * X_B * i_b))
+    e_a = v + 1j * X_A * i_a
+    if state["e0"] is None:
+        state["e0"] = abs(e_a)  # the first frame is pre-fault: the machine's |E'|
+    if abs(e_a) > E_BAND * state["e0"]:  # fault on: the frame does not describe the machine
+        state["delta"] = None
+        return 0.0, 0.0, 0.0, 0.0, False
+    delta = cmath.phase(e_a / (v - 1j * X_B * i_b))
     if state["delta"] is not None:
         step = (delta - state["delta"] + math.pi) % (2 * math.pi) - math.pi
         state["omega"] += DT / (T_F + DT) * (step / DT - state["omega"])

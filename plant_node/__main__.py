@@ -77,6 +77,10 @@ def _run(args: argparse.Namespace) -> int:
             node.event("end", "interrupted")
             return EXIT_INTERRUPTED
         write_summary(args.summary, summary)
+    rtt = "; ".join(f"{d} round trip p50 {v['p50']:.3f} ms" for d, v in
+                    summary["rtt_ms"].items() if v.get("n"))
+    say(f"plant: {summary['verdict']}; {summary['steps']} steps, "
+        + ("completed" if summary["completed"] else "FAILED") + (f"; {rtt}" if rtt else ""))
     if summary["error"]:
         err("plant_node", summary["error"])
         return EXIT_FAIL

@@ -339,10 +339,10 @@ class PlantNode:
 
     def summary(self, wall: float, error: str | None) -> dict[str, Any]:
         st, m, c, tm = self.stats, self.loop.mon, self.loop.model.counters, self.timing
-        return {
+        return {  # the verdict first: a completed run is not a stable one
+            "verdict": m.verdict(self.loop.t, self.scn.study.window),
             "node": "plant", "clock": self.clock, "speed": self.speed, "error": error,
             "completed": error is None, "status": m.status, "devices": list(self.devices),
-            "verdict": m.verdict(self.loop.t, self.scn.study.window),
             "steps": c.steps, "sim_time_s": self.loop.t,
             "wall_s": wall, "steps_per_s": c.steps / wall if wall > 0 else 0.0,
             "stable": m.stable, "t_unstable_s": None if m.stable else m.t_unstable,

@@ -48,10 +48,12 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--external", action="append", type=external_arg, metavar="DEVICE[=CMD]",
                     help="DEVICE=CMD: start the shell command CMD as DEVICE's controller "
                          "(SWINGLOOP_ENDPOINT, SWINGLOOP_RUN_ID, SWINGLOOP_DEVICE, "
-                         "SWINGLOOP_CLOCK, SWINGLOOP_SCENARIO in its environment; see "
-                         "docs/WIRE.md); DEVICE alone: start everything else, print the "
-                         "endpoint and run id, and wait for your controller to connect "
-                         "(repeatable)")
+                         "SWINGLOOP_CLOCK, SWINGLOOP_SPEED, SWINGLOOP_SCENARIO, "
+                         "SWINGLOOP_FRAMES and, with a Zenoh config file, "
+                         "SWINGLOOP_ZENOH_CONFIG in its environment; see docs/WIRE.md); "
+                         "DEVICE alone: start everything else, print those variables, and "
+                         "wait for your controller to connect (repeatable). It only "
+                         "answers: the plant applies the scenario's channel to it")
     sp.add_argument("--netns", action="store_true",
                     help="two hosts on this machine: the plant and the recorder in one network "
                          "namespace, the controllers in another, joined by a veth pair (root)")
