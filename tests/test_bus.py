@@ -10,7 +10,17 @@ from pathlib import Path
 import pytest
 
 from bus.keys import Keys
-from bus.messages import Event, Measurement, command_type, decode, encode, make
+from bus.messages import (
+    COMMAND_TYPES,
+    EVENT_KINDS,
+    SCHEMA_VERSION,
+    Event,
+    Measurement,
+    command_type,
+    decode,
+    encode,
+    make,
+)
 from bus.rt import RT_SETTINGS
 from bus.session import publisher
 from swingloop.scenario import resolve
@@ -223,3 +233,15 @@ def test_messages_roundtrip_and_schema():
              I_B=0.6, V_M=1.0, u_P=0.0, u_Q=0.0, u_sssc=0.0)
     assert decode(Measurement, encode(m)) == m
     assert json.loads(encode(m))["v"] == 2
+
+
+def test_wire_md_names_every_event_kind_and_command_field():
+    """docs/WIRE.md and the code say the same: every event kind the nodes publish, every
+    field of every command (device fields and header), the schema version."""
+    text = (Path(__file__).resolve().parent.parent / "docs" / "WIRE.md").read_text()
+    kinds_row = next(line for line in text.splitlines() if line.startswith("| `kind` |"))
+    assert [k.strip("` ") for k in kinds_row.split("|")[2].split(",")] == list(EVENT_KINDS)
+    for cls in COMMAND_TYPES.values():
+        for name in cls.__struct_fields__:
+            assert f"`{name}`" in text, name
+    assert f"Schema version: **{SCHEMA_VERSION}**" in text
