@@ -139,7 +139,8 @@ def test_a_slow_run_says_its_payloads_were_late():
     rep = grade(external("slow"), timeout=0.1)
     c = rep.check("wire-contract")
     assert rep.check("answers-every-measurement").status == "fail"
-    assert c.status != "pass" or "after their measurement's timeout" in c.detail, c.detail
+    assert c.status == "pass" and "after their measurement's timeout" in c.detail, c.detail
+    assert rep.check("within-rating").status == "skip"
 
 
 def test_a_moved_fault_is_said_with_its_instant_and_why():

@@ -254,7 +254,8 @@ def grade_rating(rec: RunRecord, scn: Scenario, strict: bool) -> Check:
     beyond = sum(1 for v in cmds.values() if row.clamp(v, u_max)[1])
     data = {"commands": len(cmds), "beyond_rating": beyond, "u_max": u_max}
     if not cmds:
-        return skipped("within-rating", "no valid command to judge (see wire-contract)")
+        return skipped("within-rating", "no valid answer to judge (see "
+                       "answers-every-measurement and wire-contract)")
     if not beyond:
         return check("within-rating", True, f"all {len(cmds)} commands within the rating "
                      f"({row.rating_text}, u_max = {u_max:g})", **data)
@@ -334,4 +335,5 @@ def grade_cct(ctl: Controller, scn: Scenario, opts: Options) -> Check:
     return check("cct", cct >= none.cct_s - opts.cct_tol,
                  f"CCT {cct:.4f} s{more} with the controller vs {none.cct_s:.4f} s "
                  f"uncontrolled ({gain:+.1f} ms; resolution {opts.cct_tol * 1e3:g} ms, window "
-                 f"{window:g} s, {evals} runs, {how})", **data)
+                 f"{window:g} s, {evals} runs, {how}); pass: at least the uncontrolled CCT "
+                 "minus the resolution", **data)
