@@ -49,9 +49,9 @@ def payloads(n: int, replays: list[bytes], seed: int = 0, blob_share: float = 0.
         elif kind == "nested":
             yield kind, deep
         elif kind == "nan":
-            yield kind, b'{"v":1,"seq":1,"t":NaN,"wall_ns":1,"u_P":NaN,"u_Q":Infinity}'
+            yield kind, b'{"v":2,"seq":1,"t":NaN,"wall_ns":1,"u_P":NaN,"u_Q":Infinity}'
         elif kind == "duplicate_keys":
-            yield kind, b'{"v":1,"v":1,"seq":3,"seq":4,"t":0.0,"t":1.0}'
+            yield kind, b'{"v":2,"v":2,"seq":3,"seq":4,"t":0.0,"t":1.0}'
         elif kind == "wrong_types":
             yield kind, b'{"v":"1","seq":-1,"t":"now","wall_ns":[],"answers":{}}'
         else:

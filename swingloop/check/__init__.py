@@ -5,15 +5,17 @@ the controller node's own :class:`~controller_node.runner.Answerer`) or an exter
 (started by :class:`~swingloop.external.ExternalController` on a private loopback router).
 The kit plays the lockstep plant: it drives :class:`~plant_node.loop.PlantLoop` through a
 clock of its own that publishes each measurement, waits (bounded) for the answer, and hands
-valid answers to the loop as deliveries. A short run (default 1 s of simulated time) with a
-fault in it is graded by these checks, each with a name, a status and a detail line:
+valid answers to the loop, which draws their downlink as the plant does. A short run
+(default 1 s of simulated time) with a fault in it is graded by these checks, each with a
+name, a status and a detail line. A check with nothing to judge is SKIP with the reason,
+never PASS:
 
 - ``starts``: the law builds, or the process starts and declares its liveliness token;
-- ``answers-every-measurement``: every published measurement gets an answer within
+- ``answers-every-measurement``: every published measurement gets a *valid* answer within
   ``timeout`` (the run stops after :data:`MAX_UNANSWERED_IN_A_ROW` unanswered in a row);
-- ``wire-contract``: every command payload decodes strictly (schema version, non-finite
+- ``wire-contract``: every command payload decodes strictly (schema version 2, non-finite
   values, missing or unknown fields, types) and answers the measurement that was asked,
-  echoing its ``meas_wall_ns`` and ``t_meas`` (``t_apply`` not before ``t_meas``);
+  with its ``t``;
 - ``one-answer-each``: no measurement is answered more often than it was published;
 - ``republish``: a measurement published again (identical bytes, as a lockstep plant does
   after ``bus.resend_after``), once before and once during the fault, gets the same reply;
@@ -22,22 +24,24 @@ fault in it is graded by these checks, each with a name, a status and a detail l
 - ``sequence-gap``: after measurement 19, measurement 20 is withheld: 21 is answered;
 - ``late-republish``: measurement 25 is re-published after 30: nothing crashes and 31 is
   answered (the robustness checks judge "answered" and "finite"; every other defect of a
-  payload is the wire contract's, so one defect fails one check);
+  payload is the wire contract's, and a reply invalid for such a reason leaves them
+  nothing to judge: SKIP);
 - ``answers-in-time``: answer latency p90 within ``latency_bound`` (default
   :data:`LATENCY_P90_BOUND_S`, generous: a lockstep answer normally takes well under a
-  millisecond), split into the controller's compute and the transport (Python laws: the
-  Answerer's step times; external processes: an echo round trip over the same router,
-  compute = latency - transport). A run whose median latency over any
+  millisecond), beside its parts, each measured on its own (Python laws: the law's step
+  per answer, no transport; external processes: an echo round trip over the same router,
+  and the process's on-CPU time per answer). A run whose median latency over any
   :data:`EARLY_SAMPLES` consecutive answers exceeds twice the bound is stopped early;
 - ``within-rating``: the commands beyond the device rating are counted (the plant clamps
   them; a failure only with ``strict_rating``);
 - ``cct`` (optional): the critical clearing time achieved against the uncontrolled one,
   on the scenario as given (a law: in-process :func:`~swingloop.studies.find_cct`; a
-  process: bisection on lockstep runs through this harness, a fresh process each).
+  process: bisection on lockstep runs through this harness, a fresh process each); it
+  passes when it is at least the uncontrolled CCT minus the resolution;
+- with ``clock = "realtime"``: the checks of :mod:`swingloop.check.realtime`.
 
-Payloads are told apart by ``answers`` and by the ``meas_wall_ns`` they echo (every
-measurement's ``wall_ns`` is distinct), so a wrong ``answers`` is reported as such rather
-than as a silence.
+Payloads are told apart by the ``answers`` they claim, so a wrong ``answers`` is reported
+as such rather than as a silence.
 
 Every wait is bounded; nothing here parses command lines (see
 ``swingloop.commands.check_controller``).
