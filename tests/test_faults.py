@@ -218,7 +218,9 @@ def test_fuzzing_every_key_during_lockstep(tmp_path, fuzz_payloads, run_cli):
 def test_controller_restart_resumes_control(tmp_path):
     """Realtime: SIGKILL the controller at the fault, watchdog engages, a new controller
     takes over, the plant reports the resumption and the recording shows the gap."""
-    scn = resolve("paper_smes").replace(sim__duration=4.0)
+    # long enough for a second controller to start and load its kernels on a loaded
+    # machine (a 4 s run once ended before it was up)
+    scn = resolve("paper_smes").replace(sim__duration=10.0)
     run = Run(tmp_path, scn, clock="realtime", record=True)
     keys = Keys("t")
     with running(run):
@@ -247,7 +249,7 @@ def test_controller_restart_resumes_control(tmp_path):
     t = [decode(SmesCommand, r.data).t for r in cmds]
     gaps = [b - a for a, b in zip(t, t[1:], strict=False) if b > a]
     assert max(gaps) > scn.bus.watchdog  # the outage is in the recording
-    assert t[-1] > 3.9  # and control came back
+    assert t[-1] > scn.sim.duration - 0.1  # and control came back
 
 
 def test_killed_plant_stops_everyone_and_launch_names_it(tmp_path):
