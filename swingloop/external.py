@@ -171,6 +171,16 @@ class ExternalController:
         self._event_seq += 1
         self.pub_event.put(encode(ev))
 
+    def wait_exit(self, timeout: float) -> tuple[int | None, float]:
+        """(exit code or None if still running, wall s waited) after :meth:`end`."""
+        t0 = time.monotonic()
+        if self.proc is None:
+            return None, 0.0
+        try:
+            return self.proc.wait(timeout=timeout), time.monotonic() - t0
+        except subprocess.TimeoutExpired:
+            return None, time.monotonic() - t0
+
     def close(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
             for sig, grace in ((None, 3.0), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):

@@ -34,6 +34,7 @@ from plant_node.model import for_controllers
 from swingloop.netns import A_IP
 
 POLL_S = 0.05  # supervision period (process liveness, not synchronisation)
+END_EXIT_S = 5.0  # wall s a node has to exit after the plant ended the run (docs/WIRE.md)
 
 
 @dataclass
@@ -276,7 +277,13 @@ def _supervise(nodes: list[Node], keep_going: bool, log: Any,
                 died.append("plant")
                 log(f"launch: the plant exited with code {code}:\n{plant.log_tail()}")
             # controllers end by themselves when the plant ends the run
-            _wait(others, timeout=5.0)
+            _wait(others, timeout=END_EXIT_S)
+            for n in others:
+                if n.code is None:
+                    died.append(n.name)
+                    log(f"launch: {n.name} had not exited {END_EXIT_S:g} s after the plant "
+                        "ended the run: stopped (a node exits once the plant's end event "
+                        "says the run is over; docs/WIRE.md, 'End of run')")
             return died
         for n in others:
             c = n.code

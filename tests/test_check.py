@@ -27,7 +27,8 @@ from swingloop.scenario import resolve
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ("examples/external_smes.py",)
 BROKEN = str(ROOT / "tests" / "controllers" / "broken_smes.py")
-GRADED = tuple(c for c in CHECKS if c != "cct")
+GRADED = tuple(c for c in CHECKS if c != "cct")  # an external process's checks
+LAW_GRADED = tuple(c for c in GRADED if c != "exits")  # a law has no process to exit
 
 
 def external(defect: str) -> Controller:
@@ -101,6 +102,9 @@ def test_fuzzy_law_latency_split_and_cct():
     ("silent", "answers-every-measurement", "3 unanswered in a row"),
     ("slow", "answers-in-time", "exceeds twice the p90 bound"),
     ("stale_crash", "late-republish", "exited with code 3"),
+    ("fresh_repeat", "republish", "not the cached reply byte for byte"),
+    ("answer_stale", "late-republish", "is stale, to be ignored"),
+    ("no_exit", "exits", "still running 5 s after the end event"),
 ])
 def test_broken_external_controller_fails_the_right_check(defect, check, words):
     rep = grade(external(defect))
@@ -132,7 +136,8 @@ def test_every_answer_invalid_fails_and_judges_nothing_on_nothing():
         assert c.status == "skip", (name, c.detail)
         assert "wire-contract" in c.detail
     assert "PASS " not in rep.table().replace("PASS  starts", "").replace(
-        "PASS  one-answer-each", "").replace("PASS  answers-in-time", "")
+        "PASS  one-answer-each", "").replace("PASS  answers-in-time", "").replace(
+        "PASS  exits", "")
 
 
 def test_a_slow_run_says_its_payloads_were_late():
@@ -268,7 +273,7 @@ def test_realtime_grades_from_the_plants_summary():
 def test_realtime_kit_run_is_graded_and_accounts_for_every_answer():
     rep = grade(Controller("smes", law="fuzzy"), clock="realtime")
     names = [c.name for c in rep.checks]
-    assert names == [*GRADED, *RT_CHECKS]
+    assert names == [*LAW_GRADED, *RT_CHECKS]
     assert "realtime" in rep.clock
     timing = rep.check("rt-timing")
     held = rep.check("rt-applied-as-held")

@@ -27,7 +27,7 @@ LATE_AFTER, LATE_OLD = 30, 25  # once 30 is answered, 25 is published again
 
 CHECKS = ("starts", "answers-every-measurement", "wire-contract", "one-answer-each",
           "republish", "deterministic", "fault-frames", "sequence-gap", "late-republish",
-          "answers-in-time", "within-rating", "cct")
+          "answers-in-time", "within-rating", "exits", "cct")  # exits: processes only
 
 
 @dataclass(frozen=True)

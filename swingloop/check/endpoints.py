@@ -18,6 +18,7 @@ from bus.session import config, open_session, publisher
 from controller_node.runner import Answerer, Runner
 from swingloop.check.base import ECHO_ROUND_TRIPS
 from swingloop.external import ExternalController
+from swingloop.launch import END_EXIT_S
 
 
 class LawEndpoint:
@@ -65,6 +66,8 @@ class LawEndpoint:
     def cpu_ns(self) -> int | None:
         return None
 
+    exit = None  # a law has no process to exit
+
     def finish(self, last_seq: int) -> None:
         pass
 
@@ -76,6 +79,7 @@ class ExternalEndpoint:
 
     def __init__(self, ext: Any) -> None:
         self.ext = ext
+        self.exit: tuple[int | None, float] | None = None
 
     def publish(self, payload: bytes) -> int:
         return int(self.ext.publish(payload))
@@ -110,7 +114,9 @@ class ExternalEndpoint:
             return None  # no estimate: the latency is reported whole
 
     def finish(self, last_seq: int) -> None:
+        """The end of the run, and how the process took it (``exit``: code, wall s)."""
         self.ext.end(last_seq)
+        self.exit = self.ext.wait_exit(END_EXIT_S)
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from swingloop.check.base import (
 from swingloop.check.endpoints import Controller
 from swingloop.check.records import CheckClock, RunRecord
 from swingloop.external import ExternalError
+from swingloop.launch import END_EXIT_S
 from swingloop.studies import find_cct
 
 # -- grading -------------------------------------------------------------------------------------
@@ -106,7 +107,7 @@ def grade_republish(rec: RunRecord, fault_probe: int | None) -> Check:
     missing = "" if fault_probe is not None else (
         f"; the fault-on probe was not reached ({_stopped(rec) or 'no fault frames'})")
     return check("republish", True, f"measurement(s) {seqs} published again: the same "
-                 f"answers, t and values{missing}", **data)
+                 f"reply, byte for byte{missing}", **data)
 
 
 def grade_deterministic(a: RunRecord, b: RunRecord | None) -> Check:
@@ -190,13 +191,28 @@ def grade_late(rec: RunRecord) -> Check:
     if j == "other":
         return skipped("late-republish", f"the answer to measurement {nxt} is invalid (see "
                        "wire-contract): nothing valid to judge")
-    ok = j == "ok"
     again = len(rec.repeats.get(old, []))
-    note = (f"; it answered the old measurement again ({again}x)" if again else
+    ok = j == "ok" and not again  # the rule: a stale measurement is ignored, not answered
+    note = (f"; it answered the old measurement again ({again}x): a measurement older than "
+            "the last one answered is stale, to be ignored" if again else
             "; the old measurement was ignored")
     how = "answered" if ok else ("not answered" if a is None else "answered with NaN")
     return check("late-republish", ok, f"measurement {old} re-published after {LATE_AFTER}: "
                  f"no crash, measurement {nxt} {how}{note}", answered_old=again)
+
+
+def grade_exit(run_exit: tuple[int | None, float] | None, stopped: str) -> Check:
+    """The process exits with code 0 once the plant's end event says the run is over."""
+    if stopped:
+        return skipped("exits", stopped)
+    assert run_exit is not None
+    code, waited = run_exit
+    if code is None:
+        return check("exits", False, f"still running {END_EXIT_S:g} s after the end event "
+                     "(it was stopped): exit once the plant's end event says the run is "
+                     "over (docs/WIRE.md, 'End of run')")
+    return check("exits", code == 0, f"exited with code {code} {waited:.2f} s after the end "
+                 "event" + ("" if code == 0 else " (0 expected)"), code=code, wall_s=waited)
 
 
 def latency_split(lat: list[int], compute: list[int] | None, transport: list[int] | None,

@@ -14,6 +14,7 @@ from swingloop.check.grades import (
     grade_cct,
     grade_contract,
     grade_deterministic,
+    grade_exit,
     grade_fault,
     grade_gap,
     grade_late,
@@ -55,7 +56,7 @@ def run_kit(ctl: Controller, scn: Scenario, opts: Options | None = None,
     except (ExternalError, LawError) as e:
         report.checks = [check("starts", False, str(e))] + [
             skipped(n, "the controller did not start") for n in CHECKS[1:]
-            if n != "cct" or opts.cct]
+            if (n != "cct" or opts.cct) and (n != "exits" or ctl.command is not None)]
         report.wall_s = time.perf_counter() - t0
         return report
     second = None
@@ -109,6 +110,9 @@ def grade_all(ctl: Controller, scn: Scenario, first: Run, second: Run | None,
         (lambda: grade_late(rec), 0.0),
         (lambda: grade_time(rec, split, opts.latency_bound), 0.0),
         (lambda: grade_rating(rec, scn, opts.strict_rating), 0.0)]
+    if ctl.command is not None:  # a process: it must also end when the run does
+        stop = f"the run stopped at measurement {rec.stop.seq}" if rec.stop else ""
+        graders.append((lambda: grade_exit(first.exit, stop), 0.0))
     checks = []
     for grade, run_wall in graders:
         t = time.perf_counter()

@@ -130,6 +130,19 @@ def reply_key(device: str, body: bytes) -> tuple[str, ...]:
     return tuple(f"{n}={d.get(n)!r}" for n in names)
 
 
+def _changed(a: bytes, b: bytes) -> str:
+    """Which top-level fields of two JSON payloads differ (or that the bytes do)."""
+    try:
+        x, y = json.loads(a), json.loads(b)
+    except ValueError:
+        return "the bytes differ"
+    if not (isinstance(x, dict) and isinstance(y, dict)):
+        return "the bytes differ"
+    keys = [k for k in dict.fromkeys([*x, *y]) if x.get(k) != y.get(k)]
+    return (", ".join(f"{k} {x.get(k)!r} -> {y.get(k)!r}" for k in keys)
+            or "the same fields, other bytes (key order or spacing)")
+
+
 def _strict(device: str, body: bytes) -> tuple[Command | None, tuple[str, str] | None]:
     try:
         return decode(command_type(device), body), None
@@ -370,9 +383,15 @@ class CheckClock:
                                            f"within {self.opts.timeout:g} s"))
             return
         a, b = reply_key(self.device, ans.body), reply_key(self.device, got[0][0])
-        rec.repeat_probes.append((seq, None if a == b else (
-            f"measurement {seq} re-published: answered {', '.join(b)} instead of "
-            f"{', '.join(a)}")))
+        if a != b:
+            why = f"answered {', '.join(b)} instead of {', '.join(a)}"
+        elif got[0][0] != ans.body:  # the same command, but not the cached message
+            why = ("the same command, but not the cached reply byte for byte (the law ran "
+                   f"again?): {_changed(ans.body, got[0][0])}")
+        else:
+            why = None
+        rec.repeat_probes.append((seq, None if why is None else
+                                  f"measurement {seq} re-published: {why}"))
 
 
 # -- one run -------------------------------------------------------------------------------------
@@ -387,6 +406,7 @@ class Run:
     transport_ns: list[int] | None
     wall_s: float
     cpu_ns: int | None = None  # the controller's processes' on-CPU time during the run
+    exit: tuple[int | None, float] | None = None  # (code, wall s) after the end; None: a law
 
 
 def graded_run(ctl: Controller, scn: Scenario, opts: Options, *, transport: bool) -> Run:
@@ -409,7 +429,8 @@ def graded_run(ctl: Controller, scn: Scenario, opts: Options, *, transport: bool
         clock.pump(lambda: False, 0.0)
         ep.finish(max(rec.meas) if rec.meas else 0)
         cpu = cpu1 - cpu0 if cpu0 is not None and cpu1 is not None else None
-        return Run(rec, loop, clock, ep.compute_ns(), trans, time.perf_counter() - t0, cpu)
+        return Run(rec, loop, clock, ep.compute_ns(), trans, time.perf_counter() - t0, cpu,
+                   ep.exit)
 
 
 def fault_note(scn: Scenario, kscn: Scenario) -> str:

@@ -16,6 +16,10 @@ first argument or by SWINGLOOP_BROKEN (an argument wins):
                    SWINGLOOP_BROKEN_SLOW_N (default 40) new measurements
     stale_crash    exits (code 3) when it receives a measurement older than its last
     no_repeat      ignores a re-published measurement instead of answering it again
+    fresh_repeat   answers a re-published measurement by running its law again (the same
+                   values, but a new seq and wall_ns: not the cached reply)
+    answer_stale   answers a measurement older than its last one (a late re-publish)
+    no_exit        never exits after the plant's end event
 
 Run from the repository root: ``python tests/controllers/broken_smes.py twice``.
 """
@@ -31,7 +35,8 @@ import tomllib
 import zenoh
 
 DEFECTS = ("none", "wrong_answers", "nan", "silent", "twice", "version", "wrong_t",
-           "all_invalid", "slow", "stale_crash", "no_repeat")
+           "all_invalid", "slow", "stale_crash", "no_repeat", "fresh_repeat", "answer_stale",
+           "no_exit")
 K = 2.0  # pu of u_Q per pu of voltage dip
 
 env = os.environ
@@ -77,7 +82,10 @@ def on_measurement(sample):
         if defect == "silent":
             return
         if m["seq"] == state["last_seq"] and state["answer"] is not None:
-            if defect != "no_repeat":
+            if defect == "fresh_repeat":
+                state["cmd_seq"] += 1
+                pub.put(command(m))
+            elif defect != "no_repeat":
                 pub.put(state["answer"])
             return
         if m["seq"] < state["last_seq"]:
@@ -85,6 +93,8 @@ def on_measurement(sample):
                 print(f"broken_smes: measurement {m['seq']} after {state['last_seq']}: "
                       "giving up", flush=True)
                 os._exit(3)
+            if defect == "answer_stale":
+                pub.put(command(m))
             return
         if defect == "slow" and state["new"] < slow_n:
             time.sleep(slow_s)
@@ -121,4 +131,6 @@ with zenoh.open(conf) as session:
             session.declare_subscriber(f"{root}/events", on_event)]
     token = session.liveliness().declare_token(f"{root}/alive/{device}")
     done.wait(timeout=float(env.get("SWINGLOOP_MAX_S", "3600")))
+    if defect == "no_exit":
+        time.sleep(float(env.get("SWINGLOOP_MAX_S", "3600")))
     print(f"broken_smes ({defect}): answered up to measurement {state['last_seq']}", flush=True)
