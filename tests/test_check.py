@@ -157,6 +157,13 @@ def test_a_moved_fault_is_said_with_its_instant_and_why():
     assert f"fault moved to {k.fault.t_fault:g}" in note and "does not fit" in note
     assert fault_note(resolve("paper_smes"), kit_scenario(
         resolve("paper_smes"), Controller("smes", law="fuzzy"), 1.0)) == ""
+    # an impaired uplink is not silently ignored: made ideal for the probes, and said
+    lossy = resolve("paper_smes").replace(uplink__delay=0.01, uplink__drop=0.05)
+    k = kit_scenario(lossy, Controller("smes", law="fuzzy"), 1.0)
+    assert k.channel("smes", "up").delay == 0 and k.channel("smes", "down").delay == 0.028
+    assert "uplink made ideal" in fault_note(lossy, k)
+    kept = kit_scenario(lossy, Controller("smes", law="fuzzy"), 1.0, keep_uplink=True)
+    assert kept.channel("smes", "up").delay == 0.01  # the realtime run keeps it
 
 
 def test_ignoring_a_republish_fails_republish():

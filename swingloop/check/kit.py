@@ -74,7 +74,8 @@ def run_kit(ctl: Controller, scn: Scenario, opts: Options | None = None,
     if opts.clock == "realtime":
         say("realtime run" + (" with the realtime settings (--rt)" if opts.rt else ""))
         report.clock = "lockstep and realtime" + (" (--rt)" if opts.rt else "")
-        report.checks += realtime_checks(ctl, kscn, opts)
+        rscn = kit_scenario(scn, ctl, opts.duration, keep_uplink=True)
+        report.checks += realtime_checks(ctl, rscn, opts)
     if opts.cct:  # on the scenario as given: its fault instant, not the graded run's
         say("cct: bisection on the clearing time")
         t1 = time.perf_counter()

@@ -26,7 +26,8 @@ from bus.messages import (
     encode,
     make,
 )
-from bus.scenario import Scenario
+from bus.channel import is_ideal
+from bus.scenario import Scenario, UplinkParams
 from bus.stats import count_reject
 from plant_node.loop import Answer as LoopAnswer
 from plant_node.loop import PlantLoop, Tick, drive
@@ -434,18 +435,28 @@ def graded_run(ctl: Controller, scn: Scenario, opts: Options, *, transport: bool
 
 
 def fault_note(scn: Scenario, kscn: Scenario) -> str:
-    """Why the graded run's fault is not the scenario's (empty when it is)."""
+    """Why the graded run is not the scenario as given (empty when it is): a moved fault,
+    an uplink made ideal."""
     f, g = scn.fault, kscn.fault
-    if f.enabled and (f.t_fault, f.clear) == (g.t_fault, g.clear):
-        return ""
-    was = (f"the scenario's fault at {f.t_fault:g} s cleared after {f.clear:g} s"
-           if f.enabled else "the scenario has no fault")
-    return (f"fault moved to {g.t_fault:g}-{g.t_fault + g.clear:g} s: {was}, which does "
-            f"not fit a {kscn.sim.duration:g} s graded run with a 10 % margin at its end "
-            "(--duration lengthens the run; cct uses the scenario's own fault)")
+    notes = []
+    if not (f.enabled and (f.t_fault, f.clear) == (g.t_fault, g.clear)):
+        was = (f"the scenario's fault at {f.t_fault:g} s cleared after {f.clear:g} s"
+               if f.enabled else "the scenario has no fault")
+        notes.append(f"fault moved to {g.t_fault:g}-{g.t_fault + g.clear:g} s: {was}, which "
+                     f"does not fit a {kscn.sim.duration:g} s graded run with a 10 % margin "
+                     "at its end (--duration lengthens the run; cct uses the scenario's own "
+                     "fault)")
+    dev = kscn.control.device_list[0]
+    if not is_ideal(scn.channel(dev, "up")) and is_ideal(kscn.channel(dev, "up")):
+        notes.append(f"the {dev} uplink made ideal for the lockstep runs (their probes need "
+                     "every frame, on plant/measurement); the downlink stays the scenario's; "
+                     "--clock realtime runs the scenario's impaired uplink (the frames on "
+                     f"{dev}/measurement, SWINGLOOP_FRAMES)")
+    return "; ".join(notes)
 
 
-def kit_scenario(scn: Scenario, ctl: Controller, duration: float) -> Scenario:
+def kit_scenario(scn: Scenario, ctl: Controller, duration: float, *,
+                 keep_uplink: bool = False) -> Scenario:
     """The scenario of a graded run: the device in the loop (with the law), the run's
     duration, and a fault that is on and cleared within it (moved to 0.1 duration, and
     shortened, when the scenario's does not fit)."""
@@ -458,6 +469,9 @@ def kit_scenario(scn: Scenario, ctl: Controller, duration: float) -> Scenario:
     if not f.enabled or f.t_fault + f.clear > duration - margin or f.clear <= 0:
         ch["fault__t_fault"] = margin
         ch["fault__clear"] = min(f.clear, 0.5 * duration) if f.clear > 0 else 0.2 * duration
+    if not keep_uplink and not is_ideal(scn.channel(ctl.device, "up")):  # probes: every frame
+        scn = scn.replace(uplink=UplinkParams(),
+                          channels=tuple(c for c in scn.channels if c[0] != "uplink"))
     out = scn.replace(**ch)
     n_meas = int(duration / out.sim.control_period + 1e-9) + 1
     if n_meas < MIN_MEASUREMENTS:
