@@ -151,6 +151,42 @@ def _set_sched(g: Granted, policy: str, priority: int) -> None:
         g.refused.append(f"{POLICIES[policy]} priority {priority} ({e.strerror})")
 
 
+def for_child(role: str, bus: Any) -> Any:
+    """A ``preexec_fn`` giving a child process (an external controller, in any language)
+    what it can inherit of ``role``'s settings: the scheduling class and priority and the
+    CPU affinity (what an exec keeps; mlock and the garbage collector are the program's
+    own). None when there is nothing to set. What the kernel refuses is left as it was:
+    :func:`child_report` tells what the child got."""
+    tier = ROLES[role]
+    cpus = parse_cpus(getattr(bus, f"cpus_{tier}"), f"bus.cpus_{tier}")
+    prio = int(getattr(bus, f"priority_{tier}"))
+    sched = bus.sched != "other" and prio > 0
+    if not (cpus or sched):
+        return None
+    pol = getattr(os, POLICIES[bus.sched]) if sched else None
+
+    def preexec() -> None:  # in the child, before exec: must never raise
+        with contextlib.suppress(OSError):
+            if cpus:
+                os.sched_setaffinity(0, cpus & os.sched_getaffinity(0) or os.sched_getaffinity(0))
+            if pol is not None:
+                os.sched_setscheduler(0, pol, os.sched_param(prio))
+
+    return preexec
+
+
+def child_report(pid: int) -> str:
+    """The scheduling class, priority and CPUs a running process has."""
+    try:
+        pol = os.sched_getscheduler(pid)
+        prio = os.sched_getparam(pid).sched_priority
+        cpus = sorted(os.sched_getaffinity(pid))
+    except OSError as e:
+        return f"unknown ({e.strerror})"
+    name = {getattr(os, v): k for k, v in POLICIES.items()}.get(pol, "other")
+    return f"{name}{f' {prio}' if prio else ''}, cpus {','.join(map(str, cpus))}"
+
+
 _collections = [0]  # safe-point collections so far (every 10th also collects generation 1,
 # every 100th is a full collection: with the set-up frozen these stay short)
 

@@ -123,11 +123,12 @@ class NetworkParams(Group):
                            "whole line x_A + x_B - u) or parallel_A (one of two equal "
                            "circuits making up x_A: the two-area tie 7-8)")
     z_th: float = param(0.0, unit="pu", lo=0, hi=10, status="derived",
-                        info="|Z_th,M|: the pre-fault Thevenin impedance magnitude at the "
-                             "device bus without devices, the SMES's scale (it absorbs "
-                             "u_P |V_M|^2 / |Z_th,M|), as the plant computes it; written "
-                             "into the scenario every node and external controller reads; "
-                             "0: not written; another value than the plant's is refused")
+                        info="the SMES's scale Z_th,M: the magnitude of the pre-fault "
+                             "Thevenin impedance at the device bus without devices (the "
+                             "SMES absorbs u_P V_M^2 / Z_th,M), as the plant computes it; "
+                             "written into the scenario every node and external controller "
+                             "reads; 0: not written; another value than the plant's is "
+                             "refused")
 
     def check(self) -> None:
         x = self.X_t + self.x_A + self.x_B

@@ -27,6 +27,7 @@ from bus.devices import NAMES as DEVICE_NAMES
 from bus.devices import device as device_row
 from bus.errors import SwingloopError
 from bus.keys import frames_suffix, new_run_id
+from bus.rt import child_report, for_child
 from bus.scenario import Scenario, to_toml
 from bus.session import ROUTER_MAX_PAYLOAD, free_port
 from engine.inprocess import run
@@ -46,12 +47,13 @@ class Node:
     env: dict[str, str] = field(default_factory=dict)  # added to the launcher's environment
     proc: subprocess.Popen[bytes] | None = None
     log: IO[bytes] | None = None
+    preexec: Any = None  # an external controller: the realtime settings it can inherit
 
     def start(self, env: dict[str, str]) -> None:
         self.log = open(self.log_path, "wb")
         self.proc = subprocess.Popen(self.argv, stdout=self.log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, env={**env, **self.env},
-                                     start_new_session=True)
+                                     start_new_session=True, preexec_fn=self.preexec)
 
     @property
     def code(self) -> int | None:
@@ -203,7 +205,8 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
                 nodes.append(Node(dev, ["/bin/sh", "-c", cmd], run_dir / f"{dev}.log",
                                   run_dir / f"{dev}.json", env=external_env(
                                       run_id, endpoint, dev, clock, speed, scen_path,
-                                      client_config, frames_of(scn, dev))))
+                                      client_config, frames_of(scn, dev)),
+                                  preexec=for_child("controller", scn.bus)))
             continue
         nodes.append(Node(dev, node_argv("controller_node", dev, *client, "--summary",
                                          str(run_dir / f"{dev}.json")),
@@ -249,6 +252,9 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     try:
         for n in nodes:
             n.start(env)
+            if n.preexec is not None and n.proc is not None:
+                log(f"launch: external {n.name} runs {child_report(n.proc.pid)} (the "
+                    "scheduling and CPUs of our controllers; mlock and gc are its own)")
         died = _supervise(nodes, keep_going, log, tolerate)
     except KeyboardInterrupt:
         interrupted = True

@@ -11,6 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from bus.channel import is_ideal
 from bus.devices import device as device_row
 from bus.errors import ParameterError
 from bus.messages import (
@@ -26,7 +27,6 @@ from bus.messages import (
     encode,
     make,
 )
-from bus.channel import is_ideal
 from bus.scenario import Scenario, UplinkParams
 from bus.stats import count_reject
 from plant_node.loop import Answer as LoopAnswer
