@@ -122,7 +122,7 @@ class LockstepClock:
                        f"within {bus.answer_timeout} s", seq)
             if bus.silent == "abort":
                 raise NodeAbort(f"the {dev} controller did not answer measurement {seq} "
-                                f"(t = {t:.6f} s) within {bus.answer_timeout} s")
+                                f"(awaited at t = {t:.6f} s) within {bus.answer_timeout} s")
             node.log(f"plant: {dev} controller silent: its device is held at zero")
             node.active.discard(dev)
             node.loop.mute(dev)

@@ -417,24 +417,31 @@ def format_summary(r: LaunchResult) -> str:
             lines.append(f"  plant: {p['error']}")
         peak = p.get("first_swing_peak_deg")
         lines.append(f"  {verdict}: first-swing peak "
-                     + ("none (never turned back)" if peak is None else f"{peak:.2f} deg")
-                     + f", max excursion {p.get('max_excursion_deg', math.nan):.2f} deg, "
+                     + ("none (never turned back)" if peak is None else
+                        f"{peak:.2f} deg (the angle itself)")
+                     + f", max excursion {p.get('max_excursion_deg', math.nan):.2f} deg (from "
+                     "the pre-fault angle), "
                      f"{p.get('steps')} steps in {p.get('wall_s', 0):.2f} s wall "
                      f"({p.get('steps_per_s', 0):.0f} steps/s)")
         for dev, d in (p.get("rtt_ms") or {}).items():
             lines.append(f"  loop round trip {dev} (the plant's clock): {_fmt_ms(d)}")
+        for dev, c in (p.get("uplink") or {}).items():
+            lines.append(f"  uplink {dev}: {c['sent']} frames, {c['delivered']} delivered, "
+                         f"{c['dropped']} lost, {c['stale']} stale, {c['in_flight']} in "
+                         "flight at the end")
         for dev, c in (p.get("downlink") or {}).items():
-            if c.get("dropped") or c.get("held") or p.get("forged", {}).get(dev):
-                lines.append(f"  downlink {dev}: {c['sent']} answers, {c['lost']} lost, "
-                             f"{c['outage']} in outages, {c['held']} held back (FIFO); "
-                             f"{(p.get('forged') or {}).get(dev, 0)} answers to frames it "
-                             "never received (forged)")
+            lines.append(f"  downlink {dev}: {c['sent']} answers, {c['lost']} lost, "
+                         f"{c['outage']} in outages, {c['held']} held back (FIFO), "
+                         f"{(p.get('pending_at_end') or {}).get(dev, 0)} still held at the "
+                         f"end; {(p.get('forged') or {}).get(dev, 0)} answers to frames it "
+                         "never received (forged)")
         lines.append(f"  overruns (> threshold): {p.get('overruns', 0)} "
                      f"({100 * p.get('overrun_rate', 0):.3f} %), worst "
                      f"{p.get('max_late_ms', 0):.2f} ms late")
         lines += _timing_lines(p, r.clock)
+        rej = p.get("rejected") or {}
         lines.append(f"  clamped: {p.get('clamped')}, rejected at the plant: "
-                     f"{p.get('rejected_total', 0)} {p.get('rejected') or ''}, stale "
+                     f"{p.get('rejected_total', 0)}{f' {rej}' if rej else ''}, stale "
                      f"{p.get('stale') or 0}, watchdog {p.get('watchdog') or 0}")
     lines += _ingress_lines(p)
     lines += _reject_lines("plant", p.get("reject_examples") or {})
