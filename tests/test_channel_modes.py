@@ -172,6 +172,9 @@ def test_realtime_draws_the_same(tmp_path):
     fresh = Channel.for_device(scn.replace(link__outages=""), "smes", "down")
     taken = sorted(decode(SmesCommand, r.data).answers for r in iter_records(tmp_path / "r.mcap")
                    if r.topic.endswith("smes/command"))
-    lost = sum(fresh.transit(j, 0.0) is None for j in taken)
-    assert plant["downlink"]["smes"]["sent"] == len(taken)
+    sent = plant["downlink"]["smes"]["sent"]
+    # the recorder may also have the answers to the last frames, which reached the plant
+    # after its last step (not taken in): the newest ones
+    assert 0 <= len(taken) - sent <= 5
+    lost = sum(fresh.transit(j, 0.0) is None for j in taken[:sent])
     assert plant["downlink"]["smes"]["lost"] == lost > 5
