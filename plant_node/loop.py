@@ -34,7 +34,7 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from bus.channel import Channel, CommandQueue, Uplink
+from bus.channel import APPLY_TOLERANCE, Channel, CommandQueue, Uplink
 from bus.devices import DEVICES, merge
 from bus.messages import Frame
 from bus.scenario import Scenario
@@ -151,8 +151,13 @@ class PlantLoop:
         """Apply every device's due command; returns the devices that had to be clamped."""
         u, changed = self.model.u, False
         for dev, q in self.queues.items():
+            if dev in self.muted:  # held at zero: what falls due is dropped, counted
+                keep = [c for c in q.pending if c[0] > t + APPLY_TOLERANCE]
+                self.ignored[dev] = self.ignored.get(dev, 0) + len(q.pending) - len(keep)
+                q.pending = keep
+                continue
             vals = q.pop_due(t)
-            if vals is not None and dev not in self.muted:
+            if vals is not None:
                 u, changed = merge(u, dev, vals), True
         return self.model.apply(u) if changed else ()
 

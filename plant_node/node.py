@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import IO, Any
 
 from bus.devices import DEVICES
+from bus.errors import SwingloopError
 from bus.keys import Keys
 from bus.messages import (
     Command,
@@ -254,18 +255,18 @@ class PlantNode:
             sent = self.sent_now = []
             if tick.frame is not None:
                 body = measurement_payload(tick.frame)
+                now = time.monotonic_ns()  # before put: a blocked put is in the round trip
                 self.pub_meas.put(body)
                 sent.append((self.pub_meas, body))
-                now = time.monotonic_ns()
                 for dev in self.loop.ideal_up:
                     self.published[dev].put(tick.frame.seq, now)
             for dev, f in tick.inbox:
                 pub = self.pub_up.get(dev)
                 if pub is not None:
                     body = measurement_payload(f)
+                    self.published[dev].put(f.seq, time.monotonic_ns())
                     pub.put(body)
                     sent.append((pub, body))
-                    self.published[dev].put(f.seq, time.monotonic_ns())
             if tick.k % self.scn.bus.state_every == 0:
                 st = make(PlantState, seq=self.state_seq, t=tick.t,
                           **self.loop.model.state(tick.out))
@@ -323,8 +324,8 @@ class PlantNode:
                 self.publish_timing(self.timing.rest())
             if self.loop.mon.status == NON_FINITE:
                 raise NodeAbort(self.loop.mon.verdict())
-        except NodeAbort as e:
-            error = str(e)
+        except SwingloopError as e:  # NodeAbort, or a channel that cannot go on (a trace
+            error = str(e)           # shorter than the run): the run ends with a summary
         summary = self.summary(self.elapsed(), error)
         self.event("summary", json.dumps(summary))
         for dev, up in self.loop.impaired_up:  # where each impaired uplink's stream ended

@@ -10,8 +10,9 @@ decodes that strictly. What v2 changed (docs/WIRE.md, "What v2 changed"):
 - a command: ``t_meas``, ``meas_wall_ns``, ``t_apply``, ``delivered`` and ``injected_ns``
   are gone (the plant owns the channel and its own clock), and ``delta_hat``, ``omega_hat``
   and ``valid`` became the optional ``estimate`` {delta, omega, valid}. A v1 command that
-  its controller's link model lost (``delivered`` false) has no v2 equivalent: it is read
-  as the answer it was, and :func:`lost_in_v1` tells it apart.
+  its controller's link model lost (``delivered`` false) has no v2 equivalent: it reads as
+  the answer it was, :func:`lost_in_v1` tells it apart, and replay leaves it out of the
+  comparison (it never reached the plant).
 """
 
 from __future__ import annotations

@@ -115,6 +115,13 @@ class Converter:
         self.meas_seen: set[int] = set()
         self.frame_log: dict[tuple[str, int], int] = {}  # (frames key, seq) -> log ns
 
+    def _log_frame(self, key: tuple[str, int], log_ns: int) -> None:
+        """Remember when a frame was recorded (the first time), bounded to FRAME_LOG."""
+        log = self.frame_log
+        log.setdefault(key, log_ns)
+        while len(log) > FRAME_LOG:  # bounded, whatever the run's length
+            del log[next(iter(log))]
+
     @staticmethod
     def label(entity: str) -> str:
         leaf = entity.rpartition("/")[2]
@@ -147,11 +154,11 @@ class Converter:
             self._add("/omega/true", t, self.omega_s * (m.omega - 1.0))
         elif isinstance(m, Measurement) and not topic.endswith("/plant/measurement"):
             dev = topic.rsplit("/", 2)[-2]
-            self.frame_log.setdefault((dev, m.seq), log_ns)
+            self._log_frame((dev, m.seq), log_ns)
             if m.t_recv is not UNSET:  # a frame as an impaired uplink delivered it
                 self._add(f"/latency/{dev}_uplink_sim_ms", t, (m.t_recv - t) * 1e3)
         elif isinstance(m, Measurement):
-            self.frame_log.setdefault(("plant", m.seq), log_ns)
+            self._log_frame(("plant", m.seq), log_ns)
             if m.seq in self.meas_seen:
                 return  # a lockstep re-publication: already drawn
             self.meas_seen.add(m.seq)
@@ -169,8 +176,6 @@ class Converter:
                 self.phase[dev].append((math.degrees(e.delta), e.omega))
             log = self.frame_log
             sent = log.get((dev, m.answers), log.get(("plant", m.answers)))
-            while len(log) > FRAME_LOG:  # bounded, whatever the run's length
-                del log[next(iter(log))]
             if sent is not None:
                 self._add(f"/latency/{dev}_transport_wall_ms", t, (log_ns - sent) / 1e6)
         elif isinstance(m, Timing):

@@ -177,4 +177,6 @@ def test_realtime_draws_the_same(tmp_path):
     # after its last step (not taken in): the newest ones
     assert 0 <= len(taken) - sent <= 5
     lost = sum(fresh.transit(j, 0.0) is None for j in taken[:sent])
-    assert plant["downlink"]["smes"]["lost"] == lost > 5
+    # a draw lost inside the outage window is counted as an outage there, not a loss
+    down = plant["downlink"]["smes"]
+    assert down["lost"] <= lost <= down["lost"] + down["outage"] and lost > 5

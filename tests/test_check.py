@@ -269,6 +269,13 @@ def test_realtime_grades_from_the_plants_summary():
     by = {c.name: c for c in grade_realtime(_plant_summary(applied={"smes": 949}), "smes",
                                             0.001)}
     assert by["rt-applied-as-held"].status == "fail"
+    # an impaired uplink: graded against the frames it delivered, not all that were taken
+    lossy = _plant_summary(uplink={"smes": {"delivered": 950}},
+                           rtt_ms={"smes": {"n": 948, "p50": 0.3, "p90": 0.4, "p99": 0.6,
+                                            "max": 0.9}})
+    by = {c.name: c for c in grade_realtime(lossy, "smes", 0.001)}
+    assert by["rt-answers-in-period"].passed, by["rt-answers-in-period"].detail
+    assert "948 of 950 measurements its uplink delivered" in by["rt-answers-in-period"].detail
     # an untrustworthy plant judges nobody: the rest skip, with the reason
     bad = _plant_summary(timing={"trustworthy": False, "why": "2 % of steps overran"})
     by = {c.name: c for c in grade_realtime(bad, "smes", 0.001)}

@@ -199,13 +199,15 @@ def test_published_ring_is_bounded_and_keeps_the_first_instant():
 
 def test_forged_commands_cannot_move_the_round_trip(tmp_path):
     """A client that answers every measurement with valid commands carrying arbitrary
-    stamps (and stale or future ``answers``) beside the real controller: the plant's round
-    trip is its own clock's, so the forged stamps enter nothing; every command is counted
-    once, as a first answer (its round trip timed) or apart (stale, future)."""
-    scn = resolve("paper_smes").replace(sim__duration=3.0)
+    stamps beside the real controller: stale and future ``answers``, and answers to the
+    frame just taken, before the controller's 14 ms uplink has delivered it (so to a frame
+    the device never received: forged). The plant's round trip is its own clock's, so the
+    forged stamps enter nothing (under wire v1 the plant took the stamps of every valid
+    command); every command is counted once, as a first answer (timed) or apart."""
+    scn = resolve("paper_smes").replace(sim__duration=3.0, uplink__delay=0.014)
     run = Run(tmp_path, scn, clock="realtime")
     keys, rng = Keys("t"), random.Random(5)
-    sent = {"stale": 0, "future": 0}
+    sent = {"stale": 0, "future": 0, "forged": 0}
     with running(run), bus_client(run.port) as s:
         q = subscribe(s, keys.measurement)
         first(q)
@@ -213,13 +215,13 @@ def test_forged_commands_cannot_move_the_round_trip(tmp_path):
         stop = threading.Event()
 
         def forge() -> None:
-            while not stop.is_set() and sum(sent.values()) < 4000:  # bounded
+            while not stop.is_set() and sum(sent.values()) < 6000:  # bounded
                 try:
                     m = decode(Measurement, q.get(timeout=0.5))
                 except queue.Empty:  # the run is over
                     continue
                 for kind, answers in (("stale", max(0, m.seq - 50)),
-                                      ("future", m.seq + 10**6)):
+                                      ("future", m.seq + 10**6), ("forged", m.seq)):
                     pub.put(encode(make(command_type("smes"), seq=rng.randrange(10**9),
                                         t=rng.uniform(0, 1e6), wall_ns=rng.randrange(2**62),
                                         answers=answers, u_P=0.0, u_Q=0.0)))
@@ -236,10 +238,14 @@ def test_forged_commands_cannot_move_the_round_trip(tmp_path):
     assert sent["stale"] > 1000 and p["ingress"]["smes"]["rate_limited"] == 0
     # every command accounted for exactly once; only first valid answers are timed
     assert p["rejected"].get("smes:future", 0) == sent["future"]
-    stale = p["stale"].get("smes", 0)
-    taken = rtt["n"] + stale  # what the plant took in before its last step
-    in_flight = c["commands_sent"] + sent["stale"] - taken  # answers to its last frames
-    assert 0 <= in_flight <= 5, (taken, c["commands_sent"], sent)
+    stale, forged = p["stale"].get("smes", 0), p["forged"].get("smes", 0)
+    # most arrive before the uplink delivers their frame (a forger that fell behind on a
+    # loaded machine sends some after the controller answered: those are stale)
+    assert forged > sent["forged"] // 2
+    taken = rtt["n"] + stale + forged  # what the plant took in before its last step
+    sent_all = c["commands_sent"] + sent["stale"] + sent["forged"]
+    in_flight = sent_all - taken  # answers to its last frames
+    assert 0 <= in_flight <= 25, (taken, c["commands_sent"], sent)
     assert rtt["n"] <= p["measurements_published"]
     # a forged stamp of up to 2**62 ns would put years into the figure: it is the plant's
     # own publication-to-arrival time, bounded by the run's wall time

@@ -191,7 +191,7 @@ def grade_late(rec: RunRecord) -> Check:
     if j == "other":
         return skipped("late-republish", f"the answer to measurement {nxt} is invalid (see "
                        "wire-contract): nothing valid to judge")
-    again = len(rec.repeats.get(old, []))
+    again = len(rec.repeats.get(old, [])) - rec.late_before  # after the probe only
     ok = j == "ok" and not again  # the rule: a stale measurement is ignored, not answered
     note = (f"; it answered the old measurement again ({again}x): a measurement older than "
             "the last one answered is stale, to be ignored" if again else

@@ -73,7 +73,9 @@ def grade_realtime(p: dict[str, Any], device: str, period: float) -> list[Check]
                                  "a late plant makes any controller look late")
                       for n in RT_CHECKS[1:]]
     rtt = (p.get("rtt_ms") or {}).get(device) or {"n": 0}
-    published = p.get("measurements_published", 0)
+    up = (p.get("uplink") or {}).get(device)
+    # the frames this device had: all of them, or what its impaired uplink delivered
+    published = up["delivered"] if up else p.get("measurements_published", 0)
     gaps = (p.get("answer_gaps") or {}).get(device, 0)
     ms = period * 1e3
     if not rtt.get("n"):
@@ -85,6 +87,7 @@ def grade_realtime(p: dict[str, Any], device: str, period: float) -> list[Check]
         missing = published - n
         ok = gaps == 0 and missing <= END_SLACK and p99 <= ms
         out.append(check("rt-answers-in-period", ok, f"{n} of {published} measurements "
+                         + ("its uplink delivered " if up else "") +
                          f"answered ({gaps} skipped, {missing} without an answer when the "
                          f"plant stopped); round trip p50 {rtt['p50']:.3f} / p99 {p99:.3f} / "
                          f"max {rtt['max']:.3f} ms against the {ms:g} ms period (pass: p99 "

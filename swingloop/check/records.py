@@ -94,6 +94,7 @@ class RunRecord:
     payloads: int = 0
     withheld: int | None = None
     late_probe: int | None = None
+    late_before: int = 0  # repeat answers to it before the late probe (re-publish replies)
     repeat_probes: list[tuple[int, str | None]] = field(default_factory=list)  # (seq, error)
     stop: Stop | None = None
 
@@ -368,6 +369,7 @@ class CheckClock:
             self._probe_repeat(info, ans)
         if info.seq == LATE_AFTER:
             self.rec.late_probe = LATE_OLD
+            self.rec.late_before = len(self.rec.repeats.get(LATE_OLD, []))
             self._publish(LATE_OLD)  # its answer, if any, is taken in with the next ones
 
     def _probe_repeat(self, info: MeasInfo, ans: Answer | None) -> None:
