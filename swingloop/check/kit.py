@@ -47,8 +47,6 @@ def run_kit(ctl: Controller, scn: Scenario, opts: Options | None = None,
     f = kscn.fault
     report = Report(ctl.device, ctl.label, ctl.kind, scn.name, opts.duration, 0,
                     (f.t_fault, f.t_fault + f.clear), [], fault_note=fault_note(scn, kscn))
-    if report.fault_note:
-        say(f"note: {report.fault_note}")
     try:
         validate(ctl, kscn)  # an unknown law is bad usage: ParameterError, before any run
         say(f"run 1: {ctl.label} on {scn.name}")
