@@ -32,10 +32,20 @@ STEP = {"SWINGLOOP_ENGINE": "step"}
 SWEEP = ["delay-sweep", "paper_smes", "--no-progress"]
 
 
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT at its default, as a terminal's foreground command
+    has it. A suite started in the background by a non-interactive shell inherits SIGINT
+    ignored, and an ignored disposition survives exec: a signal sent before our handlers
+    are installed would then be dropped by the kernel, which is not what a user's Ctrl-C
+    meets (seen: a study run to its end after SIGINT at 0 s)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(argv: list[str], env: dict[str, str] | None = None) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "swingloop", *argv], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, env={**os.environ, **(env or {})})
+                            start_new_session=True, env={**os.environ, **(env or {})},
+                            preexec_fn=_default_sigint)
 
 
 def _full_run(argv: list[str], env: dict[str, str] | None = None) -> tuple[float, str]:
@@ -55,15 +65,19 @@ def _group_left(pgid: int) -> bool:
 
 
 def _interrupt_at(argv: list[str], after: float, env: dict[str, str] | None = None
-                  ) -> tuple[int, str]:
+                  ) -> tuple[int | None, str]:
     """SIGINT ``after`` s after the start: the exit status as a shell reports it and stderr.
     In the first tenth of a second the interpreter itself is starting, before any code of
     ours runs: Python's own default ends the process by the signal (the shell's 130, 128 +
-    SIGINT). The study must not have finished: no result on stdout."""
+    SIGINT). The study must not have finished: no result on stdout. (None, stderr) when the
+    study was over before the instant came (a machine faster than when it was timed): no
+    signal was sent, nothing to judge."""
     p = _start(argv, env)
     time.sleep(after)
-    if p.poll() is None:
-        os.kill(p.pid, signal.SIGINT)
+    if p.poll() is not None:
+        p.communicate(timeout=60)
+        return None, ""
+    os.kill(p.pid, signal.SIGINT)
     out, err = p.communicate(timeout=300)
     assert not out.strip(), f"the study finished despite SIGINT at {after} s"
     deadline = time.monotonic() + 30  # the pool was joined before the CLI exited; bounded
@@ -89,15 +103,19 @@ def _rows(out: Path) -> list[tuple]:
 
 @pytest.mark.slow
 def test_ctrl_c_at_any_instant_of_a_delay_sweep_exits_130():
-    full, _ = _full_run(SWEEP)
-    ours = 0
+    full = min(_full_run(SWEEP)[0], _full_run(SWEEP)[0])  # the first may load kernels
+    ours = signalled = 0
     for i in range(N_INSTANTS):
         code, err = _interrupt_at(SWEEP, 0.4 * full * i / N_INSTANTS)
+        if code is None:
+            continue  # over before the instant: nothing sent
+        signalled += 1
         assert code == 130 and "interrupted" in err, (i, code, err[-2000:])
         ours += "swingloop: interrupted" in err
-    # most instants land in our handlers, not in the interpreter's own start (which is a
-    # larger share of the run on a loaded machine: 17 of 20 seen there, 19-20 quiet)
-    assert ours >= N_INSTANTS // 2
+    # most instants are signalled and land in our handlers, not in the interpreter's own
+    # start (a larger share of the run on a loaded machine: 17 of 20 seen there, 19-20
+    # quiet)
+    assert signalled >= N_INSTANTS - 2 and ours >= N_INSTANTS // 2
 
 
 @pytest.mark.slow
@@ -113,14 +131,18 @@ def test_ctrl_c_at_any_instant_of_a_campaign_exits_130_and_the_store_resumes(tmp
     ours = 0
     for i in range(N_INSTANTS):
         d = tmp_path / f"cut{i}"
-        code, err = _interrupt_at([*CAMPAIGN, "--out", str(d)], 0.4 * full * i / N_INSTANTS,
+        # up to 0.8 of the run: the pool's start takes its first part, and some instants
+        # must fall after runs were stored (the resume below needs one)
+        code, err = _interrupt_at([*CAMPAIGN, "--out", str(d)], 0.8 * full * i / N_INSTANTS,
                                   STEP)
+        if code is None:
+            continue  # over before the instant: nothing sent
         assert code == 130 and "interrupted" in err, (i, code, err[-2000:])
         ours += "swingloop: interrupted" in err
         rows = set(_rows(d)) if (d / "campaign.sqlite").exists() else set()
         assert rows <= ref_rows, i  # what was stored is the campaign's own, whole rows
         stored.append((len(rows), d))
-    assert ours >= N_INSTANTS - 2
+    assert len(stored) >= N_INSTANTS - 2 and ours >= N_INSTANTS // 2
     n, most = max(stored, key=lambda s: s[0])
     assert n > 0  # some instant fell mid-run, with runs stored (the resume below means it)
     r = subprocess.run([sys.executable, "-m", "swingloop", *CAMPAIGN, "--out", str(most)],

@@ -5,9 +5,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+from collections.abc import Iterator
+from typing import Any
 
 from bus.channel import JITTER_DISTS
+from bus.cli import check_interrupted
 from bus.devices import NAMES as DEVICE_NAMES
 from bus.errors import ParameterError
 from bus.rt import RT_SETTINGS
@@ -124,11 +128,17 @@ def add_control(p: argparse.ArgumentParser) -> None:
 
 
 
-def progress(total: int, desc: str, enabled: bool):
+@contextlib.contextmanager
+def progress(total: int, desc: str, enabled: bool) -> Iterator[Any]:
+    """A progress bar over a long study; leaving it is a safe point: a Ctrl-C that arrived
+    during the work and was swallowed somewhere (a library catching BaseException, a
+    thread) is raised here, before the command writes or prints any result."""
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit="run", disable=not enabled, file=sys.stderr,
-                dynamic_ncols=True)
+    with tqdm(total=total, desc=desc, unit="run", disable=not enabled, file=sys.stderr,
+              dynamic_ncols=True) as bar:
+        yield bar
+    check_interrupted()
 
 
 
