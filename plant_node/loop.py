@@ -182,6 +182,8 @@ class PlantLoop:
         out = {"steps": self.model.k,
                "clamped": dict(self.model.counters.clamped),
                "applied": {d: q[d].applied for d in q}, "stale": {d: q[d].stale for d in q},
+               "superseded": {d: q[d].superseded for d in q},
+               "pending": {d: len(q[d].pending) for d in q},
                "ignored": dict(self.ignored)}
         if self.impaired_up:
             out["uplink"] = {d: up.counters() for d, up in self.impaired_up}

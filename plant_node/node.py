@@ -340,6 +340,7 @@ class PlantNode:
 
     def summary(self, wall: float, error: str | None) -> dict[str, Any]:
         st, m, c, tm = self.stats, self.loop.mon, self.loop.model.counters, self.timing
+        lc = self.loop.counters()  # the loop's own accounting: queues and channels
         return {  # the verdict first: a completed run is not a stable one
             "verdict": m.verdict(self.loop.t, self.scn.study.window),
             "node": "plant", "clock": self.clock, "speed": self.speed, "error": error,
@@ -358,14 +359,12 @@ class PlantNode:
             "reject_examples": st.reject_examples, "stale": dict(st.stale),
             "duplicates": dict(st.duplicates), "answer_gaps": dict(st.answer_gaps),
             "forged": dict(st.forged), "watchdog": dict(st.watchdog),
-            "downlink": {d: ch.counters() for d, ch in self.loop.downlinks.items()},
+            "downlink": lc["downlink"],
             "silent": st.silent, "resent": st.resent,
             "clamped": {d: c.clamped.get(d, 0) for d in self.devices},
             # what the devices' queues did with the answers that crossed the downlink
-            "applied": {d: q.applied for d, q in self.loop.queues.items()},
-            "superseded": {d: q.superseded for d, q in self.loop.queues.items()},
-            "stale_at_device": {d: q.stale for d, q in self.loop.queues.items()},
-            "pending_at_end": {d: len(q.pending) for d, q in self.loop.queues.items()},
+            "applied": lc["applied"], "superseded": lc["superseded"],
+            "stale_at_device": lc["stale"], "pending_at_end": lc["pending"],
             "ignored_while_held": dict(self.loop.ignored),
             "overruns": tm.overruns, "overrun_rate": tm.overruns / max(len(tm.late_ns), 1),
             "max_late_ms": max(tm.late_ns, default=0) / 1e6,

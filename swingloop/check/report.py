@@ -24,7 +24,7 @@ class Report:
     fault_s: tuple[float, float]
     checks: list[Check]
     wall_s: float = 0.0
-    fault_note: str = ""  # why the graded fault is not the scenario's
+    fault_note: str = ""  # why the graded run is not the scenario as given (fault, uplink)
     withheld: int = 0  # measurements taken but withheld on purpose (the gap probe)
     clock: str = "lockstep"
 
