@@ -236,6 +236,20 @@ class Event(Message, frozen=True, kw_only=True):
 Micros = Annotated[float, msgspec.Meta(ge=0.0)]
 
 
+class TimingWindow(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """One closed trust window of the run (``bus.trust_window`` of simulated time; the last
+    may be shorter): steps ``t0 .. t1`` (simulated s), their overruns, the latest wake-up
+    and whether the window's timing held (the run's trust thresholds)."""
+
+    index: NonNeg
+    t0: Time
+    t1: Time
+    steps: NonNeg
+    overruns: NonNeg
+    worst_late_us: Micros
+    trustworthy: bool
+
+
 class Timing(Message, frozen=True, kw_only=True):
     """The plant's wall timing of steps ``k0 .. k0 + len(late_us) - 1`` (observational: for
     the recording, the viewer and ``swingloop fidelity``; no controller reads it). ``t`` is
@@ -251,6 +265,8 @@ class Timing(Message, frozen=True, kw_only=True):
     work_us: list[Micros]
     bus_us: list[Micros]
     overruns: NonNeg  # overruns so far in the run
+    # the trust windows closed since the previous Timing message (absent: none)
+    windows: list[TimingWindow] | UnsetType = UNSET
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -484,6 +484,10 @@ class BusParams(Group):
     trust_max_late: float = param(0.01, unit="s", lo=0, hi=60, status="setting",
                                   info="realtime: a step later than this makes the run's "
                                        "timing untrustworthy")
+    trust_window: float = param(10.0, unit="s", lo=0.001, hi=86400, status="setting",
+                                info="realtime: the run is also judged window by window, "
+                                     "this long each (simulated time), so the summary says "
+                                     "which part of a long run held")
 
     def check(self) -> None:
         for tier in ("plant", "controller", "recorder"):

@@ -23,7 +23,6 @@ from bus.messages import Event, Frame, MessageError, decode, encode, make
 from bus.rt import safe_point
 from bus.scenario import Scenario
 from bus.session import publisher
-from bus.stats import percentiles
 from controller_node.runner import Answerer, Runner
 
 END_GRACE_S = 2.0  # wall time to wait for measurements still in flight at the end
@@ -182,4 +181,4 @@ class ControllerNode:
                 "rejected_total": sum(st.rejected.values()),
                 "reject_examples": st.reject_examples, "commands_sent": st.sent,
                 "law": self.runner.name,
-                "step_us": percentiles(st.step_ns, 1e-3)}
+                "step_us": st.step_ns.percentiles(1e-3)}

@@ -35,7 +35,7 @@ from bus.messages import (
     make,
 )
 from bus.scenario import Scenario
-from bus.stats import count_reject
+from bus.stats import Histogram, count_reject
 from controller_node.law import Law, LawError, make_law
 
 NO_ESTIMATE = (0.0, 0.0, True)
@@ -142,7 +142,7 @@ class AnswerStats:
     rejected: Counter = field(default_factory=Counter)
     reject_examples: dict[str, list[str]] = field(default_factory=dict)
     sent: int = 0
-    step_ns: list[int] = field(default_factory=list)
+    step_ns: Histogram = field(default_factory=Histogram)  # the law's step, fixed memory
 
 
 class Answerer:
@@ -191,7 +191,7 @@ class Answerer:
             # a frame the law cannot use (e.g. a degenerate phasor), or a failing law
             self.reject("measurement", "law_error", str(e))
             return None
-        self.stats.step_ns.append(time.perf_counter_ns() - t0)
+        self.stats.step_ns.add(time.perf_counter_ns() - t0)
         if self.last_seq >= 0 and m.seq > self.last_seq + 1:
             self.stats.gaps += m.seq - self.last_seq - 1
         self.last_seq = m.seq

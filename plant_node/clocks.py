@@ -194,8 +194,8 @@ class RealtimeClock:
                 continue  # answers a frame never delivered to it: counted as forged
             if seen >= 0 and cmd.answers > seen + 1:  # frames it had and did not answer
                 pub = node.published[dev]
-                node.stats.answer_gaps[dev] += sum(pub.get(j) is not None
-                                                   for j in range(seen + 1, cmd.answers))
+                node.skipped(dev, sum(pub.get(j) is not None
+                                      for j in range(seen + 1, cmd.answers)))
             self.last[dev] = cmd.answers
             a = Answer(dev, cmd.answers, tick.t, command_values(dev, cmd))
             tau = loop.transit(a)

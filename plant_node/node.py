@@ -12,6 +12,11 @@ the plant published each frame to it (the last :data:`PUBLISHED_RING` kept) and 
 arrival of the first valid answer to it. Nothing a command says enters the figure;
 duplicates, stale, rejected answers and answers to frames the device never received
 (``forged``) are counted apart.
+
+Every statistic is kept in fixed memory, whatever the run's length (round trips in
+:class:`bus.stats.Histogram`, counters, a ring), and is also tallied per trust window
+(:class:`WindowTally`): the summary gives the round trips and answer counts of the windows
+whose timing held apart, so a stall in one part of a long run leaves the rest judgeable.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from bus.messages import (
     MessageError,
     PlantState,
     Timing,
+    TimingWindow,
     command_type,
     decode,
     encode,
@@ -44,12 +50,12 @@ from bus.messages import (
 from bus.rt import Granted
 from bus.scenario import Scenario
 from bus.session import publisher
-from bus.stats import count_and_should_report, count_reject, percentiles
+from bus.stats import count_and_should_report, count_reject
 from plant_node.clocks import LockstepClock, NodeAbort, RealtimeClock
 from plant_node.ingress import DROPPED, Ingress
 from plant_node.loop import PlantLoop, Tick, drive
 from plant_node.output import NON_FINITE, csv_header, format_row
-from plant_node.timing import StepTiming, histogram
+from plant_node.timing import StepTiming, Window, histogram, timing_histogram
 
 PUBLISHED_RING = 4096  # frames per device whose publication instant the plant keeps
 
@@ -67,8 +73,52 @@ class PlantStats:
     clamped_reports: dict[str, int] = field(default_factory=dict)
     overrun_reports: dict[str, int] = field(default_factory=dict)
     resent: int = 0
-    rtt_ns: dict[str, list[int]] = field(default_factory=dict)  # the plant's round trip
-    silent: list[str] = field(default_factory=list)
+    silent: list[str] = field(default_factory=list)  # at most one entry per device
+
+
+class WindowTally:
+    """Per device, the round trips (the plant's clock), the frames it had and the frames it
+    skipped, for the whole run and for the trust windows whose timing held. The open
+    window's tally is folded into the trusted totals when the step timing closes it as
+    trustworthy (an answer is counted in the window it arrived in). Fixed memory: three
+    histograms and a few counters per device."""
+
+    KEYS = ("frames", "gaps")
+
+    def __init__(self, devices: tuple[str, ...]) -> None:
+        self.rtt = {d: timing_histogram() for d in devices}
+        self.rtt_trusted = {d: timing_histogram() for d in devices}
+        self._rtt_open = {d: timing_histogram() for d in devices}
+        self.counts: Counter[tuple[str, str]] = Counter()
+        self.trusted: Counter[tuple[str, str]] = Counter()
+        self._open: Counter[tuple[str, str]] = Counter()
+        self.windows = self.windows_trusted = 0
+
+    def round_trip(self, device: str, ns: int) -> None:
+        self.rtt[device].add(ns)
+        self._rtt_open[device].add(ns)
+
+    def count(self, key: str, device: str, n: int = 1) -> None:
+        self.counts[key, device] += n
+        self._open[key, device] += n
+
+    def close(self, trustworthy: bool) -> None:
+        self.windows += 1
+        if trustworthy:
+            self.windows_trusted += 1
+            for d, h in self._rtt_open.items():
+                self.rtt_trusted[d].merge(h)
+            self.trusted.update(self._open)
+        self._rtt_open = {d: timing_histogram() for d in self._rtt_open}
+        self._open.clear()
+
+    def summary(self) -> dict[str, Any]:
+        """Per device: the round trip over the trustworthy windows, and the frames the
+        device had and skipped in them."""
+        return {"windows": self.windows, "windows_trustworthy": self.windows_trusted,
+                "devices": {d: {"rtt_ms": {**h.percentiles(1e-6), "histogram": histogram(h)},
+                                **{k: self.trusted[k, d] for k in self.KEYS}}
+                            for d, h in self.rtt_trusted.items()}}
 
 
 class Published:
@@ -103,7 +153,9 @@ class PlantNode:
         self.devices = self.loop.devices
         self.wait_for = tuple(dict.fromkeys(self.devices + tuple(wait_for)))
         self.stats = PlantStats()
-        self.timing = StepTiming(scn.bus.overrun_threshold * 1e9)
+        self.timing = StepTiming.for_run(scn.bus, scn.sim.step)
+        self.tally = WindowTally(self.devices)
+        self._windows: list[Window] = []  # closed trust windows not yet on plant/timing
         self.granted: Granted | None = None  # realtime settings (bus.rt), set by the caller
         self.timing_seq = 0
         self.inbox: queue.Queue[tuple[str, Command | MessageError, int]] = queue.Queue()
@@ -229,8 +281,13 @@ class PlantNode:
         if sent is None:
             self.stats.forged[device] += 1
             return False
-        self.stats.rtt_ns.setdefault(device, []).append(recv_ns - sent)
+        self.tally.round_trip(device, recv_ns - sent)
         return True
+
+    def skipped(self, device: str, n: int) -> None:
+        """``device`` answered past ``n`` frames it had (they are never answered)."""
+        self.stats.answer_gaps[device] += n
+        self.tally.count("gaps", device, n)
 
     def inputs(self, timeout: float | None = None) -> Iterator[tuple[str, Command, int]]:
         """Valid commands waiting in the inbox with their arrival (monotonic ns; the first
@@ -260,11 +317,13 @@ class PlantNode:
                 sent.append((self.pub_meas, body))
                 for dev in self.loop.ideal_up:
                     self.published[dev].put(tick.frame.seq, now)
+                    self.tally.count("frames", dev)
             for dev, f in tick.inbox:
                 pub = self.pub_up.get(dev)
                 if pub is not None:
                     body = measurement_payload(f)
                     self.published[dev].put(f.seq, time.monotonic_ns())
+                    self.tally.count("frames", dev)
                     pub.put(body)
                     sent.append((pub, body))
             if tick.k % self.scn.bus.state_every == 0:
@@ -290,15 +349,32 @@ class PlantNode:
             self.csv.write(format_row(self.loop.model.csv_row(tick.out, self.loop.model.u)))
         self.publish_timing(self.timing.batch())
 
-    def publish_timing(self, batch: tuple[int, list[float], list[float], list[float]] | None
-                       ) -> None:
-        """One Timing message for a batch of closed steps (observational, best effort)."""
+    def _closed_windows(self) -> None:
+        """Fold the windows the step timing closed into the tally; queue them for
+        plant/timing."""
+        for w in self.timing.new_windows():
+            self.tally.close(w.trustworthy)
+            self._windows.append(w)
+
+    def publish_timing(self, batch: tuple[int, list[float], list[float], list[float]] | None,
+                       *, final: bool = False) -> None:
+        """One Timing message for a batch of closed steps, with the trust windows closed
+        since the last one (observational, best effort)."""
+        self._closed_windows()
+        if batch is None and final and self._windows:
+            batch = (self.timing.steps, [], [], [])  # the last window, closed at the end
         if batch is None:
             return
         k0, late, work, bus = batch
-        msg = make(Timing, seq=self.timing_seq, t=k0 * self.scn.sim.step, k0=k0,
-                   step=self.scn.sim.step,
-                   late_us=late, work_us=work, bus_us=bus, overruns=self.timing.overruns)
+        h = self.scn.sim.step
+        windows = [TimingWindow(index=w.index, t0=w.k0 * h, t1=(w.k0 + w.steps) * h,
+                                steps=w.steps, overruns=w.overruns,
+                                worst_late_us=w.worst_ns / 1e3, trustworthy=w.trustworthy)
+                   for w in self._windows]
+        self._windows.clear()
+        msg = make(Timing, seq=self.timing_seq, t=k0 * h, k0=k0, step=h,
+                   late_us=late, work_us=work, bus_us=bus, overruns=self.timing.overruns,
+                   **({"windows": windows} if windows else {}))
         self.timing_seq += 1
         self.pub_timing.put(encode(msg))
 
@@ -321,7 +397,7 @@ class PlantNode:
                 drive(self.loop, n, clock)
             finally:
                 self.timing.finish(time.monotonic_ns())
-                self.publish_timing(self.timing.rest())
+                self.publish_timing(self.timing.rest(), final=True)
             if self.loop.mon.status == NON_FINITE:
                 raise NodeAbort(self.loop.mon.verdict())
         except SwingloopError as e:  # NodeAbort, or a channel that cannot go on (a trace
@@ -366,11 +442,12 @@ class PlantNode:
             "applied": lc["applied"], "superseded": lc["superseded"],
             "stale_at_device": lc["stale"], "pending_at_end": lc["pending"],
             "ignored_while_held": dict(self.loop.ignored),
-            "overruns": tm.overruns, "overrun_rate": tm.overruns / max(len(tm.late_ns), 1),
-            "max_late_ms": max(tm.late_ns, default=0) / 1e6,
-            "rtt_ms": {d: {**percentiles(v, 1e-6), "histogram": histogram(v)}
-                       for d, v in st.rtt_ns.items()},
-            "timing": tm.summary(self.scn.bus, self.clock),
+            "overruns": tm.overruns, "overrun_rate": tm.overruns / max(tm.steps, 1),
+            "max_late_ms": tm.late.hi / 1e6,
+            "rtt_ms": {d: {**h.percentiles(1e-6), "histogram": histogram(h)}
+                       for d, h in self.tally.rtt.items() if h.n},
+            "trusted_windows": self.tally.summary(),
+            "timing": tm.summary(self.scn.bus, self.clock, self.scn.sim.step),
             "timing_published": self.timing_seq,
             "realtime": self.granted.as_dict() if self.granted else None,
             "ingress": {d: g.as_dict() for d, g in self.ingress.items() if g.payloads},

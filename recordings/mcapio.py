@@ -13,6 +13,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any, NamedTuple
 
+from bus.errors import SwingloopError
 from bus.messages import (
     COMMAND_TYPES,
     MESSAGE_TYPES,
@@ -204,9 +205,56 @@ def recover(src: str | Path, dst: str | Path) -> RecoverResult:
     return RecoverResult(n, len(chan_ids), first, last, truncated, meta)
 
 
-def open_writer(f: IO[bytes], chunk_size: int = 64 * 1024) -> Any:
+class PackedChunkIndexes:
+    """The writer's chunk indexes, each kept as its encoded record (about 150 bytes) in one
+    buffer instead of a Python object with a dict (about 700 bytes): an hour's recording
+    flushed every 0.2 s has 18,000 chunks. The writer appends ChunkIndex records and, at
+    the end, iterates and calls ``write(builder)`` on each: both are served here, and the
+    summary section comes out byte for byte the same (tests/test_recordings.py)."""
+
+    class _Raw:
+        __slots__ = ("data",)
+
+        def __init__(self, data: memoryview) -> None:
+            self.data = data
+
+        def write(self, stream: Any) -> None:
+            stream.write(self.data)
+
+    def __init__(self) -> None:
+        self._buf = bytearray()
+        self._ends: list[int] = []
+
+    def append(self, index: Any) -> None:
+        from mcap.data_stream import RecordBuilder
+
+        rb = RecordBuilder()
+        index.write(rb)
+        self._buf += rb.end()
+        self._ends.append(len(self._buf))
+
+    def __len__(self) -> int:
+        return len(self._ends)
+
+    def __iter__(self) -> Iterator[Any]:
+        view, start = memoryview(bytes(self._buf)), 0
+        for end in self._ends:
+            yield self._Raw(view[start:end])
+            start = end
+
+
+def open_writer(f: IO[bytes], chunk_size: int = 64 * 1024, *, packed: bool = True) -> Any:
+    """An MCAP writer, zstd chunks; ``packed``: its chunk indexes in
+    :class:`PackedChunkIndexes` (the recorder's memory stays small over hours)."""
     from mcap.writer import CompressionType, Writer
 
     w = Writer(f, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+    if packed:
+        attr = "_Writer__chunk_indices"
+        if not isinstance(getattr(w, attr, None), list):
+            raise SwingloopError("the installed mcap package keeps its chunk indexes "
+                                 "elsewhere: recordings.mcapio.PackedChunkIndexes needs "
+                                 "updating for it")
+        setattr(w, attr, PackedChunkIndexes())
     w.start(profile=PROFILE, library="swingloop recorder")
     return w

@@ -30,7 +30,7 @@ from bus.messages import (
     version_of,
 )
 from bus.scenario import Scenario, scenario_from_dict
-from bus.stats import percentiles
+from bus.stats import Histogram
 from recordings.legacy import lost_in_v1, read
 from recordings.mcapio import REJECTED_SUFFIX, iter_records, read_metadata
 
@@ -48,7 +48,7 @@ def to_bus(path: str | Path, session: Any, new_run_id: str, *, speed: float = 1.
     old = None
     keys = Keys(new_run_id)
     pubs: dict[str, Any] = {}
-    late_ns: list[int] = []
+    late_ns = Histogram()  # fixed memory, whatever the recording's length
     t0_wall = t0_log = None
     n = skipped = 0
     for r in iter_records(path):
@@ -68,12 +68,12 @@ def to_bus(path: str | Path, session: Any, new_run_id: str, *, speed: float = 1.
         due = t0_wall + int((r.log_time - t0_log) / speed)
         sleep_until(due)
         pub.put(r.data)
-        late_ns.append(time.monotonic_ns() - due)
+        late_ns.add(time.monotonic_ns() - due)
         n += 1
         if progress is not None and n % 1000 == 0:
             progress(n)
     return {"from_run": old, "to_run": new_run_id, "messages": n, "skipped_rejected": skipped,
-            "pacing_error_ms": percentiles(late_ns, 1e-6)}
+            "pacing_error_ms": late_ns.percentiles(1e-6)}
 
 
 Responder = Callable[[bytes], "bytes | None"]

@@ -14,9 +14,17 @@ becomes rows of a few scalar entities, batched and sent with ``send_columns`` (p
   saw it (a command's arrival minus the arrival of the frame it answers, one clock; no
   stamp a sender wrote enters it), which adds to the loop delay in realtime only
 - ``/timing/late_ms``, ``work_ms``, ``bus_ms``: the plant's per-step wall timing (the
-  ``plant/timing`` channel: lateness, computing, bus), ms
+  ``plant/timing`` channel: lateness, computing, bus), ms; ``/timing/window_worst_ms``: each
+  trust window's latest step, held over the window, and ``/timing/windows``, a warning line
+  per untrustworthy window (its stretch, worst step and overruns)
 - ``/phase/<dev>``: the (delta, omega) phase plane of the controller's estimate (Fig 14),
-  a static strip (x = delta in deg, y = 20 omega in rad/s, drawn upwards) re-sent whole
+  a static strip (x = delta in deg, y = 20 omega in rad/s, drawn upwards) re-sent whole;
+  past :data:`PHASE_POINTS` points every other one is dropped and the rest kept at half the
+  rate, so a long run keeps its whole trajectory in fixed memory
+
+The converter's memory is fixed whatever the run's length: columns are sent and dropped
+every batch, frame arrivals are a bounded map, re-published measurements are recognised by
+their seq.
 
 Viewers are always started by us with ``--bind 127.0.0.1`` and analytics off.
 """
@@ -49,6 +57,7 @@ from recordings.mcapio import message_type
 TIMELINE = "sim_time"
 _DEVICE_OF = {cls: dev for dev, cls in COMMAND_TYPES.items()}
 FRAME_LOG = 8192  # frames whose arrival is kept for the round trip
+PHASE_POINTS = 20000  # phase-plane points kept per device (then thinned by half)
 BATCH_S = 0.05  # live mode: send what accumulated every 50 ms of wall time
 
 
@@ -66,7 +75,7 @@ SERIES: dict[str, tuple[str, ...]] = {
     "/line": ("P_A", "P_B", "V_M"),
     "/control": STATUS_FIELDS,
     "/latency": tuple(f"{d}_{k}" for d in DEVICES for k, _ in LATENCY_KINDS),
-    "/timing": ("late_ms", "work_ms", "bus_ms"),
+    "/timing": ("late_ms", "work_ms", "bus_ms", "window_worst_ms"),
 }
 
 
@@ -108,11 +117,12 @@ class Converter:
     def __init__(self, omega_s: float = 2 * math.pi * 50.0) -> None:
         self.omega_s = omega_s  # rad/s per pu of speed (the scenario's nominal frequency)
         self.cols: dict[str, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
-        self.phase: dict[str, list[tuple[float, float]]] = defaultdict(list)
+        self.phase: dict[str, Thinned] = defaultdict(Thinned)
+        self.texts: list[tuple[str, float, str]] = []  # (entity, t, warning) to send
         self.counts: dict[str, int] = defaultdict(int)
         self.skipped = 0
         self.styled: set[str] = set()  # entities whose colour and name were sent
-        self.meas_seen: set[int] = set()
+        self.meas_last = -1  # the newest measurement drawn (a re-publication repeats it)
         self.frame_log: dict[tuple[str, int], int] = {}  # (frames key, seq) -> log ns
 
     def _log_frame(self, key: tuple[str, int], log_ns: int) -> None:
@@ -159,9 +169,9 @@ class Converter:
                 self._add(f"/latency/{dev}_uplink_sim_ms", t, (m.t_recv - t) * 1e3)
         elif isinstance(m, Measurement):
             self._log_frame(("plant", m.seq), log_ns)
-            if m.seq in self.meas_seen:
+            if m.seq <= self.meas_last:
                 return  # a lockstep re-publication: already drawn
-            self.meas_seen.add(m.seq)
+            self.meas_last = m.seq
             self._add("/line/P_A", t, m.P_A)
             self._add("/line/P_B", t, m.P_B)
             self._add("/line/V_M", t, m.V_M)
@@ -185,6 +195,14 @@ class Converter:
                 self._add("/timing/late_ms", ti, late / 1e3)
                 self._add("/timing/work_ms", ti, work / 1e3)
                 self._add("/timing/bus_ms", ti, bus / 1e3)
+            for w in m.windows or ():
+                for tw in (w.t0, w.t1):
+                    self._add("/timing/window_worst_ms", tw, w.worst_late_us / 1e3)
+                if not w.trustworthy:
+                    self.texts.append(("/timing/windows", w.t0, (
+                        f"untrustworthy window {w.t0:g}-{w.t1:g} s: worst step "
+                        f"{w.worst_late_us / 1e3:.3g} ms late, {w.overruns} overruns in "
+                        f"{w.steps} steps")))
         elif isinstance(m, Event):
             pass  # events are counted; the time series carry the story
 
@@ -207,12 +225,38 @@ class Converter:
                     recording=rec)
                 n += len(ts)
         self.cols.clear()
+        for entity, t, text in self.texts:
+            rr.set_time(TIMELINE, duration=t, recording=rec)
+            rr.log(entity, rr.TextLog(text, level=rr.TextLogLevel.WARN), recording=rec)
+        self.texts.clear()
         for dev, pts in self.phase.items():
-            if pts:
+            if pts.changed:
                 # the whole trajectory so far as one strip (Fig 14); y up is omega
-                rr.log(f"/phase/{dev}", rr.LineStrips2D([[(d, -w * 20.0) for d, w in pts]]),
+                rr.log(f"/phase/{dev}", rr.LineStrips2D([[(d, -w * 20.0)
+                                                          for d, w in pts.points]]),
                        static=True, recording=rec)
+                pts.changed = False
         return n
+
+
+class Thinned:
+    """A trajectory in at most :data:`PHASE_POINTS` points: when full, every other point
+    is dropped and from then on only every ``stride``-th new point is kept."""
+
+    def __init__(self) -> None:
+        self.points: list[tuple[float, float]] = []
+        self.stride, self._skip, self.changed = 1, 0, False
+
+    def append(self, p: tuple[float, float]) -> None:
+        self._skip += 1
+        if self._skip < self.stride:
+            return
+        self._skip = 0
+        self.points.append(p)
+        self.changed = True
+        if len(self.points) >= PHASE_POINTS:
+            del self.points[1::2]
+            self.stride *= 2
 
 
 def open_recording(run_id: str | None = None, *, save: str | None = None,

@@ -100,7 +100,7 @@ def compare(scn: Scenario, *, lockstep_csv: Path, realtime_csv: Path,
         transport_ms=transport_s * 1e3,
         verdicts={"lockstep": v_l, "realtime": v_r,
                   "in-process, + transport": res_t.verdict},
-        realtime_timing={k: timing.get(k) for k in ("trustworthy", "why",
+        realtime_timing={k: timing.get(k) for k in ("trustworthy", "why", "windows",
                                                     "overruns_by_cause")},
         trustworthy=False, why="")
     same = v_r.split(" ")[0] == v_l.split(" ")[0]
@@ -113,7 +113,11 @@ def compare(scn: Scenario, *, lockstep_csv: Path, realtime_csv: Path,
         reasons.append(f"the first-swing peaks differ by {fid.peak_diff_deg:+.2f} deg "
                        f"(more than {TRUST_DEG:g} deg)")
     if timing and not timing.get("trustworthy", True):
-        reasons.append(f"the realtime run's timing was not trustworthy ({timing.get('why')})")
+        win = (timing.get("windows") or {}).get("text")
+        reasons.append(f"the realtime run's timing was not trustworthy ({timing.get('why')}"
+                       + (f"; {win}" if win else "") + "); a trajectory is judged whole, "
+                       "not window by window: the state after a late stretch carries its "
+                       "error")
     fid.trustworthy = not reasons
     fid.why = "; ".join(reasons) or (f"same verdict, first-swing peak within "
                                      f"{abs(fid.peak_diff_deg):.3f} deg of lockstep's, timing "

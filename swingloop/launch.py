@@ -357,6 +357,9 @@ def _timing_lines(p: dict[str, Any], clock: str) -> list[str]:
                                    "NOT TRUSTWORTHY") + f" ({tm.get('why')}); overruns by "
                    "cause: " + ", ".join(f"{k.replace('_', ' ')} {v}"
                                           for k, v in causes.items()))
+        win = tm.get("windows") or {}
+        if win.get("count"):
+            out.append(f"  trust windows ({win['length_s']:g} s): {win['text']}")
         out.append(f"  step lateness: {_hist_text((tm.get('late_ms') or {}).get('histogram'))}")
         scheduled = (p.get("realtime") or {}).get("sched", "other").startswith(("fifo", "rr"))
         if not tm.get("trustworthy") and not scheduled:

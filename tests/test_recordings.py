@@ -11,6 +11,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 from mcap.exceptions import McapError
+from mcap.reader import make_reader
 
 from bus.keys import Keys
 from bus.messages import SCHEMA_VERSION, Measurement, MessageError, command_type, decode
@@ -21,6 +22,8 @@ from recordings.replay import rerun_controller
 from swingloop.controllers import law_responder
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
+
+ROOT = Path(__file__).resolve().parent.parent
 
 DATA = Path(__file__).resolve().parent / "data"
 
@@ -182,3 +185,31 @@ def test_a_v1_command_is_refused_live_with_what_changed():
         decode(command_type("smes"), v1)
     assert e.value.reason == "version" and "t_apply" in str(e.value)
     assert "wire contract v1" in str(e.value)
+
+
+def test_packed_chunk_indexes_write_the_same_file(tmp_path):
+    """The recorder keeps its chunk indexes packed (fixed bytes per chunk, not a Python
+    object each): the file, summary section and all, is byte for byte the one the plain
+    writer makes, and it reads back whole."""
+    from recordings.mcapio import iter_raw, open_writer
+
+    msgs = list(iter_raw(ROOT / "tests/data/golden.mcap"))
+    files = {}
+    for packed in (True, False):
+        path = tmp_path / f"{packed}.mcap"
+        with open(path, "wb") as f:
+            w = open_writer(f, 4096, packed=packed)
+            chans: dict[str, int] = {}
+            for i in range(30):
+                for topic, log_time, data in msgs:
+                    if topic not in chans:
+                        chans[topic] = w.register_channel(topic, "json", 0)
+                    w.add_message(chans[topic], log_time + i, data, log_time, 0)
+                w.flush()  # a chunk per flush, as the recorder does
+            w.finish()
+        files[packed] = path.read_bytes()
+    assert files[True] == files[False]
+    assert len(list(iter_raw(tmp_path / "True.mcap"))) == 30 * len(msgs)
+    with open(tmp_path / "True.mcap", "rb") as f:  # the index is there, one per chunk
+        summary = make_reader(f).get_summary()
+    assert summary is not None and len(summary.chunk_indexes) >= 30

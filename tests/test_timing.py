@@ -16,13 +16,14 @@ import pytest
 
 from bus.errors import ParameterError
 from bus.keys import Keys
-from bus.messages import MAX_PAYLOAD, Measurement, command_type, decode, encode, make
+from bus.messages import MAX_PAYLOAD, Measurement, Timing, command_type, decode, encode, make
 from bus.rt import parse_cpus
 from bus.scenario import BusParams, Scenario
 from bus.session import publisher
+from bus.stats import Histogram, percentiles
 from plant_node.ingress import DROPPED, Ingress
 from plant_node.node import Published
-from plant_node.timing import BATCH, EDGES_MS, StepTiming, histogram
+from plant_node.timing import BATCH, EDGES_MS, EDGES_NS, StepTiming, histogram
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
 
@@ -46,13 +47,17 @@ def test_overruns_are_attributed_to_their_cause():
     # step 2 computed until 4.8 ms, past step 3's deadline (3 ms): a long step
     _step(tm, 3, entered=4_800_000, woke=4_800_000)
     assert tm.overruns == 2 and tm.causes == {"late_wakeup": 1, "long_step": 1}
-    assert tm.late_ns == [0, 20_000, 1_500_000, 1_800_000]
+    tm.finish(5 * MS)
+    k0, late_us, _, _ = tm.rest()
+    assert k0 == 0 and late_us == [0, 20, 1500, 1800]
+    assert tm.late.n == 4 and tm.late.hi == 1_800_000
     # an exchange that ends past the next deadline: the bus
     tm2 = StepTiming(threshold_ns=1 * MS)
     _step(tm2, 0, entered=0, woke=0, bus=2_500_000)  # ends at 2.51 ms
     _step(tm2, 1, entered=2_600_000, woke=2_600_000)
     assert tm2.causes == {"bus": 1} and tm2.overruns == 1
-    assert tm2.bus_ns[0] == 2_500_000 and tm2.work_ns[0] == 10_000 + 90_000
+    _, _, work_us, bus_us = tm2.rest()
+    assert bus_us[0] == 2500 and work_us[0] == 10 + 90
 
 
 def test_every_step_is_timed_once_and_batched_in_order():
@@ -69,7 +74,7 @@ def test_every_step_is_timed_once_and_batched_in_order():
     assert rest is not None
     got.append(rest)
     assert [b[0] for b in got] == [0, BATCH, 2 * BATCH, 3 * BATCH]
-    assert sum(len(b[1]) for b in got) == n == len(tm.work_ns) == len(tm.bus_ns)
+    assert sum(len(b[1]) for b in got) == n == tm.work.n == tm.bus.n == tm.late.n
     assert all(len(b[1]) == len(b[2]) == len(b[3]) for b in got)
     assert tm.rest() is None  # nothing is published twice
 
@@ -80,6 +85,44 @@ def test_histogram_has_every_bucket_and_counts_each_value():
     assert len(h) == len(EDGES_MS) + 1 and sum(h.values()) == len(xs)
     assert h["<=0.05 ms"] == 2 and h["<=0.1 ms"] == 1 and h["<=5 ms"] == 1
     assert h[">50 ms"] == 2
+
+
+def test_windows_say_which_part_of_the_run_held():
+    """Three 1,000-step windows and a short fourth; a stall in the second: the summary
+    names that stretch, with its worst step, and counts the rest as trustworthy."""
+    tm = StepTiming(threshold_ns=MS, window_steps=1000, trust_max_late_ns=10 * MS)
+    n = 3500
+    for k in range(n):
+        late = 243 * MS if k == 1500 else (2 * MS if 1500 < k < 1510 else 0)
+        _step(tm, k, entered=k * MS + late, woke=k * MS + late)
+        tm.batch()
+    tm.finish(n * MS)
+    w = tm.window_summary(0.001)
+    assert (w["count"], w["trustworthy"], w["untrustworthy"]) == (4, 3, 1)
+    assert w["stretches"] == [{"from_s": 1.0, "to_s": 2.0, "windows": 1, "steps": 1000,
+                               "overruns": 10, "worst_late_ms": 243.0}]
+    assert w["text"] == ("untrustworthy: 1-2 s, worst step 243 ms late; the rest within "
+                         "thresholds")
+    closed = tm.new_windows()
+    assert [(c.k0, c.steps, c.trustworthy) for c in closed] == [
+        (0, 1000, True), (1000, 1000, False), (2000, 1000, True), (3000, 500, True)]
+    assert tm.new_windows() == []  # each window handed out once
+
+
+def test_bad_windows_next_to_each_other_merge_and_are_bounded():
+    from plant_node.timing import MAX_BAD_WINDOWS
+
+    tm = StepTiming(threshold_ns=MS, window_steps=10)
+    steps = 10 * (MAX_BAD_WINDOWS + 50)
+    for k in range(steps):
+        _step(tm, k, entered=k * MS, woke=k * MS + 20 * MS)  # every step late
+        tm.batch()
+        tm.new_windows()
+    tm.finish(steps * MS)
+    w = tm.window_summary(0.001)
+    assert w["untrustworthy"] == MAX_BAD_WINDOWS + 50 and w["not_listed"] == 50
+    assert len(tm.bad) == MAX_BAD_WINDOWS and len(w["stretches"]) == 1
+    assert w["stretches"][0]["windows"] == MAX_BAD_WINDOWS
 
 
 def test_trust_names_what_failed():
@@ -250,3 +293,49 @@ def test_forged_commands_cannot_move_the_round_trip(tmp_path):
     # a forged stamp of up to 2**62 ns would put years into the figure: it is the plant's
     # own publication-to-arrival time, bounded by the run's wall time
     assert 0 <= rtt["p50"] <= rtt["max"] <= 1e3 * p["wall_s"]
+
+
+def _recorded_timing() -> list[list[float]]:
+    """The per-step late, work and bus times (us) of the golden recording's plant/timing."""
+    from recordings.legacy import read as read_message
+    from recordings.mcapio import iter_records
+
+    cols: list[list[float]] = [[], [], []]
+    for r in iter_records(ROOT / "tests/data/golden.mcap"):
+        if r.topic.endswith("plant/timing"):
+            m = read_message(Timing, r.data)
+            for col, xs in zip(cols, (m.late_us, m.work_us, m.bus_us), strict=True):
+                col.extend(xs)
+    return cols
+
+
+def test_histogram_percentiles_are_within_its_resolution_of_the_exact_ones():
+    """On a recorded run's step timing (and a synthetic heavy tail): every percentile the
+    fixed-size histogram reports is within its stated resolution of the exact nearest-rank
+    value; n, mean and max are exact."""
+    rng = random.Random(7)
+    tail = [int(rng.paretovariate(1.2) * 20_000) for _ in range(50_000)]
+    series = [[int(x * 1000) for x in col] for col in _recorded_timing()] + [tail]
+    assert all(len(s) >= 20 for s in series)
+    for xs in series:
+        exact, got = percentiles(xs), Histogram().extend(xs).percentiles()
+        assert got["n"] == exact["n"] and got["max"] == exact["max"]
+        assert got["mean"] == pytest.approx(exact["mean"], rel=1e-12)
+        for k in ("p50", "p90", "p99"):
+            assert abs(got[k] - exact[k]) <= max(Histogram.RELATIVE * exact[k], 1.0), k
+
+
+def test_histogram_buckets_tile_the_range_and_merge_adds():
+    prev = -1
+    for i in range(len(Histogram().counts) - 1):
+        lo, hi = Histogram.bucket(i)
+        assert lo == prev + 1 and Histogram.index(lo) == Histogram.index(hi) == i
+        assert hi - lo <= max(lo * 2 * Histogram.RELATIVE, 0)  # width <= 1/128 of its edge
+        prev = hi
+    a, b = Histogram(EDGES_NS).extend(range(0, 10**7, 997)), Histogram(EDGES_NS).extend(
+        [5, 10**9, 3 * 10**12])
+    both = Histogram(EDGES_NS).extend([*range(0, 10**7, 997), 5, 10**9, 3 * 10**12])
+    a.merge(b)
+    assert (a.counts, a.coarse, a.n, a.total, a.lo, a.hi) == (
+        both.counts, both.coarse, both.n, both.total, both.lo, both.hi)
+    assert histogram(both) == histogram([*range(0, 10**7, 997), 5, 10**9, 3 * 10**12])

@@ -15,6 +15,7 @@ from bus.devices import device as device_row
 from bus.errors import ParameterError, SwingloopError
 from bus.scenario import Scenario
 from bus.session import config, open_session, publisher
+from bus.stats import Histogram
 from controller_node.runner import Answerer, Runner
 from swingloop.check.base import ECHO_ROUND_TRIPS
 from swingloop.external import ExternalController
@@ -57,8 +58,8 @@ class LawEndpoint:
     def why_silent(self) -> str:
         return self.last_error or "the law gave no answer"
 
-    def compute_ns(self) -> list[int]:
-        return list(self.answerer.stats.step_ns)
+    def compute_ns(self) -> Histogram:
+        return self.answerer.stats.step_ns
 
     def transport_ns(self) -> list[int] | None:
         return None
@@ -101,7 +102,7 @@ class ExternalEndpoint:
     def why_silent(self) -> str:
         return "no answer"
 
-    def compute_ns(self) -> list[int] | None:
+    def compute_ns(self) -> Histogram | None:
         return None
 
     def cpu_ns(self) -> int | None:

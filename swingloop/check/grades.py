@@ -7,7 +7,7 @@ from typing import Any
 
 from bus.devices import device as device_row
 from bus.scenario import Scenario
-from bus.stats import percentiles
+from bus.stats import Histogram, percentiles
 from plant_node.loop import PlantLoop, drive
 from swingloop.check.base import (
     GAP_AT,
@@ -215,7 +215,7 @@ def grade_exit(run_exit: tuple[int | None, float] | None, stopped: str) -> Check
                  "event" + ("" if code == 0 else " (0 expected)"), code=code, wall_s=waited)
 
 
-def latency_split(lat: list[int], compute: list[int] | None, transport: list[int] | None,
+def latency_split(lat: list[int], compute: Histogram | None, transport: list[int] | None,
                   cpu_per_answer_ns: float | None = None) -> dict[str, Any]:
     """The answer latency (ms, measured at the kit: publication to receipt) beside what was
     measured of its parts, each from its own source (nothing derived by subtraction): a
@@ -225,7 +225,7 @@ def latency_split(lat: list[int], compute: list[int] | None, transport: list[int
     run per answer (a mean: the kernel's per-thread run time, its bus threads included)."""
     out: dict[str, Any] = {"latency_ms": percentiles(lat, 1e-6)}
     if compute is not None:
-        out["compute_ms"] = percentiles(compute, 1e-6)
+        out["compute_ms"] = compute.percentiles(1e-6)
         out["compute_source"] = "the law's step, timed inside the answer path, per answer"
         out["transport_ms"] = None
         out["transport_source"] = "none: the law runs in the kit's own process"

@@ -6,6 +6,7 @@ import time
 from collections.abc import Callable
 
 from bus.scenario import Scenario
+from bus.stats import Histogram
 from controller_node.law import LawError, make_law
 from swingloop.check.base import CHECKS, Check, Options, Stop, check, skipped
 from swingloop.check.endpoints import Controller
@@ -93,7 +94,10 @@ def grade_all(ctl: Controller, scn: Scenario, first: Run, second: Run | None,
     lat = rec.latencies() + (rec2.latencies() if rec2 else [])
     compute = None
     if first.compute_ns is not None:
-        compute = first.compute_ns + ((second.compute_ns or []) if second else [])
+        compute = Histogram()
+        for run in (first, second):
+            if run is not None and run.compute_ns is not None:
+                compute.merge(run.compute_ns)
     cpu = None
     if first.cpu_ns is not None and first.record.replies:
         cpu = first.cpu_ns / len(first.record.replies)

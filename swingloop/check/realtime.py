@@ -10,9 +10,11 @@ from the plant's own summary, which times everything from its own clock.
 - ``rt-applied-as-held``: every answer taken in crossed the plant's downlink and was
   applied or superseded as the zero-order hold says, none forged, stale or ignored, no
   watchdog trip;
-- ``rt-timing``: the plant's own timing was trustworthy. When it was not, the three checks
-  above are SKIP with the reason (a late plant makes any controller look late): run again
-  with ``--rt`` or on a quieter machine.
+- ``rt-timing``: the plant's own timing was trustworthy. When it was not, the round-trip
+  checks are judged over the trust windows (``bus.trust_window``) whose timing held, from
+  the plant's per-window tally, and say so; when no window held they are SKIP with the
+  reason (a late plant makes any controller look late): run again with ``--rt`` or on a
+  quieter machine.
 """
 
 from __future__ import annotations
@@ -63,21 +65,33 @@ def grade_realtime(p: dict[str, Any], device: str, period: float) -> list[Check]
     """The realtime checks from a plant summary (``period``: the control period, s)."""
     tm = p.get("timing") or {}
     trusted = bool(tm.get("trustworthy"))
+    win = tm.get("windows") or {}
     out = [check("rt-timing", trusted, ("the plant's timing was trustworthy: " if trusted
                                         else "the plant's timing was NOT trustworthy: ")
-                 + str(tm.get("why")) + ("" if trusted else "; run again with --rt or on a "
-                                         "quieter machine"),
+                 + str(tm.get("why")) + (f"; {win['text']}" if win.get("text") else "")
+                 + ("" if trusted else "; run again with --rt or on a quieter machine"),
                  overruns=p.get("overruns"), max_late_ms=p.get("max_late_ms"))]
-    if not trusted:
-        return out + [skipped(n, "the plant's own timing was not trustworthy (rt-timing): "
-                                 "a late plant makes any controller look late")
-                      for n in RT_CHECKS[1:]]
-    rtt = (p.get("rtt_ms") or {}).get(device) or {"n": 0}
-    up = (p.get("uplink") or {}).get(device)
-    # the frames this device had: all of them, or what its impaired uplink delivered
-    published = up["delivered"] if up else p.get("measurements_published", 0)
-    gaps = (p.get("answer_gaps") or {}).get(device, 0)
     ms = period * 1e3
+    up = (p.get("uplink") or {}).get(device)
+    tally = p.get("trusted_windows") or {}
+    if trusted:
+        rtt = (p.get("rtt_ms") or {}).get(device) or {"n": 0}
+        # the frames this device had: all of them, or what its impaired uplink delivered
+        published = up["delivered"] if up else p.get("measurements_published", 0)
+        gaps = (p.get("answer_gaps") or {}).get(device, 0)
+        slack, where = END_SLACK, ""
+    elif tally.get("windows_trustworthy"):
+        d = (tally.get("devices") or {}).get(device) or {}
+        rtt, published, gaps = d.get("rtt_ms") or {"n": 0}, d.get("frames", 0), d.get("gaps", 0)
+        # an answer counts in the window it arrived in: one may cross each edge of a stretch
+        slack = END_SLACK + 2 * len(win.get("stretches") or ())
+        where = (f"over the {tally['windows_trustworthy']} trustworthy windows of "
+                 f"{tally['windows']} ({win.get('text')}): ")
+        up = None
+    else:
+        return out + [skipped(n, "the plant's own timing was not trustworthy in any window "
+                                 "(rt-timing): a late plant makes any controller look late")
+                      for n in RT_CHECKS[1:3]] + [_applied(p, device)]
     if not rtt.get("n"):
         out.append(check("rt-answers-in-period", False, f"none of {published} measurements "
                          "answered", published=published))
@@ -85,19 +99,21 @@ def grade_realtime(p: dict[str, Any], device: str, period: float) -> list[Check]
     else:
         n, p99 = rtt["n"], rtt["p99"]
         missing = published - n
-        ok = gaps == 0 and missing <= END_SLACK and p99 <= ms
-        out.append(check("rt-answers-in-period", ok, f"{n} of {published} measurements "
-                         + ("its uplink delivered " if up else "") +
+        ok = gaps == 0 and missing <= slack and p99 <= ms
+        out.append(check("rt-answers-in-period", ok, where + f"{n} of {published} "
+                         "measurements " + ("its uplink delivered " if up else "") +
                          f"answered ({gaps} skipped, {missing} without an answer when the "
                          f"plant stopped); round trip p50 {rtt['p50']:.3f} / p99 {p99:.3f} / "
                          f"max {rtt['max']:.3f} ms against the {ms:g} ms period (pass: p99 "
-                         f"<= period, none skipped, at most {END_SLACK} in flight at the "
-                         "end)", **rtt))
+                         f"<= period, none skipped, at most {slack} in flight at the "
+                         "end" + (" and the stretches' edges" if where else "") + ")",
+                         **rtt))
         spread = p99 - rtt["p50"]
-        out.append(check("rt-jitter", spread <= RT_JITTER_SHARE * ms, f"round-trip spread "
-                         f"p99 - p50 = {spread:.3f} ms (its computing and the transport, as "
-                         f"the plant sees them); bound {RT_JITTER_SHARE * ms:g} ms "
-                         f"({RT_JITTER_SHARE:g} period)", spread_ms=spread))
+        out.append(check("rt-jitter", spread <= RT_JITTER_SHARE * ms, where +
+                         f"round-trip spread p99 - p50 = {spread:.3f} ms (its computing "
+                         "and the transport, as the plant sees them); bound "
+                         f"{RT_JITTER_SHARE * ms:g} ms ({RT_JITTER_SHARE:g} period)",
+                         spread_ms=spread))
     out.append(_applied(p, device))
     return out
 

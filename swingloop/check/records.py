@@ -28,7 +28,7 @@ from bus.messages import (
     make,
 )
 from bus.scenario import Scenario, UplinkParams
-from bus.stats import count_reject
+from bus.stats import Histogram, count_reject
 from plant_node.loop import Answer as LoopAnswer
 from plant_node.loop import PlantLoop, Tick, drive
 from swingloop.check.base import (
@@ -405,7 +405,7 @@ class Run:
     record: RunRecord
     loop: PlantLoop | None
     clock: CheckClock | None
-    compute_ns: list[int] | None
+    compute_ns: Histogram | None
     transport_ns: list[int] | None
     wall_s: float
     cpu_ns: int | None = None  # the controller's processes' on-CPU time during the run
