@@ -181,4 +181,5 @@ class ControllerNode:
                 "rejected_total": sum(st.rejected.values()),
                 "reject_examples": st.reject_examples, "commands_sent": st.sent,
                 "law": self.runner.name,
-                "step_us": st.step_ns.percentiles(1e-3)}
+                "step_us": st.step_ns.percentiles(1e-3),
+                "memory": self.answerer.memory.summary()}

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 from bus.devices import device as device_row
+from bus.memory import MemoryProbe
 from bus.messages import (
     Command,
     Estimate,
@@ -159,6 +160,8 @@ class Answerer:
                  report: Callable[[str, str, int, str], None] | None = None) -> None:
         self.runner, self.clock, self.report = runner, clock, report
         self.stats = AnswerStats()
+        self.memory = MemoryProbe()
+        self.memory.start()
         self.last_seq = -1
         self.last_answer: bytes | None = None
         self.cmd_seq = 0
@@ -196,6 +199,7 @@ class Answerer:
             self.stats.gaps += m.seq - self.last_seq - 1
         self.last_seq = m.seq
         self.stats.received += 1
+        self.memory.count(self.stats.received)
         msg = command_message(reply, seq=self.cmd_seq)
         self.cmd_seq += 1
         self.last_answer = encode(msg)

@@ -34,6 +34,7 @@ from typing import IO, Any
 from bus.devices import DEVICES
 from bus.errors import SwingloopError
 from bus.keys import Keys
+from bus.memory import MemoryProbe
 from bus.messages import (
     Command,
     Event,
@@ -155,6 +156,7 @@ class PlantNode:
         self.stats = PlantStats()
         self.timing = StepTiming.for_run(scn.bus, scn.sim.step)
         self.tally = WindowTally(self.devices)
+        self.memory = MemoryProbe()
         self._windows: list[Window] = []  # closed trust windows not yet on plant/timing
         self.granted: Granted | None = None  # realtime settings (bus.rt), set by the caller
         self.timing_seq = 0
@@ -348,6 +350,7 @@ class PlantNode:
         if self.csv is not None:
             self.csv.write(format_row(self.loop.model.csv_row(tick.out, self.loop.model.u)))
         self.publish_timing(self.timing.batch())
+        self.memory.count(tick.k + 1)
 
     def _closed_windows(self) -> None:
         """Fold the windows the step timing closed into the tally; queue them for
@@ -392,6 +395,7 @@ class PlantNode:
             self.event("started", f"{self.clock}, {n} steps, devices: "
                        f"{', '.join(self.devices) or 'none'}")
             self.t0 = time.perf_counter()
+            self.memory.start()
             clock = LockstepClock(self) if self.clock == "lockstep" else RealtimeClock(self)
             try:
                 drive(self.loop, n, clock)
@@ -451,4 +455,5 @@ class PlantNode:
             "timing_published": self.timing_seq,
             "realtime": self.granted.as_dict() if self.granted else None,
             "ingress": {d: g.as_dict() for d, g in self.ingress.items() if g.payloads},
+            "memory": self.memory.summary(),
         }

@@ -236,11 +236,21 @@ class PackedChunkIndexes:
     def __len__(self) -> int:
         return len(self._ends)
 
+    @property
+    def nbytes(self) -> int:
+        return len(self._buf)
+
     def __iter__(self) -> Iterator[Any]:
         view, start = memoryview(bytes(self._buf)), 0
         for end in self._ends:
             yield self._Raw(view[start:end])
             start = end
+
+
+def chunk_indexes(w: Any) -> PackedChunkIndexes | None:
+    """The packed chunk indexes of a writer from :func:`open_writer` (None if plain)."""
+    got = getattr(w, "_Writer__chunk_indices", None)
+    return got if isinstance(got, PackedChunkIndexes) else None
 
 
 def open_writer(f: IO[bytes], chunk_size: int = 64 * 1024, *, packed: bool = True) -> Any:

@@ -2,7 +2,9 @@
 
 zstd chunks of about 64 KiB and a flush every ``flush_every`` seconds bound what a SIGKILL
 can lose (``swingloop recover`` rewrites the rest); SIGINT, SIGTERM and the plant's end of
-run close the file properly. It counts, per channel, messages, sequence gaps, duplicates
+run close the file properly. Its memory is fixed but for the file's chunk index, which the
+MCAP format writes at the end: one entry per flush, kept packed (about 130 bytes: 2.3 MB
+an hour at the default 0.2 s). It counts, per channel, messages, sequence gaps, duplicates
 and rejected payloads, and writes those counts into the file when it finishes.
 """
 
@@ -19,6 +21,7 @@ from typing import Any
 
 from bus.errors import SwingloopError
 from bus.keys import Keys
+from bus.memory import EARLY, MemoryProbe
 from bus.messages import Event, MessageError, decode
 from bus.rt import safe_point
 from recordings.mcapio import (
@@ -26,6 +29,7 @@ from recordings.mcapio import (
     META_RUN,
     META_STATS,
     REJECTED_SUFFIX,
+    chunk_indexes,
     message_type,
     open_writer,
     schema_bytes,
@@ -71,6 +75,9 @@ class Recorder:
         self.t_first: int | None = None
         self.t_last: int | None = None
         self.last_arrival = time.monotonic()
+        self.n = 0  # messages taken, rejected ones too
+        self.memory = MemoryProbe(early=4 * EARLY)  # a few messages per plant step
+        self.memory.start()
         meta = {"run_id": run_id, "command_line": sys.argv, "versions": versions(),
                 **(metadata or {})}
         self._w.add_metadata(META_RUN, {k: json.dumps(v) for k, v in meta.items()})
@@ -98,6 +105,8 @@ class Recorder:
             if self.closed:
                 return
             st = self.stats.setdefault(topic, ChannelStats())
+            self.n += 1
+            self.memory.count(self.n)
             if msg is None:
                 if reason is not None:
                     st.rejected[reason] += 1
@@ -171,7 +180,14 @@ class Recorder:
                 "span_s": ((self.t_last - self.t_first) / 1e9
                            if self.t_first is not None and self.t_last is not None else 0.0),
                 "end": self.end_detail, "error": self.failure,
+                "memory": {**self.memory.summary(), **self._index()},
                 "kept_messages": self.kept[0] if self.failure else None}
+
+    def _index(self) -> dict[str, Any]:
+        """The file's chunk index, the one thing the recorder holds that grows with the
+        run: a chunk per flush, written into the summary section at the end."""
+        ix = chunk_indexes(self._w)
+        return {"index_chunks": len(ix), "index_kb": ix.nbytes / 1e3} if ix else {}
 
     def close(self) -> dict[str, Any]:
         """Write the counters and the summary section; the file is then complete."""

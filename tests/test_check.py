@@ -282,6 +282,24 @@ def test_realtime_grades_from_the_plants_summary():
     assert by["rt-timing"].status == "fail"
     assert all(by[n].status == "skip" and "not trustworthy" in by[n].detail
                for n in RT_CHECKS[1:])
+    # a stall in one window of three: the round trips are judged over the other two, from
+    # the plant's per-window tally (a late answer there fails), the rest skip
+    stretch = {"from_s": 10.0, "to_s": 20.0, "windows": 1, "steps": 10000, "overruns": 90,
+               "worst_late_ms": 243.0}
+    timing = {"trustworthy": False, "why": "a step woke 243 ms late",
+              "windows": {"count": 3, "trustworthy": 2, "untrustworthy": 1,
+                          "stretches": [stretch], "text": "untrustworthy: 10-20 s, ..."}}
+    for p99, passed in ((0.6, True), (1.4, False)):
+        tally = {"windows": 3, "windows_trustworthy": 2, "devices": {"smes": {
+            "frames": 20000, "gaps": 0,
+            "rtt_ms": {"n": 19998, "p50": 0.3, "p90": 0.4, "p99": p99, "max": 2.0}}}}
+        by = {c.name: c for c in grade_realtime(_plant_summary(
+            timing=timing, trusted_windows=tally), "smes", 0.001)}
+        assert by["rt-timing"].status == "fail" and "10-20 s" in by["rt-timing"].detail
+        assert by["rt-answers-in-period"].passed is passed
+        assert "over the 2 trustworthy windows of 3" in by["rt-answers-in-period"].detail
+        assert "19998 of 20000" in by["rt-answers-in-period"].detail
+        assert by["rt-applied-as-held"].status == "skip"
 
 
 def test_realtime_kit_run_is_graded_and_accounts_for_every_answer():

@@ -10,11 +10,12 @@ from the plant's own summary, which times everything from its own clock.
 - ``rt-applied-as-held``: every answer taken in crossed the plant's downlink and was
   applied or superseded as the zero-order hold says, none forged, stale or ignored, no
   watchdog trip;
-- ``rt-timing``: the plant's own timing was trustworthy. When it was not, the round-trip
-  checks are judged over the trust windows (``bus.trust_window``) whose timing held, from
-  the plant's per-window tally, and say so; when no window held they are SKIP with the
-  reason (a late plant makes any controller look late): run again with ``--rt`` or on a
-  quieter machine.
+- ``rt-timing``: the plant's own timing was trustworthy. When it was not, the two
+  round-trip checks are judged over the trust windows (``bus.trust_window``) whose timing
+  held, from the plant's per-window tally, and say so, and ``rt-applied-as-held`` is SKIP
+  (the plant's watchdog answers to its own lateness); when no window held, all three are
+  SKIP with the reason (a late plant makes any controller look late): run again with
+  ``--rt`` or on a quieter machine.
 """
 
 from __future__ import annotations
@@ -89,9 +90,9 @@ def grade_realtime(p: dict[str, Any], device: str, period: float) -> list[Check]
                  f"{tally['windows']} ({win.get('text')}): ")
         up = None
     else:
-        return out + [skipped(n, "the plant's own timing was not trustworthy in any window "
-                                 "(rt-timing): a late plant makes any controller look late")
-                      for n in RT_CHECKS[1:3]] + [_applied(p, device)]
+        return out + [skipped(n, "the plant's own timing was not trustworthy (rt-timing), "
+                                 "in no window either: a late plant makes any controller "
+                                 "look late") for n in RT_CHECKS[1:]]
     if not rtt.get("n"):
         out.append(check("rt-answers-in-period", False, f"none of {published} measurements "
                          "answered", published=published))
@@ -114,7 +115,9 @@ def grade_realtime(p: dict[str, Any], device: str, period: float) -> list[Check]
                          "and the transport, as the plant sees them); bound "
                          f"{RT_JITTER_SHARE * ms:g} ms ({RT_JITTER_SHARE:g} period)",
                          spread_ms=spread))
-    out.append(_applied(p, device))
+    out.append(_applied(p, device) if trusted else skipped(
+        "rt-applied-as-held", "the plant's own timing was not trustworthy (rt-timing): its "
+        "watchdog and queues answer to its own lateness"))
     return out
 
 
