@@ -22,6 +22,24 @@ class Terminated(KeyboardInterrupt):
 # so an exception swallowed where it was raised (an at-fork handler, a __del__, a weakref
 # callback: Python ignores exceptions there) is raised again at the next safe point
 _received = [0]
+_deferring = [0]  # depth of deferred_interrupts() blocks: the handlers only take note
+
+
+@contextlib.contextmanager
+def deferred_interrupts(*, raise_after: bool = True) -> Any:
+    """SIGINT and SIGTERM are noted but not raised inside the block, and raised at its end
+    (``raise_after``; a cleanup that is already on its way out passes False). For what must
+    not be cut in half: a process pool being created (an interrupt raised inside its
+    constructor leaves the workers it forked running, orphaned, waiting on their queue) or
+    terminated. Blocking the signals is not enough there: a process-directed signal goes to
+    any thread that does not block it, and Python runs the handler in the main thread."""
+    _deferring[0] += 1
+    try:
+        yield
+    finally:
+        _deferring[0] -= 1
+    if raise_after and not _deferring[0]:
+        check_interrupted()
 
 
 def install_signal_handlers() -> None:
@@ -31,11 +49,13 @@ def install_signal_handlers() -> None:
     remembered, for :func:`check_interrupted`."""
     def on_term(signum: int, frame: Any) -> None:
         _received[0] = signum
-        raise Terminated()
+        if not _deferring[0]:
+            raise Terminated()
 
     def on_int(signum: int, frame: Any) -> None:
         _received[0] = signum
-        raise KeyboardInterrupt
+        if not _deferring[0]:
+            raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, on_term)
     signal.signal(signal.SIGINT, on_int)

@@ -17,7 +17,7 @@ import signal
 from collections.abc import Callable, Hashable, Iterable, Iterator
 from typing import Any
 
-from bus.cli import check_interrupted
+from bus.cli import check_interrupted, deferred_interrupts
 from bus.errors import SwingloopError
 
 Task = tuple[Hashable, Callable[..., Any], tuple[Any, ...]]
@@ -88,17 +88,22 @@ def signals_held() -> Iterator[None]:
 def _on_pool(tasks: list[Task], jobs: int) -> Iterator[tuple[Hashable, Any]]:
     pool = None
     try:
-        with signals_held():
+        # an interrupt during the pool's creation is raised once ``pool`` holds it, so the
+        # workers already forked are stopped below (seen: one raised inside the
+        # constructor left a worker orphaned, blocked on its queue for good)
+        with deferred_interrupts(), signals_held():
             pool = multiprocessing.Pool(processes=jobs, initializer=_quiet_worker)
         yield from pool.imap_unordered(_call, tasks)
     except BaseException:
         if pool is not None:
-            pool.terminate()  # Ctrl-C, SIGTERM or a failed task: stop the workers now
+            with deferred_interrupts(raise_after=False):  # a second Ctrl-C cannot cut it
+                pool.terminate()  # Ctrl-C, SIGTERM or a failed task: stop the workers now
         raise
     finally:
         if pool is not None:
-            pool.close()
-            pool.join()
+            with deferred_interrupts(raise_after=False):
+                pool.close()
+                pool.join()
 
 
 def _on_dask(tasks: list[Task], address: str) -> Iterator[tuple[Hashable, Any]]:

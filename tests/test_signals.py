@@ -153,3 +153,50 @@ def test_ctrl_c_at_any_instant_of_a_campaign_exits_130_and_the_store_resumes(tmp
     assert res["resumed_from_store"] == n
     assert res["by_clearing_time"] == ref["by_clearing_time"]
     assert set(_rows(most)) == ref_rows
+
+
+POOL_CUT = r'''
+import atexit, time
+atexit.register(time.sleep, 1.0)  # runs after multiprocessing's exit hook: a slow exit, as
+import multiprocessing.pool, os, signal, sys, threading  # on a loaded machine
+from bus.cli import install_signal_handlers
+from swingloop.tasks import run_tasks
+install_signal_handlers()
+# a thread that does not block SIGINT: the kernel may hand it a process-directed signal even
+# while the main thread holds it back, and Python then runs the handler in the main thread
+threading.Thread(target=time.sleep, args=(60,), daemon=True).start()
+finalize = multiprocessing.pool.util.Finalize
+def cut(*a, **k):  # the workers and the pool's threads started, SIGINT before it returns
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.5)  # the other thread takes it
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    return finalize(*a, **k)
+multiprocessing.pool.util.Finalize = cut
+try:
+    run_tasks([(i, time.sleep, (5,)) for i in range(4)], jobs=2)
+except KeyboardInterrupt:
+    sys.exit(130)
+sys.exit(0)
+'''
+
+
+def test_an_interrupt_inside_the_pools_constructor_leaves_no_worker():
+    """Deterministic: SIGINT arrives at the end of the pool's constructor, its workers and
+    threads started (taken by another thread, so blocking it in the main thread does not
+    hold it): the study exits 130 and no worker outlives it. Seen once in a loaded suite:
+    the constructor raised before the pool was returned, so nothing stopped the pool's
+    worker-handler thread, which re-forked the workers the exit had terminated; the new one
+    stayed, orphaned, blocked on its task queue for good."""
+    p = subprocess.Popen([sys.executable, "-c", POOL_CUT], cwd=ROOT, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         preexec_fn=_default_sigint)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    deadline = time.monotonic() + 10  # SIGTERM'd workers are reaped by then
+    while _group_left(p.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    left = _group_left(p.pid)
+    if left:
+        os.killpg(p.pid, signal.SIGKILL)  # ours: do not leave it to the next test
+    assert not left, "a worker of the pool outlived the study"
