@@ -127,8 +127,8 @@ def report(res: dict[str, Any]) -> dict[str, Any]:
     plant = json.loads((run / "plant.json").read_text())
     rec = json.loads((run / "recorder.json").read_text())
     growth = {}
-    for name, xs in res["samples"].items():
-        after = [r for t, r, _ in xs if t >= 60.0] or [r for _, r, _ in xs]
+    for name, xs in res["samples"].items():  # from a minute after the node's first sample
+        after = [r for t, r, _ in xs if t >= xs[0][0] + 60.0] or [r for _, r, _ in xs]
         growth[name] = {"first_mb": after[0], "last_mb": after[-1],
                         "growth_mb": after[-1] - after[0], "max_mb": max(after),
                         "fds_first": xs[0][2], "fds_last": xs[-1][2], "fds_max": max(
@@ -172,8 +172,8 @@ def table(res: dict[str, Any], rep: dict[str, Any]) -> str:
     p, tm = rep["plant"], rep["plant"].get("timing") or {}
     win = tm.get("windows") or {}
     lines = [f"## Soak: {res['minutes']:g} minutes in real time (issue 27)", "",
-             "| node | RSS after 1 min (MB) | at the end (MB) | growth (MB) | goal | open fds "
-             "first / last / max |", "|---|---|---|---|---|---|"]
+             "| node | RSS 1 min after its start (MB) | at the end (MB) | growth (MB) | goal "
+             "| open fds first / last / max |", "|---|---|---|---|---|---|"]
     for name, g in rep["growth"].items():
         ok = "met" if g["growth_mb"] < GROWTH_GOAL_MB else "MISSED"
         lines.append(f"| {name} | {g['first_mb']:.1f} | {g['last_mb']:.1f} | "

@@ -263,5 +263,7 @@ def windows_text(stretches: list[dict[str, Any]], count: int, n_bad: int,
     parts = [f"{s['from_s']:g}-{s['to_s']:g} s, worst step {s['worst_late_ms']:.3g} ms late"
              for s in stretches]
     more = f" and {not_listed} more windows" if not_listed else ""
-    rest = ("the rest within thresholds" if n_bad < count else "no window within thresholds")
+    good = count - n_bad
+    rest = (f"the other {good} window{'s' if good > 1 else ''} within thresholds" if good
+            else "no window within thresholds")
     return f"untrustworthy: {'; '.join(parts)}{more}; {rest}"

@@ -180,3 +180,26 @@ def test_headless_viewer_screenshot_is_not_blank(lockstep_mcap, tmp_path, run_cl
     panels = [img[int(h * a):int(h * b), int(w * c):int(w * d)]
               for a, b in ((0.06, 0.26), (0.30, 0.50)) for c, d in ((0.02, 0.48), (0.52, 0.98))]
     assert all(p.std() > 0.02 for p in panels)
+
+
+def test_viewer_shows_each_trust_window_and_warns_on_the_bad_ones():
+    from bus.messages import Timing, TimingWindow, encode, make
+    from recordings.viewer import PHASE_POINTS, Converter, Thinned
+
+    conv = Converter()
+    wins = [TimingWindow(index=0, t0=0.0, t1=10.0, steps=10000, overruns=0,
+                         worst_late_us=80.0, trustworthy=True),
+            TimingWindow(index=1, t0=10.0, t1=20.0, steps=10000, overruns=90,
+                         worst_late_us=243000.0, trustworthy=False)]
+    msg = make(Timing, seq=0, t=20.0, k0=20000, step=0.001, late_us=[1.0], work_us=[2.0],
+               bus_us=[3.0], overruns=90, windows=wins)
+    conv.feed("swingloop/r/plant/timing", encode(msg), 0)
+    ts, vs = conv.cols["/timing/window_worst_ms"]
+    assert ts == [0.0, 10.0, 10.0, 20.0] and vs == [0.08, 0.08, 243.0, 243.0]
+    assert [t for _, t, _ in conv.texts] == [10.0] and "243 ms late" in conv.texts[0][2]
+    # a phase trajectory longer than the cap keeps its whole span, thinned
+    th = Thinned()
+    for i in range(5 * PHASE_POINTS):
+        th.append((float(i), 0.0))
+    assert len(th.points) < PHASE_POINTS and th.points[0][0] == 0.0
+    assert th.points[-1][0] >= 5 * PHASE_POINTS - th.stride

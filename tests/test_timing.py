@@ -101,8 +101,8 @@ def test_windows_say_which_part_of_the_run_held():
     assert (w["count"], w["trustworthy"], w["untrustworthy"]) == (4, 3, 1)
     assert w["stretches"] == [{"from_s": 1.0, "to_s": 2.0, "windows": 1, "steps": 1000,
                                "overruns": 10, "worst_late_ms": 243.0}]
-    assert w["text"] == ("untrustworthy: 1-2 s, worst step 243 ms late; the rest within "
-                         "thresholds")
+    assert w["text"] == ("untrustworthy: 1-2 s, worst step 243 ms late; the other 3 windows "
+                         "within thresholds")
     closed = tm.new_windows()
     assert [(c.k0, c.steps, c.trustworthy) for c in closed] == [
         (0, 1000, True), (1000, 1000, False), (2000, 1000, True), (3000, 500, True)]
