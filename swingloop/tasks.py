@@ -89,8 +89,9 @@ def _on_pool(tasks: list[Task], jobs: int) -> Iterator[tuple[Hashable, Any]]:
     pool = None
     try:
         # an interrupt during the pool's creation is raised once ``pool`` holds it, so the
-        # workers already forked are stopped below (seen: one raised inside the
-        # constructor left a worker orphaned, blocked on its queue for good)
+        # pool is terminated below (seen: one raised inside the constructor left the pool
+        # running; at exit its worker-handler thread re-forked the workers multiprocessing
+        # had terminated, and they stayed, orphaned, blocked on their queue for good)
         with deferred_interrupts(), signals_held():
             pool = multiprocessing.Pool(processes=jobs, initializer=_quiet_worker)
         yield from pool.imap_unordered(_call, tasks)

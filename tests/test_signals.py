@@ -166,12 +166,14 @@ install_signal_handlers()
 # while the main thread holds it back, and Python then runs the handler in the main thread
 threading.Thread(target=time.sleep, args=(60,), daemon=True).start()
 finalize = multiprocessing.pool.util.Finalize
-def cut(*a, **k):  # the workers and the pool's threads started, SIGINT before it returns
+def cut(obj, callback, *a, **k):  # SIGINT when the pool's constructor, its workers and
+    if getattr(callback, "__name__", "") != "_terminate_pool":  # threads started, ends
+        return finalize(obj, callback, *a, **k)
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     os.kill(os.getpid(), signal.SIGINT)
     time.sleep(0.5)  # the other thread takes it
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-    return finalize(*a, **k)
+    return finalize(obj, callback, *a, **k)
 multiprocessing.pool.util.Finalize = cut
 try:
     run_tasks([(i, time.sleep, (5,)) for i in range(4)], jobs=2)
@@ -182,16 +184,22 @@ sys.exit(0)
 
 
 def test_an_interrupt_inside_the_pools_constructor_leaves_no_worker():
-    """Deterministic: SIGINT arrives at the end of the pool's constructor, its workers and
-    threads started (taken by another thread, so blocking it in the main thread does not
-    hold it): the study exits 130 and no worker outlives it. Seen once in a loaded suite:
-    the constructor raised before the pool was returned, so nothing stopped the pool's
-    worker-handler thread, which re-forked the workers the exit had terminated; the new one
-    stayed, orphaned, blocked on its task queue for good."""
+    """Deterministic: SIGINT at the end of the pool's constructor, its workers and threads
+    started (taken by another thread, so blocking it in the main thread does not hold it).
+    Before the fix the constructor raised before the pool was returned, so nothing stopped
+    the pool; at exit, multiprocessing's hook terminated the workers and the pool's still
+    running worker-handler thread forked new ones, which stayed, orphaned and blocked on
+    their task queue, holding the study's pipes (seen in a loaded suite's Ctrl-C test; this
+    test then times out). Now: exit 130, no worker left."""
     p = subprocess.Popen([sys.executable, "-c", POOL_CUT], cwd=ROOT, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True,
                          preexec_fn=_default_sigint)
-    _, err = p.communicate(timeout=120)
+    try:
+        _, err = p.communicate(timeout=60)
+    except subprocess.TimeoutExpired:  # a worker left behind holds our pipes open
+        os.killpg(p.pid, signal.SIGKILL)
+        p.communicate()
+        pytest.fail("a worker of the pool outlived the study (its pipes stayed open)")
     assert p.returncode == 130, err
     deadline = time.monotonic() + 10  # SIGTERM'd workers are reaped by then
     while _group_left(p.pid) and time.monotonic() < deadline:
