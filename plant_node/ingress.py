@@ -8,7 +8,9 @@ counted, not decoded, not reported one by one), then a payload over
 sends one command per measurement (1 kHz in realtime, a few kHz in lockstep), far inside the
 defaults. The bucket is per key, not per sender: a client flooding a command key beyond the
 rate also has the real controller's commands dropped (counted); keeping other clients off
-the command keys is the access-control config's job.
+the command keys is the access-control config's job. What is admitted waits in the plant's
+inbox, bounded (:data:`INBOX_MAX`): a loop stalled long enough to fill it drops the newest,
+counted (``inbox_full``), instead of growing without end.
 
 In front of this, the plant's router drops oversized payloads before they reach any process
 (Zenoh's ``low_pass_filter``, :func:`bus.session.router_config_dict`); those the plant never
@@ -31,6 +33,7 @@ class Ingress:
     bytes: int = 0
     too_large: int = 0
     rate_limited: int = 0
+    inbox_full: int = 0  # admitted, then dropped: the plant's inbox was full (a stalled loop)
     _tokens: float = field(default=-1.0, repr=False)
     _last: float = field(default=0.0, repr=False)
 
@@ -55,7 +58,8 @@ class Ingress:
 
     def as_dict(self) -> dict[str, Any]:
         return {"payloads": self.payloads, "bytes": self.bytes, "too_large": self.too_large,
-                "rate_limited": self.rate_limited}
+                "rate_limited": self.rate_limited, "inbox_full": self.inbox_full}
 
 
+INBOX_MAX = 16384  # commands waiting for the plant's loop, all keys (8 s of two at 1 kHz)
 DROPPED = MessageError("rate_limited", "over the key's rate limit")

@@ -53,7 +53,7 @@ from bus.scenario import Scenario
 from bus.session import publisher
 from bus.stats import count_and_should_report, count_reject
 from plant_node.clocks import LockstepClock, NodeAbort, RealtimeClock
-from plant_node.ingress import DROPPED, Ingress
+from plant_node.ingress import DROPPED, INBOX_MAX, Ingress
 from plant_node.loop import PlantLoop, Tick, drive
 from plant_node.output import NON_FINITE, csv_header, format_row
 from plant_node.timing import StepTiming, Window, histogram, timing_histogram
@@ -160,7 +160,8 @@ class PlantNode:
         self._windows: list[Window] = []  # closed trust windows not yet on plant/timing
         self.granted: Granted | None = None  # realtime settings (bus.rt), set by the caller
         self.timing_seq = 0
-        self.inbox: queue.Queue[tuple[str, Command | MessageError, int]] = queue.Queue()
+        self.inbox: queue.Queue[tuple[str, Command | MessageError, int]] = queue.Queue(
+            INBOX_MAX)
         self.ingress = {d: Ingress(scn.bus.max_command_rate, scn.bus.max_command_burst)
                         for d in DEVICES}
         self._ingress_lock = threading.Lock()
@@ -215,7 +216,11 @@ class PlantNode:
                     item = decode(ctype, sample.payload.to_bytes())
                 except MessageError as e:
                     item = e
-            self.inbox.put((device, item, recv))
+            try:
+                self.inbox.put_nowait((device, item, recv))
+            except queue.Full:  # the loop is stalled: drop the newest, counted
+                with self._ingress_lock:
+                    ingress.inbox_full += 1
         return cb
 
     def _on_alive(self, sample: Any) -> None:

@@ -377,11 +377,12 @@ def _ingress_lines(p: dict[str, Any]) -> list[str]:
     out = []
     for dev, g in (p.get("ingress") or {}).items():
         bad = sum(v for k, v in (p.get("rejected") or {}).items() if k.startswith(f"{dev}:"))
-        if not (bad or g.get("too_large") or g.get("rate_limited")):
+        if not (bad or g.get("too_large") or g.get("rate_limited") or g.get("inbox_full")):
             continue
         out.append(f"  ingress {dev}/command: {g['payloads']} payloads, "
                    f"{g['bytes'] / 1e6:.2f} MB; refused unread: {g['too_large']} too large, "
-                   f"{g['rate_limited']} over the rate limit; rejected after decoding: {bad} "
+                   f"{g['rate_limited']} over the rate limit, {g.get('inbox_full', 0)} "
+                   f"with the plant's inbox full; rejected after decoding: {bad} "
                    f"(puts over {ROUTER_MAX_PAYLOAD} bytes never arrive: the router drops "
                    "them)")
     return out

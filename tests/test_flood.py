@@ -46,7 +46,7 @@ def test_flood_on_every_key_loses_nothing(tmp_path):
         ing = p["ingress"][d]
         assert ing["too_large"] == 0
         rejected = sum(v for k, v in p["rejected"].items() if k.startswith(f"{d}:"))
-        assert rejected + ing["rate_limited"] == small[run.command(d)]
+        assert rejected + ing["rate_limited"] + ing["inbox_full"] == small[run.command(d)]
         # the flood's measurements and events: each controller refused every one it got
         got_meas = sum(v for k, v in c["rejected"].items() if k.startswith("measurement:"))
         got_ev = sum(v for k, v in c["rejected"].items() if k.startswith("events:"))

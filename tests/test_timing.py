@@ -205,7 +205,7 @@ def test_ingress_refuses_oversized_unread_and_rate_limits():
     assert ing.admit(10, 0.05) is None  # 50 ms later: 5 more tokens
     d = ing.as_dict()
     assert d == {"payloads": 12, "bytes": MAX_PAYLOAD + 1 + 110, "too_large": 1,
-                 "rate_limited": 6}
+                 "rate_limited": 6, "inbox_full": 0}
 
 
 def test_configure_without_settings_changes_nothing():
