@@ -32,7 +32,9 @@ def deferred_interrupts(*, raise_after: bool = True) -> Any:
     not be cut in half: a process pool being created (an interrupt raised inside its
     constructor leaves the workers it forked running, orphaned, waiting on their queue) or
     terminated. Blocking the signals is not enough there: a process-directed signal goes to
-    any thread that does not block it, and Python runs the handler in the main thread."""
+    any thread that does not block it, and Python runs the handler in the main thread. Only
+    our handlers defer (:func:`install_signal_handlers`); without them the block changes
+    nothing."""
     _deferring[0] += 1
     try:
         yield

@@ -57,7 +57,8 @@ class Histogram:
     every octave [2**b, 2**(b+1)) is cut into 128 equal buckets, so a bucket's width is at
     most 1/128 of its lower edge. A percentile is the midpoint of the bucket holding the
     nearest-rank sample, clamped to the exact minimum and maximum, so it is within
-    **0.4 % (1/256) of the exact nearest-rank value, or 1 ns**, whichever is larger. Count,
+    **0.4 % (1/256) of the exact nearest-rank value, or 1 ns**, whichever is larger, for
+    values below ``TOP_NS`` (2**40 ns, 18 minutes; above, the maximum is reported). Count,
     sum (hence the mean), minimum and maximum are exact. The bucket index is integer
     arithmetic (``bit_length`` and a shift):
 
@@ -134,10 +135,12 @@ class Histogram:
         if self.n == 0:
             return float("nan")
         rank = min(self.n - 1, int(p * (self.n - 1) + 0.5))
-        seen = 0
+        seen, top = 0, len(self.counts) - 1
         for i, c in enumerate(self.counts):
             seen += c
             if seen > rank:
+                if i == top:  # everything at or above TOP_NS: no resolution there
+                    return float(self.hi)
                 low, high = self.bucket(i)
                 return min(max((low + high) / 2, self.lo), self.hi)
         return float(self.hi)

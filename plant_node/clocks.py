@@ -50,6 +50,7 @@ class LockstepClock:
     def before(self, k: int) -> None:
         now = time.monotonic_ns()
         self.node.timing.woke(now, now, now)  # no deadline: lateness 0, the rest timed
+        self.node.closed_windows()
 
     def exchange(self, tick: Tick) -> list[Answer]:
         node = self.node
@@ -160,6 +161,7 @@ class RealtimeClock:
         sleep_until(deadline, self.spin_ns)
         self.now = time.monotonic_ns()
         late = timing.woke(deadline, self.now, entered)
+        node.closed_windows()
         if late > self.thr_ns:
             n_rep = count_and_should_report(node.stats.overrun_reports, "overrun")
             if n_rep:

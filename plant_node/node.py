@@ -357,9 +357,10 @@ class PlantNode:
         self.publish_timing(self.timing.batch())
         self.memory.count(tick.k + 1)
 
-    def _closed_windows(self) -> None:
+    def closed_windows(self) -> None:
         """Fold the windows the step timing closed into the tally; queue them for
-        plant/timing."""
+        plant/timing. The clocks call it right after the step timing woke an instant (which
+        closes a window), so that instant's frames and answers count in the new window."""
         for w in self.timing.new_windows():
             self.tally.close(w.trustworthy)
             self._windows.append(w)
@@ -368,14 +369,14 @@ class PlantNode:
                        *, final: bool = False) -> None:
         """One Timing message for a batch of closed steps, with the trust windows closed
         since the last one (observational, best effort)."""
-        self._closed_windows()
+        self.closed_windows()
         if batch is None and final and self._windows:
             batch = (self.timing.steps, [], [], [])  # the last window, closed at the end
         if batch is None:
             return
         k0, late, work, bus = batch
         h = self.scn.sim.step
-        windows = [TimingWindow(index=w.index, t0=w.k0 * h, t1=(w.k0 + w.steps) * h,
+        windows = [TimingWindow(index=w.index, t0=w.k_start * h, t1=w.k_end * h,
                                 steps=w.steps, overruns=w.overruns,
                                 worst_late_us=w.worst_ns / 1e3, trustworthy=w.trustworthy)
                    for w in self._windows]

@@ -20,6 +20,9 @@ A stretch of steps is *trustworthy* when overruns are at most ``bus.trust_overru
 its steps and none was later than ``bus.trust_max_late``. The whole run is judged so, and so
 is every window of ``bus.trust_window`` seconds (the last one may be shorter): a stall in
 one part of an hour's run leaves the rest of it usable, and the summary says which part.
+A run of n steps has n + 1 instants (0 .. n, each timed); window w spans the simulated
+times (w W, (w + 1) W] of its W steps (the first also holds instant 0), so n = 3 W makes
+exactly three windows.
 
 Memory is fixed whatever the run's length: lateness, work and bus time go into
 :class:`bus.stats.Histogram` (percentiles within 0.4 %), the steps not yet published wait in
@@ -65,10 +68,12 @@ def timing_histogram() -> Histogram:
 
 @dataclass(frozen=True)
 class Window:
-    """One closed window of the run: steps ``k0 .. k0 + steps - 1``."""
+    """One closed window of the run: ``steps`` instants, the last one ``k_end``; it spans
+    the instants ``k_start .. k_end`` (simulated ``k_start h .. k_end h``)."""
 
     index: int
-    k0: int
+    k_start: int
+    k_end: int
     steps: int
     overruns: int
     worst_ns: int
@@ -120,8 +125,9 @@ class StepTiming:
             work = (self._x0 - self._woke) + (entered_ns - self._x1)
             self._close_step(work)
             self._prev_work, self._prev_bus = work, self._x1 - self._x0
-            if self.window_steps and self.steps % self.window_steps == 0:
-                self._close_window()
+            if self.window_steps and self.steps > 1 and (
+                    self.steps - 1) % self.window_steps == 0:
+                self._close_window()  # the instants (w W, (w + 1) W] are window w's
         late = max(0, now_ns - deadline_ns)
         self.late.add(late)
         self._late.append(late)
@@ -147,7 +153,9 @@ class StepTiming:
         if not self._w_steps:
             return
         ok = self._judge(self._w_steps, self._w_over, self._w_worst)
-        w = Window(self.windows, self.steps - self._w_steps, self._w_steps, self._w_over,
+        k_end = self.steps - 1  # the last instant woken
+        span = min(self._w_steps, self.window_steps) if self.window_steps else self._w_steps
+        w = Window(self.windows, max(0, k_end - span), k_end, self._w_steps, self._w_over,
                    self._w_worst, ok)
         self.windows += 1
         if ok:
@@ -225,7 +233,7 @@ class StepTiming:
         to in simulated s, the worst step of each) and one sentence saying so."""
         stretches: list[dict[str, Any]] = []
         for w in self.bad:
-            t0, t1 = w.k0 * step, (w.k0 + w.steps) * step
+            t0, t1 = w.k_start * step, w.k_end * step
             last = stretches[-1] if stretches else None
             if last is not None and abs(last["to_s"] - t0) < step / 2:
                 last.update(to_s=t1, windows=last["windows"] + 1,

@@ -9,11 +9,11 @@ schema, so nothing received is ever lost.
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any, NamedTuple
 
-from bus.errors import SwingloopError
 from bus.messages import (
     COMMAND_TYPES,
     MESSAGE_TYPES,
@@ -206,8 +206,9 @@ def recover(src: str | Path, dst: str | Path) -> RecoverResult:
 
 
 class PackedChunkIndexes:
-    """The writer's chunk indexes, each kept as its encoded record (about 150 bytes) in one
-    buffer instead of a Python object with a dict (about 700 bytes): an hour's recording
+    """The writer's chunk indexes, each kept as its encoded record (77 bytes plus 10 per
+    channel in the chunk: about 130 in a run) in one buffer instead of a Python object with
+    a dict (about 700 bytes): an hour's recording
     flushed every 0.2 s has 18,000 chunks. The writer appends ChunkIndex records and, at
     the end, iterates and calls ``write(builder)`` on each: both are served here, and the
     summary section comes out byte for byte the same (tests/test_recordings.py)."""
@@ -261,10 +262,11 @@ def open_writer(f: IO[bytes], chunk_size: int = 64 * 1024, *, packed: bool = Tru
     w = Writer(f, chunk_size=chunk_size, compression=CompressionType.ZSTD)
     if packed:
         attr = "_Writer__chunk_indices"
-        if not isinstance(getattr(w, attr, None), list):
-            raise SwingloopError("the installed mcap package keeps its chunk indexes "
-                                 "elsewhere: recordings.mcapio.PackedChunkIndexes needs "
-                                 "updating for it")
-        setattr(w, attr, PackedChunkIndexes())
+        if isinstance(getattr(w, attr, None), list):
+            setattr(w, attr, PackedChunkIndexes())
+        else:  # another mcap release: record anyway, with its own (larger) indexes
+            print("recorder: this mcap release keeps its chunk indexes elsewhere; recording "
+                  "with its own (about 700 bytes a flush instead of about 130)",
+                  file=sys.stderr)
     w.start(profile=PROFILE, library="swingloop recorder")
     return w

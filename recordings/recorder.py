@@ -187,7 +187,8 @@ class Recorder:
         """The file's chunk index, the one thing the recorder holds that grows with the
         run: a chunk per flush, written into the summary section at the end."""
         ix = chunk_indexes(self._w)
-        return {"index_chunks": len(ix), "index_kb": ix.nbytes / 1e3} if ix else {}
+        return ({"index_chunks": len(ix), "index_kb": ix.nbytes / 1e3} if ix is not None
+                else {})
 
     def close(self) -> dict[str, Any]:
         """Write the counters and the summary section; the file is then complete."""

@@ -103,6 +103,7 @@ def blueprint() -> Any:
                                    "(simulated ms) and transport (wall ms)"),
                 rrb.TimeSeriesView(origin="/timing", name="plant step timing (wall ms): "
                                    "lateness, computing, bus"),
+                rrb.TextLogView(origin="/timing/windows", name="untrustworthy windows"),
                 rrb.Spatial2DView(origin="/phase", name="phase plane: delta (deg) vs omega"),
             ),
         ),
@@ -255,7 +256,7 @@ class Thinned:
         self.points.append(p)
         self.changed = True
         if len(self.points) >= PHASE_POINTS:
-            del self.points[1::2]
+            del self.points[1:-1:2]  # the first and the newest stay
             self.stride *= 2
 
 

@@ -14,6 +14,7 @@ import itertools
 import multiprocessing
 import os
 import signal
+import sys
 from collections.abc import Callable, Hashable, Iterable, Iterator
 from typing import Any
 
@@ -101,8 +102,8 @@ def _on_pool(tasks: list[Task], jobs: int) -> Iterator[tuple[Hashable, Any]]:
                 pool.terminate()  # Ctrl-C, SIGTERM or a failed task: stop the workers now
         raise
     finally:
-        if pool is not None:
-            with deferred_interrupts(raise_after=False):
+        if pool is not None:  # a Ctrl-C while it closes is raised after, unless one is
+            with deferred_interrupts(raise_after=sys.exc_info()[0] is None):  # on its way
                 pool.close()
                 pool.join()
 

@@ -88,11 +88,12 @@ def test_histogram_has_every_bucket_and_counts_each_value():
 
 
 def test_windows_say_which_part_of_the_run_held():
-    """Three 1,000-step windows and a short fourth; a stall in the second: the summary
-    names that stretch, with its worst step, and counts the rest as trustworthy."""
+    """A run of 3,500 steps (3,501 instants, as the loop times them): three 1,000-step
+    windows and a short fourth; a stall in the second: the summary names that stretch, with
+    its worst step, and counts the rest as trustworthy."""
     tm = StepTiming(threshold_ns=MS, window_steps=1000, trust_max_late_ns=10 * MS)
     n = 3500
-    for k in range(n):
+    for k in range(n + 1):
         late = 243 * MS if k == 1500 else (2 * MS if 1500 < k < 1510 else 0)
         _step(tm, k, entered=k * MS + late, woke=k * MS + late)
         tm.batch()
@@ -104,8 +105,17 @@ def test_windows_say_which_part_of_the_run_held():
     assert w["text"] == ("untrustworthy: 1-2 s, worst step 243 ms late; the other 3 windows "
                          "within thresholds")
     closed = tm.new_windows()
-    assert [(c.k0, c.steps, c.trustworthy) for c in closed] == [
-        (0, 1000, True), (1000, 1000, False), (2000, 1000, True), (3000, 500, True)]
+    assert [(c.k_start, c.k_end, c.steps, c.trustworthy) for c in closed] == [
+        (0, 1000, 1001, True), (1000, 2000, 1000, False), (2000, 3000, 1000, True),
+        (3000, 3500, 500, True)]
+    # a run a whole number of windows long has exactly that many windows (no stub)
+    tm = StepTiming(threshold_ns=MS, window_steps=1000)
+    for k in range(3001):
+        _step(tm, k, entered=k * MS, woke=k * MS)
+        tm.batch()
+    tm.finish(3001 * MS)
+    assert [(c.k_start, c.k_end) for c in tm.new_windows()] == [(0, 1000), (1000, 2000),
+                                                                 (2000, 3000)]
     assert tm.new_windows() == []  # each window handed out once
 
 

@@ -100,7 +100,8 @@ def grade_realtime(p: dict[str, Any], device: str, period: float) -> list[Check]
     else:
         n, p99 = rtt["n"], rtt["p99"]
         missing = published - n
-        ok = gaps == 0 and missing <= slack and p99 <= ms
+        # judged over windows: a skip noticed on a stretch's edge may be the stall's
+        ok = gaps <= slack - END_SLACK and missing <= slack and p99 <= ms
         out.append(check("rt-answers-in-period", ok, where + f"{n} of {published} "
                          "measurements " + ("its uplink delivered " if up else "") +
                          f"answered ({gaps} skipped, {missing} without an answer when the "
