@@ -15,7 +15,8 @@ A plant model is a stateful stepper on Python floats over simulated time (grid s
 - ``angle``, ``t_fault``: what the swing monitor watches; ``fault_on()``: the fault now;
 - ``describe(scn)`` (static) -> :class:`Description`: the operating point, the event and
   the monitored angle in words, for reports and the CCT definition;
-  ``csv_columns`` and ``csv_row(out, u)``: the trajectory file.
+  ``csv_columns`` and ``csv_row(out, u)``: the trajectory file; ``angle_column``: the
+  column of the monitored angle (rad), which the studies and reports compare.
 
 A model's own parameters are ``[plant.NAME]`` tables of the scenario: the class lists
 their groups in ``SECTIONS`` (NAME -> group, each ``SECTION = "plant.NAME"``) and reads them
@@ -73,6 +74,7 @@ class PlantModel(Protocol):
     devices: tuple[str, ...]
     z_th: float  # |Z_th| at the device bus before the fault, without devices (pu)
     csv_columns: tuple[str, ...]
+    angle_column: str  # the CSV column of the monitored angle (rad)
     h: float
     k: int
     u: tuple[float, ...]

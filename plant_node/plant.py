@@ -202,6 +202,7 @@ class Plant(PlantBase):
     name = "smib"
     devices: tuple[str, ...] = ("smes", "sssc")  # at bus M; other table devices held at 0
     csv_columns = CSV_COLUMNS
+    angle_column = "delta"  # the rotor angle against the infinite bus
 
     def __init__(self, scn: Scenario, *, clear: float | None = None) -> None:
         super().__init__(scn, clear)

@@ -76,8 +76,9 @@ def _max_abs_deg(a: np.ndarray, b: np.ndarray) -> float:
 
 def compare(scn: Scenario, *, lockstep_csv: Path, realtime_csv: Path,
             realtime_summary: dict[str, Any], speed: float = 1.0) -> Fidelity:
-    cols = model_class(scn.plant.model).csv_columns
-    col = cols.index("delta")
+    model = model_class(scn.plant.model)
+    cols = model.csv_columns
+    col = cols.index(model.angle_column)
     rows_i: list[tuple[float, ...]] = []
     res_i = run(scn, on_row=rows_i.append)
     d_l, d_r, d_i = (_delta(lockstep_csv, None, col), _delta(realtime_csv, None, col),
@@ -146,13 +147,14 @@ def format_report(f: Fidelity) -> str:
 def plot(path: Path, scn: Scenario, lockstep_csv: Path, realtime_csv: Path) -> Path:
     from swingloop.plots import stacked_time
 
-    cols = model_class(scn.plant.model).csv_columns
+    model = model_class(scn.plant.model)
+    cols = model.csv_columns
     a = np.loadtxt(lockstep_csv, delimiter=",", skiprows=1, ndmin=2)
     b = np.loadtxt(realtime_csv, delimiter=",", skiprows=1, ndmin=2)
     n = min(len(a), len(b))
-    t, i = a[:n, cols.index("t")], cols.index("delta")
+    t, i = a[:n, cols.index("t")], cols.index(model.angle_column)
     return stacked_time(path, f"{scn.name}: realtime against lockstep", [
-        ("delta (deg)", [("lockstep", t, np.degrees(a[:n, i])),
+        (f"{model.angle_column} (deg)", [("lockstep", t, np.degrees(a[:n, i])),
                          ("realtime", t, np.degrees(b[:n, i]))]),
         ("realtime - lockstep (deg)", [("difference", t, np.degrees(b[:n, i] - a[:n, i]))]),
     ])

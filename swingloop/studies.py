@@ -308,11 +308,13 @@ def settling(scn: Scenario, clear: float, duration: float = 5.0) -> Settling:
     """One run of ``duration`` simulated s; the last second's peak-to-peak values."""
     rows: list[tuple[float, ...]] = []
     res = simulate(scn, clear=clear, duration=duration, on_row=rows.append)
-    cols = model_class(scn.plant.model).csv_columns
+    model = model_class(scn.plant.model)
+    cols = model.csv_columns
     a = np.asarray(rows)
     tail = a[a[:, 0] >= duration - 1.0 - 1e-9]
     u_pp = {c: float(np.ptp(tail[:, cols.index(c)])) for c in ("u_P", "u_Q", "u_sssc")}
-    return Settling(res.stable, u_pp, float(np.degrees(np.ptp(tail[:, cols.index("delta")]))))
+    return Settling(res.stable, u_pp,
+                    float(np.degrees(np.ptp(tail[:, cols.index(model.angle_column)]))))
 
 
 def settling_task(scn: Scenario, controller: str, changes: dict[str, Any], clear: float

@@ -52,3 +52,16 @@ def test_a_different_verdict_is_not_trustworthy(tmp_path):
     f = compare(SCN, lockstep_csv=ls, realtime_csv=ls,
                 realtime_summary=_summary("UNSTABLE (lost synchronism at t = 1 s)"))
     assert not f.trustworthy and "verdicts differ" in f.why
+
+
+def test_the_two_area_system_is_compared_on_its_own_angle(tmp_path):
+    """Each model names the angle the comparison reads (the two-area system's inter-area
+    angle; it has no column ``delta``): fidelity on it compares, plots, does not fail."""
+    from swingloop.fidelity import plot
+
+    scn = resolve("twoarea_smes").replace(sim__duration=1.0)
+    assert model_class(scn.plant.model).angle_column == "delta_12"
+    ls = _csv(tmp_path / "l.csv", scn)
+    f = compare(scn, lockstep_csv=ls, realtime_csv=ls, realtime_summary=_summary("STABLE"))
+    assert f.lockstep_equals_inprocess and f.max_diff_deg == 0.0
+    assert plot(tmp_path / "f.png", scn, ls, ls).exists()
