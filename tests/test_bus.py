@@ -56,7 +56,10 @@ def test_lockstep_equals_inprocess_bit_for_bit(run_cli, tmp_path, case):
         sssc = json.loads((runs[0] / "sssc.json").read_text())
         # the plant drew the downlink for every answer: the losses are its, counted
         down = plant["downlink"]["sssc"]
-        assert down["sent"] == sssc["commands_sent"] and down["lost"] > 400
+        # every command sent crossed the downlink once; a repeat answer to a re-published
+        # measurement (a loaded machine makes the plant re-ask) is counted as a duplicate
+        assert down["sent"] + plant["duplicates"].get("sssc", 0) == sssc["commands_sent"]
+        assert down["lost"] > 400 and plant["rejected_total"] == 0
 
 
 @pytest.mark.parametrize("rt", [False, True], ids=["normal", "rt"])
