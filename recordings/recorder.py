@@ -36,6 +36,8 @@ from recordings.mcapio import (
     versions,
 )
 
+GONE = "plant gone (liveliness lost)"
+
 
 @dataclass
 class ChannelStats:
@@ -225,8 +227,11 @@ def record(session: Any, path: str | Path, run_id: str, *, metadata: dict[str, A
 
             if sample.kind == zenoh.SampleKind.PUT:
                 seen.set()
-            elif seen.is_set():
-                rec.end_detail = "plant gone (liveliness lost)"
+                if rec.end_detail == GONE:  # back (a session that lapsed under load and
+                    rec.end_detail = ""     # reconnected): record on
+                    rec.ended.clear()
+            elif seen.is_set() and not rec.ended.is_set():
+                rec.end_detail = GONE
                 rec.ended.set()
 
         live = session.liveliness().declare_subscriber(rec.keys.alive("plant"), on_plant,
@@ -237,14 +242,19 @@ def record(session: Any, path: str | Path, run_id: str, *, metadata: dict[str, A
             if rec.ended.wait(flush_every):
                 if rec.failure:
                     break
-                # drain: keep going until nothing has arrived for `grace` s (bounded)
+                # drain: keep going until nothing has arrived for `grace` s (bounded); the
+                # plant's token lost while its messages still flow is a lapsed session, not
+                # an end: recording goes on while they do, and when the token comes back
+                gone = rec.end_detail == GONE
                 hard = time.monotonic() + max_drain
-                while not stop.is_set() and time.monotonic() < hard:
+                while not stop.is_set() and (gone or time.monotonic() < hard):
                     quiet = time.monotonic() - rec.last_arrival
-                    if quiet >= grace:
+                    if quiet >= grace or not rec.ended.is_set():
                         break
                     stop.wait(min(flush_every, grace - quiet))
                     rec.flush()
+                if not rec.ended.is_set():
+                    continue  # the plant is back
                 break
             rec.flush()
             safe_point()  # between flushes (gc = "frozen" under --rt)

@@ -213,3 +213,51 @@ def test_packed_chunk_indexes_write_the_same_file(tmp_path):
     with open(tmp_path / "True.mcap", "rb") as f:  # the index is there, one per chunk
         summary = make_reader(f).get_summary()
     assert summary is not None and len(summary.chunk_indexes) >= 30
+
+
+def test_a_lapsed_plant_token_does_not_end_the_recording(tmp_path):
+    """The plant's liveliness token vanishes while its messages still flow (a session
+    that lapsed under load and came back): the recorder records on, through the gap, to
+    the plant's end event (seen: an hour's soak lost its recording at 22 min this way)."""
+    import threading
+
+    import zenoh
+
+    from bus.messages import Event, encode, make
+    from bus.session import client_config_dict, free_port, router_config_dict
+    from recordings.recorder import record
+
+    port = free_port()
+    keys = Keys("lapse")
+    with zenoh.open(zenoh.Config.from_json5(json.dumps(router_config_dict(port)))) as plant, \
+            zenoh.open(zenoh.Config.from_json5(json.dumps(client_config_dict(port)))) as rs:
+        ready, out = threading.Event(), {}
+        th = threading.Thread(target=lambda: out.update(record(
+            rs, tmp_path / "r.mcap", "lapse", metadata=None, max_drain=0.5,  # the gap: 1 s
+            on_ready=lambda r: ready.set())))
+        th.start()
+        assert ready.wait(30)
+        ev = publisher(plant, keys.events, realtime=False)
+        token = plant.liveliness().declare_token(keys.alive("plant"))
+        n = 0
+
+        def send(k: int) -> None:
+            nonlocal n
+            for _ in range(k):
+                ev.put(encode(make(Event, seq=n, t=n * 1e-3, source="plant", kind="started")))
+                n += 1
+                time.sleep(0.005)
+
+        send(100)
+        token.undeclare()  # gone, while the messages go on for longer than the drain cap
+        send(200)
+        token = plant.liveliness().declare_token(keys.alive("plant"))  # back
+        send(100)
+        ev.put(encode(make(Event, seq=n, t=n * 1e-3, source="plant", kind="end",
+                           detail="completed")))
+        n += 1
+        th.join(timeout=60)
+        assert not th.is_alive()
+        token.undeclare()
+    assert out["end"] == "completed" and out["channels"]["swingloop/lapse/events"][
+        "messages"] == n == 401
