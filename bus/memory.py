@@ -15,6 +15,7 @@ import tracemalloc
 from typing import Any
 
 EARLY = 2000  # units of work after which the early mark is taken
+GROWTH_SITES = 5  # under tracing: the source lines whose allocations grew most, listed
 _PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
 
 
@@ -37,6 +38,7 @@ class MemoryProbe:
     def __init__(self, early: int = EARLY) -> None:
         self.early = early
         self.marks: dict[str, dict[str, Any]] = {}
+        self._snapshot: tracemalloc.Snapshot | None = None
 
     def start(self) -> None:
         self.marks["start"] = sample()
@@ -44,7 +46,17 @@ class MemoryProbe:
     def count(self, n: int) -> None:
         if n == self.early:
             self.marks["early"] = {"at": n, **sample()}
+            if tracemalloc.is_tracing():
+                self._snapshot = tracemalloc.take_snapshot()
 
     def summary(self) -> dict[str, Any]:
+        """The end mark; under tracing also the source lines whose held bytes grew most
+        since the early mark (``growth_sites``: "file:line +kB (+blocks)"), to find a leak."""
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3  # kB on Linux
-        return {**sample(), "peak_rss_mb": peak, **self.marks}
+        out = {**sample(), "peak_rss_mb": peak, **self.marks}
+        if self._snapshot is not None:
+            diff = tracemalloc.take_snapshot().compare_to(self._snapshot, "lineno")
+            out["growth_sites"] = [
+                f"{d.traceback[0].filename}:{d.traceback[0].lineno} {d.size_diff / 1e3:+.1f} "
+                f"kB ({d.count_diff:+d} blocks)" for d in diff[:GROWTH_SITES]]
+        return out

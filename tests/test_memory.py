@@ -55,7 +55,9 @@ def test_no_node_grows_with_the_run_length(tmp_path, monkeypatch):
                              else 0.0) for n in NODES}
     print(f"growth beyond the early mark, long minus short run (kB): {extra}; bounds "
           f"{bounds}; recorder index {chunks} chunks")
-    assert all(extra[n] <= bounds[n] for n in NODES), (extra, bounds)
+    sites = {n: long[n]["memory"]["growth_sites"] for n in NODES}  # where to look if not
+    assert all(isinstance(v, list) and len(v) <= 5 for v in sites.values()), sites
+    assert all(extra[n] <= bounds[n] for n in NODES), (extra, bounds, sites)
 
     # the long run's recording holds every step's timing: the summary's percentiles (from
     # fixed-size histograms) are within the stated resolution of the exact ones
