@@ -1,11 +1,12 @@
 """The recorder: every key of a run namespace into one MCAP file.
 
-zstd chunks of about 64 KiB and a flush every ``flush_every`` seconds bound what a SIGKILL
-can lose (``swingloop recover`` rewrites the rest); SIGINT, SIGTERM and the plant's end of
-run close the file properly. Its memory is fixed but for the file's chunk index, which the
-MCAP format writes at the end: one entry per flush, kept packed (about 130 bytes: 2.3 MB
-an hour at the default 0.2 s). It counts, per channel, messages, sequence gaps, duplicates
-and rejected payloads, and writes those counts into the file when it finishes.
+zstd chunks (one per flush, at most :data:`CHUNK_SIZE`) and a flush every ``flush_every``
+seconds bound what a SIGKILL can lose (``swingloop recover`` rewrites the rest); SIGINT,
+SIGTERM and the plant's end of run close the file properly. Its memory is fixed but for
+the file's chunk index, which the MCAP format writes at the end: one entry per chunk, kept
+packed (about 130 bytes: 2.3 MB an hour at 5 chunks a second). It counts, per channel,
+messages, sequence gaps, duplicates and rejected payloads, and writes those counts into the
+file when it finishes.
 """
 
 from __future__ import annotations
@@ -37,6 +38,10 @@ from recordings.mcapio import (
 )
 
 GONE = "plant gone (liveliness lost)"
+# a chunk ends at every flush or at this many bytes: at 1 kHz a run writes a few MB/s of
+# JSON, so 64 KiB chunks came at about 19 a second (19 chunk index entries held a second);
+# 1 MiB leaves the flush to cut them, about 5 a second
+CHUNK_SIZE = 1024 * 1024
 
 
 @dataclass
@@ -51,7 +56,7 @@ class Recorder:
     """Thread-safe MCAP sink; feed it with :meth:`on_sample` from Zenoh callbacks."""
 
     def __init__(self, path: str | Path, run_id: str, *, metadata: dict[str, Any] | None = None,
-                 chunk_size: int = 64 * 1024) -> None:
+                 chunk_size: int = CHUNK_SIZE) -> None:
         self.path = Path(path)
         self.keys = Keys(run_id)
         try:
