@@ -96,6 +96,7 @@ class Histogram:
         return top << s, ((top + 1) << s) - 1
 
     def add(self, v: int) -> None:
+        # :meth:`index` written out (this runs several times a plant step)
         if v < 0:
             v = 0
         s = v.bit_length() - SUB_BITS - 1

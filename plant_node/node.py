@@ -369,7 +369,8 @@ class PlantNode:
                        *, final: bool = False) -> None:
         """One Timing message for a batch of closed steps, with the trust windows closed
         since the last one (observational, best effort)."""
-        self.closed_windows()
+        if final:  # the last window closes at the end, after the clocks' last call
+            self.closed_windows()
         if batch is None and final and self._windows:
             batch = (self.timing.steps, [], [], [])  # the last window, closed at the end
         if batch is None:
