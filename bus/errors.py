@@ -16,3 +16,10 @@ class ParameterError(SwingloopError, ValueError):
 
 class ScenarioError(ParameterError):
     """A scenario file cannot be read or has an unknown section or key."""
+
+
+class CaseError(SwingloopError, ValueError):
+    """A power-system case file (PSS/E RAW or DYR) cannot be read or solved.
+
+    The message names the file and line (``path:line``) and the offending field or model.
+    """
