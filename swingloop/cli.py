@@ -25,8 +25,9 @@ from bus.cli import (
     install_signal_handlers,
     interrupted,
 )
-from bus.errors import ParameterError, SwingloopError
+from bus.errors import CaseError, ParameterError, SwingloopError
 from swingloop.commands import (
+    case,
     cct,
     channel,
     check_controller,
@@ -67,12 +68,12 @@ def version() -> str:
 COMMANDS = (demo, simulate, cct, loadability, delay_sweep, margin, montecarlo, reproduce,
             twoarea_results,
             launch, check_controller, record, recover, replay, view, modes, params, scenarios,
-            laws, schema, validate, channel, doctor, fidelity, prepare)
+            laws, schema, validate, channel, doctor, fidelity, prepare, case)
 
 
 # commands that never run a kernel (no notice about compiling)
 NO_KERNELS = {"scenarios", "laws", "schema", "params", "validate", "record", "recover", "view",
-              "prepare", "doctor"}
+              "prepare", "doctor", "case"}
 
 
 def cold_notice(command: str) -> None:
@@ -120,7 +121,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if code != EXIT_INTERRUPTED:
             check_interrupted()  # a Ctrl-C that was swallowed somewhere still ends in 130
         return code
-    except ParameterError as e:
+    except (ParameterError, CaseError) as e:  # the input is wrong: exit 2 naming it
         print(f"swingloop: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except SwingloopError as e:

@@ -8,8 +8,8 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("bus", "measurement", "plant_node", "twoarea", "controller_node", "engine",
-            "recordings", "swingloop")
+PACKAGES = ("bus", "measurement", "plant_node", "twoarea", "pssenet", "controller_node",
+            "engine", "recordings", "swingloop")
 
 # what each package may import of the project (besides itself)
 ALLOWED = {
@@ -17,12 +17,13 @@ ALLOWED = {
     "measurement": {"bus.jit"},  # the compile settings only (see MODULE_ONLY)
     "plant_node": {"bus", "measurement"},
     "twoarea": {"bus", "measurement", "plant_node"},  # a plant model behind plant_node.model
+    "pssenet": {"bus"},  # PSS/E cases: readers, network, power flow (a plant model to be)
     "controller_node": {"bus", "measurement"},
     # the engines: below the application, above the nodes' compiled pieces
     "engine": {"bus", "measurement", "plant_node", "controller_node"},
     "recordings": {"bus"},  # transport-level: no node, no law
     "swingloop": {"bus", "measurement", "plant_node", "controller_node", "engine",
-                  "recordings", "twoarea"},
+                  "recordings", "twoarea", "pssenet"},
 }
 
 # modules that must derive every device from the table (bus/devices.py); the device

@@ -1,0 +1,278 @@
+"""PSS/E cases: the RAW and DYR readers, the per-unit network and the power flow.
+
+The oracle is ANDES's power flow on ANDES's own bundled case files, read from the installed
+package (never copied here); its answers are committed in tests/data/psse_andes.json
+(written by tests/oracle/andes_psse.py) and the slow test reruns ANDES to check them.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bus.errors import CaseError
+from pssenet.dyr import LAYOUTS, census, read_dyr
+from pssenet.network import build
+from pssenet.powerflow import _mismatch, solve
+from pssenet.raw import read_raw, tokens
+from pssenet.summary import inspect, render
+
+ROOT = Path(__file__).resolve().parent.parent
+REF = json.loads((ROOT / "tests" / "data" / "psse_andes.json").read_text())
+_SPEC = importlib.util.find_spec("andes")
+CASES = (Path(_SPEC.submodule_search_locations[0]) / "cases") if _SPEC else None
+needs_andes = pytest.mark.skipif(CASES is None, reason="ANDES's bundled cases are read from "
+                                 "the installed package: pip install 'swingloop[oracle]'")
+
+# the worst gap to ANDES, MW or Mvar, per case. WECC's is 0.036 MW: its lines 68-71 have
+# X = 3e-4 pu (3,954 pu of flow per rad), where 1e-7 rad of angle is 0.04 MW, and ANDES's own
+# line equation at its reported voltages is off the branch's physics by the same amount
+POWER_TOL = {"wecc/wecc.raw": 0.05}
+# wscc9_3wxfr is a degenerate test case (bus voltages of 0.0-0.4 pu at its solution; ANDES
+# and this solver stop at different collapsed points): read and solved, not compared
+COMPARED = [c for c in REF if c != "wscc9/wscc9_3wxfr.raw"]
+
+
+def _solved(name: str):
+    net = build(read_raw(CASES / name))
+    return net, solve(net)
+
+
+@needs_andes
+@pytest.mark.parametrize("name", COMPARED)
+def test_power_flow_matches_andes(name):
+    ref = REF[name]
+    net, pf = _solved(name)
+    assert pf.mismatch < 1e-8
+    buses = [int(b) for b in ref["v"]]
+    assert sorted(buses) == sorted(int(b) for b in net.numbers)  # no bus lost or added
+    k = [net.index(b) for b in buses]
+    np.testing.assert_allclose(np.abs(pf.V[k]), [ref["v"][str(b)] for b in buses], atol=5e-6)
+    np.testing.assert_allclose(np.angle(pf.V[k]), [ref["a"][str(b)] for b in buses],
+                               atol=2e-5)
+    tol = POWER_TOL.get(name, 0.01)
+    mine = {f"{b}:{i}": (p, q) for b, i, p, q in pf.gen_pq()}
+    assert sorted(mine) == sorted(ref["gens"])
+    for key, (p, _) in ref["gens"].items():
+        assert abs(mine[key][0] - p) < tol, key
+    # reactive power per bus (how a bus's Q is split among its machines is a convention)
+    q_ref: dict[str, float] = {}
+    q_mine: dict[str, float] = {}
+    for key, (_, q) in ref["gens"].items():
+        q_ref[key.split(":")[0]] = q_ref.get(key.split(":")[0], 0.0) + q
+        q_mine[key.split(":")[0]] = q_mine.get(key.split(":")[0], 0.0) + mine[key][1]
+    for bus, q in q_ref.items():
+        assert abs(q_mine[bus] - q) < tol, bus
+
+
+@needs_andes
+def test_the_degenerate_three_winding_case_is_read_and_solved():
+    net, pf = _solved("wscc9/wscc9_3wxfr.raw")
+    assert sum(1 for br in net.branches if br.name.startswith("xfmr 4-5-6")) == 3
+    assert net.n == 10 and net.names[-1] == "star 4-5-6"
+    assert pf.mismatch < 1e-8
+
+
+def _write(tmp_path: Path, name: str, text: str) -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+TWO_BUS = """0, 100.0, 33, 0, 1, 60.0 / a two-bus case
+TITLE ONE
+TITLE TWO
+1,'SWING', 230.0, 3, 1, 1, 1, 1.02, 0.0
+2,'LOAD', 230.0, 1, 1, 1, 1, 1.0, 0.0
+0 / END OF BUS DATA
+2,'1', 1, 1, 1, 80.0, 30.0, 0.0, 0.0, 0.0, 0.0, 1, 1, 0
+0 / END OF LOAD DATA
+0 / END OF FIXED SHUNT DATA
+1,'1', 80.0, 0.0, 999.0, -999.0, 1.02, 0, 100.0, 0.0, 0.3, 0.0, 0.0, 1.0, 1, 100.0, 200, 0
+0 / END OF GENERATOR DATA
+{branch}
+0 / END OF BRANCH DATA
+{xfmr}0 / END OF TRANSFORMER DATA
+0 / AREA
+0 / TWO-TERMINAL DC
+{vsc}0 / VSC DC
+Q
+"""
+LINE = "1, 2,'1', 0.01, 0.1, 0.02, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0.0, 1, 1.0"
+
+
+def test_a_two_bus_case_solves_to_the_closed_form(tmp_path):
+    raw = _write(tmp_path, "two.raw", TWO_BUS.format(branch=LINE, xfmr="", vsc=""))
+    net = build(read_raw(raw))
+    pf = solve(net)
+    # closed form: the receiving end's S from the sending end's voltage and the pi line
+    y, b = 1 / complex(0.01, 0.1), 0.02
+    v1 = 1.02
+    v2 = pf.V[1]
+    s2 = v2 * np.conj((v2 - v1) * y + 0.5j * b * v2)
+    assert abs(-s2 - complex(0.8, 0.3)) < 1e-7  # the solver stops at 1e-8 pu
+    assert pf.iterations <= 5
+
+
+def test_a_two_winding_transformer_with_both_ratios(tmp_path):
+    xf = ("1, 2, 0,'1', 1, 1, 1, 0.0, 0.0, 2,'T1', 1, 1, 1.0\n"
+          "0.0, 0.08, 100.0\n1.05, 0.0, 5.0, 0, 0, 0, 0, 0, 1.1, 0.9, 1.1, 0.9, 33, 0, 0, 0\n"
+          "0.98, 0.0\n")
+    raw = _write(tmp_path, "xf.raw", TWO_BUS.format(branch="", xfmr=xf, vsc=""))
+    net = build(read_raw(raw))
+    pf = solve(net)
+    ti, tj, y = 1.05 * np.exp(1j * np.radians(5.0)), 0.98, 1 / 0.08j
+    v1, v2 = pf.V
+    i2 = y / tj**2 * v2 - y / (ti * tj) * v1  # the winding-2 current, both ratios
+    assert abs(-(v2 * np.conj(i2)) - complex(0.8, 0.3)) < 1e-7
+
+
+def test_a_three_winding_transformer_is_its_star_equivalent(tmp_path):
+    """The same case written with a three-winding transformer and with its three windings
+    as two-winding transformers to an explicit star bus solves the same."""
+    three = TWO_BUS.replace("0 / END OF BUS DATA", "3,'C', 230.0, 1, 1, 1, 1, 1.0, 0.0\n"
+                            "0 / END OF BUS DATA").format(
+        branch="", vsc="",
+        xfmr=("1, 2, 3,'1', 1, 1, 1, 0.0, 0.0, 2,'T3', 1, 1, 1.0\n"
+              "0.0, 0.1, 100, 0.0, 0.2, 100, 0.0, 0.3, 100, 1.0, 0.0\n"
+              "1.0, 0.0, 0.0\n1.0, 0.0, 0.0\n1.0, 0.0, 0.0\n"))
+    star = TWO_BUS.replace("0 / END OF BUS DATA", "3,'C', 230.0, 1, 1, 1, 1, 1.0, 0.0\n"
+                           "9,'S', 230.0, 1, 1, 1, 1, 1.0, 0.0\n"
+                           "0 / END OF BUS DATA").format(branch="", vsc="", xfmr="".join(
+        f"{a}, 9, 0,'1', 1, 1, 1, 0.0, 0.0, 2,'W', 1, 1, 1.0\n0.0, {x}, 100\n"
+        "1.0, 0.0, 0.0\n1.0, 0.0\n" for a, x in ((1, 0.1), (2, 0.0), (3, 0.2))))
+    pf3 = solve(build(read_raw(_write(tmp_path, "three.raw", three))))
+    pfs = solve(build(read_raw(_write(tmp_path, "star.raw", star))))
+    # winding 2's own impedance is (0.1 + 0.2 - 0.3)/2 = 0: a tie (X = 1e-4) in both files
+    np.testing.assert_allclose(pf3.V, pfs.V, atol=1e-12)
+
+
+def test_the_three_revisions_read_alike(tmp_path):
+    """A revision-34 file (system-wide data, NREG, a branch NAME and 12 ratings, a switched
+    shunt ID) reads to the same network as its revision-33 form."""
+    v33 = TWO_BUS.format(branch=LINE, xfmr="", vsc="")
+    v34 = (v33.replace("33, 0, 1, 60.0", "34, 0, 1, 60.0")
+           .replace("TITLE TWO\n", "TITLE TWO\nGENERAL, THRSHZ=0.0001\n0 / END OF SYSTEM-WIDE "
+                    "DATA\n")
+           .replace("1.02, 0, 100.0, 0.0, 0.3", "1.02, 0, 0, 100.0, 0.0, 0.3")
+           .replace("0.01, 0.1, 0.02, 0, 0, 0,", "0.01, 0.1, 0.02,'L1', " + "0, " * 12)
+           .replace("0 / END OF BRANCH DATA\n", "0 / END OF BRANCH DATA\n0 / END OF SWITCHING "
+                    "DEVICE DATA\n"))
+    a = solve(build(read_raw(_write(tmp_path, "a.raw", v33))))
+    b = solve(build(read_raw(_write(tmp_path, "b.raw", v34))))
+    np.testing.assert_allclose(a.V, b.V, atol=1e-12)
+
+
+@pytest.mark.parametrize(("edit", "match"), [
+    (("1,'SWING', 230.0, 3", "1,'SWING', 230.0, x"), r"bad\.raw:4: field IDE = 'x' is not"),
+    (("0.01, 0.1, 0.02", "0.01, , 0.02"), r"bad\.raw:12: field X is missing"),
+    (("0 / VSC DC", "'DC1', 1, 2\n0 / VSC DC"), r"bad\.raw:17: vsc dc data are not modelled"),
+    (("33, 0, 1, 60.0", "31, 0, 1, 60.0"), r"field REV = 31: RAW revision 31 is not read"),
+    (("2,'1', 1, 1, 1, 80.0", "7,'1', 1, 1, 1, 80.0"), r"bad\.raw:7: field I = 7 is not a bus"),
+    (("1,'SWING', 230.0, 3", "1,'SWING', 230.0, 1"), r"no swing bus"),
+])
+def test_errors_name_the_file_line_and_field(tmp_path, edit, match):
+    text = TWO_BUS.format(branch=LINE, xfmr="", vsc="").replace(*edit)
+    with pytest.raises(CaseError, match=match):
+        solve(build(read_raw(_write(tmp_path, "bad.raw", text))))
+
+
+def test_a_bus_apart_from_the_swing_bus_is_named(tmp_path):
+    text = TWO_BUS.format(branch="", xfmr="", vsc="")
+    with pytest.raises(CaseError, match=r"1 bus\(es\) not connected to the swing bus 1: 2"):
+        build(read_raw(_write(tmp_path, "apart.raw", text)))
+
+
+def test_tokens_follow_the_raw_format():
+    assert tokens("1,'BUS 1 / A', 230.0,,3 / comment") == ["1", "BUS 1 / A", "230.0", None,
+                                                          "3"]
+    assert tokens(" 1  2   'X'  4.5") == ["1", "2", "X", "4.5"]
+    assert tokens("1 , 2 ,") == ["1", "2", None]
+
+
+DYR = """ 1 'GENCLS' 1  6.5 0.0 /
+ 1 'SEXS' 1  0.1 10.0 100.0 0.05 -5.0
+     5.0 /  2 'GENCLS' 1 3.0 0.0 /
+ 1 'HYGOV' 1 0.05 0.2 /
+"""
+
+
+def test_dyr_records_named_counted_and_unknown_ones_listed(tmp_path):
+    recs = read_dyr(_write(tmp_path, "a.dyr", DYR))
+    assert [(r.bus, r.model, r.line) for r in recs] == [(1, "GENCLS", 1), (1, "SEXS", 2),
+                                                        (2, "GENCLS", 3), (1, "HYGOV", 4)]
+    assert recs[1].params == {"TA_TB": 0.1, "TB": 10.0, "K": 100.0, "TE": 0.05,
+                              "EMIN": -5.0, "EMAX": 5.0}
+    assert recs[3].params is None and recs[3].values == [0.05, 0.2]
+    assert census(recs) == [("GENCLS", "machine", 2), ("SEXS", "exciter", 1),
+                            ("HYGOV", "unknown", 1)]
+
+
+def test_a_dyr_record_of_the_wrong_length_names_the_model(tmp_path):
+    with pytest.raises(CaseError, match=r"b\.dyr:2: GENROU at bus 3 machine '1' has 3 values; "
+                                        r"GENROU has 14 \(Tdo_p"):
+        read_dyr(_write(tmp_path, "b.dyr", " 1 'GENCLS' 1 6.5 0 /\n 3 'GENROU' 1 1 2 3 /\n"))
+    with pytest.raises(CaseError, match=r"c\.dyr:1: the record is not ended by '/'"):
+        read_dyr(_write(tmp_path, "c.dyr", " 1 'GENCLS' 1 6.5 0\n"))
+
+
+@needs_andes
+@pytest.mark.parametrize(("dyr", "known"), [
+    ("ieee14/ieee14.dyr", 18), ("kundur/kundur_full.dyr", 12), ("npcc/npcc_full.dyr", 101),
+    ("wecc/wecc_full.dyr", 116)])
+def test_andes_dyr_files_read_with_every_record_accounted(dyr, known):
+    recs = read_dyr(CASES / dyr)
+    text = (CASES / dyr).read_text()
+    assert len(recs) == text.count("/")  # every '/'-ended record, none dropped
+    assert sum(1 for r in recs if r.model in LAYOUTS) == known
+
+
+@needs_andes
+def test_case_report_says_what_it_read_and_solved():
+    r = inspect(CASES / "ieee14" / "ieee14.raw", CASES / "ieee14" / "ieee14.dyr")
+    assert r["counts"]["buses"] == 14 and r["counts"]["generators in service"] == 5
+    assert r["powerflow"]["mismatch_mva"] < 1e-6
+    models = {m["model"]: m for m in r["dynamics"]["models"]}
+    assert models["GENROU"]["count"] == 5 and models["TOGGLE"]["kind"] == "unknown"
+    text = render(r)
+    assert "converged in" in text and "TOGGLE" in text and "does not yet simulate" in text
+
+
+@needs_andes
+def test_the_case_command_exits_2_naming_the_line(tmp_path):
+    bad = _write(tmp_path, "bad.raw", TWO_BUS.replace("80.0, 30.0", "80.0, 3x").format(
+        branch=LINE, xfmr="", vsc=""))
+    p = subprocess.run([sys.executable, "-m", "swingloop", "case", str(bad)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "bad.raw:7: field QL = '3x' is not a number" in p.stderr
+    p = subprocess.run([sys.executable, "-m", "swingloop", "case", "--json",
+                        str(CASES / "kundur" / "kundur.raw")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["counts"]["generators in service"] == 4
+
+
+def test_mismatch_is_zero_at_the_solution(tmp_path):
+    raw = _write(tmp_path, "two.raw", TWO_BUS.format(branch=LINE, xfmr="", vsc=""))
+    net = build(read_raw(raw))
+    pf = solve(net, flat=True)
+    F, _ = _mismatch(net.ybus(), pf.V, net)
+    assert abs(F[1]) < 1e-8
+
+
+@pytest.mark.slow
+@needs_andes
+def test_andes_reruns_to_the_committed_numbers(tmp_path):
+    out = tmp_path / "fresh.json"
+    subprocess.run([sys.executable, str(ROOT / "tests" / "oracle" / "andes_psse.py"),
+                    "--out", str(out)], check=True, timeout=900)
+    fresh = json.loads(out.read_text())
+    for name in COMPARED:
+        for b, v in REF[name]["v"].items():
+            assert abs(fresh[name]["v"][b] - v) < 1e-9, (name, b)
