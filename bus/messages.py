@@ -29,6 +29,7 @@ from msgspec import UNSET, UnsetType
 from bus.devices import DEVICES, STATUS_FIELDS, Device
 from bus.devices import device as device_row
 from bus.errors import SwingloopError
+from bus.frame import FRAME_FIELDS
 
 SCHEMA_VERSION = 2
 # What a version-1 sender must change (the reason a v1 payload is rejected with).
@@ -73,7 +74,6 @@ class Message(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=T
                         raise ValueError(f"field {name!r} = {v!r} is not finite")
 
 
-FRAME_FIELDS = ("P_A", "P_B", "Q_A", "Q_B", "I_A", "I_B", "V_M")
 
 # The local frame at bus M, every control period (plant -> controllers). Powers in pu *into*
 # bus M, current and voltage magnitudes in pu; then each device's commands in force when the

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+from bus.frame import FRAME_FIELDS
 from bus.jit import njit
 
-FRAME_FIELDS = ("P_A", "P_B", "Q_A", "Q_B", "I_A", "I_B", "V_M")
+__all__ = ["FRAME_FIELDS", "LocalFrame", "frame_from_phasors"]
 
 
 class LocalFrame(NamedTuple):

@@ -45,7 +45,7 @@ def modes(scn: Scenario) -> list[Mode]:
 
 
 def small_signal(scn: Scenario) -> tuple[list[Mode], Mode, str]:
-    """The seam's small-signal entry (plant_node.model.SMALL_SIGNAL)."""
+    """The seam's small-signal entry (the plant class's SMALL_SIGNAL)."""
     return modes(scn), electromechanical_mode(scn), "electromechanical"
 
 

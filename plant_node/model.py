@@ -23,14 +23,20 @@ their groups in ``SECTIONS`` (NAME -> group, each ``SECTION = "plant.NAME"``) an
 with :func:`plant_group`; a table the chosen model does not declare is an error.
 
 The single-machine system (``smib``, :class:`plant_node.plant.Plant`) is the first
-implementation, Kundur's two-area system (``twoarea``, :mod:`twoarea`) the second. A further
-one is a module with such a class plus one line in ``MODELS``.
+implementation, Kundur's two-area system (``twoarea``, :mod:`twoarea`) the second. Models are
+found by name through the entry-point group ``swingloop.plants`` (``NAME = "module:Class"``,
+this project's in its pyproject.toml), so a further one is a package with such a class and
+one entry point; the class names its small-signal analysis in ``SMALL_SIGNAL``
+(``"module:function"``, scn -> modes).
 """
 
 from __future__ import annotations
 
+import difflib
+import functools
 import importlib
 from collections.abc import Sequence
+from importlib.metadata import entry_points
 from typing import Any, NamedTuple, Protocol
 
 from bus.errors import ParameterError
@@ -96,12 +102,13 @@ class PlantModel(Protocol):
     def csv_row(self, out: Any, u: Sequence[float]) -> tuple[float, ...]: ...
 
 
-MODELS: dict[str, str] = {"smib": "plant_node.plant:Plant",
-                          "twoarea": "twoarea.plant:TwoAreaPlant"}
-# each model's small-signal analysis: scn -> (oscillatory modes by frequency, the mode that
-# matters, its name), modes with eigenvalue, freq_hz, damping_ratio
-SMALL_SIGNAL: dict[str, str] = {"smib": "plant_node.linear:small_signal",
-                                "twoarea": "twoarea.linear:small_signal"}
+PLANT_GROUP = "swingloop.plants"
+
+
+@functools.cache
+def registered() -> dict[str, str]:
+    """Registered plant-model names -> "module:Class" (entry points, read once a process)."""
+    return {ep.name: ep.value for ep in entry_points(group=PLANT_GROUP)}
 
 
 def _load(spec: str) -> Any:
@@ -111,23 +118,29 @@ def _load(spec: str) -> Any:
 
 def small_signal(scn: Scenario) -> tuple[list[Any], Any, str]:
     """The scenario's plant linearised at its pre-fault equilibrium (no devices)."""
-    model_class(scn.plant.model)  # an unknown model is an error naming the key
-    return _load(SMALL_SIGNAL[scn.plant.model])(scn)
+    cls = model_class(scn.plant.model)  # an unknown model is an error naming the key
+    spec = getattr(cls, "SMALL_SIGNAL", None)
+    if spec is None:
+        raise ParameterError(f"plant.model = {scn.plant.model!r} has no small-signal analysis")
+    return _load(spec)(scn)
 
 
 def model_class(name: str) -> Any:
     """The class registered as ``name``; an unknown name is an error naming the key."""
-    spec = MODELS.get(name)
+    models = registered()
+    spec = models.get(name)
     if spec is None:
-        raise ParameterError(f"plant.model = {name!r} is not a plant model (known: "
-                             f"{', '.join(MODELS)})")
+        close = difflib.get_close_matches(name, list(models), n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise ParameterError(f"plant.model = {name!r} is not a plant model ({hint}known: "
+                             f"{', '.join(sorted(models)) or 'none: is swingloop installed?'})")
     return _load(spec)
 
 
 def plant_sections() -> dict[str, type[Group]]:
     """The ``[plant.NAME]`` groups of every registered model, by SECTION."""
     out: dict[str, type[Group]] = {}
-    for name in MODELS:
+    for name in registered():
         for group in getattr(model_class(name), "SECTIONS", {}).values():
             out[group.SECTION] = group
     return out

@@ -203,6 +203,7 @@ class Plant(PlantBase):
     devices: tuple[str, ...] = ("smes", "sssc")  # at bus M; other table devices held at 0
     csv_columns = CSV_COLUMNS
     angle_column = "delta"  # the rotor angle against the infinite bus
+    SMALL_SIGNAL = "plant_node.linear:small_signal"
 
     def __init__(self, scn: Scenario, *, clear: float | None = None) -> None:
         super().__init__(scn, clear)

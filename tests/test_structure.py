@@ -5,16 +5,27 @@ from __future__ import annotations
 
 import ast
 import re
+import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("bus", "measurement", "plant_node", "twoarea", "pssenet", "controller_node",
-            "engine", "recordings", "swingloop")
+            "engine", "recordings", "swingloop", "scenarios")
+
+
+def test_every_package_is_under_the_rules():
+    """The packages the wheel installs and the folders with an __init__.py are all in
+    PACKAGES (and so in ALLOWED): a new package cannot escape the import rules."""
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    shipped = {p.rstrip("*") for p in meta["tool"]["setuptools"]["packages"]["find"]["include"]}
+    folders = {p.parent.name for p in ROOT.glob("*/__init__.py")} - {"tests", "bench"}
+    assert shipped == set(PACKAGES) == folders == set(ALLOWED)
 
 # what each package may import of the project (besides itself)
 ALLOWED = {
     "bus": set(),
-    "measurement": {"bus.jit"},  # the compile settings only (see MODULE_ONLY)
+    "scenarios": set(),  # the bundled scenario files (data)
+    "measurement": {"bus.jit", "bus.frame"},  # compile settings, frame fields (MODULE_ONLY)
     "plant_node": {"bus", "measurement"},
     "twoarea": {"bus", "measurement", "plant_node"},  # a plant model behind plant_node.model
     "pssenet": {"bus"},  # PSS/E cases: readers, network, power flow (a plant model to be)

@@ -69,7 +69,7 @@ def modes(p: TwoAreaPlant) -> tuple[np.ndarray, Mode]:
 
 
 def small_signal(scn: Scenario) -> tuple[list[SeamMode], SeamMode, str]:
-    """The seam's small-signal entry (plant_node.model.SMALL_SIGNAL): every oscillatory mode
+    """The seam's small-signal entry (the plant class's SMALL_SIGNAL): every oscillatory mode
     by frequency, and the inter-area one."""
     lam, m = modes(TwoAreaPlant(scn))
     out = sorted((SeamMode(complex(z), z.imag / (2 * math.pi), -z.real / abs(z))

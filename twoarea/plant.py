@@ -154,6 +154,7 @@ class TwoAreaPlant(PlantBase):
     devices: tuple[str, ...] = ("smes", "sssc")
     csv_columns = CSV_COLUMNS
     angle_column = "delta_12"  # the inter-area angle, what the swing monitor watches
+    SMALL_SIGNAL = "twoarea.linear:small_signal"
 
     def __init__(self, scn: Scenario, *, clear: float | None = None) -> None:
         super().__init__(scn, clear)
