@@ -128,17 +128,41 @@ def test_no_import_cycles():
     assert not cycles, cycles
 
 
+def _device_names_in(tree: ast.AST, names: set[str]) -> list[tuple[int, str]]:
+    """Where the syntax tree spells a device: a string that is a name or starts with one
+    ("smes", "smes/command", "smes.u_max"), or an identifier with one as a word
+    (``smes_cmd``, ``x.sssc``, ``def sssc_limits``, ``sssc=``)."""
+    hits = []
+
+    def ident(name: str | None) -> bool:
+        return bool(name) and any(w in names for w in name.lower().split("_"))
+
+    for node in ast.walk(tree):
+        line = getattr(node, "lineno", 0)
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            head = re.split(r"[/.:\s]", node.value, maxsplit=1)[0]
+            if head in names:
+                hits.append((line, repr(node.value)))
+        elif isinstance(node, ast.Name) and ident(node.id):
+            hits.append((line, node.id))
+        elif isinstance(node, ast.Attribute) and ident(node.attr):
+            hits.append((line, "." + node.attr))
+        elif isinstance(node, ast.FunctionDef | ast.ClassDef) and ident(node.name):
+            hits.append((line, node.name))
+        elif isinstance(node, ast.arg) and ident(node.arg):
+            hits.append((line, node.arg))
+        elif isinstance(node, ast.keyword) and ident(node.arg):
+            hits.append((line, node.arg + "="))
+    return hits
+
+
 def test_infrastructure_names_no_device():
     from bus.devices import NAMES
 
-    names = "|".join(NAMES)
-    pattern = re.compile(r"""["'](""" + names + r""")["'/]""")
     bad = []
     for rel in INFRASTRUCTURE:
-        for i, line in enumerate((ROOT / rel).read_text().splitlines(), 1):
-            code = line.split("#", 1)[0]
-            if pattern.search(code):
-                bad.append(f"{rel}:{i}: {line.strip()}")
+        tree = ast.parse((ROOT / rel).read_text())
+        bad += [f"{rel}:{line}: {what}" for line, what in _device_names_in(tree, set(NAMES))]
     assert not bad, "\n".join(bad)
 
 
@@ -148,6 +172,10 @@ def test_the_rules_can_fail(tmp_path):
     p.write_text("from plant_node.node import PlantNode\nx = 'smes'\n")
     modules = {**_modules(), "plant_node.node": ROOT / "plant_node/node.py"}
     assert _imports(p, modules) == {"plant_node.node"}
+    tree = ast.parse("a = 'smes/command'\nb = 'smesx'\nsssc_cmd = f(sssc=1)\nc = u.smes\n"
+                     "def g(smes_limit): pass\n")
+    assert sorted(_device_names_in(tree, {"smes", "sssc"})) == [
+        (1, "'smes/command'"), (3, "sssc="), (3, "sssc_cmd"), (4, ".smes"), (5, "smes_limit")]
 
 
 def test_nothing_points_outside_the_repository():
