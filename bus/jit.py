@@ -23,7 +23,8 @@ import numba
 from numba.core import config
 
 ROOT = Path(__file__).resolve().parent.parent
-COMPILED = ("bus", "measurement", "plant_node", "controller_node", "engine", "twoarea")
+COMPILED = ("bus", "measurement", "plant_node", "controller_node", "engine", "twoarea",
+            "pssenet")
 
 
 def source_hash() -> str:

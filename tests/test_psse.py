@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from bus.errors import CaseError
+from pssenet.classical import Event, machines, relative_to_coi, trajectory
 from pssenet.dyr import LAYOUTS, census, read_dyr
 from pssenet.network import build
 from pssenet.powerflow import _mismatch, solve
@@ -25,6 +26,7 @@ from pssenet.summary import inspect, render
 
 ROOT = Path(__file__).resolve().parent.parent
 REF = json.loads((ROOT / "tests" / "data" / "psse_andes.json").read_text())
+CLASSICAL = json.loads((ROOT / "tests" / "data" / "classical_andes.json").read_text())
 _SPEC = importlib.util.find_spec("andes")
 CASES = (Path(_SPEC.submodule_search_locations[0]) / "cases") if _SPEC else None
 needs_andes = pytest.mark.skipif(CASES is None, reason="ANDES's bundled cases are read from "
@@ -276,3 +278,66 @@ def test_andes_reruns_to_the_committed_numbers(tmp_path):
     for name in COMPARED:
         for b, v in REF[name]["v"].items():
             assert abs(fresh[name]["v"][b] - v) < 1e-9, (name, b)
+
+
+def _classical(ref: dict):
+    net, pf = _solved(ref["raw"])
+    mach = machines(net, pf, read_dyr(CASES / ref["dyr"]))
+    f, t, c = ref["event"]["trip"]
+    ev = Event(bus=ref["event"]["bus"], t_fault=ref["event"]["t_fault"],
+               t_clear=ref["event"]["t_clear"], trip=(f"line {f}-{t}:{c}",))
+    return net, pf, mach, ev
+
+
+@needs_andes
+@pytest.mark.parametrize("name", sorted(CLASSICAL))
+def test_classical_trajectory_matches_andes(name):
+    """GENCLS machines, constant-impedance loads, a bus fault cleared by opening a branch:
+    the angles against the inertia centre within 0.1 deg of ANDES's over 5 s (measured:
+    0.0016 deg on Kundur, 0.0056 deg on WECC swinging to 189 degrees apart and back, 0.014
+    deg on WECC losing synchronism)."""
+    ref = CLASSICAL[name]
+    net, pf, mach, ev = _classical(ref)
+    t, delta = trajectory(net, pf, mach, ev, duration=ref["t"][-1])
+    every = round((ref["t"][1] - ref["t"][0]) / (t[1] - t[0]))
+    rel = relative_to_coi(delta, mach.M)[::every]
+    assert rel.shape[0] == len(ref["t"])
+    assert sorted(mach.name) == sorted(ref["delta_coi"])
+    for j, n in enumerate(mach.name):
+        gap = np.degrees(np.max(np.abs(rel[:, j] - np.array(ref["delta_coi"][n]))))
+        assert gap < 0.1, (n, gap)
+
+
+@needs_andes
+def test_classical_machines_rest_at_the_power_flow():
+    """Before the fault every machine stays where the power flow put it (Pm = Pe, omega 1)."""
+    ref = CLASSICAL["wecc"]
+    net, pf, mach, ev = _classical(ref)
+    ev.t_fault = ev.t_clear = 1.0
+    ev.trip = ()
+    _, delta = trajectory(net, pf, mach, ev, duration=1.0)
+    assert np.max(np.abs(delta - delta[0])) < 1e-9
+
+
+@needs_andes
+def test_classical_errors_name_the_machine_and_the_branch():
+    net, pf = _solved("kundur/kundur.raw")
+    with pytest.raises(CaseError, match=r"kundur\.raw:\d+: generator 1:1 is GENROU \(line 1\); "
+                                        r"the classical trajectory takes GENCLS"):
+        machines(net, pf, read_dyr(CASES / "kundur" / "kundur_full.dyr"))
+    mach = machines(net, pf, read_dyr(CASES / "kundur" / "kundur_gencls.dyr"))
+    with pytest.raises(CaseError, match=r"no branch 'line 8-9:7' in service"):
+        trajectory(net, pf, mach, Event(bus=8, t_fault=1.0, t_clear=1.1,
+                                        trip=("line 8-9:7",)), duration=2.0)
+
+
+@pytest.mark.slow
+@needs_andes
+def test_andes_classical_reruns_to_the_committed_numbers(tmp_path):
+    out = tmp_path / "fresh.json"
+    subprocess.run([sys.executable, str(ROOT / "tests" / "oracle" / "andes_classical.py"),
+                    "--out", str(out)], check=True, timeout=900)
+    fresh = json.loads(out.read_text())
+    for name, ref in CLASSICAL.items():
+        for n, series in ref["delta_coi"].items():
+            assert np.max(np.abs(np.array(fresh[name]["delta_coi"][n]) - series)) < 1e-7

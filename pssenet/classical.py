@@ -1,0 +1,198 @@
+"""Classical-machine dynamics of a PSS/E case (GENCLS): the compiled trajectory.
+
+Each machine i is a constant EMF E'_i behind its source impedance r_a + j x'_d (ZR + jZX of
+the RAW generator record, on MBASE), with the swing equation on the system base S_b
+
+    d delta_i / dt = omega_b (omega_i - 1)
+    M_i d omega_i / dt = P_m,i - P_e,i - D_i (omega_i - 1),    M_i = 2 H_i MBASE_i / S_b,
+                                                              D_i = D_i MBASE_i / S_b
+
+with omega in pu, omega_b = 2 pi f (rad/s), P_m,i held at its pre-fault value and
+P_e,i = Re(E_i conj(I_i)) the air-gap power. Loads are constant admittances at their
+power-flow voltage (Y = conj(S)/|V|^2, the time-domain default of ANDES and PSS/E's
+conversion). The network is Kron-reduced onto the internal nodes once per topology:
+
+    Y_red = Y_gg - Y_gb Y_bb^-1 Y_bg,   I = Y_red E,
+
+pre-fault, fault-on (a shunt 1/(r_f + j x_f) at the faulted bus) and post-fault (the named
+branches out), switching at grid instants. RK4 with step h over each topology's span.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from bus.errors import CaseError
+from bus.jit import njit
+from pssenet.dyr import DyrRecord
+from pssenet.network import Network
+from pssenet.powerflow import PowerFlow
+
+
+@dataclass
+class Machines:
+    """The classical machines of a case, on the system base, at the pre-fault point."""
+
+    bus: np.ndarray  # int, the terminal bus index of each machine
+    name: list[str]  # "BUS:ID"
+    y_source: np.ndarray  # complex, 1/(r_a + j x'_d), pu on the system base
+    M: np.ndarray  # 2 H MBASE / S_b, s
+    D: np.ndarray  # pu on the system base
+    E: np.ndarray  # complex internal EMF at the pre-fault point, pu
+    Pm: np.ndarray  # pu on the system base
+    omega_b: float  # rad/s
+
+
+def machines(net: Network, pf: PowerFlow, dyr: list[DyrRecord]) -> Machines:
+    """Every generator in service with its GENCLS record; a generator with another machine
+    model, or none, is an error naming it (no silent substitution)."""
+    recs = {(r.bus, r.id): r for r in dyr if r.kind == "machine"}
+    by_gen = {(n, i): (p, q) for n, i, p, q in pf.gen_pq()}
+    sb = net.sbase
+    cols: dict[str, list] = {k: [] for k in ("bus", "name", "y", "M", "D", "E", "Pm")}
+    for g in net.gens:
+        key = (g["number"], g["id"])
+        rec = recs.get(key)
+        where = f"{net.case.path}:{g['line']}: generator {g['number']}:{g['id']}"
+        if rec is None:
+            raise CaseError(f"{where} has no machine model in the DYR file")
+        if rec.model != "GENCLS":
+            raise CaseError(f"{where} is {rec.model} (line {rec.line}); the classical "
+                            "trajectory takes GENCLS machines only")
+        zs = g["zsource"] * sb / g["mbase"]
+        if abs(zs) == 0:
+            raise CaseError(f"{where}: ZR + jZX = 0; a classical machine needs x'd > 0")
+        p, q = by_gen[key]
+        k = g["bus"]
+        v = pf.V[k]
+        i = np.conj(complex(p, q) / sb / v)
+        cols["bus"].append(k)
+        cols["name"].append(f"{g['number']}:{g['id']}")
+        cols["y"].append(1 / zs)
+        cols["M"].append(2 * rec.params["H"] * g["mbase"] / sb)
+        cols["D"].append(rec.params["D"] * g["mbase"] / sb)
+        e = v + zs * i
+        cols["E"].append(e)
+        cols["Pm"].append((e * np.conj(i)).real)
+    return Machines(bus=np.array(cols["bus"], int), name=cols["name"],
+                    y_source=np.array(cols["y"]), M=np.array(cols["M"]),
+                    D=np.array(cols["D"]), E=np.array(cols["E"]), Pm=np.array(cols["Pm"]),
+                    omega_b=2 * math.pi * net.case.frequency)
+
+
+def reduced(net: Network, pf: PowerFlow, mach: Machines, *,
+            out_of_service: frozenset[str] = frozenset(),
+            fault: tuple[int, complex] | None = None) -> np.ndarray:
+    """Y_red onto the internal nodes (complex, machines x machines) for one topology:
+    ``out_of_service`` branch names, ``fault`` = (bus index, fault impedance)."""
+    Y = net.ybus(out_of_service).toarray()
+    vm2 = np.abs(pf.V) ** 2
+    Y[np.diag_indices(net.n)] += np.conj(pf.s_load) / vm2  # loads as admittances
+    for k, y in zip(mach.bus, mach.y_source, strict=True):
+        Y[k, k] += y
+    if fault is not None:
+        Y[fault[0], fault[0]] += 1 / fault[1]
+    Ygb = np.zeros((len(mach.bus), net.n), complex)
+    Ygb[np.arange(len(mach.bus)), mach.bus] = -mach.y_source
+    Ygg = np.diag(mach.y_source)
+    return Ygg - Ygb @ np.linalg.solve(Y, Ygb.T)
+
+
+@njit
+def _deriv(delta, omega, emag, Yr, Pm, M, D, wb, ddelta, domega):
+    n = delta.shape[0]
+    for i in range(n):
+        ei = emag[i] * complex(math.cos(delta[i]), math.sin(delta[i]))
+        acc = 0j
+        for j in range(n):
+            acc += Yr[i, j] * emag[j] * complex(math.cos(delta[j]), math.sin(delta[j]))
+        pe = (ei * acc.conjugate()).real
+        ddelta[i] = wb * (omega[i] - 1.0)
+        domega[i] = (Pm[i] - pe - D[i] * (omega[i] - 1.0)) / M[i]
+
+
+@njit
+def rk4_span(delta, omega, emag, Yr, Pm, M, D, wb, h, steps, out, k0):
+    """``steps`` RK4 steps of h from (delta, omega) in place; out[k0 + s] = delta after
+    step s (row per instant, one column per machine)."""
+    n = delta.shape[0]
+    k1d = np.empty(n)
+    k1w = np.empty(n)
+    k2d = np.empty(n)
+    k2w = np.empty(n)
+    k3d = np.empty(n)
+    k3w = np.empty(n)
+    k4d = np.empty(n)
+    k4w = np.empty(n)
+    td = np.empty(n)
+    tw = np.empty(n)
+    for s in range(steps):
+        _deriv(delta, omega, emag, Yr, Pm, M, D, wb, k1d, k1w)
+        for i in range(n):
+            td[i] = delta[i] + 0.5 * h * k1d[i]
+            tw[i] = omega[i] + 0.5 * h * k1w[i]
+        _deriv(td, tw, emag, Yr, Pm, M, D, wb, k2d, k2w)
+        for i in range(n):
+            td[i] = delta[i] + 0.5 * h * k2d[i]
+            tw[i] = omega[i] + 0.5 * h * k2w[i]
+        _deriv(td, tw, emag, Yr, Pm, M, D, wb, k3d, k3w)
+        for i in range(n):
+            td[i] = delta[i] + h * k3d[i]
+            tw[i] = omega[i] + h * k3w[i]
+        _deriv(td, tw, emag, Yr, Pm, M, D, wb, k4d, k4w)
+        for i in range(n):
+            delta[i] += h / 6.0 * (k1d[i] + 2.0 * k2d[i] + 2.0 * k3d[i] + k4d[i])
+            omega[i] += h / 6.0 * (k1w[i] + 2.0 * k2w[i] + 2.0 * k3w[i] + k4w[i])
+            out[k0 + s, i] = delta[i]
+
+
+@dataclass
+class Event:
+    """A bus fault from ``t_fault`` to ``t_clear`` (s), the ``trip`` branches opened at
+    ``t_clear``; the fault impedance r_f + j x_f in pu (ANDES's default 1e-4 j)."""
+
+    bus: int  # the case's bus number
+    t_fault: float
+    t_clear: float
+    trip: tuple[str, ...] = ()
+    z_fault: complex = 1e-4j
+
+
+def trajectory(net: Network, pf: PowerFlow, mach: Machines, event: Event, *,
+               duration: float, h: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    """(t, delta): the rotor angles (rad, a column per machine) at every grid instant
+    t = k h from 0 to ``duration``."""
+    names = {br.name for br in net.branches}
+    for b in event.trip:
+        if b not in names:
+            close = sorted(n for n in names if n.split(":")[0] in b or b in n)[:3]
+            raise CaseError(f"{net.case.path}: no branch {b!r} in service"
+                            + (f" (near: {', '.join(close)})" if close else ""))
+    k_on, k_off, k_end = (round(x / h) for x in (event.t_fault, event.t_clear, duration))
+    if not 0 <= k_on <= k_off <= k_end:
+        raise CaseError(f"the event's times {event.t_fault}, {event.t_clear} must lie in "
+                        f"[0, duration = {duration}] in order")
+    tops = [reduced(net, pf, mach),
+            reduced(net, pf, mach, fault=(net.index(event.bus), event.z_fault)),
+            reduced(net, pf, mach, out_of_service=frozenset(event.trip))]
+    delta = np.angle(mach.E).astype(float)
+    omega = np.ones(len(delta))
+    emag = np.abs(mach.E)
+    out = np.empty((k_end + 1, len(delta)))
+    out[0] = delta
+    k = 0
+    for Yr, k_stop in zip(tops, (k_on, k_off, k_end), strict=True):
+        steps = k_stop - k
+        if steps > 0:
+            rk4_span(delta, omega, emag, np.ascontiguousarray(Yr), mach.Pm, mach.M, mach.D,
+                     mach.omega_b, h, steps, out, k + 1)
+        k = k_stop
+    return np.arange(k_end + 1) * h, out
+
+
+def relative_to_coi(delta: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """The angles against the centre of inertia, sum M_i delta_i / sum M_i."""
+    return delta - (delta @ M / M.sum())[:, None]

@@ -1,0 +1,98 @@
+"""Regenerate tests/data/classical_andes.json: ANDES's classical-machine (GENCLS)
+trajectories on its bundled Kundur and WECC cases, after a bus fault cleared by opening a
+branch.
+
+ANDES (GPL-3.0) is a test-time oracle only: nothing of swingloop imports it, and the case
+files are read from the installed package. The DYR files' own events (ANDES 'Toggle'
+records) are switched off; the event is each case's entry in EVENTS. ANDES runs its
+implicit trapezoidal method at a fixed 1 ms step, with its stop on an angle separation
+above 180 degrees switched off (the runs go to 5 s); loads are constant impedance (ANDES's
+default). Recorded: every machine's rotor angle against the centre of inertia (rad,
+weights 2 H MBASE) every 20 ms from 0 to 5 s, to 1e-8 rad.
+
+    pip install 'swingloop[oracle]'            # or: pip install andes
+    python tests/oracle/andes_classical.py      # writes tests/data/classical_andes.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+
+import andes
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+# case -> (raw, dyr, faulted bus, (from, to, circuit) opened at clearing), fault 1.0-1.1 s
+# (WECC's machines are 117 degrees apart before the fault; the first WECC event swings them
+# to 189 degrees and back, the second loses synchronism, in both tools alike)
+EVENTS = {"kundur": ("kundur/kundur.raw", "kundur/kundur_gencls.dyr", 8, (8, 9, "1")),
+          "wecc": ("wecc/wecc.raw", "wecc/wecc_gencls.dyr", 79, (77, 79, "2")),
+          "wecc_unstable": ("wecc/wecc.raw", "wecc/wecc_gencls.dyr", 30, (30, 79, "1"))}
+T_FAULT, T_CLEAR, DURATION, H, EVERY = 1.0, 1.1, 5.0, 1e-3, 20
+
+
+def case_path(name: str) -> str:
+    return str(Path(andes.__file__).parent / "cases" / name)
+
+
+def line_idx(ss, f: int, t: int, ckt: str) -> str:
+    """ANDES's Line idx of branch f-t, the ckt-th of its parallel circuits in file order."""
+    hits = [ss.Line.idx.v[i] for i in range(ss.Line.n)
+            if {ss.Line.bus1.v[i], ss.Line.bus2.v[i]} == {f, t}]
+    return hits[int(ckt) - 1]
+
+
+def _id(subidx) -> str:
+    """The machine id as the RAW file writes it (ANDES may read '1' as the number 1.0)."""
+    return str(int(subidx)) if isinstance(subidx, float) and subidx == int(subidx) else \
+        str(subidx).strip()
+
+
+def run(raw: str, dyr: str, bus: int, branch: tuple[int, int, str]) -> dict:
+    ss = andes.load(case_path(raw), addfile=case_path(dyr), setup=False, no_output=True,
+                    default_config=True,
+                    config_option=["PFlow.tol=1e-12", "TDS.tstep=0.001", "TDS.fixt=1",
+                                   "TDS.shrinkt=0", "TDS.tol=1e-10", "TDS.tf=5",
+                                   "TDS.criteria=0"])
+    own = list(ss.Toggle.idx.v) if ss.Toggle.n else []
+    ss.add("Fault", {"bus": bus, "tf": T_FAULT, "tc": T_CLEAR, "xf": 1e-4, "rf": 0.0})
+    ss.add("Toggle", {"model": "Line", "dev": line_idx(ss, *branch), "t": T_CLEAR})
+    ss.setup()
+    for idx in own:
+        ss.Toggle.set_status(idx, 0)
+    ss.PFlow.run()
+    ss.TDS.run()
+    ts = ss.dae.ts
+    t = np.asarray(ts.t)
+    if t[-1] < DURATION - H / 2:  # never interpolate past where ANDES stopped
+        raise SystemExit(f"ANDES stopped at t = {t[-1]:.4f} s on {raw}")
+    delta = np.asarray(ts.x)[:, ss.GENCLS.delta.a]
+    w = np.asarray(ss.GENCLS.M.vin) * ss.GENCLS.Sn.v  # 2 H on the machine base, times MBASE
+    rel = delta - (delta @ w / w.sum())[:, None]
+    grid = np.arange(0, round(DURATION / H) + 1, EVERY) * H
+    cols = [np.interp(grid, t, rel[:, j]) for j in range(rel.shape[1])]
+    names = [f"{int(b)}:{_id(i)}" for b, i in zip(ss.StaticGen.get("bus", ss.GENCLS.gen.v),
+                                                 ss.StaticGen.get("subidx", ss.GENCLS.gen.v),
+                                                 strict=True)]
+    return {"andes": andes.__version__, "t": grid.tolist(), "raw": raw, "dyr": dyr,
+            "delta_coi": {n: np.round(c, 8).tolist() for n, c in zip(names, cols, strict=True)},
+            "event": {"bus": bus, "trip": list(branch), "t_fault": T_FAULT,
+                      "t_clear": T_CLEAR}}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=ROOT / "tests" / "data" /
+                    "classical_andes.json")
+    a = ap.parse_args()
+    andes.config_logger(stream_level=logging.ERROR)
+    out = {k: run(*v) for k, v in EVENTS.items()}
+    a.out.write_text(json.dumps(out, sort_keys=True) + "\n")
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
