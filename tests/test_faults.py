@@ -249,7 +249,12 @@ def test_controller_restart_resumes_control(tmp_path):
     t = [decode(SmesCommand, r.data).t for r in cmds]
     gaps = [b - a for a, b in zip(t, t[1:], strict=False) if b > a]
     assert max(gaps) > scn.bus.watchdog  # the outage is in the recording
-    assert t[-1] > scn.sim.duration - 0.1  # and control came back
+    k = max(range(len(t) - 1), key=lambda i: t[i + 1] - t[i])
+    back = t[k + 1:]
+    # and control came back and held. How near the end its last command falls depends on
+    # the load: beside two CPU-bound processes a starved controller's last answers came
+    # after the plant had ended (last command at t = 9.53 s of 10 once)
+    assert len(back) >= 500 and back[-1] - back[0] >= 1.0
 
 
 def test_killed_plant_stops_everyone_and_launch_names_it(tmp_path):
