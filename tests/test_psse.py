@@ -341,3 +341,21 @@ def test_andes_classical_reruns_to_the_committed_numbers(tmp_path):
     for name, ref in CLASSICAL.items():
         for n, series in ref["delta_coi"].items():
             assert np.max(np.abs(np.array(fresh[name]["delta_coi"][n]) - series)) < 1e-7
+
+
+@needs_andes
+def test_the_case_command_runs_the_classical_trajectory(tmp_path):
+    k = CASES / "kundur"
+    p = subprocess.run([sys.executable, "-m", "swingloop", "case", str(k / "kundur.raw"),
+                        str(k / "kundur_gencls.dyr"), "--fault", "8", "--trip", "8-9:1",
+                        "--json", "--plot", str(tmp_path / "k.png")],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    assert out["synchronism"] == "kept" and out["trip"] == ["line 8-9:1"]
+    assert 5 < out["largest_angle_from_coi_deg"] < 180
+    assert (tmp_path / "k.png").stat().st_size > 10_000
+    p = subprocess.run([sys.executable, "-m", "swingloop", "case", str(k / "kundur.raw"),
+                        str(k / "kundur_gencls.dyr"), "--fault", "8", "--clear", "0.8",
+                        "--trip", "7-8:1"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 1 and "synchronism LOST" in p.stdout  # a 0.8 s fault: lost

@@ -1,13 +1,15 @@
 """Kundur's two-area plant (twoarea/) against ANDES's answers on the same data.
 
 The reference numbers are committed (tests/data/twoarea_andes.json, written by
-tests/oracle/andes_twoarea.py); the slow test at the end reruns ANDES when it is installed.
+tests/oracle/andes_twoarea.py); the slow test at the end reruns ANDES on request
+(SWINGLOOP_ORACLE_RERUN=1).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -209,8 +211,11 @@ def test_rebuilt_angle_sits_at_the_laws_operating_point():
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("SWINGLOOP_ORACLE_RERUN") != "1",
+                    reason="reruns ANDES for 3-11 minutes: SWINGLOOP_ORACLE_RERUN=1 to run it")
 def test_andes_reruns_to_the_committed_numbers(tmp_path):
-    """When ANDES is installed: regenerate the reference and compare with the committed."""
+    """Regenerate the reference with the installed ANDES and compare with the committed (on
+    request: it bisects CCTs with ANDES, 662 s beside two CPU-bound processes)."""
     pytest.importorskip("andes")
     out = tmp_path / "ref.json"
     subprocess.run([sys.executable, str(ROOT / "tests" / "oracle" / "andes_twoarea.py"),
