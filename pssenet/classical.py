@@ -98,7 +98,12 @@ def reduced(net: Network, pf: PowerFlow, mach: Machines, *,
     Ygb = np.zeros((len(mach.bus), net.n), complex)
     Ygb[np.arange(len(mach.bus)), mach.bus] = -mach.y_source
     Ygg = np.diag(mach.y_source)
-    return Ygg - Ygb @ np.linalg.solve(Y, Ygb.T)
+    try:
+        return Ygg - Ygb @ np.linalg.solve(Y, Ygb.T)
+    except np.linalg.LinAlgError:
+        raise CaseError(f"{net.case.path}: the network is singular with "
+                        f"{', '.join(sorted(out_of_service)) or 'no branch'} out (a bus left "
+                        "with no path to ground)") from None
 
 
 @njit
@@ -168,7 +173,9 @@ def trajectory(net: Network, pf: PowerFlow, mach: Machines, event: Event, *,
     names = {br.name for br in net.branches}
     for b in event.trip:
         if b not in names:
-            close = sorted(n for n in names if n.split(":")[0] in b or b in n)[:3]
+            ends = set(b.split(" ", 1)[-1].split(":")[0].split("-"))
+            close = sorted(n for n in names
+                           if ends <= set(n.split(" ", 1)[1].split(":")[0].split("-")))[:3]
             raise CaseError(f"{net.case.path}: no branch {b!r} in service"
                             + (f" (near: {', '.join(close)})" if close else ""))
     k_on, k_off, k_end = (round(x / h) for x in (event.t_fault, event.t_clear, duration))

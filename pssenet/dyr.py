@@ -57,9 +57,10 @@ class DyrRecord:
     bus: int
     model: str
     id: str
-    values: list[float]  # ICONs then CONs, as written
+    values: list[float]  # ICONs then CONs, as written (a model of LAYOUTS only)
     line: int
     params: dict[str, float] | None  # by name, for a model of LAYOUTS
+    raw: tuple[str, ...] = ()  # the fields after the id as written, for any other model
 
     @property
     def kind(self) -> str:
@@ -139,6 +140,10 @@ def read_dyr(path: str | Path) -> list[DyrRecord]:
             continue
         bus = _number(toks[0], where, "IBUS")
         mid = (toks[2] or "").strip()
+        if model not in LAYOUTS:  # kept as written (a USRMDL carries strings, too)
+            out.append(DyrRecord(bus=int(bus), model=model, id=mid, values=[], line=line,
+                                 params=None, raw=tuple(t or "" for t in toks[3:])))
+            continue
         values = [_number(t, where, f"{model} value {k + 1}") for k, t in enumerate(toks[3:])]
         params = None
         if model in LAYOUTS:

@@ -22,7 +22,10 @@ Everything is in per unit on the case's SBASE (MVA) and each bus's base kV. Conv
   is capacitive, as PSS/E writes it). Fixed shunts GL + jBL and switched shunts at BINIT are
   shunts of Y.
 - A generator in service (STAT = 1) at a bus of type 2 (PV) or 3 (swing) injects PG and
-  regulates its own bus to VS; the swing bus also holds the stored angle VA. Generators at
+  regulates its own bus to VS; the swing bus also holds the stored angle VA. One that
+  regulates a remote bus (IREG) holds its own bus at the stored VM instead (counted in the
+  notes). Transformer tap and phase-shift control (COD) is not modelled: the ratios stay
+  at WINDV and ANG. Generators at
   one bus share the bus's reactive power in proportion to their ranges QT - QB (equally when
   a range is unlimited or zero).
 - A branch with |R + jX| below 1e-4 pu is a bus tie, modelled as X = 1e-4 pu (counted).
@@ -331,10 +334,10 @@ def _generators(b: _Builder, n: int, kind: np.ndarray) -> tuple[list[dict[str, A
         if kind[k] not in (2, 3):
             ignored += 1
             continue
-        if r["IREG"] not in (0, r["I"]):
-            remote += 1
-        if np.isnan(v_set[k]):
-            v_set[k] = r["VS"]
+        far = r["IREG"] not in (0, r["I"])
+        remote += far
+        if np.isnan(v_set[k]):  # VS is the remote bus's set point: hold the own bus at the
+            v_set[k] = b.v0[k] if far else r["VS"]  # case's stored voltage instead
         p_gen[k] += r["PG"] / sb
         gens.append({"bus": k, "number": r["I"], "id": r["ID"], "pg": r["PG"] / sb,
                      "qg": r["QG"] / sb, "qmax": r["QT"] / sb, "qmin": r["QB"] / sb,
@@ -348,8 +351,9 @@ def _generators(b: _Builder, n: int, kind: np.ndarray) -> tuple[list[dict[str, A
         b.notes.append(f"{ignored} generator(s) in service at load buses (type 1): not "
                        "dispatched, as PSS/E does")
     if remote:
-        b.notes.append(f"{remote} generator(s) regulate a remote bus (IREG): regulated at "
-                       "their own bus here")
+        b.notes.append(f"{remote} generator(s) regulate a remote bus (IREG): their own bus "
+                       "is held at its stored voltage VM instead (remote regulation is not "
+                       "modelled)")
     return gens, v_set, p_gen
 
 

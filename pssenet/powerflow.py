@@ -48,7 +48,8 @@ class PowerFlow:
             by_bus.setdefault(g["bus"], []).append(g)
         for k, gs in by_bus.items():
             ranges = np.array([g["qmax"] - g["qmin"] for g in gs])
-            share = (ranges / ranges.sum() if np.all((ranges > 0) & (ranges < 100))
+            unlimited = any(g["qmax"] * sb >= 9999 or g["qmin"] * sb <= -9999 for g in gs)
+            share = (ranges / ranges.sum() if np.all(ranges > 0) and not unlimited
                      else np.full(len(gs), 1 / len(gs)))
             p_bus = self.s_gen[k].real
             p_sched = np.array([g["pg"] for g in gs])
@@ -116,9 +117,11 @@ def solve(net: Network, *, tol: float = 1e-8, max_iter: int = 30,
         vm[pq] += dx[npv:]
         V = vm * np.exp(1j * va)
     F, _ = _mismatch(Y, V, net)
-    k = int(np.argmax(np.abs(F) * (net.kind != 3)))
+    # the worst bus by what is scheduled there: P and Q at load buses, P at PV buses
+    err = np.where(net.kind == 1, np.abs(F), np.abs(F.real)) * (net.kind != 3)
+    k = int(np.argmax(err))
     raise CaseError(f"{net.case.path}: the power flow did not converge in {max_iter} "
-                    f"iterations (worst mismatch {abs(F[k]) * net.sbase:.3g} MVA at bus "
+                    f"iterations (worst mismatch {err[k] * net.sbase:.3g} MVA at bus "
                     f"{net.numbers[k]})")
 
 

@@ -54,8 +54,9 @@ _GEN_TAIL: list[Field] = [("MBASE", "f", 0.0), ("ZR", "f", 0.0), ("ZX", "f", 1.0
                           ("RT", "f", 0.0), ("XT", "f", 0.0), ("GTAP", "f", 1.0),
                           ("STAT", "i", 1), ("RMPCT", "f", 100.0), ("PT", "f", 9999.0),
                           ("PB", "f", -9999.0)]
-GEN = {32: _GEN_HEAD + _GEN_TAIL, 33: _GEN_HEAD + _GEN_TAIL,
-       34: _GEN_HEAD + [("NREG", "i", 0)] + _GEN_TAIL}
+# revision 34 as PSS/E 34.0 writes it; later releases add fields (NREG after IREG), which
+# the block's "@!" header line names, and then the header decides (see _by_header)
+GEN = {32: _GEN_HEAD + _GEN_TAIL, 33: _GEN_HEAD + _GEN_TAIL, 34: _GEN_HEAD + _GEN_TAIL}
 _BR_HEAD: list[Field] = [("I", "i", None), ("J", "i", None), ("CKT", "s", "1"),
                          ("R", "f", 0.0), ("X", "f", None), ("B", "f", 0.0)]
 _BR_TAIL: list[Field] = [("GI", "f", 0.0), ("BI", "f", 0.0), ("GJ", "f", 0.0),
@@ -85,7 +86,8 @@ _SWS_HEAD = {32: [("I", "i", None), ("MODSW", "i", 1), ("ADJM", "i", 0), ("STAT"
                   ("STAT", "i", 1), ("VSWHI", "f", 1.0), ("VSWLO", "f", 1.0),
                   ("SWREG", "i", 0), ("NREG", "i", 0), ("RMPCT", "f", 100.0),
                   ("RMIDNT", "s", ""), ("BINIT", "f", 0.0)]}
-SWSHUNT = {32: _SWS_HEAD[32], 33: _SWS_HEAD[32], 34: _SWS_HEAD[34]}
+SWSHUNT = {32: _SWS_HEAD[32], 33: _SWS_HEAD[32], 34: _SWS_HEAD[32]}
+_CANON = {"ST": "STAT", "STATUS": "STAT"}  # one status name whatever the block calls it
 
 # the blocks after the identification, in file order; "read" ones are parsed, "meta" ones
 # skipped and counted, "refuse" ones must be empty
@@ -202,11 +204,23 @@ def _convert(raw: str | None, spec: Field, where: str) -> Any:
     return v
 
 
-def record(toks: list[str | None], specs: list[Field], where: str) -> dict[str, Any]:
+def record(toks: list[str | None], specs: list[Field], where: str,
+           header: list[str] | None = None) -> dict[str, Any]:
     """The named values of one line's tokens (fields past the specs are ignored: they are
-    ones this reader does not use)."""
-    return {s[0]: _convert(toks[i] if i < len(toks) else None, s, where)
-            for i, s in enumerate(specs)}
+    ones this reader does not use). With the block's ``@!`` header line, each field is
+    found by its name there instead of by its place."""
+    if header is None:
+        return {s[0]: _convert(toks[i] if i < len(toks) else None, s, where)
+                for i, s in enumerate(specs)}
+    place = {_canon(h): i for i, h in enumerate(header)}
+    return {s[0]: _convert(toks[place[_canon(s[0])]]
+                           if _canon(s[0]) in place and place[_canon(s[0])] < len(toks)
+                           else None, s, where) for s in specs}
+
+
+def _canon(name: str) -> str:
+    name = name.replace(" ", "").replace("'", "").upper()
+    return _CANON.get(name, name)
 
 
 class _Lines:
@@ -219,12 +233,23 @@ class _Lines:
         except OSError as e:
             raise CaseError(f"{path}: cannot be read ({e.strerror})") from None
         self.i = 0
+        self.header: list[str] | None = None  # the current block's "@!" field names
+        data = [k for k, t in enumerate(self.lines, 1) if not t.lstrip().startswith("@!")]
+        self.last = data[-1] if data else 0  # the number of the last line that is not one
 
     def next(self, what: str) -> tuple[int, str]:
-        if self.i >= len(self.lines):
-            raise CaseError(f"{self.path}:{self.i}: the file ends inside {what}")
-        self.i += 1
-        return self.i, self.lines[self.i - 1]
+        """The next line that is not a "@!" header (a header is kept in ``header``)."""
+        while True:
+            if self.i >= len(self.lines):
+                raise CaseError(f"{self.path}:{self.i}: the file ends inside {what}")
+            self.i += 1
+            text = self.lines[self.i - 1]
+            if not text.lstrip().startswith("@!"):
+                return self.i, text
+            try:
+                self.header = [t or "" for t in tokens(text.lstrip()[2:])]
+            except ValueError:
+                self.header = None
 
     def toks(self, what: str) -> tuple[int, list[str | None]]:
         n, text = self.next(what)
@@ -234,7 +259,8 @@ class _Lines:
             raise CaseError(f"{self.path}:{n}: {e} ({what})") from None
 
     def at_end(self) -> bool:
-        return self.i >= len(self.lines)
+        """No data line is left (header lines do not count)."""
+        return self.i >= self.last
 
 
 def _end_of_block(toks: list[str | None]) -> bool:
@@ -287,6 +313,7 @@ def read_raw(path: str | Path) -> RawCase:
         if lines.at_end():
             break
         count = 0
+        lines.header = None
         while not lines.at_end():
             n, toks = lines.toks(f"{name} data")
             if not toks:
@@ -307,9 +334,22 @@ def read_raw(path: str | Path) -> RawCase:
                 case.transformers.append(_transformer(lines, n, toks))
             else:
                 out, specs = targets[name]
-                out.append(Record(record(toks, specs, where), n))
+                out.append(Record(record(toks, specs, where, lines.header), n))
         if how == "meta" and count:
             case.skipped[name] = count
     if not case.buses:
         raise CaseError(f"{case.path}: no bus data")
+    _check_status(case)
     return case
+
+
+def _check_status(case: RawCase) -> None:
+    """Status fields are 0 or 1 (a value out of that range is a field read from the wrong
+    place or a wrong file): an error naming the line, never a guess."""
+    for recs, name in ((case.loads, "STATUS"), (case.fixed_shunts, "STATUS"),
+                       (case.generators, "STAT"), (case.branches, "ST"),
+                       (case.switching_devices, "STAT"), (case.switched_shunts, "STAT")):
+        for r in recs:
+            if r[name] not in (0, 1):
+                raise CaseError(f"{case.where(r.line)}: field {name} = {r[name]} must be 0 "
+                                "or 1")

@@ -12,8 +12,9 @@ from pssenet.network import Network, build
 from pssenet.powerflow import PowerFlow, solve
 from pssenet.raw import read_raw
 
-# what swingloop simulates of a DYR file today: the readers know more models (dyr.LAYOUTS)
-SIMULATED: frozenset[str] = frozenset()
+# what swingloop simulates of a DYR file today (the classical trajectory of `swingloop case
+# --fault`); the readers know more models (dyr.LAYOUTS)
+SIMULATED: frozenset[str] = frozenset({"GENCLS"})
 
 
 def inspect(raw: str | Path, dyr: str | Path | None = None) -> dict[str, Any]:
@@ -115,6 +116,7 @@ def render(r: dict[str, Any]) -> str:
                     "machine models without a generator in service"):
             if d[key]:
                 lines.append(f"  {key}: {', '.join(d[key])}")
-        lines.append("  swingloop does not yet simulate PSS/E cases: the plant model for them "
-                     "is being built (the readers and the power flow come first)")
+        lines.append("  simulated: GENCLS machines, by `swingloop case RAW DYR --fault BUS` (the "
+                     "classical trajectory); the other models are read, not yet simulated, "
+                     "and a case does not yet run as a plant with controllers in the loop")
     return "\n".join(lines)

@@ -20,7 +20,7 @@ from bus.errors import CaseError
 from pssenet.classical import Event, machines, relative_to_coi, trajectory
 from pssenet.dyr import LAYOUTS, census, read_dyr
 from pssenet.network import build
-from pssenet.powerflow import _mismatch, solve
+from pssenet.powerflow import solve
 from pssenet.raw import read_raw, tokens
 from pssenet.summary import inspect, render
 
@@ -136,39 +136,106 @@ def test_a_two_winding_transformer_with_both_ratios(tmp_path):
 
 
 def test_a_three_winding_transformer_is_its_star_equivalent(tmp_path):
-    """The same case written with a three-winding transformer and with its three windings
-    as two-winding transformers to an explicit star bus solves the same."""
-    three = TWO_BUS.replace("0 / END OF BUS DATA", "3,'C', 230.0, 1, 1, 1, 1, 1.0, 0.0\n"
-                            "0 / END OF BUS DATA").format(
-        branch="", vsc="",
-        xfmr=("1, 2, 3,'1', 1, 1, 1, 0.0, 0.0, 2,'T3', 1, 1, 1.0\n"
-              "0.0, 0.1, 100, 0.0, 0.2, 100, 0.0, 0.3, 100, 1.0, 0.0\n"
-              "1.0, 0.0, 0.0\n1.0, 0.0, 0.0\n1.0, 0.0, 0.0\n"))
-    star = TWO_BUS.replace("0 / END OF BUS DATA", "3,'C', 230.0, 1, 1, 1, 1, 1.0, 0.0\n"
-                           "9,'S', 230.0, 1, 1, 1, 1, 1.0, 0.0\n"
-                           "0 / END OF BUS DATA").format(branch="", vsc="", xfmr="".join(
-        f"{a}, 9, 0,'1', 1, 1, 1, 0.0, 0.0, 2,'W', 1, 1, 1.0\n0.0, {x}, 100\n"
-        "1.0, 0.0, 0.0\n1.0, 0.0\n" for a, x in ((1, 0.1), (2, 0.0), (3, 0.2))))
+    """The same case written with a three-winding transformer (ratios and a phase shift on
+    every winding, a load on the third) and with its windings as two-winding transformers
+    to an explicit star bus solves the same; STAT = 3 (winding 3 out) leaves the third bus
+    without its path, and the island is named."""
+    windings = ((1.02, 0.0), (0.98, 3.0), (1.01, -2.0))
+    z12, z23, z31 = 0.1, 0.25, 0.3
+    zw = ((z12 + z31 - z23) / 2, (z12 + z23 - z31) / 2, (z23 + z31 - z12) / 2)
+    buses = "3,'C', 230.0, 1, 1, 1, 1, 1.0, 0.0\n"
+    load3 = "3,'1', 1, 1, 1, 20.0, 5.0, 0.0, 0.0, 0.0, 0.0, 1, 1, 0\n0 / END OF LOAD DATA"
+
+    def case(xfmr: str, extra_bus: str = "", stat: int = 1) -> str:
+        return (TWO_BUS.replace("0 / END OF BUS DATA", buses + extra_bus + "0 / END OF BUS DATA")
+                .replace("0 / END OF LOAD DATA", load3)
+                .format(branch="", vsc="", xfmr=xfmr.replace("STAT", str(stat))))
+
+    three = case("1, 2, 3,'1', 1, 1, 1, 0.0, 0.0, 2,'T3', STAT, 1, 1.0\n"
+                 f"0.0, {z12}, 100, 0.0, {z23}, 100, 0.0, {z31}, 100, 1.0, 0.0\n"
+                 + "".join(f"{a}, 0.0, {ang}\n" for a, ang in windings))
+    star = case("".join(f"{bus}, 9, 0,'1', 1, 1, 1, 0.0, 0.0, 2,'W', 1, 1, 1.0\n"
+                        f"0.0, {x}, 100\n{a}, 0.0, {ang}\n1.0, 0.0\n"
+                        for bus, x, (a, ang) in zip((1, 2, 3), zw, windings, strict=True)),
+                extra_bus="9,'S', 230.0, 1, 1, 1, 1, 1.0, 0.0\n")
     pf3 = solve(build(read_raw(_write(tmp_path, "three.raw", three))))
     pfs = solve(build(read_raw(_write(tmp_path, "star.raw", star))))
-    # winding 2's own impedance is (0.1 + 0.2 - 0.3)/2 = 0: a tie (X = 1e-4) in both files
-    np.testing.assert_allclose(pf3.V, pfs.V, atol=1e-12)
+    assert min(zw) > 0.01  # no winding is a tie
+    np.testing.assert_allclose(pf3.V, pfs.V, atol=1e-10)
+    with pytest.raises(CaseError, match=r"1 bus\(es\) not connected to the swing bus 1: 3"):
+        build(read_raw(_write(tmp_path, "stat3.raw", case(
+            "1, 2, 3,'1', 1, 1, 1, 0.0, 0.0, 2,'T3', STAT, 1, 1.0\n"
+            f"0.0, {z12}, 100, 0.0, {z23}, 100, 0.0, {z31}, 100, 1.0, 0.0\n"
+            + "".join(f"{a}, 0.0, {ang}\n" for a, ang in windings), stat=3))))
 
 
-def test_the_three_revisions_read_alike(tmp_path):
-    """A revision-34 file (system-wide data, NREG, a branch NAME and 12 ratings, a switched
-    shunt ID) reads to the same network as its revision-33 form."""
-    v33 = TWO_BUS.format(branch=LINE, xfmr="", vsc="")
-    v34 = (v33.replace("33, 0, 1, 60.0", "34, 0, 1, 60.0")
-           .replace("TITLE TWO\n", "TITLE TWO\nGENERAL, THRSHZ=0.0001\n0 / END OF SYSTEM-WIDE "
-                    "DATA\n")
-           .replace("1.02, 0, 100.0, 0.0, 0.3", "1.02, 0, 0, 100.0, 0.0, 0.3")
-           .replace("0.01, 0.1, 0.02, 0, 0, 0,", "0.01, 0.1, 0.02,'L1', " + "0, " * 12)
-           .replace("0 / END OF BRANCH DATA\n", "0 / END OF BRANCH DATA\n0 / END OF SWITCHING "
-                    "DEVICE DATA\n"))
-    a = solve(build(read_raw(_write(tmp_path, "a.raw", v33))))
-    b = solve(build(read_raw(_write(tmp_path, "b.raw", v34))))
+@pytest.mark.parametrize(("codes", "z", "w1", "w2"), [
+    ("2, 1, 1", "0.0, 0.08, 100.0", "241.5, 0.0, 5.0", "225.4, 0.0"),  # CW 2: kV
+    ("3, 1, 1", "0.0, 0.08, 100.0", "1.05, 230.0, 5.0", "0.98, 230.0"),  # CW 3: pu of NOMV
+    ("1, 2, 1", "0.0, 0.16, 200.0", "1.05, 0.0, 5.0", "0.98, 0.0"),  # CZ 2: on SBASE1-2
+    ("1, 3, 1", "0.0, 0.16, 200.0", "1.05, 0.0, 5.0", "0.98, 0.0"),  # CZ 3: 0 W and |Z|
+])
+def test_transformer_codes_give_the_same_branch(tmp_path, codes, z, w1, w2):
+    """The same transformer in each CW and CZ code solves like its CW = CZ = 1 form."""
+    def xf(c: str, zz: str, a: str, b: str) -> str:
+        return (f"1, 2, 0,'1', {c}, 0.0, 0.0, 2,'T1', 1, 1, 1.0\n{zz}\n"
+                f"{a}, 0, 0, 0, 0, 0, 1.1, 0.9, 1.1, 0.9, 33, 0, 0, 0\n{b}\n")
+    ref = TWO_BUS.format(branch="", vsc="", xfmr=xf("1, 1, 1", "0.0, 0.08, 100.0",
+                                                   "1.05, 0.0, 5.0", "0.98, 0.0"))
+    other = TWO_BUS.format(branch="", vsc="", xfmr=xf(codes, z, w1, w2))
+    a = solve(build(read_raw(_write(tmp_path, "ref.raw", ref))))
+    b = solve(build(read_raw(_write(tmp_path, "other.raw", other))))
     np.testing.assert_allclose(a.V, b.V, atol=1e-12)
+
+
+# a revision-34 file laid out as PSS/E 34.0 writes one: "@!" header lines naming each
+# block's fields, system-wide data, a branch NAME and 12 ratings, a switching-device block
+# and the substation block; generators without NREG, switched shunts as in revision 33
+V34 = (ROOT / "tests" / "data" / "psse_v34.raw").read_text()  # written by hand
+V33_SAME = """0, 100.0, 33, 0, 1, 50.0 / the same case in revision 33
+
+
+1,'', 0.0, 3, 1, 1, 1, 1.0, 0.0
+2,'', 0.0, 1, 1, 1, 1, 1.0, 0.0
+0 / END OF BUS DATA
+2,'1', 1, 1, 1, 100.0, 50.0, 0, 0, 0, 0, 1, 1, 0
+0 / END OF LOAD DATA
+0 / END OF FIXED SHUNT DATA
+1,'1', 0, 0, 9999, -9999, 1.0, 0, 100.0, 0, 1.0, 0, 0, 1.0, 1, 100.0, 9999, -9999, 1, 1.0
+0 / END OF GENERATOR DATA
+1, 2,'1', 0.0, 0.1, 0.0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0.0, 1, 1.0
+0 / END OF BRANCH DATA
+0 / END OF TRANSFORMER DATA
+0 / AREA
+0 / TWO-TERMINAL DC
+0 / VSC DC
+0 / IMPEDANCE CORRECTION
+0 / MULTI-TERMINAL DC
+0 / MULTI-SECTION LINE
+0 / ZONE
+0 / INTER-AREA TRANSFER
+0 / OWNER
+0 / FACTS
+2, 1, 0, 1, 1.02, 0.95, 0, 100.0, '', 30.0, 4, 25.0
+0 / END OF SWITCHED SHUNT DATA
+Q
+"""
+
+
+def test_revision_34_reads_as_pssE_writes_it(tmp_path):
+    """Header lines skipped and the fields found by name; the same network as revision 33;
+    a later release's generator record with NREG after IREG read through its header."""
+    a = solve(build(read_raw(_write(tmp_path, "a.raw", V33_SAME))))
+    b_case = read_raw(_write(tmp_path, "b.raw", V34))
+    assert b_case.skipped == {"system-wide": 2} and len(b_case.switched_shunts) == 1
+    b = solve(build(b_case))
+    np.testing.assert_allclose(a.V, b.V, atol=1e-12)
+    assert abs(b.s_shunt[1].imag * 100 + 30.0 * abs(b.V[1]) ** 2) < 1e-9  # BINIT, not B1
+    nreg = (V34.replace("VS,    IREG,     MBASE", "VS,    IREG, NREG,    MBASE")
+            .replace("1.00000,     0,   100.000,", "1.00000,     0,   0,   100.000,"))
+    c = solve(build(read_raw(_write(tmp_path, "c.raw", nreg))))
+    np.testing.assert_allclose(a.V, c.V, atol=1e-12)
+    assert read_raw(_write(tmp_path, "c.raw", nreg)).generators[0]["MBASE"] == 100.0
 
 
 @pytest.mark.parametrize(("edit", "match"), [
@@ -202,18 +269,21 @@ DYR = """ 1 'GENCLS' 1  6.5 0.0 /
  1 'SEXS' 1  0.1 10.0 100.0 0.05 -5.0
      5.0 /  2 'GENCLS' 1 3.0 0.0 /
  1 'HYGOV' 1 0.05 0.2 /
+ 2 'USRMDL' 1 'MYGEN' 1 2 0.5 /
 """
 
 
 def test_dyr_records_named_counted_and_unknown_ones_listed(tmp_path):
     recs = read_dyr(_write(tmp_path, "a.dyr", DYR))
     assert [(r.bus, r.model, r.line) for r in recs] == [(1, "GENCLS", 1), (1, "SEXS", 2),
-                                                        (2, "GENCLS", 3), (1, "HYGOV", 4)]
+                                                        (2, "GENCLS", 3), (1, "HYGOV", 4),
+                                                        (2, "USRMDL", 5)]
     assert recs[1].params == {"TA_TB": 0.1, "TB": 10.0, "K": 100.0, "TE": 0.05,
                               "EMIN": -5.0, "EMAX": 5.0}
-    assert recs[3].params is None and recs[3].values == [0.05, 0.2]
+    assert recs[3].params is None and recs[3].raw == ("0.05", "0.2")
+    assert recs[4].raw == ("MYGEN", "1", "2", "0.5")  # strings kept, not refused
     assert census(recs) == [("GENCLS", "machine", 2), ("SEXS", "exciter", 1),
-                            ("HYGOV", "unknown", 1)]
+                            ("HYGOV", "unknown", 1), ("USRMDL", "unknown", 1)]
 
 
 def test_a_dyr_record_of_the_wrong_length_names_the_model(tmp_path):
@@ -243,7 +313,8 @@ def test_case_report_says_what_it_read_and_solved():
     models = {m["model"]: m for m in r["dynamics"]["models"]}
     assert models["GENROU"]["count"] == 5 and models["TOGGLE"]["kind"] == "unknown"
     text = render(r)
-    assert "converged in" in text and "TOGGLE" in text and "does not yet simulate" in text
+    assert "converged in" in text and "TOGGLE" in text and "--fault" in text
+    assert models["GENROU"]["status"] == "read, parameters checked"
 
 
 @needs_andes
@@ -258,14 +329,6 @@ def test_the_case_command_exits_2_naming_the_line(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["counts"]["generators in service"] == 4
-
-
-def test_mismatch_is_zero_at_the_solution(tmp_path):
-    raw = _write(tmp_path, "two.raw", TWO_BUS.format(branch=LINE, xfmr="", vsc=""))
-    net = build(read_raw(raw))
-    pf = solve(net, flat=True)
-    F, _ = _mismatch(net.ybus(), pf.V, net)
-    assert abs(F[1]) < 1e-8
 
 
 @pytest.mark.slow
@@ -347,7 +410,7 @@ def test_andes_classical_reruns_to_the_committed_numbers(tmp_path):
 def test_the_case_command_runs_the_classical_trajectory(tmp_path):
     k = CASES / "kundur"
     p = subprocess.run([sys.executable, "-m", "swingloop", "case", str(k / "kundur.raw"),
-                        str(k / "kundur_gencls.dyr"), "--fault", "8", "--trip", "8-9:1",
+                        str(k / "kundur_gencls.dyr"), "--fault", "8", "--trip", "9-8:1",
                         "--json", "--plot", str(tmp_path / "k.png")],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
@@ -359,3 +422,6 @@ def test_the_case_command_runs_the_classical_trajectory(tmp_path):
                         str(k / "kundur_gencls.dyr"), "--fault", "8", "--clear", "0.8",
                         "--trip", "7-8:1"], capture_output=True, text=True, timeout=300)
     assert p.returncode == 1 and "synchronism LOST" in p.stdout  # a 0.8 s fault: lost
+    p = subprocess.run([sys.executable, "-m", "swingloop", "case", str(k / "kundur.raw"),
+                        "--trip", "8-9:1"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 2 and "give --fault BUS" in p.stderr

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -35,8 +36,9 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
     g.add_argument("--fault", type=int, metavar="BUS",
                    help="a bolted fault (1e-4 j pu) at this bus number, from --t-fault")
     g.add_argument("--trip", action="append", default=[], metavar="I-J:CKT",
-                   help="open this branch when the fault clears (repeatable), e.g. 8-9:1; "
-                        "a transformer as I-J:CKT too")
+                   help="open this branch when the fault clears (repeatable), e.g. 8-9:1 "
+                        "or 9-8:1; a two-winding transformer as I-J:CKT too, one winding of "
+                        "a three-winding one as 'I-J-K:CKT wN'")
     g.add_argument("--t-fault", type=float, default=1.0, help="fault instant, s (default 1)")
     g.add_argument("--clear", type=float, default=0.1,
                    help="fault duration, s (default 0.1)")
@@ -46,20 +48,30 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
 
 
 def _branch(net, spec: str) -> str:
+    """The network's name of the branch ``spec`` (either orientation)."""
     names = {br.name for br in net.branches}
+    ends, _, ckt = spec.partition(":")
+    buses = ends.split("-")
     for kind in ("line", "xfmr", "switch"):
-        if f"{kind} {spec}" in names:
-            return f"{kind} {spec}"
+        for order in (buses, buses[::-1]) if len(buses) == 2 else (buses,):
+            name = f"{kind} {'-'.join(order)}:{ckt}"
+            if name in names:
+                return name
     return f"line {spec}"  # not found: trajectory() names it with the near ones
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.fault is None and (args.trip or args.plot):
+        print("swingloop: error: --trip and --plot belong to the classical trajectory: give "
+              "--fault BUS", file=sys.stderr)
+        return EXIT_USAGE
     if args.fault is None:
         report = inspect(args.raw, args.dyr)
         print(json.dumps(report, indent=1) if args.json else render(report))
         return EXIT_OK
     if args.dyr is None:
-        print("swingloop: error: --fault needs the DYR file (the machines' H and D)")
+        print("swingloop: error: --fault needs the DYR file (the machines' H and D)",
+              file=sys.stderr)
         return EXIT_USAGE
     net = build(read_raw(args.raw))
     pf = solve(net)
