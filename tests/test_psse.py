@@ -331,13 +331,18 @@ def test_the_case_command_exits_2_naming_the_line(tmp_path):
     assert json.loads(p.stdout)["counts"]["generators in service"] == 4
 
 
+def _rerun_oracle(script: str, tmp_path: Path) -> dict:
+    """The oracle script's answers, regenerated with the installed ANDES."""
+    out = tmp_path / "fresh.json"
+    subprocess.run([sys.executable, str(ROOT / "tests" / "oracle" / script),
+                    "--out", str(out)], check=True, timeout=900)
+    return json.loads(out.read_text())
+
+
 @pytest.mark.slow
 @needs_andes
 def test_andes_reruns_to_the_committed_numbers(tmp_path):
-    out = tmp_path / "fresh.json"
-    subprocess.run([sys.executable, str(ROOT / "tests" / "oracle" / "andes_psse.py"),
-                    "--out", str(out)], check=True, timeout=900)
-    fresh = json.loads(out.read_text())
+    fresh = _rerun_oracle("andes_psse.py", tmp_path)
     for name in COMPARED:
         for b, v in REF[name]["v"].items():
             assert abs(fresh[name]["v"][b] - v) < 1e-9, (name, b)
@@ -397,10 +402,7 @@ def test_classical_errors_name_the_machine_and_the_branch():
 @pytest.mark.slow
 @needs_andes
 def test_andes_classical_reruns_to_the_committed_numbers(tmp_path):
-    out = tmp_path / "fresh.json"
-    subprocess.run([sys.executable, str(ROOT / "tests" / "oracle" / "andes_classical.py"),
-                    "--out", str(out)], check=True, timeout=900)
-    fresh = json.loads(out.read_text())
+    fresh = _rerun_oracle("andes_classical.py", tmp_path)
     for name, ref in CLASSICAL.items():
         for n, series in ref["delta_coi"].items():
             assert np.max(np.abs(np.array(fresh[name]["delta_coi"][n]) - series)) < 1e-7
