@@ -109,12 +109,14 @@ def reduced(net: Network, pf: PowerFlow, mach: Machines, *,
 @njit
 def _deriv(delta, omega, emag, Yr, Pm, M, D, wb, ddelta, domega):
     n = delta.shape[0]
+    e = np.empty(n, np.complex128)  # the internal EMFs, once per call
+    for j in range(n):
+        e[j] = emag[j] * complex(math.cos(delta[j]), math.sin(delta[j]))
     for i in range(n):
-        ei = emag[i] * complex(math.cos(delta[i]), math.sin(delta[i]))
         acc = 0j
         for j in range(n):
-            acc += Yr[i, j] * emag[j] * complex(math.cos(delta[j]), math.sin(delta[j]))
-        pe = (ei * acc.conjugate()).real
+            acc += Yr[i, j] * e[j]
+        pe = (e[i] * acc.conjugate()).real
         ddelta[i] = wb * (omega[i] - 1.0)
         domega[i] = (Pm[i] - pe - D[i] * (omega[i] - 1.0)) / M[i]
 
