@@ -39,6 +39,7 @@ class MemoryProbe:
         self.early = early
         self.marks: dict[str, dict[str, Any]] = {}
         self._snapshot: tracemalloc.Snapshot | None = None
+        self._end: dict[str, Any] | None = None
 
     def start(self) -> None:
         self.marks["start"] = sample()
@@ -51,7 +52,12 @@ class MemoryProbe:
 
     def summary(self) -> dict[str, Any]:
         """The end mark; under tracing also the source lines whose held bytes grew most
-        since the early mark (``growth_sites``: "file:line +kB (+blocks)"), to find a leak."""
+        since the early mark (``growth_sites``: "file:line +kB (+blocks)"), to find a leak.
+        Taken once: a later call returns the same figures (the comparison leaves objects
+        that a node with its collector frozen never frees, about 250 kB, which a second
+        mark would count as the node's own)."""
+        if self._end is not None:
+            return self._end
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3  # kB on Linux
         out = {**sample(), "peak_rss_mb": peak, **self.marks}
         if self._snapshot is not None:
@@ -59,4 +65,6 @@ class MemoryProbe:
             out["growth_sites"] = [
                 f"{d.traceback[0].filename}:{d.traceback[0].lineno} {d.size_diff / 1e3:+.1f} "
                 f"kB ({d.count_diff:+d} blocks)" for d in diff[:GROWTH_SITES]]
+            self._snapshot = None
+        self._end = out
         return out

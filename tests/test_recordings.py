@@ -238,6 +238,10 @@ def test_a_lapsed_plant_token_does_not_end_the_recording(tmp_path):
         th.start()
         assert ready.wait(30)
         ev = publisher(plant, keys.events, realtime=False)
+        deadline = time.monotonic() + 30  # the recorder's subscription has reached the plant
+        while not ev.matching_status.matching and time.monotonic() < deadline:
+            time.sleep(0.01)  # (a first message put before that is not delivered: seen once)
+        assert ev.matching_status.matching
         token = plant.liveliness().declare_token(keys.alive("plant"))
         n = 0
 
