@@ -32,8 +32,9 @@ def sample() -> dict[str, float | None]:
 
 
 class MemoryProbe:
-    """Marks: ``start`` (call :meth:`start`), ``early`` (the :meth:`count` that reaches
-    ``early``), and the end (taken by :meth:`summary`)."""
+    """Marks: ``start`` (call :meth:`start`), ``early`` (the first :meth:`count` at or past
+    ``early``: a node that holds a working buffer calls it where the buffer is empty), and
+    the end (taken by :meth:`summary`)."""
 
     def __init__(self, early: int = EARLY) -> None:
         self.early = early
@@ -45,7 +46,7 @@ class MemoryProbe:
         self.marks["start"] = sample()
 
     def count(self, n: int) -> None:
-        if n == self.early:
+        if n >= self.early and "early" not in self.marks:
             self.marks["early"] = {"at": n, **sample()}
             if tracemalloc.is_tracing():
                 self._snapshot = tracemalloc.take_snapshot()

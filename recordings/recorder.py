@@ -113,7 +113,6 @@ class Recorder:
                 return
             st = self.stats.setdefault(topic, ChannelStats())
             self.n += 1
-            self.memory.count(self.n)
             if msg is None:
                 if reason is not None:
                     st.rejected[reason] += 1
@@ -172,6 +171,7 @@ class Recorder:
                 self._fail(e)
                 return
             self.kept = (sum(s.messages for s in self.stats.values()), self.t_sim)
+            self.memory.count(self.n)  # marks where the chunk in progress is empty
 
     def summary(self) -> dict[str, Any]:
         with self._lock:
@@ -202,6 +202,7 @@ class Recorder:
         with self._lock:
             if not self.closed:
                 try:
+                    self._w.flush()  # the end mark, like the early one, at a chunk's end
                     self._w.add_metadata(META_STATS, {k: json.dumps(v) for k, v in
                                                       self._summary().items()})
                     self._w.finish()

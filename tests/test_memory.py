@@ -57,7 +57,8 @@ def test_no_node_grows_with_the_run_length(tmp_path, monkeypatch):
           f"{bounds}; recorder index {chunks} chunks")
     sites = {n: long[n]["memory"]["growth_sites"] for n in NODES}  # where to look if not
     for n in NODES:  # whole, in the captured output (an assertion's repr is cut short)
-        print(f"{n} growth sites: {sites[n]}")
+        print(f"{n} growth sites, long run: {sites[n]}")
+        print(f"{n} growth sites, short run: {short[n]['memory']['growth_sites']}")
     assert all(isinstance(v, list) and len(v) <= 5 for v in sites.values()), sites
     assert all(extra[n] <= bounds[n] for n in NODES), (extra, bounds, sites)
 
