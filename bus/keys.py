@@ -60,6 +60,11 @@ class Keys:
         return f"{self.root}/plant/state"
 
     @property
+    def phasors(self) -> str:
+        """The bus-M phasors for the synchrophasor server (bus.messages.Phasors)."""
+        return f"{self.root}/plant/phasors"
+
+    @property
     def timing(self) -> str:
         return f"{self.root}/plant/timing"
 

@@ -173,6 +173,25 @@ class PlantState(Message, frozen=True, kw_only=True):
     fault: bool
 
 
+class Phasors(Message, frozen=True, kw_only=True):
+    """The bus-M phasors of measurement ``frame`` (pu, in the plant's network frame: a
+    reference turning at the nominal frequency, so their angles are synchrophasor angles),
+    published only for the synchrophasor server (``launch --c37118``), every
+    ``plant --phasors-every`` frames. They are the frame's own (noisy) readings with the
+    voltage's angle: V = V_M exp(j theta_M), I_A = conj(S_A / V) flowing into M from side A,
+    I_B = -conj(S_B / V) flowing out of M towards side B. Controllers never read them."""
+
+    KIND: ClassVar[str] = "phasors"
+    frame: NonNeg  # seq of the measurement they belong to
+    v_re: float
+    v_im: float
+    ia_re: float
+    ia_im: float
+    ib_re: float
+    ib_im: float
+    fault: bool  # the plant's fault is on (the server's trigger bit)
+
+
 class Estimate(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
     """A controller's estimate of the swing, for recording and viewing (the plant ignores
     it): the line angle ``delta`` (rad), its rate ``omega`` (rad/s), and whether it is
@@ -281,7 +300,7 @@ EVENT_KINDS = ("started", "fault_on", "fault_off", "overrun", "watchdog", "resum
                "rejected", "clamped", "silent", "summary", "uplink_end", "end")
 
 MESSAGE_TYPES: tuple[type[Message], ...] = (Measurement, PlantState, *COMMAND_TYPES.values(),
-                                            Event, Timing)
+                                            Event, Timing, Phasors)
 
 M = TypeVar("M", bound=Message)
 _ENCODER = msgspec.json.Encoder()

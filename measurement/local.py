@@ -9,12 +9,13 @@ absorbs. :func:`frame_from_phasors` is compiled (numba) and takes complex scalar
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 from bus.frame import FRAME_FIELDS
 from bus.jit import njit
 
-__all__ = ["FRAME_FIELDS", "LocalFrame", "frame_from_phasors"]
+__all__ = ["FRAME_FIELDS", "LocalFrame", "frame_from_phasors", "phasors_of_frame"]
 
 
 class LocalFrame(NamedTuple):
@@ -37,3 +38,15 @@ def frame_from_phasors(V_M: complex, I_A: complex, I_B: complex
     s_a = V_M * I_A.conjugate()  # complex power flowing into M from section A
     s_b = -(V_M * I_B.conjugate())  # into M from section B
     return (s_a.real, s_b.real, s_a.imag, s_b.imag, abs(I_A), abs(I_B), abs(V_M))
+
+
+def phasors_of_frame(p_a: float, p_b: float, q_a: float, q_b: float, v_m: float,
+                     theta: float) -> tuple[complex, complex, complex]:
+    """The inverse of :func:`frame_from_phasors` given the voltage's angle ``theta`` (rad):
+    V = V_M exp(j theta), I_A = conj(S_A / V), I_B = -conj(S_B / V) (S_X the power into M
+    from side X). Exact for the frame's own phasors, noise included (a PMU's common phase
+    error does not show in the powers, so it does not show here either)."""
+    v = complex(v_m * math.cos(theta), v_m * math.sin(theta))
+    if v_m == 0.0:  # a bolted fault at M: no angle to refer the currents to
+        return v, 0j, 0j
+    return v, (complex(p_a, q_a) / v).conjugate(), -(complex(p_b, q_b) / v).conjugate()

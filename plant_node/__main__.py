@@ -16,6 +16,7 @@ from bus.cli import (
     say,
     write_summary,
 )
+from bus.errors import ParameterError
 from bus.keys import new_run_id
 from bus.rt import configure, report
 from bus.scenario import apply_sets, load_scenario
@@ -46,6 +47,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--wait-for", action="append", default=[], metavar="NODE",
                    help="also wait for this node's liveliness token before step 0 "
                         "(e.g. recorder, viewer); repeatable")
+    p.add_argument("--phasors-every", type=int, default=0, metavar="N",
+                   help="also publish the bus-M phasors of every N-th measurement frame on "
+                        "plant/phasors (for the synchrophasor server; default 0: none)")
     add_zenoh_args(p)
     return p
 
@@ -57,13 +61,15 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     check_speed(args.speed)
+    if args.phasors_every < 0:
+        raise ParameterError(f"--phasors-every {args.phasors_every!r} must be >= 0")
     scn = apply_sets(load_scenario(args.scenario), args.set)
     run_id = args.run_id or new_run_id()
     with contextlib.ExitStack() as stack:
         csv = stack.enter_context(open(args.csv, "w", encoding="utf-8")) if args.csv else None
         session = stack.enter_context(session_from_args(args, "router"))
         node = PlantNode(session, scn, run_id, clock=args.clock, speed=args.speed, csv=csv,
-                         wait_for=tuple(args.wait_for),
+                         wait_for=tuple(args.wait_for), phasors_every=args.phasors_every,
                          log=lambda m: print(m, file=sys.stderr, flush=True))
         node.granted = configure("plant", scn.bus)  # after set-up: every thread is there
         report(say, "plant", node.granted)

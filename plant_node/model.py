@@ -96,6 +96,7 @@ class PlantModel(Protocol):
     def output(self) -> Any: ...
     def frame(self, out: Any) -> tuple[float, ...]: ...
     def truth(self, out: Any) -> tuple[float, float]: ...
+    def angle_m(self, out: Any) -> float: ...  # V_M's angle, network frame (synchrophasor)
     def state(self, out: Any) -> dict[str, Any]: ...
     def apply(self, u: Sequence[float]) -> tuple[str, ...]: ...
     def step(self) -> None: ...
@@ -123,6 +124,11 @@ def small_signal(scn: Scenario) -> tuple[list[Any], Any, str]:
     if spec is None:
         raise ParameterError(f"plant.model = {scn.plant.model!r} has no small-signal analysis")
     return _load(spec)(scn)
+
+
+def nominal_frequency(scn: Scenario) -> float:
+    """The scenario's plant's nominal frequency (Hz): its class's ``nominal_hz(scn)``."""
+    return float(model_class(scn.plant.model).nominal_hz(scn))
 
 
 def model_class(name: str) -> Any:

@@ -74,9 +74,11 @@ def networks(nc: np.ndarray, u: np.ndarray, th: np.ndarray) -> None:
 
 @njit
 def bus_m_frame(th: np.ndarray, current: complex
-                ) -> tuple[tuple[float, float, float, float, float, float, float], complex]:
-    """Measurement frame at bus M given the machine current (network frame, complex), and
-    the SMES complex power absorbed (P + jQ)."""
+                ) -> tuple[tuple[float, float, float, float, float, float, float], complex,
+                           complex]:
+    """Measurement frame at bus M given the machine current (network frame, complex), the
+    SMES complex power absorbed (P + jQ), and the bus-M voltage phasor V_M (network frame:
+    the infinite bus at angle 0)."""
     v_m0 = th[VM0_RE] + 1j * th[VM0_IM]
     z_m = th[ZM_RE] + 1j * th[ZM_IM]
     if th[FAULT] != 0.0:
@@ -86,4 +88,4 @@ def bus_m_frame(th: np.ndarray, current: complex
     v_m = v_m0 + z_m * i_a
     i_s = (th[YS_RE] + 1j * th[YS_IM]) * v_m
     i_b = i_a - i_s
-    return frame_from_phasors(v_m, i_a, i_b), v_m * i_s.conjugate()
+    return frame_from_phasors(v_m, i_a, i_b), v_m * i_s.conjugate(), v_m

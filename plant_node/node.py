@@ -39,6 +39,7 @@ from bus.messages import (
     Command,
     Event,
     MessageError,
+    Phasors,
     PlantState,
     Timing,
     TimingWindow,
@@ -52,6 +53,7 @@ from bus.rt import Granted
 from bus.scenario import Scenario
 from bus.session import publisher
 from bus.stats import count_and_should_report, count_reject
+from measurement.local import phasors_of_frame
 from plant_node.clocks import LockstepClock, NodeAbort, RealtimeClock
 from plant_node.ingress import DROPPED, INBOX_MAX, Ingress
 from plant_node.loop import PlantLoop, Tick, drive
@@ -145,7 +147,7 @@ class PlantNode:
 
     def __init__(self, session: Any, scn: Scenario, run_id: str, *, clock: str,
                  speed: float = 1.0, csv: IO[str] | None = None,
-                 wait_for: tuple[str, ...] = (),
+                 wait_for: tuple[str, ...] = (), phasors_every: int = 0,
                  log: Callable[[str], None] = print) -> None:
         self.s, self.scn, self.keys = session, scn, Keys(run_id)
         self.clock, self.speed, self.csv, self.log = clock, speed, csv, log
@@ -178,6 +180,11 @@ class PlantNode:
         # per device: the plant's monotonic ns when it first published frame seq to it
         self.published = {d: Published() for d in self.devices}
         self.pub_state = publisher(session, self.keys.state, realtime=False)
+        # the bus-M phasors of every phasors_every-th frame (the synchrophasor server's)
+        self.phasors_every = phasors_every
+        self.pub_phasors = (publisher(session, self.keys.phasors)
+                            if phasors_every > 0 else None)
+        self.phasors_seq = 0
         self.pub_event = publisher(session, self.keys.events, realtime=False)
         self.pub_timing = publisher(session, self.keys.timing, realtime=False)
         # every device of the table: a command for a device not in this run is rejected
@@ -325,6 +332,8 @@ class PlantNode:
                 for dev in self.loop.ideal_up:
                     self.published[dev].put(tick.frame.seq, now)
                     self.tally.count("frames", dev)
+                if self.pub_phasors is not None and tick.frame.seq % self.phasors_every == 0:
+                    self.publish_phasors(tick)
             for dev, f in tick.inbox:
                 pub = self.pub_up.get(dev)
                 if pub is not None:
@@ -342,6 +351,16 @@ class PlantNode:
             self.loop.mon.mark_non_finite(tick.t)
             raise NodeAbort(f"non-finite plant output at t = {tick.t:.6f} s ({e}); the step "
                             "is likely too large for the fastest time constant") from None
+
+    def publish_phasors(self, tick: Tick) -> None:
+        """The frame's phasors with the voltage's angle (bus.messages.Phasors)."""
+        f, m = tick.frame, self.loop.model
+        v, i_a, i_b = phasors_of_frame(f.P_A, f.P_B, f.Q_A, f.Q_B, f.V_M, m.angle_m(tick.out))
+        msg = make(Phasors, seq=self.phasors_seq, t=f.t, frame=f.seq, v_re=v.real,
+                   v_im=v.imag, ia_re=i_a.real, ia_im=i_a.imag, ib_re=i_b.real,
+                   ib_im=i_b.imag, fault=m.fault_on())
+        self.pub_phasors.put(encode(msg))
+        self.phasors_seq += 1
 
     def after(self, tick: Tick, clamped: tuple[str, ...]) -> None:
         """Events and the CSV row, once the due commands are applied."""

@@ -44,8 +44,8 @@ from plant_node.network import N_TH, Z_THM, bus_m_frame, network_constants, netw
 
 State = tuple[float, float, float, float, float, float]
 # the outputs row
-O_X, O_PE, O_FRAME, O_S_RE, O_S_IM, O_DL, O_W = 0, 6, 7, 14, 15, 16, 17
-N_OUT = 18
+O_X, O_PE, O_FRAME, O_S_RE, O_S_IM, O_DL, O_W, O_TH = 0, 6, 7, 14, 15, 16, 17, 18
+N_OUT = 19
 
 
 class OperatingPoint(NamedTuple):
@@ -132,7 +132,7 @@ def outputs(x: Any, th: np.ndarray, mc: np.ndarray, out: np.ndarray) -> None:
     i_d, i_q, _, _, _, p_e, sd, cd = stator(x, th, mc)
     # (d + j q) exp(j (delta - pi/2)) = (d + j q)(sin d - j cos d)
     current = (i_d + 1j * i_q) * (sd - 1j * cd)
-    frame, s_smes = bus_m_frame(th, current)
+    frame, s_smes, v_m = bus_m_frame(th, current)
     for i in range(6):
         out[O_X + i] = x[i]
     out[O_PE] = p_e
@@ -141,6 +141,7 @@ def outputs(x: Any, th: np.ndarray, mc: np.ndarray, out: np.ndarray) -> None:
     out[O_S_RE], out[O_S_IM] = s_smes.real, s_smes.imag
     out[O_DL] = emf_angle(x)
     out[O_W] = mc[OMEGA_S] * (x[1] - 1.0)
+    out[O_TH] = math.atan2(v_m.imag, v_m.real)
 
 
 # the trajectory engine's names (plant_node.model.PlantKernel): pd = (mc, nc), the network
@@ -193,6 +194,7 @@ class Output(NamedTuple):
     delta_line: float  # angle of E' relative to the infinite bus (line power angle), rad
     fault: bool
     omega_dev: float  # omega_s (omega - 1), rad/s
+    theta_m: float  # angle of V_M against the infinite bus, rad
 
 
 class Plant(PlantBase):
@@ -247,7 +249,8 @@ class Plant(PlantBase):
         kernel_outputs(self.pd, self.th, self.xa, t, self.t_on, self.t_off, self._out)
         o = self._out.tolist()
         return Output(t, tuple(o[0:6]), o[O_PE], LocalFrame(*o[O_FRAME:O_FRAME + 7]),
-                      complex(o[O_S_RE], o[O_S_IM]), o[O_DL], self.fault_on(t), o[O_W])
+                      complex(o[O_S_RE], o[O_S_IM]), o[O_DL], self.fault_on(t), o[O_W],
+                      o[O_TH])
 
     @classmethod
     def kernel(cls, scn: Scenario, clear: float | None = None) -> PlantKernel:
@@ -283,6 +286,15 @@ class Plant(PlantBase):
     def truth(out: Output) -> tuple[float, float]:
         """(line angle rad, speed deviation rad/s): what the ``ideal`` estimator reads."""
         return (out.delta_line, out.omega_dev)
+
+    @staticmethod
+    def nominal_hz(scn: Scenario) -> float:
+        return scn.machine.f_nominal
+
+    @staticmethod
+    def angle_m(out: Output) -> float:
+        """The angle of V_M in the network frame (the infinite bus at 0), rad."""
+        return out.theta_m
 
     @staticmethod
     def state(out: Output) -> dict[str, Any]:

@@ -20,6 +20,7 @@ from bus.messages import (
     Event,
     Measurement,
     Message,
+    Phasors,
     PlantState,
     Timing,
     json_schema,
@@ -32,7 +33,7 @@ REJECTED_SUFFIX = "#rejected"
 
 SUFFIX_TYPES: dict[str, type[Message]] = {
     "plant/measurement": Measurement, "plant/state": PlantState, "events": Event,
-    "plant/timing": Timing,
+    "plant/timing": Timing, "plant/phasors": Phasors,
     **{f"{dev}/command": cls for dev, cls in COMMAND_TYPES.items()},  # the device table's
     **{f"{dev}/measurement": Measurement for dev in COMMAND_TYPES},  # impaired uplinks
 }

@@ -25,13 +25,13 @@ from bus.channel import is_ideal
 from bus.cli import summary_fallback
 from bus.devices import NAMES as DEVICE_NAMES
 from bus.devices import device as device_row
-from bus.errors import SwingloopError
+from bus.errors import ParameterError, SwingloopError
 from bus.keys import frames_suffix, new_run_id
 from bus.rt import child_report, for_child
-from bus.scenario import Scenario, to_toml
+from bus.scenario import Scenario, reporting_rates, to_toml
 from bus.session import ROUTER_MAX_PAYLOAD, free_port
 from engine.inprocess import run
-from plant_node.model import for_controllers
+from plant_node.model import for_controllers, nominal_frequency
 from swingloop.netns import A_IP
 
 POLL_S = 0.05  # supervision period (process liveness, not synchronisation)
@@ -151,7 +151,9 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
            view: str | None = None,
            extra_nodes: list[tuple[str, list[str]]] | None = None,
            external: dict[str, str | None] | None = None,
-           hosts: Any = None, log: Any = None) -> LaunchResult:
+           hosts: Any = None, c37118: tuple[str, int] | None = None,
+           c37118_rate: int | None = None, c37118_pdcs: int = 0,
+           log: Any = None) -> LaunchResult:
     """Run one bus run to the end and return what happened.
 
     ``hosts`` (a :class:`swingloop.netns.TwoHosts`) puts the plant, the recorder and the
@@ -159,6 +161,9 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     ``external`` maps a device to the shell command of its controller (started with the
     SWINGLOOP_* environment, supervised like ours) or to None (nothing is started: the plant
     waits for that device's controller to connect, up to ``bus.startup_timeout``).
+    ``c37118`` (host, port) also serves the bus-M phasors as a C37.118.2 stream at
+    ``c37118_rate`` frames/s (:func:`pmu_rate`), the run held until ``c37118_pdcs`` PDCs
+    have turned data on.
     """
     log = log or (lambda m: print(m, file=sys.stderr, flush=True))
     external = dict(external or {})
@@ -195,6 +200,14 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
         plant_args += ["--csv", csv]
     if duration is not None:
         plant_args += ["--duration", repr(duration)]
+    pmu = None
+    if c37118 is not None:
+        rate, every = pmu_rate(scn, c37118_rate)
+        plant_args += ["--phasors-every", str(every), "--wait-for", "c37118"]
+        pmu = ["--scenario", str(scen_path), "--run-id", run_id, "--clock", clock,
+               "--port", str(port), "--listen", f"{c37118[0]}:{c37118[1]}", "--rate",
+               str(rate), "--pdcs", str(c37118_pdcs),
+               *(["--zenoh-config", client_config] if client_config else [])]
     nodes = [Node("plant", node_argv("plant_node", *plant_args), run_dir / "plant.log",
                   run_dir / "plant.json")]
     endpoint = f"tcp/{'127.0.0.1' if hosts is None else A_IP}:{port}"
@@ -228,6 +241,10 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
         nodes.append(Node("viewer", node_argv("swingloop.cli", *v, "--summary",
                                               str(run_dir / "viewer.json")),
                           run_dir / "viewer.log", run_dir / "viewer.json"))
+    if pmu is not None:
+        nodes.append(Node("c37118", node_argv("swingloop.c37118", *pmu, "--summary",
+                                              str(run_dir / "c37118.json")),
+                          run_dir / "c37118.log", run_dir / "c37118.json"))
     for name, argv in extra_nodes or []:
         nodes.append(Node(name, argv + ["--summary", str(run_dir / f"{name}.json")],
                           run_dir / f"{name}.log", run_dir / f"{name}.json"))
@@ -267,6 +284,31 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     return LaunchResult(run_id, run_dir, clock, {n.name: n.code for n in nodes},
                         {n.name: n.summary() for n in nodes}, died, interrupted, csv,
                         tolerate)
+
+
+def pmu_rate(scn: Scenario, rate: int | None) -> tuple[int, int]:
+    """(frames/s, control frames per C37.118 frame) of the synchrophasor stream: ``rate``,
+    or by default the control rate if C37.118.1 lists it, else the nominal frequency if it
+    divides the control rate, else the largest listed rate that does. The rate must be one
+    the standard lists for the plant's nominal frequency and divide the control rate."""
+    f0 = nominal_frequency(scn)
+    listed = reporting_rates(f0)
+    control = 1.0 / scn.sim.control_period
+
+    def divides(r: int) -> bool:
+        every = control / r
+        return abs(every - round(every)) <= 1e-9 * every and round(every) >= 1
+
+    if rate is None:
+        fits = [r for r in listed if divides(r)]
+        rate = (int(round(control)) if round(control) in listed else
+                int(round(f0)) if int(round(f0)) in fits else max(fits, default=listed[0]))
+    if rate not in listed or not divides(rate):
+        raise ParameterError(
+            f"--c37118-rate {rate}: a C37.118 stream at {f0:g} Hz reports at "
+            f"{', '.join(map(str, listed))} frames/s, and its rate must divide the control "
+            f"rate ({control:g} frames/s, sim.control_period = {scn.sim.control_period:g} s)")
+    return rate, int(round(control / rate))
 
 
 def _supervise(nodes: list[Node], keep_going: bool, log: Any,
@@ -457,6 +499,15 @@ def format_summary(r: LaunchResult) -> str:
                          f"measurements, {s['gaps']} missed, {s['commands_sent']} commands "
                          f"sent, {s['rejected_total']} rejected")
             lines += _reject_lines(name, s.get("reject_examples") or {})
+    pmu = r.summaries.get("c37118")
+    if pmu:
+        lines.append(f"  C37.118 at {pmu['address']} (IDCODE {pmu['idcode']}, {pmu['rate']} "
+                     f"frames/s): {pmu['phasors_received']} frames from the plant, "
+                     f"{len(pmu['pdcs'])} PDCs ("
+                     + (", ".join(f"{c['address']} {c['data_frames']} data frames, "
+                                  f"{c['ended']}" for c in pmu["pdcs"]) or "none")
+                     + f"), {sum(pmu['refused'].values())} frames refused "
+                     f"{pmu['refused'] or ''}, {pmu['dropped']} dropped for not reading")
     rec = r.summaries.get("recorder")
     if rec and rec.get("error"):
         policy = ("the run went on without it (bus.record_failure = continue)"

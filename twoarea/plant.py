@@ -67,7 +67,9 @@ CSV_COLUMNS = ("t", *(f"{s}_{i}" for s in STATES for i in range(1, N_GEN + 1)), 
                "omega_12", *FRAME_FIELDS, *STATUS_FIELDS)
 # the outputs row: the state, the inter-area angle and its rate, the bus-8 frame
 K_TRUTH, K_FRAME = N_X, N_X + 2
-K_CSV = N_OUT = N_X + 2 + len(FRAME_FIELDS)  # the outputs row is the CSV row's middle
+K_CSV = N_X + 2 + len(FRAME_FIELDS)  # the outputs row up to here is the CSV row's middle
+K_TH = K_CSV  # then the angle of the bus-8 voltage in the network frame
+N_OUT = K_TH + 1
 
 
 @njit
@@ -106,7 +108,9 @@ def kernel_outputs(pd: Any, nets: np.ndarray, x: np.ndarray, t: float, t_on: flo
     out[K_TRUTH + 1] = w * tc[C_OMEGA_S]
     r0, r1, r2 = net[NET_ROWS], net[NET_ROWS + 1], net[NET_ROWS + 2]
     i0, i1, i2, i3 = cur[0], cur[1], cur[2], cur[3]
-    frame = frame_from_phasors(r0[0] * i0 + r0[1] * i1 + r0[2] * i2 + r0[3] * i3,
+    v8 = r0[0] * i0 + r0[1] * i1 + r0[2] * i2 + r0[3] * i3
+    out[K_TH] = math.atan2(v8.imag, v8.real)
+    frame = frame_from_phasors(v8,
                                r1[0] * i0 + r1[1] * i1 + r1[2] * i2 + r1[3] * i3,
                                r2[0] * i0 + r2[1] * i1 + r2[2] * i2 + r2[3] * i3)
     for i in range(7):
@@ -142,6 +146,7 @@ class Output(NamedTuple):
     fault: bool
     delta_12: float  # inter-area angle between the inertia centres, rad
     omega_12: float  # its rate, rad/s
+    theta_m: float  # angle of the bus-8 voltage in the network frame, rad
 
 
 class TwoAreaPlant(PlantBase):
@@ -237,7 +242,7 @@ class TwoAreaPlant(PlantBase):
         kernel_outputs(self.pd, self.nets, self.xa, t, self.t_on, self.t_off, self._out)
         o = self._out.tolist()
         return Output(t, o[:N_X], LocalFrame(*o[K_FRAME:K_FRAME + 7]), self.fault_on(t),
-                      o[K_TRUTH], o[K_TRUTH + 1])
+                      o[K_TRUTH], o[K_TRUTH + 1], o[K_TH])
 
     @classmethod
     def kernel(cls, scn: Scenario, clear: float | None = None) -> PlantKernel:
@@ -279,6 +284,16 @@ class TwoAreaPlant(PlantBase):
     @staticmethod
     def truth(out: Output) -> tuple[float, float]:
         return (out.delta_12, out.omega_12)
+
+    @staticmethod
+    def nominal_hz(scn: Scenario) -> float:
+        return plant_group(scn, "grid").f_nominal
+
+    @staticmethod
+    def angle_m(out: Output) -> float:
+        """The angle of the bus-8 voltage in the network frame (machines' angles against
+        a reference turning at the nominal frequency), rad."""
+        return out.theta_m
 
     def state(self, out: Output) -> dict[str, Any]:
         """The PlantState fields: delta and delta_line the inter-area angle, omega 1 + its

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from bus.devices import NAMES as DEVICE_NAMES
 from bus.errors import ParameterError
+from swingloop.c37118 import DEFAULT_PORT, parse_listen
 from swingloop.commands.common import (
     add_control,
     add_rt,
@@ -62,8 +63,27 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
                          "\"delay 10ms 2ms distribution normal loss 1%%\" (each direction "
                          "crosses it once; `swingloop channel` prints the line matching a "
                          "scenario's channel model)")
+    sp.add_argument("--c37118", type=c37118_arg, nargs="?", const=("127.0.0.1", DEFAULT_PORT),
+                    metavar="[HOST:]PORT",
+                    help="also serve the bus-M phasors (V_M, I_A, I_B, frequency, ROCOF) as "
+                         "an IEEE C37.118.2 stream over TCP for PDCs (default "
+                         f"127.0.0.1:{DEFAULT_PORT}; docs/C37118.md)")
+    sp.add_argument("--c37118-rate", type=int, metavar="FPS",
+                    help="its frames per second: a rate C37.118.1 lists (10, 25, 50, 100 at "
+                         "50 Hz; 10-120 at 60 Hz) that divides the control rate (default: the "
+                         "control rate if listed, else the nominal frequency)")
+    sp.add_argument("--c37118-pdcs", type=int, default=0, metavar="N",
+                    help="hold the run until N PDCs have connected and turned data on, so "
+                         "they see it from t = 0 (default 0: start at once)")
     add_rt(sp)
     add_control(sp)
+
+
+def c37118_arg(text: str) -> tuple[str, int]:
+    try:
+        return parse_listen(text)
+    except ParameterError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def external_arg(text: str) -> tuple[str, str | None]:
@@ -90,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
               router_config=args.zenoh_router_config,
               client_config=args.zenoh_client_config, duration=args.duration,
               keep_going=args.keep_going, record=not args.no_record, view=args.view,
-              external=external)
+              external=external, c37118=args.c37118, c37118_rate=args.c37118_rate,
+              c37118_pdcs=args.c37118_pdcs)
     if args.netns or args.netem:
         if args.zenoh_router_config or args.zenoh_client_config:
             raise ParameterError("--netns writes its own Zenoh configs: drop "

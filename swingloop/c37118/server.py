@@ -1,0 +1,347 @@
+"""The PMU server: the plant's bus-M phasors as an IEEE C37.118.2 stream over TCP.
+
+A node of its own on the bus: it reads ``plant/phasors`` (bus.messages.Phasors, which the
+plant publishes only when asked, every ``--phasors-every`` frames) and serves any number of
+PDCs (up to ``max_clients``) from one thread. Each connection starts with data off, as the
+standard has it; its commands (data on/off, send header, send CFG-1/CFG-2) are honoured,
+and everything else is refused and counted by reason: a wrong CRC, a malformed or oversize
+frame, a frame that is not a command, another stream's IDCODE, an unknown or unsupported
+command (CFG-3, extended frames). A PDC that stops reading is dropped once
+``max_backlog`` bytes wait for it; the plant never waits for a PDC.
+
+Time: SOC/FRACSEC are the frame's simulated instant after an epoch: in realtime the plant's
+wall clock at simulated t = 0; in lockstep ``epoch_ns`` (STAT bit 13 then says the
+timestamps are not from a UTC-traceable clock). Frequency and ROCOF are estimated like a
+PMU does, from the voltage angle's change between reported frames:
+f_k = f_0 + wrap(theta_k - theta_(k-1)) / (2 pi T), ROCOF_k = (f_k - f_(k-1)) / T,
+T = 1/rate (the first frame reports f_0 and 0). STAT bit 11 (trigger, reason 1:
+magnitude low) is set while the plant's fault is on.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import selectors
+import socket
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+from bus.messages import Phasors
+from swingloop.c37118.frames import (
+    CFG1,
+    CFG2,
+    CMD_CFG1,
+    CMD_CFG2,
+    CMD_HEADER,
+    CMD_OFF,
+    CMD_ON,
+    COMMAND,
+    MIN_FRAME,
+    STAT_SYNC_ERROR,
+    STAT_TRIGGER,
+    SYNC,
+    TRIGGER_MAGNITUDE_LOW,
+    FrameError,
+    Stream,
+    decode_command,
+    frame_size,
+    parse,
+    split_time,
+)
+
+MAX_COMMAND = 256  # bytes: a command frame is 18 (a PDC has no reason to send more)
+MAX_INBOX = 64 * 1024  # unparsed bytes one PDC may leave before it is dropped
+MAX_BACKLOG = 64 * 1024  # unsent bytes one PDC may leave before it is dropped (~1400 frames)
+SNDBUF = 64 * 1024  # the kernel's send buffer per PDC (Linux doubles it)
+
+
+@dataclass
+class Client:
+    sock: socket.socket
+    addr: str
+    inbox: bytearray = field(default_factory=bytearray)
+    outbox: bytearray = field(default_factory=bytearray)
+    sending: bool = False
+    frames: int = 0  # data frames queued to it
+    commands: Counter = field(default_factory=Counter)
+    refused: Counter = field(default_factory=Counter)
+    ended: str = ""  # why it was closed
+
+    def report(self) -> dict[str, Any]:
+        return {"address": self.addr, "data_frames": self.frames,
+                "commands": dict(self.commands), "refused": dict(self.refused),
+                "ended": self.ended or "open"}
+
+
+@dataclass
+class Estimator:
+    """Frequency and ROCOF from successive voltage angles (see the module's text)."""
+
+    f0: float
+    period: float
+    theta: float | None = None
+    freq: float = 0.0
+
+    def update(self, theta: float) -> tuple[float, float]:
+        if self.theta is None:
+            self.theta, self.freq = theta, self.f0
+            return self.f0, 0.0
+        d = math.remainder(theta - self.theta, 2 * math.pi)
+        f = self.f0 + d / (2 * math.pi * self.period)
+        rocof = (f - self.freq) / self.period
+        self.theta, self.freq = theta, f
+        return f, rocof
+
+
+class PmuServer:
+    """One stream served to many PDCs; :meth:`on_phasors` takes the plant's messages (from
+    any thread), the server's own thread does all socket work. A context manager: leaving
+    it closes every connection."""
+
+    def __init__(self, stream: Stream, host: str, port: int, *, clock: str, epoch_ns: int,
+                 header: str, max_clients: int = 8, max_backlog: int = MAX_BACKLOG) -> None:
+        self.stream, self.clock, self.epoch_ns = stream, clock, epoch_ns
+        self.header_text, self.max_clients, self.max_backlog = header, max_clients, max_backlog
+        self.estimator = Estimator(stream.f_nominal, 1.0 / stream.rate)
+        self.sel = selectors.DefaultSelector()
+        self.listener = socket.create_server((host, port), backlog=16)
+        self.listener.setblocking(False)
+        self.address = self.listener.getsockname()[:2]
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._wake_w.setblocking(False)
+        self.sel.register(self.listener, selectors.EVENT_READ, "listen")
+        self.sel.register(self._wake_r, selectors.EVENT_READ, "wake")
+        self._frames: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        self._stop = threading.Event()
+        self._lock = threading.Lock()  # the estimator (Zenoh may call back on any thread)
+        self.clients: list[Client] = []
+        self.closed: list[Client] = []
+        self.turned_away = 0  # connections over max_clients
+        self.received = 0  # Phasors messages taken
+        self.first_stamp_ns: int | None = None
+        self.last_stamp_ns: int | None = None
+        self._thread = threading.Thread(target=self._serve, name="c37118", daemon=True)
+
+    def __enter__(self) -> PmuServer:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def wait_for_pdcs(self, n: int, timeout: float) -> bool:
+        """Until ``n`` PDCs have data on (False: not within ``timeout`` s)."""
+        deadline = time.monotonic() + timeout
+        while sum(c.sending for c in list(self.clients)) < n:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.02)
+        return True
+
+    # -- the plant's side ------------------------------------------------------------------
+
+    def stamp_ns(self, msg: Phasors) -> int:
+        """The frame's instant: ``epoch_ns`` + t; in realtime the epoch is the plant's wall
+        clock at simulated t = 0 as its first frame here tells it (its wall_ns - t), so the
+        timestamps keep the reporting period exactly while the plant's own lateness shows
+        in the latency, not in the time tags."""
+        if self.clock == "realtime" and self.received == 0:
+            self.epoch_ns = msg.wall_ns - round(msg.t * 1e9)
+        return self.epoch_ns + round(msg.t * 1e9)
+
+    def on_phasors(self, msg: Phasors) -> None:
+        """Encode one data frame and hand it to the server's thread (never blocks)."""
+        v = complex(msg.v_re, msg.v_im)
+        phasors = (v, complex(msg.ia_re, msg.ia_im), complex(msg.ib_re, msg.ib_im))
+        with self._lock:
+            stamp = self.stamp_ns(msg)
+            freq, rocof = self.estimator.update(math.atan2(v.imag, v.real))
+            self.received += 1
+            self.first_stamp_ns = self.first_stamp_ns or stamp
+            self.last_stamp_ns = stamp
+        stat = (STAT_SYNC_ERROR if self.clock != "realtime" else 0)
+        if msg.fault:
+            stat |= STAT_TRIGGER | TRIGGER_MAGNITUDE_LOW
+        soc, frac = split_time(stamp)
+        self._frames.put(self.stream.data(soc, frac, stat, phasors, freq, rocof))
+        try:
+            self._wake_w.send(b"\0")
+        except (BlockingIOError, OSError):
+            pass  # a wake-up is already pending
+
+    # -- the server's thread -----------------------------------------------------------------
+
+    def _serve(self) -> None:
+        while not self._stop.is_set():
+            for key, mask in self.sel.select(timeout=0.2):
+                if key.data == "listen":
+                    self._accept()
+                elif key.data == "wake":
+                    self._drain_wake()
+                else:
+                    c: Client = key.data
+                    if mask & selectors.EVENT_READ:
+                        self._read(c)
+                    if mask & selectors.EVENT_WRITE and c in self.clients:
+                        self._send(c)
+        for c in list(self.clients):
+            self._drop(c, "server closed")
+
+    def _accept(self) -> None:
+        try:
+            sock, addr = self.listener.accept()
+        except (BlockingIOError, OSError):
+            return
+        if len(self.clients) >= self.max_clients:
+            self.turned_away += 1
+            sock.close()
+            return
+        sock.setblocking(False)
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        # a bounded kernel buffer: a PDC that stops reading shows in the backlog soon
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SNDBUF)
+        c = Client(sock, f"{addr[0]}:{addr[1]}")
+        self.clients.append(c)
+        self.sel.register(sock, selectors.EVENT_READ, c)
+
+    def _drain_wake(self) -> None:
+        try:
+            while self._wake_r.recv(4096):
+                pass
+        except (BlockingIOError, OSError):
+            pass
+        while True:
+            try:
+                data = self._frames.get_nowait()
+            except queue.Empty:
+                return
+            for c in list(self.clients):
+                if c.sending:
+                    c.frames += 1
+                    self._queue(c, data)
+
+    def _queue(self, c: Client, data: bytes) -> None:
+        c.outbox += data
+        if len(c.outbox) > self.max_backlog:
+            self._drop(c, f"not reading: {len(c.outbox)} bytes waited for it")
+            return
+        self._send(c)
+
+    def _send(self, c: Client) -> None:
+        try:
+            n = c.sock.send(c.outbox)
+        except BlockingIOError:
+            n = 0
+        except OSError as e:
+            self._drop(c, f"send failed: {e.strerror or e}")
+            return
+        del c.outbox[:n]
+        self.sel.modify(c.sock, selectors.EVENT_READ | (selectors.EVENT_WRITE if c.outbox
+                                                        else 0), c)
+
+    def _read(self, c: Client) -> None:
+        try:
+            got = c.sock.recv(4096)
+        except BlockingIOError:
+            return
+        except OSError as e:
+            self._drop(c, f"receive failed: {e.strerror or e}")
+            return
+        if not got:
+            self._drop(c, "closed by the PDC")
+            return
+        c.inbox += got
+        self._commands(c)
+        if c in self.clients and len(c.inbox) > MAX_INBOX:
+            self._drop(c, f"{len(c.inbox)} bytes that are no command")
+
+    def _commands(self, c: Client) -> None:
+        """Take every whole frame in the client's inbox; resynchronise on 0xAA."""
+        buf = c.inbox
+        while buf and c in self.clients:
+            if buf[0] != SYNC:
+                cut = buf.find(bytes([SYNC]))
+                c.refused["sync"] += 1
+                del buf[:len(buf) if cut < 0 else cut]
+                continue
+            size = frame_size(buf)
+            if size is None:
+                return
+            if size < MIN_FRAME or size > MAX_COMMAND:
+                c.refused["malformed" if size < MIN_FRAME else "oversize"] += 1
+                del buf[:1]  # resynchronise at the next 0xAA
+                continue
+            if len(buf) < size:
+                return
+            raw = bytes(buf[:size])
+            del buf[:size]
+            try:
+                p = parse(raw)
+                if p.kind != COMMAND:
+                    raise FrameError("not_command", f"frame type {p.kind}")
+                if p.idcode != self.stream.idcode:
+                    raise FrameError("idcode", f"IDCODE {p.idcode}")
+                cmd = decode_command(p)
+            except FrameError as e:
+                c.refused[e.reason] += 1
+                continue
+            self._command(c, cmd, p.soc, p.fracsec)
+
+    def _command(self, c: Client, cmd: int, soc: int, frac: int) -> None:
+        now_soc, now_frac = split_time(time.time_ns())
+        if cmd == CMD_ON:
+            c.sending = True
+        elif cmd == CMD_OFF:
+            c.sending = False
+        elif cmd == CMD_HEADER:
+            self._queue(c, self.stream.header(now_soc, now_frac, self.header_text))
+        elif cmd in (CMD_CFG1, CMD_CFG2):
+            self._queue(c, self.stream.config(now_soc, now_frac,
+                                              CFG1 if cmd == CMD_CFG1 else CFG2))
+        else:
+            c.refused["unsupported_command" if cmd in (6, 8) else "unknown_command"] += 1
+            return
+        c.commands[{CMD_ON: "data_on", CMD_OFF: "data_off", CMD_HEADER: "header",
+                    CMD_CFG1: "cfg1", CMD_CFG2: "cfg2"}[cmd]] += 1
+
+    def _drop(self, c: Client, why: str) -> None:
+        if c not in self.clients:
+            return
+        self.clients.remove(c)
+        c.ended = why
+        self.closed.append(c)
+        try:
+            self.sel.unregister(c.sock)
+        except (KeyError, ValueError):
+            pass
+        c.sock.close()
+
+    # -- end ---------------------------------------------------------------------------------
+
+    def close(self) -> None:
+        if self._stop.is_set():
+            return
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5)
+        for s in (self.listener, self._wake_r, self._wake_w):
+            s.close()
+        self.sel.close()
+
+    def summary(self) -> dict[str, Any]:
+        every = [*self.closed, *self.clients]
+        refused: Counter = Counter()
+        for c in every:
+            refused.update(c.refused)
+        return {"address": f"{self.address[0]}:{self.address[1]}",
+                "idcode": self.stream.idcode, "rate": self.stream.rate,
+                "clock": self.clock, "epoch_ns": self.epoch_ns, "phasors_received": self.received,
+                "first_stamp_ns": self.first_stamp_ns, "last_stamp_ns": self.last_stamp_ns,
+                "pdcs": [c.report() for c in every], "turned_away": self.turned_away,
+                "refused": dict(refused),
+                "dropped": sum(1 for c in self.closed if c.ended.startswith("not reading"))}
