@@ -304,7 +304,8 @@ ControlParams: type[_ControlBase] = dataclasses.make_dataclass(
     "ControlParams",
     [(d, str, param("fuzzy", unit="-", status="setting",
                     info=f"law driving the {d} (a registered name, see `swingloop laws`, "
-                         "or package.module:Class)")) for d in DEVICE_NAMES],
+                         "package.module:Class, or fmu:PATH.fmu, PATH relative to the "
+                         "scenario file)")) for d in DEVICE_NAMES],
     bases=(_ControlBase,), frozen=True, namespace={"__module__": __name__})
 
 
@@ -672,6 +673,14 @@ def group_types() -> dict[str, type[Group]]:
     return out
 
 
+def _fmu_path(value: Any, base_dir: Path) -> Any:
+    """A ``control.DEVICE = "fmu:PATH"`` with PATH made absolute against the scenario's
+    folder (other values as they are)."""
+    if isinstance(value, str) and value.startswith("fmu:") and not Path(value[4:]).is_absolute():
+        return "fmu:" + str((base_dir / value[4:]).resolve())
+    return value
+
+
 def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>",
                        base_dir: Path | None = None) -> Scenario:
     """Validate a parsed TOML document into a Scenario (relative paths against
@@ -694,6 +703,8 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>",
         elif key == "law":
             kwargs[key] = _law_tables(value, source)
         elif key in groups:
+            if key == "control" and base_dir is not None and isinstance(value, dict):
+                value = {k: _fmu_path(v, base_dir) for k, v in value.items()}
             kwargs[key] = groups[key].from_mapping(value)
         else:
             raise ScenarioError(f"{source}: unknown section or key {key!r} (known: name, "

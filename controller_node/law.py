@@ -22,7 +22,8 @@ None for settings that have none); a law with one runs in the trajectory engine 
 lanes as well as on the step engine, one without runs on the step engine only.
 
 A law is found by its registered name (entry point group ``swingloop.controllers``; the
-built-ins are registered in this project's pyproject.toml) or by ``"package.module:Class"``.
+built-ins are registered in this project's pyproject.toml), by ``"package.module:Class"``,
+or by a factory prefix: ``"fmu:PATH.fmu"`` (controller_node.fmu).
 """
 
 from __future__ import annotations
@@ -72,8 +73,28 @@ def _import(spec: str, where: str) -> type:
     return obj
 
 
+# law factories by prefix: "fmu:PATH" is the law class of that FMU file (an optional extra:
+# the module, and FMPy, are imported only when a scenario names one)
+FACTORIES = {"fmu": "controller_node.fmu:fmu_law"}
+
+
+def from_factory(spec: str, where: str) -> type:
+    """The law class a factory prefix makes (``fmu:PATH``); a missing extra is named."""
+    prefix, _, arg = spec.partition(":")
+    module, _, attr = FACTORIES[prefix].partition(":")
+    try:
+        make = getattr(importlib.import_module(module), attr)
+    except ImportError as e:
+        raise ParameterError(f"{where} = {spec!r}: {prefix} laws need the swingloop[{prefix}] "
+                             f"extra ({e})") from None
+    return make(arg)
+
+
 def load(spec: str, where: str = "law") -> type:
-    """The law class of a registered name or of ``"package.module:Class"``."""
+    """The law class of a registered name, of ``"package.module:Class"``, or of a factory
+    prefix (``"fmu:PATH"``)."""
+    if spec.partition(":")[0] in FACTORIES:
+        return from_factory(spec, where)
     if ":" in spec:
         return _import(spec, where)
     names = registered()

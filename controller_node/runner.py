@@ -107,14 +107,14 @@ class Runner:
         """Run the law once on ``frame`` from a fresh state and forget the result (the
         state and the history are untouched): first-call costs (imports, caches,
         allocations) are paid before the run, not on its first measurement (about 5 ms
-        measured here, more with locked memory)."""
+        measured here, more with locked memory). The state is made afresh afterwards: a law
+        that keeps state of its own (an FMU) is reset by its ``initial_state()``."""
         with contextlib.suppress(LawError):
-            saved = self.state
             self.state = self.law.initial_state()
             try:
                 self.compute(frame)
             finally:
-                self.state = saved
+                self.state = self.law.initial_state()
 
     def answer(self, frame: Frame) -> Reply:
         state, values, est = self.compute(frame)

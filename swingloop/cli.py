@@ -35,6 +35,7 @@ from swingloop.commands import (
     demo,
     doctor,
     fidelity,
+    fmu_info,
     launch,
     laws,
     loadability,
@@ -68,12 +69,12 @@ def version() -> str:
 COMMANDS = (demo, simulate, cct, loadability, delay_sweep, margin, montecarlo, reproduce,
             twoarea_results,
             launch, check_controller, record, recover, replay, view, modes, params, scenarios,
-            laws, schema, validate, channel, doctor, fidelity, prepare, case)
+            laws, schema, validate, channel, doctor, fidelity, prepare, case, fmu_info)
 
 
 # commands that never run a kernel (no notice about compiling)
 NO_KERNELS = {"scenarios", "laws", "schema", "params", "validate", "record", "recover", "view",
-              "prepare", "doctor", "case"}
+              "prepare", "doctor", "case", "fmu-info"}
 
 
 def cold_notice(command: str) -> None:
