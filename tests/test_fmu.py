@@ -13,12 +13,15 @@ import numpy as np
 import pytest
 
 from bus.errors import ParameterError
+from bus.messages import COMMAND_TYPES, Measurement, frame_of
 from bus.scenario import apply_sets, load_scenario
 from controller_node.fmu import describe, pairs
 from controller_node.law import LawError, make_law
 from swingloop.api import simulate
+from recordings.legacy import read as read_message
+from recordings.mcapio import iter_records
 from swingloop.launch import launch
-from tests.fmus import build
+from tests.fmus import WashoutLaw, build
 
 ROOT = Path(__file__).resolve().parent.parent
 MAPPING = """
@@ -82,12 +85,25 @@ def test_an_fmu_law_runs_in_lockstep_and_realtime(tmp_path, fmus, version):
     lock = np.loadtxt(csv, delimiter=",", skiprows=1)
     inproc = simulate(scn).data
     assert np.array_equal(lock, inproc)  # lockstep equals in-process, to the bit
-    res = launch(scn, clock="realtime", runs_dir=tmp_path, run_id="rt", record=False,
-                 log=lambda m: None)
+    res = launch(scn, clock="realtime", runs_dir=tmp_path, run_id="rt", log=lambda m: None)
     assert res.ok, res.codes
     s = res.summaries["smes"]
     assert s["law"].startswith("fmu:") and s["commands_sent"] >= 900
     assert s["rejected_total"] == 0
+    # realtime: the commands it sent are its Python twin's on the frames it answered
+    frames, commands = {}, []
+    for r in iter_records(tmp_path / "rt" / "run.mcap"):
+        if r.topic.endswith("plant/measurement"):
+            m = read_message(Measurement, r.data)
+            frames[m.seq] = frame_of(m)
+        elif r.topic.endswith("smes/command"):
+            commands.append(read_message(COMMAND_TYPES["smes"], r.data))
+    twin = WashoutLaw(scn, "smes")
+    state = twin.initial_state()
+    assert len(commands) == s["commands_sent"]
+    for c in commands:
+        state, want = twin.step(state, frames[c.answers], scn.sim.control_period)
+        assert (c.u_P, c.u_Q) == want, c
 
 
 def test_check_controller_grades_an_fmu_law(tmp_path, fmus):
