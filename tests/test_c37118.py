@@ -375,6 +375,28 @@ def _recorded(path: Path) -> list[Phasors]:
             if r.topic.endswith("plant/phasors")]
 
 
+def _fuzz(port: int, out: dict) -> None:
+    """Random bytes and truncated or corrupt command frames, paced over a second or two
+    (the run must not notice; its summary counts them)."""
+    rng = random.Random(7)
+    with socket.create_connection(("127.0.0.1", port), timeout=DEADLINE) as s:
+        for _ in range(200):
+            raw = command(rng.choice((1, 2)), rng.randrange(0, 12))
+            kind = rng.randrange(3)
+            if kind == 0:
+                raw = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 40)))
+            elif kind == 1:
+                raw = raw[:rng.randrange(1, len(raw))]
+            else:
+                raw = raw[:-1] + bytes([raw[-1] ^ 0x5A])  # a wrong CHK
+            try:
+                s.sendall(raw)
+            except OSError:
+                return  # the server closed at the end of the run
+            out["n"] += 1
+            time.sleep(0.005)
+
+
 @pytest.mark.parametrize("clock", ["realtime", "lockstep"])
 def test_a_run_streams_what_it_records_to_two_pdcs(tmp_path, clock):
     port = free_port()
@@ -384,6 +406,7 @@ def test_a_run_streams_what_it_records_to_two_pdcs(tmp_path, clock):
         scn, clock=clock, runs_dir=tmp_path, run_id="c37", c37118=("127.0.0.1", port),
         c37118_pdcs=2, log=lambda m: None)))
     th.start()
+    fuzzed = {"n": 0}
     try:
         ours, theirs = Pdc(port, idcode=1), Pdc(port, idcode=1)
         theirs.handshake()
@@ -391,10 +414,17 @@ def test_a_run_streams_what_it_records_to_two_pdcs(tmp_path, clock):
         cfg = decode_config(parse(ours.raw()))
         ours.send("start")
         frames_ours, frames_theirs = [], []
-        while (raw := ours.raw()) is not None:
+        raw = ours.raw()
+        # the run has started: a third client sends random and truncated command frames
+        # throughout it (bounded: 200 frames)
+        fz = threading.Thread(target=_fuzz, args=(port, fuzzed), daemon=True)
+        fz.start()
+        while raw is not None:
             frames_ours.append(decode_data(parse(raw), cfg))
+            raw = ours.raw()
         while (f := theirs.get()) is not None:
             frames_theirs.append(f.get_measurements())
+        fz.join(timeout=DEADLINE)
     finally:
         th.join(timeout=600)
     res = out["res"]
@@ -423,4 +453,8 @@ def test_a_run_streams_what_it_records_to_two_pdcs(tmp_path, clock):
     # lockstep stamps: simulated time after the epoch, flagged as not UTC-traceable
     assert all(bool(d.stat & STAT_SYNC_ERROR) == (clock == "lockstep") for d in frames_ours)
     assert any(d.stat & STAT_TRIGGER for d in frames_ours)  # the fault (0.5-0.6 s)
-    assert s["refused"] == {} and s["dropped"] == 0 and len(s["pdcs"]) == 2
+    assert fuzzed["n"] > 0 and sum(s["refused"].values()) > 0  # the fuzzer's frames
+    assert s["dropped"] == 0 and len(s["pdcs"]) == 3
+    pdcs = sorted(s["pdcs"], key=lambda p: -p["data_frames"])
+    assert [p["data_frames"] for p in pdcs[:2]] == [len(rec)] * 2
+    assert all(p["refused"] == {} for p in pdcs[:2])  # the PDCs sent nothing wrong
