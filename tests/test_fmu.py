@@ -17,9 +17,9 @@ from bus.messages import COMMAND_TYPES, Measurement, frame_of
 from bus.scenario import apply_sets, load_scenario
 from controller_node.fmu import describe, pairs
 from controller_node.law import LawError, make_law
-from swingloop.api import simulate
 from recordings.legacy import read as read_message
 from recordings.mcapio import iter_records
+from swingloop.api import simulate
 from swingloop.launch import launch
 from tests.fmus import WashoutLaw, build
 
