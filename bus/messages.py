@@ -190,6 +190,8 @@ class Phasors(Message, frozen=True, kw_only=True):
     ib_re: float
     ib_im: float
     fault: bool  # the plant's fault is on (the server's trigger bit)
+    stamp_ns: NonNeg  # realtime: the wall-clock instant (ns since 1970) the plant's schedule
+    # gives the frame (its deadline); lockstep: 0 (the server stamps simulated time)
 
 
 class Estimate(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):

@@ -673,9 +673,10 @@ def group_types() -> dict[str, type[Group]]:
     return out
 
 
-def _fmu_path(value: Any, base_dir: Path) -> Any:
-    """A ``control.DEVICE = "fmu:PATH"`` with PATH made absolute against the scenario's
-    folder (other values as they are)."""
+def fmu_path(value: Any, base_dir: Path) -> Any:
+    """A ``control.DEVICE = "fmu:PATH"`` with PATH made absolute against ``base_dir`` (the
+    scenario's folder; the working directory for --law and --set); other values as they
+    are."""
     if isinstance(value, str) and value.startswith("fmu:") and not Path(value[4:]).is_absolute():
         return "fmu:" + str((base_dir / value[4:]).resolve())
     return value
@@ -704,7 +705,7 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>",
             kwargs[key] = _law_tables(value, source)
         elif key in groups:
             if key == "control" and base_dir is not None and isinstance(value, dict):
-                value = {k: _fmu_path(v, base_dir) for k, v in value.items()}
+                value = {k: fmu_path(v, base_dir) for k, v in value.items()}
             kwargs[key] = groups[key].from_mapping(value)
         else:
             raise ScenarioError(f"{source}: unknown section or key {key!r} (known: name, "
@@ -757,7 +758,8 @@ def apply_sets(scn: Scenario, items: list[str] | None) -> Scenario:
         if sec != "law" and sec not in group_types():
             raise ParameterError(f"--set {item!r}: unknown section {sec!r} (known: "
                                  f"{', '.join(group_types())}, law)")
-        overrides[f"{sec}__{name}"] = parse_value(value)
+        v = parse_value(value)
+        overrides[f"{sec}__{name}"] = fmu_path(v, Path.cwd()) if sec == "control" else v
     return scn.replace(**overrides) if overrides else scn
 
 

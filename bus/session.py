@@ -103,13 +103,18 @@ def session_from_args(args: argparse.Namespace, role: str) -> Any:
     return open_session(cfg, retry_for=args.connect_timeout if role == "client" else 0.0)
 
 
-def publisher(session: Any, key: str, *, realtime: bool = True) -> Any:
-    """Measurement/command publishers: REAL_TIME priority, BLOCK congestion, express."""
+def publisher(session: Any, key: str, *, realtime: bool = True, drop: bool = False) -> Any:
+    """Measurement/command publishers: REAL_TIME priority, BLOCK congestion, express.
+    ``realtime=False``: default priority; ``drop``: an observational stream, express, whose
+    samples are dropped when the link is congested instead of blocking the publisher."""
     import zenoh
 
     if realtime:
         return session.declare_publisher(key, priority=zenoh.Priority.REAL_TIME,
                                          congestion_control=zenoh.CongestionControl.BLOCK,
+                                         express=True)
+    if drop:
+        return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.DROP,
                                          express=True)
     return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
 

@@ -1,9 +1,10 @@
 """Controllers delivered as FMUs: ``[control] smes = "fmu:PATH.fmu"`` (FMI 2.0 or 3.0
 co-simulation, through FMPy; PATH relative to the scenario file).
 
-Every control period the law sets the FMU's inputs from the frame, advances it by one
-communication step (the control period: ``doStep(k dt, dt)`` at frame k) and reads the
-device's command from its outputs. The mapping is the scenario's ``[law.fmu]`` table::
+Every frame the law sets the FMU's inputs from the frame, advances it by one communication
+step (``doStep(t, h)``: t the FMU's own time, h the control period, or the time since the
+frame it last answered when frames were missed) and reads the device's command from its
+outputs. The mapping is the scenario's ``[law.fmu]`` table::
 
     [law.fmu]
     inputs = "omega_in = P_A, v = V_M"    # FMU input = frame value
@@ -18,17 +19,21 @@ devices driven by FMUs share the table.
 
 An FMU keeps its own state (FMI has no pure step): ``initial_state()`` resets and
 re-initialises it, so each run starts from the FMU's start values. An FMU whose call fails,
-or whose output is not finite, fails the run with a :class:`LawError` naming the FMU, the
-call or the variable, and the simulated time. FMU laws run on the step engine (in-process,
+or whose output is not finite, raises a :class:`LawError` naming the FMU, the call or the
+variable, and the simulated time (in-process the run fails; in a controller node the
+failure is counted and every later frame too: FMI allows only a reset then, which the next
+run does). FMU laws run on the step engine (in-process,
 lockstep, realtime) and in ``check-controller``; they have no compiled form.
 """
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import functools
 import math
 import shutil
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -111,6 +116,42 @@ def describe(path: str) -> tuple[str, str, tuple[Variable, ...]]:
     return md.fmiVersion, md.coSimulation.modelIdentifier, vs
 
 
+_UNZIPPED: dict[str, str] = {}  # FMU path -> its folder, extracted once per process
+
+
+def unzipped(path: str) -> str:
+    """The FMU's folder (extracted on first use; removed when the process exits)."""
+    got = _UNZIPPED.get(path)
+    if got is None:
+        try:
+            got = _UNZIPPED[path] = extract(path)
+        except Exception as e:  # noqa: BLE001 - zipfile and OS errors
+            raise ParameterError(f"{path}: cannot unpack it ({type(e).__name__}: {e})"
+                                 ) from None
+    return got
+
+
+@atexit.register
+def _remove_unzipped() -> None:
+    for folder in _UNZIPPED.values():
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _free(fmu: Any, live: list[bool]) -> None:
+    """Terminate (if initialised) and free an instance: at close() or when its law is
+    collected."""
+    if live[0]:
+        try:
+            fmu.terminate()
+        except Exception:  # noqa: BLE001 - freeing anyway
+            pass
+    try:
+        fmu.freeInstance()
+    except Exception:  # noqa: BLE001
+        pass
+    live[0] = False
+
+
 class FmuInstance:
     """One instantiated FMU (FMI 2.0 or 3.0 co-simulation) with fixed input and output
     value references; the per-step calls go through prebuilt ctypes arrays."""
@@ -121,10 +162,10 @@ class FmuInstance:
         version, ident, _ = describe(path)
         md = read_model_description(path)
         self.fmi3 = version.startswith("3.")
-        self.unzip = extract(path)
         cls = FMU3Slave if self.fmi3 else FMU2Slave
-        self.fmu = cls(guid=md.guid, unzipDirectory=self.unzip, modelIdentifier=ident,
-                       instanceName=name)
+        self.fmu = self._call("loading its library", cls, guid=md.guid,
+                              unzipDirectory=unzipped(path), modelIdentifier=ident,
+                              instanceName=name)
         self.n_in, self.n_out = len(vr_in), len(vr_out)
         self.vr_in = (ctypes.c_uint32 * max(1, self.n_in))(*vr_in)
         self.vr_out = (ctypes.c_uint32 * max(1, self.n_out))(*vr_out)
@@ -133,14 +174,20 @@ class FmuInstance:
         self.start = start
         self._flags = [ctypes.c_bool() for _ in range(3)]
         self._last = ctypes.c_double()
-        self.live = False
+        self._live = [False]  # initialised (shared with the finaliser)
+        self.failed: str | None = None  # why it may not be stepped again before a reset
         self._call("instantiate", self.fmu.instantiate)
+        self._finalizer = weakref.finalize(self, _free, self.fmu, self._live)
 
-    def _call(self, what: str, fn: Any, *args: Any) -> Any:
+    def _call(self, what: str, fn: Any, *args: Any, **kw: Any) -> Any:
         try:
-            return fn(*args)
-        except Exception as e:  # noqa: BLE001 - FMICallException, ctypes errors
+            return fn(*args, **kw)
+        except Exception as e:  # noqa: BLE001 - FMICallException, ctypes and load errors
             raise LawError(f"FMU {self.path}: {what} failed ({e})") from None
+
+    @property
+    def live(self) -> bool:
+        return self._live[0]
 
     def begin(self) -> None:
         """(Re)initialise at t = 0 with the start values."""
@@ -157,10 +204,17 @@ class FmuInstance:
             self._call("setupExperiment", f.setupExperiment, None, 0.0)
             self._call("enterInitializationMode", f.enterInitializationMode)
         self._call("exitInitializationMode", f.exitInitializationMode)
-        self.live = True
+        self._live[0], self.failed = True, None
+
+    def fail(self, why: str) -> LawError:
+        """Mark the instance failed (FMI allows only a reset or freeing it now)."""
+        self.failed = why
+        return LawError(why)
 
     def step(self, values: tuple[float, ...], t: float, h: float) -> tuple[float, ...]:
         """Set the inputs, advance from t by h, read the outputs."""
+        if self.failed is not None:
+            raise LawError(f"{self.failed}; it is not stepped again until the next run")
         f, c = self.fmu, self.fmu.component
         for i, v in enumerate(values):
             self.val_in[i] = v
@@ -172,7 +226,7 @@ class FmuInstance:
                 f.fmi3DoStep(c, t, h, True, ctypes.byref(e), ctypes.byref(term),
                              ctypes.byref(early), ctypes.byref(self._last))
                 if term.value:
-                    raise LawError(f"FMU {self.path}: it asked to terminate at t = {t:.6f} s")
+                    raise self.fail(f"FMU {self.path}: it asked to terminate at t = {t:.6f} s")
                 f.fmi3GetFloat64(c, self.vr_out, self.n_out, self.val_out, self.n_out)
             else:
                 if self.n_in:
@@ -182,21 +236,13 @@ class FmuInstance:
         except LawError:
             raise
         except Exception as e:  # noqa: BLE001 - FMICallException names the function
-            raise LawError(f"FMU {self.path}: the step at t = {t:.6f} s failed ({e})") from None
+            raise self.fail(f"FMU {self.path}: the step at t = {t:.6f} s failed ({e})"
+                            ) from None
         return tuple(self.val_out[:self.n_out])
 
     def close(self) -> None:
-        if self.live:
-            try:
-                self.fmu.terminate()
-            except Exception:  # noqa: BLE001 - closing anyway
-                pass
-        try:
-            self.fmu.freeInstance()
-        except Exception:  # noqa: BLE001
-            pass
-        self.live = False
-        shutil.rmtree(self.unzip, ignore_errors=True)
+        """Terminate and free the instance now (else when it is collected)."""
+        self._finalizer()
 
 
 def mapping(path: str, scn: Scenario, device: str
@@ -244,7 +290,10 @@ def mapping(path: str, scn: Scenario, device: str
     outs = [var(outs_map[f], ("output",), "outputs") for f in fields]
     start = {}
     for name, value in pairs(p.parameters, "parameters"):
-        v = var(name, ("parameter", "input", "local", "calculatedParameter"), "parameters")
+        v = var(name, ("parameter", "input"), "parameters")
+        if v.type not in REAL_TYPES:
+            raise ParameterError(f"law.fmu.parameters: {name!r} is {v.type}; only Real "
+                                 "(FMI 2.0) or Float64 (FMI 3.0) parameters can be set")
         try:
             start[v.vr] = float(value)
         except ValueError:
@@ -274,18 +323,21 @@ class FmuLaw:
         self.fmu = FmuInstance(self.PATH, [v.vr for _, v in ins], [v.vr for v in outs],
                                start, f"swingloop-{self.device}")
 
-    def initial_state(self) -> int:
+    def initial_state(self) -> float:
+        """The FMU reset and initialised; the state is its time (s)."""
         self.fmu.begin()
-        return 0
+        return 0.0
 
-    def step(self, state: int, frame: Any, dt: float) -> tuple[int, tuple[float, ...]]:
+    def step(self, state: float, frame: Any, dt: float) -> tuple[float, tuple[float, ...]]:
+        """One communication step from the FMU's time ``state`` by ``dt`` (the time since
+        the frame it last answered: a control period, more after a missed frame)."""
         flat = (frame.t, *frame[2:9], *frame.u)
-        out = self.fmu.step(tuple(flat[i] for i in self.sources), state * dt, dt)
+        out = self.fmu.step(tuple(flat[i] for i in self.sources), state, dt)
         for name, v in zip(self.outputs, out, strict=True):
             if not math.isfinite(v):
-                raise LawError(f"FMU {self.PATH}: output {name} = {v!r} at t = "
-                               f"{frame.t:.6f} s is not finite")
-        return state + 1, out
+                raise self.fmu.fail(f"FMU {self.PATH}: output {name} = {v!r} at t = "
+                                    f"{frame.t:.6f} s is not finite")
+        return state + dt, out
 
     def close(self) -> None:
         self.fmu.close()

@@ -181,10 +181,12 @@ class PlantNode:
         self.published = {d: Published() for d in self.devices}
         self.pub_state = publisher(session, self.keys.state, realtime=False)
         # the bus-M phasors of every phasors_every-th frame (the synchrophasor server's)
+        # (observational: dropped rather than ever holding the plant up)
         self.phasors_every = phasors_every
-        self.pub_phasors = (publisher(session, self.keys.phasors)
+        self.pub_phasors = (publisher(session, self.keys.phasors, realtime=False, drop=True)
                             if phasors_every > 0 else None)
         self.phasors_seq = 0
+        self.wall0_ns, self.step_wall_ns = 0, 0.0  # realtime: the wall clock of step 0
         self.pub_event = publisher(session, self.keys.events, realtime=False)
         self.pub_timing = publisher(session, self.keys.timing, realtime=False)
         # every device of the table: a command for a device not in this run is rejected
@@ -358,7 +360,9 @@ class PlantNode:
         v, i_a, i_b = phasors_of_frame(f.P_A, f.P_B, f.Q_A, f.Q_B, f.V_M, m.angle_m(tick.out))
         msg = make(Phasors, seq=self.phasors_seq, t=f.t, frame=f.seq, v_re=v.real,
                    v_im=v.imag, ia_re=i_a.real, ia_im=i_a.imag, ib_re=i_b.real,
-                   ib_im=i_b.imag, fault=m.fault_on())
+                   ib_im=i_b.imag, fault=m.fault_on(),
+                   stamp_ns=self.wall0_ns + int(tick.k * self.step_wall_ns) if self.wall0_ns
+                   else 0)
         self.pub_phasors.put(encode(msg))
         self.phasors_seq += 1
 
@@ -423,6 +427,9 @@ class PlantNode:
             self.t0 = time.perf_counter()
             self.memory.start()
             clock = LockstepClock(self) if self.clock == "lockstep" else RealtimeClock(self)
+            if isinstance(clock, RealtimeClock):  # step k's deadline on the wall clock
+                self.wall0_ns = time.time_ns() - (time.monotonic_ns() - clock.t0)
+                self.step_wall_ns = clock.dt_ns
             try:
                 drive(self.loop, n, clock)
             finally:

@@ -8,7 +8,8 @@ The law, per communication step h, on the input w (fed the frame's P_A)::
 
 (a washed-out active power: the swing's electrical power oscillation, fed back as reactive
 power). Parameters K, T; ``fail_at`` > 0 makes the step at t >= fail_at return an error,
-``nan_at`` > 0 makes yQ NaN from then on (the failure tests).
+``nan_at`` > 0 makes yQ NaN from then on (the failure tests). A step whose communication
+point is not the previous one plus its step size is an error, as FMI has it.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ BODY = r"""
 #include <stdlib.h>
 #include <string.h>
 
-typedef struct { double v[7]; double x; int started; } Inst;
+typedef struct { double v[7]; double x, tnext; int started; } Inst;
 static const double START[7] = {2.0, 0.05, 0.0, 0.0, 0.0, 0.0, 0.0};
 
 static void *make(void) {
@@ -45,7 +46,8 @@ static void *make(void) {
     if (m) memcpy(m->v, START, sizeof START);
     return m;
 }
-static void restart(Inst *m) { memcpy(m->v, START, sizeof START); m->x = 0; m->started = 0; }
+static void restart(Inst *m)
+{ memcpy(m->v, START, sizeof START); m->x = 0; m->tnext = 0; m->started = 0; }
 static int set(Inst *m, const unsigned int vr[], size_t n, const double v[]) {
     for (size_t i = 0; i < n; i++) { if (vr[i] > 6) return 3; m->v[vr[i]] = v[i]; }
     return 0;
@@ -57,6 +59,9 @@ static int get(Inst *m, const unsigned int vr[], size_t n, double v[]) {
 static int advance(Inst *m, double t, double h) {
     double *v = m->v, w = v[2];
     if (v[5] > 0 && t >= v[5]) return 3;
+    /* strict, as FMI has it: each communication point is the previous one plus its step */
+    if (fabs(t - m->tnext) > 1e-9 * (1.0 + fabs(t))) return 3;
+    m->tnext = t + h;
     if (!m->started) { m->x = w; m->started = 1; }
     else m->x = m->x + (h / v[1]) * (w - m->x);
     v[3] = 0.0;

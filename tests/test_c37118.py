@@ -75,6 +75,8 @@ def test_crc_is_the_ccitt_check_value():
 def test_every_frame_has_the_common_fields_and_a_valid_chk():
     soc, frac = split_time(1_797_000_000_123_456_789)
     assert (soc, frac) == (1_797_000_000, 123_457)
+    assert split_time(1_999_999_999) == (2, 0)  # rounding carries into the next second
+    assert split_time(5 * 10**9, 0xB) == (5, 0xB << 24)  # time quality in bits 27-24
     for kind, raw in ((CFG2, STREAM.config(soc, frac)), (HEADER, STREAM.header(soc, frac, "x")),
                       (DATA, STREAM.data(soc, frac, 0, (1 + 0j, 0.5j, -0.5 + 0j), 50.0, 0.0)),
                       (COMMAND, command(7, CMD_ON, soc, frac))):
@@ -236,7 +238,7 @@ def _local(pdc: Pdc) -> str:
 def _phasors(k: int, rate: int = 50, fault: bool = False) -> Phasors:
     th = 0.1 + 0.01 * k
     return make(Phasors, seq=k, t=k / rate, frame=k * 20, v_re=math.cos(th), v_im=math.sin(th),
-                ia_re=0.5, ia_im=0.1, ib_re=0.5, ib_im=0.1, fault=fault)
+                ia_re=0.5, ia_im=0.1, ib_re=0.5, ib_im=0.1, fault=fault, stamp_ns=0)
 
 
 def _wait(cond, what: str) -> None:
@@ -375,11 +377,11 @@ def _recorded(path: Path) -> list[Phasors]:
             if r.topic.endswith("plant/phasors")]
 
 
-def _fuzz(port: int, out: dict) -> None:
+def _fuzz(s: socket.socket, out: dict) -> None:
     """Random bytes and truncated or corrupt command frames, paced over a second or two
     (the run must not notice; its summary counts them)."""
     rng = random.Random(7)
-    with socket.create_connection(("127.0.0.1", port), timeout=DEADLINE) as s:
+    with s:
         for _ in range(200):
             raw = command(rng.choice((1, 2)), rng.randrange(0, 12))
             kind = rng.randrange(3)
@@ -412,13 +414,15 @@ def test_a_run_streams_what_it_records_to_two_pdcs(tmp_path, clock):
         theirs.handshake()
         ours.send("cfg2")
         cfg = decode_config(parse(ours.raw()))
+        # a third client sends random, truncated and corrupt command frames from before the
+        # run starts (it is held for the two PDCs) and throughout it (bounded: 200 frames)
+        fuzz = socket.create_connection(("127.0.0.1", port), timeout=DEADLINE)
+        fz = threading.Thread(target=_fuzz, args=(fuzz, fuzzed), daemon=True)
+        fz.start()
+        _wait(lambda: fuzzed["n"] > 0, "the fuzzer under way")
         ours.send("start")
         frames_ours, frames_theirs = [], []
         raw = ours.raw()
-        # the run has started: a third client sends random and truncated command frames
-        # throughout it (bounded: 200 frames)
-        fz = threading.Thread(target=_fuzz, args=(port, fuzzed), daemon=True)
-        fz.start()
         while raw is not None:
             frames_ours.append(decode_data(parse(raw), cfg))
             raw = ours.raw()
@@ -433,7 +437,10 @@ def test_a_run_streams_what_it_records_to_two_pdcs(tmp_path, clock):
     s = res.summaries["c37118"]
     assert len(rec) == s["phasors_received"] >= round(scn.sim.duration * 50)
     epoch = s["epoch_ns"]
-    by_stamp = {split_time(epoch + round(p.t * 1e9)): p for p in rec}
+    # realtime: the plant's schedule stamps each frame; lockstep: the epoch + simulated t
+    by_stamp = {split_time(p.stamp_ns if clock == "realtime" else epoch + round(p.t * 1e9))
+                : p for p in rec}
+    assert all(p.stamp_ns > 0 for p in rec) == (clock == "realtime")
     for frames, get in ((frames_ours, lambda d: (d.seconds, d.phasors)),
                         (frames_theirs, lambda m: (m["time"],
                                                    m["measurements"][0]["phasors"]))):

@@ -58,13 +58,21 @@ def test_an_fmu_law_equals_its_python_twin_in_process(tmp_path, fmus, version):
     assert np.array_equal(a.data, b.data)  # to the bit
     u_q = a["u_Q"]
     assert np.count_nonzero(u_q) > 100 and a.stable  # it acted, and it held the swing
-    # run twice with one law instance: initial_state() resets the FMU
+    # run twice with one law instance: initial_state() resets the FMU (the FMU refuses a
+    # communication point that does not follow the previous one)
     _, law = make_law(scn, "smes")
-    s = law.initial_state()
-    first = [law.step(s, f, 1e-3)[1] for f in _frames(5)]
-    s = law.initial_state()
-    assert [law.step(s, f, 1e-3)[1] for f in _frames(5)] == first
+    assert _outputs(law, [1e-3] * 5) == _outputs(law, [1e-3] * 5)
+    # a missed frame: the step spans it, and the FMU's time stays continuous
+    assert len(_outputs(law, [1e-3, 2e-3, 1e-3])) == 3
     law.close()
+
+
+def _outputs(law, steps: list[float]) -> list[tuple[float, ...]]:
+    s, out = law.initial_state(), []
+    for f, dt in zip(_frames(len(steps)), steps, strict=True):
+        s, y = law.step(s, f, dt)
+        out.append(y)
+    return out
 
 
 def _frames(n: int) -> list:
@@ -125,6 +133,19 @@ def test_a_failing_or_non_finite_fmu_is_named(tmp_path, fmus):
         with pytest.raises(LawError) as e:
             simulate(scn)
         assert fmus[3].name in str(e.value) and what in str(e.value), str(e.value)
+        # as a controller node steps it: after a failure it is not stepped again until
+        # the next run resets it
+        _, law = make_law(scn, "smes")
+        s = law.initial_state()
+        frames = [f._replace(t=0.3) for f in _frames(3)]
+        with pytest.raises(LawError, match=what.split(" ")[0]):
+            for f in frames:
+                s, _ = law.step(s, f, 0.15)
+        with pytest.raises(LawError, match="not stepped again"):
+            law.step(s, frames[0], 0.15)
+        s = law.initial_state()
+        assert law.step(s, frames[0], 1e-3)[0] == 1e-3  # reset: it runs again
+        law.close()
 
 
 def test_mapping_errors_name_the_key(tmp_path, fmus):

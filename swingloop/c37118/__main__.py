@@ -21,7 +21,8 @@ from swingloop.c37118 import DEFAULT_PORT, parse_listen
 from swingloop.c37118.frames import Stream
 from swingloop.c37118.server import PmuServer
 
-GRACE = 0.5  # s after the plant's end for its last phasors
+GRACE = 0.5  # s of quiet after the plant's end: its last phasors have arrived
+MAX_DRAIN = 5.0  # s: the longest wait for them, and for the PDCs' backlogs
 
 
 def parser() -> argparse.ArgumentParser:
@@ -47,7 +48,8 @@ def parser() -> argparse.ArgumentParser:
                         "(default: the server's start, to the whole second)")
     p.add_argument("--pdcs", type=int, default=0, metavar="N",
                    help="hold the run (the plant waits for this node) until N PDCs have "
-                        "turned data on, so they miss no frame (default 0: start at once)")
+                        "turned data on, so they miss no frame, for at most "
+                        "bus.startup_timeout (default 0: start at once)")
     p.add_argument("--summary", help="write the end-of-run summary JSON here")
     add_zenoh_args(p)
     return p
@@ -78,8 +80,10 @@ def _run(args: argparse.Namespace) -> int:
                  "(STAT bit 13 set)."))
     ended = threading.Event()
     bad = {"n": 0}
+    last = {"at": time.monotonic()}
 
     def on_phasors(sample: Any) -> None:
+        last["at"] = time.monotonic()
         try:
             server.on_phasors(decode(Phasors, sample.payload.to_bytes()))
         except MessageError:
@@ -111,7 +115,13 @@ def _run(args: argparse.Namespace) -> int:
             token = session.liveliness().declare_token(keys.alive("c37118"))
             while not ended.wait(0.2):
                 pass
-            time.sleep(GRACE)
+            # the plant's last frames may still be on their way: until the bus has been
+            # quiet for GRACE s (at most MAX_DRAIN s), then every PDC's backlog is sent
+            hard = time.monotonic() + MAX_DRAIN
+            while time.monotonic() - last["at"] < GRACE and time.monotonic() < hard:
+                time.sleep(0.05)
+            if not server.drain(MAX_DRAIN):
+                say("c37118: some PDC still had frames waiting at the end")
         except KeyboardInterrupt:
             interrupted = True
         finally:

@@ -42,6 +42,10 @@ COMMAND_NAMES = {CMD_OFF: "data off", CMD_ON: "data on", CMD_HEADER: "send heade
 STAT_SYNC_ERROR = 1 << 13  # the timestamps are not from a UTC-traceable clock
 STAT_TRIGGER = 1 << 11
 TRIGGER_MAGNITUDE_LOW = 1  # trigger reason (bits 3-0)
+# FRACSEC time quality: the host's clock (not a GPS-disciplined one) in realtime, and
+# simulated time in lockstep
+QUALITY_HOST_CLOCK = 0xB  # within 10 s of UTC: all a PMU can say of an undisciplined clock
+QUALITY_NOT_RELIABLE = 0xF
 
 
 class FrameError(SwingloopError, ValueError):
@@ -64,10 +68,10 @@ def crc_ccitt(data: bytes | bytearray | memoryview) -> int:
 
 
 def split_time(stamp_ns: int, quality: int = 0) -> tuple[int, int]:
-    """(SOC, FRACSEC) of an instant in ns since the epoch; ``quality`` the 4-bit time
-    quality code (0: locked, 0xF: unreliable)."""
-    soc, ns = divmod(stamp_ns, 1_000_000_000)
-    frac = min(TIME_BASE - 1, round(ns * TIME_BASE / 1e9))
+    """(SOC, FRACSEC) of an instant in ns since the epoch, rounded to the TIME_BASE count
+    (carrying into the next second); ``quality`` the 4-bit time quality code (0: locked to
+    UTC, n = 1-0xB: within 10^(n-10) s of it, 0xF: not reliable)."""
+    soc, frac = divmod(round(stamp_ns * TIME_BASE / 1_000_000_000), TIME_BASE)
     return soc, (quality & 0xF) << 24 | frac
 
 
@@ -220,7 +224,8 @@ class Data:
 
 
 def decode_data(p: Parsed, cfg: Config) -> Data:
-    """A data frame of the FORMAT the server sends (polar floats, float FREQ/DFREQ)."""
+    """A data frame of the FORMAT the server sends (polar float phasors, 16-bit FREQ/DFREQ
+    counts)."""
     if cfg.format != FORMAT:
         raise FrameError("format", f"FORMAT 0x{cfg.format:04X}")
     n, b = cfg.n_phasors, p.body

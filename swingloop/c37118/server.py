@@ -9,13 +9,16 @@ frame, a frame that is not a command, another stream's IDCODE, an unknown or uns
 command (CFG-3, extended frames). A PDC that stops reading is dropped once
 ``max_backlog`` bytes wait for it; the plant never waits for a PDC.
 
-Time: SOC/FRACSEC are the frame's simulated instant after an epoch: in realtime the plant's
-wall clock at simulated t = 0; in lockstep ``epoch_ns`` (STAT bit 13 then says the
+Time: SOC/FRACSEC are the frame's instant: in realtime the wall-clock instant the plant's
+schedule gives the frame (its deadline, ``Phasors.stamp_ns``: the period between frames is
+exact, the plant's lateness shows in the latency), time quality 0xB (the host's clock); in
+lockstep ``epoch_ns`` + its simulated time, time quality 0xF and STAT bit 13 (the
 timestamps are not from a UTC-traceable clock). Frequency and ROCOF are estimated like a
 PMU does, from the voltage angle's change between reported frames:
 f_k = f_0 + wrap(theta_k - theta_(k-1)) / (2 pi T), ROCOF_k = (f_k - f_(k-1)) / T,
-T = 1/rate (the first frame reports f_0 and 0). STAT bit 11 (trigger, reason 1:
-magnitude low) is set while the plant's fault is on.
+T the simulated time between the two frames (the first frame reports f_0 and 0; see
+:class:`Estimator` for gaps and a zero voltage). STAT bit 11 (trigger, reason 1: magnitude
+low) is set while the plant's fault is on.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
+from bus.errors import SwingloopError
 from bus.messages import Phasors
 from swingloop.c37118.frames import (
     CFG1,
@@ -41,6 +45,8 @@ from swingloop.c37118.frames import (
     CMD_ON,
     COMMAND,
     MIN_FRAME,
+    QUALITY_HOST_CLOCK,
+    QUALITY_NOT_RELIABLE,
     STAT_SYNC_ERROR,
     STAT_TRIGGER,
     SYNC,
@@ -79,21 +85,29 @@ class Client:
 
 @dataclass
 class Estimator:
-    """Frequency and ROCOF from successive voltage angles (see the module's text)."""
+    """Frequency and ROCOF from successive voltage angles (see the module's text), over the
+    simulated time between the frames; restarted after a gap in the plant's sequence (the
+    first frame after it reports the frequency of the last one and ROCOF 0), and holding
+    its last values while the voltage is zero (a bolted fault at the bus: no angle)."""
 
     f0: float
-    period: float
-    theta: float | None = None
+    seq: int | None = None
+    t: float = 0.0
+    theta: float = 0.0
     freq: float = 0.0
+    rocof: float = 0.0
 
-    def update(self, theta: float) -> tuple[float, float]:
-        if self.theta is None:
-            self.theta, self.freq = theta, self.f0
-            return self.f0, 0.0
-        d = math.remainder(theta - self.theta, 2 * math.pi)
-        f = self.f0 + d / (2 * math.pi * self.period)
-        rocof = (f - self.freq) / self.period
-        self.theta, self.freq = theta, f
+    def update(self, seq: int, t: float, v: complex) -> tuple[float, float]:
+        if v == 0:
+            return self.freq if self.seq is not None else self.f0, 0.0
+        theta = math.atan2(v.imag, v.real)
+        if self.seq is None or seq != self.seq + 1 or t <= self.t:
+            f, rocof = (self.freq if self.seq is not None else self.f0), 0.0
+        else:
+            dt = t - self.t
+            f = self.f0 + math.remainder(theta - self.theta, 2 * math.pi) / (2 * math.pi * dt)
+            rocof = (f - self.freq) / dt
+        self.seq, self.t, self.theta, self.freq, self.rocof = seq, t, theta, f, rocof
         return f, rocof
 
 
@@ -106,9 +120,14 @@ class PmuServer:
                  header: str, max_clients: int = 8, max_backlog: int = MAX_BACKLOG) -> None:
         self.stream, self.clock, self.epoch_ns = stream, clock, epoch_ns
         self.header_text, self.max_clients, self.max_backlog = header, max_clients, max_backlog
-        self.estimator = Estimator(stream.f_nominal, 1.0 / stream.rate)
+        self.estimator = Estimator(stream.f_nominal)
         self.sel = selectors.DefaultSelector()
-        self.listener = socket.create_server((host, port), backlog=16)
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        try:
+            self.listener = socket.create_server((host, port), family=family, backlog=16)
+        except OSError as e:
+            raise SwingloopError(f"--c37118 {host}:{port}: cannot listen there "
+                                 f"({e.strerror or e})") from None
         self.listener.setblocking(False)
         self.address = self.listener.getsockname()[:2]
         self._wake_r, self._wake_w = socket.socketpair()
@@ -146,29 +165,30 @@ class PmuServer:
     # -- the plant's side ------------------------------------------------------------------
 
     def stamp_ns(self, msg: Phasors) -> int:
-        """The frame's instant: ``epoch_ns`` + t; in realtime the epoch is the plant's wall
-        clock at simulated t = 0 as its first frame here tells it (its wall_ns - t), so the
-        timestamps keep the reporting period exactly while the plant's own lateness shows
-        in the latency, not in the time tags."""
-        if self.clock == "realtime" and self.received == 0:
-            self.epoch_ns = msg.wall_ns - round(msg.t * 1e9)
+        """The frame's instant (see the module's text)."""
+        if self.clock == "realtime" and msg.stamp_ns:
+            return msg.stamp_ns
         return self.epoch_ns + round(msg.t * 1e9)
 
     def on_phasors(self, msg: Phasors) -> None:
-        """Encode one data frame and hand it to the server's thread (never blocks)."""
+        """Encode one data frame and hand it to the server's thread (never blocks); under
+        the lock, so frames are queued in the order the estimator saw them."""
         v = complex(msg.v_re, msg.v_im)
         phasors = (v, complex(msg.ia_re, msg.ia_im), complex(msg.ib_re, msg.ib_im))
-        with self._lock:
-            stamp = self.stamp_ns(msg)
-            freq, rocof = self.estimator.update(math.atan2(v.imag, v.real))
-            self.received += 1
-            self.first_stamp_ns = self.first_stamp_ns or stamp
-            self.last_stamp_ns = stamp
-        stat = (STAT_SYNC_ERROR if self.clock != "realtime" else 0)
+        realtime = self.clock == "realtime"
+        stat = 0 if realtime else STAT_SYNC_ERROR
         if msg.fault:
             stat |= STAT_TRIGGER | TRIGGER_MAGNITUDE_LOW
-        soc, frac = split_time(stamp)
-        self._frames.put(self.stream.data(soc, frac, stat, phasors, freq, rocof))
+        with self._lock:
+            stamp = self.stamp_ns(msg)
+            freq, rocof = self.estimator.update(msg.seq, msg.t, v)
+            self.received += 1
+            if self.first_stamp_ns is None:
+                self.first_stamp_ns = stamp
+            self.last_stamp_ns = stamp
+            soc, frac = split_time(stamp, QUALITY_HOST_CLOCK if realtime else
+                                   QUALITY_NOT_RELIABLE)
+            self._frames.put(self.stream.data(soc, frac, stat, phasors, freq, rocof))
         try:
             self._wake_w.send(b"\0")
         except (BlockingIOError, OSError):
@@ -322,6 +342,16 @@ class PmuServer:
         c.sock.close()
 
     # -- end ---------------------------------------------------------------------------------
+
+    def drain(self, timeout: float) -> bool:
+        """Until every frame taken is queued to its PDCs and every PDC's backlog is sent
+        (False: not within ``timeout`` s; a PDC that reads too slowly is dropped anyway)."""
+        deadline = time.monotonic() + timeout
+        while not self._frames.empty() or any(c.outbox for c in list(self.clients)):
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.01)
+        return True
 
     def close(self) -> None:
         if self._stop.is_set():

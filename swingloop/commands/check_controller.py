@@ -13,12 +13,13 @@ import argparse
 import shlex
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from bus.cli import EXIT_FAIL, EXIT_OK
 from bus.devices import NAMES as DEVICE_NAMES
 from bus.errors import ParameterError
-from bus.scenario import apply_sets
+from bus.scenario import apply_sets, fmu_path
 from swingloop.check import Controller, Options, run_kit, write_json, write_junit
 from swingloop.check import base as kit
 from swingloop.scenario import available, resolve
@@ -146,7 +147,8 @@ def run(args: argparse.Namespace) -> int:
     command = shell_command(args.external_command)
     if args.law is not None and command is not None:
         raise ParameterError("--law and a command after --: grade one controller at a time")
-    ctl = Controller(args.device, law=args.law, command=command)
+    law = None if args.law is None else fmu_path(args.law, Path.cwd())  # fmu:PATH from here
+    ctl = Controller(args.device, law=law, command=command)
     scn = apply_sets(resolve(args.scenario or default_scenario(args.device)), args.set)
     opts = Options(duration=args.duration, timeout=args.timeout,
                    latency_bound=args.latency_bound, startup_timeout=args.startup_timeout,

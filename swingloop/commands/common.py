@@ -8,6 +8,7 @@ import argparse
 import contextlib
 import sys
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 from bus.channel import JITTER_DISTS
@@ -15,7 +16,7 @@ from bus.cli import check_interrupted
 from bus.devices import NAMES as DEVICE_NAMES
 from bus.errors import ParameterError
 from bus.rt import RT_SETTINGS
-from bus.scenario import Scenario, apply_sets, reporting_rates
+from bus.scenario import Scenario, apply_sets, fmu_path, reporting_rates
 from plant_node.model import numerics_warnings
 
 EPILOG = """\
@@ -58,7 +59,7 @@ def load(args: argparse.Namespace, *, skip_laws: tuple[str, ...] = ()) -> Scenar
     overrides = {key: getattr(args, flag) for flag, key in CONTROL_FLAGS.items()
                  if getattr(args, flag, None) is not None}
     for dev, law in getattr(args, "law", None) or []:
-        overrides[f"control__{dev}"] = law
+        overrides[f"control__{dev}"] = fmu_path(law, Path.cwd())  # fmu:PATH from here
     scn = scn.replace(**overrides) if overrides else scn
     if getattr(args, "rate", None) is not None:
         scn = with_rate(scn, args.rate)

@@ -33,11 +33,12 @@ def run(args: argparse.Namespace) -> int:
     guess_in = ", ".join(f"{v.name} = {v.name if v.name in frame_values else 'P_A'}"
                          for v in inputs)
     guess_out = ", ".join(f"{f} = {o.name}" for f, o in zip(fields, outputs, strict=False))
-    if len(outputs) < len(fields):
-        guess_out += f"  # the {args.device} needs {', '.join(fields)}: too few outputs"
+    short = (f"  # too few outputs: the {args.device} needs {', '.join(fields)}"
+             if len(outputs) < len(fields) else "")
+    starts = ", ".join(f"{v.name} = {v.start}" for v in params if v.start is not None)
     table = (f'[control]\n{args.device} = "fmu:{args.fmu}"\n\n[law.fmu]\n'
-             f'inputs = "{guess_in}"\noutputs = "{guess_out}"\n'
-             f'parameters = "{", ".join(f"{v.name} = {v.start}" for v in params)}"')
+             f'inputs = "{guess_in}"\noutputs = "{guess_out}"{short}\n'
+             f'parameters = "{starts}"')
     if args.json:
         print(json.dumps({"fmi_version": version, "model_identifier": ident,
                           "variables": [v.__dict__ for v in variables],

@@ -69,12 +69,14 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
                          "an IEEE C37.118.2 stream over TCP for PDCs (default "
                          f"127.0.0.1:{DEFAULT_PORT}; docs/C37118.md)")
     sp.add_argument("--c37118-rate", type=int, metavar="FPS",
-                    help="its frames per second: a rate C37.118.1 lists (10, 25, 50, 100 at "
-                         "50 Hz; 10-120 at 60 Hz) that divides the control rate (default: the "
-                         "control rate if listed, else the nominal frequency)")
+                    help="its frames per second: a C37.118 rate for the nominal frequency "
+                         "(10, 25, 50 or 100 at 50 Hz; 10, 12, 15, 20, 30, 60 or 120 at 60 Hz) "
+                         "that divides the control rate (default: the control rate if it is "
+                         "one, else the nominal frequency, else the largest that divides it)")
     sp.add_argument("--c37118-pdcs", type=int, default=0, metavar="N",
                     help="hold the run until N PDCs have connected and turned data on, so "
-                         "they see it from t = 0 (default 0: start at once)")
+                         "they see it from t = 0, for at most bus.startup_timeout (default 0: "
+                         "start at once)")
     add_rt(sp)
     add_control(sp)
 
