@@ -464,6 +464,11 @@ class BusParams(Group):
                                 info="realtime priority of the plant (sched fifo/rr)")
     priority_controller: int = param(70, unit="-", lo=1, hi=99, status="setting",
                                      info="realtime priority of our controllers")
+    priority_pmu: int = param(60, unit="-", lo=0, hi=99, status="setting",
+                              info="realtime priority of the C37.118 server (launch "
+                                   "--c37118; 0: the normal class): below the controllers, "
+                                   "whose deadlines come first, above the recorder, since a "
+                                   "PDC waits for its frames")
     priority_recorder: int = param(0, unit="-", lo=0, hi=99, status="setting",
                                    info="realtime priority of the recorder and the viewer "
                                         "(0: they stay in the normal class and cannot take "
@@ -472,6 +477,8 @@ class BusParams(Group):
                             info="CPUs the plant may run on ('' any, '1', '0,1', '0-3')")
     cpus_controller: str = param("", unit="-", status="setting",
                                  info="CPUs our controllers may run on ('' any)")
+    cpus_pmu: str = param("", unit="-", status="setting",
+                          info="CPUs the C37.118 server may run on ('' any)")
     cpus_recorder: str = param("", unit="-", status="setting",
                                info="CPUs the recorder and the viewer may run on ('' any)")
     mlock: bool = param(False, unit="-", status="setting",
@@ -491,7 +498,7 @@ class BusParams(Group):
                                      "which part of a long run held")
 
     def check(self) -> None:
-        for tier in ("plant", "controller", "recorder"):
+        for tier in ("plant", "controller", "pmu", "recorder"):
             parse_cpus(getattr(self, f"cpus_{tier}"), f"bus.cpus_{tier}")
 
 

@@ -72,6 +72,24 @@ def test_crc_is_the_ccitt_check_value():
     assert crc_ccitt(b"") == 0xFFFF
 
 
+def _crc_by_the_bit(data: bytes) -> int:
+    """The standard's definition, bit by bit (C37.118.2's CHK: CRC-CCITT, initial 0xFFFF)."""
+    crc = 0xFFFF
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else crc << 1
+            crc &= 0xFFFF
+    return crc
+
+
+def test_crc_equals_the_bit_by_bit_definition():
+    rng = random.Random(7)
+    for n in [*range(0, 70), 255, 1024, 65533]:
+        data = bytes(rng.randrange(256) for _ in range(n))
+        assert crc_ccitt(data) == _crc_by_the_bit(data), n
+
+
 def test_every_frame_has_the_common_fields_and_a_valid_chk():
     soc, frac = split_time(1_797_000_000_123_456_789)
     assert (soc, frac) == (1_797_000_000, 123_457)
@@ -337,11 +355,16 @@ def test_random_and_truncated_command_frames_never_stop_the_stream():
         got = [good.get() for _ in range(12)]
         assert all(g is not None for g in got)  # the other PDC got every frame
         me = _local(good)
+        # the fuzzer's end of the stream, not a close: the server reads every byte sent
+        # (a close with its answers unread resets the connection, and what the server had
+        # not read yet is lost)
+        fuzz.sock.shutdown(socket.SHUT_WR)
+        _wait(lambda: len(srv.clients) == 1, "the fuzzer's frames read")
         fuzz.close()
         good.close()
         _wait(lambda: not srv.clients, "closed")
     s = srv.summary()
-    assert sent == 400 and sum(s["refused"].values()) > 50, s["refused"]
+    assert sent == 400 and sum(s["refused"].values()) > 50, (s["refused"], s["pdcs"])
     mine = next(p for p in s["pdcs"] if p["address"] == me)
     assert mine["data_frames"] == 12 and mine["refused"] == {}
 

@@ -202,7 +202,7 @@ def test_doctor_reports_every_role(run_cli):
     r = run_cli("doctor", "--rt", "--no-probe", "--json")
     assert r.returncode in (0, 1), r.stderr
     d = json.loads(r.stdout)
-    assert set(d["roles"]) == {"plant", "controller", "recorder", "viewer"}
+    assert set(d["roles"]) == {"plant", "controller", "pmu", "recorder", "viewer"}
     assert d["all_granted"] == (r.returncode == 0)
     assert d["system"]["cpus"] == os.cpu_count()
 

@@ -14,6 +14,7 @@ from bus.cli import EXIT_OK, guarded, say, write_summary
 from bus.errors import ParameterError, SwingloopError
 from bus.keys import Keys
 from bus.messages import Event, MessageError, Phasors, decode
+from bus.rt import configure, report
 from bus.scenario import load_scenario
 from bus.session import add_zenoh_args, session_from_args
 from plant_node.model import nominal_frequency
@@ -53,6 +54,14 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--summary", help="write the end-of-run summary JSON here")
     add_zenoh_args(p)
     return p
+
+
+def _latency_text(pc: dict[str, float]) -> str:
+    """'; plant to PDC sockets p50 ... ms' (nothing before any frame)."""
+    if not pc.get("n"):
+        return ""
+    return (f"; from the plant's measurement to the PDCs' sockets p50 {pc['p50']:.3f} ms, "
+            f"p99 {pc['p99']:.3f} ms, max {pc['max']:.3f} ms")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -103,6 +112,8 @@ def _run(args: argparse.Namespace) -> int:
         session = stack.enter_context(session_from_args(args, "client"))
         subs = [session.declare_subscriber(keys.phasors, on_phasors),
                 session.declare_subscriber(keys.events, on_event)]
+        granted = configure("pmu", scn.bus)  # every thread is there now (bus/rt.py)
+        report(say, "c37118", granted)
         say(f"c37118: serving run {args.run_id} at {server.address[0]}:{server.address[1]}, "
             f"IDCODE {args.idcode}, {args.rate} frames/s"
             + (f"; waiting for {args.pdcs} PDC(s) to turn data on" if args.pdcs else ""))
@@ -131,14 +142,14 @@ def _run(args: argparse.Namespace) -> int:
                 s.undeclare()
             server.close()
         summary = {"node": "c37118", **server.summary(), "rejected_messages": bad["n"],
-                   "interrupted": interrupted}
+                   "interrupted": interrupted, "realtime": granted.as_dict()}
         write_summary(args.summary, summary)
     pdcs = summary["pdcs"]
     say(f"c37118: {summary['phasors_received']} frames from the plant; {len(pdcs)} PDC"
         f"{'' if len(pdcs) == 1 else 's'} served "
         f"({', '.join(str(p['data_frames']) for p in pdcs) or 'none'} data frames), "
         f"{sum(summary['refused'].values())} frames refused, {summary['dropped']} dropped "
-        "for not reading")
+        "for not reading" + _latency_text(summary["latency_ms"]["sent"]))
     if interrupted:
         raise KeyboardInterrupt
     return EXIT_OK

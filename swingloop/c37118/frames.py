@@ -15,6 +15,7 @@ every reader agrees on), no analog or digital words: FORMAT = 0x0007.
 
 from __future__ import annotations
 
+import binascii
 import math
 import struct
 from dataclasses import dataclass
@@ -57,14 +58,12 @@ class FrameError(SwingloopError, ValueError):
 
 
 def crc_ccitt(data: bytes | bytearray | memoryview) -> int:
-    """CRC-CCITT as C37.118.2 computes CHK (0x1021, initial 0xFFFF)."""
-    crc = 0xFFFF
-    for byte in bytes(data):
-        crc ^= byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else crc << 1
-            crc &= 0xFFFF
-    return crc
+    """CRC-CCITT as C37.118.2 computes CHK: polynomial x^16 + x^12 + x^5 + 1 (0x1021),
+    initial value 0xFFFF, bits most significant first, no final XOR (the variant also
+    called CRC-16/CCITT-FALSE; check value 0x29B1 for b"123456789"). binascii's
+    ``crc_hqx`` is this CRC in C: 1 us per frame against 90 us for the bit loop in Python
+    (tests/test_c37118.py checks it against the standard's bit-by-bit definition)."""
+    return binascii.crc_hqx(data, 0xFFFF)
 
 
 def split_time(stamp_ns: int, quality: int = 0) -> tuple[int, int]:

@@ -2,7 +2,9 @@
 
 A node of its own on the bus: it reads ``plant/phasors`` (bus.messages.Phasors, which the
 plant publishes only when asked, every ``--phasors-every`` frames) and serves any number of
-PDCs (up to ``max_clients``) from one thread. Each connection starts with data off, as the
+PDCs (up to ``max_clients``): each data frame is sent as it arrives, from the thread that
+receives it (a hand-off to another thread cost 0.25 ms at the median here), and one thread
+of the server's own does everything else. Each connection starts with data off, as the
 standard has it; its commands (data on/off, send header, send CFG-1/CFG-2) are honoured,
 and everything else is refused and counted by reason: a wrong CRC, a malformed or oversize
 frame, a frame that is not a command, another stream's IDCODE, an unknown or unsupported
@@ -24,7 +26,6 @@ low) is set while the plant's fault is on.
 from __future__ import annotations
 
 import math
-import queue
 import selectors
 import socket
 import threading
@@ -35,6 +36,7 @@ from typing import Any
 
 from bus.errors import SwingloopError
 from bus.messages import Phasors
+from bus.stats import Histogram
 from swingloop.c37118.frames import (
     CFG1,
     CFG2,
@@ -76,6 +78,8 @@ class Client:
     commands: Counter = field(default_factory=Counter)
     refused: Counter = field(default_factory=Counter)
     ended: str = ""  # why it was closed
+    writing: bool = False  # its socket is watched for writing (the outbox has a backlog)
+    failed: str = ""  # why it must be dropped (found by a push; the server's thread drops)
 
     def report(self) -> dict[str, Any]:
         return {"address": self.addr, "data_frames": self.frames,
@@ -112,9 +116,10 @@ class Estimator:
 
 
 class PmuServer:
-    """One stream served to many PDCs; :meth:`on_phasors` takes the plant's messages (from
-    any thread), the server's own thread does all socket work. A context manager: leaving
-    it closes every connection."""
+    """One stream served to many PDCs. :meth:`on_phasors` takes the plant's messages (from
+    any thread) and sends each data frame at once; the server's own thread accepts PDCs,
+    reads and answers their commands, sends any backlog and drops the PDCs that fail. A
+    context manager: leaving it closes every connection."""
 
     def __init__(self, stream: Stream, host: str, port: int, *, clock: str, epoch_ns: int,
                  header: str, max_clients: int = 8, max_backlog: int = MAX_BACKLOG) -> None:
@@ -135,13 +140,16 @@ class PmuServer:
         self._wake_w.setblocking(False)
         self.sel.register(self.listener, selectors.EVENT_READ, "listen")
         self.sel.register(self._wake_r, selectors.EVENT_READ, "wake")
-        self._frames: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         self._stop = threading.Event()
-        self._lock = threading.Lock()  # the estimator (Zenoh may call back on any thread)
+        # the estimator and every client's state: Zenoh calls back on a thread of its own
+        self._lock = threading.Lock()
         self.clients: list[Client] = []
         self.closed: list[Client] = []
         self.turned_away = 0  # connections over max_clients
         self.received = 0  # Phasors messages taken
+        # the plant's wall clock when it took the frame (Phasors.wall_ns) to this node's
+        # taking it in, and to its bytes handed to every PDC's socket (ns; one host's clock)
+        self.latency = {"received": Histogram(), "sent": Histogram()}
         self.first_stamp_ns: int | None = None
         self.last_stamp_ns: int | None = None
         self._thread = threading.Thread(target=self._serve, name="c37118", daemon=True)
@@ -171,8 +179,12 @@ class PmuServer:
         return self.epoch_ns + round(msg.t * 1e9)
 
     def on_phasors(self, msg: Phasors) -> None:
-        """Encode one data frame and hand it to the server's thread (never blocks); under
-        the lock, so frames are queued in the order the estimator saw them."""
+        """Encode one data frame and send it to every PDC with data on, from the calling
+        (Zenoh's) thread: a non-blocking send, never a wait. What a PDC's socket does not
+        take at once waits in its outbox, and the server's thread sends it when the socket
+        can take more (or drops the PDC past ``max_backlog``). Under the lock, so frames go
+        out in the order the estimator saw them, and after any frame the server's thread
+        queued before."""
         v = complex(msg.v_re, msg.v_im)
         phasors = (v, complex(msg.ia_re, msg.ia_im), complex(msg.ib_re, msg.ib_im))
         realtime = self.clock == "realtime"
@@ -180,6 +192,7 @@ class PmuServer:
         if msg.fault:
             stat |= STAT_TRIGGER | TRIGGER_MAGNITUDE_LOW
         with self._lock:
+            self.latency["received"].add(time.time_ns() - msg.wall_ns)
             stamp = self.stamp_ns(msg)
             freq, rocof = self.estimator.update(msg.seq, msg.t, v)
             self.received += 1
@@ -188,29 +201,61 @@ class PmuServer:
             self.last_stamp_ns = stamp
             soc, frac = split_time(stamp, QUALITY_HOST_CLOCK if realtime else
                                    QUALITY_NOT_RELIABLE)
-            self._frames.put(self.stream.data(soc, frac, stat, phasors, freq, rocof))
+            data = self.stream.data(soc, frac, stat, phasors, freq, rocof)
+            wake = False
+            for c in self.clients:
+                if c.sending and not c.failed:
+                    c.frames += 1
+                    self._append(c, data)
+                    if not (c.writing or c.failed):
+                        self._push(c)
+                    wake |= bool(c.outbox) and not c.writing or bool(c.failed)
+            self.latency["sent"].add(time.time_ns() - msg.wall_ns)
+        if wake:  # a backlog to watch, or a PDC to drop: the server's thread does that
+            try:
+                self._wake_w.send(b"\0")
+            except (BlockingIOError, OSError):
+                pass  # a wake-up is already pending
+
+    def _append(self, c: Client, data: bytes) -> None:
+        """Queue a frame to a PDC (either thread, under the lock); a backlog past
+        ``max_backlog`` marks it failed."""
+        c.outbox += data
+        if len(c.outbox) > self.max_backlog:
+            c.failed = c.failed or f"not reading: {len(c.outbox)} bytes waited for it"
+
+    def _push(self, c: Client) -> None:
+        """Send what the socket takes now (either thread, under the lock; never touches the
+        selector). A send error marks the PDC failed."""
         try:
-            self._wake_w.send(b"\0")
-        except (BlockingIOError, OSError):
-            pass  # a wake-up is already pending
+            n = c.sock.send(c.outbox)
+        except BlockingIOError:
+            n = 0
+        except OSError as e:
+            c.failed = c.failed or f"send failed: {e.strerror or e}"
+            return
+        del c.outbox[:n]
 
     # -- the server's thread -----------------------------------------------------------------
 
     def _serve(self) -> None:
         while not self._stop.is_set():
-            for key, mask in self.sel.select(timeout=0.2):
-                if key.data == "listen":
-                    self._accept()
-                elif key.data == "wake":
-                    self._drain_wake()
-                else:
-                    c: Client = key.data
-                    if mask & selectors.EVENT_READ:
-                        self._read(c)
-                    if mask & selectors.EVENT_WRITE and c in self.clients:
-                        self._send(c)
-        for c in list(self.clients):
-            self._drop(c, "server closed")
+            events = self.sel.select(timeout=0.2)
+            with self._lock:
+                for key, mask in events:
+                    if key.data == "listen":
+                        self._accept()
+                    elif key.data == "wake":
+                        self._drain_wake()
+                    else:
+                        c: Client = key.data
+                        if mask & selectors.EVENT_READ and c in self.clients:
+                            self._read(c)
+                        if mask & selectors.EVENT_WRITE and c in self.clients:
+                            self._send(c)
+        with self._lock:
+            for c in list(self.clients):
+                self._drop(c, "server closed")
 
     def _accept(self) -> None:
         try:
@@ -230,39 +275,34 @@ class PmuServer:
         self.sel.register(sock, selectors.EVENT_READ, c)
 
     def _drain_wake(self) -> None:
+        """Drop the PDCs marked failed; watch the sockets with a backlog for writing."""
         try:
             while self._wake_r.recv(4096):
                 pass
         except (BlockingIOError, OSError):
             pass
-        while True:
-            try:
-                data = self._frames.get_nowait()
-            except queue.Empty:
-                return
-            for c in list(self.clients):
-                if c.sending:
-                    c.frames += 1
-                    self._queue(c, data)
+        for c in list(self.clients):
+            self._settle(c)
+
+    def _settle(self, c: Client) -> None:
+        """After a push: drop a failed PDC, or watch its socket for writing while its
+        outbox holds anything (and stop once it is empty)."""
+        if c.failed:
+            self._drop(c, c.failed)
+            return
+        if bool(c.outbox) != c.writing:
+            c.writing = bool(c.outbox)
+            self.sel.modify(c.sock, selectors.EVENT_READ | (selectors.EVENT_WRITE
+                                                            if c.writing else 0), c)
 
     def _queue(self, c: Client, data: bytes) -> None:
-        c.outbox += data
-        if len(c.outbox) > self.max_backlog:
-            self._drop(c, f"not reading: {len(c.outbox)} bytes waited for it")
-            return
+        self._append(c, data)
         self._send(c)
 
     def _send(self, c: Client) -> None:
-        try:
-            n = c.sock.send(c.outbox)
-        except BlockingIOError:
-            n = 0
-        except OSError as e:
-            self._drop(c, f"send failed: {e.strerror or e}")
-            return
-        del c.outbox[:n]
-        self.sel.modify(c.sock, selectors.EVENT_READ | (selectors.EVENT_WRITE if c.outbox
-                                                        else 0), c)
+        if not c.failed:
+            self._push(c)
+        self._settle(c)
 
     def _read(self, c: Client) -> None:
         try:
@@ -347,7 +387,7 @@ class PmuServer:
         """Until every frame taken is queued to its PDCs and every PDC's backlog is sent
         (False: not within ``timeout`` s; a PDC that reads too slowly is dropped anyway)."""
         deadline = time.monotonic() + timeout
-        while not self._frames.empty() or any(c.outbox for c in list(self.clients)):
+        while any(c.outbox for c in list(self.clients)):
             if time.monotonic() > deadline:
                 return False
             time.sleep(0.01)
@@ -374,4 +414,5 @@ class PmuServer:
                 "first_stamp_ns": self.first_stamp_ns, "last_stamp_ns": self.last_stamp_ns,
                 "pdcs": [c.report() for c in every], "turned_away": self.turned_away,
                 "refused": dict(refused),
+                "latency_ms": {k: h.percentiles(1e-6) for k, h in self.latency.items()},
                 "dropped": sum(1 for c in self.closed if c.ended.startswith("not reading"))}
