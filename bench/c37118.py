@@ -63,36 +63,38 @@ def _pdc(port: int, out: Any, stop: Any, priority: int = 0) -> None:
     """A PDC in a process of its own: connect, ask for CFG-2, turn data on, note each data
     frame's arrival (wall ns); put {(SOC, FRACSEC): arrival} into ``out`` at the end.
     ``priority`` > 0: in SCHED_FIFO at that priority (a PDC with a CPU of its own)."""
-    if priority > 0:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     arrivals: dict[tuple[int, int], int] = {}
-    deadline = time.monotonic() + 120
-    while True:
-        try:
-            s = socket.create_connection(("127.0.0.1", port), timeout=120)
-            break
-        except OSError:
-            if time.monotonic() > deadline:
-                raise
-            time.sleep(0.05)
-    buf = b""
-    s.sendall(command(1, CMD_CFG2) + command(1, CMD_ON))
-    with s:
-        while not stop.is_set():
-            got = s.recv(65536)
-            now = time.time_ns()
-            if not got:
+    try:
+        if priority > 0:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        deadline = time.monotonic() + 120
+        while True:
+            try:
+                s = socket.create_connection(("127.0.0.1", port), timeout=120)
                 break
-            buf += got
-            while len(buf) >= 4 and len(buf) >= struct.unpack_from(">H", buf, 2)[0]:
-                n = struct.unpack_from(">H", buf, 2)[0]
-                p = parse(buf[:n])
-                buf = buf[n:]
-                if p.kind == 0:
-                    arrivals[(p.soc, p.fracsec & 0xFFFFFF)] = now
-                elif p.kind == 3:
-                    decode_config(p)
-    out.put(arrivals)
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.05)
+        buf = b""
+        s.sendall(command(1, CMD_CFG2) + command(1, CMD_ON))
+        with s:
+            while not stop.is_set():
+                got = s.recv(65536)
+                now = time.time_ns()
+                if not got:
+                    break
+                buf += got
+                while len(buf) >= 4 and len(buf) >= struct.unpack_from(">H", buf, 2)[0]:
+                    n = struct.unpack_from(">H", buf, 2)[0]
+                    p = parse(buf[:n])
+                    buf = buf[n:]
+                    if p.kind == 0:
+                        arrivals[(p.soc, p.fracsec & 0xFFFFFF)] = now
+                    elif p.kind == 3:
+                        decode_config(p)
+    finally:  # whatever happened, the bench gets what arrived (empty: it says so)
+        out.put(arrivals)
 
 
 def one_run(seconds: float, rate: int, rt: bool, serve: bool, tmp: Path,

@@ -11,13 +11,12 @@ does not exist) is said once, with the reason, and the node runs on without it. 
 
 Roles and their default priorities (SCHED_FIFO 1..99, higher preempts lower): the plant 80
 (it owns the deadlines), the controllers 70, the C37.118 server 60 (a PDC waits for its
-frames: in the normal class beside the loop's FIFO nodes, its frames reached two PDCs 5.6 ms
-after the plant took them at the median and 35 ms at p99, in one 5 s run of ``both``); the
-recorder and the viewer 0, which keeps them in the normal class (a late write costs nothing
-in the loop, and at FIFO 40 the recorder was measured pushing the loop into the kernel's
-realtime throttling). Under SCHED_FIFO a busy loop of a normal process can no longer delay a
-node; the kernel still keeps 5 % of each second for normal processes
-(``/proc/sys/kernel/sched_rt_runtime_us``), so a runaway node cannot lock up the machine.
+frames; BENCHMARKS.md has its latency at 60 and at 75); the recorder and the viewer 0, which
+keeps them in the normal class (a late write costs nothing in the loop, and at FIFO 40 the
+recorder was measured pushing the loop into the kernel's realtime throttling). Under
+SCHED_FIFO a busy loop of a normal process can no longer delay a node; the kernel still
+keeps 5 % of each second for normal processes (``/proc/sys/kernel/sched_rt_runtime_us``), so
+a runaway node cannot lock up the machine.
 
 ``gc = "frozen"``: after set-up, :func:`gc.freeze` moves every object alive to a permanent
 generation and automatic collection is disabled; :func:`safe_point` collects (the youngest

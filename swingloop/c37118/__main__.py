@@ -14,7 +14,7 @@ from bus.cli import EXIT_OK, guarded, say, write_summary
 from bus.errors import ParameterError, SwingloopError
 from bus.keys import Keys
 from bus.messages import Event, MessageError, Phasors, decode
-from bus.rt import configure, report
+from bus.rt import configure, report, safe_point
 from bus.scenario import load_scenario
 from bus.session import add_zenoh_args, session_from_args
 from plant_node.model import nominal_frequency
@@ -125,7 +125,7 @@ def _run(args: argparse.Namespace) -> int:
                                      f"bus.startup_timeout = {scn.bus.startup_timeout:g} s")
             token = session.liveliness().declare_token(keys.alive("c37118"))
             while not ended.wait(0.2):
-                pass
+                safe_point()  # under --rt automatic collection is off (bus/rt.py)
             # the plant's last frames may still be on their way: until the bus has been
             # quiet for GRACE s (at most MAX_DRAIN s), then every PDC's backlog is sent
             hard = time.monotonic() + MAX_DRAIN

@@ -3,13 +3,13 @@
 A node of its own on the bus: it reads ``plant/phasors`` (bus.messages.Phasors, which the
 plant publishes only when asked, every ``--phasors-every`` frames) and serves any number of
 PDCs (up to ``max_clients``): each data frame is sent as it arrives, from the thread that
-receives it (a hand-off to another thread cost 0.25 ms at the median here), and one thread
-of the server's own does everything else. Each connection starts with data off, as the
-standard has it; its commands (data on/off, send header, send CFG-1/CFG-2) are honoured,
-and everything else is refused and counted by reason: a wrong CRC, a malformed or oversize
-frame, a frame that is not a command, another stream's IDCODE, an unknown or unsupported
-command (CFG-3, extended frames). A PDC that stops reading is dropped once
-``max_backlog`` bytes wait for it; the plant never waits for a PDC.
+receives it (no hand-off to another thread on the way), and one thread of the server's own
+does everything else. Each connection starts with data off, as the standard has it; its
+commands (data on/off, send header, send CFG-1/CFG-2) are honoured, and everything else is
+refused and counted by reason: a wrong CRC, a malformed or oversize frame, a frame that is
+not a command, another stream's IDCODE, an unknown or unsupported command (CFG-3, extended
+frames). A PDC that stops reading is dropped once ``max_backlog`` bytes wait for it; the
+plant never waits for a PDC.
 
 Time: SOC/FRACSEC are the frame's instant: in realtime the wall-clock instant the plant's
 schedule gives the frame (its deadline, ``Phasors.stamp_ns``: the period between frames is
@@ -148,8 +148,11 @@ class PmuServer:
         self.turned_away = 0  # connections over max_clients
         self.received = 0  # Phasors messages taken
         # the plant's wall clock when it took the frame (Phasors.wall_ns) to this node's
-        # taking it in, and to its bytes handed to every PDC's socket (ns; one host's clock)
+        # taking it in, and to its bytes taken by every PDC's socket (ns; one host's clock).
+        # "sent" leaves out the frames no PDC had data on for and those some PDC's socket
+        # could not take at once (they wait in its outbox: counted in ``backlogged``)
         self.latency = {"received": Histogram(), "sent": Histogram()}
+        self.backlogged = 0
         self.first_stamp_ns: int | None = None
         self.last_stamp_ns: int | None = None
         self._thread = threading.Thread(target=self._serve, name="c37118", daemon=True)
@@ -180,11 +183,12 @@ class PmuServer:
 
     def on_phasors(self, msg: Phasors) -> None:
         """Encode one data frame and send it to every PDC with data on, from the calling
-        (Zenoh's) thread: a non-blocking send, never a wait. What a PDC's socket does not
-        take at once waits in its outbox, and the server's thread sends it when the socket
-        can take more (or drops the PDC past ``max_backlog``). Under the lock, so frames go
-        out in the order the estimator saw them, and after any frame the server's thread
-        queued before."""
+        (Zenoh's) thread: a non-blocking send; the lock it takes is held by the server's
+        thread only while that changes a PDC's state, never while it reads or parses. What
+        a PDC's socket does not take at once waits in its outbox, and the server's thread
+        sends it when the socket can take more (or drops the PDC past ``max_backlog``).
+        Under the lock, so frames go out in the order the estimator saw them, and after any
+        frame the server's thread queued before."""
         v = complex(msg.v_re, msg.v_im)
         phasors = (v, complex(msg.ia_re, msg.ia_im), complex(msg.ib_re, msg.ib_im))
         realtime = self.clock == "realtime"
@@ -202,15 +206,20 @@ class PmuServer:
             soc, frac = split_time(stamp, QUALITY_HOST_CLOCK if realtime else
                                    QUALITY_NOT_RELIABLE)
             data = self.stream.data(soc, frac, stat, phasors, freq, rocof)
-            wake = False
+            wake = handed = queued = False
             for c in self.clients:
                 if c.sending and not c.failed:
                     c.frames += 1
+                    handed = True
                     self._append(c, data)
                     if not (c.writing or c.failed):
                         self._push(c)
+                    queued |= bool(c.outbox)
                     wake |= bool(c.outbox) and not c.writing or bool(c.failed)
-            self.latency["sent"].add(time.time_ns() - msg.wall_ns)
+            if handed and not queued:
+                self.latency["sent"].add(time.time_ns() - msg.wall_ns)
+            elif handed:
+                self.backlogged += 1
         if wake:  # a backlog to watch, or a PDC to drop: the server's thread does that
             try:
                 self._wake_w.send(b"\0")
@@ -239,19 +248,23 @@ class PmuServer:
     # -- the server's thread -----------------------------------------------------------------
 
     def _serve(self) -> None:
+        # the lock is taken per event, and only where shared state changes: a PDC's inbox,
+        # its refusals and its command counts are this thread's alone, so reading and
+        # parsing (a misbehaving PDC's junk included) never holds up on_phasors
         while not self._stop.is_set():
-            events = self.sel.select(timeout=0.2)
-            with self._lock:
-                for key, mask in events:
-                    if key.data == "listen":
+            for key, mask in self.sel.select(timeout=0.2):
+                if key.data == "listen":
+                    with self._lock:
                         self._accept()
-                    elif key.data == "wake":
+                elif key.data == "wake":
+                    with self._lock:
                         self._drain_wake()
-                    else:
-                        c: Client = key.data
-                        if mask & selectors.EVENT_READ and c in self.clients:
-                            self._read(c)
-                        if mask & selectors.EVENT_WRITE and c in self.clients:
+                else:
+                    c: Client = key.data
+                    if mask & selectors.EVENT_READ and c in self.clients:
+                        self._read(c)
+                    if mask & selectors.EVENT_WRITE and c in self.clients:
+                        with self._lock:
                             self._send(c)
         with self._lock:
             for c in list(self.clients):
@@ -310,15 +323,18 @@ class PmuServer:
         except BlockingIOError:
             return
         except OSError as e:
-            self._drop(c, f"receive failed: {e.strerror or e}")
+            with self._lock:
+                self._drop(c, f"receive failed: {e.strerror or e}")
             return
         if not got:
-            self._drop(c, "closed by the PDC")
+            with self._lock:
+                self._drop(c, "closed by the PDC")
             return
         c.inbox += got
         self._commands(c)
         if c in self.clients and len(c.inbox) > MAX_INBOX:
-            self._drop(c, f"{len(c.inbox)} bytes that are no command")
+            with self._lock:
+                self._drop(c, f"{len(c.inbox)} bytes that are no command")
 
     def _commands(self, c: Client) -> None:
         """Take every whole frame in the client's inbox; resynchronise on 0xAA."""
@@ -350,7 +366,8 @@ class PmuServer:
             except FrameError as e:
                 c.refused[e.reason] += 1
                 continue
-            self._command(c, cmd, p.soc, p.fracsec)
+            with self._lock:
+                self._command(c, cmd, p.soc, p.fracsec)
 
     def _command(self, c: Client, cmd: int, soc: int, frac: int) -> None:
         now_soc, now_frac = split_time(time.time_ns())
@@ -404,6 +421,10 @@ class PmuServer:
         self.sel.close()
 
     def summary(self) -> dict[str, Any]:
+        with self._lock:
+            return self._summary()
+
+    def _summary(self) -> dict[str, Any]:
         every = [*self.closed, *self.clients]
         refused: Counter = Counter()
         for c in every:
@@ -415,4 +436,5 @@ class PmuServer:
                 "pdcs": [c.report() for c in every], "turned_away": self.turned_away,
                 "refused": dict(refused),
                 "latency_ms": {k: h.percentiles(1e-6) for k, h in self.latency.items()},
+                "frames_backlogged": self.backlogged,
                 "dropped": sum(1 for c in self.closed if c.ended.startswith("not reading"))}
