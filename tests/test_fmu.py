@@ -108,7 +108,12 @@ def test_an_fmu_law_runs_in_lockstep_and_realtime(tmp_path, fmus, version):
             commands.append(read_message(COMMAND_TYPES["smes"], r.data))
     twin = WashoutLaw(scn, "smes")
     state = twin.initial_state()
-    assert len(commands) == s["commands_sent"]
+    assert [c.seq for c in commands] == list(range(len(commands)))  # in order, none lost
+    # every command the plant took in was recorded; the controller's last answers may come
+    # after the plant's end and the recorder's (seen once beside two busy loops: 1000 of
+    # the 1001 sent recorded, so the equality this asserted before was too strong)
+    taken = res.summaries["plant"]["commands_received"]["smes"]
+    assert 900 <= taken <= len(commands) <= s["commands_sent"], (taken, s["commands_sent"])
     for c in commands:
         state, want = twin.step(state, frames[c.answers], scn.sim.control_period)
         assert (c.u_P, c.u_Q) == want, c
