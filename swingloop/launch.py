@@ -32,6 +32,7 @@ from bus.scenario import Scenario, reporting_rates, to_toml
 from bus.session import ROUTER_MAX_PAYLOAD, free_port
 from engine.inprocess import run
 from plant_node.model import for_controllers, nominal_frequency
+from swingloop.c37118 import latency_text
 from swingloop.netns import A_IP
 
 POLL_S = 0.05  # supervision period (process liveness, not synchronisation)
@@ -286,12 +287,6 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
                         tolerate)
 
 
-def _pmu_latency(pmu: dict[str, Any]) -> str:
-    pc = (pmu.get("latency_ms") or {}).get("sent") or {}
-    return (f"; the plant's measurement to the PDCs' sockets p99 {pc['p99']:.2f} ms, max "
-            f"{pc['max']:.2f} ms" if pc.get("n") else "")
-
-
 def pmu_rate(scn: Scenario, rate: int | None) -> tuple[int, int]:
     """(frames/s, control frames per C37.118 frame) of the synchrophasor stream: ``rate``,
     or by default the control rate if C37.118.1 lists it, else the nominal frequency if it
@@ -514,7 +509,7 @@ def format_summary(r: LaunchResult) -> str:
                                   f"{c['ended']}" for c in pmu["pdcs"]) or "none")
                      + f"), {sum(pmu['refused'].values())} frames refused "
                      f"{pmu['refused'] or ''}, {pmu['dropped']} dropped for not reading"
-                     + _pmu_latency(pmu))
+                     + latency_text(pmu))
     rec = r.summaries.get("recorder")
     if rec and rec.get("error"):
         policy = ("the run went on without it (bus.record_failure = continue)"

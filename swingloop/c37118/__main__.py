@@ -18,7 +18,7 @@ from bus.rt import configure, report, safe_point
 from bus.scenario import load_scenario
 from bus.session import add_zenoh_args, session_from_args
 from plant_node.model import nominal_frequency
-from swingloop.c37118 import DEFAULT_PORT, parse_listen
+from swingloop.c37118 import DEFAULT_PORT, latency_text, parse_listen
 from swingloop.c37118.frames import Stream
 from swingloop.c37118.server import PmuServer
 
@@ -54,14 +54,6 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--summary", help="write the end-of-run summary JSON here")
     add_zenoh_args(p)
     return p
-
-
-def _latency_text(pc: dict[str, float]) -> str:
-    """'; plant to PDC sockets p50 ... ms' (nothing before any frame)."""
-    if not pc.get("n"):
-        return ""
-    return (f"; from the plant's measurement to the PDCs' sockets p50 {pc['p50']:.3f} ms, "
-            f"p99 {pc['p99']:.3f} ms, max {pc['max']:.3f} ms")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -149,7 +141,7 @@ def _run(args: argparse.Namespace) -> int:
         f"{'' if len(pdcs) == 1 else 's'} served "
         f"({', '.join(str(p['data_frames']) for p in pdcs) or 'none'} data frames), "
         f"{sum(summary['refused'].values())} frames refused, {summary['dropped']} dropped "
-        "for not reading" + _latency_text(summary["latency_ms"]["sent"]))
+        "for not reading" + latency_text(summary))
     if interrupted:
         raise KeyboardInterrupt
     return EXIT_OK
