@@ -16,6 +16,12 @@ conversion). The network is Kron-reduced onto the internal nodes once per topolo
 
 pre-fault, fault-on (a shunt 1/(r_f + j x_f) at the faulted bus) and post-fault (the named
 branches out), switching at grid instants. RK4 with step h over each topology's span.
+
+Synchronism is lost when a machine's angle from the inertia centre,
+delta_i - sum_j M_j delta_j / sum_j M_j, passes pi (``SLIP``) within the simulated span;
+the critical clearing time is the longest fault, on the grid of h, after which none does
+(:func:`cct`). The small-signal modes are the eigenvalues of the pre-fault linearisation
+(:func:`state_matrix`).
 """
 
 from __future__ import annotations
@@ -30,6 +36,8 @@ from bus.jit import njit
 from pssenet.dyr import DyrRecord
 from pssenet.network import Network
 from pssenet.powerflow import PowerFlow
+
+SLIP = math.pi  # rad: a machine this far from the inertia centre has lost synchronism
 
 
 @dataclass
@@ -205,3 +213,84 @@ def trajectory(net: Network, pf: PowerFlow, mach: Machines, event: Event, *,
 def relative_to_coi(delta: np.ndarray, M: np.ndarray) -> np.ndarray:
     """The angles against the centre of inertia, sum M_i delta_i / sum M_i."""
     return delta - (delta @ M / M.sum())[:, None]
+
+
+def peak_from_coi(delta: np.ndarray, M: np.ndarray) -> tuple[float, int]:
+    """(the largest |angle from the inertia centre| over the run, rad; its machine's
+    column)."""
+    rel = np.abs(relative_to_coi(delta, M))
+    j = int(np.argmax(np.max(rel, axis=0)))
+    return float(np.max(rel[:, j])), j
+
+
+def state_matrix(Yr: np.ndarray, mach: Machines) -> np.ndarray:
+    """The classical machines linearised at the pre-fault point, x = (delta, omega):
+
+        d(Delta delta_i)/dt = omega_b Delta omega_i,
+        M_i d(Delta omega_i)/dt = -sum_j K_ij Delta delta_j - D_i Delta omega_i,
+
+    with the synchronising coefficients K_ij = dP_e,i/d delta_j. From
+    P_e,i = Re(E_i conj(sum_j Y_ij E_j)), E_j = |E_j| e^{j delta_j}:
+    K_ij = Re(E_i conj(j Y_ij E_j)) for j != i and K_ii = -sum_{j != i} K_ij (rotating
+    every angle together changes no power). One eigenvalue is 0 (the angle reference), and
+    a second one is 0 where every D_i = 0 (the common speed)."""
+    n = len(mach.E)
+    E = mach.E
+    K = (E[:, None] * np.conj(1j * Yr * E[None, :])).real
+    np.fill_diagonal(K, 0.0)
+    np.fill_diagonal(K, -K.sum(axis=1))
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = mach.omega_b * np.eye(n)
+    A[n:, :n] = -K / mach.M[:, None]
+    A[n:, n:] = -np.diag(mach.D / mach.M)
+    return A
+
+
+def modes(net: Network, pf: PowerFlow, mach: Machines) -> np.ndarray:
+    """The eigenvalues (1/s, complex) of :func:`state_matrix` on the pre-fault network,
+    sorted by frequency then by real part."""
+    mu = np.linalg.eigvals(state_matrix(reduced(net, pf, mach), mach))
+    return mu[np.lexsort((mu.real, mu.imag))]
+
+
+@dataclass
+class Cct:
+    """A critical clearing time search: ``cct`` the longest fault (s, on the grid of h)
+    after which synchronism holds, ``None`` when it holds at ``longest`` too; ``runs`` the
+    trajectories it took."""
+
+    cct: float | None
+    longest: float
+    h: float
+    runs: int
+
+
+def cct(net: Network, pf: PowerFlow, mach: Machines, event: Event, *, duration: float,
+        h: float = 1e-3, longest: float = 1.0) -> Cct:
+    """Bisection on the fault's length in steps of h, from 0 to ``longest`` (s), the
+    event's branches opened at clearing and ``duration`` simulated each run (synchronism
+    assumed lost for every longer fault once it is lost for one). A case that loses
+    synchronism with the fault cleared at once is an error."""
+    span = round(longest / h)
+
+    def lost(k: int) -> bool:
+        ev = Event(event.bus, event.t_fault, event.t_fault + k * h, event.trip,
+                   event.z_fault)
+        _, delta = trajectory(net, pf, mach, ev, duration=duration, h=h)
+        return peak_from_coi(delta, mach.M)[0] > SLIP
+
+    if lost(0):
+        raise CaseError(f"{net.case.path}: synchronism is lost even with the fault at bus "
+                        f"{event.bus} cleared at once"
+                        + (f" ({', '.join(event.trip)} opened)" if event.trip else ""))
+    if not lost(span):
+        return Cct(None, longest, h, 2)
+    lo, hi, runs = 0, span, 2  # lo holds, hi loses
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        runs += 1
+        if lost(mid):
+            hi = mid
+        else:
+            lo = mid
+    return Cct(lo * h, longest, h, runs)

@@ -9,15 +9,17 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.optimize import linear_sum_assignment
 
 from bus.errors import CaseError
-from pssenet.classical import Event, machines, relative_to_coi, trajectory
+from pssenet.classical import Event, cct, machines, modes, relative_to_coi, trajectory
 from pssenet.dyr import LAYOUTS, census, read_dyr
 from pssenet.network import build
 from pssenet.powerflow import solve
@@ -27,6 +29,7 @@ from pssenet.summary import inspect, render
 ROOT = Path(__file__).resolve().parent.parent
 REF = json.loads((ROOT / "tests" / "data" / "psse_andes.json").read_text())
 CLASSICAL = json.loads((ROOT / "tests" / "data" / "classical_andes.json").read_text())
+CCT = json.loads((ROOT / "tests" / "data" / "cct_andes.json").read_text())
 _SPEC = importlib.util.find_spec("andes")
 CASES = (Path(_SPEC.submodule_search_locations[0]) / "cases") if _SPEC else None
 needs_andes = pytest.mark.skipif(CASES is None, reason="ANDES's bundled cases are read from "
@@ -377,6 +380,40 @@ def test_classical_trajectory_matches_andes(name):
 
 
 @needs_andes
+@pytest.mark.parametrize("name", ["kundur", "wecc"])
+def test_classical_modes_match_andes(name):
+    """The eigenvalues of the pre-fault linearisation against ANDES's EIG, matched one to
+    one: within 1e-3 rad/s (measured: 1.1e-6 on Kundur, 1.0e-5 on WECC)."""
+    ref = CLASSICAL[name]
+    net, pf, mach, _ = _classical(ref)
+    ours = modes(net, pf, mach)
+    theirs = np.array(ref["modes"]["re"]) + 1j * np.array(ref["modes"]["im"])
+    assert len(ours) == len(theirs) == 2 * len(mach.name)
+    gap = np.abs(ours[:, None] - theirs[None, :])
+    rows, cols = linear_sum_assignment(gap)
+    assert np.max(gap[rows, cols]) < 1e-3, np.max(gap[rows, cols])
+    assert np.sum(theirs.imag > 1e-6) == np.sum(ours.imag > 1e-6) >= len(mach.name) - 2
+
+
+@needs_andes
+@pytest.mark.parametrize("name", sorted(CCT))
+def test_classical_cct_matches_andes(name):
+    """The critical clearing time (1 ms grid, 0-1 s, the same definition on both tools'
+    trajectories) within 1 ms of ANDES's; an event whose branch opening alone loses
+    synchronism is an error here and 'lost at once' there."""
+    ref = CCT[name]
+    net, pf, mach, ev = _classical(CLASSICAL[name])
+    e = ref["event"]
+    if ref["lost_at_once"]:
+        with pytest.raises(CaseError, match="lost even with the fault at bus"):
+            cct(net, pf, mach, ev, duration=e["duration"], h=e["h"], longest=e["longest"])
+        return
+    res = cct(net, pf, mach, ev, duration=e["duration"], h=e["h"], longest=e["longest"])
+    assert res.cct is not None and ref["cct"] is not None
+    assert abs(res.cct - ref["cct"]) <= e["h"] + 1e-9, (res.cct, ref["cct"])
+
+
+@needs_andes
 def test_classical_machines_rest_at_the_power_flow():
     """Before the fault every machine stays where the power flow put it (Pm = Pe, omega 1)."""
     ref = CLASSICAL["wecc"]
@@ -406,6 +443,20 @@ def test_andes_classical_reruns_to_the_committed_numbers(tmp_path):
     for name, ref in CLASSICAL.items():
         for n, series in ref["delta_coi"].items():
             assert np.max(np.abs(np.array(fresh[name]["delta_coi"][n]) - series)) < 1e-7
+        for part in ("re", "im"):
+            assert np.max(np.abs(np.array(fresh[name]["modes"][part])
+                                 - ref["modes"][part])) < 1e-7
+
+
+@pytest.mark.slow
+@needs_andes
+@pytest.mark.skipif(os.environ.get("SWINGLOOP_ORACLE_RERUN") != "1",
+                    reason="the CCT search reruns ANDES about 40 times (minutes): "
+                           "SWINGLOOP_ORACLE_RERUN=1")
+def test_andes_cct_reruns_to_the_committed_numbers(tmp_path):
+    fresh = _rerun_oracle("andes_cct.py", tmp_path)
+    assert {k: (v["cct"], v["lost_at_once"]) for k, v in fresh.items()} == \
+        {k: (v["cct"], v["lost_at_once"]) for k, v in CCT.items()}
 
 
 @needs_andes
@@ -427,3 +478,13 @@ def test_the_case_command_runs_the_classical_trajectory(tmp_path):
     p = subprocess.run([sys.executable, "-m", "swingloop", "case", str(k / "kundur.raw"),
                         "--trip", "8-9:1"], capture_output=True, text=True, timeout=300)
     assert p.returncode == 2 and "give --fault BUS" in p.stderr
+    p = subprocess.run([sys.executable, "-m", "swingloop", "case", str(k / "kundur.raw"),
+                        str(k / "kundur_gencls.dyr"), "--fault", "8", "--trip", "8-9:1",
+                        "--cct", "--json"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["cct"] == pytest.approx(CCT["kundur"]["cct"], abs=1.1e-3)
+    p = subprocess.run([sys.executable, "-m", "swingloop", "case", str(k / "kundur.raw"),
+                        str(k / "kundur_gencls.dyr"), "--modes"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "3 oscillatory modes" in p.stdout and "0.4618" in p.stdout  # the inter-area mode

@@ -1,5 +1,6 @@
 """`swingloop case`: read a PSS/E case, solve its power flow and say what it holds; with
-``--fault``, the classical-machine trajectory after a bus fault."""
+``--fault``, the classical-machine trajectory after a bus fault (``--cct``: its critical
+clearing time); with ``--modes``, the classical machines' small-signal modes."""
 
 from __future__ import annotations
 
@@ -11,7 +12,16 @@ from pathlib import Path
 import numpy as np
 
 from bus.cli import EXIT_FAIL, EXIT_OK, EXIT_USAGE
-from pssenet.classical import Event, machines, relative_to_coi, trajectory
+from pssenet.classical import (
+    SLIP,
+    Event,
+    cct,
+    machines,
+    modes,
+    peak_from_coi,
+    relative_to_coi,
+    trajectory,
+)
 from pssenet.dyr import read_dyr
 from pssenet.network import build
 from pssenet.powerflow import solve
@@ -23,9 +33,9 @@ NAME = "case"
 HELP = ("read a PSS/E RAW file (revisions 32-34) and optionally its DYR file: buses, "
         "machines, the dynamic models found and which swingloop knows, and the "
         "Newton-Raphson power flow; with --fault, the classical (GENCLS) trajectory after a "
-        "bus fault (exit 2 naming file, line and field when the case cannot be read or "
-        "solved; exit 1 when the machines lose synchronism)")
-SLIP = 180.0  # deg: a machine this far from the inertia centre has lost synchronism
+        "bus fault, with --cct its critical clearing time, with --modes the "
+        "electromechanical modes (exit 2 naming file, line and field when the case cannot "
+        "be read or solved; exit 1 when the machines lose synchronism)")
 
 
 def add_arguments(sp: argparse.ArgumentParser) -> None:
@@ -45,6 +55,15 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
     g.add_argument("--duration", type=float, default=5.0, help="simulated s (default 5)")
     g.add_argument("--plot", type=Path, help="write the angles against the inertia centre "
                                              "to this PNG")
+    g.add_argument("--cct", action="store_true",
+                   help="instead of one trajectory, the critical clearing time: the longest "
+                        "fault (1 ms steps, up to --longest) after which no machine passes "
+                        "180 deg from the inertia centre within --duration")
+    g.add_argument("--longest", type=float, default=1.0,
+                   help="the longest fault --cct tries, s (default 1)")
+    g.add_argument("--modes", action="store_true",
+                   help="the small-signal modes of the classical machines at the power "
+                        "flow: frequency and damping ratio of each oscillatory mode")
 
 
 def _branch(net, spec: str) -> str:
@@ -60,29 +79,38 @@ def _branch(net, spec: str) -> str:
     return f"line {spec}"  # not found: trajectory() names it with the near ones
 
 
+def _usage(text: str) -> int:
+    print(f"swingloop: error: {text}", file=sys.stderr)
+    return EXIT_USAGE
+
+
 def run(args: argparse.Namespace) -> int:
-    if args.fault is None and (args.trip or args.plot):
-        print("swingloop: error: --trip and --plot belong to the classical trajectory: give "
-              "--fault BUS", file=sys.stderr)
-        return EXIT_USAGE
-    if args.fault is None:
+    if args.fault is None and (args.trip or args.plot or args.cct):
+        return _usage("--trip, --plot and --cct belong to the classical trajectory: give "
+                      "--fault BUS")
+    if args.cct and args.plot:
+        return _usage("--plot draws one trajectory; --cct runs many: give one of them")
+    if (args.fault is not None or args.modes) and args.dyr is None:
+        return _usage("--fault and --modes need the DYR file (the machines' H and D)")
+    if args.fault is None and not args.modes:
         report = inspect(args.raw, args.dyr)
         print(json.dumps(report, indent=1) if args.json else render(report))
         return EXIT_OK
-    if args.dyr is None:
-        print("swingloop: error: --fault needs the DYR file (the machines' H and D)",
-              file=sys.stderr)
-        return EXIT_USAGE
     net = build(read_raw(args.raw))
     pf = solve(net)
     mach = machines(net, pf, read_dyr(args.dyr))
+    if args.modes:
+        return _modes(args, modes(net, pf, mach), len(mach.name))
     ev = Event(bus=args.fault, t_fault=args.t_fault, t_clear=args.t_fault + args.clear,
                trip=tuple(_branch(net, b) for b in args.trip))
+    if args.cct:
+        return _cct(args, cct(net, pf, mach, ev, duration=args.duration,
+                              longest=args.longest), ev, len(mach.name))
     t, delta = trajectory(net, pf, mach, ev, duration=args.duration)
     rel = np.degrees(relative_to_coi(delta, mach.M))
-    worst = int(np.argmax(np.max(np.abs(rel), axis=0)))
-    peak = float(np.max(np.abs(rel[:, worst])))
-    lost = peak > SLIP
+    peak_rad, worst = peak_from_coi(delta, mach.M)
+    peak = float(np.degrees(peak_rad))
+    lost = peak_rad > SLIP
     out = {"machines": len(mach.name), "fault_bus": args.fault, "t_fault": args.t_fault,
            "clear": args.clear, "trip": list(ev.trip), "duration": args.duration,
            "largest_angle_from_coi_deg": peak, "machine": mach.name[worst],
@@ -101,5 +129,43 @@ def run(args: argparse.Namespace) -> int:
               + f"; {args.duration:g} s simulated")
         print(f"largest angle from the inertia centre: {peak:.1f} deg (machine "
               f"{mach.name[worst]}): synchronism {'LOST' if lost else 'kept'} "
-              f"(lost = beyond {SLIP:g} deg)" + (f"; plot: {args.plot}" if args.plot else ""))
+              f"(lost = beyond {np.degrees(SLIP):g} deg)"
+              + (f"; plot: {args.plot}" if args.plot else ""))
     return EXIT_FAIL if lost else EXIT_OK
+
+
+def _cct(args: argparse.Namespace, res, ev: Event, n: int) -> int:
+    out = {"machines": n, "fault_bus": args.fault, "t_fault": args.t_fault,
+           "trip": list(ev.trip), "duration": args.duration, "longest": args.longest,
+           "cct": res.cct, "step": res.h, "runs": res.runs}
+    if args.json:
+        print(json.dumps(out, indent=1))
+        return EXIT_OK
+    opened = f", {', '.join(ev.trip)} opened at clearing" if ev.trip else ""
+    head = f"{n} classical machines, fault at bus {args.fault} from {args.t_fault:g} s{opened}"
+    if res.cct is None:
+        print(f"{head}: synchronism holds for every fault up to {args.longest:g} s "
+              f"({res.runs} runs of {args.duration:g} s): CCT > {args.longest:g} s")
+    else:
+        print(f"{head}: CCT = {res.cct:.3f} s (the longest fault, in {res.h * 1e3:g} ms "
+              f"steps, after which no machine passes {np.degrees(SLIP):g} deg from the "
+              f"inertia centre within {args.duration:g} s; {res.runs} runs)")
+    return EXIT_OK
+
+
+def _modes(args: argparse.Namespace, mu: np.ndarray, n: int) -> int:
+    osc = [m for m in mu if m.imag > 1e-6]
+    rows = [{"re": float(m.real), "im": float(m.imag), "hz": float(m.imag / (2 * np.pi)),
+             "damping_ratio": round(float(-m.real / abs(m)), 12) + 0.0} for m in osc]
+    if args.json:
+        print(json.dumps({"machines": n, "eigenvalues": [[float(m.real), float(m.imag)]
+                                                         for m in mu], "modes": rows},
+                         indent=1))
+        return EXIT_OK
+    print(f"{n} classical machines at the power flow: {len(mu)} eigenvalues, "
+          f"{len(rows)} oscillatory modes")
+    print("  frequency (Hz)  damping ratio  eigenvalue (1/s)")
+    for r in rows:
+        print(f"  {r['hz']:14.4f}  {r['damping_ratio']:13.4f}  {r['re']:+.5f} "
+              f"{r['im']:+.5f}j")
+    return EXIT_OK

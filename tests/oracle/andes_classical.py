@@ -8,7 +8,8 @@ records) are switched off; the event is each case's entry in EVENTS. ANDES runs 
 implicit trapezoidal method at a fixed 1 ms step, with its stop on an angle separation
 above 180 degrees switched off (the runs go to 5 s); loads are constant impedance (ANDES's
 default). Recorded: every machine's rotor angle against the centre of inertia (rad,
-weights 2 H MBASE) every 20 ms from 0 to 5 s, to 1e-8 rad.
+weights 2 H MBASE) every 20 ms from 0 to 5 s, to 1e-8 rad; and the eigenvalues of ANDES's
+linearisation at the power flow (its EIG routine), to 1e-9.
 
     pip install 'swingloop[oracle]'            # or: pip install andes
     python tests/oracle/andes_classical.py      # writes tests/data/classical_andes.json
@@ -83,13 +84,24 @@ def run(raw: str, dyr: str, bus: int, branch: tuple[int, int, str]) -> dict:
                       "t_clear": T_CLEAR}}
 
 
+def modes(raw: str, dyr: str) -> dict:
+    """ANDES's small-signal eigenvalues of the case before any event."""
+    ss = andes.load(case_path(raw), addfile=case_path(dyr), setup=True, no_output=True,
+                    default_config=True, config_option=["PFlow.tol=1e-12"])
+    ss.PFlow.run()
+    ss.EIG.run()
+    mu = np.asarray(ss.EIG.mu, complex)
+    mu = mu[np.lexsort((mu.real, mu.imag))]
+    return {"re": np.round(mu.real, 9).tolist(), "im": np.round(mu.imag, 9).tolist()}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "tests" / "data" /
                     "classical_andes.json")
     a = ap.parse_args()
     andes.config_logger(stream_level=logging.ERROR)
-    out = {k: run(*v) for k, v in EVENTS.items()}
+    out = {k: run(*v) | {"modes": modes(*v[:2])} for k, v in EVENTS.items()}
     a.out.write_text(json.dumps(out, sort_keys=True) + "\n")
     print(f"wrote {a.out}")
 

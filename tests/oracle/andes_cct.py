@@ -1,0 +1,96 @@
+"""Regenerate tests/data/cct_andes.json: the critical clearing time by ANDES's trajectories
+on its bundled classical-machine (GENCLS) cases, for the events of andes_classical.py.
+
+The search is swingloop's own definition, run on ANDES's trajectories: bisection on the
+fault's length in steps of 1 ms from 0 to 1 s, the event's branch opened at clearing, 5 s
+simulated at ANDES's fixed 1 ms step (its 180-degree stop switched off); synchronism is
+lost when a machine's angle from the centre of inertia passes 180 degrees. A run ANDES
+cannot carry to the end (its Newton iteration fails after a long fault) counts as lost and
+is listed under "unfinished" with the instant it stopped. ANDES (GPL-3.0)
+is a test-time oracle only; the case files are read from the installed package. Every run
+takes some seconds on WECC, so the whole search takes minutes.
+
+    python tests/oracle/andes_cct.py      # writes tests/data/cct_andes.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+from pathlib import Path
+
+import andes
+import numpy as np
+from andes_classical import DURATION, EVENTS, T_FAULT, H, case_path, line_idx
+
+ROOT = Path(__file__).resolve().parents[2]
+LONGEST = 1.0  # s: the longest fault searched
+
+
+UNFINISHED: dict[str, float] = {}  # fault length (ms) -> where ANDES stopped (s), this case
+
+
+def lost(raw: str, dyr: str, bus: int, branch: tuple[int, int, str], steps: int) -> bool:
+    """Whether synchronism is lost with the fault cleared after ``steps`` ms."""
+    ss = andes.load(case_path(raw), addfile=case_path(dyr), setup=False, no_output=True,
+                    default_config=True,
+                    config_option=["PFlow.tol=1e-12", "TDS.tstep=0.001", "TDS.fixt=1",
+                                   "TDS.shrinkt=0", "TDS.tol=1e-10", f"TDS.tf={DURATION}",
+                                   "TDS.criteria=0"])
+    own = list(ss.Toggle.idx.v) if ss.Toggle.n else []
+    t_clear = round(T_FAULT + steps * H, 6)
+    if steps:
+        ss.add("Fault", {"bus": bus, "tf": T_FAULT, "tc": t_clear, "xf": 1e-4, "rf": 0.0})
+    ss.add("Toggle", {"model": "Line", "dev": line_idx(ss, *branch), "t": t_clear})
+    ss.setup()
+    for idx in own:
+        ss.Toggle.set_status(idx, 0)
+    ss.PFlow.run()
+    ss.TDS.run()
+    delta = np.asarray(ss.dae.ts.x)[:, ss.GENCLS.delta.a]
+    w = np.asarray(ss.GENCLS.M.vin) * ss.GENCLS.Sn.v
+    peak = float(np.max(np.abs(delta - (delta @ w / w.sum())[:, None])))
+    if peak <= math.pi and ss.dae.ts.t[-1] < DURATION - H / 2:
+        UNFINISHED[str(steps)] = round(float(ss.dae.ts.t[-1]), 4)
+        return True
+    return peak > math.pi
+
+
+def search(raw: str, dyr: str, bus: int, branch: tuple[int, int, str]) -> dict:
+    span = round(LONGEST / H)
+    lo, hi, runs = 0, span, 2
+    if lost(raw, dyr, bus, branch, 0):  # the branch's opening alone loses synchronism
+        return {"cct": None, "lost_at_once": True, "runs": 1}
+    if not lost(raw, dyr, bus, branch, span):
+        return {"cct": None, "lost_at_once": False, "runs": runs}
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        runs += 1
+        if lost(raw, dyr, bus, branch, mid):
+            hi = mid
+        else:
+            lo = mid
+    return {"cct": round(lo * H, 6), "lost_at_once": False, "runs": runs}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=ROOT / "tests" / "data" / "cct_andes.json")
+    a = ap.parse_args()
+    andes.config_logger(stream_level=logging.ERROR)
+    out = {}
+    for k, (raw, dyr, bus, branch) in EVENTS.items():
+        UNFINISHED.clear()
+        out[k] = search(raw, dyr, bus, branch) | {"unfinished": dict(UNFINISHED)} | {
+            "andes": andes.__version__, "raw": raw, "dyr": dyr,
+            "event": {"bus": bus, "trip": list(branch), "t_fault": T_FAULT,
+                      "longest": LONGEST, "duration": DURATION, "h": H}}
+        print(k, out[k]["cct"], flush=True)
+    a.out.write_text(json.dumps(out, sort_keys=True) + "\n")
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
