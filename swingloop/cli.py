@@ -110,11 +110,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     install_signal_handlers()  # Ctrl-C and SIGTERM: the clean path, exit 130
     if getattr(args, "scheduler", None):  # every study task of this command on that cluster
         os.environ[SCHEDULER_ENV] = args.scheduler
-    for name in ("clear", "duration", "window", "tol", "delay", "jitter"):
+    for name in ("clear", "duration", "window", "tol", "delay", "jitter", "t_fault",
+                 "longest"):
         v = getattr(args, name, None)
         if v is not None and (not math.isfinite(v) or v < 0):
-            print(f"swingloop: error: --{name} = {v!r} must be a finite number >= 0",
-                  file=sys.stderr)
+            print(f"swingloop: error: --{name.replace('_', '-')} = {v!r} must be a finite "
+                  "number >= 0", file=sys.stderr)
             return EXIT_USAGE
     cold_notice(args.command)
     try:

@@ -18,8 +18,16 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from bus.errors import CaseError
-from pssenet.classical import Event, cct, machines, modes, relative_to_coi, trajectory
+from bus.errors import CaseError, ParameterError
+from pssenet.classical import (
+    Event,
+    cct,
+    machines,
+    modes,
+    oscillatory,
+    relative_to_coi,
+    trajectory,
+)
 from pssenet.dyr import LAYOUTS, census, read_dyr
 from pssenet.network import build
 from pssenet.powerflow import solve
@@ -383,7 +391,8 @@ def test_classical_trajectory_matches_andes(name):
 @pytest.mark.parametrize("name", ["kundur", "wecc"])
 def test_classical_modes_match_andes(name):
     """The eigenvalues of the pre-fault linearisation against ANDES's EIG, matched one to
-    one: within 1e-3 rad/s (measured: 1.1e-6 on Kundur, 1.0e-5 on WECC)."""
+    one (measured: 1.1e-6 rad/s on Kundur, 1.0e-5 on WECC; asserted 1e-4, ten times under
+    the 1e-3 goal)."""
     ref = CLASSICAL[name]
     net, pf, mach, _ = _classical(ref)
     ours = modes(net, pf, mach)
@@ -391,26 +400,39 @@ def test_classical_modes_match_andes(name):
     assert len(ours) == len(theirs) == 2 * len(mach.name)
     gap = np.abs(ours[:, None] - theirs[None, :])
     rows, cols = linear_sum_assignment(gap)
-    assert np.max(gap[rows, cols]) < 1e-3, np.max(gap[rows, cols])
-    assert np.sum(theirs.imag > 1e-6) == np.sum(ours.imag > 1e-6) >= len(mach.name) - 2
+    assert np.max(gap[rows, cols]) < 1e-4, np.max(gap[rows, cols])
+    assert len(oscillatory(theirs)) == len(oscillatory(ours)) >= len(mach.name) - 2
 
 
 @needs_andes
 @pytest.mark.parametrize("name", sorted(CCT))
 def test_classical_cct_matches_andes(name):
     """The critical clearing time (1 ms grid, 0-1 s, the same definition on both tools'
-    trajectories) within 1 ms of ANDES's; an event whose branch opening alone loses
-    synchronism is an error here and 'lost at once' there."""
+    trajectories) equal to ANDES's (the goal is 1 ms; both land on the same grid step), and
+    an event whose branch opening alone loses synchronism 'lost at once' in both."""
     ref = CCT[name]
     net, pf, mach, ev = _classical(CLASSICAL[name])
     e = ref["event"]
-    if ref["lost_at_once"]:
-        with pytest.raises(CaseError, match="lost even with the fault at bus"):
-            cct(net, pf, mach, ev, duration=e["duration"], h=e["h"], longest=e["longest"])
-        return
     res = cct(net, pf, mach, ev, duration=e["duration"], h=e["h"], longest=e["longest"])
+    assert res.lost_at_once == ref["lost_at_once"]
+    if ref["lost_at_once"]:
+        assert res.cct is None and res.runs == 1
+        return
     assert res.cct is not None and ref["cct"] is not None
-    assert abs(res.cct - ref["cct"]) <= e["h"] + 1e-9, (res.cct, ref["cct"])
+    assert res.cct == pytest.approx(ref["cct"], abs=1e-9), (res.cct, ref["cct"])
+    assert res.runs == ref["runs"]
+
+
+@needs_andes
+def test_classical_cct_past_the_longest_fault_and_its_bounds():
+    """Synchronism that holds at the longest fault tried gives no CCT (two runs); a longest
+    fault that ends past the duration, or is shorter than a step, is an error naming it."""
+    net, pf, mach, ev = _classical(CLASSICAL["kundur"])  # its CCT is 0.826 s
+    res = cct(net, pf, mach, ev, duration=2.0, longest=0.05)
+    assert (res.cct, res.lost_at_once, res.runs) == (None, False, 2)
+    for longest in (1.5, 1e-4, float("nan")):
+        with pytest.raises(ParameterError, match="longest = "):
+            cct(net, pf, mach, ev, duration=2.0, longest=longest)
 
 
 @needs_andes
@@ -451,7 +473,7 @@ def test_andes_classical_reruns_to_the_committed_numbers(tmp_path):
 @pytest.mark.slow
 @needs_andes
 @pytest.mark.skipif(os.environ.get("SWINGLOOP_ORACLE_RERUN") != "1",
-                    reason="the CCT search reruns ANDES about 40 times (minutes): "
+                    reason="the CCT search reruns ANDES 25 times (half an hour here): "
                            "SWINGLOOP_ORACLE_RERUN=1")
 def test_andes_cct_reruns_to_the_committed_numbers(tmp_path):
     fresh = _rerun_oracle("andes_cct.py", tmp_path)
@@ -482,9 +504,37 @@ def test_the_case_command_runs_the_classical_trajectory(tmp_path):
                         str(k / "kundur_gencls.dyr"), "--fault", "8", "--trip", "8-9:1",
                         "--cct", "--json"], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
-    assert json.loads(p.stdout)["cct"] == pytest.approx(CCT["kundur"]["cct"], abs=1.1e-3)
+    assert json.loads(p.stdout)["cct"] == pytest.approx(CCT["kundur"]["cct"], abs=1e-9)
     p = subprocess.run([sys.executable, "-m", "swingloop", "case", str(k / "kundur.raw"),
                         str(k / "kundur_gencls.dyr"), "--modes"],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     assert "3 oscillatory modes" in p.stdout and "0.4618" in p.stdout  # the inter-area mode
+
+
+@needs_andes
+def test_the_case_command_says_cct_in_words_and_refuses_flags_that_do_not_go_together():
+    k, w = CASES / "kundur", CASES / "wecc"
+
+    def case(*argv):
+        return subprocess.run([sys.executable, "-m", "swingloop", "case", *map(str, argv)],
+                              capture_output=True, text=True, timeout=300)
+
+    p = case(w / "wecc.raw", w / "wecc_gencls.dyr", "--fault", "30", "--trip", "30-79:1",
+             "--cct")
+    assert p.returncode == 1 and "LOST even with the fault cleared at once" in p.stdout
+    p = case(k / "kundur.raw", k / "kundur_gencls.dyr", "--fault", "8", "--trip", "8-9:1",
+             "--cct", "--longest", "0.05", "--duration", "2")
+    assert p.returncode == 0 and "CCT > 0.05 s" in p.stdout, p.stdout + p.stderr
+    raw, dyr = k / "kundur.raw", k / "kundur_gencls.dyr"
+    for argv, says in [((raw, dyr, "--fault", "8", "--cct", "--plot", "x.png"), "not with"),
+                       ((raw, dyr, "--fault", "8", "--cct", "--clear", "0.2"), "not with"),
+                       ((raw, dyr, "--modes", "--fault", "8"), "takes no event"),
+                       ((raw, "--modes"), "need the DYR file"),
+                       ((raw, dyr, "--fault", "8", "--longest", "0.5"), "belongs to --cct"),
+                       ((raw, dyr, "--fault", "8", "--cct", "--longest", "4.5"),
+                        "ends past --duration"),
+                       ((raw, dyr, "--fault", "8", "--cct", "--longest", "nan"),
+                        "--longest = nan")]:
+        p = case(*argv)
+        assert p.returncode == 2 and says in p.stderr, (argv, p.stderr)

@@ -18,6 +18,7 @@ from pssenet.classical import (
     cct,
     machines,
     modes,
+    oscillatory,
     peak_from_coi,
     relative_to_coi,
     trajectory,
@@ -35,7 +36,8 @@ HELP = ("read a PSS/E RAW file (revisions 32-34) and optionally its DYR file: bu
         "Newton-Raphson power flow; with --fault, the classical (GENCLS) trajectory after a "
         "bus fault, with --cct its critical clearing time, with --modes the "
         "electromechanical modes (exit 2 naming file, line and field when the case cannot "
-        "be read or solved; exit 1 when the machines lose synchronism)")
+        "be read or solved; exit 1 when the machines lose synchronism, with --cct when "
+        "they lose it even with the fault cleared at once)")
 
 
 def add_arguments(sp: argparse.ArgumentParser) -> None:
@@ -50,8 +52,8 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
                         "or 9-8:1; a two-winding transformer as I-J:CKT too, one winding of "
                         "a three-winding one as 'I-J-K:CKT wN'")
     g.add_argument("--t-fault", type=float, default=1.0, help="fault instant, s (default 1)")
-    g.add_argument("--clear", type=float, default=0.1,
-                   help="fault duration, s (default 0.1)")
+    g.add_argument("--clear", type=float, default=None,
+                   help="fault duration, s (default 0.1; not with --cct, which searches it)")
     g.add_argument("--duration", type=float, default=5.0, help="simulated s (default 5)")
     g.add_argument("--plot", type=Path, help="write the angles against the inertia centre "
                                              "to this PNG")
@@ -59,7 +61,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
                    help="instead of one trajectory, the critical clearing time: the longest "
                         "fault (1 ms steps, up to --longest) after which no machine passes "
                         "180 deg from the inertia centre within --duration")
-    g.add_argument("--longest", type=float, default=1.0,
+    g.add_argument("--longest", type=float, default=None,
                    help="the longest fault --cct tries, s (default 1)")
     g.add_argument("--modes", action="store_true",
                    help="the small-signal modes of the classical machines at the power "
@@ -84,14 +86,30 @@ def _usage(text: str) -> int:
     return EXIT_USAGE
 
 
-def run(args: argparse.Namespace) -> int:
+def _misuse(args: argparse.Namespace) -> str | None:
+    """What is wrong with the flags together, or None."""
+    if args.modes and (args.fault is not None or args.trip or args.plot or args.cct):
+        return "--modes is the small-signal analysis at the power flow: it takes no event"
     if args.fault is None and (args.trip or args.plot or args.cct):
-        return _usage("--trip, --plot and --cct belong to the classical trajectory: give "
-                      "--fault BUS")
-    if args.cct and args.plot:
-        return _usage("--plot draws one trajectory; --cct runs many: give one of them")
+        return "--trip, --plot and --cct belong to the classical trajectory: give --fault BUS"
+    if args.cct and (args.plot or args.clear is not None):
+        return "--cct searches the fault's length over many runs: not with --clear or --plot"
+    if args.longest is not None and not args.cct:
+        return "--longest belongs to --cct"
     if (args.fault is not None or args.modes) and args.dyr is None:
-        return _usage("--fault and --modes need the DYR file (the machines' H and D)")
+        return "--fault and --modes need the DYR file (the machines' H and D)"
+    if args.cct and args.t_fault + (args.longest or 1.0) > args.duration:
+        return (f"--t-fault {args.t_fault:g} + --longest {args.longest or 1.0:g} s ends past "
+                f"--duration {args.duration:g} s")
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    wrong = _misuse(args)
+    if wrong:
+        return _usage(wrong)
+    args.clear = 0.1 if args.clear is None else args.clear
+    args.longest = 1.0 if args.longest is None else args.longest
     if args.fault is None and not args.modes:
         report = inspect(args.raw, args.dyr)
         print(json.dumps(report, indent=1) if args.json else render(report))
@@ -107,7 +125,6 @@ def run(args: argparse.Namespace) -> int:
         return _cct(args, cct(net, pf, mach, ev, duration=args.duration,
                               longest=args.longest), ev, len(mach.name))
     t, delta = trajectory(net, pf, mach, ev, duration=args.duration)
-    rel = np.degrees(relative_to_coi(delta, mach.M))
     peak_rad, worst = peak_from_coi(delta, mach.M)
     peak = float(np.degrees(peak_rad))
     lost = peak_rad > SLIP
@@ -116,6 +133,7 @@ def run(args: argparse.Namespace) -> int:
            "largest_angle_from_coi_deg": peak, "machine": mach.name[worst],
            "synchronism": "lost" if lost else "kept"}
     if args.plot:
+        rel = np.degrees(relative_to_coi(delta, mach.M))
         swing_curves(args.plot, [(n, t, rel[:, j]) for j, n in enumerate(mach.name)][:12],
                      title=f"{Path(args.raw).name}: fault at bus {args.fault}, cleared after "
                            f"{args.clear:g} s", ylabel="rotor angle from the inertia centre "
@@ -135,26 +153,30 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _cct(args: argparse.Namespace, res, ev: Event, n: int) -> int:
-    out = {"machines": n, "fault_bus": args.fault, "t_fault": args.t_fault,
+    out = {"machines": n, "fault_bus": args.fault, "t_fault": ev.t_fault,
            "trip": list(ev.trip), "duration": args.duration, "longest": args.longest,
-           "cct": res.cct, "step": res.h, "runs": res.runs}
+           "cct": res.cct, "lost_at_once": res.lost_at_once, "step": res.h, "runs": res.runs}
+    code = EXIT_FAIL if res.lost_at_once else EXIT_OK
     if args.json:
         print(json.dumps(out, indent=1))
-        return EXIT_OK
+        return code
     opened = f", {', '.join(ev.trip)} opened at clearing" if ev.trip else ""
     head = f"{n} classical machines, fault at bus {args.fault} from {args.t_fault:g} s{opened}"
-    if res.cct is None:
+    if res.lost_at_once:
+        print(f"{head}: synchronism is LOST even with the fault cleared at once (a machine "
+              f"passes {np.degrees(SLIP):g} deg from the inertia centre): no CCT")
+    elif res.cct is None:
         print(f"{head}: synchronism holds for every fault up to {args.longest:g} s "
               f"({res.runs} runs of {args.duration:g} s): CCT > {args.longest:g} s")
     else:
         print(f"{head}: CCT = {res.cct:.3f} s (the longest fault, in {res.h * 1e3:g} ms "
               f"steps, after which no machine passes {np.degrees(SLIP):g} deg from the "
               f"inertia centre within {args.duration:g} s; {res.runs} runs)")
-    return EXIT_OK
+    return code
 
 
 def _modes(args: argparse.Namespace, mu: np.ndarray, n: int) -> int:
-    osc = [m for m in mu if m.imag > 1e-6]
+    osc = oscillatory(mu)
     rows = [{"re": float(m.real), "im": float(m.imag), "hz": float(m.imag / (2 * np.pi)),
              "damping_ratio": round(float(-m.real / abs(m)), 12) + 0.0} for m in osc]
     if args.json:
