@@ -23,7 +23,7 @@ from pathlib import Path
 
 import andes
 import numpy as np
-from andes_classical import DURATION, EVENTS, T_FAULT, H, case_path, line_idx
+from andes_classical import DURATION, EVENTS, T_FAULT, H, simulate
 
 ROOT = Path(__file__).resolve().parents[2]
 LONGEST = 1.0  # s: the longest fault searched
@@ -34,26 +34,10 @@ UNFINISHED: dict[str, float] = {}  # fault length (ms) -> where ANDES stopped (s
 
 def lost(raw: str, dyr: str, bus: int, branch: tuple[int, int, str], steps: int) -> bool:
     """Whether synchronism is lost with the fault cleared after ``steps`` ms."""
-    ss = andes.load(case_path(raw), addfile=case_path(dyr), setup=False, no_output=True,
-                    default_config=True,
-                    config_option=["PFlow.tol=1e-12", "TDS.tstep=0.001", "TDS.fixt=1",
-                                   "TDS.shrinkt=0", "TDS.tol=1e-10", f"TDS.tf={DURATION}",
-                                   "TDS.criteria=0"])
-    own = list(ss.Toggle.idx.v) if ss.Toggle.n else []
-    t_clear = round(T_FAULT + steps * H, 6)
-    if steps:
-        ss.add("Fault", {"bus": bus, "tf": T_FAULT, "tc": t_clear, "xf": 1e-4, "rf": 0.0})
-    ss.add("Toggle", {"model": "Line", "dev": line_idx(ss, *branch), "t": t_clear})
-    ss.setup()
-    for idx in own:
-        ss.Toggle.set_status(idx, 0)
-    ss.PFlow.run()
-    ss.TDS.run()
-    delta = np.asarray(ss.dae.ts.x)[:, ss.GENCLS.delta.a]
-    w = np.asarray(ss.GENCLS.M.vin) * ss.GENCLS.Sn.v
-    peak = float(np.max(np.abs(delta - (delta @ w / w.sum())[:, None])))
-    if peak <= math.pi and ss.dae.ts.t[-1] < DURATION - H / 2:
-        UNFINISHED[str(steps)] = round(float(ss.dae.ts.t[-1]), 4)
+    _, t, rel = simulate(raw, dyr, bus, branch, round(T_FAULT + steps * H, 6))
+    peak = float(np.max(np.abs(rel)))
+    if peak <= math.pi and t[-1] < DURATION - H / 2:
+        UNFINISHED[str(steps)] = round(float(t[-1]), 4)
         return True
     return peak > math.pi
 

@@ -52,27 +52,34 @@ def _id(subidx) -> str:
         str(subidx).strip()
 
 
-def run(raw: str, dyr: str, bus: int, branch: tuple[int, int, str]) -> dict:
+def simulate(raw: str, dyr: str, bus: int, branch: tuple[int, int, str],
+             t_clear: float) -> tuple:
+    """(system, t, angles from the inertia centre) of ANDES's run: the fault at ``bus``
+    from T_FAULT to ``t_clear`` (none when they are equal), ``branch`` opened at
+    ``t_clear``, the case's own events off, DURATION s at a fixed H step."""
     ss = andes.load(case_path(raw), addfile=case_path(dyr), setup=False, no_output=True,
                     default_config=True,
                     config_option=["PFlow.tol=1e-12", "TDS.tstep=0.001", "TDS.fixt=1",
-                                   "TDS.shrinkt=0", "TDS.tol=1e-10", "TDS.tf=5",
+                                   "TDS.shrinkt=0", "TDS.tol=1e-10", f"TDS.tf={DURATION:g}",
                                    "TDS.criteria=0"])
     own = list(ss.Toggle.idx.v) if ss.Toggle.n else []
-    ss.add("Fault", {"bus": bus, "tf": T_FAULT, "tc": T_CLEAR, "xf": 1e-4, "rf": 0.0})
-    ss.add("Toggle", {"model": "Line", "dev": line_idx(ss, *branch), "t": T_CLEAR})
+    if t_clear > T_FAULT:
+        ss.add("Fault", {"bus": bus, "tf": T_FAULT, "tc": t_clear, "xf": 1e-4, "rf": 0.0})
+    ss.add("Toggle", {"model": "Line", "dev": line_idx(ss, *branch), "t": t_clear})
     ss.setup()
     for idx in own:
         ss.Toggle.set_status(idx, 0)
     ss.PFlow.run()
     ss.TDS.run()
-    ts = ss.dae.ts
-    t = np.asarray(ts.t)
+    delta = np.asarray(ss.dae.ts.x)[:, ss.GENCLS.delta.a]
+    w = np.asarray(ss.GENCLS.M.vin) * ss.GENCLS.Sn.v  # 2 H on the machine base, times MBASE
+    return ss, np.asarray(ss.dae.ts.t), delta - (delta @ w / w.sum())[:, None]
+
+
+def run(raw: str, dyr: str, bus: int, branch: tuple[int, int, str]) -> dict:
+    ss, t, rel = simulate(raw, dyr, bus, branch, T_CLEAR)
     if t[-1] < DURATION - H / 2:  # never interpolate past where ANDES stopped
         raise SystemExit(f"ANDES stopped at t = {t[-1]:.4f} s on {raw}")
-    delta = np.asarray(ts.x)[:, ss.GENCLS.delta.a]
-    w = np.asarray(ss.GENCLS.M.vin) * ss.GENCLS.Sn.v  # 2 H on the machine base, times MBASE
-    rel = delta - (delta @ w / w.sum())[:, None]
     grid = np.arange(0, round(DURATION / H) + 1, EVERY) * H
     cols = [np.interp(grid, t, rel[:, j]) for j in range(rel.shape[1])]
     names = [f"{int(b)}:{_id(i)}" for b, i in zip(ss.StaticGen.get("bus", ss.GENCLS.gen.v),
