@@ -44,23 +44,54 @@ def deferred_interrupts(*, raise_after: bool = True) -> Any:
         check_interrupted()
 
 
+# modules an exception must never be raised in: the compiler calls back into Python from C
+# (llvmlite's object cache through ctypes), where an exception is printed and dropped and
+# the C side goes on with what it did not get (seen: a segmentation fault, exit -11, after
+# Ctrl-C while a kernel was being loaded)
+_NO_RAISE_IN = ("numba", "llvmlite")
+RETRY_S = 0.02  # how often an interrupt held back out of the compiler is tried again
+
+
+def _in_compiler(frame: Any) -> bool:
+    """Whether ``frame`` or any frame below it runs code of :data:`_NO_RAISE_IN`."""
+    while frame is not None:
+        name = frame.f_globals.get("__name__", "")
+        if name.partition(".")[0] in _NO_RAISE_IN:
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _raise_for(signum: int, frame: Any) -> None:
+    """Raise the interrupt for ``signum``, unless the interrupted code may not take one: in
+    a :func:`deferred_interrupts` block it waits for the block's end; inside the compiler,
+    a timer tries again every :data:`RETRY_S` s until the compiler has returned, so a
+    Ctrl-C during a kernel's compilation or loading lands just after it."""
+    if _deferring[0]:
+        return
+    if _in_compiler(frame):
+        signal.setitimer(signal.ITIMER_REAL, RETRY_S)
+        return
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt
+
+
 def install_signal_handlers() -> None:
     """SIGTERM raises :class:`Terminated`, SIGINT KeyboardInterrupt (even when this process
     started with SIGINT ignored: a background job of a non-interactive shell, whose children
     inherit that, and the launcher stops its nodes with SIGINT first). Either is also
-    remembered, for :func:`check_interrupted`."""
-    def on_term(signum: int, frame: Any) -> None:
+    remembered, for :func:`check_interrupted`, and never raised inside the compiler
+    (:func:`_raise_for`)."""
+    def on_signal(signum: int, frame: Any) -> None:
         _received[0] = signum
-        if not _deferring[0]:
-            raise Terminated()
+        _raise_for(signum, frame)
 
-    def on_int(signum: int, frame: Any) -> None:
-        _received[0] = signum
-        if not _deferring[0]:
-            raise KeyboardInterrupt
+    def on_retry(signum: int, frame: Any) -> None:
+        if _received[0]:
+            _raise_for(_received[0], frame)
 
-    signal.signal(signal.SIGTERM, on_term)
-    signal.signal(signal.SIGINT, on_int)
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGALRM, on_retry)
 
 
 def interrupted() -> bool:

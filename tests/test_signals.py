@@ -208,3 +208,65 @@ def test_an_interrupt_inside_the_pools_constructor_leaves_no_worker():
     if left:
         os.killpg(p.pid, signal.SIGKILL)  # ours: do not leave it to the next test
     assert not left, "a worker of the pool outlived the study"
+
+
+IN_COMPILER = r'''
+import os, signal, sys, threading, time, traceback
+import numba
+from bus.cli import install_signal_handlers
+install_signal_handlers()
+main = threading.get_ident()
+sent = threading.Event()
+
+def in_numba() -> bool:
+    f = sys._current_frames().get(main)
+    while f is not None:
+        if f.f_globals.get("__name__", "").startswith(("numba", "llvmlite")):
+            return True
+        f = f.f_back
+    return False
+
+def cut():  # SIGINT at the first instant the main thread is seen inside the compiler
+    deadline = time.monotonic() + 60
+    while not in_numba() and time.monotonic() < deadline:
+        time.sleep(0.0005)
+    os.kill(os.getpid(), signal.SIGINT)
+    sent.set()
+
+def kernel(x):
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += x[i] * x[i] - 0.5 * x[i]
+    return s
+
+threading.Thread(target=cut, daemon=True).start()
+jitted = numba.njit(cache=False)(kernel)
+import numpy as np
+try:
+    jitted(np.ones(3))
+    deadline = time.monotonic() + 30  # compiled: the interrupt is raised here, soon
+    while time.monotonic() < deadline:
+        time.sleep(0.01)
+    print("no interrupt")
+    sys.exit(1)
+except KeyboardInterrupt as e:
+    frames = [f.f_globals.get("__name__", "") for f, _ in traceback.walk_tb(e.__traceback__)]
+    bad = [n for n in frames if n.startswith(("numba", "llvmlite"))]
+    print("sent" if sent.is_set() else "not sent", "compiled" if jitted.signatures else
+          "not compiled", "raised in", bad or "ours")
+    sys.exit(130)
+'''
+
+
+def test_ctrl_c_inside_the_compiler_lands_after_it():
+    """SIGINT while numba compiles a kernel (sent the instant the main thread is seen in
+    numba's code) is not raised there: llvmlite calls back into Python from C, where an
+    exception is dropped and the compiler goes on with what it did not get (seen in CI: a
+    segmentation fault, exit -11, after Ctrl-C during a campaign's kernel load). It is
+    raised just after the compiler returns: the kernel compiled, the traceback free of
+    numba's and llvmlite's frames, exit 130."""
+    r = subprocess.run([sys.executable, "-c", IN_COMPILER], cwd=ROOT, capture_output=True,
+                       text=True, timeout=120, preexec_fn=_default_sigint)
+    assert r.returncode == 130, (r.returncode, r.stdout, r.stderr[-2000:])
+    assert r.stdout.split() == ["sent", "compiled", "raised", "in", "ours"], r.stdout
+    assert "Exception ignored" not in r.stderr, r.stderr[-2000:]
