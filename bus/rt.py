@@ -41,6 +41,11 @@ ROLES = {"plant": "plant", "controller": "controller", "pmu": "pmu", "recorder":
          "viewer": "recorder"}  # role -> the [bus] key suffix of its priority and CPUs
 POLICIES = {"fifo": "SCHED_FIFO", "rr": "SCHED_RR"}
 MCL_CURRENT, MCL_FUTURE = 1, 2
+M_MMAP_THRESHOLD = -3  # glibc's mallopt parameter
+# the roles whose memory grew after stalls (bench/soak.py: the controllers and the recorder;
+# the plant +0.7 MB in an hour, and there a mapped block would cost a system call pair per
+# step: its receive threads take a 52 kB block for each command)
+MMAP_ROLES = ("controller", "recorder", "pmu")
 PR_SET_TIMERSLACK = 29
 # what `--rt` turns on (the user's --set still wins: it is applied after)
 RT_SETTINGS = {"bus__sched": "fifo", "bus__mlock": True, "bus__gc": "frozen", "bus__spin": 0.0}
@@ -56,6 +61,7 @@ class Granted:
     cpus: str = "any"
     mlock: bool = False
     gc: str = "auto"  # "frozen" when gc.freeze + safe-point collections are in force
+    mmap_threshold_kb: float | None = None  # what mallopt was given (None: glibc's own)
     timer_slack_us: float | None = None
     refused: list[str] = field(default_factory=list)  # what was asked for and not granted
 
@@ -111,6 +117,8 @@ def configure(role: str, bus: Any) -> Granted:
     prio = int(getattr(bus, f"priority_{tier}"))
     if bus.sched != "other" and prio > 0:  # 0: this role stays in the normal class
         _set_sched(g, bus.sched, prio)
+    if bus.mmap_threshold > 0 and role in MMAP_ROLES:
+        _set_mmap_threshold(g, bus.mmap_threshold)
     if bus.mlock:
         if _libc().mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
             g.mlock = True
@@ -122,6 +130,23 @@ def configure(role: str, bus: Any) -> Granted:
         gc.disable()
         g.gc = "frozen"
     return g
+
+
+def _set_mmap_threshold(g: Granted, kb: float) -> None:
+    """Blocks of ``kb`` kB and more mapped on their own by glibc, so their pages go back to
+    the system when they are freed. Why: after a stall (the node descheduled, its socket
+    full) a node works off the backlog holding a few hundred 48-64 kB buffers at once; in a
+    thread's arena those pages stayed the node's for the rest of the run (+12 MB after a
+    2 s stall, measured with SIGSTOP; MALLOC_MMAP_THRESHOLD_ at 48 kB or less released
+    them, 64 kB did not). Fixing the threshold also ends glibc's own raising of it."""
+    try:
+        ok = _libc().mallopt(M_MMAP_THRESHOLD, int(kb * 1024)) == 1
+    except AttributeError:  # not glibc
+        ok = False
+    if ok:
+        g.mmap_threshold_kb = kb
+    else:
+        g.refused.append(f"mallopt(M_MMAP_THRESHOLD, {kb:g} kB) (not glibc's allocator?)")
 
 
 def _set_affinity(g: Granted, cpus: set[int]) -> None:

@@ -486,6 +486,13 @@ class BusParams(Group):
     gc: str = param("auto", unit="-", status="setting", choices=("auto", "frozen"),
                     info="frozen: gc.freeze after set-up, young collections only at safe "
                          "points (slack before a deadline)")
+    mmap_threshold: float = param(32.0, unit="kB", lo=0, hi=32768, status="calibrated",
+                                  info="glibc mallopt(M_MMAP_THRESHOLD) in the controllers, the "
+                                       "recorder and the C37.118 server: "
+                                       "blocks this large get pages of their own, returned "
+                                       "when freed (a node's burst of 48-64 kB buffers after a "
+                                       "stall otherwise stays in its allocator's arena, 12 MB "
+                                       "a 2 s stall; BENCHMARKS.md); 0 leaves glibc's own")
     trust_overrun_rate: float = param(0.005, unit="-", lo=0, hi=1, status="setting",
                                       info="realtime: above this overrun fraction the "
                                            "summary calls the run's timing untrustworthy")

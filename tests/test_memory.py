@@ -6,6 +6,9 @@ would break many times over. No wall-clock assertion (the hour-long figures are
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import pytest
 
 from bus.memory import EARLY
@@ -14,7 +17,7 @@ from bus.stats import Histogram, percentiles
 from recordings.legacy import read as read_message
 from recordings.mcapio import iter_records
 from swingloop.scenario import resolve
-from tests.busutil import Run, running
+from tests.busutil import ROOT, Run, running
 
 SHORT, LONG = 4000, 10000  # steps (1 ms each): both well past the early mark
 PER_STEP_BOUND = 8  # bytes a node may gain per extra step (one int per step is ~36)
@@ -77,3 +80,40 @@ def test_no_node_grows_with_the_run_length(tmp_path, monkeypatch):
         assert got["n"] == exact["n"] and got["max"] == pytest.approx(exact["max"])
         for q in ("p50", "p90", "p99"):
             assert abs(got[q] - exact[q]) <= max(Histogram.RELATIVE * exact[q], 1e-6) + 1e-9
+
+
+MAPPED = r'''
+import ctypes, sys
+from bus.rt import configure
+from bus.scenario import BusParams
+role, kb, N = sys.argv[1], float(sys.argv[2]), 200
+g = configure(role, BusParams.from_mapping({"mmap_threshold": kb}))
+libc = ctypes.CDLL(None)
+libc.malloc.restype = ctypes.c_void_p
+libc.malloc.argtypes = [ctypes.c_size_t]
+libc.free.argtypes = [ctypes.c_void_p]
+# a burst of the blocks Zenoh's receive threads take per message (52 kB, 53248 bytes
+# mapped), held at once; the first ones may come from free space the arena already has
+ps = [libc.malloc(52000) for _ in range(N)]
+word = ctypes.sizeof(ctypes.c_size_t)
+mapped = sum(ctypes.c_size_t.from_address(p - word).value & 2 != 0 for p in ps)  # IS_MMAPPED
+print(g.mmap_threshold_kb, mapped)
+for p in ps:
+    libc.free(p)
+'''
+
+
+@pytest.mark.parametrize(("role", "kb", "granted", "least", "most"), [
+    ("controller", 32.0, "32.0", 150, 200), ("recorder", 32.0, "32.0", 150, 200),
+    ("plant", 32.0, "None", 0, 0), ("controller", 0.0, "None", 0, 0)])
+def test_the_mmap_threshold_maps_a_burst_of_receive_blocks(role, kb, granted, least, most):
+    """``bus.mmap_threshold``: in a controller (and the recorder) a burst of 200 blocks of
+    52 kB, the size Zenoh's receive threads take per message, gets pages of its own
+    (glibc's IS_MMAPPED bit in each chunk's size field; all but those the arena's free
+    space already held), so they go back to the system when freed; the plant and a
+    threshold of 0 keep glibc's default (every block from the arena, which keeps it)."""
+    r = subprocess.run([sys.executable, "-c", MAPPED, role, str(kb)], cwd=ROOT,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    got, mapped = r.stdout.split()
+    assert got == granted and least <= int(mapped) <= most, r.stdout
