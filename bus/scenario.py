@@ -687,6 +687,20 @@ def group_types() -> dict[str, type[Group]]:
     return out
 
 
+# the [plant.NAME] keys that name files (a plant read from case files), resolved against
+# the scenario's folder when the scenario is loaded
+CASE_FILE_KEYS = {"case": ("raw", "dyr")}
+
+
+def _case_paths(name: str, table: dict[str, Any], base_dir: Path) -> dict[str, Any]:
+    out = dict(table)
+    for key in CASE_FILE_KEYS.get(name, ()):
+        v = out.get(key)
+        if isinstance(v, str) and v and not Path(v).is_absolute():
+            out[key] = str((base_dir / v).resolve())
+    return out
+
+
 def fmu_path(value: Any, base_dir: Path) -> Any:
     """A ``control.DEVICE = "fmu:PATH"`` with PATH made absolute against ``base_dir`` (the
     scenario's folder; the working directory for --law and --set); other values as they
@@ -709,6 +723,8 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>",
             chans.update(subs)
         if key == "plant" and isinstance(value, dict):
             tables = {k: v for k, v in value.items() if isinstance(v, dict)}
+            if base_dir is not None:
+                tables = {k: _case_paths(k, v, base_dir) for k, v in tables.items()}
             value = {k: v for k, v in value.items() if k not in tables}
             kwargs["plant_tables"] = _named_tables(tables)
         if key in ("name", "description"):

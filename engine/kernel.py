@@ -17,7 +17,7 @@ by construction; what remains to test is the orchestration (tests/test_engines.p
 Two device slots, in device-table order (SMES and SSSC). The plant is a model's compiled
 form (``plant_node.model.PlantKernel``): its functions are the template's free names
 ``p_network``, ``p_outputs``, ``p_advance``, ``p_angle`` and its outputs row's layout
-``P_FRAME``, ``P_TRUTH``, ``P_CSV``, bound (with the laws ``law0`` and ``law1``) by the
+``P_FRAME``, ``P_TRUTH``, bound (with the laws ``law0`` and ``law1``) by the
 module ``engine.lanes`` generates for each plant and pair of laws.
 """
 
@@ -43,7 +43,7 @@ N_RES = 6
 
 # the template's free names, bound in each generated module (engine.lanes)
 law0 = law1 = p_network = p_outputs = p_advance = p_angle = None
-P_FRAME = P_TRUTH = P_CSV = 0
+P_FRAME = P_TRUTH = 0
 
 
 def row_width(n_csv: int) -> int:
@@ -105,6 +105,7 @@ def run_lane(x0, pd, net0, n_out, t_on, t_off, h, n_steps, spc, stop_on_failure,
     dptr = np.zeros(2, dtype=np.int64)
     aptr = np.zeros(2, dtype=np.int64)
     record = rows.shape[0] > 0
+    n_csv = rows.shape[1] - 1 - N_U  # the plant's part of a row (its length may be a case's)
     need_out = record or active[0] or active[1]
     res[R_ERR] = 0
     k = 0
@@ -168,10 +169,10 @@ def run_lane(x0, pd, net0, n_out, t_on, t_off, h, n_steps, spc, stop_on_failure,
         if record:
             row = rows[k]
             row[0] = t
-            for i in range(P_CSV):
+            for i in range(n_csv):
                 row[1 + i] = out[i]
             for i in range(N_U):
-                row[1 + P_CSV + i] = u[i]
+                row[1 + n_csv + i] = u[i]
         if k == n_steps:
             break
         p_advance(pd, net, x, t, h, t_on, t_off)

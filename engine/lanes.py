@@ -39,7 +39,6 @@ from bus.jit import njit  # noqa: E402
 from {mod0} import {name0} as law0  # noqa: E402
 from {mod1} import {name1} as law1  # noqa: E402
 from {plant} import (  # noqa: E402
-    K_CSV as P_CSV,
     K_FRAME as P_FRAME,
     K_TRUTH as P_TRUTH,
     kernel_advance as p_advance,

@@ -169,6 +169,14 @@ def plant_group(scn: Scenario, name: str) -> Any:
     return group.from_mapping(scn.plant_table(name))
 
 
+def csv_columns(scn: Scenario) -> tuple[str, ...]:
+    """The trajectory file's columns for the scenario's plant: the class's ``csv_columns``,
+    or its ``columns(scn)`` where they depend on the case (a network read from files)."""
+    cls = model_class(scn.plant.model)
+    columns = getattr(cls, "columns", None)
+    return tuple(columns(scn)) if columns is not None else tuple(cls.csv_columns)
+
+
 def describe(scn: Scenario) -> Description:
     """The scenario's plant in words (operating point, event, monitored angle)."""
     return model_class(scn.plant.model).describe(scn)

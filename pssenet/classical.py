@@ -131,37 +131,39 @@ def _deriv(delta, omega, emag, Yr, Pm, M, D, wb, ddelta, domega):
 
 
 @njit
+def rk4_step(delta, omega, emag, Yr, Pm, M, D, wb, h, work):
+    """One RK4 step of h from (delta, omega) in place on the network Yr; ``work`` is a
+    (10, n) scratch array."""
+    n = delta.shape[0]
+    k1d, k1w, k2d, k2w, k3d, k3w, k4d, k4w, td, tw = (
+        work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7], work[8],
+        work[9])
+    _deriv(delta, omega, emag, Yr, Pm, M, D, wb, k1d, k1w)
+    for i in range(n):
+        td[i] = delta[i] + 0.5 * h * k1d[i]
+        tw[i] = omega[i] + 0.5 * h * k1w[i]
+    _deriv(td, tw, emag, Yr, Pm, M, D, wb, k2d, k2w)
+    for i in range(n):
+        td[i] = delta[i] + 0.5 * h * k2d[i]
+        tw[i] = omega[i] + 0.5 * h * k2w[i]
+    _deriv(td, tw, emag, Yr, Pm, M, D, wb, k3d, k3w)
+    for i in range(n):
+        td[i] = delta[i] + h * k3d[i]
+        tw[i] = omega[i] + h * k3w[i]
+    _deriv(td, tw, emag, Yr, Pm, M, D, wb, k4d, k4w)
+    for i in range(n):
+        delta[i] += h / 6.0 * (k1d[i] + 2.0 * k2d[i] + 2.0 * k3d[i] + k4d[i])
+        omega[i] += h / 6.0 * (k1w[i] + 2.0 * k2w[i] + 2.0 * k3w[i] + k4w[i])
+
+
+@njit
 def rk4_span(delta, omega, emag, Yr, Pm, M, D, wb, h, steps, out, k0):
     """``steps`` RK4 steps of h from (delta, omega) in place; out[k0 + s] = delta after
     step s (row per instant, one column per machine)."""
-    n = delta.shape[0]
-    k1d = np.empty(n)
-    k1w = np.empty(n)
-    k2d = np.empty(n)
-    k2w = np.empty(n)
-    k3d = np.empty(n)
-    k3w = np.empty(n)
-    k4d = np.empty(n)
-    k4w = np.empty(n)
-    td = np.empty(n)
-    tw = np.empty(n)
+    work = np.empty((10, delta.shape[0]))
     for s in range(steps):
-        _deriv(delta, omega, emag, Yr, Pm, M, D, wb, k1d, k1w)
-        for i in range(n):
-            td[i] = delta[i] + 0.5 * h * k1d[i]
-            tw[i] = omega[i] + 0.5 * h * k1w[i]
-        _deriv(td, tw, emag, Yr, Pm, M, D, wb, k2d, k2w)
-        for i in range(n):
-            td[i] = delta[i] + 0.5 * h * k2d[i]
-            tw[i] = omega[i] + 0.5 * h * k2w[i]
-        _deriv(td, tw, emag, Yr, Pm, M, D, wb, k3d, k3w)
-        for i in range(n):
-            td[i] = delta[i] + h * k3d[i]
-            tw[i] = omega[i] + h * k3w[i]
-        _deriv(td, tw, emag, Yr, Pm, M, D, wb, k4d, k4w)
-        for i in range(n):
-            delta[i] += h / 6.0 * (k1d[i] + 2.0 * k2d[i] + 2.0 * k3d[i] + k4d[i])
-            omega[i] += h / 6.0 * (k1w[i] + 2.0 * k2w[i] + 2.0 * k3w[i] + k4w[i])
+        rk4_step(delta, omega, emag, Yr, Pm, M, D, wb, h, work)
+        for i in range(delta.shape[0]):
             out[k0 + s, i] = delta[i]
 
 

@@ -28,7 +28,7 @@ from controller_node.law import check_scenario
 from engine.dispatch import trajectory as _trajectory
 from engine.inprocess import RunResult
 from engine.trajectory import LaneResult, run_lanes
-from plant_node.model import model_class
+from plant_node.model import csv_columns
 from swingloop.delay import DelaySweep
 from swingloop.delay import delay_sweep as _delay_sweep
 from swingloop.launch import LaunchResult
@@ -111,7 +111,7 @@ def simulate(scn: Scenario, *, clear: float | None = None,
     (on the compiled trajectory engine where the loop has a compiled form: ``result.engine``
     and ``result.why`` say which ran)."""
     res, data = _trajectory(scn, clear=clear, duration=duration)
-    cols = tuple(model_class(scn.plant.model).csv_columns)
+    cols = csv_columns(scn)
     data = data.reshape(len(data), len(cols))
     return Trajectory(scn, scn.fault.clear if clear is None else clear, cols, data, res)
 

@@ -16,7 +16,7 @@ from bus.rt import RT_SETTINGS
 from bus.scenario import Scenario
 from engine.dispatch import simulate
 from engine.inprocess import RunResult, run
-from plant_node.model import model_class
+from plant_node.model import csv_columns
 from plant_node.output import csv_header, format_row
 
 
@@ -67,7 +67,7 @@ def simulate_to_csv(scn: Scenario, *, clear: float | None = None, duration: floa
     rows: list[tuple[float, ...]] = []
     with open_csv(csv) as f:
         if f is not None:
-            f.write(csv_header(model_class(scn.plant.model).csv_columns))
+            f.write(csv_header(csv_columns(scn)))
 
             def on_row(row: tuple[float, ...]) -> None:
                 rows.append(row)

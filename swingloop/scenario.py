@@ -38,7 +38,9 @@ def resolve(name_or_path: str | None, default: str = "uncontrolled") -> Scenario
         data: dict[str, Any] = tomllib.loads(bundled_text(spec))
         data.setdefault("name", spec)
         try:
-            return scenario_from_dict(data, source=f"bundled scenario {spec}")
+            # the bundled cases' files beside it (a wheel's package data is a folder)
+            return scenario_from_dict(data, source=f"bundled scenario {spec}",
+                                      base_dir=Path(str(BUNDLED)))
         except ParameterError as e:
             raise ScenarioError(str(e)) from None
     raise ScenarioError(f"no scenario file {spec!r} and no bundled scenario of that name "

@@ -27,6 +27,7 @@ from bus.scenario import Scenario
 from measurement.local import FRAME_FIELDS, LocalFrame, frame_from_phasors
 from plant_node.base import PlantBase
 from plant_node.model import Description, PlantKernel, plant_group
+from plant_node.switching import piece_ends
 from twoarea.grid import AREA, N_BUS, branches, power_flow, tie_flow, ybus
 from twoarea.machines import (
     C_COI,
@@ -123,16 +124,13 @@ def kernel_advance(pd: Any, nets: np.ndarray, x: np.ndarray, t0: float, h: float
     """Advance x from grid time t0 by h, the step split at a switching instant inside it
     (each piece on the configuration at its middle)."""
     tc, wr, wc = pd[0], pd[4], pd[5]
-    t1 = t0 + h
-    a = t_on if t0 < t_on < t1 else math.inf
-    b = t_off if t0 < t_off < t1 else math.inf
-    if a == math.inf and b == math.inf:
+    n, e0, e1, e2 = piece_ends(t0, h, t_on, t_off)
+    if n == 1:
         rk4_k(x, nets[phase_at(t0, t_on, t_off)], tc, h, wr, wc)
         return
     lo = t0
-    for hi in (min(a, b), max(a, b), t1):
-        if hi == math.inf or hi <= lo:
-            continue
+    for i in range(n):
+        hi = e0 if i == 0 else e1 if i == 1 else e2
         rk4_k(x, nets[phase_at(0.5 * (lo + hi), t_on, t_off)], tc, hi - lo, wr, wc)
         lo = hi
 

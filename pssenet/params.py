@@ -1,0 +1,66 @@
+"""The tables of a scenario whose plant is a PSS/E case (``[plant] model = "psse"``):
+``[plant.case]`` (the files), ``[plant.event]`` (the disturbance) and ``[plant.facts]``
+(where the devices sit and how the frame splits the device bus's branches).
+
+Branch names are the case's own, as ``swingloop case`` lists them: ``I-J:CKT`` for a line
+(``7-8:2``), with the kind in front where it matters (``line 7-8:2``, ``xfmr 1-5:1``); a list
+is the names joined by commas.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from bus.params import Group, param
+
+
+@dataclass(frozen=True)
+class CaseParams(Group):
+    """The case: a PSS/E RAW power-flow file and its DYR dynamic data."""
+
+    SECTION = "plant.case"
+    raw: str = param("", unit="-", status="setting",
+                     info="the RAW file (revision 32, 33 or 34), relative to the scenario "
+                          "file")
+    dyr: str = param("", unit="-", status="setting",
+                     info="the DYR file, relative to the scenario file (every machine "
+                          "GENCLS: the classical plant)")
+
+
+@dataclass(frozen=True)
+class EventParams(Group):
+    """The disturbance: a three-phase fault at a bus through r_f + j x_f, from
+    ``fault.t_fault`` for ``fault.clear`` seconds, and the named
+    branches opened when it clears."""
+
+    SECTION = "plant.event"
+    bus: int = param(0, unit="-", lo=0, hi=999999, status="setting",
+                     info="faulted bus, the case's number (0: none named; required when "
+                          "fault.enabled)")
+    trip: str = param("none", unit="-", status="setting",
+                      info="branches opened at clearing, joined by commas (none: a "
+                           "self-clearing fault)")
+    r_f: float = param(0.0, unit="pu", lo=0, hi=10, status="setting",
+                       info="fault resistance")
+    x_f: float = param(1e-4, unit="pu", lo=0, lo_open=True, hi=10, status="setting",
+                       info="fault reactance (ANDES's default for a bolted fault)")
+
+
+@dataclass(frozen=True)
+class FactsParams(Group):
+    """Where the devices are: the SMES at bus M, the SSSC in a branch at M; the frame
+    measured at M, side A the branches listed (default: the SSSC's branch and those
+    parallel to it), side B every other branch at M."""
+
+    SECTION = "plant.facts"
+    bus: int = param(0, unit="-", lo=0, hi=999999, status="setting",
+                     info="bus M, the case's number: the SMES's bus and the frame's")
+    sssc: str = param("none", unit="-", status="setting",
+                      info="the SSSC's branch, one end at M (a line: I-J:CKT); none: no SSSC")
+    side_a: str = param("", unit="-", status="setting",
+                        info="the branches at M whose flow into M is side A, joined by "
+                             "commas ('': the SSSC's branch and its parallels)")
+
+
+SECTIONS: dict[str, type[Group]] = {g.SECTION.split(".", 1)[1]: g for g in (
+    CaseParams, EventParams, FactsParams)}

@@ -1,0 +1,572 @@
+"""A PSS/E case as a plant model (``[plant] model = "psse"``): classical machines (GENCLS)
+on the case's network, the SMES at bus M, the SSSC in a branch at M, the frame measured at M.
+
+The machines and loads are those of :mod:`pssenet.classical` (constant EMF behind the
+source impedance, constant-impedance loads, RK4). What the devices add: the network is
+reduced once per fault phase (before, during, after) onto the machines' internal nodes and
+the *kept buses* K (M and the far end of every branch at M), so a command only changes a
+few entries of that small matrix:
+
+    SMES:  Y_KK[M, M] += (u_P + j u_Q) / |Z_th,M|        (|Z_th,M|: pre-fault, no devices)
+    SSSC:  the branch's series admittance 1/(r + j x) becomes 1/(r + j (x - u)),
+
+and the configuration under the commands in force is the Schur complement
+
+    Y_red = A_gg - A_gK A_KK^-1 A_Kg,    V_K = -A_KK^-1 A_Kg E,
+
+with I = Y_red E the machines' currents. The frame at M: V_M, side A the current into M
+through the branches of ``facts.side_a``, side B the current out of M through every other
+branch at M (the single-machine frame's fields and signs), each branch's current from its
+two-port admittance and the voltages at its ends. A branch the event opens carries nothing
+after it.
+
+The truth (the estimators' ``ideal``): the machines split into the group behind side A and
+the one behind side B (the buses each side reaches without crossing M, the electrically
+nearer side for a machine both reach), ``delta_AB`` the angle between the groups' inertia
+centres and ``omega_AB`` its rate (rad/s). The swing monitor's angle is the largest
+rotor-angle difference between two machines, as on the two-area plant.
+
+A step that contains the fault's start or its clearing is integrated in pieces, each on
+its own configuration (:mod:`plant_node.switching`), as on the other plants.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+import scipy.sparse.csgraph as csgraph
+
+from bus.devices import STATUS_FIELDS
+from bus.errors import CaseError, ParameterError
+from bus.frame import FRAME_FIELDS
+from bus.jit import njit
+from bus.scenario import Scenario
+from measurement.local import LocalFrame, frame_from_phasors
+from plant_node.base import PlantBase
+from plant_node.linalg import solve_into
+from plant_node.model import Description, PlantKernel, plant_group
+from plant_node.switching import piece_ends
+from pssenet.classical import Machines, machines, rk4_step
+from pssenet.dyr import read_dyr
+from pssenet.network import Branch, Network, build
+from pssenet.params import SECTIONS
+from pssenet.powerflow import PowerFlow, solve
+from pssenet.raw import read_raw
+
+# the outputs row: the truth, the frame, theta_M, then the state (2 m values)
+K_TRUTH, K_FRAME = 0, 2
+K_TH = K_FRAME + len(FRAME_FIELDS)
+K_X = K_TH + 1
+BEFORE, DURING, AFTER = range(3)
+# the frame-branch table's columns
+FB_N, FB_SIDE, FB_SSSC, FB_ON = 0, 1, 2, 3  # FB_ON + phase: in service in that phase
+N_FB = FB_ON + 3
+# the scalar data
+S_M, S_K, S_ZTH, S_SSSC_N, S_SSSC_R, S_SSSC_X, S_WB = range(7)
+N_S = 7
+
+
+@dataclass(frozen=True)
+class Case:
+    """A case read, solved and set up for the classical dynamics."""
+
+    net: Network
+    pf: PowerFlow
+    mach: Machines
+
+
+@functools.lru_cache(maxsize=8)
+def _load(raw: str, dyr: str, stamp: tuple[float, float]) -> Case:
+    net = build(read_raw(raw))
+    pf = solve(net, tol=1e-10)
+    return Case(net, pf, machines(net, pf, read_dyr(dyr)))
+
+
+def load_case(raw: str, dyr: str) -> Case:
+    """The case of two files, read once a process (again when a file changes)."""
+    for p in (raw, dyr):
+        if not Path(p).is_file():
+            raise ParameterError(f"plant.case: {p!r} is not a file (paths are relative to "
+                                 "the scenario file)")
+    return _load(raw, dyr, (Path(raw).stat().st_mtime, Path(dyr).stat().st_mtime))
+
+
+def _names(text: str) -> list[str]:
+    return [] if text.strip() in ("", "none") else [s.strip() for s in text.split(",")]
+
+
+def _branch(net: Network, name: str, where: str) -> Branch:
+    """The branch named ``name`` ("line 7-8:1", or "7-8:1" for any kind)."""
+    hits = [b for b in net.branches if b.name == name or b.name.split(" ", 1)[-1] == name]
+    if len(hits) != 1:
+        known = ", ".join(sorted(b.name.split(" ", 1)[-1] for b in net.branches)[:12])
+        raise ParameterError(f"{where} = {name!r}: {'no' if not hits else 'more than one'} "
+                             f"branch of that name in the case (branches: {known}, ...)")
+    return hits[0]
+
+
+def _two_port(br: Branch) -> tuple[complex, complex, complex, complex]:
+    """(y_ff, y_ft, y_tf, y_tt) of a branch, as pssenet.network stamps it."""
+    yff = (br.y + 0.5j * br.b) / abs(br.ti) ** 2 + br.sh_f
+    ytt = (br.y + 0.5j * br.b) / br.tj ** 2 + br.sh_t
+    return yff, -br.y / (br.ti.conjugate() * br.tj), -br.y / (br.ti * br.tj), ytt
+
+
+class Layout(NamedTuple):
+    """Where things are: the kept buses (M first), the branches at M with their far end's
+    place in K and their side, the SSSC's branch (or None), the tripped branches."""
+
+    m_bus: int  # bus index of M
+    kept: list[int]  # bus indices of K, M first
+    at_m: list[tuple[Branch, int, int]]  # (branch, far end's place in K, side +1 A / -1 B)
+    sssc: Branch | None
+    trip: list[Branch]
+
+
+def layout(net: Network, scn: Scenario) -> Layout:
+    """The kept buses and the frame's branches from ``[plant.facts]`` and ``[plant.event]``;
+    errors name the key."""
+    facts = plant_group(scn, "facts")
+    ev = plant_group(scn, "event")
+    if facts.bus == 0:
+        raise ParameterError("plant.facts.bus = 0: name the device bus M (a bus number of "
+                             "the case)")
+    try:
+        m = net.index(facts.bus)
+    except CaseError:
+        raise ParameterError(f"plant.facts.bus = {facts.bus}: not a bus in service of the "
+                             "case") from None
+    sssc = None if facts.sssc == "none" else _branch(net, facts.sssc, "plant.facts.sssc")
+    if sssc is not None:
+        if m not in (sssc.f, sssc.t):
+            raise ParameterError(f"plant.facts.sssc = {facts.sssc!r}: the SSSC's branch must "
+                                 f"have one end at bus M = {facts.bus}")
+        if sssc.ti != 1 or sssc.tj != 1:
+            raise ParameterError(f"plant.facts.sssc = {facts.sssc!r} is a transformer; the "
+                                 "SSSC goes in a line")
+    at = [b for b in net.branches if m in (b.f, b.t)]
+    if not at:
+        raise ParameterError(f"plant.facts.bus = {facts.bus}: no branch ends there")
+    side_a = [_branch(net, n, "plant.facts.side_a") for n in _names(facts.side_a)]
+    if not side_a:
+        if sssc is None:
+            raise ParameterError("plant.facts.side_a = '': without an SSSC, name the "
+                                 "branches at M whose flow is side A")
+        ends = {sssc.f, sssc.t}
+        side_a = [b for b in at if {b.f, b.t} == ends]
+    for b in side_a:
+        if b not in at:
+            raise ParameterError(f"plant.facts.side_a: {b.name} does not end at bus M = "
+                                 f"{facts.bus}")
+    if len(side_a) == len(at):
+        raise ParameterError("plant.facts.side_a names every branch at M: side B would be "
+                             "empty")
+    if sssc is not None and sssc not in side_a:
+        raise ParameterError(f"plant.facts.sssc = {facts.sssc!r} must be on side A (the "
+                             "frame's side A holds the SSSC's line, as in the laws' model)")
+    kept = [m]
+    rows = []
+    for b in at:
+        far = b.t if b.f == m else b.f
+        if far not in kept:
+            kept.append(far)
+        rows.append((b, kept.index(far), 1 if b in side_a else -1))
+    trip = [_branch(net, n, "plant.event.trip") for n in _names(ev.trip)]
+    if sssc is not None and sssc in trip:
+        raise ParameterError(f"plant.event.trip opens the SSSC's branch {sssc.name}: trip "
+                             "another")
+    return Layout(m, kept, rows, sssc, trip)
+
+
+def _phase_matrices(case: Case, lay: Layout, scn: Scenario) -> tuple[np.ndarray, float]:
+    """The network reduced onto (internal nodes, K) per phase, devices off; |Z_th,M|."""
+    net, pf, mach = case.net, case.pf, case.mach
+    ev = plant_group(scn, "event")
+    ng, n = len(mach.bus), net.n
+    base = net.ybus().toarray()
+    base[np.diag_indices(n)] += np.conj(pf.s_load) / np.abs(pf.V) ** 2
+    for k, y in zip(mach.bus, mach.y_source, strict=True):
+        base[k, k] += y
+    keep = np.array(lay.kept)
+    drop = np.setdiff1d(np.arange(n), keep)
+    if scn.fault.enabled:
+        if ev.bus == 0:
+            raise ParameterError("plant.event.bus = 0: name the faulted bus (a bus number "
+                                 "of the case), or set fault.enabled = false")
+        try:
+            fb = net.index(ev.bus)
+        except CaseError:
+            raise ParameterError(f"plant.event.bus = {ev.bus}: not a bus in service of the "
+                                 "case") from None
+    out = np.zeros((3, ng + len(keep), ng + len(keep)), complex)
+    for phase in (BEFORE, DURING, AFTER):
+        y = base.copy()
+        if phase == DURING and scn.fault.enabled:
+            y[fb, fb] += 1.0 / complex(ev.r_f, ev.x_f)
+        if phase == AFTER:
+            for b in lay.trip:
+                yff, yft, ytf, ytt = _two_port(b)
+                y[b.f, b.f] -= yff
+                y[b.f, b.t] -= yft
+                y[b.t, b.f] -= ytf
+                y[b.t, b.t] -= ytt
+        # the full matrix over (internal nodes, buses), then the buses outside K eliminated
+        full = np.zeros((ng + n, ng + n), complex)
+        full[:ng, :ng] = np.diag(mach.y_source)
+        full[ng:, ng:] = y
+        full[np.arange(ng), ng + mach.bus] = -mach.y_source
+        full[ng + mach.bus, np.arange(ng)] = -mach.y_source
+        r = np.concatenate([np.arange(ng), ng + keep])
+        e = ng + drop
+        try:
+            x = np.linalg.solve(full[np.ix_(e, e)], full[np.ix_(e, r)])
+        except np.linalg.LinAlgError:
+            raise CaseError(f"{net.case.path}: the network is singular in the "
+                            f"{('pre-fault', 'fault-on', 'post-fault')[phase]} phase (a bus "
+                            "left with no path to ground)") from None
+        out[phase] = full[np.ix_(r, r)] - full[np.ix_(r, e)] @ x
+    zth = _z_th(out[BEFORE], ng)
+    return out, zth
+
+
+def _z_th(a: np.ndarray, ng: int) -> float:
+    """|Z_th| at M (K's first place) with the machines' EMFs shorted (their internal nodes
+    grounded): the inverse of the kept buses' block at M."""
+    return float(abs(np.linalg.inv(a[ng:, ng:])[0, 0]))
+
+
+def _groups(net: Network, lay: Layout, mach: Machines, a_before: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Inertia weights of the machines behind side A and behind side B (each summing to 1):
+    a machine goes with the side whose far-end buses its terminal reaches without crossing
+    M; one both reach (a meshed network) with the side electrically nearer (the smaller
+    transfer impedance from its internal node to that side's far ends)."""
+    y = net.ybus()
+    keep = [i for i in range(net.n) if i != lay.m_bus]
+    sub = abs(y[keep][:, keep])  # the pattern: which buses connect
+    _, label = csgraph.connected_components(sub, directed=False)
+    lab = {b: label[keep.index(b)] for b in keep}
+    far = {+1: {lay.kept[k] for _, k, s in lay.at_m if s > 0},
+           -1: {lay.kept[k] for _, k, s in lay.at_m if s < 0}}
+    reach = {s: {lab[b] for b in far[s]} for s in far}
+    ng = len(mach.bus)
+    z = np.linalg.inv(a_before)  # internal nodes and K, devices off, pre-fault
+    side = np.zeros(ng)
+    for i, b in enumerate(mach.bus):
+        ins = [s for s in (+1, -1) if b != lay.m_bus and lab[b] in reach[s]]
+        if len(ins) == 1:
+            side[i] = ins[0]
+            continue
+        dist = {}
+        for s in (+1, -1):
+            ks = [ng + lay.kept.index(f) for f in far[s]]
+            dist[s] = min(abs(z[i, i] + z[k, k] - 2 * z[i, k]) for k in ks)
+        side[i] = +1 if dist[+1] <= dist[-1] else -1
+    if not (side > 0).any() or not (side < 0).any():
+        raise ParameterError("plant.facts: every machine lies behind one side of bus M; the "
+                             "frame's two sides need machines behind each (choose side_a "
+                             "or another bus)")
+    wa = np.where(side > 0, mach.M, 0.0)
+    wb = np.where(side < 0, mach.M, 0.0)
+    return wa / wa.sum(), wb / wb.sum()
+
+
+# -- the compiled pieces -------------------------------------------------------------
+
+
+@njit
+def phase_at(t: float, t_on: float, t_off: float) -> int:
+    """The network configuration at time t: 0 before the fault, 1 during, 2 after."""
+    return 0 if t < t_on else 1 if t < t_off else 2
+
+
+@njit
+def kernel_angle(x: np.ndarray) -> float:
+    """The swing monitor's angle: the largest rotor-angle difference between two machines."""
+    n = x.shape[0] // 2
+    lo = x[0]
+    hi = x[0]
+    for i in range(1, n):
+        lo = min(lo, x[i])
+        hi = max(hi, x[i])
+    return hi - lo
+
+
+@njit
+def _configure(a0: np.ndarray, fb: np.ndarray, fy: np.ndarray, sc: np.ndarray, phase: int,
+               u: np.ndarray, net: np.ndarray) -> None:
+    """One phase's configuration under the commands u into net: rows 0..m-1 Y_red, then the
+    rows of V_M, I_A (into M) and I_B (out of M) per unit EMF."""
+    ng, nk = int(sc[S_M]), int(sc[S_K])
+    a = a0.copy()
+    a[ng, ng] += complex(u[0], u[1]) / sc[S_ZTH]
+    dy = 0j
+    sn = int(sc[S_SSSC_N])
+    if sn >= 0:
+        r, x = sc[S_SSSC_R], sc[S_SSSC_X]
+        dy = 1.0 / complex(r, x - u[2]) - 1.0 / complex(r, x)
+        a[ng, ng] += dy
+        a[ng + sn, ng + sn] += dy
+        a[ng, ng + sn] -= dy
+        a[ng + sn, ng] -= dy
+    akk = np.empty((nk, nk), np.complex128)
+    xk = np.empty((nk, ng), np.complex128)
+    for i in range(nk):
+        for j in range(nk):
+            akk[i, j] = a[ng + i, ng + j]
+        for j in range(ng):
+            xk[i, j] = a[ng + i, j]
+    solve_into(akk, xk)  # xk = A_KK^-1 A_Kg: V_K = -xk E
+    for i in range(ng):
+        for j in range(ng):
+            acc = a[i, j]
+            for k in range(nk):
+                acc -= a[i, ng + k] * xk[k, j]
+            net[i, j] = acc
+    for j in range(ng):
+        net[ng, j] = -xk[0, j]
+        net[ng + 1, j] = 0.0
+        net[ng + 2, j] = 0.0
+    for b in range(fb.shape[0]):
+        if fb[b, FB_ON + phase] == 0.0:
+            continue
+        ymm, ymn = fy[b, 0], fy[b, 1]
+        if fb[b, FB_SSSC] != 0.0:
+            ymm += dy
+            ymn -= dy
+        far = int(fb[b, FB_N])
+        for j in range(ng):
+            out_of_m = ymm * (-xk[0, j]) + ymn * (-xk[far, j])
+            if fb[b, FB_SIDE] > 0:
+                net[ng + 1, j] -= out_of_m
+            else:
+                net[ng + 2, j] += out_of_m
+
+
+@njit
+def kernel_network(pd: Any, u: np.ndarray, nets: np.ndarray, t: float, t_on: float,
+                   t_off: float) -> None:
+    """The configurations still ahead at grid time t under the command vector u."""
+    a0, fb, fy, sc = pd[0], pd[1], pd[2], pd[3]
+    for phase in range(3):
+        if (phase == BEFORE and t < t_on) or (phase == DURING and t < t_off) or phase == AFTER:
+            _configure(a0[phase], fb, fy, sc, phase, u, nets[phase])
+
+
+@njit
+def kernel_outputs(pd: Any, nets: np.ndarray, x: np.ndarray, t: float, t_on: float,
+                   t_off: float, out: np.ndarray) -> None:
+    """The outputs row at grid time t: the truth (delta_AB rad, omega_AB rad/s), the frame,
+    the angle of V_M, the state."""
+    sc, mc = pd[3], pd[4]
+    ng = int(sc[S_M])
+    net = nets[phase_at(t, t_on, t_off)]
+    e = np.empty(ng, np.complex128)
+    da = 0.0
+    wa = 0.0
+    for j in range(ng):
+        e[j] = mc[3, j] * complex(math.cos(x[j]), math.sin(x[j]))
+        da += (mc[4, j] - mc[5, j]) * x[j]
+        wa += (mc[4, j] - mc[5, j]) * x[ng + j]
+    v = 0j
+    ia = 0j
+    ib = 0j
+    for j in range(ng):
+        v += net[ng, j] * e[j]
+        ia += net[ng + 1, j] * e[j]
+        ib += net[ng + 2, j] * e[j]
+    out[K_TRUTH] = da
+    out[K_TRUTH + 1] = wa * sc[S_WB]
+    frame = frame_from_phasors(v, ia, ib)
+    for i in range(7):
+        out[K_FRAME + i] = frame[i]
+    out[K_TH] = math.atan2(v.imag, v.real)
+    for i in range(2 * ng):
+        out[K_X + i] = x[i]
+
+
+@njit
+def kernel_advance(pd: Any, nets: np.ndarray, x: np.ndarray, t0: float, h: float,
+                   t_on: float, t_off: float) -> None:
+    """Advance x = (delta, omega) from grid time t0 by h, the step split at a switching
+    instant inside it (each piece on the configuration at its middle)."""
+    sc, mc, work = pd[3], pd[4], pd[5]
+    ng = int(sc[S_M])
+    n, e0, e1, e2 = piece_ends(t0, h, t_on, t_off)
+    lo = t0
+    for i in range(n):
+        hi = e0 if i == 0 else e1 if i == 1 else e2
+        net = nets[phase_at(0.5 * (lo + hi), t_on, t_off)]
+        rk4_step(x[:ng], x[ng:], mc[3], net[:ng], mc[2], mc[0], mc[1], sc[S_WB], hi - lo,
+                 work)
+        lo = hi
+
+
+def _columns(mach: Machines) -> tuple[str, ...]:
+    names = [n.replace(":", "_") for n in mach.name]
+    return ("t", "delta_AB", "omega_AB", *FRAME_FIELDS, "theta_M",
+            *(f"delta_{n}" for n in names), *(f"omega_{n}" for n in names), *STATUS_FIELDS)
+
+
+class Output(NamedTuple):
+    """The plant's outputs at one grid instant."""
+
+    t: float
+    x: list[float]  # (delta_1..m rad, omega_1..m pu)
+    frame: LocalFrame
+    fault: bool
+    delta_ab: float  # the angle between side A's and side B's inertia centres, rad
+    omega_ab: float  # its rate, rad/s
+    theta_m: float  # the angle of V_M in the network frame, rad
+
+
+class PssePlant(PlantBase):
+    """A PSS/E case's classical machines with an SMES at bus M and an SSSC in a branch at
+    M (the module docstring has the model)."""
+
+    name = "psse"
+    SECTIONS = SECTIONS
+    devices: tuple[str, ...] = ("smes", "sssc")
+    angle_column = "delta_AB"
+
+    def __init__(self, scn: Scenario, *, clear: float | None = None) -> None:
+        super().__init__(scn, clear)
+        c = plant_group(scn, "case")
+        if not (c.raw and c.dyr):
+            raise ParameterError("plant.case: a psse plant needs both files (raw = ..., "
+                                 "dyr = ..., relative to the scenario file)")
+        self.case = case = load_case(c.raw, c.dyr)
+        self.lay = lay = layout(case.net, scn)
+        if lay.sssc is None:
+            self.devices = ("smes",)
+        mach = case.mach
+        ng, nk = len(mach.bus), len(lay.kept)
+        a0, self.z_th = _phase_matrices(case, lay, scn)
+        wa, wb = _groups(case.net, lay, mach, a0[BEFORE])
+        self.weights = (wa, wb)
+        fb = np.zeros((len(lay.at_m), N_FB))
+        fy = np.zeros((len(lay.at_m), 2), complex)
+        for i, (b, far, side) in enumerate(lay.at_m):
+            yff, yft, ytf, ytt = _two_port(b)
+            fy[i] = (yff, yft) if b.f == lay.m_bus else (ytt, ytf)
+            fb[i, FB_N], fb[i, FB_SIDE], fb[i, FB_SSSC] = far, side, float(b is lay.sssc)
+            fb[i, FB_ON:FB_ON + 3] = 1.0
+            if b in lay.trip:
+                fb[i, FB_ON + AFTER] = 0.0
+        sc = np.zeros(N_S)
+        sc[S_M], sc[S_K], sc[S_ZTH], sc[S_WB] = ng, nk, self.z_th, mach.omega_b
+        sc[S_SSSC_N] = -1
+        if lay.sssc is not None:
+            s = lay.sssc
+            far = s.t if s.f == lay.m_bus else s.f
+            z = 1.0 / s.y
+            sc[S_SSSC_N], sc[S_SSSC_R], sc[S_SSSC_X] = lay.kept.index(far), z.real, z.imag
+            if scn.sssc.u_max >= z.imag:
+                raise ParameterError(f"[sssc] u_max = {scn.sssc.u_max!r} must be smaller "
+                                     f"than the reactance of {s.name}, {z.imag:.4g} pu")
+        mc = np.vstack([mach.M, mach.D, mach.Pm, np.abs(mach.E), wa, wb])
+        self.pd = (a0, fb, fy, sc, mc, np.zeros((10, ng)))
+        self.ng = ng
+        self.x0 = np.concatenate([np.angle(mach.E), np.ones(ng)])
+        self.xa = self.x0.copy()
+        self.nets = np.zeros((3, ng + 3, ng), complex)
+        self._out = np.zeros(K_X + 2 * ng)
+        self.csv_columns = _columns(mach)
+        self._set_network()
+
+    @staticmethod
+    def columns(scn: Scenario) -> tuple[str, ...]:
+        """The trajectory file's columns: t, the truth, the frame, the angle of V_M (rad,
+        network frame), each machine's angle (rad) and speed (pu) named by bus and id, the
+        commands."""
+        c = plant_group(scn, "case")
+        return _columns(load_case(c.raw, c.dyr).mach)
+
+    @property
+    def x(self) -> list[float]:
+        return self.xa.tolist()
+
+    @x.setter
+    def x(self, value: Sequence[float]) -> None:
+        self.xa[:] = value
+
+    def _set_network(self) -> None:
+        kernel_network(self.pd, np.array(self.u), self.nets, self.t, self.t_on, self.t_off)
+
+    # -- the PlantModel protocol -------------------------------------------------------
+
+    @property
+    def angle(self) -> float:
+        return float(kernel_angle(self.xa))
+
+    def step(self) -> None:
+        kernel_advance(self.pd, self.nets, self.xa, self.t, self.h, self.t_on, self.t_off)
+        self.k += 1
+        self.counters.steps += 1
+
+    def output(self) -> Output:
+        t = self.t
+        kernel_outputs(self.pd, self.nets, self.xa, t, self.t_on, self.t_off, self._out)
+        o = self._out.tolist()
+        return Output(t, o[K_X:], LocalFrame(*o[K_FRAME:K_FRAME + 7]), self.fault_on(t),
+                      o[K_TRUTH], o[K_TRUTH + 1], o[K_TH])
+
+    @classmethod
+    def kernel(cls, scn: Scenario, clear: float | None = None) -> PlantKernel:
+        p = cls(scn, clear=clear)
+        return PlantKernel(__name__, p.pd, p.nets.copy(), p.x0.copy(), p.t_on, p.t_off,
+                           len(p._out), K_X + 2 * p.ng, p.angle)
+
+    @staticmethod
+    def describe(scn: Scenario) -> Description:
+        p = PssePlant(scn.replace(fault__enabled=False))
+        f = p.output().frame
+        ev = plant_group(scn, "event")
+        facts = plant_group(scn, "facts")
+        trip = ("self-clearing" if ev.trip == "none" else
+                f"cleared by opening {', '.join(b.name for b in p.lay.trip)}")
+        sb = p.case.net.sbase
+        return Description(
+            f.P_A, f"P_A = {f.P_A * sb:.1f} MW into bus {facts.bus} from side A "
+                   f"({len(p.case.mach.bus)} classical machines)",
+            f"3-phase fault at bus {ev.bus} through {ev.r_f:g} + j{ev.x_f:g} pu, {trip}; "
+            "spread = the largest rotor-angle difference between two machines", "spread")
+
+    @staticmethod
+    def frame(out: Output) -> tuple[float, ...]:
+        return out.frame
+
+    @staticmethod
+    def truth(out: Output) -> tuple[float, float]:
+        return (out.delta_ab, out.omega_ab)
+
+    @staticmethod
+    def nominal_hz(scn: Scenario) -> float:
+        c = plant_group(scn, "case")
+        return load_case(c.raw, c.dyr).net.case.frequency
+
+    @staticmethod
+    def angle_m(out: Output) -> float:
+        return out.theta_m
+
+    def state(self, out: Output) -> dict[str, Any]:
+        """The PlantState fields: delta and delta_line the angle between the sides'
+        inertia centres, omega 1 + its rate in pu, eqp |E'| and pm P_m of the first
+        machine (edp and efd 0: classical machines), pe the flow into M from side A."""
+        mc = self.pd[4]
+        return dict(delta=out.delta_ab, omega=1.0 + out.omega_ab / self.pd[3][S_WB],
+                    eqp=float(mc[3, 0]), edp=0.0, efd=0.0, pm=float(mc[2, 0]),
+                    pe=out.frame.P_A, delta_line=out.delta_ab, fault=bool(out.fault))
+
+    @staticmethod
+    def csv_row(out: Output, u: Sequence[float]) -> tuple[float, ...]:
+        return (out.t, out.delta_ab, out.omega_ab, *out.frame, out.theta_m, *out.x, *u)
+
+
+__all__ = ["Output", "PssePlant", "load_case"]
