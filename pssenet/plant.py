@@ -560,7 +560,7 @@ class PssePlant(PlantBase):
         inertia centres, omega 1 + its rate in pu, eqp |E'| and pm P_m of the first
         machine (edp and efd 0: classical machines), pe the flow into M from side A."""
         mc = self.pd[4]
-        return dict(delta=out.delta_ab, omega=1.0 + out.omega_ab / self.pd[3][S_WB],
+        return dict(delta=out.delta_ab, omega=1.0 + out.omega_ab / float(self.pd[3][S_WB]),
                     eqp=float(mc[3, 0]), edp=0.0, efd=0.0, pm=float(mc[2, 0]),
                     pe=out.frame.P_A, delta_line=out.delta_ab, fault=bool(out.fault))
 

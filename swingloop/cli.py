@@ -34,6 +34,7 @@ from swingloop.commands import (
     delay_sweep,
     demo,
     doctor,
+    equivalent,
     fidelity,
     fmu_info,
     launch,
@@ -69,7 +70,8 @@ def version() -> str:
 COMMANDS = (demo, simulate, cct, loadability, delay_sweep, margin, montecarlo, reproduce,
             twoarea_results,
             launch, check_controller, record, recover, replay, view, modes, params, scenarios,
-            laws, schema, validate, channel, doctor, fidelity, prepare, case, fmu_info)
+            laws, schema, validate, channel, doctor, fidelity, prepare, case, equivalent,
+            fmu_info)
 
 
 # commands that never run a kernel (no notice about compiling)

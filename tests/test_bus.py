@@ -35,10 +35,13 @@ def _cmp(a: Path, b: Path) -> None:
     assert ta == tb, "lockstep CSV differs from the in-process CSV"
 
 
-@pytest.mark.parametrize("case", ["paper_smes", "sssc_jitter_loss"])
+@pytest.mark.parametrize("case", ["paper_smes", "sssc_jitter_loss", "psse_both"])
 def test_lockstep_equals_inprocess_bit_for_bit(run_cli, tmp_path, case):
     if case == "paper_smes":
         args = ["paper_smes"]
+    elif case == "psse_both":  # a network read from PSS/E files, both devices in the loop
+        args = ["kundur_psse_smes", "--set", "control.devices=all", "--set",
+                "sim.duration=2.5"]
     else:
         args = ["paper_sssc", "--set", "link.delay=0.01", "--set", "link.jitter=0.006",
                 "--set", "link.jitter_dist=\"normal\"", "--set", "link.drop=0.15",
@@ -49,7 +52,7 @@ def test_lockstep_equals_inprocess_bit_for_bit(run_cli, tmp_path, case):
                 str(tmp_path / "runs"), check=True)
     assert "the run completed" in r.stdout
     _cmp(a, b)
-    if case != "paper_smes":
+    if case == "sssc_jitter_loss":
         # the link really lost commands, and the plant counted them
         runs = list((tmp_path / "runs").iterdir())
         plant = json.loads((runs[0] / "plant.json").read_text())

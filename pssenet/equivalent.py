@@ -1,0 +1,153 @@
+"""What a controller at bus M of a PSS/E case knows: a two-machine equivalent, fitted.
+
+The controllers rebuild the swing angle from the local frame as
+
+    delta_hat = angle(V_M + j X_A I_A) - angle(V_M - j X_B I_B),
+
+with ``X_A = x'd + X_t + x_A`` and ``X_B = x_B`` from the scenario's ``[machine]`` and
+``[network]`` tables (the single-machine model's line, docs/MODEL.md). On a network read
+from files those tables hold this equivalent:
+
+- ``X_A``, ``X_B``: the reactances for which ``delta_hat`` follows the angle between the
+  sides' inertia centres (``delta_AB``, the plant's truth) and its rate best along the
+  scenario's own uncontrolled fault trajectory, after the fault has cleared: the smallest
+  of max(angle RMS after its constant offset / 2 deg, rate RMS / 5 % of the swing's rate
+  RMS) on a grid of 0.005 pu (the criterion of the two-area fit). One trajectory is run;
+  each candidate only re-reads its frame (the frame does not depend on the equivalent);
+- ``x_A``: the SSSC's line with its parallels on side A (so the laws' SSSC model holds),
+  ``X_t = 0``, ``x'd = X_A - x_A``; ``V_t0 = |V_M + j x_A I_A|``, ``V_inf = |V_M - j X_B
+  I_B|``, ``P0 = P_A`` at the pre-fault point, so the laws' operating angle sits where the
+  rebuilt angle does before the fault;
+- ``H = H_A H_B / (H_A + H_B)``, each side's inertia on the system base (the relative
+  motion's), ``f_nominal`` the case's frequency.
+
+``swingloop equivalent SCENARIO`` prints the tables and the reconstruction error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from bus.scenario import Scenario
+from engine.inprocess import run
+from plant_node.model import csv_columns
+from pssenet.plant import PssePlant
+
+GRID = 0.005  # pu
+ANGLE_SCALE = math.radians(2.0)  # rad: the angle error that counts as 1
+RATE_SHARE = 0.05  # of the swing's rate RMS: the rate error that counts as 1
+V_BLANK = 0.6  # pu: samples with |V_M| below this are the estimators' blanked ones
+
+
+@dataclass(frozen=True)
+class Fit:
+    """The fitted reactances and how well the rebuilt angle follows the truth."""
+
+    X_A: float
+    X_B: float
+    angle_rms_deg: float  # after the constant offset
+    rate_rms_share: float  # of the swing's rate RMS
+    offset_deg: float  # the constant offset (never reaches a law: see the module)
+    samples: int
+
+
+def _trajectory(scn: Scenario) -> tuple[np.ndarray, list[str]]:
+    rows: list[tuple[float, ...]] = []
+    base = scn.replace(control__devices="none")
+    run(base, duration=base.fault.t_fault + scn.study.window, stop_unstable=False,
+        on_row=rows.append)
+    return np.array(rows), list(csv_columns(base))
+
+
+def _rebuilt(a: np.ndarray, cols: list[str], xa: np.ndarray, xb: np.ndarray) -> np.ndarray:
+    """delta_hat for every sample (rows) and candidate (columns)."""
+    c = {k: a[:, cols.index(k)] for k in ("P_A", "P_B", "Q_A", "Q_B", "V_M", "theta_M")}
+    v = c["V_M"] * np.exp(1j * c["theta_M"])
+    ia = np.conj((c["P_A"] + 1j * c["Q_A"]) / v)
+    ib = -np.conj((c["P_B"] + 1j * c["Q_B"]) / v)
+    return (np.angle(v[:, None] + 1j * xa[None, :] * ia[:, None])
+            - np.angle(v[:, None] - 1j * xb[None, :] * ib[:, None]))
+
+
+def fit(scn: Scenario) -> Fit:
+    """The equivalent's (X_A, X_B) for the scenario's device bus and event (see the
+    module docstring)."""
+    a, cols = _trajectory(scn)
+    t = a[:, 0]
+    t_clear = scn.fault.t_fault + scn.fault.clear if scn.fault.enabled else 0.0
+    keep = (t >= t_clear) & (a[:, cols.index("V_M")] >= V_BLANK)
+    a = a[keep]
+    truth, rate = a[:, cols.index("delta_AB")], a[:, cols.index("omega_AB")]
+    h = scn.sim.step
+    rate_rms = float(np.sqrt(np.mean((rate - rate.mean()) ** 2))) or 1.0
+    xs = np.arange(1, 101) * GRID  # 0.005 .. 0.5 pu
+    best: tuple[float, float, float, float, float] | None = None
+    for xa in xs:
+        d = _rebuilt(a, cols, np.full(len(xs), xa), xs)
+        err = d - truth[:, None]
+        err = np.unwrap(err, axis=0)
+        off = err.mean(axis=0)
+        angle_rms = np.sqrt(np.mean((err - off) ** 2, axis=0))
+        rate_err = np.gradient(np.unwrap(d, axis=0), h, axis=0) - rate[:, None]
+        rate_rms_e = np.sqrt(np.mean(rate_err ** 2, axis=0)) / rate_rms
+        score = np.maximum(angle_rms / ANGLE_SCALE, rate_rms_e / RATE_SHARE)
+        j = int(np.argmin(score))
+        if best is None or score[j] < best[0]:
+            best = (float(score[j]), float(xa), float(xs[j]), float(angle_rms[j]),
+                    float(rate_rms_e[j]))
+            best_off = float(off[j])
+    assert best is not None
+    return Fit(round(best[1], 6), round(best[2], 6), math.degrees(best[3]), best[4],
+               math.degrees(best_off), int(keep.sum()))
+
+
+def tables(scn: Scenario, f: Fit) -> dict[str, dict[str, Any]]:
+    """The [machine] and [network] values of the equivalent with reactances ``f``."""
+    p = PssePlant(scn.replace(fault__enabled=False, control__devices="none"))
+    fr = p.frame(p.output())
+    v = fr.V_M
+    i_a = complex(fr.P_A, -fr.Q_A) / v
+    i_b = -complex(fr.P_B, -fr.Q_B) / v
+    lay = p.lay
+    side_a = [b for b, _, s in lay.at_m if s > 0]
+    if lay.sssc is not None:
+        ends = {lay.sssc.f, lay.sssc.t}
+        pair = [b for b in side_a if {b.f, b.t} == ends]
+    else:
+        pair = side_a
+    x_pair = 1.0 / sum(1.0 / (1.0 / b.y).imag for b in pair)
+    x_pair = min(x_pair, 0.5 * f.X_A)  # x'd = X_A - x_A stays positive
+    mach = p.case.mach
+    wa, _ = p.weights
+    sides = wa > 0
+    h_a, h_b = float(mach.M[sides].sum()) / 2, float(mach.M[~sides].sum()) / 2
+    return {
+        "machine": {"xd_prime": round(f.X_A - x_pair, 6),
+                    "H": round(h_a * h_b / (h_a + h_b), 4), "D": 0.0,
+                    "f_nominal": p.case.net.case.frequency},
+        "network": {"X_t": 0.0, "x_A": round(x_pair, 6), "x_B": f.X_B,
+                    "V_t0": round(abs(v + 1j * x_pair * i_a), 6),
+                    "V_inf": round(abs(v - 1j * f.X_B * i_b), 6), "P0": round(fr.P_A, 6),
+                    "sssc": "parallel_A" if len(pair) > 1 else "series"},
+    }
+
+
+def error(scn: Scenario, x_a: float, x_b: float) -> Fit:
+    """How well given reactances rebuild the angle along the scenario's uncontrolled
+    trajectory (the fit's criterion, for one candidate)."""
+    a, cols = _trajectory(scn)
+    t = a[:, 0]
+    t_clear = scn.fault.t_fault + scn.fault.clear if scn.fault.enabled else 0.0
+    a = a[(t >= t_clear) & (a[:, cols.index("V_M")] >= V_BLANK)]
+    truth, rate = a[:, cols.index("delta_AB")], a[:, cols.index("omega_AB")]
+    d = _rebuilt(a, cols, np.array([x_a]), np.array([x_b]))[:, 0]
+    err = np.unwrap(d - truth)
+    rate_rms = float(np.sqrt(np.mean((rate - rate.mean()) ** 2))) or 1.0
+    r = np.gradient(np.unwrap(d), scn.sim.step) - rate
+    return Fit(x_a, x_b, math.degrees(float(np.sqrt(np.mean((err - err.mean()) ** 2)))),
+               float(np.sqrt(np.mean(r ** 2))) / rate_rms, math.degrees(float(err.mean())),
+               len(a))
