@@ -44,8 +44,9 @@ class MachineParams(Group):
                              info="d-axis open-circuit transient time constant T'do")
     Tq0_prime: float = param(0.3, unit="s", lo=0, lo_open=True, hi=100, status="inferred",
                              info="q-axis open-circuit transient time constant T'qo")
-    H: float = param(6.204, unit="s", lo=0, lo_open=True, hi=100, status="legible",
-                     info="inertia constant")
+    H: float = param(6.204, unit="s", lo=0, lo_open=True, hi=1000, status="legible",
+                     info="inertia constant (an equivalent's on the system base may be "
+                          "large: the IEEE 39 bus-16 one is 140 s)")
     D: float = param(0.015, unit="pu", lo=0, hi=100, status="inferred",
                      info="damping coefficient (pu torque per pu speed)")
     f_nominal: float = param(50.0, unit="Hz", lo=1, hi=1000, status="legible",
@@ -116,8 +117,9 @@ class NetworkParams(Group):
                         info="pre-fault terminal voltage (AVR reference)")
     V_inf: float = param(1.0, unit="pu", lo=0.5, hi=1.5, status="legible",
                          info="infinite-bus voltage")
-    P0: float = param(0.58, unit="pu", lo=0, lo_open=True, hi=5, status="legible",
-                      info="pre-fault transfer (machine output)")
+    P0: float = param(0.58, unit="pu", lo=0, lo_open=True, hi=50, status="legible",
+                      info="pre-fault transfer (machine output; on a network's system base "
+                           "it may be several pu: 5.5 into bus 16 of IEEE 39)")
     sssc: str = param("series", unit="-", status="setting", choices=("series", "parallel_A"),
                       info="where the SSSC sits, as the estimator models it: series (the "
                            "whole line x_A + x_B - u) or parallel_A (one of two equal "

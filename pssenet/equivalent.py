@@ -14,7 +14,9 @@ from files those tables hold this equivalent:
   of max(angle RMS after its constant offset / 2 deg, rate RMS / 5 % of the swing's rate
   RMS) on a grid of 0.005 pu (the criterion of the two-area fit). One trajectory is run;
   each candidate only re-reads its frame (the frame does not depend on the equivalent);
-- ``x_A``: the SSSC's line with its parallels on side A (so the laws' SSSC model holds),
+- ``x_A``: the SSSC's line with its parallels when it is on side A (the laws then model it
+  as one of parallel circuits, ``sssc = "parallel_A"``), else side A's branches in parallel
+  (the laws model the SSSC in series with the whole line, ``sssc = "series"``),
   ``X_t = 0``, ``x'd = X_A - x_A``; ``V_t0 = |V_M + j x_A I_A|``, ``V_inf = |V_M - j X_B
   I_B|``, ``P0 = P_A`` at the pre-fault point, so the laws' operating angle sits where the
   rebuilt angle does before the fault;
@@ -114,11 +116,10 @@ def tables(scn: Scenario, f: Fit) -> dict[str, dict[str, Any]]:
     i_b = -complex(fr.P_B, -fr.Q_B) / v
     lay = p.lay
     side_a = [b for b, _, s in lay.at_m if s > 0]
-    if lay.sssc is not None:
+    pair = side_a
+    if lay.sssc is not None and lay.sssc in side_a:
         ends = {lay.sssc.f, lay.sssc.t}
         pair = [b for b in side_a if {b.f, b.t} == ends]
-    else:
-        pair = side_a
     x_pair = 1.0 / sum(1.0 / (1.0 / b.y).imag for b in pair)
     x_pair = min(x_pair, 0.5 * f.X_A)  # x'd = X_A - x_A stays positive
     mach = p.case.mach
@@ -132,7 +133,8 @@ def tables(scn: Scenario, f: Fit) -> dict[str, dict[str, Any]]:
         "network": {"X_t": 0.0, "x_A": round(x_pair, 6), "x_B": f.X_B,
                     "V_t0": round(abs(v + 1j * x_pair * i_a), 6),
                     "V_inf": round(abs(v - 1j * f.X_B * i_b), 6), "P0": round(fr.P_A, 6),
-                    "sssc": "parallel_A" if len(pair) > 1 else "series"},
+                    "sssc": "parallel_A" if lay.sssc in pair and len(pair) > 1
+                    else "series"},
     }
 
 

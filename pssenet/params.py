@@ -48,9 +48,10 @@ class EventParams(Group):
 
 @dataclass(frozen=True)
 class FactsParams(Group):
-    """Where the devices are: the SMES at bus M, the SSSC in a branch at M; the frame
-    measured at M, side A the branches listed (default: the SSSC's branch and those
-    parallel to it), side B every other branch at M."""
+    """Where the devices are: the SMES at bus M, the SSSC in a line at M (on either side);
+    the frame measured at M, side A the branches listed (default: the SSSC's line and those
+    parallel to it), side B every other branch at M. Name as side A the branches power
+    comes in by, so that P_A > 0 as in the laws' single-machine model."""
 
     SECTION = "plant.facts"
     bus: int = param(0, unit="-", lo=0, hi=999999, status="setting",

@@ -167,9 +167,6 @@ def layout(net: Network, scn: Scenario) -> Layout:
     if len(side_a) == len(at):
         raise ParameterError("plant.facts.side_a names every branch at M: side B would be "
                              "empty")
-    if sssc is not None and sssc not in side_a:
-        raise ParameterError(f"plant.facts.sssc = {facts.sssc!r} must be on side A (the "
-                             "frame's side A holds the SSSC's line, as in the laws' model)")
     kept = [m]
     rows = []
     for b in at:

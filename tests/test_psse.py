@@ -359,9 +359,18 @@ def test_andes_reruns_to_the_committed_numbers(tmp_path):
             assert abs(fresh[name]["v"][b] - v) < 1e-9, (name, b)
 
 
+def _file(name: str) -> Path:
+    """An oracle's case file: ANDES's bundled ``DIR/FILE`` or ``swingloop:FILE`` (this
+    project's scenarios/cases)."""
+    if name.startswith("swingloop:"):
+        return ROOT / "scenarios" / "cases" / name.split(":", 1)[1]
+    return CASES / name
+
+
 def _classical(ref: dict):
-    net, pf = _solved(ref["raw"])
-    mach = machines(net, pf, read_dyr(CASES / ref["dyr"]))
+    net = build(read_raw(_file(ref["raw"])))
+    pf = solve(net)
+    mach = machines(net, pf, read_dyr(_file(ref["dyr"])))
     f, t, c = ref["event"]["trip"]
     ev = Event(bus=ref["event"]["bus"], t_fault=ref["event"]["t_fault"],
                t_clear=ref["event"]["t_clear"], trip=(f"line {f}-{t}:{c}",))
@@ -388,7 +397,7 @@ def test_classical_trajectory_matches_andes(name):
 
 
 @needs_andes
-@pytest.mark.parametrize("name", ["kundur", "wecc"])
+@pytest.mark.parametrize("name", ["kundur", "wecc", "ieee39_swingloop"])
 def test_classical_modes_match_andes(name):
     """The eigenvalues of the pre-fault linearisation against ANDES's EIG, matched one to
     one (measured: 1.1e-6 rad/s on Kundur, 1.0e-5 on WECC; asserted 1e-4, ten times under

@@ -75,8 +75,6 @@ def test_the_columns_name_each_machine():
 
 @pytest.mark.parametrize(("sets", "says"), [
     (dict(plant__facts__bus=99), "plant.facts.bus = 99"),
-    (dict(plant__facts__sssc="8-9:1", plant__facts__side_a="7-8:1,7-8:2"),
-     "must be on side A"),
     (dict(plant__facts__sssc="5-6:1"), "one end at bus M"),
     (dict(plant__facts__sssc="7-8:3"), "plant.facts.sssc = '7-8:3'"),
     (dict(plant__facts__sssc="none", plant__facts__side_a=""), "plant.facts.side_a"),

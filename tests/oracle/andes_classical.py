@@ -31,11 +31,18 @@ ROOT = Path(__file__).resolve().parents[2]
 # to 189 degrees and back, the second loses synchronism, in both tools alike)
 EVENTS = {"kundur": ("kundur/kundur.raw", "kundur/kundur_gencls.dyr", 8, (8, 9, "1")),
           "wecc": ("wecc/wecc.raw", "wecc/wecc_gencls.dyr", 79, (77, 79, "2")),
-          "wecc_unstable": ("wecc/wecc.raw", "wecc/wecc_gencls.dyr", 30, (30, 79, "1"))}
+          "wecc_unstable": ("wecc/wecc.raw", "wecc/wecc_gencls.dyr", 30, (30, 79, "1")),
+          # swingloop's own IEEE 39 files (scenarios/cases), the event of its ieee39 scenario
+          "ieee39_swingloop": ("swingloop:ieee39.raw", "swingloop:ieee39.dyr", 21,
+                               (21, 22, "1"))}
 T_FAULT, T_CLEAR, DURATION, H, EVERY = 1.0, 1.1, 5.0, 1e-3, 20
 
 
 def case_path(name: str) -> str:
+    """A case file: ANDES's bundled ``DIR/FILE``, or ``swingloop:FILE`` of this project's
+    scenarios/cases."""
+    if name.startswith("swingloop:"):
+        return str(ROOT / "scenarios" / "cases" / name.split(":", 1)[1])
     return str(Path(andes.__file__).parent / "cases" / name)
 
 
@@ -106,9 +113,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "tests" / "data" /
                     "classical_andes.json")
+    ap.add_argument("--only", choices=sorted(EVENTS),
+                    help="rerun one case and update its entry in --out")
     a = ap.parse_args()
     andes.config_logger(stream_level=logging.ERROR)
-    out = {k: run(*v) | {"modes": modes(*v[:2])} for k, v in EVENTS.items()}
+    names = [a.only] if a.only else list(EVENTS)
+    out = json.loads(a.out.read_text()) if a.only and a.out.exists() else {}
+    out |= {k: run(*EVENTS[k]) | {"modes": modes(*EVENTS[k][:2])} for k in names}
     a.out.write_text(json.dumps(out, sort_keys=True) + "\n")
     print(f"wrote {a.out}")
 
