@@ -97,7 +97,7 @@ def test_the_fitted_equivalent_rebuilds_the_angle_and_beats_the_hand_fit():
     within 5 % (measured 0.29 deg, 2.7 %), better than the two-area plant's hand fit
     (0.115, 0.11 pu: 2.5 deg, 10 % here; it was fitted on the subtransient model); the
     tables put the laws' operating point at the frame's pre-fault point."""
-    from pssenet.equivalent import error, fit, tables
+    from swingloop.equivalent import error, fit, tables
 
     scn = resolve(PSSE)
     f = fit(scn)

@@ -28,7 +28,8 @@ ALLOWED = {
     "measurement": {"bus.jit", "bus.frame"},  # compile settings, frame fields (MODULE_ONLY)
     "plant_node": {"bus", "measurement"},
     "twoarea": {"bus", "measurement", "plant_node"},  # a plant model behind plant_node.model
-    "pssenet": {"bus"},  # PSS/E cases: readers, network, power flow (a plant model to be)
+    # PSS/E cases: readers, network, power flow, and a plant model behind plant_node.model
+    "pssenet": {"bus", "measurement", "plant_node"},
     "controller_node": {"bus", "measurement"},
     # the engines: below the application, above the nodes' compiled pieces
     "engine": {"bus", "measurement", "plant_node", "controller_node"},

@@ -9,7 +9,7 @@ from swingloop.commands.common import add_scenario, load
 
 NAME = "equivalent"
 HELP = ("a PSS/E case's two-machine equivalent seen from the device bus, fitted along the "
-        "scenario's uncontrolled fault (pssenet/equivalent.py): the [machine] and [network] "
+        "scenario's uncontrolled fault (swingloop/equivalent.py): the [machine] and [network] "
         "tables the controllers read, and how well they rebuild the angle")
 
 
@@ -24,7 +24,7 @@ def _line(name: str, f) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pssenet.equivalent import error, fit, tables
+    from swingloop.equivalent import error, fit, tables
 
     scn = load(args)
     if scn.plant.model != "psse":
