@@ -7,8 +7,9 @@ simulated at ANDES's fixed 1 ms step (its 180-degree stop switched off); synchro
 lost when a machine's angle from the centre of inertia passes 180 degrees. A run ANDES
 cannot carry to the end (its Newton iteration fails after a long fault) counts as lost and
 is listed under "unfinished" with the instant it stopped. ANDES (GPL-3.0)
-is a test-time oracle only; the case files are read from the installed package. Every run
-takes a minute or so on WECC: the whole search (25 runs) took 29 minutes here.
+is a test-time oracle only; its case files are read from the installed package (and
+swingloop's own IEEE 39 files from scenarios/cases). Every run takes a minute or so on
+WECC: the search of the three ANDES cases (25 runs) took 29 minutes here.
 
     python tests/oracle/andes_cct.py      # writes tests/data/cct_andes.json
 """
@@ -62,10 +63,14 @@ def search(raw: str, dyr: str, bus: int, branch: tuple[int, int, str]) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "tests" / "data" / "cct_andes.json")
+    ap.add_argument("--only", choices=sorted(EVENTS),
+                    help="search one case and update its entry in --out")
     a = ap.parse_args()
     andes.config_logger(stream_level=logging.ERROR)
-    out = {}
+    out = json.loads(a.out.read_text()) if a.only and a.out.exists() else {}
     for k, (raw, dyr, bus, branch) in EVENTS.items():
+        if a.only and k != a.only:
+            continue
         UNFINISHED.clear()
         out[k] = search(raw, dyr, bus, branch) | {"unfinished": dict(UNFINISHED)} | {
             "andes": andes.__version__, "raw": raw, "dyr": dyr,
