@@ -27,7 +27,7 @@ import numpy as np
 
 from bus.scenario import Scenario
 from engine.inprocess import run
-from plant_node.model import model_class
+from plant_node.model import csv_columns, model_class
 from plant_node.output import SwingMonitor
 
 # same verdict, the first-swing peak within this of lockstep's, timing within its thresholds:
@@ -77,7 +77,7 @@ def _max_abs_deg(a: np.ndarray, b: np.ndarray) -> float:
 def compare(scn: Scenario, *, lockstep_csv: Path, realtime_csv: Path,
             realtime_summary: dict[str, Any], speed: float = 1.0) -> Fidelity:
     model = model_class(scn.plant.model)
-    cols = model.csv_columns
+    cols = csv_columns(scn)
     col = cols.index(model.angle_column)
     rows_i: list[tuple[float, ...]] = []
     res_i = run(scn, on_row=rows_i.append)
@@ -148,7 +148,7 @@ def plot(path: Path, scn: Scenario, lockstep_csv: Path, realtime_csv: Path) -> P
     from swingloop.plots import stacked_time
 
     model = model_class(scn.plant.model)
-    cols = model.csv_columns
+    cols = csv_columns(scn)
     a = np.loadtxt(lockstep_csv, delimiter=",", skiprows=1, ndmin=2)
     b = np.loadtxt(realtime_csv, delimiter=",", skiprows=1, ndmin=2)
     n = min(len(a), len(b))

@@ -19,7 +19,7 @@ from bus.scenario import Scenario
 from controller_node.estimation import estimation_step, estimator_setup, initial_tracker
 from engine.dispatch import simulate
 from engine.inprocess import make_runners, run
-from plant_node.model import describe, model_class
+from plant_node.model import csv_columns, describe, model_class
 
 CCT_DEFINITION = ("largest fault duration t_cl for which delta - delta_0 < pi over the whole "
                   "window after the fault instant (bolted 3-phase fault at bus S, self-clearing)")
@@ -309,7 +309,7 @@ def settling(scn: Scenario, clear: float, duration: float = 5.0) -> Settling:
     rows: list[tuple[float, ...]] = []
     res = simulate(scn, clear=clear, duration=duration, on_row=rows.append)
     model = model_class(scn.plant.model)
-    cols = model.csv_columns
+    cols = csv_columns(scn)
     a = np.asarray(rows)
     tail = a[a[:, 0] >= duration - 1.0 - 1e-9]
     u_pp = {c: float(np.ptp(tail[:, cols.index(c)])) for c in ("u_P", "u_Q", "u_sssc")}

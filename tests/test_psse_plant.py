@@ -121,3 +121,13 @@ def test_the_cct_equals_the_two_area_plants():
     a = cct(resolve(PSSE))
     b = cct(_twoarea())
     assert a.cct_s == b.cct_s and 0.1 < a.cct_s < 0.3 and a.bounded, (a.cct_s, b.cct_s)
+
+
+def test_the_studies_read_the_cases_columns():
+    """The studies find the monitored angle and the commands among a case's own columns
+    (they depend on its machines), as the fidelity comparison does."""
+    from swingloop.studies import settling
+
+    s = settling(resolve(PSSE).replace(control__devices="all"), 0.1, duration=2.5)
+    assert s.stable and set(s.u_pp) == {"u_P", "u_Q", "u_sssc"}
+    assert s.u_pp["u_sssc"] > 0.0 and s.delta_pp_deg > 0.0
