@@ -52,7 +52,7 @@ def test_bool_is_not_a_number(tmp_path):
 
 
 def test_out_of_range_is_named(tmp_path):
-    with pytest.raises(ScenarioError, match=r"machine\.H = -1\.0 is out of range \(0, 100\] s"):
+    with pytest.raises(ScenarioError, match=r"machine\.H = -1\.0 is out of range \(0, 1000\] s"):
         load_scenario(write(tmp_path, "[machine]\nH = -1.0\n"))
 
 
