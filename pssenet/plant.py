@@ -50,9 +50,11 @@ from bus.scenario import Scenario
 from measurement.local import LocalFrame, frame_from_phasors
 from plant_node.base import PlantBase
 from plant_node.linalg import solve_into
+from plant_node.linear import Mode
 from plant_node.model import Description, PlantKernel, plant_group
 from plant_node.switching import piece_ends
-from pssenet.classical import Machines, machines, rk4_step
+from pssenet.classical import Machines, machines, oscillatory, rk4_step
+from pssenet.classical import modes as classical_modes
 from pssenet.dyr import read_dyr
 from pssenet.network import Branch, Network, build
 from pssenet.params import SECTIONS
@@ -429,6 +431,7 @@ class PssePlant(PlantBase):
 
     name = "psse"
     SECTIONS = SECTIONS
+    SMALL_SIGNAL = "pssenet.plant:small_signal"
     devices: tuple[str, ...] = ("smes", "sssc")
     angle_column = "delta_AB"
 
@@ -566,4 +569,18 @@ class PssePlant(PlantBase):
         return (out.t, out.delta_ab, out.omega_ab, *out.frame, out.theta_m, *out.x, *u)
 
 
-__all__ = ["Output", "PssePlant", "load_case"]
+def small_signal(scn: Scenario) -> tuple[list[Mode], Mode, str]:
+    """The seam's small-signal entry: the classical machines' oscillatory modes at the power
+    flow (:func:`pssenet.classical.modes`, checked against ANDES's EIG), by frequency, and
+    the slowest one tagged (on a network of machines, the inter-area candidate)."""
+    c = plant_group(scn, "case")
+    case = load_case(c.raw, c.dyr)
+    mu = oscillatory(classical_modes(case.net, case.pf, case.mach))
+    out = sorted((Mode(complex(z), z.imag / (2 * math.pi), -z.real / abs(z)) for z in mu),
+                 key=lambda m: m.freq_hz)
+    if not out:
+        raise CaseError(f"{case.net.case.path}: no oscillatory mode")
+    return out, out[0], "slowest"
+
+
+__all__ = ["Output", "PssePlant", "load_case", "small_signal"]

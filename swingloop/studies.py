@@ -210,7 +210,7 @@ def loadability(scn: Scenario, *, controllers: tuple[str, ...] = CONTROLLERS,
     if scn.plant.model != "smib":
         raise ParameterError(f"loadability varies network.P0, the single-machine system's "
                              f"transfer; plant.model = {scn.plant.model!r} sets its loading in "
-                             f"its own tables (docs/TWOAREA.md): vary those with --set, "
+                             f"its own tables (`swingloop params`): vary those with --set, "
                              f"montecarlo --vary or margin")
     st, ch = scn.study, dict(changes or {})
     grid = [round(float(p), 10) for p in np.linspace(st.p0_min, st.p0_max, st.p0_points)]

@@ -131,3 +131,17 @@ def test_the_studies_read_the_cases_columns():
     s = settling(resolve(PSSE).replace(control__devices="all"), 0.1, duration=2.5)
     assert s.stable and set(s.u_pp) == {"u_P", "u_Q", "u_sssc"}
     assert s.u_pp["u_sssc"] > 0.0 and s.delta_pp_deg > 0.0
+
+
+def test_the_modes_equal_the_two_area_plants():
+    """``swingloop modes`` on the case read from files: the classical machines' modes (the
+    linearisation checked against ANDES's EIG in test_psse.py) are the two-area plant's at
+    its classical level (0.53 Hz inter-area, 1.15 and 1.18 Hz local), the slowest tagged."""
+    from plant_node.model import small_signal
+
+    ours, tag, name = small_signal(resolve(PSSE))
+    theirs, inter, _ = small_signal(_twoarea())
+    assert len(ours) == len(theirs) == 3 and name == "slowest"
+    for a, b in zip(ours, theirs, strict=True):
+        assert a.freq_hz == pytest.approx(b.freq_hz, abs=1e-6)
+    assert tag.freq_hz == pytest.approx(inter.freq_hz, abs=1e-6)
