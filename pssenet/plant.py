@@ -103,13 +103,21 @@ def _names(text: str) -> list[str]:
     return [] if text.strip() in ("", "none") else [s.strip() for s in text.split(",")]
 
 
+def _key(name: str) -> tuple[frozenset[str], str]:
+    """A branch name's ends (either order) and circuit: "line 7-8:2" and "8-7:2" alike."""
+    ends, _, ckt = name.split(" ", 1)[-1].partition(":")
+    return frozenset(ends.split("-")), ckt
+
+
 def _branch(net: Network, name: str, where: str) -> Branch:
-    """The branch named ``name`` ("line 7-8:1", or "7-8:1" for any kind)."""
-    hits = [b for b in net.branches if b.name == name or b.name.split(" ", 1)[-1] == name]
+    """The branch named ``name`` ("line 7-8:1", or "7-8:1" or "8-7:1" for any kind)."""
+    hits = [b for b in net.branches if b.name == name or _key(b.name) == _key(name)]
     if len(hits) != 1:
-        known = ", ".join(sorted(b.name.split(" ", 1)[-1] for b in net.branches)[:12])
+        names = [b.name.split(" ", 1)[-1] for b in net.branches]
+        ends = _key(name)[0]
+        near = [n for n in names if ends & _key(n)[0]][:8] or names[:8]
         raise ParameterError(f"{where} = {name!r}: {'no' if not hits else 'more than one'} "
-                             f"branch of that name in the case (branches: {known}, ...)")
+                             f"branch of that name in the case (near: {', '.join(near)})")
     return hits[0]
 
 
@@ -436,6 +444,8 @@ class PssePlant(PlantBase):
     angle_column = "delta_AB"
 
     def __init__(self, scn: Scenario, *, clear: float | None = None) -> None:
+        if plant_group(scn, "facts").sssc == "none":
+            self.devices = ("smes",)
         super().__init__(scn, clear)
         c = plant_group(scn, "case")
         if not (c.raw and c.dyr):
@@ -443,8 +453,6 @@ class PssePlant(PlantBase):
                                  "dyr = ..., relative to the scenario file)")
         self.case = case = load_case(c.raw, c.dyr)
         self.lay = lay = layout(case.net, scn)
-        if lay.sssc is None:
-            self.devices = ("smes",)
         mach = case.mach
         ng, nk = len(mach.bus), len(lay.kept)
         a0, self.z_th = _phase_matrices(case, lay, scn)
@@ -467,7 +475,7 @@ class PssePlant(PlantBase):
             far = s.t if s.f == lay.m_bus else s.f
             z = 1.0 / s.y
             sc[S_SSSC_N], sc[S_SSSC_R], sc[S_SSSC_X] = lay.kept.index(far), z.real, z.imag
-            if scn.sssc.u_max >= z.imag:
+            if "sssc" in scn.control.device_list and scn.sssc.u_max >= z.imag:
                 raise ParameterError(f"[sssc] u_max = {scn.sssc.u_max!r} must be smaller "
                                      f"than the reactance of {s.name}, {z.imag:.4g} pu")
         mc = np.vstack([mach.M, mach.D, mach.Pm, np.abs(mach.E), wa, wb])

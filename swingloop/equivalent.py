@@ -14,9 +14,9 @@ from files those tables hold this equivalent:
   of max(angle RMS after its constant offset / 2 deg, rate RMS / 5 % of the swing's rate
   RMS) on a grid of 0.005 pu (the criterion of the two-area fit). One trajectory is run;
   each candidate only re-reads its frame (the frame does not depend on the equivalent);
-- ``x_A``: the SSSC's line with its parallels when it is on side A (the laws then model it
-  as one of parallel circuits, ``sssc = "parallel_A"``), else side A's branches in parallel
-  (the laws model the SSSC in series with the whole line, ``sssc = "series"``),
+- ``x_A``: the SSSC's line with its parallels when it is on side A (when it is one of two
+  equal circuits the laws model it so, ``sssc = "parallel_A"``), else side A's branches in
+  parallel (the laws model the SSSC in series with the whole line, ``sssc = "series"``),
   ``X_t = 0``, ``x'd = X_A - x_A``; ``V_t0 = |V_M + j x_A I_A|``, ``V_inf = |V_M - j X_B
   I_B|``, ``P0 = P_A`` at the pre-fault point, so the laws' operating angle sits where the
   rebuilt angle does before the fault;
@@ -75,36 +75,50 @@ def _rebuilt(a: np.ndarray, cols: list[str], xa: np.ndarray, xb: np.ndarray) -> 
             - np.angle(v[:, None] - 1j * xb[None, :] * ib[:, None]))
 
 
+class _Samples:
+    """The uncontrolled trajectory after the fault clears: the frame's rows, the truth and
+    which rows count (|V_M| at or above the estimators' blanking level)."""
+
+    def __init__(self, scn: Scenario) -> None:
+        a, self.cols = _trajectory(scn)
+        t_clear = scn.fault.t_fault + scn.fault.clear if scn.fault.enabled else 0.0
+        self.a = a[a[:, 0] >= t_clear]  # contiguous: the rate is taken over these rows
+        self.h = scn.sim.step
+        self.keep = self.a[:, self.cols.index("V_M")] >= V_BLANK
+        self.truth = self.a[self.keep, self.cols.index("delta_AB")]
+        self.rate = self.a[self.keep, self.cols.index("omega_AB")]
+        self.rate_rms = float(np.sqrt(np.mean((self.rate - self.rate.mean()) ** 2))) or 1.0
+
+    def score(self, xa: np.ndarray, xb: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(score, angle RMS rad, rate RMS share, offset rad) per candidate (xa[i], xb[i])."""
+        d = np.unwrap(_rebuilt(self.a, self.cols, xa, xb), axis=0)
+        rate = np.gradient(d, self.h, axis=0)[self.keep]
+        err = np.unwrap(d[self.keep] - self.truth[:, None], axis=0)
+        off = err.mean(axis=0)
+        angle_rms = np.sqrt(np.mean((err - off) ** 2, axis=0))
+        rate_rms = np.sqrt(np.mean((rate - self.rate[:, None]) ** 2, axis=0)) / self.rate_rms
+        return (np.maximum(angle_rms / ANGLE_SCALE, rate_rms / RATE_SHARE), angle_rms,
+                rate_rms, off)
+
+
 def fit(scn: Scenario) -> Fit:
     """The equivalent's (X_A, X_B) for the scenario's device bus and event (see the
     module docstring)."""
-    a, cols = _trajectory(scn)
-    t = a[:, 0]
-    t_clear = scn.fault.t_fault + scn.fault.clear if scn.fault.enabled else 0.0
-    keep = (t >= t_clear) & (a[:, cols.index("V_M")] >= V_BLANK)
-    a = a[keep]
-    truth, rate = a[:, cols.index("delta_AB")], a[:, cols.index("omega_AB")]
-    h = scn.sim.step
-    rate_rms = float(np.sqrt(np.mean((rate - rate.mean()) ** 2))) or 1.0
+    s = _Samples(scn)
     xs = np.arange(1, 101) * GRID  # 0.005 .. 0.5 pu
-    best: tuple[float, float, float, float, float] | None = None
+    best: Fit | None = None
+    best_score = math.inf
     for xa in xs:
-        d = _rebuilt(a, cols, np.full(len(xs), xa), xs)
-        err = d - truth[:, None]
-        err = np.unwrap(err, axis=0)
-        off = err.mean(axis=0)
-        angle_rms = np.sqrt(np.mean((err - off) ** 2, axis=0))
-        rate_err = np.gradient(np.unwrap(d, axis=0), h, axis=0) - rate[:, None]
-        rate_rms_e = np.sqrt(np.mean(rate_err ** 2, axis=0)) / rate_rms
-        score = np.maximum(angle_rms / ANGLE_SCALE, rate_rms_e / RATE_SHARE)
+        score, angle, rate, off = s.score(np.full(len(xs), xa), xs)
         j = int(np.argmin(score))
-        if best is None or score[j] < best[0]:
-            best = (float(score[j]), float(xa), float(xs[j]), float(angle_rms[j]),
-                    float(rate_rms_e[j]))
-            best_off = float(off[j])
+        if score[j] < best_score:
+            best_score = float(score[j])
+            best = Fit(round(float(xa), 6), round(float(xs[j]), 6),
+                       math.degrees(float(angle[j])), float(rate[j]),
+                       math.degrees(float(off[j])), int(s.keep.sum()))
     assert best is not None
-    return Fit(round(best[1], 6), round(best[2], 6), math.degrees(best[3]), best[4],
-               math.degrees(best_off), int(keep.sum()))
+    return best
 
 
 def tables(scn: Scenario, f: Fit) -> dict[str, dict[str, Any]]:
@@ -120,6 +134,8 @@ def tables(scn: Scenario, f: Fit) -> dict[str, dict[str, Any]]:
     if lay.sssc is not None and lay.sssc in side_a:
         ends = {lay.sssc.f, lay.sssc.t}
         pair = [b for b in side_a if {b.f, b.t} == ends]
+    # the laws' "parallel_A": the SSSC in one of two equal circuits making up x_A
+    two_equal = len(pair) == 2 and abs(pair[0].y - pair[1].y) <= 1e-9 * abs(pair[0].y)
     x_pair = 1.0 / sum(1.0 / (1.0 / b.y).imag for b in pair)
     x_pair = min(x_pair, 0.5 * f.X_A)  # x'd = X_A - x_A stays positive
     mach = p.case.mach
@@ -133,23 +149,14 @@ def tables(scn: Scenario, f: Fit) -> dict[str, dict[str, Any]]:
         "network": {"X_t": 0.0, "x_A": round(x_pair, 6), "x_B": f.X_B,
                     "V_t0": round(abs(v + 1j * x_pair * i_a), 6),
                     "V_inf": round(abs(v - 1j * f.X_B * i_b), 6), "P0": round(fr.P_A, 6),
-                    "sssc": "parallel_A" if lay.sssc in pair and len(pair) > 1
-                    else "series"},
+                    "sssc": "parallel_A" if lay.sssc in pair and two_equal else "series"},
     }
 
 
 def error(scn: Scenario, x_a: float, x_b: float) -> Fit:
     """How well given reactances rebuild the angle along the scenario's uncontrolled
     trajectory (the fit's criterion, for one candidate)."""
-    a, cols = _trajectory(scn)
-    t = a[:, 0]
-    t_clear = scn.fault.t_fault + scn.fault.clear if scn.fault.enabled else 0.0
-    a = a[(t >= t_clear) & (a[:, cols.index("V_M")] >= V_BLANK)]
-    truth, rate = a[:, cols.index("delta_AB")], a[:, cols.index("omega_AB")]
-    d = _rebuilt(a, cols, np.array([x_a]), np.array([x_b]))[:, 0]
-    err = np.unwrap(d - truth)
-    rate_rms = float(np.sqrt(np.mean((rate - rate.mean()) ** 2))) or 1.0
-    r = np.gradient(np.unwrap(d), scn.sim.step) - rate
-    return Fit(x_a, x_b, math.degrees(float(np.sqrt(np.mean((err - err.mean()) ** 2)))),
-               float(np.sqrt(np.mean(r ** 2))) / rate_rms, math.degrees(float(err.mean())),
-               len(a))
+    s = _Samples(scn)
+    _, angle, rate, off = s.score(np.array([x_a]), np.array([x_b]))
+    return Fit(x_a, x_b, math.degrees(float(angle[0])), float(rate[0]),
+               math.degrees(float(off[0])), int(s.keep.sum()))

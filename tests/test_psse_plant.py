@@ -65,6 +65,12 @@ def test_the_psse_plant_equals_the_step_engine_bit_for_bit():
     assert np.array_equal(one.rows[0], r.rows[1])
 
 
+def test_a_branch_is_found_by_either_end_first():
+    a = make_model(resolve(PSSE).replace(plant__event__trip="8-7:1", plant__facts__sssc="8-7:2"))
+    b = make_model(resolve(PSSE))
+    assert a.lay.trip == b.lay.trip and a.lay.sssc == b.lay.sssc
+
+
 def test_the_columns_name_each_machine():
     cols = csv_columns(resolve(PSSE))
     assert cols[:11] == ("t", "delta_AB", "omega_AB", "P_A", "P_B", "Q_A", "Q_B", "I_A",
@@ -81,9 +87,10 @@ def test_the_columns_name_each_machine():
     (dict(plant__facts__side_a="7-8:1,7-8:2,8-9:1,8-9:2"), "side B would be empty"),
     (dict(plant__event__trip="7-8:2"), "opens the SSSC's branch"),
     (dict(plant__event__trip="7-9:1"), "plant.event.trip = '7-9:1'"),
+    (dict(plant__event__trip="6-9:1"), "(near: 5-6:1, 6-7:1, 8-9:1"),
     (dict(plant__event__bus=0), "plant.event.bus = 0"),
     (dict(plant__case__raw="nowhere.raw"), "plant.case: 'nowhere.raw' is not a file"),
-    (dict(sssc__u_max=0.2), "[sssc] u_max = 0.2"),
+    (dict(sssc__u_max=0.2, control__devices="all"), "[sssc] u_max = 0.2"),
 ])
 def test_a_misplaced_device_or_event_is_refused_naming_the_key(sets, says):
     with pytest.raises(ParameterError) as e:
