@@ -92,16 +92,24 @@ def machines(net: Network, pf: PowerFlow, dyr: list[DyrRecord]) -> Machines:
                     omega_b=2 * math.pi * net.case.frequency)
 
 
+def admittance(net: Network, pf: PowerFlow, mach: Machines,
+               out_of_service: frozenset[str] = frozenset()) -> np.ndarray:
+    """The dense bus admittance matrix the machines see: the branches in service, the
+    loads as admittances at their power-flow voltage, each machine's source admittance to
+    ground at its terminal (its EMF shorted)."""
+    Y = net.ybus(out_of_service).toarray()
+    Y[np.diag_indices(net.n)] += np.conj(pf.s_load) / np.abs(pf.V) ** 2
+    for k, y in zip(mach.bus, mach.y_source, strict=True):
+        Y[k, k] += y
+    return Y
+
+
 def reduced(net: Network, pf: PowerFlow, mach: Machines, *,
             out_of_service: frozenset[str] = frozenset(),
             fault: tuple[int, complex] | None = None) -> np.ndarray:
     """Y_red onto the internal nodes (complex, machines x machines) for one topology:
     ``out_of_service`` branch names, ``fault`` = (bus index, fault impedance)."""
-    Y = net.ybus(out_of_service).toarray()
-    vm2 = np.abs(pf.V) ** 2
-    Y[np.diag_indices(net.n)] += np.conj(pf.s_load) / vm2  # loads as admittances
-    for k, y in zip(mach.bus, mach.y_source, strict=True):
-        Y[k, k] += y
+    Y = admittance(net, pf, mach, out_of_service)
     if fault is not None:
         Y[fault[0], fault[0]] += 1 / fault[1]
     Ygb = np.zeros((len(mach.bus), net.n), complex)

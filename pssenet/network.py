@@ -62,6 +62,12 @@ class Branch:
     name: str  # e.g. "line 1-2:1", "xfmr 2-30:1", "xfmr 4-5-6:1 w2"
     line: int  # where it came from in the RAW file
 
+    def two_port(self) -> tuple[complex, complex, complex, complex]:
+        """(y_ff, y_ft, y_tf, y_tt): the branch's entries of Y (module docstring)."""
+        yff = (self.y + 0.5j * self.b) / abs(self.ti) ** 2 + self.sh_f
+        ytt = (self.y + 0.5j * self.b) / self.tj ** 2 + self.sh_t
+        return yff, -self.y / (self.ti.conjugate() * self.tj), -self.y / (self.ti * self.tj), ytt
+
 
 @dataclass
 class Network:
@@ -106,10 +112,7 @@ class Network:
         for br in self.branches:
             if br.name in out_of_service:
                 continue
-            yff = (br.y + 0.5j * br.b) / abs(br.ti) ** 2 + br.sh_f
-            ytt = (br.y + 0.5j * br.b) / br.tj ** 2 + br.sh_t
-            yft = -br.y / (br.ti.conjugate() * br.tj)
-            ytf = -br.y / (br.ti * br.tj)
+            yff, yft, ytf, ytt = br.two_port()
             rows += [br.f, br.f, br.t, br.t]
             cols += [br.f, br.t, br.f, br.t]
             vals += [yff, yft, ytf, ytt]

@@ -53,7 +53,7 @@ from plant_node.linalg import solve_into
 from plant_node.linear import Mode
 from plant_node.model import Description, PlantKernel, plant_group
 from plant_node.switching import piece_ends
-from pssenet.classical import Machines, machines, oscillatory, rk4_step
+from pssenet.classical import Machines, admittance, machines, oscillatory, rk4_step
 from pssenet.classical import modes as classical_modes
 from pssenet.dyr import read_dyr
 from pssenet.network import Branch, Network, build
@@ -121,11 +121,15 @@ def _branch(net: Network, name: str, where: str) -> Branch:
     return hits[0]
 
 
-def _two_port(br: Branch) -> tuple[complex, complex, complex, complex]:
-    """(y_ff, y_ft, y_tf, y_tt) of a branch, as pssenet.network stamps it."""
-    yff = (br.y + 0.5j * br.b) / abs(br.ti) ** 2 + br.sh_f
-    ytt = (br.y + 0.5j * br.b) / br.tj ** 2 + br.sh_t
-    return yff, -br.y / (br.ti.conjugate() * br.tj), -br.y / (br.ti * br.tj), ytt
+def _bus(net: Network, number: int, key: str, what: str, hint: str = "") -> int:
+    """The index of the case's bus ``number`` named by ``key``; 0 or a bus not in service
+    is an error naming the key."""
+    if number == 0:
+        raise ParameterError(f"{key} = 0: name {what} (a bus number of the case){hint}")
+    try:
+        return net.index(number)
+    except CaseError:
+        raise ParameterError(f"{key} = {number}: not a bus in service of the case") from None
 
 
 class Layout(NamedTuple):
@@ -144,14 +148,7 @@ def layout(net: Network, scn: Scenario) -> Layout:
     errors name the key."""
     facts = plant_group(scn, "facts")
     ev = plant_group(scn, "event")
-    if facts.bus == 0:
-        raise ParameterError("plant.facts.bus = 0: name the device bus M (a bus number of "
-                             "the case)")
-    try:
-        m = net.index(facts.bus)
-    except CaseError:
-        raise ParameterError(f"plant.facts.bus = {facts.bus}: not a bus in service of the "
-                             "case") from None
+    m = _bus(net, facts.bus, "plant.facts.bus", "the device bus M")
     sssc = None if facts.sssc == "none" else _branch(net, facts.sssc, "plant.facts.sssc")
     if sssc is not None:
         if m not in (sssc.f, sssc.t):
@@ -196,33 +193,17 @@ def _phase_matrices(case: Case, lay: Layout, scn: Scenario) -> tuple[np.ndarray,
     net, pf, mach = case.net, case.pf, case.mach
     ev = plant_group(scn, "event")
     ng, n = len(mach.bus), net.n
-    base = net.ybus().toarray()
-    base[np.diag_indices(n)] += np.conj(pf.s_load) / np.abs(pf.V) ** 2
-    for k, y in zip(mach.bus, mach.y_source, strict=True):
-        base[k, k] += y
     keep = np.array(lay.kept)
     drop = np.setdiff1d(np.arange(n), keep)
     if scn.fault.enabled:
-        if ev.bus == 0:
-            raise ParameterError("plant.event.bus = 0: name the faulted bus (a bus number "
-                                 "of the case), or set fault.enabled = false")
-        try:
-            fb = net.index(ev.bus)
-        except CaseError:
-            raise ParameterError(f"plant.event.bus = {ev.bus}: not a bus in service of the "
-                                 "case") from None
+        fb = _bus(net, ev.bus, "plant.event.bus", "the faulted bus",
+                  ", or set fault.enabled = false")
+    tripped = frozenset(b.name for b in lay.trip)
     out = np.zeros((3, ng + len(keep), ng + len(keep)), complex)
     for phase in (BEFORE, DURING, AFTER):
-        y = base.copy()
+        y = admittance(net, pf, mach, tripped if phase == AFTER else frozenset())
         if phase == DURING and scn.fault.enabled:
             y[fb, fb] += 1.0 / complex(ev.r_f, ev.x_f)
-        if phase == AFTER:
-            for b in lay.trip:
-                yff, yft, ytf, ytt = _two_port(b)
-                y[b.f, b.f] -= yff
-                y[b.f, b.t] -= yft
-                y[b.t, b.f] -= ytf
-                y[b.t, b.t] -= ytt
         # the full matrix over (internal nodes, buses), then the buses outside K eliminated
         full = np.zeros((ng + n, ng + n), complex)
         full[:ng, :ng] = np.diag(mach.y_source)
@@ -461,7 +442,7 @@ class PssePlant(PlantBase):
         fb = np.zeros((len(lay.at_m), N_FB))
         fy = np.zeros((len(lay.at_m), 2), complex)
         for i, (b, far, side) in enumerate(lay.at_m):
-            yff, yft, ytf, ytt = _two_port(b)
+            yff, yft, ytf, ytt = b.two_port()
             fy[i] = (yff, yft) if b.f == lay.m_bus else (ytt, ytf)
             fb[i, FB_N], fb[i, FB_SIDE], fb[i, FB_SSSC] = far, side, float(b is lay.sssc)
             fb[i, FB_ON:FB_ON + 3] = 1.0
