@@ -33,12 +33,12 @@ from pathlib import Path
 from bench.common import ROOT, write_section
 from bench.twoarea import realtime, realtime_row, sweep_row, sweep_scenario
 from bus.scenario import Scenario
-from pssenet.classical import Event
 from pssenet.dynamic import dynamics, trajectory
 from pssenet.dyr import read_dyr
 from pssenet.network import build
 from pssenet.powerflow import solve
 from pssenet.raw import read_raw
+from pssenet.reduction import Event
 from swingloop.scenario import resolve
 
 # name -> (RAW, DYR under ANDES's bundled cases, faulted bus, branch opened)

@@ -26,6 +26,7 @@ from typing import Annotated, Any, ClassVar, NamedTuple, TypeVar
 import msgspec
 from msgspec import UNSET, UnsetType
 
+from bus import plugins
 from bus.devices import DEVICES, STATUS_FIELDS, Device
 from bus.devices import device as device_row
 from bus.errors import SwingloopError
@@ -159,18 +160,68 @@ def measurement_payload(f: Frame) -> bytes:
 
 
 class PlantState(Message, frozen=True, kw_only=True):
-    """The plant's true state, for recording and viewing only (controllers never read it)."""
+    """The plant's truth, for recording and viewing only (controllers never read it): the
+    fields every plant model's carries. Each model declares its own message, these fields
+    and its own after them (:func:`truth_type`), named by ``model``; decoding a PlantState
+    reads ``model`` first and then decodes strictly as that model's message."""
 
     KIND: ClassVar[str] = "state"
-    delta: float  # rotor angle relative to the infinite bus, rad
-    omega: float  # speed, pu
-    eqp: float
-    edp: float
-    efd: float
-    pm: float
-    pe: float
-    delta_line: float  # angle of E' (line power angle), rad
-    fault: bool
+    model: str  # the plant model ([plant] model) whose truth this is
+    monitored: float  # rad: the angle the swing monitor watches
+    line_angle: float  # rad: the angle the estimators rebuild (their ``ideal``)
+    line_rate: float  # rad/s: its rate
+    fault: bool  # the fault is on
+
+    # the model's own fields after these: (name, unit, meaning)
+    FIELDS: ClassVar[tuple[tuple[str, str, str], ...]] = ()
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if TRUTH_TYPES.get(self.model) is not type(self):
+            raise ValueError(f"model = {self.model!r} is not the model of "
+                             f"{type(self).__name__}")
+
+
+# plant model -> its truth message (each model's module declares it with truth_type)
+TRUTH_TYPES: dict[str, type[PlantState]] = {}
+
+
+def truth_type(model: str, name: str, fields: tuple[tuple[str, Any, str, str], ...],
+               doc: str) -> type[PlantState]:
+    """Declare the truth message of plant model ``model``: :class:`PlantState`'s fields,
+    then ``fields`` as (name, type, unit, meaning); ``name`` is its schema's name."""
+    if model in TRUTH_TYPES:
+        raise ValueError(f"plant model {model!r} has declared its truth message already")
+    cls: type[PlantState] = msgspec.defstruct(  # type: ignore[assignment]
+        name, [(f, typ) for f, typ, _, _ in fields], bases=(PlantState,), module=__name__,
+        frozen=True, kw_only=True, forbid_unknown_fields=True,
+        namespace={"__doc__": doc, "FIELDS": tuple((f, unit, what)
+                                                   for f, _, unit, what in fields)})
+    TRUTH_TYPES[model] = cls
+    return cls
+
+
+class _Modelled(msgspec.Struct):
+    model: str
+
+
+_MODEL = msgspec.json.Decoder(_Modelled)
+
+
+def truth_of(model: str) -> type[PlantState]:
+    """The truth message of plant model ``model``, its package imported through the
+    plug-in registry if it has not been yet; MessageError names a model this build lacks."""
+    if model not in TRUTH_TYPES:
+        known = plugins.registered(plugins.PLANTS)
+        spec = known.get(model)
+        if spec is None:
+            raise MessageError("schema", f"PlantState: model = {model!r} is not a plant "
+                               f"model this build knows ({', '.join(sorted(known))})")
+        plugins.load(spec)
+        if model not in TRUTH_TYPES:
+            raise MessageError("schema", f"PlantState: plant model {model!r} ({spec}) "
+                               "declares no truth message")
+    return TRUTH_TYPES[model]
 
 
 class Phasors(Message, frozen=True, kw_only=True):
@@ -333,6 +384,18 @@ def decode(cls: type[M], payload: bytes | bytearray | memoryview) -> M:
     """Strictly decode one message of type ``cls``; MessageError names what is wrong."""
     if len(payload) > MAX_PAYLOAD:
         raise MessageError("too_large", f"{len(payload)} bytes > {MAX_PAYLOAD}")
+    if cls is PlantState:  # a model's own: which one, first
+        try:
+            cls = truth_of(_MODEL.decode(payload).model)  # type: ignore[assignment]
+        except msgspec.ValidationError as e:
+            if version_of(payload) not in (None, SCHEMA_VERSION):
+                raise MessageError("version", f"PlantState: schema version "
+                                   f"v = {version_of(payload)!r}") from None
+            raise MessageError("schema", f"PlantState: {e} (a state recorded before each "
+                               "plant model declared its own reads with "
+                               "recordings.legacy)") from None
+        except msgspec.DecodeError as e:
+            raise MessageError("json", f"PlantState: {e}") from None
     dec = _DECODERS.get(cls)
     if dec is None:
         dec = _DECODERS[cls] = msgspec.json.Decoder(cls)

@@ -29,17 +29,16 @@ or by a factory prefix: ``"fmu:PATH.fmu"`` (controller_node.fmu).
 from __future__ import annotations
 
 import difflib
-import functools
 import importlib
-from importlib.metadata import entry_points
 from typing import Any, Protocol
 
+from bus import plugins
 from bus.devices import device as device_row
 from bus.errors import ParameterError, SwingloopError
 from bus.params import Group
 from bus.scenario import Scenario
 
-ENTRY_POINT_GROUP = "swingloop.controllers"
+ENTRY_POINT_GROUP = plugins.LAWS
 
 
 class Law(Protocol):
@@ -52,19 +51,15 @@ class LawError(SwingloopError):
     """A law that cannot be loaded, or whose step failed (the message names the law)."""
 
 
-@functools.cache
 def registered() -> dict[str, str]:
     """Registered law names -> "module:Class" (installed packages' entry points, read once
     per process)."""
-    return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    return plugins.registered(ENTRY_POINT_GROUP)
 
 
 def _import(spec: str, where: str) -> type:
-    module, _, attr = spec.partition(":")
     try:
-        obj: Any = importlib.import_module(module)
-        for part in attr.split("."):
-            obj = getattr(obj, part)
+        obj: Any = plugins.load(spec)
     except (ImportError, AttributeError) as e:
         raise ParameterError(f"{where} = {spec!r}: cannot load it ({type(e).__name__}: {e})"
                              ) from None

@@ -9,7 +9,9 @@ A plant model is a stateful stepper on Python floats over simulated time (grid s
 - ``frame(out)`` -> the measurement frame values (``bus.messages.FRAME_FIELDS`` order);
 - ``truth(out)`` -> (line angle rad, speed deviation rad/s), for the in-process ``ideal``
   estimator only;
-- ``state(out)`` -> the PlantState fields (recording and viewing only);
+- ``TRUTH``: its truth message (``bus.messages.truth_type``: PlantState's fields and the
+  model's own), ``state(out)`` -> the model's own fields and ``fault`` (recording and
+  viewing only; :func:`truth_fields` adds the rest);
 - ``apply(u)`` -> holds ``u`` from the next step on, clamped to each device's rating;
   returns the devices that were clamped; ``step()`` advances by ``h``;
 - ``angle``, ``t_fault``: what the swing monitor watches; ``fault_on()``: the fault now;
@@ -33,12 +35,10 @@ one entry point; the class names its small-signal analysis in ``SMALL_SIGNAL``
 from __future__ import annotations
 
 import difflib
-import functools
-import importlib
 from collections.abc import Sequence
-from importlib.metadata import entry_points
 from typing import Any, NamedTuple, Protocol
 
+from bus import plugins
 from bus.errors import ParameterError
 from bus.params import Group
 from bus.scenario import Scenario
@@ -77,6 +77,7 @@ class PlantKernel(NamedTuple):
 
 class PlantModel(Protocol):
     name: str
+    TRUTH: Any  # its truth message, a bus.messages.PlantState
     devices: tuple[str, ...]
     z_th: float  # |Z_th| at the device bus before the fault, without devices (pu)
     csv_columns: tuple[str, ...]
@@ -97,24 +98,21 @@ class PlantModel(Protocol):
     def frame(self, out: Any) -> tuple[float, ...]: ...
     def truth(self, out: Any) -> tuple[float, float]: ...
     def angle_m(self, out: Any) -> float: ...  # V_M's angle, network frame (synchrophasor)
-    def state(self, out: Any) -> dict[str, Any]: ...
+    def state(self, out: Any) -> dict[str, Any]: ...  # the TRUTH message's own fields
     def apply(self, u: Sequence[float]) -> tuple[str, ...]: ...
     def step(self) -> None: ...
     def csv_row(self, out: Any, u: Sequence[float]) -> tuple[float, ...]: ...
 
 
-PLANT_GROUP = "swingloop.plants"
+PLANT_GROUP = plugins.PLANTS
 
 
-@functools.cache
 def registered() -> dict[str, str]:
     """Registered plant-model names -> "module:Class" (entry points, read once a process)."""
-    return {ep.name: ep.value for ep in entry_points(group=PLANT_GROUP)}
+    return plugins.registered(PLANT_GROUP)
 
 
-def _load(spec: str) -> Any:
-    module, _, attr = spec.partition(":")
-    return getattr(importlib.import_module(module), attr)
+_load = plugins.load
 
 
 def small_signal(scn: Scenario) -> tuple[list[Any], Any, str]:
@@ -175,6 +173,35 @@ def csv_columns(scn: Scenario) -> tuple[str, ...]:
     cls = model_class(scn.plant.model)
     columns = getattr(cls, "columns", None)
     return tuple(columns(scn)) if columns is not None else tuple(cls.csv_columns)
+
+
+# the truth fields of a model of several machines (its TRUTH declares them after its own
+# name; :func:`machine_truth` fills them), which the viewer draws machine by machine
+MACHINE_TRUTH: tuple[tuple[str, Any, str, str], ...] = (
+    ("machines", tuple[str, ...], "-", "the machines' names, in the order of the next two"),
+    ("delta_coi", tuple[float, ...], "rad",
+     "each machine's rotor angle from the inertia centre, sum(M_i delta_i) / sum(M_i)"),
+    ("omega", tuple[float, ...], "pu", "each machine's rotor speed"))
+
+
+def machine_truth(names: tuple[str, ...], delta: Any, omega: Any, inertia: Any
+                  ) -> dict[str, Any]:
+    """The :data:`MACHINE_TRUTH` fields of machines with these names, rotor angles (rad),
+    speeds (pu) and inertia weights (any common unit)."""
+    d = [float(v) for v in delta]
+    m = [float(v) for v in inertia]
+    coi = sum(a * b for a, b in zip(d, m, strict=True)) / sum(m)
+    return {"machines": names, "delta_coi": tuple(a - coi for a in d),
+            "omega": tuple(float(w) for w in omega)}
+
+
+def truth_fields(model: PlantModel, out: Any) -> dict[str, Any]:
+    """Every field of the model's truth message (``model.TRUTH``) at ``out``: its name, the
+    angle the swing monitor watches, the estimators' truth (``truth(out)``), and its own
+    (``state(out)``)."""
+    line, rate = model.truth(out)
+    return {"model": model.name, "monitored": model.angle, "line_angle": line,
+            "line_rate": rate, **model.state(out)}
 
 
 def describe(scn: Scenario) -> Description:

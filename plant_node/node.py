@@ -40,7 +40,6 @@ from bus.messages import (
     Event,
     MessageError,
     Phasors,
-    PlantState,
     Timing,
     TimingWindow,
     command_type,
@@ -57,6 +56,7 @@ from measurement.local import phasors_of_frame
 from plant_node.clocks import LockstepClock, NodeAbort, RealtimeClock
 from plant_node.ingress import DROPPED, INBOX_MAX, Ingress
 from plant_node.loop import PlantLoop, Tick, drive
+from plant_node.model import truth_fields
 from plant_node.output import NON_FINITE, csv_header, format_row
 from plant_node.timing import StepTiming, Window, histogram, timing_histogram
 
@@ -345,8 +345,8 @@ class PlantNode:
                     pub.put(body)
                     sent.append((pub, body))
             if tick.k % self.scn.bus.state_every == 0:
-                st = make(PlantState, seq=self.state_seq, t=tick.t,
-                          **self.loop.model.state(tick.out))
+                st = make(self.loop.model.TRUTH, seq=self.state_seq, t=tick.t,
+                          **truth_fields(self.loop.model, tick.out))
                 self.pub_state.put(encode(st))
                 self.state_seq += 1
         except (ValueError, MessageError) as e:

@@ -24,6 +24,7 @@ import numpy as np
 
 from bus.devices import STATUS_FIELDS, part
 from bus.jit import njit
+from bus.messages import truth_type
 from bus.scenario import Scenario
 from measurement.local import LocalFrame
 from plant_node.base import PlantBase
@@ -197,11 +198,23 @@ class Output(NamedTuple):
     theta_m: float  # angle of V_M against the infinite bus, rad
 
 
+TRUTH = truth_type("smib", "SmibState", (
+    ("delta", float, "rad", "rotor angle against the infinite bus"),
+    ("omega", float, "pu", "rotor speed"),
+    ("eqp", float, "pu", "transient EMF e'_q"),
+    ("edp", float, "pu", "transient EMF e'_d"),
+    ("efd", float, "pu", "field voltage"),
+    ("pm", float, "pu", "mechanical power"),
+    ("pe", float, "pu", "electrical power out of the machine")),
+    "The single machine's truth (recording and viewing only).")
+
+
 class Plant(PlantBase):
     """The single-machine system (the :class:`PlantModel` ``smib``): ``output()``,
     ``apply(u)``, ``step()``, repeat; each a call of the compiled pieces."""
 
     name = "smib"
+    TRUTH = TRUTH
     devices: tuple[str, ...] = ("smes", "sssc")  # at bus M; other table devices held at 0
     csv_columns = CSV_COLUMNS
     angle_column = "delta"  # the rotor angle against the infinite bus
@@ -298,10 +311,10 @@ class Plant(PlantBase):
 
     @staticmethod
     def state(out: Output) -> dict[str, Any]:
-        """The PlantState fields (recording and viewing only)."""
+        """The truth message's own fields (:data:`TRUTH`)."""
         x = out.x
         return dict(delta=x[0], omega=x[1], eqp=x[2], edp=x[3], efd=x[4], pm=x[5], pe=out.pe,
-                    delta_line=out.delta_line, fault=bool(out.fault))
+                    fault=bool(out.fault))
 
     @staticmethod
     def csv_row(out: Output, u: Sequence[float]) -> tuple[float, ...]:

@@ -277,9 +277,10 @@ def stabiliser(x, S, i, te, vt, dx):
         u = _signal(S[i, P1_IC], x, i, te_m, vt)
         f1, dx[i, s0], dx[i, s0 + 1] = second_order(u, x[i, s0], x[i, s0 + 1], 1.0, 0.0, 0.0,
                                                     S[i, P1_A1], S[i, P1_A2])
+        # (1 + A5 s + A6 s^2) / (1 + A3 s + A4 s^2)
         f2, dx[i, s0 + 2], dx[i, s0 + 3] = second_order(
-            f1, x[i, s0 + 2], x[i, s0 + 3], 1.0, S[i, P1_A3], S[i, P1_A4], S[i, P1_A5],
-            S[i, P1_A6])
+            f1, x[i, s0 + 2], x[i, s0 + 3], 1.0, S[i, P1_A5], S[i, P1_A6], S[i, P1_A3],
+            S[i, P1_A4])
         y1, dx[i, s0 + 4] = lead_lag(f2, x[i, s0 + 4], S[i, P1_T1], S[i, P1_T2])
         y2, dx[i, s0 + 5] = lead_lag(y1, x[i, s0 + 5], S[i, P1_T3], S[i, P1_T4])
         w, dx[i, s0 + 6] = _washout_or_lag(S[i, P1_KS] * y2, x[i, s0 + 6], S[i, P1_T5],
@@ -401,6 +402,9 @@ def _set_exst1(Ex, x0, i, r, rest, where) -> None:
 
 def _set_esst3a(Ex, x0, i, r, rest, where) -> None:
     p = _values(Ex, i, r)
+    if rest.andes:  # V_E from the terminal current on the system base, as ANDES has it
+        Ex[i, S3_KI] /= rest.ratio
+        Ex[i, S3_XL] /= rest.ratio
     kpc = p["KP"] * cmath.exp(1j * math.radians(p["THETAP"]))
     Ex[i, E_KPC_RE], Ex[i, E_KPC_IM] = kpc.real, kpc.imag
     vb = _st3_vb(Ex, i, rest.v, rest.cur_m, rest.xad)
@@ -479,7 +483,7 @@ def _set_ieeest(S, x0, i, r, rest, where) -> None:
     if p["IB"] != 0:
         raise CaseError(f"{where}: a remote bus IB = {p['IB']:g} is not simulated")
     _derivative_only(where, "T5", "T6", p)
-    _proper(where, ("A3", "A4", "A5, A6"), p["A3"], p["A4"], p["A5"], p["A6"])
+    _proper(where, ("A5", "A6", "A3, A4"), p["A5"], p["A6"], p["A3"], p["A4"])
     u = _signal_at_rest(p["IC"], rest, where, "IC")
     s0 = X_S0
     x0[i, s0] = x0[i, s0 + 2] = x0[i, s0 + 4] = x0[i, s0 + 5] = u

@@ -3,7 +3,7 @@ their controls (:mod:`pssenet.controls`: exciters, governors, stabilisers).
 
 The network: constant-admittance loads, every machine a source behind its subtransient
 impedance r_a + j x''_d (a GENCLS machine behind ZR + j ZX), Kron-reduced onto the
-machines' internal nodes once per topology (:func:`pssenet.classical.spans`),
+machines' internal nodes once per topology (:func:`pssenet.reduction.spans`),
 I = Y_red E''. The equations, their parameters and their
 units are in docs/MODEL.md ("Machines, exciters, governors and stabilisers of a PSS/E
 case"); in short, per machine (pu on the system base, t in s):
@@ -36,6 +36,10 @@ equations (:func:`_machine_equilibrium`), its controls' from the field voltage a
 that needs (:data:`pssenet.controls.SETUP`). Integration is explicit RK4 at a fixed step,
 the network solved at every stage; a step that contains a switching instant is never taken
 (the faults switch at grid instants).
+
+Small signal (:func:`state_matrix`, :func:`modes`): A = df/dx of the same kernel at the
+equilibrium on the pre-fault network, by central differences, over the states the models
+use (a state whose row and column are both zero is a slot no model fills, and is left out).
 """
 
 from __future__ import annotations
@@ -50,7 +54,6 @@ import scipy.optimize
 from bus.errors import CaseError, ParameterError
 from bus.jit import njit
 from pssenet.blocks import sat
-from pssenet.classical import SLIP, Event, peak_from_coi, reduced, spans
 from pssenet.controls import (
     E_CODE,
     NE,
@@ -71,6 +74,7 @@ from pssenet.declared import check
 from pssenet.dyr import DyrRecord
 from pssenet.network import Network
 from pssenet.powerflow import PowerFlow
+from pssenet.reduction import SLIP, Event, peak_from_coi, reduced, spans
 
 # the state of one machine, a row of x: its own six, then its controls'
 # (:mod:`pssenet.controls`: X_E0.., X_G0.., X_S0.., NX in all)
@@ -86,13 +90,14 @@ NG = 20
 MACHINE_CODES = {"GENCLS": 0, "GENROU": 1}
 # how a case is read (``convention`` of :func:`dynamics`): as PSS/E's model library and the
 # IEEE standard have the models, or as ANDES 2.0 simulates them (asked for, never assumed;
-# its three differences, each of which moves a trajectory by more than 0.1 degree on one
-# of ANDES's own cases)
+# its differences: the first three each move a trajectory by more than 0.1 degree on one of
+# ANDES's own cases; the fourth moves WECC's by 0.03 degree and its fast eigenvalues by 20 1/s)
 CONVENTIONS = {
     "psse": "the models as PSS/E's library and IEEE 421.5 have them",
     "andes": "as ANDES 2.0 simulates them: EXDC2's regulator limits constant (not times "
              "V_T), IEEEG1's valve rate limits UO, UC taken on the system base (not "
-             "MBASE), ESDC2A's transducer lag TR skipped",
+             "MBASE), ESDC2A's transducer lag TR skipped, ESST3A's source voltage V_E "
+             "from the terminal current on the system base (not MBASE)",
 }
 KINDS = ("exciter", "governor", "stabiliser")  # a machine's controls, in models' order
 SIMULATED = frozenset((*MACHINE_CODES, *SETUP))
@@ -252,14 +257,6 @@ class Dynamics:
                     c[m] = c.get(m, 0) + 1
         return f"{len(self.models)} machines (" + "; ".join(
             ", ".join(f"{m} {n}" for m, n in sorted(c.items())) for c in counts if c) + ")"
-
-    def controls(self, x: np.ndarray, i: int, cur: complex) -> tuple[float, float, float]:
-        """(|E''|, field voltage v_f, mechanical torque tau_m) of machine i at the state x
-        (n, NX) and its current cur (network frame), as the kernel computes them."""
-        E = _emf(x, self.G, i)
-        vf, tm = _controls(x, self.G, self.Ex, self.T, self.S, i, E, cur,
-                           1 / self.y_source[i], np.zeros_like(x))
-        return abs(E), float(vf), float(tm)
 
 
 def _machine_equilibrium(G: np.ndarray, i: int, v: complex, cur: complex,
@@ -422,6 +419,55 @@ def trajectory(net: Network, pf: PowerFlow, dyn: Dynamics, event: Event, *,
                      out, k + 1, work, cwork)
         k = k_stop
     return np.arange(len(out)) * h, out
+
+
+def state_matrix(net: Network, pf: PowerFlow, dyn: Dynamics, *,
+                 eps: float = 1e-6) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """A = df/dx (1/s) at the equilibrium on the pre-fault network, and the states it spans
+    as (machine, column of the state row), by differences of :func:`deriv` with step
+    ``eps``. For GENCLS machines it is the classical linearisation,
+    d(Delta delta)/dt = omega_b Delta omega,
+    M d(Delta omega)/dt = -sum_j K_ij Delta delta_j - D Delta omega, with the synchronising
+    coefficients K_ij = dP_e,i/d delta_j. One eigenvalue is 0 (the angle reference).
+
+    The limits are linearised as free: where a model rests exactly at one of its limits (a
+    governor's valve at its stop, say), an entry's two one-sided differences disagree, the
+    limited side's being zero; the entry is then the one-sided difference (second order) of
+    the side where the model still moves, the larger. Elsewhere the difference is central
+    (entries good to about 1e-9 relative)."""
+    Yr = reduced(net, pf, dyn)
+    zs = 1 / dyn.y_source
+    n = len(dyn.bus)
+    _, cwork = scratch(n)
+    E, cur = cwork[0], cwork[1]
+
+    def f(k: int, step: float) -> np.ndarray:
+        x = dyn.x0.copy()
+        x.flat[k] += step
+        dx = np.zeros_like(x)
+        deriv(x, Yr, dyn.G, dyn.Ex, dyn.T, dyn.S, zs, dyn.omega_b, dx, E, cur)
+        return dx.ravel()
+
+    f0 = f(0, 0.0)
+    full = np.zeros((n * NX, n * NX))
+    for k in range(n * NX):
+        up, down = f(k, eps), f(k, -eps)
+        fwd, bwd = (up - f0) / eps, (f0 - down) / eps
+        full[:, k] = (up - down) / (2 * eps)
+        kink = np.abs(fwd - bwd) > 1e-4 * (1.0 + np.abs(fwd + bwd))
+        if kink.any():
+            fwd2 = (4 * up - f(k, 2 * eps) - 3 * f0) / (2 * eps)
+            bwd2 = (3 * f0 - 4 * down + f(k, -2 * eps)) / (2 * eps)
+            full[kink, k] = np.where(np.abs(fwd2) >= np.abs(bwd2), fwd2, bwd2)[kink]
+    used = np.flatnonzero(np.any(full != 0, axis=0) | np.any(full != 0, axis=1))
+    return full[np.ix_(used, used)], [(int(k) // NX, int(k) % NX) for k in used]
+
+
+def modes(net: Network, pf: PowerFlow, dyn: Dynamics) -> np.ndarray:
+    """The eigenvalues (1/s, complex) of :func:`state_matrix`, sorted by frequency then by
+    real part."""
+    mu = np.linalg.eigvals(state_matrix(net, pf, dyn)[0])
+    return mu[np.lexsort((mu.real, mu.imag))]
 
 
 @dataclass

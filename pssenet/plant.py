@@ -48,22 +48,28 @@ from bus.devices import STATUS_FIELDS
 from bus.errors import CaseError, ParameterError
 from bus.frame import FRAME_FIELDS
 from bus.jit import njit
+from bus.messages import truth_type
 from bus.scenario import Scenario
 from measurement.local import LocalFrame, frame_from_phasors
 from plant_node.base import PlantBase
 from plant_node.linalg import solve_into
 from plant_node.linear import Mode
-from plant_node.model import Description, PlantKernel, plant_group
+from plant_node.model import (
+    MACHINE_TRUTH,
+    Description,
+    PlantKernel,
+    machine_truth,
+    plant_group,
+)
 from plant_node.switching import piece_ends
 from pssenet import dynamic
-from pssenet.classical import Machines, admittance, machines, oscillatory
-from pssenet.classical import modes as classical_modes
 from pssenet.dynamic import NX, X_DELTA, X_OMEGA, Dynamics, dynamics
 from pssenet.dyr import read_dyr
 from pssenet.network import Branch, Network, build
 from pssenet.params import SECTIONS
 from pssenet.powerflow import PowerFlow, solve
 from pssenet.raw import read_raw
+from pssenet.reduction import admittance, oscillatory
 
 # the outputs row: the truth, the frame, theta_M, then the state (2 m values)
 K_TRUTH, K_FRAME = 0, 2
@@ -80,14 +86,12 @@ N_S = 7
 
 @dataclass(frozen=True)
 class Case:
-    """A case read, solved and set up: its machines with their exciters and governors
-    (``mach``), and, where every machine is GENCLS, the classical machines too (whose
-    small-signal modes are computed)."""
+    """A case read, solved and set up: its machines with their exciters, governors and
+    stabilisers (``mach``)."""
 
     net: Network
     pf: PowerFlow
     mach: Dynamics
-    classical: Machines | None
 
 
 @functools.lru_cache(maxsize=8)
@@ -95,10 +99,7 @@ def _load(raw: str, dyr: str, stamp: tuple[float, float]) -> Case:
     net = build(read_raw(raw))
     pf = solve(net, tol=1e-10)
     recs = read_dyr(dyr)
-    mach = dynamics(net, pf, recs, dyr)
-    classical = (machines(net, pf, recs) if all(m == ("GENCLS", "none", "none", "none")
-                                                for m in mach.models) else None)
-    return Case(net, pf, mach, classical)
+    return Case(net, pf, dynamics(net, pf, recs, dyr))
 
 
 def load_case(raw: str, dyr: str) -> Case:
@@ -429,11 +430,19 @@ class Output(NamedTuple):
     theta_m: float  # the angle of V_M in the network frame, rad
 
 
+TRUTH = truth_type("psse", "PsseState", (
+    *MACHINE_TRUTH, ("p_a", float, "pu", "the flow into M from side A (P_A)")),
+    "A PSS/E case's truth (recording and viewing only): every machine's angle from the "
+    "inertia centre, named BUS:ID; line_angle is the angle between the inertia centres of "
+    "the machines behind side A and behind side B.")
+
+
 class PssePlant(PlantBase):
     """A PSS/E case's machines with an SMES at bus M and an SSSC in a branch at
     M (the module docstring has the model)."""
 
     name = "psse"
+    TRUTH = TRUTH
     SECTIONS = SECTIONS
     SMALL_SIGNAL = "pssenet.plant:small_signal"
     devices: tuple[str, ...] = ("smes", "sssc")
@@ -479,6 +488,7 @@ class PssePlant(PlantBase):
         self.pd = (a0, fb, fy, sc, mc, work, mach.G, mach.Ex, mach.T, 1 / mach.y_source,
                    cwork, mach.S)
         self.ng = ng
+        self.names = tuple(case.mach.name)
         self.x0 = mach.x0.ravel().copy()
         self.xa = self.x0.copy()
         self.nets = np.zeros((3, ng + 3, ng), complex)
@@ -562,18 +572,10 @@ class PssePlant(PlantBase):
         return out.theta_m
 
     def state(self, out: Output) -> dict[str, Any]:
-        """The PlantState fields: delta and delta_line the angle between the sides'
-        inertia centres, omega 1 + its rate in pu, eqp |E''|, efd the field voltage and pm
-        the mechanical torque of the first machine (edp 0), pe the flow into M from side
-        A."""
-        xm = self.xa.reshape((self.ng, NX))
-        net = self.nets[phase_at(self.t, self.t_on, self.t_off)]
-        cur = complex(net[0, :self.ng] @ np.array([dynamic._emf(xm, self.case.mach.G, j)
-                                                   for j in range(self.ng)]))
-        eqp, efd, pm = self.case.mach.controls(xm, 0, cur)
-        return dict(delta=out.delta_ab, omega=1.0 + out.omega_ab / float(self.pd[3][S_WB]),
-                    eqp=eqp, edp=0.0, efd=efd, pm=pm,
-                    pe=out.frame.P_A, delta_line=out.delta_ab, fault=bool(out.fault))
+        """The truth message's own fields (:data:`TRUTH`)."""
+        m = self.ng
+        return dict(machine_truth(self.names, out.x[:m], out.x[m:], self.case.mach.M),
+                    p_a=out.frame.P_A, fault=bool(out.fault))
 
     @staticmethod
     def csv_row(out: Output, u: Sequence[float]) -> tuple[float, ...]:
@@ -581,15 +583,13 @@ class PssePlant(PlantBase):
 
 
 def small_signal(scn: Scenario) -> tuple[list[Mode], Mode, str]:
-    """The seam's small-signal entry: the classical machines' oscillatory modes at the power
-    flow (:func:`pssenet.classical.modes`, checked against ANDES's EIG), by frequency, and
-    the slowest one tagged (on a network of machines, the inter-area candidate)."""
+    """The seam's small-signal entry: the machines' oscillatory modes at the power flow,
+    the devices at rest (:func:`pssenet.dynamic.modes`, checked against ANDES's EIG), by
+    frequency, and the slowest one tagged (on a network of machines, the inter-area
+    candidate)."""
     c = plant_group(scn, "case")
     case = load_case(c.raw, c.dyr)
-    if case.classical is None:
-        raise CaseError(f"{c.dyr}: the small-signal modes are computed for GENCLS machines "
-                        f"only; this case has {case.mach.kinds()}")
-    mu = oscillatory(classical_modes(case.net, case.pf, case.classical))
+    mu = oscillatory(dynamic.modes(case.net, case.pf, case.mach))
     out = sorted((Mode(complex(z), z.imag / (2 * math.pi), -z.real / abs(z)) for z in mu),
                  key=lambda m: m.freq_hz)
     if not out:

@@ -13,35 +13,77 @@ decodes that strictly. What v2 changed (docs/WIRE.md, "What v2 changed"):
   its controller's link model lost (``delivered`` false) has no v2 equivalent: it reads as
   the answer it was, :func:`lost_in_v1` tells it apart, and replay leaves it out of the
   comparison (it never reached the plant).
+
+And, within v2: the plant's truth (``plant/state``) was one message with the single
+machine's fields, whatever the model (``delta``, ``omega``, ``eqp``, ``edp``, ``efd``,
+``pm``, ``pe``, ``delta_line``, ``fault``; the multi-machine models filled them with their
+inter-area angle and first machine); each model now declares its own
+(``bus.messages.truth_type``). Such a state reads as :class:`RecordedState`.
 """
 
 from __future__ import annotations
 
 import json
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
+
+import msgspec
 
 from bus.messages import (
     SCHEMA_VERSION,
     Command,
     Message,
     MessageError,
+    PlantState,
     decode,
     version_of,
 )
 
 M = TypeVar("M", bound=Message)
+
+
+class RecordedState(Message, frozen=True, kw_only=True):
+    """A plant/state recorded before each plant model declared its truth message."""
+
+    KIND: ClassVar[str] = "state"
+    delta: float  # the monitored angle (rad)
+    omega: float  # pu
+    eqp: float
+    edp: float
+    efd: float
+    pm: float
+    pe: float
+    delta_line: float  # the estimators' line angle (rad)
+    fault: bool
+
 V1_COMMAND_ONLY = ("t_meas", "meas_wall_ns", "t_apply", "delivered", "injected_ns")
 
 
-def read(cls: type[M], payload: bytes) -> M:
+def read(cls: type[M], payload: bytes) -> M | RecordedState:
     """A recorded payload as the current ``cls``: decoded strictly, a v1 payload upgraded
-    first. MessageError as :func:`bus.messages.decode` for anything else."""
+    first; a plant state of the older shape as :class:`RecordedState`. MessageError as
+    :func:`bus.messages.decode` for anything else."""
     try:
         return decode(cls, payload)
     except MessageError as e:
-        if e.reason != "version" or version_of(payload) != 1:
+        v = version_of(payload)
+        if cls is PlantState and v in (1, SCHEMA_VERSION) and _unmodelled(payload):
+            return decode(RecordedState, payload if v == SCHEMA_VERSION else
+                          upgrade_v1(cls, payload))
+        if e.reason != "version" or v != 1:
             raise
     return decode(cls, upgrade_v1(cls, payload))
+
+
+class _Shape(msgspec.Struct):
+    model: str | None = None
+
+
+def _unmodelled(payload: bytes) -> bool:
+    """True for a JSON object without a ``model`` (a state of the older shape)."""
+    try:
+        return msgspec.json.decode(payload, type=_Shape).model is None
+    except (msgspec.ValidationError, msgspec.DecodeError):
+        return False
 
 
 def upgrade_v1(cls: type[Message], payload: bytes) -> bytes:

@@ -16,7 +16,6 @@ from typing import IO, Any, NamedTuple
 
 from bus.messages import (
     COMMAND_TYPES,
-    MESSAGE_TYPES,
     Event,
     Measurement,
     Message,
@@ -38,8 +37,6 @@ SUFFIX_TYPES: dict[str, type[Message]] = {
     **{f"{dev}/measurement": Measurement for dev in COMMAND_TYPES},  # impaired uplinks
 }
 
-
-MESSAGE_TYPES_BY_NAME: dict[str, type[Message]] = {c.__name__: c for c in MESSAGE_TYPES}
 
 
 def message_type(topic: str) -> type[Message] | None:

@@ -26,7 +26,6 @@ from bus.memory import EARLY, MemoryProbe
 from bus.messages import Event, MessageError, decode
 from bus.rt import safe_point
 from recordings.mcapio import (
-    MESSAGE_TYPES_BY_NAME,
     META_RUN,
     META_STATS,
     REJECTED_SUFFIX,
@@ -67,9 +66,7 @@ class Recorder:
             raise SwingloopError(f"cannot create the recording {self.path}: {e.strerror}"
                                  ) from None
         self._lock = threading.Lock()
-        self._schemas = {name: self._w.register_schema(f"swingloop.{name}", "jsonschema",
-                                                       schema_bytes(cls))
-                         for name, cls in MESSAGE_TYPES_BY_NAME.items()}
+        self._schemas: dict[type, int] = {}  # registered on a channel's first message
         self._channels: dict[str, int] = {}
         self._last_seq: dict[tuple[str, str], int] = {}
         self.stats: dict[str, ChannelStats] = {}
@@ -95,7 +92,11 @@ class Recorder:
             if cls is None:
                 cid = self._w.register_channel(topic, "application/octet-stream", 0)
             else:
-                cid = self._w.register_channel(topic, "json", self._schemas[cls.__name__])
+                sid = self._schemas.get(cls)
+                if sid is None:  # a plant model's truth is its own type, named by its model
+                    sid = self._schemas[cls] = self._w.register_schema(
+                        f"swingloop.{cls.__name__}", "jsonschema", schema_bytes(cls))
+                cid = self._w.register_channel(topic, "json", sid)
             self._channels[topic] = cid
         return cid
 
@@ -129,7 +130,8 @@ class Recorder:
             if last is None or msg.seq > last:
                 self._last_seq[(topic, src)] = msg.seq
             self.t_sim = max(self.t_sim, msg.t)
-            if not self._write(topic, cls, recv_ns, payload, msg.wall_ns, msg.seq & 0xFFFFFFFF):
+            if not self._write(topic, type(msg), recv_ns, payload, msg.wall_ns,
+                               msg.seq & 0xFFFFFFFF):
                 return
             self.t_first = recv_ns if self.t_first is None else self.t_first
             self.t_last = recv_ns

@@ -4,8 +4,11 @@ Rerun cannot decode JSON MCAP channels, so messages are converted here: each mes
 becomes rows of a few scalar entities, batched and sent with ``send_columns`` (per-message
 ``rr.log`` left a live viewer seconds behind at 1 kHz). Entities:
 
-- ``/swing/delta_true``, ``/swing/delta_line`` (plant truth, deg), ``/swing/<dev>_estimate``
-- ``/omega/true``, ``/omega/<dev>_estimate`` (rad/s)
+- ``/swing/delta_true`` (the angle the plant's swing monitor watches), ``/swing/delta_line``
+  (the angle the estimators rebuild), both the plant's truth, deg; ``/swing/<dev>_estimate``
+- ``/omega/true`` (the rate of ``delta_line``), ``/omega/<dev>_estimate`` (rad/s)
+- ``/machines/<name>``: every machine's rotor angle from the inertia centre (deg), for a
+  plant model of several machines (its truth's ``machines`` and ``delta_coi``)
 - ``/line/P_A``, ``/line/P_B``, ``/line/V_M`` (pu)
 - ``/control/<status>``: the commands in force at the plant (``u_P``, ``u_Q``, ``u_sssc``,
   the status fields every measurement carries: after the downlink and the clamp), pu
@@ -51,7 +54,7 @@ from bus.messages import (
     Timing,
     decode,
 )
-from recordings.legacy import read
+from recordings.legacy import RecordedState, read
 from recordings.mcapio import message_type
 
 TIMELINE = "sim_time"
@@ -79,6 +82,11 @@ SERIES: dict[str, tuple[str, ...]] = {
 }
 
 
+def _part(name: str) -> str:
+    """A name as one entity-path part (Rerun escapes all but letters, digits, _ - .)."""
+    return "".join(c if c.isalnum() or c in "_-." else "_" for c in name)
+
+
 def colour(entity: str) -> tuple[int, int, int]:
     """The fixed colour of a series entity."""
     origin, _, leaf = entity.rpartition("/")
@@ -96,6 +104,8 @@ def blueprint() -> Any:
                 rrb.TimeSeriesView(origin="/swing", name="power angle (deg)"),
                 rrb.TimeSeriesView(origin="/omega", name="omega (rad/s)"),
                 rrb.TimeSeriesView(origin="/line", name="line power and voltage at M (pu)"),
+                rrb.TimeSeriesView(origin="/machines", name="every machine's angle from the "
+                                   "inertia centre (deg)"),
             ),
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="/control", name="device commands (pu)"),
@@ -160,6 +170,13 @@ class Converter:
         self.counts[cls.__name__] += 1
         t = m.t
         if isinstance(m, PlantState):
+            self._add("/swing/delta_true", t, math.degrees(m.monitored))
+            self._add("/swing/delta_line", t, math.degrees(m.line_angle))
+            self._add("/omega/true", t, m.line_rate)
+            for name, d in zip(getattr(m, "machines", ()), getattr(m, "delta_coi", ()),
+                               strict=True):
+                self._add(f"/machines/{_part(name)}", t, math.degrees(d))
+        elif isinstance(m, RecordedState):  # recorded before the models' own truth
             self._add("/swing/delta_true", t, math.degrees(m.delta))
             self._add("/swing/delta_line", t, math.degrees(m.delta_line))
             self._add("/omega/true", t, self.omega_s * (m.omega - 1.0))

@@ -10,7 +10,7 @@ from pathlib import Path
 from bus.params import markdown_table
 from bus.scenario import Scenario, group_types
 from controller_node.law import law_sections
-from plant_node.model import plant_sections
+from plant_node.model import model_class, plant_sections, registered
 from pssenet.declared import markdown as dyr_markdown
 
 
@@ -19,6 +19,17 @@ def params_table() -> str:
     `swingloop params` prints)."""
     return markdown_table([*group_types().values(), *plant_sections().values(),
                            *law_sections(Scenario()).values()])
+
+
+def truth_table() -> str:
+    """Every plant model's truth message (``plant/state``): its schema name and fields
+    after the common ones, from the models' own declarations."""
+    rows = ["| model | message | its own fields (unit: meaning) |", "|---|---|---|"]
+    for name in sorted(registered()):
+        cls = model_class(name).TRUTH
+        own = "; ".join(f"`{f}` ({unit}: {what})" for f, unit, what in cls.FIELDS)
+        rows.append(f"| `{name}` | `{cls.__name__}` | {own} |")
+    return "\n".join(rows)
 
 
 def block(text: str, name: str) -> str:
@@ -41,7 +52,8 @@ def main() -> None:
     root = Path(__file__).resolve().parent.parent
     replace_block(root / "docs" / "MODEL.md", "params", params_table())
     replace_block(root / "docs" / "MODEL.md", "dyr-params", dyr_markdown())
-    print("docs/MODEL.md: parameter tables rewritten")
+    replace_block(root / "docs" / "WIRE.md", "truth", truth_table())
+    print("docs/MODEL.md: parameter tables rewritten; docs/WIRE.md: the truth messages")
 
 
 if __name__ == "__main__":

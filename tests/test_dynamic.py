@@ -14,17 +14,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.optimize import linear_sum_assignment
 
 from bus.errors import CaseError
 from pssenet import controls as ct
 from pssenet import dynamic as dy
 from pssenet.blocks import quad_sat, sat
-from pssenet.classical import Event, machines, relative_to_coi
 from pssenet.declared import CONS, markdown
 from pssenet.dyr import LAYOUTS, read_dyr
 from pssenet.network import build
 from pssenet.powerflow import solve
 from pssenet.raw import read_raw
+from pssenet.reduction import Event, oscillatory, relative_to_coi
 from swingloop.api import simulate
 from swingloop.docs import block
 from swingloop.scenario import resolve
@@ -38,7 +39,10 @@ _SPEC = importlib.util.find_spec("andes")
 CASES = (Path(_SPEC.submodule_search_locations[0]) / "cases") if _SPEC else None
 needs_andes = pytest.mark.skipif(CASES is None, reason="ANDES's bundled cases are read from "
                                  "the installed package: pip install 'swingloop[oracle]'")
-# ANDES reads three models otherwise than PSS/E (pssenet.dynamic.CONVENTIONS): compared
+# ANDES's eigenvalues at the power flow (tests/oracle/andes_eig.py): its EIG routine's and
+# the same reduction on Jacobians differentiated from its own residuals
+EIG = json.loads((ROOT / "tests" / "data" / "eig_andes.json").read_text())
+# ANDES reads four models otherwise than PSS/E (pssenet.dynamic.CONVENTIONS): compared
 # with its reading, asked for by name
 AS_ANDES = "andes"
 
@@ -125,6 +129,72 @@ def test_where_andes_cannot_finish_the_cct_is_bounded_by_its_last_finished_run()
         assert np.all(np.isfinite(delta))
 
 
+def _matched(ours: np.ndarray, theirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(|ours - nearest of theirs| one to one, the eigenvalues of theirs left over)."""
+    gap = np.abs(ours[:, None] - theirs[None, :])
+    rows, cols = linear_sum_assignment(gap)
+    assert len(rows) == len(ours)
+    return gap[rows, cols], np.delete(theirs, cols)
+
+
+def _eig(ref: dict) -> np.ndarray:
+    return np.array(ref["re"]) + 1j * np.array(ref["im"])
+
+
+# the cases whose every model ANDES linearises as it simulates: IEEE 14's and WECC's bundled
+# IEEEST filters are pass-throughs, which ANDES's linearisation freezes (variants.py), so
+# those two are compared with their filters live
+EIG_CASES = ("kundur_full", "kundur_sexs", "npcc_full", "ieee14_ieeest", "wecc_ieeest")
+
+
+@needs_andes
+@pytest.mark.parametrize("name", EIG_CASES)
+def test_detailed_modes_match_andes(name):
+    """Every eigenvalue of the linearisation at the power flow against ANDES's (its own
+    residuals differentiated, reduced as its EIG does), one to one. ANDES carries states
+    swingloop has not (a BusFreq, two states, at every stabiliser's bus, read by no model
+    here; ESDC2A's transducer lag, which its time domain skips): those must be all that is
+    left over, each a real eigenvalue of its own block. Measured: 3e-6 1/s on Kundur, 8e-6
+    on NPCC's 334, 9e-5 on WECC's 499; asserted 1e-4 (the goal is 1e-3)."""
+    ref = EIG[name]
+    net, pf, dyn = _case(ref["raw"], ref["dyr"], convention=AS_ANDES)
+    ours = dy.modes(net, pf, dyn)
+    gap, left = _matched(ours, _eig(ref["numeric"]))
+    assert np.max(gap) < 1e-4, np.max(gap)
+    extra = 2 * ref["extra"].get("BusFreq", 0) + sum(m[1] == "ESDC2A" for m in dyn.models)
+    assert len(left) == extra and np.all(np.abs(left.imag) < 1e-9), left
+    assert len(oscillatory(ours)) >= len(dyn.name) - 1  # each machine swings
+
+
+@needs_andes
+def test_where_andes_eig_is_not_its_own_linearisation():
+    """Why the numeric reading is the oracle: ANDES's EIG holds ESST3A's source voltage V_E
+    constant (a VarService in its Jacobian), so on IEEE 14 its eigenvalues differ from the
+    derivative of its own equations by 0.04 1/s; ours agree with the latter; where no
+    ESST3A is (Kundur, NPCC) the two readings of ANDES agree."""
+    ref = EIG["ieee14_ieeest"]
+    sym, num = _eig(ref["symbolic"]), _eig(ref["numeric"])
+    assert 0.01 < np.max(_matched(num, sym)[0]) < 0.1
+    for name in ("kundur_full", "npcc_full"):
+        assert np.max(_matched(_eig(EIG[name]["numeric"]),
+                               _eig(EIG[name]["symbolic"]))[0]) < 1e-5
+
+
+@needs_andes
+def test_a_limit_at_rest_is_linearised_as_free():
+    """IEEE 14's machine at bus 6 rests with its TGOV1 valve on V_MIN: the linearisation
+    takes the free side (the valve's own rate -1/T_1 and its droop -1/(R T_1) on the
+    speed), not the average of the free and the held side a central difference gives."""
+    net, pf, dyn = _case("ieee14/ieee14.raw", "ieee14/ieee14.dyr", convention=AS_ANDES)
+    i = dyn.name.index("6:1")
+    T = dyn.T[i]
+    assert dyn.models[i][2] == "TGOV1" and abs(dyn.x0[i, ct.X_PV] - T[ct.T_VMIN]) < 1e-9
+    A, keep = dy.state_matrix(net, pf, dyn)
+    pv, w = keep.index((i, ct.X_PV)), keep.index((i, dy.X_OMEGA))
+    assert A[pv, pv] == pytest.approx(-1 / T[ct.T_T1], rel=1e-6)
+    assert A[pv, w] == pytest.approx(-1 / (T[ct.T_R] * T[ct.T_T1]), rel=1e-6)
+
+
 @needs_andes
 @pytest.mark.parametrize("raw,dyr", [("kundur/kundur.raw", "kundur/kundur_full.dyr"),
                                      ("npcc/npcc.raw", "npcc/npcc_full.dyr")])
@@ -139,24 +209,6 @@ def test_every_state_rests_at_the_power_flow(raw, dyr):
     dy.deriv(dyn.x0.copy(), dy.reduced(net, pf, dyn), dyn.G, dyn.Ex, dyn.T, dyn.S,
              1 / dyn.y_source, dyn.omega_b, dx, np.empty(n, complex), np.empty(n, complex))
     assert np.max(np.abs(dx)) < 1e-7
-
-
-@needs_andes
-def test_classical_machines_are_the_same_machines_on_both_paths():
-    """A case of GENCLS machines: the machines the modes are computed on (classical) and
-    the rows the trajectory integrates (dynamic) agree on every figure the swing equation
-    uses: the EMF, its angle, M, D and the mechanical power."""
-    net = build(read_raw(CASES / "wecc/wecc.raw"))
-    pf = solve(net)
-    recs = read_dyr(CASES / "wecc/wecc_gencls.dyr")
-    dyn, mach = dy.dynamics(net, pf, recs), machines(net, pf, recs)
-    assert dyn.name == mach.name and len(dyn.name) == 29
-    np.testing.assert_allclose(dyn.G[:, dy.G_EMAG], np.abs(mach.E), rtol=1e-13)
-    np.testing.assert_allclose(dyn.x0[:, dy.X_DELTA], np.angle(mach.E), atol=1e-13)
-    np.testing.assert_allclose(dyn.M, mach.M, rtol=1e-13)
-    np.testing.assert_allclose(dyn.G[:, dy.G_D], mach.D, rtol=1e-13)
-    np.testing.assert_allclose(dyn.G[:, dy.G_TM0], mach.Pm, rtol=1e-9)
-    np.testing.assert_allclose(dyn.y_source, mach.y_source, rtol=1e-13)
 
 
 def test_exdc2_limits_scale_with_the_terminal_voltage():

@@ -19,12 +19,12 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from bus.errors import CaseError, ParameterError
-from pssenet.classical import Event, machines, modes, oscillatory, relative_to_coi
-from pssenet.dynamic import cct, dynamics, trajectory
+from pssenet.dynamic import cct, dynamics, modes, trajectory
 from pssenet.dyr import LAYOUTS, census, read_dyr
 from pssenet.network import build
 from pssenet.powerflow import solve
 from pssenet.raw import read_raw, tokens
+from pssenet.reduction import Event, oscillatory, relative_to_coi
 from pssenet.summary import inspect, render
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -390,7 +390,7 @@ def test_classical_modes_match_andes(name):
     the 1e-3 goal)."""
     ref = CLASSICAL[name]
     net, pf, _, _ = _classical(ref)
-    mach = machines(net, pf, read_dyr(_file(ref["dyr"])))
+    mach = dynamics(net, pf, read_dyr(_file(ref["dyr"])))
     ours = modes(net, pf, mach)
     theirs = np.array(ref["modes"]["re"]) + 1j * np.array(ref["modes"]["im"])
     assert len(ours) == len(theirs) == 2 * len(mach.name)
@@ -443,11 +443,8 @@ def test_classical_machines_rest_at_the_power_flow():
 
 
 @needs_andes
-def test_classical_errors_name_the_machine_and_the_branch():
+def test_classical_errors_name_the_branch():
     net, pf = _solved("kundur/kundur.raw")
-    with pytest.raises(CaseError, match=r"kundur\.raw:\d+: generator 1:1 is GENROU \(line 1\); "
-                                        r"the classical machines' small-signal modes take GENCLS"):
-        machines(net, pf, read_dyr(CASES / "kundur" / "kundur_full.dyr"))
     mach = dynamics(net, pf, read_dyr(CASES / "kundur" / "kundur_gencls.dyr"))
     with pytest.raises(CaseError, match=r"no branch 'line 8-9:7' in service"):
         trajectory(net, pf, mach, Event(bus=8, t_fault=1.0, t_clear=1.1,
@@ -529,7 +526,9 @@ def test_the_case_command_runs_the_detailed_models():
                         str(CASES / "kundur" / "kundur.raw"),
                         str(CASES / "kundur" / "kundur_full.dyr"), "--modes"],
                        capture_output=True, text=True, timeout=300)
-    assert p.returncode == 2 and "is GENROU" in p.stderr
+    assert p.returncode == 0, p.stderr  # ANDES's inter-area mode: -0.1395 +4.0646j, 0.6469 Hz
+    assert "52 eigenvalues" in p.stdout and "0.6469" in p.stdout
+    assert "-0.13952 +4.06458j" in p.stdout
 
 
 @needs_andes

@@ -23,28 +23,30 @@ import numpy as np
 from bus.devices import STATUS_FIELDS
 from bus.errors import ParameterError
 from bus.jit import njit
+from bus.messages import truth_type
 from bus.scenario import Scenario
 from measurement.local import FRAME_FIELDS, LocalFrame, frame_from_phasors
 from plant_node.base import PlantBase
-from plant_node.model import Description, PlantKernel, plant_group
+from plant_node.model import (
+    MACHINE_TRUTH,
+    Description,
+    PlantKernel,
+    machine_truth,
+    plant_group,
+)
 from plant_node.switching import piece_ends
 from twoarea.grid import AREA, N_BUS, branches, power_flow, tie_flow, ybus
 from twoarea.machines import (
     C_COI,
     C_EXC,
     C_GOV,
-    C_HP,
+    C_INV2H,
     C_LEVEL,
     C_OMEGA_S,
-    ED,
-    EFD,
-    EQ,
     LEVELS,
     N_GEN,
     N_X,
     NET_ROWS,
-    PR,
-    PV,
     STATES,
     W0,
     WC_CUR,
@@ -147,12 +149,21 @@ class Output(NamedTuple):
     theta_m: float  # angle of the bus-8 voltage in the network frame, rad
 
 
+TRUTH = truth_type("twoarea", "TwoAreaState", (
+    *MACHINE_TRUTH, ("p_tie", float, "pu", "the tie flow into bus 8 from side A (P_A)")),
+    "Kundur's two-area system's truth (recording and viewing only): every machine's angle "
+    "from the inertia centre; line_angle is the inter-area angle between the areas' "
+    "inertia centres.")
+MACHINES = ("G1", "G2", "G3", "G4")
+
+
 class TwoAreaPlant(PlantBase):
     """Kundur's two-area system with an SMES at bus 8 and an SSSC in circuit 7-8b: each
     method one call of the compiled pieces above (``kernel()`` hands them to the
     trajectory engine)."""
 
     name = "twoarea"
+    TRUTH = TRUTH
     SECTIONS = SECTIONS
     devices: tuple[str, ...] = ("smes", "sssc")
     csv_columns = CSV_COLUMNS
@@ -294,13 +305,11 @@ class TwoAreaPlant(PlantBase):
         return out.theta_m
 
     def state(self, out: Output) -> dict[str, Any]:
-        """The PlantState fields: delta and delta_line the inter-area angle, omega 1 + its
-        rate in pu, eqp, edp, efd, pm those of G1, pe the tie flow into bus 8 (P_A)."""
-        x, omega_s, hp = out.x, float(self.tc[C_OMEGA_S]), float(self.tc[C_HP])
-        return dict(delta=out.delta_12, omega=1.0 + out.omega_12 / omega_s,
-                    eqp=x[EQ], edp=x[ED], efd=x[EFD],
-                    pm=x[PR] + hp * (x[PV] - x[PR]), pe=out.frame.P_A,
-                    delta_line=out.delta_12, fault=bool(out.fault))
+        """The truth message's own fields (:data:`TRUTH`)."""
+        x, ng = out.x, N_GEN
+        return dict(machine_truth(MACHINES, x[:ng], x[ng:2 * ng],
+                                  [1.0 / self.tc[C_INV2H + i] for i in range(ng)]),
+                    p_tie=out.frame.P_A, fault=bool(out.fault))
 
     @staticmethod
     def csv_row(out: Output, u: Sequence[float]) -> tuple[float, ...]:

@@ -1,7 +1,7 @@
 """`swingloop case`: read a PSS/E case, solve its power flow and say what it holds; with
 ``--fault``, the machines' trajectory after a bus fault (every model of
 :data:`pssenet.dynamic.SIMULATED`; ``--cct``: its critical clearing time); with
-``--modes``, the classical machines' small-signal modes."""
+``--modes``, the small-signal modes of every machine with its controls."""
 
 from __future__ import annotations
 
@@ -13,20 +13,12 @@ from pathlib import Path
 import numpy as np
 
 from bus.cli import EXIT_FAIL, EXIT_OK, EXIT_USAGE
-from pssenet.classical import (
-    SLIP,
-    Event,
-    machines,
-    modes,
-    oscillatory,
-    peak_from_coi,
-    relative_to_coi,
-)
-from pssenet.dynamic import CONVENTIONS, cct, dynamics, trajectory
+from pssenet.dynamic import CONVENTIONS, cct, dynamics, modes, trajectory
 from pssenet.dyr import read_dyr
 from pssenet.network import build
 from pssenet.powerflow import solve
 from pssenet.raw import read_raw
+from pssenet.reduction import SLIP, Event, oscillatory, peak_from_coi, relative_to_coi
 from pssenet.summary import inspect, render
 from swingloop.plots import swing_curves
 
@@ -36,7 +28,7 @@ HELP = ("read a PSS/E RAW file (revisions 32-34) and optionally its DYR file: bu
         "Newton-Raphson power flow; with --fault, the machines' trajectory after a bus "
         "fault (GENCLS and GENROU machines with their exciters, governors and "
         "stabilisers), with --cct its critical clearing "
-        "time, with --modes the classical machines' electromechanical modes "
+        "time, with --modes the small-signal modes at the power flow "
         "(exit 2 naming file, line and field when the case cannot be read or solved; "
         "exit 1 when the machines lose synchronism, with --cct when they lose it even "
         "with the fault cleared at once)")
@@ -72,8 +64,9 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
                    help="how the models are read: " + "; ".join(
                        f"{k}: {v}" for k, v in CONVENTIONS.items()) + " (default psse)")
     g.add_argument("--modes", action="store_true",
-                   help="the small-signal modes of the classical machines at the power "
-                        "flow: frequency and damping ratio of each oscillatory mode")
+                   help="the small-signal modes at the power flow (every machine with its "
+                        "exciter, governor and stabiliser, linearised with their limits "
+                        "free): frequency and damping ratio of each oscillatory mode")
 
 
 def _branch(net, spec: str) -> str:
@@ -125,10 +118,9 @@ def run(args: argparse.Namespace) -> int:
     net = build(read_raw(args.raw))
     pf = solve(net)
     recs = read_dyr(args.dyr)
-    if args.modes:
-        mach = machines(net, pf, recs)
-        return _modes(args, modes(net, pf, mach), len(mach.name))
     mach = dynamics(net, pf, recs, args.dyr, convention=args.convention)
+    if args.modes:
+        return _modes(args, modes(net, pf, mach), mach.kinds())
     ev = Event(bus=args.fault, t_fault=args.t_fault, t_clear=args.t_fault + args.clear,
                trip=tuple(_branch(net, b) for b in args.trip))
     what = mach.kinds()
@@ -187,16 +179,16 @@ def _cct(args: argparse.Namespace, res, ev: Event, what: str, n: int) -> int:
     return code
 
 
-def _modes(args: argparse.Namespace, mu: np.ndarray, n: int) -> int:
+def _modes(args: argparse.Namespace, mu: np.ndarray, what: str) -> int:
     osc = oscillatory(mu)
     rows = [{"re": float(m.real), "im": float(m.imag), "hz": float(m.imag / (2 * np.pi)),
              "damping_ratio": round(float(-m.real / abs(m)), 12) + 0.0} for m in osc]
     if args.json:
-        print(json.dumps({"machines": n, "eigenvalues": [[float(m.real), float(m.imag)]
+        print(json.dumps({"models": what, "eigenvalues": [[float(m.real), float(m.imag)]
                                                          for m in mu], "modes": rows},
                          indent=1))
         return EXIT_OK
-    print(f"{n} classical machines at the power flow: {len(mu)} eigenvalues, "
+    print(f"{what} at the power flow: {len(mu)} eigenvalues (states), "
           f"{len(rows)} oscillatory modes")
     print("  frequency (Hz)  damping ratio  eigenvalue (1/s)")
     for r in rows:

@@ -35,7 +35,12 @@ EVENTS = {"kundur_full": ("kundur/kundur.raw", "kundur/kundur_full.dyr", 8, (8, 
           "wecc_full": ("wecc/wecc.raw", "wecc/wecc_full.dyr", 79, (77, 79, "2")),
           # Kundur's full case with SEXS exciters (no bundled case has SEXS; variants.py)
           "kundur_sexs": ("kundur/kundur.raw", "variant:sexs:kundur/kundur_full.dyr", 8,
-                          (8, 9, "1"))}
+                          (8, 9, "1")),
+          # IEEE 14 and WECC with their IEEEST filters live (variants.py)
+          "ieee14_ieeest": ("ieee14/ieee14.raw", "variant:ieeest:ieee14/ieee14.dyr", 2,
+                            (2, 4, "1")),
+          "wecc_ieeest": ("wecc/wecc.raw", "variant:ieeest:wecc/wecc_full.dyr", 79,
+                          (77, 79, "2"))}
 
 
 def main() -> None:

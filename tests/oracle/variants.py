@@ -3,8 +3,13 @@ test time from the installed package's files (never committed), the same way by 
 scripts and the tests. A name ``variant:KIND:DIR/FILE`` is FILE of ANDES's cases with the
 change KIND made to it.
 
-    sexs   every EXDC2 record replaced by a SEXS (T_A/T_B 0.1, T_B 10 s, K 100, T_E 0.05 s,
-           E_FD within [0, 5])
+    sexs     every EXDC2 record replaced by a SEXS (T_A/T_B 0.1, T_B 10 s, K 100, T_E 0.05 s,
+             E_FD within [0, 5])
+    ieeest   every IEEEST record's filters made live (the bundled ones are all pass-through
+             or a lag): A1..A6 = 0.05, 4e-4, 0.03, 2e-4, 0.02, 5e-5 (s, s^2), T1, T2 =
+             0.15, 0.05 s, the rest as it was. ANDES's linearisation freezes IEEEST's
+             second-order lead-lag when A3..A6 are all zero (its time domain does not), so
+             its eigenvalues are compared on this variant
 """
 
 from __future__ import annotations
@@ -21,7 +26,16 @@ def _sexs(record: str) -> str:
     return f"{m.group(1)}{m.group(2)} 'SEXS' {m.group(3)}  0.1  10.0  100.0  0.05  0.0  5.0 "
 
 
-CHANGES: dict[str, Callable[[str], str]] = {"sexs": _sexs}
+def _ieeest(record: str) -> str:
+    head = re.match(r"(\s*\d+\s+'IEEEST'\s+\S+)", record)
+    if head is None:
+        return record
+    v = record[head.end():].split()  # IC IB A1..A6 T1..T6 KS LSMAX LSMIN VCU VCL
+    v[2:10] = ["0.05", "4e-4", "0.03", "2e-4", "0.02", "5e-5", "0.15", "0.05"]
+    return f"{head.group(1)} {' '.join(v)} "
+
+
+CHANGES: dict[str, Callable[[str], str]] = {"sexs": _sexs, "ieeest": _ieeest}
 
 
 def materialise(name: str, cases: Path, out_dir: Path) -> Path:
