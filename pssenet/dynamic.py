@@ -1,4 +1,4 @@
-"""Machine dynamics of a PSS/E case on the compiled core: GENROU and GENCLS machines with
+"""Machine dynamics of a PSS/E case on the compiled core: GENROU, GENSAL and GENCLS machines with
 their controls (:mod:`pssenet.controls`: exciters, governors, stabilisers).
 
 The network: constant-admittance loads, every machine a source behind its subtransient
@@ -24,6 +24,14 @@ with g_d1 = (x''_d - x_l)/(x'_d - x_l), g_q1 = (x''_q - x_l)/(x'_q - x_l),
 g_d2 = (x'_d - x''_d)/(x'_d - x_l)^2, g_q2 = (x'_q - x''_q)/(x'_q - x_l)^2,
 g_qd = (x_q - x_l)/(x_d - x_l), S_e = B (|psi''| - A)^2 / |psi''| above A (else 0), A and
 B fitted to S(1.0) and S(1.2); x''_q = x''_d (PSS/E's GENROU).
+
+GENSAL (salient pole, PSS/E's model): the d axis as GENROU's but saturated on e'_q alone
+(the bracket's S_e psi''_d becomes S(e'_q) e'_q, S(v) = B (v - A)^2 / v), and on the q axis
+one subtransient circuit, psi''_q its state (stored where GENROU keeps psi_kq):
+
+    T''_q0 dpsi''_q/dt = -psi''_q + (x_q - x''_q) I_q,
+
+which is GENROU's q axis with x'_q = x_q unsaturated (a test holds the two together).
 
 GENCLS: E'' = |E'| e^{j delta}, |E'| constant.
 
@@ -87,7 +95,7 @@ NG = 20
 
 # the models, as the kernel knows them: this table and pssenet.controls.SETUP are the
 # whole registry
-MACHINE_CODES = {"GENCLS": 0, "GENROU": 1}
+MACHINE_CODES = {"GENCLS": 0, "GENROU": 1, "GENSAL": 2}
 # how a case is read (``convention`` of :func:`dynamics`): as PSS/E's model library and the
 # IEEE standard have the models, or as ANDES 2.0 simulates them (asked for, never assumed;
 # its differences: the first three each move a trajectory by more than 0.1 degree on one of
@@ -113,13 +121,16 @@ def _emf(x, G, i):
     g_d1 = (G[i, G_X2] - G[i, G_XL]) / (G[i, G_X1D] - G[i, G_XL])
     g_q1 = (G[i, G_X2] - G[i, G_XL]) / (G[i, G_X1Q] - G[i, G_XL])
     psd = g_d1 * x[i, X_E1Q] + (1 - g_d1) * x[i, X_KD]
+    if G[i, G_CODE] == 2.0:  # GENSAL: psi''_q is the state
+        return complex(psd, -x[i, X_KQ]) * rot
     psq = g_q1 * x[i, X_E1D] + (1 - g_q1) * x[i, X_KQ]
     return complex(psd, -psq) * rot
 
 
 @njit
 def _fluxes(x, G, i, cur):
-    """GENROU's (I_d, I_q, X_ad I_fd, X_aq I_1q) for its current cur (network frame)."""
+    """GENROU's (I_d, I_q, X_ad I_fd, X_aq I_1q) for its current cur (network frame);
+    GENSAL's (I_d, I_q, X_ad I_fd, 0)."""
     d = x[i, X_DELTA]
     idq = 1j * complex(math.cos(d), -math.sin(d)) * cur
     Id, Iq = idq.real, idq.imag
@@ -132,6 +143,10 @@ def _fluxes(x, G, i, cur):
     g_qd = (xq - xl) / (xd - xl)
     e1q, e1d, kd, kq = x[i, X_E1Q], x[i, X_E1D], x[i, X_KD], x[i, X_KQ]
     psd = g_d1 * e1q + (1 - g_d1) * kd
+    if G[i, G_CODE] == 2.0:  # GENSAL: saturated on e'_q alone
+        xad_ifd = (e1q + (xd - x1d) * (g_d1 * Id - g_d2 * kd + g_d2 * e1q)
+                   + sat(e1q, G[i, G_SA], G[i, G_SB]) * e1q)
+        return Id, Iq, xad_ifd, 0.0
     psq = g_q1 * e1d + (1 - g_q1) * kq
     se = sat(math.sqrt(psd * psd + psq * psq), G[i, G_SA], G[i, G_SB])
     xad_ifd = e1q + (xd - x1d) * (g_d1 * Id - g_d2 * kd + g_d2 * e1q) + se * psd
@@ -153,8 +168,11 @@ def _machine_rates(x, G, i, cur, vf, tm, wb, dx):
     Id, Iq, xad_ifd, xaq_i1q = _fluxes(x, G, i, cur)
     xl = G[i, G_XL]
     dx[i, X_E1Q] = (vf - xad_ifd) / G[i, G_TD1]
-    dx[i, X_E1D] = -xaq_i1q / G[i, G_TQ1]
     dx[i, X_KD] = (x[i, X_E1Q] - x[i, X_KD] - (G[i, G_X1D] - xl) * Id) / G[i, G_TD2]
+    if G[i, G_CODE] == 2.0:  # GENSAL
+        dx[i, X_KQ] = (-x[i, X_KQ] + (G[i, G_XQ] - G[i, G_X2]) * Iq) / G[i, G_TQ2]
+        return te
+    dx[i, X_E1D] = -xaq_i1q / G[i, G_TQ1]
     dx[i, X_KQ] = (x[i, X_E1D] - x[i, X_KQ] + (G[i, G_X1Q] - xl) * Iq) / G[i, G_TQ2]
     return te
 
@@ -260,11 +278,15 @@ class Dynamics:
 
 
 def _machine_equilibrium(G: np.ndarray, i: int, v: complex, cur: complex,
-                         wb: float, where: str) -> np.ndarray:
-    """The GENROU state (delta, e'_q, e'_d, psi_kd, psi_kq) and field voltage at rest with
-    terminal voltage v and current cur (network frame): Newton on the machine's own
-    equations, E''(x) = v + (r_a + j x''_d) cur and every flux rate zero."""
+                         wb: float, where: str) -> tuple[list[int], np.ndarray]:
+    """The machine's flux states at rest (their columns, their values) and its field voltage
+    (the last value), for terminal voltage v and current cur (network frame): Newton on the
+    machine's own equations, E''(x) = v + (r_a + j x''_d) cur and every flux rate zero
+    (GENSAL has no e'_d)."""
     ra, xq, x2 = G[i, G_RA], G[i, G_XQ], G[i, G_X2]
+    salient = G[i, G_CODE] == 2.0
+    cols = [X_DELTA, X_E1Q, X_KD, X_KQ] if salient else [X_DELTA, X_E1Q, X_E1D, X_KD, X_KQ]
+    rates = cols[1:]
     eq = v + complex(ra, xq) * cur  # the q axis, unsaturated
     d0 = math.atan2(eq.imag, eq.real)
     target = v + complex(ra, x2) * cur
@@ -272,25 +294,27 @@ def _machine_equilibrium(G: np.ndarray, i: int, v: complex, cur: complex,
     dx = np.zeros((len(G), NX))
 
     def residual(z: np.ndarray) -> np.ndarray:
-        x[i, [X_DELTA, X_E1Q, X_E1D, X_KD, X_KQ]] = z[:5]
+        x[i, cols] = z[:-1]
         x[i, X_OMEGA] = 1.0
-        _machine_rates(x, G, i, cur, z[5], 0.0, wb, dx)
+        _machine_rates(x, G, i, cur, z[-1], 0.0, wb, dx)
         e = _emf(x, G, i) - target
-        return np.array([e.real, e.imag, dx[i, X_E1Q], dx[i, X_E1D], dx[i, X_KD],
-                         dx[i, X_KQ]])
+        return np.array([e.real, e.imag, *dx[i, rates]])
 
     rot = 1j * complex(math.cos(d0), -math.sin(d0))
     idq, vdq = rot * cur, rot * v
     Id, Iq = idq.real, idq.imag
     e1q0 = vdq.imag + ra * Iq + G[i, G_X1D] * Id
-    e1d0 = (xq - G[i, G_X1Q]) * Iq
-    guess = np.array([d0, e1q0, e1d0, e1q0 - (G[i, G_X1D] - G[i, G_XL]) * Id,
-                      e1d0 + (G[i, G_X1Q] - G[i, G_XL]) * Iq,
-                      e1q0 + (G[i, G_XD] - G[i, G_X1D]) * Id])
+    kd0 = e1q0 - (G[i, G_X1D] - G[i, G_XL]) * Id
+    vf0 = e1q0 + (G[i, G_XD] - G[i, G_X1D]) * Id
+    if salient:
+        guess = np.array([d0, e1q0, kd0, (xq - x2) * Iq, vf0])
+    else:
+        e1d0 = (xq - G[i, G_X1Q]) * Iq
+        guess = np.array([d0, e1q0, e1d0, kd0, e1d0 + (G[i, G_X1Q] - G[i, G_XL]) * Iq, vf0])
     z, info, ok, msg = scipy.optimize.fsolve(residual, guess, xtol=1e-13, full_output=True)
     if ok != 1 or np.max(np.abs(residual(z))) > 1e-9:
         raise CaseError(f"{where}: no equilibrium of its model at the power flow ({msg})")
-    return z
+    return cols, z
 
 
 def dynamics(net: Network, pf: PowerFlow, dyr: list[DyrRecord], dyr_path: str = "DYR", *,
@@ -318,7 +342,10 @@ def dynamics(net: Network, pf: PowerFlow, dyr: list[DyrRecord], dyr_path: str = 
         where = f"{net.case.path}:{g['line']}: generator {g['number']}:{g['id']}"
         rec = by_kind.get("machine", {}).get(key)
         if rec is None:
-            raise CaseError(f"{where} has no machine model in the DYR file")
+            other = by_kind.get("unknown", {}).get(key)
+            raise CaseError(f"{where} has no machine model in the DYR file" + (
+                "" if other is None else f" swingloop knows (its {other.model}, line "
+                f"{other.line}, is none of {', '.join(MACHINE_CODES)})"))
         if rec.model not in MACHINE_CODES:
             raise CaseError(f"{where} is {rec.model} (line {rec.line}); swingloop simulates "
                             f"{', '.join(MACHINE_CODES)}")
@@ -387,18 +414,19 @@ def _set_machine(G: np.ndarray, x0: np.ndarray, i: int, rec: DyrRecord, g: dict,
         return zs
     G[i, G_CODE] = MACHINE_CODES[rec.model]
     G[i, G_RA] = g["zsource"].real * ratio
-    for col, key in ((G_XD, "Xd"), (G_XQ, "Xq"), (G_X1D, "Xd_p"), (G_X1Q, "Xq_p"),
-                     (G_X2, "Xd_pp"), (G_XL, "Xl")):
+    salient = rec.model == "GENSAL"  # no q-axis transient circuit: x'_q = x_q, no T'_q0
+    for col, key in ((G_XD, "Xd"), (G_XQ, "Xq"), (G_X1D, "Xd_p"),
+                     (G_X1Q, "Xq" if salient else "Xq_p"), (G_X2, "Xd_pp"), (G_XL, "Xl")):
         G[i, col] = pp[key] * ratio
-    for col, key in ((G_TD1, "Tdo_p"), (G_TQ1, "Tqo_p"), (G_TD2, "Tdo_pp"),
-                     (G_TQ2, "Tqo_pp")):
+    for col, key in ((G_TD1, "Tdo_p"), (G_TQ1, "Tdo_p" if salient else "Tqo_p"),
+                     (G_TD2, "Tdo_pp"), (G_TQ2, "Tqo_pp")):
         G[i, col] = pp[key]
     s12 = pp["S1_2"] if pp["S1_2"] != 0 else 1.0
     G[i, G_SA], G[i, G_SB] = saturation(where, "S(1.0) = S1_0, S(1.2) = S1_2", 1.0,
                                         pp["S1_0"], 1.2, s12)
-    z = _machine_equilibrium(G, i, v, cur, wb, where)
-    x0[i, [X_DELTA, X_E1Q, X_E1D, X_KD, X_KQ]] = z[:5]
-    G[i, G_VF0] = z[5]
+    cols, z = _machine_equilibrium(G, i, v, cur, wb, where)
+    x0[i, cols] = z[:-1]
+    G[i, G_VF0] = z[-1]
     return complex(G[i, G_RA], G[i, G_X2])
 
 

@@ -309,19 +309,21 @@ def test_a_constant_out_of_range_names_the_file_line_and_constant(tmp_path):
 
 @needs_andes
 def test_a_model_not_simulated_is_named_never_replaced(tmp_path):
-    """Kundur's full case with machine 1 a GENSAL (read, not simulated): an error naming
-    the generator, the model and its line, not a run without it."""
+    """Kundur's full case with machine 1 a GENTPJ1 (a model swingloop does not know): an
+    error naming the generator, the model and its line, not a run without it."""
     recs = (CASES / "kundur/kundur_full.dyr").read_text(encoding="latin-1").split("/")
     k = next(i for i, r in enumerate(recs) if re.match(r"\s*1 'GENROU", r))
-    recs[k] = "\n      1 'GENSAL' 1  8.0 0.03 0.05 6.5 0.0 1.8 1.7 0.3 0.25 0.2 0.0 0.0 "
-    dyr = tmp_path / "kundur_gensal.dyr"
+    recs[k] = ("\n      1 'GENTPJ1' 1  8.0 0.03 0.4 0.05 6.5 0.0 1.8 1.7 0.3 0.55 0.25 "
+               "0.2 0.0 0.0 0.0 ")
+    dyr = tmp_path / "kundur_gentpj1.dyr"
     dyr.write_text("/".join(recs), encoding="latin-1")
     net = build(read_raw(CASES / "kundur/kundur.raw"))
     pf = solve(net)
     recs = read_dyr(dyr)
-    line = next(r.line for r in recs if r.model == "GENSAL")
-    with pytest.raises(CaseError, match=rf"generator 1:1 is GENSAL \(line {line}\); "
-                                        r"swingloop simulates GENCLS, GENROU"):
+    line = next(r.line for r in recs if r.model == "GENTPJ1")
+    with pytest.raises(CaseError, match=rf"generator 1:1 has no machine model in the DYR "
+                                        rf"file swingloop knows \(its GENTPJ1, line {line}, "
+                                        r"is none of GENCLS, GENROU, GENSAL\)"):
         dy.dynamics(net, pf, recs)
 
 
@@ -373,3 +375,71 @@ def test_the_plant_runs_the_detailed_models_as_the_trajectory_does():
     assert np.ptp(u) > 1e-3  # the SMES acted
     assert np.max(np.abs(on.data[:, cols] - delta)) > 1e-3
     assert np.all(np.isfinite(on.data[:, cols]))
+
+
+@needs_andes
+def test_the_networks_validation_tables_are_current():
+    """docs/NETWORKS.md's tables are what tests/oracle/networks_table.py computes now."""
+    from tests.oracle.networks_table import tables
+
+    assert block((ROOT / "docs" / "NETWORKS.md").read_text(), "validation") == tables()
+
+
+def _kundur_as(tmp_path: Path, model: str, saturated: bool = False) -> Path:
+    """Kundur's full case with every GENROU record rewritten: as GENSAL, or as GENROU with
+    x'_q = x_q (its q axis then GENSAL's); unsaturated, or with IEEE 14's saturation."""
+    text = (CASES / "kundur" / "kundur_full.dyr").read_text()
+    out = []
+    for rec in text.split("/"):
+        m = re.match(r"(\s*\d+\s+)'GENROU'(\s+\S+)(.*)", rec, re.S)
+        if m is None:
+            out.append(rec)
+            continue
+        v = m.group(3).split()  # Tdo' Tdo'' Tqo' Tqo'' H D Xd Xq Xd' Xq' Xd'' Xl S10 S12
+        v[12:14] = ["0.09", "0.38"] if saturated else ["0", "0"]  # IEEE 14's, or none
+        if model == "GENSAL":
+            v = [v[0], v[1], v[3], v[4], v[5], v[6], v[7], v[8], v[10], v[11], v[12], v[13]]
+        else:
+            v[9] = v[7]
+        out.append(f"{m.group(1)}'{model}'{m.group(2)} {' '.join(v)} ")
+    path = tmp_path / f"kundur_{model.lower()}{'_sat' if saturated else ''}.dyr"
+    path.write_text("/".join(out))
+    return path
+
+
+@needs_andes
+def test_gensal_is_genrou_with_no_q_axis_transient_circuit(tmp_path):
+    """PSS/E's GENSAL has no q-axis transient circuit and saturates on e'_q alone: without
+    saturation it is GENROU with x'_q = x_q. Kundur's full case (exciters, governors) both
+    ways, the bus-8 fault: the same angles to 1e-9 rad over 5 s, and the same modes."""
+    raw = CASES / "kundur" / "kundur.raw"
+    net = build(read_raw(raw))
+    pf = solve(net)
+    runs = {}
+    for model in ("GENSAL", "GENROU"):
+        dyn = dy.dynamics(net, pf, read_dyr(_kundur_as(tmp_path, model)))
+        assert {m[0] for m in dyn.models} == {model}
+        ev = Event(bus=8, t_fault=1.0, t_clear=1.1, trip=("line 8-9:1",))
+        _, delta = dy.trajectory(net, pf, dyn, ev, duration=5.0)
+        runs[model] = (delta, dy.modes(net, pf, dyn))
+    assert np.max(np.abs(runs["GENSAL"][0] - runs["GENROU"][0])) < 1e-9
+    assert np.max(np.abs(runs["GENSAL"][0] - runs["GENSAL"][0][0])) > 0.1  # it swung
+    sal, rou = runs["GENSAL"][1], runs["GENROU"][1]
+    # GENROU keeps e'_d, a decoupled state decaying at -1/T'_q0: all else the same
+    gap, left = _matched(sal, rou)
+    assert np.max(gap) < 1e-6 and len(left) == 4 and np.all(np.abs(left.imag) < 1e-9)
+
+
+@needs_andes
+def test_a_saturated_gensal_rests_at_the_power_flow(tmp_path):
+    raw = CASES / "kundur" / "kundur.raw"
+    net = build(read_raw(raw))
+    pf = solve(net)
+    dyn = dy.dynamics(net, pf, read_dyr(_kundur_as(tmp_path, "GENSAL", saturated=True)))
+    n = len(dyn.name)
+    dx = np.zeros_like(dyn.x0)
+    dy.deriv(dyn.x0, dy.reduced(net, pf, dyn), dyn.G, dyn.Ex, dyn.T, dyn.S,
+             1 / dyn.y_source, dyn.omega_b, dx, np.empty(n, complex), np.empty(n, complex))
+    assert np.max(np.abs(dx)) < 1e-7
+    assert all(sat(dyn.x0[i, dy.X_E1Q], dyn.G[i, dy.G_SA], dyn.G[i, dy.G_SB]) > 1e-3
+               for i in range(n))  # saturated indeed, on e'_q

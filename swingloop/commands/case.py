@@ -26,7 +26,7 @@ NAME = "case"
 HELP = ("read a PSS/E RAW file (revisions 32-34) and optionally its DYR file: buses, "
         "machines, the dynamic models found and which swingloop knows, and the "
         "Newton-Raphson power flow; with --fault, the machines' trajectory after a bus "
-        "fault (GENCLS and GENROU machines with their exciters, governors and "
+        "fault (GENCLS, GENROU and GENSAL machines with their exciters, governors and "
         "stabilisers), with --cct its critical clearing "
         "time, with --modes the small-signal modes at the power flow "
         "(exit 2 naming file, line and field when the case cannot be read or solved; "
@@ -38,7 +38,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("raw", help="the RAW file (power-flow data)")
     sp.add_argument("dyr", nargs="?", help="the DYR file (dynamic data), optional")
     sp.add_argument("--json", action="store_true", help="print the figures as JSON")
-    g = sp.add_argument_group("trajectory (GENCLS and GENROU machines; exciters "
+    g = sp.add_argument_group("trajectory (GENCLS, GENROU and GENSAL machines; exciters "
                               "EXDC2, IEEEX1, ESDC2A, EXST1, ESST3A, SEXS; governors TGOV1, "
                               "IEEEG1; stabilisers IEEEST, ST2CUT; any other model is an "
                               "error naming it)")
