@@ -498,6 +498,24 @@ def modes(net: Network, pf: PowerFlow, dyn: Dynamics) -> np.ndarray:
     return mu[np.lexsort((mu.real, mu.imag))]
 
 
+def rotor_shares(net: Network, pf: PowerFlow, dyn: Dynamics
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(eigenvalues as :func:`modes` sorts them, each one's rotor share, the machine with
+    the largest rotor part in it): the participation factors p_ki = |v_ki w_ik| of the
+    states (right and left eigenvectors), summed over the rotor angles and speeds and over
+    every state; a share near 1 is a swing (electromechanical) mode."""
+    A, keep = state_matrix(net, pf, dyn)
+    mu, right = np.linalg.eig(A)
+    part = np.abs(right * np.linalg.inv(right).T)  # column k: the states' part in mode k
+    rotor = np.array([c in (X_DELTA, X_OMEGA) for _, c in keep])
+    machine = np.array([m for m, _ in keep])
+    total = part.sum(axis=0)
+    share = part[rotor].sum(axis=0) / np.where(total > 0, total, 1.0)
+    top = np.array([machine[rotor][np.argmax(part[rotor, k])] for k in range(len(mu))])
+    order = np.lexsort((mu.real, mu.imag))
+    return mu[order], share[order], top[order]
+
+
 @dataclass
 class Cct:
     """A critical clearing time search: ``cct`` the longest fault (s, on the grid of h)

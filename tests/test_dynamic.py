@@ -443,3 +443,18 @@ def test_a_saturated_gensal_rests_at_the_power_flow(tmp_path):
     assert np.max(np.abs(dx)) < 1e-7
     assert all(sat(dyn.x0[i, dy.X_E1Q], dyn.G[i, dy.G_SA], dyn.G[i, dy.G_SB]) > 1e-3
                for i in range(n))  # saturated indeed, on e'_q
+
+
+@needs_andes
+def test_swing_modes_are_told_apart_by_their_rotor_share():
+    """Kundur's full case: its three swing modes (ANDES's 0.647, 1.108 and 1.141 Hz) are
+    the ones whose participation lies in the rotor angles and speeds; the exciters' and
+    governors' oscillatory modes lie elsewhere."""
+    net, pf, dyn = _case("kundur/kundur.raw", "kundur/kundur_full.dyr")
+    mu, share, top = dy.rotor_shares(net, pf, dyn)
+    np.testing.assert_allclose(np.sort(mu), np.sort(dy.modes(net, pf, dyn)), atol=1e-9)
+    osc = mu.imag > 1e-3
+    swing = np.sort(mu[osc & (share > 0.8)].imag / (2 * np.pi))
+    np.testing.assert_allclose(swing, [0.6469, 1.1078, 1.1414], atol=1e-3)
+    assert np.all(share[osc & ~(share > 0.8)] < 0.5) and np.all((0 <= share) & (share <= 1))
+    assert {dyn.name[t] for t in top[osc & (share > 0.8)]} <= set(dyn.name)

@@ -528,7 +528,7 @@ def test_the_case_command_runs_the_detailed_models():
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr  # ANDES's inter-area mode: -0.1395 +4.0646j, 0.6469 Hz
     assert "52 eigenvalues" in p.stdout and "0.6469" in p.stdout
-    assert "-0.13952 +4.06458j" in p.stdout
+    assert "+4.06458j" in p.stdout and "small-signal stable" in p.stdout
 
 
 @needs_andes

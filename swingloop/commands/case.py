@@ -13,12 +13,12 @@ from pathlib import Path
 import numpy as np
 
 from bus.cli import EXIT_FAIL, EXIT_OK, EXIT_USAGE
-from pssenet.dynamic import CONVENTIONS, cct, dynamics, modes, trajectory
+from pssenet.dynamic import CONVENTIONS, cct, dynamics, rotor_shares, trajectory
 from pssenet.dyr import read_dyr
 from pssenet.network import build
 from pssenet.powerflow import solve
 from pssenet.raw import read_raw
-from pssenet.reduction import SLIP, Event, oscillatory, peak_from_coi, relative_to_coi
+from pssenet.reduction import OSCILLATORY, SLIP, Event, peak_from_coi, relative_to_coi
 from pssenet.summary import inspect, render
 from swingloop.plots import swing_curves
 
@@ -35,6 +35,9 @@ HELP = ("read a PSS/E RAW file (revisions 32-34) and optionally its DYR file: bu
 
 
 def add_arguments(sp: argparse.ArgumentParser) -> None:
+    sp.epilog = ("Exit codes: 0 ok; 1 synchronism lost (with --cct: lost even with the fault "
+                 "cleared at once); 2 the case cannot be read or solved, or bad usage; 130 "
+                 "interrupted.")
     sp.add_argument("raw", help="the RAW file (power-flow data)")
     sp.add_argument("dyr", nargs="?", help="the DYR file (dynamic data), optional")
     sp.add_argument("--json", action="store_true", help="print the figures as JSON")
@@ -98,7 +101,7 @@ def _misuse(args: argparse.Namespace) -> str | None:
     if args.longest is not None and not args.cct:
         return "--longest belongs to --cct"
     if (args.fault is not None or args.modes) and args.dyr is None:
-        return "--fault and --modes need the DYR file (the machines' H and D)"
+        return "--fault and --modes need the DYR file (the machines' dynamic models)"
     if args.cct and args.t_fault + (args.longest or 1.0) > args.duration:
         return (f"--t-fault {args.t_fault:g} + --longest {args.longest or 1.0:g} s ends past "
                 f"--duration {args.duration:g} s")
@@ -120,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
     recs = read_dyr(args.dyr)
     mach = dynamics(net, pf, recs, args.dyr, convention=args.convention)
     if args.modes:
-        return _modes(args, modes(net, pf, mach), mach.kinds())
+        return _modes(args, rotor_shares(net, pf, mach), mach)
     ev = Event(bus=args.fault, t_fault=args.t_fault, t_clear=args.t_fault + args.clear,
                trip=tuple(_branch(net, b) for b in args.trip))
     what = mach.kinds()
@@ -179,19 +182,36 @@ def _cct(args: argparse.Namespace, res, ev: Event, what: str, n: int) -> int:
     return code
 
 
-def _modes(args: argparse.Namespace, mu: np.ndarray, what: str) -> int:
-    osc = oscillatory(mu)
+UNSTABLE = 1e-4  # 1/s: a real part above this grows (below: the angle reference's 0)
+
+
+def _modes(args: argparse.Namespace, shares: tuple[np.ndarray, ...], mach) -> int:
+    mu, share, top = shares
+    osc = mu.imag > OSCILLATORY
     rows = [{"re": float(m.real), "im": float(m.imag), "hz": float(m.imag / (2 * np.pi)),
-             "damping_ratio": round(float(-m.real / abs(m)), 12) + 0.0} for m in osc]
+             "damping_ratio": round(float(-m.real / abs(m)), 12) + 0.0,
+             "rotor_share": round(float(s), 6), "machine": mach.name[t]}
+            for m, s, t in zip(mu[osc], share[osc], top[osc], strict=True)]
+    worst = mu[np.argmax(mu.real)]
+    grows = bool(worst.real > UNSTABLE)
+    what = mach.kinds()
     if args.json:
-        print(json.dumps({"models": what, "eigenvalues": [[float(m.real), float(m.imag)]
-                                                         for m in mu], "modes": rows},
-                         indent=1))
+        print(json.dumps({"models": what, "convention": args.convention,
+                          "eigenvalues_per_s": [[float(m.real), float(m.imag)] for m in mu],
+                          "largest_real_part_per_s": float(worst.real),
+                          "small_signal_stable": not grows, "modes": rows}, indent=1))
         return EXIT_OK
-    print(f"{what} at the power flow: {len(mu)} eigenvalues (states), "
-          f"{len(rows)} oscillatory modes")
-    print("  frequency (Hz)  damping ratio  eigenvalue (1/s)")
+    print(f"{what} at the power flow ({args.convention} reading): {len(mu)} eigenvalues "
+          f"(one per state), {len(rows)} oscillatory modes")
+    print(f"largest real part {worst.real:+.5f} 1/s"
+          + (f" ({'a swing mode' if worst.imag > OSCILLATORY else 'a real mode'}, "
+             f"{mach.name[top[np.argmax(mu.real)]]} most in it): NOT small-signal stable"
+             if grows else ": small-signal stable (one eigenvalue is 0, the angle "
+             "reference)"))
+    print("  frequency (Hz)  damping ratio  eigenvalue (1/s)      rotor share  most in")
     for r in rows:
-        print(f"  {r['hz']:14.4f}  {r['damping_ratio']:13.4f}  {r['re']:+.5f} "
-              f"{r['im']:+.5f}j")
+        print(f"  {r['hz']:14.4f}  {r['damping_ratio']:13.5f}  {r['re']:+.5f} "
+              f"{r['im']:+.5f}j  {r['rotor_share']:11.2f}  {r['machine']}")
+    print("  (rotor share: the rotor angles' and speeds' part of the mode's participation; "
+          "near 1 a swing mode, the inter-area one the slowest of those)")
     return EXIT_OK

@@ -8,9 +8,10 @@ its case files read from the installed package, the DYR files' own events off, i
 implicit trapezoidal method at a fixed 1 ms step (NPCC rerun at 0.25 ms moved no angle by
 more than 0.0024 degree), the fault from 1.0 to 1.1 s, constant-impedance loads; recorded:
 every machine's angle against the centre of inertia every 20 ms from 0 to 5 s, to 1e-8 rad.
-ANDES reads three models otherwise than PSS/E's library (EXDC2's regulator limits
+ANDES reads four models otherwise than PSS/E's library (EXDC2's regulator limits
 constant, IEEEG1's valve rate limits on the system base, ESDC2A without its transducer
-lag), so swingloop is compared with ``convention = "andes"``.
+lag, ESST3A's V_E from the current on the system base), so swingloop is compared with
+``convention = "andes"``.
 
     python tests/oracle/andes_dynamic.py      # writes tests/data/dynamic_andes.json
 """

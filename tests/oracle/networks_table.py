@@ -139,6 +139,15 @@ def tables() -> str:
 
     cl = json.loads((DATA / "classical_andes.json").read_text())
     dyn_ref = json.loads((DATA / "dynamic_andes.json").read_text())
+    files: dict[str, tuple[str, str]] = {}
+    for src in ("classical_andes", "dynamic_andes", "eig_andes"):
+        for k, v in json.loads((DATA / f"{src}.json").read_text()).items():
+            files[k] = (v["raw"], v["dyr"])
+    out += ["", "The cases below: files under ANDES's `cases/` folder, `swingloop:` this "
+            "project's `scenarios/cases/`, `variant:KIND:` an ANDES file with the change "
+            "KIND of `tests/oracle/variants.py` (written at run time):", "",
+            "| case | RAW | DYR |", "|---|---|---|"]
+    out += [f"| `{k}` | {raw} | {dyr} |" for k, (raw, dyr) in sorted(files.items())]
     out += ["", "Rotor angles from the inertia centre over 5 s after a bus fault (1.0-1.1 s) "
             "cleared by opening a branch, every machine every 20 ms:", "",
             "| case | machines and controls | event | largest gap, deg | largest angle, deg |",
