@@ -69,7 +69,7 @@ from pssenet.network import Branch, Network, build
 from pssenet.params import SECTIONS
 from pssenet.powerflow import PowerFlow, solve
 from pssenet.raw import read_raw
-from pssenet.reduction import admittance, oscillatory
+from pssenet.reduction import OSCILLATORY, admittance
 
 # the outputs row: the truth, the frame, theta_M, then the state (2 m values)
 K_TRUTH, K_FRAME = 0, 2
@@ -582,19 +582,26 @@ class PssePlant(PlantBase):
         return (out.t, out.delta_ab, out.omega_ab, *out.frame, out.theta_m, *out.x, *u)
 
 
+SWING = 0.5  # a mode whose rotor share (pssenet.dynamic.rotor_shares) is above this swings
+
+
 def small_signal(scn: Scenario) -> tuple[list[Mode], Mode, str]:
     """The seam's small-signal entry: the machines' oscillatory modes at the power flow,
-    the devices at rest (:func:`pssenet.dynamic.modes`, checked against ANDES's EIG), by
-    frequency, and the slowest one tagged (on a network of machines, the inter-area
-    candidate)."""
+    the devices at rest (:func:`pssenet.dynamic.rotor_shares`, checked against ANDES), by
+    frequency, and the slowest swing mode tagged (most of its participation in the rotor
+    angles and speeds: on a network of machines, the inter-area candidate; an exciter's or
+    a governor's slow mode is not it)."""
     c = plant_group(scn, "case")
     case = load_case(c.raw, c.dyr)
-    mu = oscillatory(dynamic.modes(case.net, case.pf, case.mach))
-    out = sorted((Mode(complex(z), z.imag / (2 * math.pi), -z.real / abs(z)) for z in mu),
-                 key=lambda m: m.freq_hz)
-    if not out:
-        raise CaseError(f"{case.net.case.path}: no oscillatory mode")
-    return out, out[0], "slowest"
+    mu, share, _ = dynamic.rotor_shares(case.net, case.pf, case.mach)
+    osc = mu.imag > OSCILLATORY
+    rows = sorted(((Mode(complex(z), z.imag / (2 * math.pi), -z.real / abs(z)), float(r))
+                   for z, r in zip(mu[osc], share[osc], strict=True)),
+                  key=lambda m: m[0].freq_hz)
+    swing = [m for m, r in rows if r > SWING]
+    if not swing:
+        raise CaseError(f"{case.net.case.path}: no oscillatory mode of the rotors")
+    return [m for m, _ in rows], swing[0], "slowest swing mode"
 
 
 __all__ = ["Output", "PssePlant", "load_case", "small_signal"]

@@ -148,7 +148,7 @@ def test_the_modes_equal_the_two_area_plants():
 
     ours, tag, name = small_signal(resolve(PSSE))
     theirs, inter, _ = small_signal(_twoarea())
-    assert len(ours) == len(theirs) == 3 and name == "slowest"
+    assert len(ours) == len(theirs) == 3 and name == "slowest swing mode"
     for a, b in zip(ours, theirs, strict=True):
         assert a.freq_hz == pytest.approx(b.freq_hz, abs=1e-6)
     assert tag.freq_hz == pytest.approx(inter.freq_hz, abs=1e-6)

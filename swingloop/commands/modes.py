@@ -25,6 +25,7 @@ def run(args: argparse.Namespace) -> int:
     modes, em, name = small_signal(scn)
     for m in modes:
         tag = f"  <- {name}" if m.eigenvalue == em.eigenvalue else ""
-        print(f"lambda = {m.eigenvalue.real:+.4f} {m.eigenvalue.imag:+.4f}j  "
-              f"f = {m.freq_hz:.4f} Hz  zeta = {m.damping_ratio:.4f}{tag}")
+        re = round(m.eigenvalue.real, 4) + 0.0  # no "-0.0000" from a zero's last bits
+        print(f"lambda = {re:+.4f} {m.eigenvalue.imag:+.4f}j  "
+              f"f = {m.freq_hz:.4f} Hz  zeta = {round(m.damping_ratio, 4) + 0.0:.4f}{tag}")
     return EXIT_OK
