@@ -134,7 +134,8 @@ def run(args: argparse.Namespace) -> int:
     peak_rad, worst = peak_from_coi(delta, mach.M)
     peak = float(np.degrees(peak_rad))
     lost = peak_rad > SLIP
-    out = {"machines": len(mach.name), "models": what, "fault_bus": args.fault,
+    out = {"machines": len(mach.name), "models": what, "convention": args.convention,
+           "fault_bus": args.fault,
            "t_fault": args.t_fault,
            "clear": args.clear, "trip": list(ev.trip), "duration": args.duration,
            "largest_angle_from_coi_deg": peak, "machine": mach.name[worst],
@@ -148,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out, indent=1))
     else:
-        print(f"{what}, fault at bus {args.fault} from "
+        print(f"{what} ({args.convention} reading), fault at bus {args.fault} from "
               f"{args.t_fault:g} s cleared after {args.clear:g} s"
               + (f" opening {', '.join(ev.trip)}" if ev.trip else "")
               + f"; {args.duration:g} s simulated")
@@ -160,7 +161,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _cct(args: argparse.Namespace, res, ev: Event, what: str, n: int) -> int:
-    out = {"machines": n, "models": what, "fault_bus": args.fault, "t_fault": ev.t_fault,
+    out = {"machines": n, "models": what, "convention": args.convention,
+           "fault_bus": args.fault, "t_fault": ev.t_fault,
            "trip": list(ev.trip), "duration": args.duration, "longest": args.longest,
            "cct": res.cct, "lost_at_once": res.lost_at_once, "step": res.h, "runs": res.runs}
     code = EXIT_FAIL if res.lost_at_once else EXIT_OK
@@ -168,7 +170,8 @@ def _cct(args: argparse.Namespace, res, ev: Event, what: str, n: int) -> int:
         print(json.dumps(out, indent=1))
         return code
     opened = f", {', '.join(ev.trip)} opened at clearing" if ev.trip else ""
-    head = f"{what}, fault at bus {args.fault} from {args.t_fault:g} s{opened}"
+    head = (f"{what} ({args.convention} reading), fault at bus {args.fault} from "
+            f"{args.t_fault:g} s{opened}")
     if res.lost_at_once:
         print(f"{head}: synchronism is LOST even with the fault cleared at once (a machine "
               f"passes {np.degrees(SLIP):g} deg from the inertia centre): no CCT")

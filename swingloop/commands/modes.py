@@ -23,9 +23,12 @@ def run(args: argparse.Namespace) -> int:
 
     scn = load(args)
     modes, em, name = small_signal(scn)
+    print(f"{scn.name}: {len(modes)} oscillatory modes at the pre-fault equilibrium, no "
+          "device acting")
+    print("  frequency (Hz)  damping ratio  eigenvalue (1/s)")
     for m in modes:
         tag = f"  <- {name}" if m.eigenvalue == em.eigenvalue else ""
-        re = round(m.eigenvalue.real, 4) + 0.0  # no "-0.0000" from a zero's last bits
-        print(f"lambda = {re:+.4f} {m.eigenvalue.imag:+.4f}j  "
-              f"f = {m.freq_hz:.4f} Hz  zeta = {round(m.damping_ratio, 4) + 0.0:.4f}{tag}")
+        re = round(m.eigenvalue.real, 5) + 0.0  # no "-0.00000" from a zero's last bits
+        print(f"  {m.freq_hz:14.4f}  {round(m.damping_ratio, 5) + 0.0:13.5f}  {re:+.5f} "
+              f"{m.eigenvalue.imag:+.5f}j{tag}")
     return EXIT_OK
