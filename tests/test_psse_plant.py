@@ -7,6 +7,8 @@ devices where they cannot go is refused naming the key."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -17,6 +19,7 @@ from swingloop.api import simulate
 from swingloop.scenario import resolve
 from tests.test_engines import _check
 
+ROOT = Path(__file__).resolve().parent.parent
 PSSE = "kundur_psse_smes"
 # the psse CSV's columns and the twoarea CSV's columns that hold the same quantity
 SAME = {"delta_AB": "delta_12", "omega_AB": "omega_12", "P_A": "P_A", "P_B": "P_B",
@@ -152,3 +155,57 @@ def test_the_modes_equal_the_two_area_plants():
     for a, b in zip(ours, theirs, strict=True):
         assert a.freq_hz == pytest.approx(b.freq_hz, abs=1e-6)
     assert tag.freq_hz == pytest.approx(inter.freq_hz, abs=1e-6)
+
+
+def _detailed(tmp_path, drop: tuple[str, ...] = ()):
+    """kundur_psse_smes on scenarios/cases/kundur_full.dyr (GENROU, SEXS, TGOV1), the
+    models in ``drop`` left out."""
+    src = (ROOT / "scenarios" / "cases" / "kundur_full.dyr").read_text().splitlines()
+    path = tmp_path / "kundur.dyr"
+    path.write_text("\n".join(ln for ln in src if not any(f"'{m}'" in ln for m in drop)))
+    return resolve(PSSE).replace(control__devices="none", plant__case__dyr=str(path))
+
+
+def _gap(a, b, seconds: float) -> float:
+    worst = 0.0
+    for _ in range(round(seconds / a.h)):
+        oa, ob = a.output(), b.output()
+        worst = max(worst, abs(oa.delta_ab - ob.delta_12), abs(oa.omega_ab - ob.omega_12))
+        a.step()
+        b.step()
+    return worst
+
+
+def test_the_detailed_files_are_the_two_area_plants_machines(tmp_path):
+    """Kundur's example written with its machines, exciters and governors
+    (scenarios/cases/kundur_full.dyr) on the general model against the hand-written
+    two-area plant at its subtransient level, the bus-7 fault, open loop: the machines and
+    governors are the same (measured 5e-13 rad); with the exciters, whose fields reach
+    their +-5 pu limits during the fault, the two differ only by how a step's stages meet
+    the limit, a gap that shrinks with the step (measured 3.0e-4, 4.0e-5 and 1.3e-5 rad
+    at 1, 0.5 and 0.25 ms over 3 s)."""
+    two = resolve("twoarea_smes").replace(control__devices="none")
+    a = make_model(_detailed(tmp_path, drop=("SEXS",)))
+    b = make_model(two.replace(plant__exciter__enabled=False))
+    assert _gap(a, b, 3.0) < 1e-9
+    gaps = []
+    for h in (1e-3, 2.5e-4):
+        a = make_model(_detailed(tmp_path, drop=("TGOV1",)).replace(sim__step=h))
+        b = make_model(two.replace(plant__governor__enabled=False, sim__step=h))
+        gaps.append(_gap(a, b, 3.0))
+    assert gaps[0] < 1e-3 and gaps[1] < gaps[0] / 5, gaps
+
+
+def test_the_detailed_files_have_the_two_area_plants_modes():
+    """kundur_psse_full_smes (the general model on Kundur's detailed files) linearised: the
+    two-area plant's subtransient modes, docs/TWOAREA_RESULTS.md's inter-area 0.6259 Hz at
+    0.70 % among them, every one within 1e-5 1/s."""
+    from plant_node.model import small_signal
+
+    ours, tag, _ = small_signal(resolve("kundur_psse_full_smes"))
+    theirs, inter, _ = small_signal(resolve("twoarea_smes"))
+    assert len(ours) == len(theirs) >= 8
+    for a, b in zip(ours, theirs, strict=True):
+        assert abs(a.eigenvalue - b.eigenvalue) < 1e-5, (a, b)
+    assert tag.eigenvalue == pytest.approx(inter.eigenvalue, abs=1e-5)
+    assert round(tag.freq_hz, 4) == 0.6259 and round(100 * tag.damping_ratio, 2) == 0.70
