@@ -27,7 +27,7 @@ import numpy as np
 from bus.messages import Frame
 from bus.scenario import Scenario
 from controller_node.estimation import estimate_frame, estimator_setup, initial_tracker
-from plant_node.model import make_model
+from plant_node.model import make_model, model_class, small_signal
 from swingloop.api import simulate
 from swingloop.docs import replace_block
 from swingloop.plots import swing_curves, xy_curves
@@ -36,20 +36,48 @@ from swingloop.scenario import resolve
 from swingloop.studies import find_cct
 from swingloop.tasks import run_tasks
 from twoarea.equivalent import bus8_equivalent
-from twoarea.linear import modes as linear_modes
-from twoarea.plant import TwoAreaPlant
 
-# (label, bundled scenario, changes): every case of the CCT and damping tables
+
+@dataclass(frozen=True)
+class System:
+    """Where the study runs: a scenario (and changes) for each role, the study's circuit
+    names in the system's own, and what the report says of it."""
+
+    roles: dict[str, tuple[str, dict[str, Any]]]  # none, smes, sssc, both
+    trips: dict[str, str]
+    text: str
+
+
+SYSTEMS: dict[str, System] = {
+    # the hand-written plant (the report's own)
+    "twoarea": System(
+        {"none": ("twoarea", {}), "smes": ("twoarea_smes", {}),
+         "sssc": ("twoarea_sssc", {}), "both": ("twoarea_both", {})},
+        {"7-8a": "7-8a", "8-9a": "8-9a", "none": "none"},
+        "Kundur's two-area\nsystem at 400 MW of tie flow, machines at the `subtransient` level "
+        "with exciter and\ngovernor"),
+    # Kundur's example as RAW/DYR files on the general model (GENROU, SEXS, TGOV1)
+    "psse": System(
+        {"none": ("kundur_psse_full_smes", {"control__devices": "none"}),
+         "smes": ("kundur_psse_full_smes", {}),
+         "sssc": ("kundur_psse_full_smes", {"control__devices": "sssc"}),
+         "both": ("kundur_psse_full_smes", {"control__devices": "both"})},
+        {"7-8a": "7-8:1", "8-9a": "8-9:1", "none": "none"},
+        "Kundur's two-area\nsystem at 400 MW of tie flow read from its RAW/DYR files "
+        "(`kundur_psse_full_smes`:\nGENROU, SEXS, TGOV1) on the general PSS/E model"),
+}
+
+# (label, role, changes): every case of the CCT and damping tables
 CASES: tuple[tuple[str, str, dict[str, Any]], ...] = (
-    ("none", "twoarea", {}),
-    ("SMES fuzzy (twoarea table)", "twoarea_smes", {}),
-    ("SMES damping law", "twoarea_smes", {"control__smes": "damping"}),
-    ("SSSC fuzzy", "twoarea_sssc", {}),
-    ("SSSC bang-bang", "twoarea_sssc", {"control__sssc": "bangbang"}),
-    ("SSSC modulation law", "twoarea_sssc", {"control__sssc": "modulation"}),
-    ("both fuzzy", "twoarea_both", {}),
-    ("both linear (damping + modulation)", "twoarea_both", {"control__smes": "damping",
-                                                            "control__sssc": "modulation"}),
+    ("none", "none", {}),
+    ("SMES fuzzy (twoarea table)", "smes", {}),
+    ("SMES damping law", "smes", {"control__smes": "damping"}),
+    ("SSSC fuzzy", "sssc", {}),
+    ("SSSC bang-bang", "sssc", {"control__sssc": "bangbang"}),
+    ("SSSC modulation law", "sssc", {"control__sssc": "modulation"}),
+    ("both fuzzy", "both", {}),
+    ("both linear (damping + modulation)", "both", {"control__smes": "damping",
+                                                    "control__sssc": "modulation"}),
 )
 FIGURE_CASES = ("none", "SMES fuzzy (twoarea table)", "SSSC fuzzy", "both fuzzy")
 # (label, changes to the uncontrolled scenario): the reconstruction's fault trajectories
@@ -66,8 +94,18 @@ DELAYS = (0.0, 0.02, 0.05, 0.1)  # s
 CCT_TOL = 1e-3  # s
 
 
-def case(name: str, changes: dict[str, Any]) -> Scenario:
-    return resolve(name).replace(**changes) if changes else resolve(name)
+def case(system: str, role: str, changes: dict[str, Any]) -> Scenario:
+    """The system's scenario for ``role`` with ``changes`` (circuits by the study's names)."""
+    sysm = SYSTEMS[system]
+    name, own = sysm.roles[role]
+    ch = {**own, **{k: sysm.trips[v] if k == "plant__event__trip" else v
+                    for k, v in changes.items()}}
+    return resolve(name).replace(**ch) if ch else resolve(name)
+
+
+def _angle(scn: Scenario, tr: Any) -> np.ndarray:
+    """The trajectory's inter-area angle (the model's truth column), rad."""
+    return tr.data[:, list(tr.columns).index(model_class(scn.plant.model).angle_column)]
 
 
 @dataclass
@@ -113,7 +151,7 @@ def _fit_cell(xa: float, xb: float) -> tuple[float, float]:
     """(worst angle RMS deg, worst speed RMS share) over EVENTS with equivalent (xa, xb)."""
     angle = speed = 0.0
     for label, ch in EVENTS:
-        scn = case("twoarea_smes", {"control__devices": "none", **ch})
+        scn = case("twoarea", "smes", {"control__devices": "none", **ch})
         eq = bus8_equivalent(scn, xa, xb)
         scn = scn.replace(**{f"{sec}__{k}": v for sec, kv in eq.items() for k, v in kv.items()})
         r, _ = reconstruction(scn, label)
@@ -139,8 +177,7 @@ def ringdown(scn: Scenario) -> dict[str, Any]:
     small = scn.replace(**SMALL)
     t_end = small.fault.t_fault + small.fault.clear + 0.5 + RINGDOWN_S
     tr = simulate(small, duration=t_end)
-    c = list(tr.columns)
-    t, d = tr.data[:, 0], tr.data[:, c.index("delta_12")]
+    t, d = tr.data[:, 0], _angle(small, tr)
     m = t >= small.fault.t_fault + small.fault.clear + 0.5
     every = max(1, round(0.02 / small.sim.step))
     r = dominant(d[m][::every], every * small.sim.step, 0.2, 1.5)
@@ -152,31 +189,29 @@ def cct_of(scn: Scenario) -> float:
     return find_cct(scn, tol=CCT_TOL).cct_s
 
 
-def _tasks() -> list[tuple[Hashable, Any, tuple[Any, ...]]]:
+def _tasks(system: str) -> list[tuple[Hashable, Any, tuple[Any, ...]]]:
     tasks: list[tuple[Hashable, Any, tuple[Any, ...]]] = []
-    for label, name, ch in CASES:
-        tasks.append((("cct", label), cct_of, (case(name, ch),)))
-        tasks.append((("ring", label), ringdown, (case(name, ch),)))
+    for label, role, ch in CASES:
+        tasks.append((("cct", label), cct_of, (case(system, role, ch),)))
+        tasks.append((("ring", label), ringdown, (case(system, role, ch),)))
     for dev in ("smes", "sssc"):
         for d in DELAYS:
-            scn = case(f"twoarea_{dev}", {"link__delay": d})
+            scn = case(system, dev, {"link__delay": d})
             tasks.append((("cct_delay", dev, d), cct_of, (scn,)))
             tasks.append((("ring_delay", dev, d), ringdown, (scn,)))
     for label, ch in EVENTS:
-        tasks.append((("rec", label), reconstruction, (case("twoarea_smes", {
+        tasks.append((("rec", label), reconstruction, (case(system, "smes", {
             "control__devices": "none", **ch}), label)))
-    for label, name, ch in CASES:
+    for label, role, ch in CASES:
         if label in FIGURE_CASES:
-            tasks.append((("traj", label), trajectory, (case(name, ch),)))
+            tasks.append((("traj", label), trajectory, (case(system, role, ch),)))
     return tasks
 
 
 def trajectory(scn: Scenario) -> dict[str, Any]:
     """The inter-area angle along the scenario's own fault (the figure of the CCT table)."""
     tr = simulate(scn)
-    c = list(tr.columns)
-    return dict(t=tr.data[:, 0], delta=tr.data[:, c.index("delta_12")],
-                status=tr.result.status)
+    return dict(t=tr.data[:, 0], delta=_angle(scn, tr), status=tr.result.status)
 
 
 @dataclass
@@ -185,21 +220,20 @@ class Results:
     tasks: dict[Hashable, Any]
 
 
-def compute(*, jobs: int | None = None, progress: Any = None) -> Results:
-    base = resolve("twoarea")
-    _, pre = linear_modes(TwoAreaPlant(base))
-    return Results({"f_hz": pre.f_hz, "zeta": pre.zeta},
-                   run_tasks(_tasks(), jobs=jobs, progress=progress))
+def compute(*, system: str = "twoarea", jobs: int | None = None,
+            progress: Any = None) -> Results:
+    _, pre, _ = small_signal(case(system, "none", {}))
+    return Results({"f_hz": pre.freq_hz, "zeta": pre.damping_ratio},
+                   run_tasks(_tasks(system), jobs=jobs, progress=progress))
 
 
 # -- the report -----------------------------------------------------------------------
 
 TEMPLATE = """# Two-area results
 
-Generated by `swingloop twoarea-results` ({wall:.0f} s of studies on {jobs} processes); the
-model and its validation against ANDES are in [TWOAREA.md](TWOAREA.md). Kundur's two-area
-system at 400 MW of tie flow, machines at the `subtransient` level with exciter and
-governor, the controllers at bus 8 on its local frame only (phasor estimator, 100 frames/s, the
+Generated by `swingloop twoarea-results{flag}` ({wall:.0f} s of studies on {jobs} processes); the
+model and its validation against ANDES are in [TWOAREA.md](TWOAREA.md). {system},
+the controllers at bus 8 on its local frame only (phasor estimator, 100 frames/s, the
 bus-8 two-machine equivalent of `twoarea/equivalent.py`).
 
 ## Reconstruction at bus 8
@@ -277,7 +311,7 @@ def _goals(res: Results) -> str:
     return "\n".join(lines)
 
 
-def report(res: Results, wall: float, jobs: int) -> str:
+def report(res: Results, wall: float, jobs: int, system: str = "twoarea") -> str:
     t = res.tasks
     none_cct = t[("cct", "none")]
     rec_rows = "\n".join(
@@ -290,8 +324,10 @@ def report(res: Results, wall: float, jobs: int) -> str:
         f"| {d * 1e3:g} | {t[('cct_delay', 'smes', d)]:.3f} | "
         f"{t[('ring_delay', 'smes', d)]['zeta']:.1%} | {t[('cct_delay', 'sssc', d)]:.3f} | "
         f"{t[('ring_delay', 'sssc', d)]['zeta']:.1%} |" for d in DELAYS)
-    base = resolve("twoarea")
-    return TEMPLATE.format(wall=wall, jobs=jobs, rec_rows=rec_rows, cct_rows=cct_rows,
+    base = case(system, "none", {})
+    return TEMPLATE.format(wall=wall, jobs=jobs, system=SYSTEMS[system].text,
+                           flag="" if system == "twoarea" else f" --system {system}",
+                           rec_rows=rec_rows, cct_rows=cct_rows,
                            delay_rows=delay_rows, tol_ms=CCT_TOL * 1e3,
                            window=base.study.window, ring=RINGDOWN_S, eig_f=res.eig["f_hz"],
                            eig_z=res.eig["zeta"], goals=_goals(res))
@@ -331,16 +367,17 @@ def headline(res: Results) -> str:
             "errors and the delay sweep).")
 
 
-def run_study(out_dir: Path, *, jobs: int | None = None, progress: Any = None,
-              readme: Path | None = None) -> tuple[Path, Results]:
-    """Every study into ``out_dir``/TWOAREA_RESULTS.md and ``out_dir``/twoarea/*.png; the
-    headline table into ``readme`` too (between its ``twoarea`` markers)."""
+def run_study(out_dir: Path, *, system: str = "twoarea", jobs: int | None = None,
+              progress: Any = None, readme: Path | None = None) -> tuple[Path, Results]:
+    """Every study on ``system`` (:data:`SYSTEMS`) into ``out_dir``/TWOAREA_RESULTS.md and
+    ``out_dir``/twoarea/*.png; the headline table into ``readme`` too (between its
+    ``twoarea`` markers)."""
     t0 = time.perf_counter()
-    res = compute(jobs=jobs, progress=progress)
+    res = compute(system=system, jobs=jobs, progress=progress)
     figures(res, out_dir / "twoarea")
     path = out_dir / "TWOAREA_RESULTS.md"
-    path.write_text(report(res, time.perf_counter() - t0, jobs or os.cpu_count() or 1),
-                    encoding="utf-8")
+    path.write_text(report(res, time.perf_counter() - t0, jobs or os.cpu_count() or 1,
+                           system), encoding="utf-8")
     if readme is not None:
         replace_block(readme, "twoarea", headline(res))
     return path, res

@@ -209,3 +209,38 @@ def test_the_detailed_files_have_the_two_area_plants_modes():
         assert abs(a.eigenvalue - b.eigenvalue) < 1e-5, (a, b)
     assert tag.eigenvalue == pytest.approx(inter.eigenvalue, abs=1e-5)
     assert round(tag.freq_hz, 4) == 0.6259 and round(100 * tag.damping_ratio, 2) == 0.70
+
+
+def test_the_two_area_results_rerun_on_the_detailed_files():
+    """docs/TWOAREA_RESULTS.md's study rerun on Kundur's RAW/DYR files on the general model
+    (``swingloop twoarea-results --system psse``): the reconstruction table and the
+    linearisation's inter-area mode print the same digits, every CCT within 1 ms (measured:
+    one row of eight and two delay rows of four move by 1 ms). The switching laws' damping
+    figures are left out: the pencil's envelope fit moves with the exciter limit's
+    step-level difference (the SMES fuzzy law's 18.5 % reads 24.5 %)."""
+    from swingloop.twoarea_study import CASES, DELAYS, EVENTS, compute
+
+    doc = (ROOT / "docs" / "TWOAREA_RESULTS.md").read_text()
+    res = compute(system="psse", jobs=1)
+    t = res.tasks
+    for label, _ in EVENTS:
+        r = t[("rec", label)][0]
+        row = (f"| {r.event} | {r.offset_deg:.2f} | {r.angle_rms_deg:.2f} | "
+               f"{r.swing_deg:.1f} | {r.speed_rms:.1%} | {r.valid:.0%} |")
+        assert row in doc, row
+    assert f"f = {res.eig['f_hz']:.4f} Hz, zeta = {res.eig['zeta']:.2%}" in doc
+    rows = {ln.split(" | ")[0].lstrip("| "): ln.split(" | ") for ln in doc.splitlines()
+            if ln.startswith("| ")}
+
+    def within_1ms(ours: float, printed: str) -> bool:  # as the report prints it
+        return abs(float(f"{ours:.3f}") - float(printed)) <= 1e-3 + 1e-9
+
+    moved = 0
+    for label, _, _ in CASES:
+        assert within_1ms(t[("cct", label)], rows[label][1]), label
+        moved += f"{t[('cct', label)]:.3f}" != rows[label][1]
+    for d in DELAYS:
+        row = rows[f"{d * 1e3:g}"]
+        assert within_1ms(t[("cct_delay", "smes", d)], row[1]), d
+        assert within_1ms(t[("cct_delay", "sssc", d)], row[3]), d
+    assert moved <= 2  # the comparison is of equal figures, mostly
