@@ -216,8 +216,9 @@ def test_the_two_area_results_rerun_on_the_detailed_files():
     (``swingloop twoarea-results --system psse``): the reconstruction table and the
     linearisation's inter-area mode print the same digits, every CCT within 1 ms (measured:
     one row of eight and two delay rows of four move by 1 ms). The switching laws' damping
-    figures are left out: the pencil's envelope fit moves with the exciter limit's
-    step-level difference (the SMES fuzzy law's 18.5 % reads 24.5 %)."""
+    figures are left out: the pencil's envelope fit of a switching response moves far more
+    than the response (the SMES fuzzy law's 18.5 % reads 24.5 % while the two plants'
+    ringdowns stay within 3.2e-3 rad)."""
     from swingloop.twoarea_study import CASES, DELAYS, EVENTS, compute
 
     doc = (ROOT / "docs" / "TWOAREA_RESULTS.md").read_text()
