@@ -58,10 +58,8 @@ SYSTEMS: dict[str, System] = {
         "with exciter and\ngovernor"),
     # Kundur's example as RAW/DYR files on the general model (GENROU, SEXS, TGOV1)
     "psse": System(
-        {"none": ("kundur_psse_full_smes", {"control__devices": "none"}),
-         "smes": ("kundur_psse_full_smes", {}),
-         "sssc": ("kundur_psse_full_smes", {"control__devices": "sssc"}),
-         "both": ("kundur_psse_full_smes", {"control__devices": "both"})},
+        {"none": ("kundur_psse_full", {}), "smes": ("kundur_psse_full_smes", {}),
+         "sssc": ("kundur_psse_full_sssc", {}), "both": ("kundur_psse_full_both", {})},
         {"7-8a": "7-8:1", "8-9a": "8-9:1", "none": "none"},
         "Kundur's two-area\nsystem at 400 MW of tie flow read from its RAW/DYR files "
         "(`kundur_psse_full_smes`:\nGENROU, SEXS, TGOV1) on the general PSS/E model"),
