@@ -1,6 +1,6 @@
-"""The two-area plant's cost: a step with its outputs per machine level, a realtime launch
-at 1 kHz (both controllers and the recorder), and the batched CCT sweep against the
-scalar bisection.
+"""The two-area system's cost (Kundur's system from its PSS/E files, the detailed and the
+classical machines): a step with its outputs, a realtime launch at 1 kHz (both controllers
+and the recorder), and the batched CCT sweep against the scalar bisection.
 
     python -m bench.twoarea [--steps 5000] [--duration 10] [--lanes 256] [--write]
 
@@ -26,16 +26,24 @@ import numpy as np
 from bench.common import write_section
 from bus.rt import RT_SETTINGS
 from bus.scenario import Scenario
+from plant_node.model import make_model
 from swingloop.api import lanes
 from swingloop.launch import launch
 from swingloop.scenario import resolve
 from swingloop.studies import find_cct
-from twoarea.plant import TwoAreaPlant
+
+# the machines -> the uncontrolled scenario of the files that write them
+LEVELS = {"detailed (GENROU, SEXS, TGOV1)": ("twoarea", {}),
+          "classical (GENCLS)": ("kundur_psse_smes", {"control__devices": "none"})}
+
+
+def _uncontrolled(level: str) -> Scenario:
+    name, changes = LEVELS[level]
+    return resolve(name).replace(**changes) if changes else resolve(name)
 
 
 def step_cost(level: str, n: int) -> dict[str, float]:
-    p = TwoAreaPlant(resolve("twoarea").replace(plant__machines__level=level,
-                                                fault__t_fault=0.0, fault__clear=0.05))
+    p = make_model(_uncontrolled(level).replace(fault__t_fault=0.0, fault__clear=0.05))
     ts = []
     for _ in range(n):
         t0 = time.perf_counter_ns()
@@ -79,7 +87,7 @@ def sweep_row(label: str, s: dict[str, float]) -> str:
 
 
 def sweep(level: str, n: int) -> dict[str, float]:
-    return sweep_scenario(resolve("twoarea").replace(plant__machines__level=level), n)
+    return sweep_scenario(_uncontrolled(level), n)
 
 
 def sweep_scenario(scn: Scenario, n: int) -> dict[str, float]:
@@ -107,8 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lanes", type=int, default=256)
     ap.add_argument("--write", action="store_true", help="update BENCHMARKS.md")
     a = ap.parse_args(argv)
-    rows = ["| machine level | step + outputs p50 | mean | p99 |", "|---|---|---|---|"]
-    for level in ("subtransient", "two_axis", "classical"):
+    rows = ["| machines | step + outputs p50 | mean | p99 |", "|---|---|---|---|"]
+    for level in LEVELS:
         c = step_cost(level, a.steps)
         rows.append(f"| {level} | {c['p50']:.0f} us | {c['mean']:.0f} us | {c['p99']:.0f} us |")
         print(rows[-1], flush=True)
@@ -121,15 +129,17 @@ def main(argv: list[str] | None = None) -> int:
         print(rrows[-1], flush=True)
     rt = (f"Real time, {a.duration:g} s runs at 1 kHz with the recorder (the plant's work: "
           "outputs, commands, RK4 step, publishing):\n\n" + "\n".join(rrows))
-    srows = [f"| machine level | {a.lanes}-lane sweep (5 s window) | its CCT | bisection "
+    srows = [f"| machines | {a.lanes}-lane sweep (5 s window) | its CCT | bisection "
              "(trajectory engine) | its CCT |", "|---|---|---|---|---|"]
-    for level in ("subtransient", "two_axis", "classical"):
+    for level in LEVELS:
         s = sweep(level, a.lanes)
         srows.append(sweep_row(level, s))
         print(srows[-1], flush=True)
-    body = ("## The two-area plant\n\nThe plant alone, per step (`output()` then `step()`, "
+    body = ("## The two-area system\n\nKundur's system from its PSS/E files "
+            "(`scenarios/cases/kundur.raw` with `kundur_full.dyr` or `kundur.dyr`). The plant "
+            "alone, per step (`output()` then `step()`, "
             f"{a.steps} steps from a fault):\n\n" + "\n".join(rows) + "\n\n" + rt +
-            "\n\nCCT sweeps of the uncontrolled plant (bus-7 fault, 7-8a opened):\n\n" +
+            "\n\nCCT sweeps of the uncontrolled plant (bus-7 fault, 7-8:1 opened):\n\n" +
             "\n".join(srows))
     print(body)
     if a.write:

@@ -23,8 +23,7 @@ import numba
 from numba.core import config
 
 ROOT = Path(__file__).resolve().parent.parent
-COMPILED = ("bus", "measurement", "plant_node", "controller_node", "engine", "twoarea",
-            "pssenet")
+COMPILED = ("bus", "measurement", "plant_node", "controller_node", "engine", "pssenet")
 
 
 def source_hash() -> str:

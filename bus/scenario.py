@@ -258,8 +258,8 @@ class PlantParams(Group):
     SECTION = "plant"
     model: str = param("smib", unit="-", status="setting",
                        info="plant model: smib = one machine, a long line, the FACTS bus M; "
-                            "twoarea = Kundur's two-area system, the FACTS devices at bus 8 "
-                            "(its own tables: plant.grid, plant.machines, ...)")
+                            "psse = a PSS/E case, the FACTS devices at the bus it names "
+                            "(its own tables: plant.case, plant.event, plant.facts)")
 
 
 @dataclass(frozen=True)

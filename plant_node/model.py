@@ -25,7 +25,7 @@ their groups in ``SECTIONS`` (NAME -> group, each ``SECTION = "plant.NAME"``) an
 with :func:`plant_group`; a table the chosen model does not declare is an error.
 
 The single-machine system (``smib``, :class:`plant_node.plant.Plant`) is the first
-implementation, Kundur's two-area system (``twoarea``, :mod:`twoarea`) the second. Models are
+implementation, a PSS/E case (``psse``, :mod:`pssenet.plant`) the second. Models are
 found by name through the entry-point group ``swingloop.plants`` (``NAME = "module:Class"``,
 this project's in its pyproject.toml), so a further one is a package with such a class and
 one entry point; the class names its small-signal analysis in ``SMALL_SIGNAL``
@@ -47,7 +47,7 @@ from bus.scenario import Scenario
 class Description(NamedTuple):
     """What a report says of a scenario's plant."""
 
-    p0: float  # the loading figure, pu (smib: P0; twoarea: the tie flow out of bus 7)
+    p0: float  # the loading figure, pu (smib: P0; psse: P_A, the power into M from side A)
     operating_point: str  # e.g. "P0 = 0.58 pu"
     event: str  # e.g. "bolted 3-phase fault at bus S, self-clearing"
     angle: str  # what the swing monitor watches, e.g. "delta"

@@ -19,6 +19,10 @@ machine's fields, whatever the model (``delta``, ``omega``, ``eqp``, ``edp``, ``
 ``pm``, ``pe``, ``delta_line``, ``fault``; the multi-machine models filled them with their
 inter-area angle and first machine); each model now declares its own
 (``bus.messages.truth_type``). Such a state reads as :class:`RecordedState`.
+
+A plant model that was retired keeps its truth message here, so its recordings still read:
+``twoarea`` (the hand-written two-area plant, replaced by Kundur's system read from its PSS/E
+files, ``model = "psse"``) as :data:`TwoAreaState`.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from bus.messages import (
     MessageError,
     PlantState,
     decode,
+    truth_type,
     version_of,
 )
 
@@ -54,6 +59,14 @@ class RecordedState(Message, frozen=True, kw_only=True):
     pe: float
     delta_line: float  # the estimators' line angle (rad)
     fault: bool
+
+# the retired two-area plant's truth, as it was declared
+TwoAreaState = truth_type("twoarea", "TwoAreaState", (
+    ("machines", tuple[str, ...], "-", "the machines' names, in the order of the next two"),
+    ("delta_coi", tuple[float, ...], "rad", "each machine's rotor angle from the inertia centre"),
+    ("omega", tuple[float, ...], "pu", "each machine's rotor speed"),
+    ("p_tie", float, "pu", "the tie flow into bus 8 from side A (P_A)")),
+    "The retired hand-written two-area plant's truth (reading its recordings only).")
 
 V1_COMMAND_ONLY = ("t_meas", "meas_wall_ns", "t_apply", "delivered", "injected_ns")
 

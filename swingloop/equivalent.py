@@ -121,8 +121,9 @@ def fit(scn: Scenario) -> Fit:
     return best
 
 
-def tables(scn: Scenario, f: Fit) -> dict[str, dict[str, Any]]:
-    """The [machine] and [network] values of the equivalent with reactances ``f``."""
+def tables(scn: Scenario, x_a: float, x_b: float) -> dict[str, dict[str, Any]]:
+    """The [machine] and [network] values of the equivalent with reactances ``x_a`` (bus M
+    to side A's inertia centre, X_A) and ``x_b`` (to side B's, X_B), pu."""
     p = PssePlant(scn.replace(fault__enabled=False, control__devices="none"))
     fr = p.frame(p.output())
     v = fr.V_M
@@ -137,18 +138,18 @@ def tables(scn: Scenario, f: Fit) -> dict[str, dict[str, Any]]:
     # the laws' "parallel_A": the SSSC in one of two equal circuits making up x_A
     two_equal = len(pair) == 2 and abs(pair[0].y - pair[1].y) <= 1e-9 * abs(pair[0].y)
     x_pair = 1.0 / sum(1.0 / (1.0 / b.y).imag for b in pair)
-    x_pair = min(x_pair, 0.5 * f.X_A)  # x'd = X_A - x_A stays positive
+    x_pair = min(x_pair, 0.5 * x_a)  # x'd = X_A - x_A stays positive
     mach = p.case.mach
     wa, _ = p.weights
     sides = wa > 0
     h_a, h_b = float(mach.M[sides].sum()) / 2, float(mach.M[~sides].sum()) / 2
     return {
-        "machine": {"xd_prime": round(f.X_A - x_pair, 6),
+        "machine": {"xd_prime": round(x_a - x_pair, 6),
                     "H": round(h_a * h_b / (h_a + h_b), 4), "D": 0.0,
                     "f_nominal": p.case.net.case.frequency},
-        "network": {"X_t": 0.0, "x_A": round(x_pair, 6), "x_B": f.X_B,
+        "network": {"X_t": 0.0, "x_A": round(x_pair, 6), "x_B": x_b,
                     "V_t0": round(abs(v + 1j * x_pair * i_a), 6),
-                    "V_inf": round(abs(v - 1j * f.X_B * i_b), 6), "P0": round(fr.P_A, 6),
+                    "V_inf": round(abs(v - 1j * x_b * i_b), 6), "P0": round(fr.P_A, 6),
                     "sssc": "parallel_A" if lay.sssc in pair and two_equal else "series"},
     }
 

@@ -25,7 +25,7 @@ from engine.trajectory import kernels, run_lanes
 from swingloop.tasks import run_tasks
 
 BASE = "paper_smes"  # the bundled scenario every built-in pair is compiled on
-TWOAREA = ("twoarea", "twoarea_smes", "twoarea_sssc", "twoarea_both")  # compiled as they are
+TWOAREA = ("twoarea", "twoarea_smes", "twoarea_sssc", "twoarea_both")  # compiled as they are (psse)
 
 
 class Job(NamedTuple):

@@ -5,7 +5,7 @@ Kundur's system, with the fuzzy laws adapted to it and with the baseline laws.
   bus-8 frame alone, against the plant's truth (the angle between the areas' inertia
   centres) along three uncontrolled fault trajectories; angle error as an RMS after its
   constant offset, speed error as an RMS relative to the swing's peak-to-peak.
-- **CCT** of the bus-7 fault cleared by opening circuit 7-8a, for every case.
+- **CCT** of the bus-7 fault cleared by opening circuit 7-8:1, for every case.
 - **Damping**: the inter-area mode's damping ratio by the matrix pencil
   (``swingloop.prony``) on the inter-area angle after a small disturbance (a self-clearing
   bus-7 fault of 50 ms), against the linearisation's eigenvalue for the uncontrolled case.
@@ -30,40 +30,20 @@ from controller_node.estimation import estimate_frame, estimator_setup, initial_
 from plant_node.model import make_model, model_class, small_signal
 from swingloop.api import simulate
 from swingloop.docs import replace_block
+from swingloop.equivalent import tables
 from swingloop.plots import swing_curves, xy_curves
 from swingloop.prony import dominant
 from swingloop.scenario import resolve
 from swingloop.studies import find_cct
 from swingloop.tasks import run_tasks
-from twoarea.equivalent import bus8_equivalent
 
-
-@dataclass(frozen=True)
-class System:
-    """Where the study runs: a scenario (and changes) for each role, the study's circuit
-    names in the system's own, and what the report says of it."""
-
-    roles: dict[str, tuple[str, dict[str, Any]]]  # none, smes, sssc, both
-    trips: dict[str, str]
-    text: str
-
-
-SYSTEMS: dict[str, System] = {
-    # the hand-written plant (the report's own)
-    "twoarea": System(
-        {"none": ("twoarea", {}), "smes": ("twoarea_smes", {}),
-         "sssc": ("twoarea_sssc", {}), "both": ("twoarea_both", {})},
-        {"7-8a": "7-8a", "8-9a": "8-9a", "none": "none"},
-        "Kundur's two-area\nsystem at 400 MW of tie flow, machines at the `subtransient` level "
-        "with exciter and\ngovernor"),
-    # Kundur's example as RAW/DYR files on the general model (GENROU, SEXS, TGOV1)
-    "psse": System(
-        {"none": ("kundur_psse_full", {}), "smes": ("kundur_psse_full_smes", {}),
-         "sssc": ("kundur_psse_full_sssc", {}), "both": ("kundur_psse_full_both", {})},
-        {"7-8a": "7-8:1", "8-9a": "8-9:1", "none": "none"},
-        "Kundur's two-area\nsystem at 400 MW of tie flow read from its RAW/DYR files "
-        "(`kundur_psse_full_smes`:\nGENROU, SEXS, TGOV1) on the general PSS/E model"),
-}
+# the scenario (and changes) of each role: Kundur's system from its RAW/DYR files
+ROLES: dict[str, tuple[str, dict[str, Any]]] = {
+    "none": ("twoarea", {}), "smes": ("twoarea_smes", {}), "sssc": ("twoarea_sssc", {}),
+    "both": ("twoarea_both", {})}
+SYSTEM = ("Kundur's two-area system at 400 MW of tie flow, read from its RAW/DYR files\n"
+          "(`scenarios/cases/kundur.raw`, `kundur_full.dyr`: GENROU machines, SEXS exciters, "
+          "TGOV1\ngovernors)")
 
 # (label, role, changes): every case of the CCT and damping tables
 CASES: tuple[tuple[str, str, dict[str, Any]], ...] = (
@@ -80,10 +60,10 @@ CASES: tuple[tuple[str, str, dict[str, Any]], ...] = (
 FIGURE_CASES = ("none", "SMES fuzzy (twoarea table)", "SSSC fuzzy", "both fuzzy")
 # (label, changes to the uncontrolled scenario): the reconstruction's fault trajectories
 EVENTS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("bus 7, 0.10 s, 7-8a opened", {"fault__clear": 0.10}),
+    ("bus 7, 0.10 s, 7-8:1 opened", {"fault__clear": 0.10}),
     ("bus 8, 0.30 s, self-clearing", {"plant__event__bus": 8, "plant__event__trip": "none",
                                       "fault__clear": 0.30}),
-    ("bus 9, 0.10 s, 8-9a opened", {"plant__event__bus": 9, "plant__event__trip": "8-9a",
+    ("bus 9, 0.10 s, 8-9:1 opened", {"plant__event__bus": 9, "plant__event__trip": "8-9:1",
                                     "fault__clear": 0.10}),
 )
 SMALL = {"plant__event__trip": "none", "fault__clear": 0.05}  # the damping disturbance
@@ -92,12 +72,10 @@ DELAYS = (0.0, 0.02, 0.05, 0.1)  # s
 CCT_TOL = 1e-3  # s
 
 
-def case(system: str, role: str, changes: dict[str, Any]) -> Scenario:
-    """The system's scenario for ``role`` with ``changes`` (circuits by the study's names)."""
-    sysm = SYSTEMS[system]
-    name, own = sysm.roles[role]
-    ch = {**own, **{k: sysm.trips[v] if k == "plant__event__trip" else v
-                    for k, v in changes.items()}}
+def case(role: str, changes: dict[str, Any]) -> Scenario:
+    """The scenario of ``role`` (:data:`ROLES`) with ``changes``."""
+    name, own = ROLES[role]
+    ch = {**own, **changes}
     return resolve(name).replace(**ch) if ch else resolve(name)
 
 
@@ -149,8 +127,8 @@ def _fit_cell(xa: float, xb: float) -> tuple[float, float]:
     """(worst angle RMS deg, worst speed RMS share) over EVENTS with equivalent (xa, xb)."""
     angle = speed = 0.0
     for label, ch in EVENTS:
-        scn = case("twoarea", "smes", {"control__devices": "none", **ch})
-        eq = bus8_equivalent(scn, xa, xb)
+        scn = case("smes", {"control__devices": "none", **ch})
+        eq = tables(scn, xa, xb)
         scn = scn.replace(**{f"{sec}__{k}": v for sec, kv in eq.items() for k, v in kv.items()})
         r, _ = reconstruction(scn, label)
         angle, speed = max(angle, r.angle_rms_deg), max(speed, r.speed_rms)
@@ -187,22 +165,22 @@ def cct_of(scn: Scenario) -> float:
     return find_cct(scn, tol=CCT_TOL).cct_s
 
 
-def _tasks(system: str) -> list[tuple[Hashable, Any, tuple[Any, ...]]]:
+def _tasks() -> list[tuple[Hashable, Any, tuple[Any, ...]]]:
     tasks: list[tuple[Hashable, Any, tuple[Any, ...]]] = []
     for label, role, ch in CASES:
-        tasks.append((("cct", label), cct_of, (case(system, role, ch),)))
-        tasks.append((("ring", label), ringdown, (case(system, role, ch),)))
+        tasks.append((("cct", label), cct_of, (case(role, ch),)))
+        tasks.append((("ring", label), ringdown, (case(role, ch),)))
     for dev in ("smes", "sssc"):
         for d in DELAYS:
-            scn = case(system, dev, {"link__delay": d})
+            scn = case(dev, {"link__delay": d})
             tasks.append((("cct_delay", dev, d), cct_of, (scn,)))
             tasks.append((("ring_delay", dev, d), ringdown, (scn,)))
     for label, ch in EVENTS:
-        tasks.append((("rec", label), reconstruction, (case(system, "smes", {
+        tasks.append((("rec", label), reconstruction, (case("smes", {
             "control__devices": "none", **ch}), label)))
     for label, role, ch in CASES:
         if label in FIGURE_CASES:
-            tasks.append((("traj", label), trajectory, (case(system, role, ch),)))
+            tasks.append((("traj", label), trajectory, (case(role, ch),)))
     return tasks
 
 
@@ -218,21 +196,21 @@ class Results:
     tasks: dict[Hashable, Any]
 
 
-def compute(*, system: str = "twoarea", jobs: int | None = None,
-            progress: Any = None) -> Results:
-    _, pre, _ = small_signal(case(system, "none", {}))
+def compute(*, jobs: int | None = None, progress: Any = None) -> Results:
+    _, pre, _ = small_signal(case("none", {}))
     return Results({"f_hz": pre.freq_hz, "zeta": pre.damping_ratio},
-                   run_tasks(_tasks(system), jobs=jobs, progress=progress))
+                   run_tasks(_tasks(), jobs=jobs, progress=progress))
 
 
 # -- the report -----------------------------------------------------------------------
 
 TEMPLATE = """# Two-area results
 
-Generated by `swingloop twoarea-results{flag}` ({wall:.0f} s of studies on {jobs} processes); the
-model and its validation against ANDES are in [TWOAREA.md](TWOAREA.md). {system},
+Generated by `swingloop twoarea-results` ({wall:.0f} s of studies on {jobs} processes); the
+model is in [TWOAREA.md](TWOAREA.md), its validation against ANDES in
+[NETWORKS.md](NETWORKS.md). {system},
 the controllers at bus 8 on its local frame only (phasor estimator, 100 frames/s, the
-bus-8 two-machine equivalent of `twoarea/equivalent.py`).
+bus-8 two-machine equivalent of the scenarios' `[machine]` and `[network]` tables).
 
 ## Reconstruction at bus 8
 
@@ -250,7 +228,7 @@ after the offset, 5 % of the swing in speed.
 
 ## Critical clearing time and inter-area damping
 
-CCT: bus-7 fault cleared by opening circuit 7-8a, bisection to {tol_ms:g} ms, window
+CCT: bus-7 fault cleared by opening circuit 7-8:1, bisection to {tol_ms:g} ms, window
 {window:g} s (spread = the largest rotor-angle difference between two machines, lost
 synchronism when it grows by more than pi). Damping: matrix pencil on the inter-area
 angle over {ring:g} s of ringdown after a self-clearing 50 ms bus-7 fault. The linearisation
@@ -309,7 +287,7 @@ def _goals(res: Results) -> str:
     return "\n".join(lines)
 
 
-def report(res: Results, wall: float, jobs: int, system: str = "twoarea") -> str:
+def report(res: Results, wall: float, jobs: int) -> str:
     t = res.tasks
     none_cct = t[("cct", "none")]
     rec_rows = "\n".join(
@@ -322,9 +300,8 @@ def report(res: Results, wall: float, jobs: int, system: str = "twoarea") -> str
         f"| {d * 1e3:g} | {t[('cct_delay', 'smes', d)]:.3f} | "
         f"{t[('ring_delay', 'smes', d)]['zeta']:.1%} | {t[('cct_delay', 'sssc', d)]:.3f} | "
         f"{t[('ring_delay', 'sssc', d)]['zeta']:.1%} |" for d in DELAYS)
-    base = case(system, "none", {})
-    return TEMPLATE.format(wall=wall, jobs=jobs, system=SYSTEMS[system].text,
-                           flag="" if system == "twoarea" else f" --system {system}",
+    base = case("none", {})
+    return TEMPLATE.format(wall=wall, jobs=jobs, system=SYSTEM,
                            rec_rows=rec_rows, cct_rows=cct_rows,
                            delay_rows=delay_rows, tol_ms=CCT_TOL * 1e3,
                            window=base.study.window, ring=RINGDOWN_S, eig_f=res.eig["f_hz"],
@@ -336,7 +313,7 @@ def figures(res: Results, out: Path) -> None:
     deg = np.degrees
     tr = [(lb, t[("traj", lb)]["t"], deg(t[("traj", lb)]["delta"])) for lb in FIGURE_CASES]
     swing_curves(out / "faults.png", tr, ylabel="inter-area angle delta_12 (deg)",
-                 title="bus-7 fault cleared after 0.1 s by opening 7-8a")
+                 title="bus-7 fault cleared after 0.1 s by opening 7-8:1")
     rd = [(lb, t[("ring", lb)]["t"], deg(t[("ring", lb)]["delta"])) for lb in FIGURE_CASES]
     swing_curves(out / "ringdown.png", rd, ylabel="inter-area angle delta_12 (deg)",
                  title="ringdown after a self-clearing 50 ms bus-7 fault")
@@ -359,23 +336,23 @@ def headline(res: Results) -> str:
     t = res.tasks
     rows = [f"| {lb} | {t[('cct', lb)]:.3f} s | {t[('ring', lb)]['zeta']:.1%} |"
             for lb, _, _ in CASES]
-    return ("| two-area, bus-7 fault, 7-8a opened | CCT | inter-area damping |\n|---|---|---|\n"
+    return ("| two-area, bus-7 fault, 7-8:1 opened | CCT | inter-area damping |\n|---|---|---|\n"
             + "\n".join(rows) + "\n\nFrom `swingloop twoarea-results` "
             "([docs/TWOAREA_RESULTS.md](docs/TWOAREA_RESULTS.md), with the reconstruction "
             "errors and the delay sweep).")
 
 
-def run_study(out_dir: Path, *, system: str = "twoarea", jobs: int | None = None,
-              progress: Any = None, readme: Path | None = None) -> tuple[Path, Results]:
-    """Every study on ``system`` (:data:`SYSTEMS`) into ``out_dir``/TWOAREA_RESULTS.md and
+def run_study(out_dir: Path, *, jobs: int | None = None, progress: Any = None,
+              readme: Path | None = None) -> tuple[Path, Results]:
+    """Every study into ``out_dir``/TWOAREA_RESULTS.md and
     ``out_dir``/twoarea/*.png; the headline table into ``readme`` too (between its
     ``twoarea`` markers)."""
     t0 = time.perf_counter()
-    res = compute(system=system, jobs=jobs, progress=progress)
+    res = compute(jobs=jobs, progress=progress)
     figures(res, out_dir / "twoarea")
     path = out_dir / "TWOAREA_RESULTS.md"
-    path.write_text(report(res, time.perf_counter() - t0, jobs or os.cpu_count() or 1,
-                           system), encoding="utf-8")
+    path.write_text(report(res, time.perf_counter() - t0, jobs or os.cpu_count() or 1),
+                      encoding="utf-8")
     if readme is not None:
         replace_block(readme, "twoarea", headline(res))
     return path, res

@@ -26,7 +26,7 @@ PROBE = ("from controller_node.law import make_law\n"
 
 def _copy(tmp: Path) -> Path:
     tree = tmp / "tree"
-    for pkg in dict.fromkeys((*COMPILED, "swingloop", "scenarios", "twoarea", "recordings")):
+    for pkg in dict.fromkeys((*COMPILED, "swingloop", "scenarios", "recordings")):
         shutil.copytree(ROOT / pkg, tree / pkg, ignore=shutil.ignore_patterns("__pycache__"))
     return tree
 

@@ -13,7 +13,7 @@ from controller_node.law import LawError
 from engine.dispatch import simulate
 from engine.inprocess import run
 from engine.trajectory import run_lanes
-from plant_node.model import model_class
+from plant_node.model import csv_columns
 from swingloop.scenario import resolve
 from tests.test_lanes import CHANNELS, _lanes
 
@@ -68,15 +68,15 @@ def test_every_channel_case_equals_the_step_engine_bit_for_bit(case, law):
     _check(scns, scns[0].fault.t_fault + 1.2)
 
 
-# the two-area plant: each machine level, each device, a channel case (clearing times that
-# straddle each case's CCT: a stable, an unstable and a boundary lane)
+# Kundur's two-area system from its files (the detailed and the classical case), each
+# device, a channel case (clearing times that straddle each case's CCT: a stable, an
+# unstable and a boundary lane)
 TWOAREA = {"uncontrolled": ("twoarea", {}),
            "smes": ("twoarea_smes", {}),
            "sssc": ("twoarea_sssc", {}),
            "both-reorder": ("twoarea_both", CHANNELS["reorder"]),
            "both-pmu": ("twoarea_both", CHANNELS["pmu"]),
-           "two-axis": ("twoarea_both", dict(plant__machines__level="two_axis")),
-           "classical": ("twoarea_smes", dict(plant__machines__level="classical")),
+           "classical": ("kundur_psse_smes", {}),
            "ideal-estimator": ("twoarea_smes", dict(control__estimator="ideal"))}
 TWOAREA_CLEARS = [0.1, 0.2, 0.45]
 
@@ -88,7 +88,7 @@ def test_the_two_area_plant_equals_the_step_engine_bit_for_bit(case):
     scns = [base.replace(link__seed=10 + i, uplink__seed=20 + i, pmu__seed=30 + i)
             for i in range(3)]
     r = _check(scns, base.fault.t_fault + 1.5, TWOAREA_CLEARS)
-    columns = model_class(base.plant.model).csv_columns
+    columns = csv_columns(base)
     assert len(r.rows[0]) > 1000 and r.rows[0].shape[1] == len(columns)
     assert r.status[0] == "stable" and r.status[2] == "lost_synchronism"  # the monitor, too
     one = run_lanes(scns[1:2], clears=TWOAREA_CLEARS[1:2], duration=base.fault.t_fault + 1.5,

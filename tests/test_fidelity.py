@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 from engine.inprocess import run
-from plant_node.model import model_class
+from plant_node.model import csv_columns, model_class
 from plant_node.output import csv_header, format_row
 from swingloop.fidelity import compare
 from swingloop.scenario import resolve
@@ -17,7 +17,7 @@ SCN = resolve("paper_smes").replace(sim__duration=2.5)
 def _csv(path, scn, **changes):
     rows = []
     run(scn.replace(**changes) if changes else scn, on_row=rows.append)
-    path.write_text(csv_header(model_class(scn.plant.model).csv_columns)
+    path.write_text(csv_header(csv_columns(scn))
                     + "".join(map(format_row, rows)))
     return path
 
@@ -56,11 +56,12 @@ def test_a_different_verdict_is_not_trustworthy(tmp_path):
 
 def test_the_two_area_system_is_compared_on_its_own_angle(tmp_path):
     """Each model names the angle the comparison reads (the two-area system's inter-area
-    angle; it has no column ``delta``): fidelity on it compares, plots, does not fail."""
+    angle ``delta_AB``; it has no column ``delta``): fidelity on it compares, plots, does
+    not fail."""
     from swingloop.fidelity import plot
 
     scn = resolve("twoarea_smes").replace(sim__duration=1.0)
-    assert model_class(scn.plant.model).angle_column == "delta_12"
+    assert model_class(scn.plant.model).angle_column == "delta_AB"
     ls = _csv(tmp_path / "l.csv", scn)
     f = compare(scn, lockstep_csv=ls, realtime_csv=ls, realtime_summary=_summary("STABLE"))
     assert f.lockstep_equals_inprocess and f.max_diff_deg == 0.0

@@ -9,7 +9,7 @@ import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("bus", "measurement", "plant_node", "twoarea", "pssenet", "controller_node",
+PACKAGES = ("bus", "measurement", "plant_node", "pssenet", "controller_node",
             "engine", "recordings", "swingloop", "scenarios")
 
 
@@ -27,7 +27,6 @@ ALLOWED = {
     "scenarios": set(),  # the bundled scenario files (data)
     "measurement": {"bus.jit", "bus.frame"},  # compile settings, frame fields (MODULE_ONLY)
     "plant_node": {"bus", "measurement"},
-    "twoarea": {"bus", "measurement", "plant_node"},  # a plant model behind plant_node.model
     # PSS/E cases: readers, network, power flow, and a plant model behind plant_node.model
     "pssenet": {"bus", "measurement", "plant_node"},
     "controller_node": {"bus", "measurement"},
@@ -35,7 +34,7 @@ ALLOWED = {
     "engine": {"bus", "measurement", "plant_node", "controller_node"},
     "recordings": {"bus"},  # transport-level: no node, no law
     "swingloop": {"bus", "measurement", "plant_node", "controller_node", "engine",
-                  "recordings", "twoarea", "pssenet"},
+                  "recordings", "pssenet"},
 }
 
 # modules that must derive every device from the table (bus/devices.py); the device

@@ -11,14 +11,14 @@ import pytest
 
 from bus.messages import TRUTH_TYPES, MessageError, PlantState, decode, encode, make
 from plant_node.model import make_model, model_class, registered, truth_fields
-from recordings.legacy import RecordedState, read
+from recordings.legacy import RecordedState, TwoAreaState, read
 from recordings.viewer import Converter
 from swingloop.docs import block, truth_table
 from swingloop.scenario import resolve
 
 ROOT = Path(__file__).resolve().parent.parent
 # a scenario of each bundled plant model
-SCENARIOS = {"smib": "paper_smes", "twoarea": "twoarea_smes", "psse": "ieee39_smes"}
+SCENARIOS = {"smib": "paper_smes", "psse": "ieee39_smes"}
 
 
 def _state(name: str, steps: int = 0) -> PlantState:
@@ -76,6 +76,22 @@ def test_a_state_of_the_older_shape_reads_as_it_was():
            b'"edp":0.0,"efd":2.0,"pm":0.6,"pe":0.6,"delta_line":0.4,"fault":false}')
     got = read(PlantState, old)
     assert isinstance(got, RecordedState) and got.delta_line == 0.4
+
+
+def test_a_retired_models_truth_still_reads():
+    """A state of the hand-written two-area plant (``model = "twoarea"``, retired for
+    Kundur's files) reads as its own message, which the viewer draws machine by machine."""
+    body = (b'{"v":2,"seq":3,"t":0.1,"wall_ns":1,"model":"twoarea","monitored":0.6,'
+            b'"line_angle":0.5,"line_rate":0.0,"fault":false,"machines":["G1","G2"],'
+            b'"delta_coi":[0.1,-0.1],"omega":[1.0,1.0],"p_tie":4.0}')
+    got = read(PlantState, body)
+    assert type(got) is TwoAreaState and got.p_tie == 4.0 and got.machines == ("G1", "G2")
+    conv = Converter()
+    conv.feed("swingloop/r/plant/state", body, 0)
+    assert sorted(k for k in conv.cols if k.startswith("/machines/")) == [
+        "/machines/G1", "/machines/G2"]
+    with pytest.raises(MessageError, match="unknown field"):
+        read(PlantState, body.replace(b'"p_tie"', b'"p_ties"'))
 
 
 def test_the_viewer_draws_every_machine():

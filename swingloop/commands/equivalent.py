@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     print(_line("fitted", f))
     print(_line("the scenario's tables", mine))
     print("\n# the fitted tables, for the scenario file")
-    for sec, kv in tables(scn, f).items():
+    for sec, kv in tables(scn, f.X_A, f.X_B).items():
         print(f"[{sec}]")
         for k, v in kv.items():
             print(f"{k} = {v!r}" if not isinstance(v, str) else f'{k} = "{v}"')

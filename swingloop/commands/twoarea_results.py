@@ -16,15 +16,12 @@ HELP = ("regenerate the two-area results (reconstruction at bus 8, CCT and inter
 
 def add_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--out", default="docs", help="output folder (default docs)")
-    sp.add_argument("--system", choices=("twoarea", "psse"), default="twoarea",
-                    help="twoarea: the hand-written plant (the docs' report); psse: Kundur's "
-                         "RAW/DYR files on the general PSS/E model (kundur_psse_full_smes), "
-                         "written to --out (give another folder than docs)")
     sp.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
     sp.add_argument("--fit", action="store_true",
                     help="instead: search the controllers' bus-8 equivalent (X_A, X_B) on a "
-                         "0.005 pu grid and print the best ten (twoarea/equivalent.py)")
+                         "0.005 pu grid along three uncontrolled faults and print the best ten "
+                         "(swingloop/twoarea_study.py)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -38,9 +35,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"{a:8.3f}  {b:8.3f}  {ang:21.3f}  {spd:23.1%}")
         return EXIT_OK
     with progress(0, "twoarea-results", not args.no_progress) as bar:
-        path, res = run_study(Path(args.out), system=args.system, jobs=args.jobs,
-                              progress=bar, readme=readme_of(Path(args.out), "twoarea")
-                              if args.system == "twoarea" else None)
+        path, res = run_study(Path(args.out), jobs=args.jobs, progress=bar,
+                              readme=readme_of(Path(args.out), "twoarea"))
     t = res.tasks
     print(f"wrote {path} and its figures")
     print("  CCT (s): " + ", ".join(f"{k[1]} {v:.3f}" for k, v in t.items() if k[0] == "cct"))
