@@ -29,7 +29,8 @@ from pssenet.reduction import Event, oscillatory, relative_to_coi
 from swingloop.api import simulate
 from swingloop.docs import block
 from swingloop.scenario import resolve
-from tests.oracle.variants import materialise
+from tests.oracle.networks_table import EIG_CASES
+from tests.oracle.variants import case_file
 
 ROOT = Path(__file__).resolve().parent.parent
 REF = json.loads((ROOT / "tests" / "data" / "dynamic_andes.json").read_text())
@@ -51,10 +52,7 @@ _VARIANTS = tempfile.TemporaryDirectory(prefix="swingloop-variants-")
 
 
 def _file(name: str) -> Path:
-    """ANDES's bundled DIR/FILE, or a variant of one (tests/oracle/variants.py)."""
-    if name.startswith("variant:"):
-        return materialise(name, CASES, Path(_VARIANTS.name))
-    return CASES / name
+    return case_file(name, CASES, Path(_VARIANTS.name))
 
 
 def _case(raw: str, dyr: str, **kw):
@@ -144,7 +142,6 @@ def _eig(ref: dict) -> np.ndarray:
 # the cases whose every model ANDES linearises as it simulates: IEEE 14's and WECC's bundled
 # IEEEST filters are pass-throughs, which ANDES's linearisation freezes (variants.py), so
 # those two are compared with their filters live
-EIG_CASES = ("kundur_full", "kundur_sexs", "npcc_full", "ieee14_ieeest", "wecc_ieeest")
 
 
 @needs_andes

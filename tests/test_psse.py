@@ -26,6 +26,7 @@ from pssenet.powerflow import solve
 from pssenet.raw import read_raw, tokens
 from pssenet.reduction import Event, oscillatory, relative_to_coi
 from pssenet.summary import inspect, render
+from tests.oracle.variants import case_file
 
 ROOT = Path(__file__).resolve().parent.parent
 REF = json.loads((ROOT / "tests" / "data" / "psse_andes.json").read_text())
@@ -346,11 +347,7 @@ def test_andes_reruns_to_the_committed_numbers(tmp_path):
 
 
 def _file(name: str) -> Path:
-    """An oracle's case file: ANDES's bundled ``DIR/FILE`` or ``swingloop:FILE`` (this
-    project's scenarios/cases)."""
-    if name.startswith("swingloop:"):
-        return ROOT / "scenarios" / "cases" / name.split(":", 1)[1]
-    return CASES / name
+    return case_file(name, CASES, ROOT)  # (no variant here: nothing is written)
 
 
 def _classical(ref: dict):

@@ -14,7 +14,7 @@ swingloop's own IEEE 39 files from scenarios/cases). Every run takes a minute or
 WECC: the search of the three ANDES cases (25 runs) took 29 minutes here.
 
     python tests/oracle/andes_cct.py      # writes tests/data/cct_andes.json
-    python tests/oracle/andes_cct.py --detailed kundur_full ieee14
+    python tests/oracle/andes_cct.py --detailed kundur_full ieee14 kundur_swingloop
 """
 
 from __future__ import annotations
@@ -79,7 +79,8 @@ def main() -> None:
         a.out = data / ("cct_andes.json" if a.detailed is None else "cct_detailed_andes.json")
     events = EVENTS if a.detailed is None else {
         k: v for k, v in DETAILED.items() if not a.detailed or k in a.detailed}
-    out = json.loads(a.out.read_text()) if a.only and a.out.exists() else {}
+    # a named case (--only, or --detailed with names) updates its entry; the rest stay
+    out = json.loads(a.out.read_text()) if (a.only or a.detailed) and a.out.exists() else {}
     for k, (raw, dyr, bus, branch) in events.items():
         if a.only and k != a.only:
             continue

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import andes
 import numpy as np
-from variants import materialise
+from variants import case_file
 
 ROOT = Path(__file__).resolve().parents[2]
 # case -> (raw, dyr, faulted bus, (from, to, circuit) opened at clearing), fault 1.0-1.1 s
@@ -46,12 +46,7 @@ _VARIANTS = tempfile.TemporaryDirectory(prefix="swingloop-variants-")
 def case_path(name: str) -> str:
     """A case file: ANDES's bundled ``DIR/FILE``, ``swingloop:FILE`` of this project's
     scenarios/cases, or ``variant:KIND:DIR/FILE`` (variants.py) written for this run."""
-    if name.startswith("swingloop:"):
-        return str(ROOT / "scenarios" / "cases" / name.split(":", 1)[1])
-    if name.startswith("variant:"):
-        return str(materialise(name, Path(andes.__file__).parent / "cases",
-                               Path(_VARIANTS.name)))
-    return str(Path(andes.__file__).parent / "cases" / name)
+    return str(case_file(name, Path(andes.__file__).parent / "cases", Path(_VARIANTS.name)))
 
 
 def line_idx(ss, f: int, t: int, ckt: str) -> str:

@@ -35,13 +35,15 @@ from pssenet.powerflow import solve  # noqa: E402
 from pssenet.raw import read_raw  # noqa: E402
 from pssenet.reduction import Event, relative_to_coi  # noqa: E402
 from swingloop.docs import replace_block  # noqa: E402
-from tests.oracle.variants import materialise  # noqa: E402
+from tests.oracle.variants import case_file  # noqa: E402
 
 DATA = ROOT / "tests" / "data"
 DOC = ROOT / "docs" / "NETWORKS.md"
 # ANDES's IEEEST linearisation freezes an all-pass filter (variants.py): the modes of the
-# cases with one are compared on the variant with its filters live
-EIG_CASES = ("kundur_full", "kundur_sexs", "npcc_full", "ieee14_ieeest", "wecc_ieeest")
+# cases with one are compared on the variant with its filters live (tests/test_dynamic.py
+# compares the same cases)
+EIG_CASES = ("kundur_full", "kundur_sexs", "npcc_full", "ieee14_ieeest", "wecc_ieeest",
+             "kundur_swingloop")
 
 
 def _cases() -> Path:
@@ -58,11 +60,7 @@ _TMP = tempfile.TemporaryDirectory(prefix="swingloop-variants-")
 def path(name: str) -> Path:
     """A case file: ANDES's ``DIR/FILE``, ``swingloop:FILE`` (scenarios/cases) or a
     variant (variants.py)."""
-    if name.startswith("swingloop:"):
-        return ROOT / "scenarios" / "cases" / name.split(":", 1)[1]
-    if name.startswith("variant:"):
-        return materialise(name, _cases(), Path(_TMP.name))
-    return _cases() / name
+    return case_file(name, _cases(), Path(_TMP.name))
 
 
 def _load(ref: dict, convention: str = "psse"):

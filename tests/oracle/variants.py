@@ -38,6 +38,20 @@ def _ieeest(record: str) -> str:
 CHANGES: dict[str, Callable[[str], str]] = {"sexs": _sexs, "ieeest": _ieeest}
 
 
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def case_file(name: str, cases: Path, out_dir: Path) -> Path:
+    """An oracle's case file: ANDES's bundled ``DIR/FILE`` (under ``cases``),
+    ``swingloop:FILE`` (this project's scenarios/cases) or a variant of an ANDES file
+    (``variant:KIND:DIR/FILE``, written into ``out_dir``)."""
+    if name.startswith("swingloop:"):
+        return ROOT / "scenarios" / "cases" / name.split(":", 1)[1]
+    if name.startswith("variant:"):
+        return materialise(name, cases, out_dir)
+    return cases / name
+
+
 def materialise(name: str, cases: Path, out_dir: Path) -> Path:
     """The file of the variant ``name`` (``variant:KIND:DIR/FILE``), written into out_dir."""
     _, kind, rel = name.split(":", 2)
