@@ -61,6 +61,11 @@ class FactsParams(Group):
     side_a: str = param("", unit="-", status="setting",
                         info="the branches at M whose flow into M is side A, joined by "
                              "commas ('': the SSSC's branch and its parallels)")
+    equivalent: str = param("tables", unit="-", status="setting", choices=("tables", "fit"),
+                            info="what the controllers know of the system, the [machine] "
+                                 "and [network] tables: tables = as the scenario writes "
+                                 "them; fit = fitted along the scenario's uncontrolled "
+                                 "fault when the scenario is loaded, and reported")
 
 
 SECTIONS: dict[str, type[Group]] = {g.SECTION.split(".", 1)[1]: g for g in (

@@ -449,7 +449,13 @@ class PssePlant(PlantBase):
     angle_column = "delta_AB"
 
     def __init__(self, scn: Scenario, *, clear: float | None = None) -> None:
-        if plant_group(scn, "facts").sssc == "none":
+        facts = plant_group(scn, "facts")
+        if facts.equivalent == "fit":
+            raise ParameterError(
+                "plant.facts.equivalent = 'fit': the controllers' tables are fitted when "
+                "the scenario is loaded (by the swingloop commands, swingloop.api.scenario "
+                "or swingloop.equivalent.settle), and this scenario was not")
+        if facts.sssc == "none":
             self.devices = ("smes",)
         super().__init__(scn, clear)
         c = plant_group(scn, "case")

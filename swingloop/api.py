@@ -31,6 +31,7 @@ from engine.trajectory import LaneResult, run_lanes
 from plant_node.model import csv_columns
 from swingloop.delay import DelaySweep
 from swingloop.delay import delay_sweep as _delay_sweep
+from swingloop.equivalent import settle
 from swingloop.launch import LaunchResult
 from swingloop.launch import launch as _launch
 from swingloop.scenario import available, resolve
@@ -44,12 +45,14 @@ __all__ = ["LaneResult", "Scenario", "Trajectory", "available", "cct", "delay_sw
 def scenario(name_or_path: str = "uncontrolled", sets: Mapping[str, Any] | None = None,
              **overrides: Any) -> Scenario:
     """A validated scenario: a bundled name (see :func:`available`) or a TOML file, with
-    overrides; its laws are loaded and checked."""
+    overrides; its laws are loaded and checked, and its controllers' equivalent fitted if
+    it asks for it (``[plant.facts] equivalent = "fit"``, :func:`swingloop.equivalent.settle`)."""
     scn = resolve(name_or_path)
     if sets:
         scn = apply_sets(scn, [f"{k}={_toml(v)}" for k, v in sets.items()])
     if overrides:
         scn = scn.replace(**overrides)
+    scn, _ = settle(scn)
     check_scenario(scn)
     return scn
 

@@ -23,7 +23,11 @@ from files those tables hold this equivalent:
 - ``H = H_A H_B / (H_A + H_B)``, each side's inertia on the system base (the relative
   motion's), ``f_nominal`` the case's frequency.
 
-``swingloop equivalent SCENARIO`` prints the tables and the reconstruction error.
+``swingloop equivalent SCENARIO`` prints the tables and the reconstruction error. A scenario
+with ``[plant.facts] equivalent = "fit"`` gets them when it is loaded (:func:`settle`: the
+commands and ``swingloop.api.scenario`` call it once, after every override), so the
+controllers of every mode read the fitted tables, and the run folder's scenario carries
+them written out.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ import numpy as np
 
 from bus.scenario import Scenario
 from engine.inprocess import run
-from plant_node.model import csv_columns
+from plant_node.model import csv_columns, model_class, plant_group
 from pssenet.plant import PssePlant
 
 GRID = 0.005  # pu
@@ -55,6 +59,13 @@ class Fit:
     rate_rms_share: float  # of the swing's rate RMS
     offset_deg: float  # the constant offset (never reaches a law: see the module)
     samples: int
+
+    def summary(self) -> str:
+        """One line: the reactances and how well they rebuild the angle and its rate."""
+        return (f"X_A = {self.X_A:.3f} pu, X_B = {self.X_B:.3f} pu: angle error "
+                f"{self.angle_rms_deg:.2f} deg RMS after an offset of {self.offset_deg:.1f} "
+                f"deg, rate error {100 * self.rate_rms_share:.1f} % of the swing's "
+                f"({self.samples} samples)")
 
 
 def _trajectory(scn: Scenario) -> tuple[np.ndarray, list[str]]:
@@ -161,3 +172,59 @@ def error(scn: Scenario, x_a: float, x_b: float) -> Fit:
     _, angle, rate, off = s.score(np.array([x_a]), np.array([x_b]))
     return Fit(x_a, x_b, math.degrees(float(angle[0])), float(rate[0]),
                math.degrees(float(off[0])), int(s.keep.sum()))
+
+
+def settle(scn: Scenario) -> tuple[Scenario, Fit | None]:
+    """The scenario with its controllers' tables fitted when its plant asks for it
+    (``[plant.facts] equivalent = "fit"``), marked ``"tables"`` from then on, and the fit;
+    any other scenario as it is, and None."""
+    if "facts" not in getattr(model_class(scn.plant.model), "SECTIONS", {}):
+        return scn, None
+    if plant_group(scn, "facts").equivalent != "fit":
+        return scn, None
+    base = scn.replace(plant__facts__equivalent="tables")
+    f = fit(base)
+    eq = tables(base, f.X_A, f.X_B)
+    return base.replace(**{f"{sec}__{k}": v for sec, kv in eq.items() for k, v in kv.items()}), f
+
+
+def fits_table(names: tuple[str, ...]) -> str:
+    """Markdown: for each group of scenarios that share a plant, an event and tables (they
+    differ only in their devices and laws), the fitted reactances and how well they and the
+    scenarios' own tables rebuild the angle and its rate (``swingloop equivalent
+    --bundled``)."""
+    from swingloop.scenario import resolve
+
+    groups: dict[str, list[str]] = {}
+    for name in names:
+        s = resolve(name)
+        key = repr((s.plant_tables, s.fault, s.sim.step, s.study.window, s.machine, s.network))
+        groups.setdefault(key, []).append(name)
+    rows = ["| scenarios (bus M) | fitted X_A, X_B | angle error (RMS) | rate error | "
+            "the scenarios' tables: X_A, X_B | their angle error | their rate error |",
+            "|---|---|---|---|---|---|---|"]
+    for same in groups.values():
+        scn = resolve(same[0])
+        f = fit(scn)
+        mine = error(scn, scn.machine.xd_prime + scn.network.X_t + scn.network.x_A,
+                     scn.network.x_B)
+        rows.append(f"| {', '.join(f'`{n}`' for n in same)} "
+                    f"({plant_group(scn, 'facts').bus}) | {f.X_A:.3f}, "
+                    f"{f.X_B:.3f} pu | {f.angle_rms_deg:.2f} deg | "
+                    f"{100 * f.rate_rms_share:.1f} % | {mine.X_A:.3f}, {mine.X_B:.3f} pu | "
+                    f"{mine.angle_rms_deg:.2f} deg | {100 * mine.rate_rms_share:.1f} % |")
+    return "\n".join(rows)
+
+
+def bundled() -> tuple[str, ...]:
+    """The bundled scenarios whose plant has a device bus (a ``[plant.facts]`` table) and a
+    device in the loop."""
+    from swingloop.scenario import available, resolve
+
+    out = []
+    for name in available():
+        scn = resolve(name)
+        if ("facts" in getattr(model_class(scn.plant.model), "SECTIONS", {})
+                and scn.control.device_list):
+            out.append(name)
+    return tuple(out)

@@ -177,3 +177,61 @@ def test_the_two_area_results_rerun_to_the_report():
         assert within_1ms(t[("cct_delay", "smes", d)], row[1]), d
         assert within_1ms(t[("cct_delay", "sssc", d)], row[3]), d
     assert moved <= 1
+
+
+def _fit_scenario(tmp_path: Path) -> Path:
+    """ieee39_smes written without its [machine] and [network] tables, asking for them to
+    be fitted."""
+    text = (ROOT / "scenarios" / "ieee39_smes.toml").read_text()
+    keep, skip = [], False
+    for ln in text.splitlines():
+        if ln.startswith("["):
+            skip = ln in ("[machine]", "[network]")
+        if not skip:
+            keep.append(ln)
+    body = "\n".join(keep).replace('raw = "cases/', f'raw = "{ROOT}/scenarios/cases/')
+    body = body.replace('dyr = "cases/', f'dyr = "{ROOT}/scenarios/cases/')
+    body = body.replace('side_a = "15-16:1,16-19:1,16-21:1,16-24:1"',
+                        'side_a = "15-16:1,16-19:1,16-21:1,16-24:1"\nequivalent = "fit"')
+    path = tmp_path / "mine.toml"
+    path.write_text(body + "\n")
+    return path
+
+
+def test_a_scenario_can_ask_for_its_equivalent_to_be_fitted(tmp_path, capsys):
+    """``[plant.facts] equivalent = "fit"``: loading the scenario fits the controllers'
+    tables along its uncontrolled fault (what ``swingloop equivalent`` prints), says so,
+    and marks them settled; a run of the unsettled scenario is refused naming the key."""
+    from bus.scenario import load_scenario, to_toml
+    from swingloop.api import scenario, simulate
+    from swingloop.cli import main
+    from swingloop.equivalent import fit, tables
+
+    path = _fit_scenario(tmp_path)
+    raw = load_scenario(path)
+    assert raw.machine.H != 139.6263  # the paper's tables until fitted
+    with pytest.raises(ParameterError, match="plant.facts.equivalent = 'fit'"):
+        make_model(raw)
+    scn = scenario(str(path))
+    f = fit(resolve("ieee39_smes"))
+    for sec, kv in tables(resolve("ieee39_smes"), f.X_A, f.X_B).items():
+        for k, v in kv.items():
+            assert getattr(getattr(scn, sec), k) == v, (sec, k)
+    assert scn.plant_table("facts")["equivalent"] == "tables"
+    assert 'equivalent = "tables"' in to_toml(scn)  # what a launch writes for its nodes
+    assert simulate(scn, duration=1.2).result.status == "stable"
+    assert main(["simulate", str(path), "--duration", "1.2"]) == 0
+    assert "equivalent at bus 16 fitted along the uncontrolled fault" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_the_equivalents_table_is_current():
+    """docs/NETWORKS.md's table of the bundled cases' equivalents is what ``swingloop
+    equivalent --bundled`` computes now, and covers every bundled case with a device bus."""
+    from swingloop.docs import block
+    from swingloop.equivalent import bundled, fits_table
+
+    names = bundled()
+    assert {"twoarea_smes", "ieee39_smes", "kundur_psse_smes"} <= set(names)
+    assert block((ROOT / "docs" / "NETWORKS.md").read_text(), "equivalents") == fits_table(
+        names)

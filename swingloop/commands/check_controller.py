@@ -22,6 +22,7 @@ from bus.errors import ParameterError
 from bus.scenario import apply_sets, fmu_path
 from swingloop.check import Controller, Options, run_kit, write_json, write_junit
 from swingloop.check import base as kit
+from swingloop.commands.common import settled
 from swingloop.scenario import available, resolve
 
 NAME = "check-controller"
@@ -149,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError("--law and a command after --: grade one controller at a time")
     law = None if args.law is None else fmu_path(args.law, Path.cwd())  # fmu:PATH from here
     ctl = Controller(args.device, law=law, command=command)
-    scn = apply_sets(resolve(args.scenario or default_scenario(args.device)), args.set)
+    scn = settled(apply_sets(resolve(args.scenario or default_scenario(args.device)), args.set))
     opts = Options(duration=args.duration, timeout=args.timeout,
                    latency_bound=args.latency_bound, startup_timeout=args.startup_timeout,
                    strict_rating=args.strict_rating, cct=args.cct, cct_tol=args.tol,

@@ -46,6 +46,18 @@ def with_rate(scn: Scenario, fps: float) -> Scenario:
 
 
 
+def settled(scn: Scenario) -> Scenario:
+    """The scenario with its controllers' equivalent fitted if it asks for it
+    (``[plant.facts] equivalent = "fit"``), the fit said on stderr."""
+    from swingloop.equivalent import settle
+
+    scn, f = settle(scn)
+    if f is not None:
+        print(f"swingloop: the controllers' equivalent at bus {scn.plant_table('facts')['bus']}"
+              f" fitted along the uncontrolled fault: {f.summary()}", file=sys.stderr)
+    return scn
+
+
 def load(args: argparse.Namespace, *, skip_laws: tuple[str, ...] = ()) -> Scenario:
     """The scenario named on the command line, with --set overrides and the loop flags
     applied, and its laws checked (each loads, drives its device, accepts its table)."""
@@ -63,6 +75,7 @@ def load(args: argparse.Namespace, *, skip_laws: tuple[str, ...] = ()) -> Scenar
     scn = scn.replace(**overrides) if overrides else scn
     if getattr(args, "rate", None) is not None:
         scn = with_rate(scn, args.rate)
+    scn = settled(scn)
     check_scenario(scn, skip=skip_laws)
     for w in numerics_warnings(scn):
         print(f"swingloop: warning: {w}", file=sys.stderr)

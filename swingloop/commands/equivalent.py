@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from bus.cli import EXIT_OK, EXIT_USAGE, err
 from swingloop.commands.common import add_scenario, load
+from swingloop.docs import replace_block
 
 NAME = "equivalent"
 HELP = ("a PSS/E case's two-machine equivalent seen from the device bus, fitted along the "
@@ -15,17 +17,29 @@ HELP = ("a PSS/E case's two-machine equivalent seen from the device bus, fitted 
 
 def add_arguments(sp: argparse.ArgumentParser) -> None:
     add_scenario(sp)
+    sp.add_argument("--bundled", action="store_true",
+                    help="instead: fit every bundled scenario with a device bus and print "
+                         "the table of how well the fitted and the scenario's own tables "
+                         "rebuild the angle")
+    sp.add_argument("--write", action="store_true",
+                    help="with --bundled: write the table into docs/NETWORKS.md (its "
+                         "'equivalents' block)")
 
 
 def _line(name: str, f) -> str:
-    return (f"  {name}: X_A = {f.X_A:.3f} pu, X_B = {f.X_B:.3f} pu: angle error "
-            f"{f.angle_rms_deg:.2f} deg RMS after an offset of {f.offset_deg:.1f} deg, rate "
-            f"error {100 * f.rate_rms_share:.1f} % of the swing's ({f.samples} samples)")
+    return f"  {name}: {f.summary()}"
 
 
 def run(args: argparse.Namespace) -> int:
-    from swingloop.equivalent import error, fit, tables
+    from swingloop.equivalent import bundled, error, fit, fits_table, tables
 
+    if args.bundled:
+        text = fits_table(bundled())
+        print(text)
+        if args.write:
+            replace_block(Path(__file__).resolve().parents[2] / "docs" / "NETWORKS.md",
+                          "equivalents", text)
+        return EXIT_OK
     scn = load(args)
     if scn.plant.model != "psse":
         err("swingloop equivalent", f"plant.model = {scn.plant.model!r}: the fit is for "
