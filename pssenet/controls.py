@@ -5,12 +5,14 @@ one's state at rest at the power flow. The equations, with their units, are in d
 :mod:`pssenet.blocks`.
 
 Layout. A machine's state row (:mod:`pssenet.dynamic`) has, after the machine's own six,
-five exciter states from ``X_E0``, six governor states from ``X_G0`` and seven stabiliser
-states from ``X_S0``; a model uses the first of them it needs. A model's parameters are a
-row of its kind's table (``Ex``, ``T``, ``S``): column 0 the model's code, column 1 + k the
-k-th value of its DYR record (ICONs, then CONs, in PSS/E's order; powers, droops and
-gains converted to the system base where the docs say), and from column ``DERIVED`` what
-the model derives at rest (its reference, its saturation coefficients, ...).
+five exciter states from ``X_E0``, six governor states from ``X_G0``, seven stabiliser
+states from ``X_S0`` and the two of the stabiliser's bus-frequency transducer from ``X_F0``
+(used when an input is the bus frequency); a model uses the first of them it needs. A
+model's parameters are a row of its kind's table (``Ex``, ``T``, ``S``): column 0 the
+model's code, column 1 + k the k-th value of its DYR record (ICONs, then CONs, in PSS/E's
+order; powers, droops and gains converted to the system base where the docs say), and from
+column ``DERIVED`` what the model derives at rest (its reference, its saturation
+coefficients, ...).
 
 The tables below (the codes, and for each model the function that sets it at rest) are
 the whole registry: a new model is a code, a kernel branch and a set-up function.
@@ -43,8 +45,9 @@ from pssenet.dyr import LAYOUTS, DyrRecord
 
 # a machine's state row after its own six (X_OMEGA its speed): the controls' states
 X_OMEGA = 1
-X_E0, X_G0, X_S0 = 6, 11, 17
-NX = 24
+X_E0, X_G0, X_S0, X_F0 = 6, 11, 17, 24
+NX = 26
+X_FL, X_FW = X_F0, X_F0 + 1  # the bus-frequency transducer: angle lag, washout
 X_VS, X_LL, X_VR, X_VP, X_W = range(X_E0, X_E0 + 5)  # sensed V, lead-lag, V_R, V_P/V_M, feedback
 X_PV, X_GLL = X_G0, X_G0 + 1  # TGOV1: valve, reheater lead-lag
 X_GL, X_GV, X_G4, X_G5, X_G6, X_G7 = range(X_G0, X_G0 + 6)  # IEEEG1: lead-lag, valve, lags
@@ -55,9 +58,16 @@ NE = NT = NS = DERIVED + 8
 EXCITERS = {"EXDC2": 1, "IEEEX1": 2, "EXST1": 3, "ESST3A": 4, "ESDC2A": 5, "SEXS": 6}
 GOVERNORS = {"TGOV1": 1, "IEEEG1": 2}
 STABILISERS = {"IEEEST": 1, "ST2CUT": 2}
-# a stabiliser's input codes (ICS) swingloop simulates: speed deviation, electrical power
-# on the machine base, terminal voltage (0: none, ST2CUT's second input)
-SIGNALS = {0: "none", 1: "speed deviation", 3: "electrical power", 5: "bus voltage"}
+# a stabiliser's input codes (ICS) swingloop simulates: speed deviation, bus frequency
+# deviation, electrical power and accelerating power on the machine base, terminal voltage
+# (0: none, ST2CUT's second input)
+SIGNALS = {0: "none", 1: "speed deviation", 2: "bus frequency deviation",
+           3: "electrical power", 4: "accelerating power", 5: "bus voltage"}
+# the bus-frequency transducer (PSS/E leaves the measurement to the program; these are
+# ANDES's BusFreq defaults): the terminal angle's deviation through a lag T_F, then
+# f - 1 = s / (omega_b (1 + s T_W)) of it
+FREQ_TF = 0.02  # s
+FREQ_TW = 0.1  # s
 
 
 def _c(model: str, name: str) -> int:
@@ -94,7 +104,10 @@ T_CODE = CODE
 (P2_ICS1, P2_IB1, P2_ICS2, P2_IB2, P2_K1, P2_K2, P2_T1, P2_T2, P2_T3, P2_T4, P2_T5, P2_T6,
  P2_T7, P2_T8, P2_T9, P2_T10, P2_LSMAX, P2_LSMIN, P2_VCU, P2_VCL) = (
     _c("ST2CUT", k) for k in (*LAYOUTS["ST2CUT"][1], *LAYOUTS["ST2CUT"][2]))
-S_RATIO = DERIVED  # S_b / MBASE: the electrical power on the machine's base
+# derived: S_b / MBASE (the electrical power on the machine's base); the terminal angle at
+# rest (rad), omega_b (rad/s), whether an input is the bus frequency; the "andes" convention
+# (1: accelerating power read as tau_m - tau_m0 on the system base) and tau_m0
+S_RATIO, S_THETA0, S_WB, S_FREQ, S_ANDES, S_TM0 = range(DERIVED, DERIVED + 6)
 S_CODE = CODE
 
 # what tells the DC exciters apart: the regulator's limits times V_T (IEEE type DC2: PSS/E's
@@ -240,14 +253,35 @@ def governor(x, T, i, dx):
 
 
 @njit
-def _signal(code, x, i, te_m, vt):
+def _signal(code, x, i, te_m, pa, df, vt):
+    """Input ``code`` of machine i's stabiliser: the speed deviation (pu), the bus
+    frequency deviation df (pu), the electrical power te_m and the accelerating power pa
+    (pu on MBASE), the terminal voltage vt (pu); 0 for none."""
     if code == 1.0:
         return x[i, X_OMEGA] - 1.0
+    if code == 2.0:
+        return df
     if code == 3.0:
         return te_m
+    if code == 4.0:
+        return pa
     if code == 5.0:
         return vt
     return 0.0
+
+
+@njit
+def _bus_frequency(x, S, i, theta, dx):
+    """f - 1 at machine i's terminal bus (pu), from its voltage angle theta (rad): the
+    deviation from the angle at rest through a lag T_F (its state x_L), then a washout
+    x_L / (omega_b T_W) - x_W / (omega_b T_W) (state x_W); the angle read continuous
+    (unwrapped against x_L); sets both rates."""
+    xl, xw = x[i, X_FL], x[i, X_FW]
+    d = theta - S[i, S_THETA0] - xl
+    d -= 2.0 * math.pi * math.floor((d + math.pi) / (2.0 * math.pi))
+    dx[i, X_FL] = d / FREQ_TF
+    dx[i, X_FW] = (xl - xw) / FREQ_TW
+    return (xl - xw) / (FREQ_TW * S[i, S_WB])
 
 
 @njit
@@ -268,13 +302,16 @@ def _cut_off(v, vt, vcu, vcl):
 
 
 @njit
-def stabiliser(x, S, i, te, vt, dx):
-    """The signal machine i's stabiliser adds at its exciter's summing point (te the
-    electrical torque on the system base); sets its rates."""
+def stabiliser(x, S, i, te, tm, vt, theta, dx):
+    """The signal machine i's stabiliser adds at its exciter's summing point (te, tm the
+    electrical and mechanical torques on the system base, vt and theta the terminal
+    voltage's magnitude and angle); sets its rates."""
     s0 = X_S0
     te_m = te * S[i, S_RATIO]
+    pa = tm - S[i, S_TM0] if S[i, S_ANDES] != 0.0 else (tm - te) * S[i, S_RATIO]
+    df = _bus_frequency(x, S, i, theta, dx) if S[i, S_FREQ] != 0.0 else 0.0
     if S[i, CODE] == 1.0:  # IEEEST
-        u = _signal(S[i, P1_IC], x, i, te_m, vt)
+        u = _signal(S[i, P1_IC], x, i, te_m, pa, df, vt)
         f1, dx[i, s0], dx[i, s0 + 1] = second_order(u, x[i, s0], x[i, s0 + 1], 1.0, 0.0, 0.0,
                                                     S[i, P1_A1], S[i, P1_A2])
         # (1 + A5 s + A6 s^2) / (1 + A3 s + A4 s^2)
@@ -288,9 +325,9 @@ def stabiliser(x, S, i, te, vt, dx):
         return _cut_off(clip(w, S[i, P1_LSMIN], S[i, P1_LSMAX]), vt, S[i, P1_VCU],
                         S[i, P1_VCL])
     # ST2CUT: two inputs, each through K / (1 + s T), a washout and three lead-lags
-    y1, dx[i, s0] = lag(_signal(S[i, P2_ICS1], x, i, te_m, vt), x[i, s0], S[i, P2_K1],
-                        S[i, P2_T1])
-    y2, dx[i, s0 + 1] = lag(_signal(S[i, P2_ICS2], x, i, te_m, vt), x[i, s0 + 1],
+    y1, dx[i, s0] = lag(_signal(S[i, P2_ICS1], x, i, te_m, pa, df, vt), x[i, s0],
+                        S[i, P2_K1], S[i, P2_T1])
+    y2, dx[i, s0 + 1] = lag(_signal(S[i, P2_ICS2], x, i, te_m, pa, df, vt), x[i, s0 + 1],
                             S[i, P2_K2], S[i, P2_T2])
     w, dx[i, s0 + 2] = _washout_or_lag(y1 + y2, x[i, s0 + 2], S[i, P2_T3], S[i, P2_T4])
     a, dx[i, s0 + 3] = lead_lag(w, x[i, s0 + 3], S[i, P2_T5], S[i, P2_T6])
@@ -341,6 +378,7 @@ class Rest(NamedTuple):
     te: float
     ratio: float
     andes: bool  # the "andes" convention (pssenet.dynamic.CONVENTIONS)
+    wb: float  # omega_b, rad/s
     vss: float = 0.0  # the stabiliser's signal at rest (set up first), which V_ref offsets
 
 
@@ -461,7 +499,20 @@ def _signal_at_rest(code: float, rest: Rest, where: str, key: str) -> float:
         raise CaseError(f"{where}: input signal {key} = {code:g} is not simulated (the "
                         f"simulated ones: " + ", ".join(f"{k} {v}" for k, v in SIGNALS.items())
                         + ")")
-    return {0: 0.0, 1: 0.0, 3: rest.te * rest.ratio, 5: rest.vt}[int(code)]
+    return {0: 0.0, 1: 0.0, 2: 0.0, 3: rest.te * rest.ratio, 4: 0.0, 5: rest.vt}[int(code)]
+
+
+def _set_signals(S, x0, i, rest, codes: tuple[float, ...]) -> None:
+    """What a stabiliser's inputs derive at rest: the machine base, the terminal angle,
+    omega_b and the transducer (when an input is the bus frequency, its states at 0),
+    the reading of the accelerating power."""
+    S[i, S_RATIO] = rest.ratio
+    S[i, S_THETA0] = cmath.phase(rest.v)
+    S[i, S_WB] = rest.wb
+    S[i, S_FREQ] = float(2.0 in codes)
+    S[i, S_ANDES] = float(rest.andes)
+    S[i, S_TM0] = rest.tm
+    x0[i, X_FL] = x0[i, X_FW] = 0.0
 
 
 def _proper(where: str, names: tuple[str, str, str], b1: float, b2: float, a1: float,
@@ -479,7 +530,7 @@ def _derivative_only(where: str, k: str, t: str, p: dict[str, float]) -> None:
 
 def _set_ieeest(S, x0, i, r, rest, where) -> None:
     p = _values(S, i, r)
-    S[i, S_RATIO] = rest.ratio
+    _set_signals(S, x0, i, rest, (p["IC"],))
     if p["IB"] != 0:
         raise CaseError(f"{where}: a remote bus IB = {p['IB']:g} is not simulated")
     _derivative_only(where, "T5", "T6", p)
@@ -492,7 +543,7 @@ def _set_ieeest(S, x0, i, r, rest, where) -> None:
 
 def _set_st2cut(S, x0, i, r, rest, where) -> None:
     p = _values(S, i, r)
-    S[i, S_RATIO] = rest.ratio
+    _set_signals(S, x0, i, rest, (p["ICS1"], p["ICS2"]))
     if p["IB1"] != 0 or p["IB2"] != 0:
         raise CaseError(f"{where}: a remote bus (IB1, IB2 not 0) is not simulated")
     _derivative_only(where, "T3", "T4", p)

@@ -168,9 +168,9 @@ CONS: dict[str, dict[str, Con]] = {
         "K8": Con(_PU, 0, 0, "second shaft's fraction after T7 (0)"),
     },
     "IEEEST": {
-        "IC": Con("-", 1, 6, "input signal: 1 speed deviation, 3 electrical power, 5 bus "
-                             "voltage (2, 4, 6: frequency, accelerating power, dV/dt, not "
-                             "simulated)"),
+        "IC": Con("-", 1, 6, "input signal: 1 speed deviation, 2 bus frequency deviation, "
+                             "3 electrical power, 4 accelerating power, 5 bus voltage (6, "
+                             "dV/dt, not simulated)"),
         "IB": Con("-", 0, 0, "remote bus of the input (0: the machine's own)"),
         **{f"A{k}": Con(_T if k % 2 else "s^2", 0, 100, f"filter coefficient A{k}")
            for k in range(1, 7)},

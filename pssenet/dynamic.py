@@ -52,6 +52,7 @@ use (a state whose row and column are both zero is a slot no model fills, and is
 
 from __future__ import annotations
 
+import cmath
 import functools
 import math
 from dataclasses import dataclass
@@ -105,7 +106,9 @@ CONVENTIONS = {
     "andes": "as ANDES 2.0 simulates them: EXDC2's regulator limits constant (not times "
              "V_T), IEEEG1's valve rate limits UO, UC taken on the system base (not "
              "MBASE), ESDC2A's transducer lag TR skipped, ESST3A's source voltage V_E "
-             "from the terminal current on the system base (not MBASE)",
+             "from the terminal current on the system base (not MBASE), a stabiliser's "
+             "accelerating-power input read as tau_m - tau_m0 on the system base (not "
+             "P_m - P_e on MBASE)",
 }
 KINDS = ("exciter", "governor", "stabiliser")  # a machine's controls, in models' order
 SIMULATED = frozenset((*MACHINE_CODES, *SETUP))
@@ -184,13 +187,14 @@ def _controls(x, G, Ex, T, S, i, E, cur, zs, dx):
     vph = E - zs * cur
     vt = abs(vph)
     vf = G[i, G_VF0]
+    tm = G[i, G_TM0] if T[i, T_CODE] == 0.0 else governor(x, T, i, dx)
     if Ex[i, E_CODE] != 0.0:
         vss = 0.0
         if S[i, S_CODE] != 0.0:
-            vss = stabiliser(x, S, i, (E * cur.conjugate()).real, vt, dx)
+            vss = stabiliser(x, S, i, (E * cur.conjugate()).real, tm, vt,
+                             math.atan2(vph.imag, vph.real), dx)
         xad = _fluxes(x, G, i, cur)[2]
         vf = exciter(x, Ex, i, vt, vph, cur * G[i, G_RATIO], xad, vss, dx)
-    tm = G[i, G_TM0] if T[i, T_CODE] == 0.0 else governor(x, T, i, dx)
     return vf, tm
 
 
@@ -375,7 +379,7 @@ def dynamics(net: Network, pf: PowerFlow, dyr: list[DyrRecord], dyr_path: str = 
                                           np.zeros_like(x0))
         xad = _fluxes(x0i, G, i, cur)[2] if G[i, G_CODE] else 0.0
         rest = Rest(vf=G[i, G_VF0], tm=te, vt=abs(v), v=v, cur_m=cur * ratio, xad=xad,
-                    te=te, ratio=ratio, andes=convention == "andes")
+                    te=te, ratio=ratio, andes=convention == "andes", wb=wb)
         # the stabiliser first: its output at rest is what the exciter's V_ref offsets
         for r in (ctl[2], ctl[0], ctl[1]):
             if r is None:
@@ -385,7 +389,8 @@ def dynamics(net: Network, pf: PowerFlow, dyr: list[DyrRecord], dyr_path: str = 
             setup(tables[table], x0, i, r, rest, f"{dyr_path}:{r.line}: {r.model} of "
                                                  f"machine {r.bus}:{r.id}")
             if r is ctl[2]:
-                rest = rest._replace(vss=stabiliser(x0, tables["S"], i, te, abs(v),
+                rest = rest._replace(vss=stabiliser(x0, tables["S"], i, te, te, abs(v),
+                                                    cmath.phase(v),
                                                     np.zeros_like(x0)))
         bus.append(k)
         name.append(f"{g['number']}:{g['id']}")

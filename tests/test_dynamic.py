@@ -150,15 +150,18 @@ def test_detailed_modes_match_andes(name):
     """Every eigenvalue of the linearisation at the power flow against ANDES's (its own
     residuals differentiated, reduced as its EIG does), one to one. ANDES carries states
     swingloop has not (a BusFreq, two states, at every stabiliser's bus, read by no model
-    here; ESDC2A's transducer lag, which its time domain skips): those must be all that is
-    left over, each a real eigenvalue of its own block. Measured: 3e-6 1/s on Kundur, 8e-6
-    on NPCC's 334, 9e-5 on WECC's 499; asserted 1e-4 (the goal is 1e-3)."""
+    here unless a stabiliser's input is the bus frequency, whose transducer is that
+    BusFreq; ESDC2A's transducer lag, which its time domain skips): those must be all that
+    is left over, each a real eigenvalue of its own block. Measured: 3e-6 1/s on Kundur,
+    8e-6 on NPCC's 334, 9e-5 on WECC's 499; asserted 1e-4 (the goal is 1e-3)."""
     ref = EIG[name]
     net, pf, dyn = _case(ref["raw"], ref["dyr"], convention=AS_ANDES)
     ours = dy.modes(net, pf, dyn)
     gap, left = _matched(ours, _eig(ref["numeric"]))
     assert np.max(gap) < 1e-4, np.max(gap)
-    extra = 2 * ref["extra"].get("BusFreq", 0) + sum(m[1] == "ESDC2A" for m in dyn.models)
+    ours_freq = int(np.count_nonzero(dyn.S[:, ct.S_FREQ]))  # our transducers: theirs too
+    extra = (2 * (ref["extra"].get("BusFreq", 0) - ours_freq)
+             + sum(m[1] == "ESDC2A" for m in dyn.models))
     assert len(left) == extra and np.all(np.abs(left.imag) < 1e-9), left
     assert len(oscillatory(ours)) >= len(dyn.name) - 1  # each machine swings
 
@@ -280,7 +283,8 @@ def test_a_stabiliser_whose_output_is_not_zero_at_rest_still_starts_at_rest(tmp_
     E = np.array([dy._emf(dyn.x0, dyn.G, j) for j in range(n)])
     cur = dy.reduced(net, pf, dyn) @ E
     te = (E[i] * np.conj(cur[i])).real
-    assert abs(ct.stabiliser(dyn.x0, dyn.S, i, te, abs(E[i] - cur[i] / dyn.y_source[i]),
+    vph = E[i] - cur[i] / dyn.y_source[i]
+    assert abs(ct.stabiliser(dyn.x0, dyn.S, i, te, te, abs(vph), np.angle(vph),
                              np.zeros_like(dyn.x0))) == pytest.approx(0.1)  # at LSMAX
     dx = np.zeros_like(dyn.x0)
     dy.deriv(dyn.x0.copy(), dy.reduced(net, pf, dyn), dyn.G, dyn.Ex, dyn.T, dyn.S,

@@ -43,7 +43,7 @@ DOC = ROOT / "docs" / "NETWORKS.md"
 # cases with one are compared on the variant with its filters live (tests/test_dynamic.py
 # compares the same cases)
 EIG_CASES = ("kundur_full", "kundur_sexs", "npcc_full", "ieee14_ieeest", "wecc_ieeest",
-             "kundur_swingloop")
+             "kundur_swingloop", "ieee14_signals")
 
 
 def _cases() -> Path:

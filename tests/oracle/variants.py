@@ -10,6 +10,8 @@ change KIND made to it.
              0.15, 0.05 s, the rest as it was. ANDES's linearisation freezes IEEEST's
              second-order lead-lag when A3..A6 are all zero (its time domain does not), so
              its eigenvalues are compared on this variant
+    signals  the stabilisers' other inputs: every IEEEST as in ``ieeest`` with IC = 2 (bus
+             frequency), every ST2CUT's first input ICS1 = 4 (accelerating power)
 """
 
 from __future__ import annotations
@@ -35,7 +37,17 @@ def _ieeest(record: str) -> str:
     return f"{head.group(1)} {' '.join(v)} "
 
 
-CHANGES: dict[str, Callable[[str], str]] = {"sexs": _sexs, "ieeest": _ieeest}
+def _signals(record: str) -> str:
+    record = _ieeest(record)
+    for model, at in (("IEEEST", "2"), ("ST2CUT", "4")):
+        head = re.match(rf"(\s*\d+\s+'{model}'\s+\S+\s+)(\S+)", record)
+        if head is not None:
+            return f"{head.group(1)}{at}{record[head.end():]}"
+    return record
+
+
+CHANGES: dict[str, Callable[[str], str]] = {"sexs": _sexs, "ieeest": _ieeest,
+                                            "signals": _signals}
 
 
 ROOT = Path(__file__).resolve().parents[2]
