@@ -4,9 +4,13 @@ their controls (:mod:`pssenet.controls`: exciters, governors, stabilisers).
 The network: constant-admittance loads, every machine a source behind its subtransient
 impedance r_a + j x''_d (a GENCLS machine behind ZR + j ZX), Kron-reduced onto the
 machines' internal nodes once per topology (:func:`pssenet.reduction.spans`),
-I = Y_red E''. The equations, their parameters and their
-units are in docs/MODEL.md ("Machines, exciters, governors and stabilisers of a PSS/E
-case"); in short, per machine (pu on the system base, t in s):
+I = Y_red E''; with ``loads`` = :func:`pssenet.loads.load_model` of ``"zip"`` the buses with
+constant-power or constant-current parts are kept too and their voltages solved at every
+stage (:func:`pssenet.loads.network_currents`; a stage whose solution does not converge
+stops the run with a :class:`CaseError` naming the case, the time and the bus). The
+equations, their parameters and their units are in docs/MODEL.md ("Machines, exciters,
+governors and stabilisers of a PSS/E case", and "Loads"); in short, per machine (pu on
+the system base, t in s):
 
 GENROU (round rotor, PSS/E's model; quadratic saturation on the air-gap flux |psi''|)
 
@@ -80,6 +84,7 @@ from pssenet.controls import (
 )
 from pssenet.declared import check
 from pssenet.dyr import DyrRecord
+from pssenet.loads import L_V, MAX_ITER, N_L, Loads, network_currents
 from pssenet.network import Network
 from pssenet.powerflow import PowerFlow
 from pssenet.reduction import SLIP, Event, peak_from_coi, reduced, spans
@@ -195,39 +200,41 @@ def _controls(x, G, Ex, T, S, i, E, cur, zs, dx):
 
 
 @njit
-def deriv(x, Yr, G, Ex, T, S, zs, wb, dx, E, cur):
-    """dx/dt of every machine with its controls on the network Yr; E and cur (complex,
-    one per machine) are scratch for the EMFs and the currents."""
+def deriv(x, Yr, G, Ex, T, S, zs, wb, dx, E, cur, ld):
+    """dx/dt of every machine with its controls on the network Yr (Y_red, or the table Y_n
+    with the load buses of ``ld``: :mod:`pssenet.loads`); E and cur (complex, one per
+    machine) are scratch for the EMFs and the currents. False when the load buses' voltages
+    did not converge (dx is then that of the last iterate)."""
     n = x.shape[0]
     for i in range(n):
         E[i] = _emf(x, G, i)
-    for i in range(n):
-        acc = 0j
-        for j in range(n):
-            acc += Yr[i, j] * E[j]
-        cur[i] = acc
+    ok = network_currents(Yr, E, cur, ld)
     for i in range(n):
         vf, tm = _controls(x, G, Ex, T, S, i, E[i], cur[i], zs[i], dx)
         _machine_rates(x, G, i, cur[i], vf, tm, wb, dx)
+    return ok
 
 
 @njit
-def rk4_step(x, Yr, G, Ex, T, S, zs, wb, h, work, cwork):
+def rk4_step(x, Yr, G, Ex, T, S, zs, wb, h, work, cwork, ld):
     """One RK4 step of h from x (n, NX) in place on the network Yr; ``work`` (6, n, NX)
-    and ``cwork`` (2, n) complex are scratch. The limited states are clipped to their
-    limits after the step (at the terminal voltage of the last stage)."""
+    and ``cwork`` (2, n) complex are scratch, ``ld`` the load table (no rows: every load
+    an admittance in Yr). The limited states are clipped to their limits after the step (at
+    the terminal voltage of the last stage). False when a stage's network solution did not
+    converge."""
     k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
     E, cur = cwork[0], cwork[1]
-    deriv(x, Yr, G, Ex, T, S, zs, wb, k1, E, cur)
+    ok = deriv(x, Yr, G, Ex, T, S, zs, wb, k1, E, cur, ld)
     xt[:] = x + 0.5 * h * k1
-    deriv(xt, Yr, G, Ex, T, S, zs, wb, k2, E, cur)
+    ok &= deriv(xt, Yr, G, Ex, T, S, zs, wb, k2, E, cur, ld)
     xt[:] = x + 0.5 * h * k2
-    deriv(xt, Yr, G, Ex, T, S, zs, wb, k3, E, cur)
+    ok &= deriv(xt, Yr, G, Ex, T, S, zs, wb, k3, E, cur, ld)
     xt[:] = x + h * k3
-    deriv(xt, Yr, G, Ex, T, S, zs, wb, k4, E, cur)
+    ok &= deriv(xt, Yr, G, Ex, T, S, zs, wb, k4, E, cur, ld)
     x += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     for i in range(x.shape[0]):
         clamp(x, Ex, T, i, abs(E[i] - zs[i] * cur[i]))
+    return ok
 
 
 def scratch(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -237,13 +244,16 @@ def scratch(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit
-def rk4_span(x, Yr, G, Ex, T, S, zs, wb, h, steps, out, k0, work, cwork):
+def rk4_span(x, Yr, G, Ex, T, S, zs, wb, h, steps, out, k0, work, cwork, ld):
     """``steps`` RK4 steps of h from x in place; out[k0 + s] = the rotor angles after
-    step s."""
+    step s. Returns the steps taken: fewer than ``steps`` when a network solution did not
+    converge (the step that failed is not counted)."""
     for s in range(steps):
-        rk4_step(x, Yr, G, Ex, T, S, zs, wb, h, work, cwork)
+        if not rk4_step(x, Yr, G, Ex, T, S, zs, wb, h, work, cwork, ld):
+            return s
         for i in range(x.shape[0]):
             out[k0 + s, i] = x[i, X_DELTA]
+    return steps
 
 
 @dataclass
@@ -430,30 +440,55 @@ def _set_machine(G: np.ndarray, x0: np.ndarray, i: int, rec: DyrRecord, g: dict,
     return complex(G[i, G_RA], G[i, G_X2])
 
 
+def _table(loads: Loads | None) -> np.ndarray:
+    """The load table to run on: a fresh copy, or no rows (every load an admittance)."""
+    return loads.fresh() if loads is not None else np.zeros((0, N_L), np.complex128)
+
+
+def _not_converged(net: Network, loads: Loads, ld: np.ndarray, t: float) -> CaseError:
+    """The error of a network solution that did not converge at t (s), naming the case and
+    the load bus at the lowest voltage of the last iterate."""
+    v = np.abs(ld[:, L_V])
+    k = int(np.nanargmin(np.where(np.isfinite(v), v, np.nan))) if np.isfinite(v).any() else 0
+    return CaseError(f"{net.case.path}: loads = {loads.model!r}: the network solution did "
+                     f"not converge at t = {t:.4f} s (Newton on the load buses' voltages, "
+                     f"{MAX_ITER} iterations; lowest |V| {v[k]:.3g} pu at bus "
+                     f"{net.numbers[loads.bus[k]]}): raise load_v_min (now "
+                     f"{loads.v_min:g} pu) so that constant-power and constant-current "
+                     "parts turn into admittances sooner")
+
+
 def trajectory(net: Network, pf: PowerFlow, dyn: Dynamics, event: Event, *,
-               duration: float, h: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
-    """(t, delta): the rotor angles (rad, a column per machine) at every grid instant."""
-    plan = spans(net, event, functools.partial(reduced, net, pf, dyn),
+               duration: float, h: float = 1e-3,
+               loads: Loads | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(t, delta): the rotor angles (rad, a column per machine) at every grid instant;
+    ``loads`` (:func:`pssenet.loads.load_model`; None: every load an admittance)."""
+    plan = spans(net, event, functools.partial(reduced, net, pf, dyn, loads=loads),
                  duration=duration, h=h)
     x = dyn.x0.copy()
     out = np.empty((plan[-1][1] + 1, len(dyn.bus)))
     out[0] = x[:, X_DELTA]
     zs = 1 / dyn.y_source
     work, cwork = scratch(len(dyn.bus))
+    ld = _table(loads)
     k = 0
     for Yr, k_stop in plan:
         if k_stop > k:
-            rk4_span(x, Yr, dyn.G, dyn.Ex, dyn.T, dyn.S, zs, dyn.omega_b, h, k_stop - k,
-                     out, k + 1, work, cwork)
+            done = rk4_span(x, Yr, dyn.G, dyn.Ex, dyn.T, dyn.S, zs, dyn.omega_b, h,
+                            k_stop - k, out, k + 1, work, cwork, ld)
+            if done < k_stop - k and loads is not None:
+                raise _not_converged(net, loads, ld, (k + done) * h)
         k = k_stop
     return np.arange(len(out)) * h, out
 
 
-def state_matrix(net: Network, pf: PowerFlow, dyn: Dynamics, *,
-                 eps: float = 1e-6) -> tuple[np.ndarray, list[tuple[int, int]]]:
+def state_matrix(net: Network, pf: PowerFlow, dyn: Dynamics, *, eps: float = 1e-6,
+                 loads: Loads | None = None) -> tuple[np.ndarray, list[tuple[int, int]]]:
     """A = df/dx (1/s) at the equilibrium on the pre-fault network, and the states it spans
     as (machine, column of the state row), by differences of :func:`deriv` with step
-    ``eps``. For GENCLS machines it is the classical linearisation,
+    ``eps`` (with ``loads``, :func:`trajectory`'s, the load buses' voltages solved in
+    each difference, from the power flow's, so that a state no model reads moves nothing).
+    For GENCLS machines it is the classical linearisation,
     d(Delta delta)/dt = omega_b Delta omega,
     M d(Delta omega)/dt = -sum_j K_ij Delta delta_j - D Delta omega, with the synchronising
     coefficients K_ij = dP_e,i/d delta_j. One eigenvalue is 0 (the angle reference).
@@ -463,17 +498,21 @@ def state_matrix(net: Network, pf: PowerFlow, dyn: Dynamics, *,
     limited side's being zero; the entry is then the one-sided difference (second order) of
     the side where the model still moves, the larger. Elsewhere the difference is central
     (entries good to about 1e-9 relative)."""
-    Yr = reduced(net, pf, dyn)
+    Yr = reduced(net, pf, dyn, loads=loads)
     zs = 1 / dyn.y_source
     n = len(dyn.bus)
     _, cwork = scratch(n)
     E, cur = cwork[0], cwork[1]
+    start = _table(loads)
+    ld = start.copy()
 
     def f(k: int, step: float) -> np.ndarray:
         x = dyn.x0.copy()
         x.flat[k] += step
         dx = np.zeros_like(x)
-        deriv(x, Yr, dyn.G, dyn.Ex, dyn.T, dyn.S, zs, dyn.omega_b, dx, E, cur)
+        ld[:] = start  # every difference from the same start: a state no model reads
+        if not deriv(x, Yr, dyn.G, dyn.Ex, dyn.T, dyn.S, zs, dyn.omega_b, dx, E, cur, ld):
+            raise _not_converged(net, loads, ld, 0.0)
         return dx.ravel()
 
     f0 = f(0, 0.0)
@@ -491,20 +530,21 @@ def state_matrix(net: Network, pf: PowerFlow, dyn: Dynamics, *,
     return full[np.ix_(used, used)], [(int(k) // NX, int(k) % NX) for k in used]
 
 
-def modes(net: Network, pf: PowerFlow, dyn: Dynamics) -> np.ndarray:
+def modes(net: Network, pf: PowerFlow, dyn: Dynamics, *,
+          loads: Loads | None = None) -> np.ndarray:
     """The eigenvalues (1/s, complex) of :func:`state_matrix`, sorted by frequency then by
     real part."""
-    mu = np.linalg.eigvals(state_matrix(net, pf, dyn)[0])
+    mu = np.linalg.eigvals(state_matrix(net, pf, dyn, loads=loads)[0])
     return mu[np.lexsort((mu.real, mu.imag))]
 
 
-def rotor_shares(net: Network, pf: PowerFlow, dyn: Dynamics
+def rotor_shares(net: Network, pf: PowerFlow, dyn: Dynamics, *, loads: Loads | None = None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(eigenvalues as :func:`modes` sorts them, each one's rotor share, the machine with
     the largest rotor part in it): the participation factors p_ki = |v_ki w_ik| of the
     states (right and left eigenvectors), summed over the rotor angles and speeds and over
     every state; a share near 1 is a swing (electromechanical) mode."""
-    A, keep = state_matrix(net, pf, dyn)
+    A, keep = state_matrix(net, pf, dyn, loads=loads)
     mu, right = np.linalg.eig(A)
     part = np.abs(right * np.linalg.inv(right).T)  # column k: the states' part in mode k
     rotor = np.array([c in (X_DELTA, X_OMEGA) for _, c in keep])
@@ -531,7 +571,7 @@ class Cct:
 
 
 def cct(net: Network, pf: PowerFlow, mach: Dynamics, event: Event, *, duration: float,
-        h: float = 1e-3, longest: float = 1.0) -> Cct:
+        h: float = 1e-3, longest: float = 1.0, loads: Loads | None = None) -> Cct:
     """Bisection on the fault's length in steps of h, from 0 to ``longest`` (s), the
     event's branches opened at clearing and ``duration`` simulated each run (synchronism
     assumed lost for every longer fault once it is lost for one). The fault starts at the
@@ -546,7 +586,7 @@ def cct(net: Network, pf: PowerFlow, mach: Dynamics, event: Event, *, duration: 
 
     def lost(k: int) -> bool:
         ev = Event(event.bus, k_on * h, (k_on + k) * h, event.trip, event.z_fault)
-        _, delta = trajectory(net, pf, mach, ev, duration=duration, h=h)
+        _, delta = trajectory(net, pf, mach, ev, duration=duration, h=h, loads=loads)
         return peak_from_coi(delta, mach.M)[0] > SLIP
 
     if lost(0):  # the trip alone (or nothing at all) loses synchronism

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from bus.params import Group, param
+from pssenet.loads import LOAD_MODELS
 
 
 @dataclass(frozen=True)
@@ -25,6 +26,16 @@ class CaseParams(Group):
     dyr: str = param("", unit="-", status="setting",
                      info="the DYR file, relative to the scenario file (every machine "
                           "GENCLS: the classical plant)")
+    loads: str = param("z", unit="-", status="setting", choices=tuple(LOAD_MODELS),
+                       info="the loads in the time domain: " + "; ".join(
+                           f"{k}, {v}" for k, v in LOAD_MODELS.items())
+                       + " (docs/MODEL.md, Loads; the plant runs z only for now)")
+    load_v_min: float = param(0.8, unit="pu", lo=0, hi=1, status="setting",
+                              info="with loads = zip, below this bus voltage a load's "
+                                   "constant-power and constant-current parts are the "
+                                   "admittances they are at it (ANDES's PQ vmin, which "
+                                   "ANDES 2.0 applies in the power flow only; 0: never "
+                                   "converted, as ANDES's time domain)")
 
 
 @dataclass(frozen=True)

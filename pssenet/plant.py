@@ -65,6 +65,7 @@ from plant_node.switching import piece_ends
 from pssenet import dynamic
 from pssenet.dynamic import NX, X_DELTA, X_OMEGA, Dynamics, dynamics
 from pssenet.dyr import read_dyr
+from pssenet.loads import N_L
 from pssenet.network import Branch, Network, build
 from pssenet.params import SECTIONS
 from pssenet.powerflow import PowerFlow, solve
@@ -408,7 +409,8 @@ def kernel_advance(pd: Any, nets: np.ndarray, x: np.ndarray, t0: float, h: float
     for i in range(n):
         hi = e0 if i == 0 else e1 if i == 1 else e2
         net = nets[phase_at(0.5 * (lo + hi), t_on, t_off)]
-        dynamic.rk4_step(xm, net[:ng], G, Ex, T, S, zs, sc[S_WB], hi - lo, work, cwork)
+        dynamic.rk4_step(xm, net[:ng], G, Ex, T, S, zs, sc[S_WB], hi - lo, work, cwork,
+                         pd[12])
         lo = hi
 
 
@@ -456,6 +458,10 @@ class PssePlant(PlantBase):
         if not (c.raw and c.dyr):
             raise ParameterError("plant.case: a psse plant needs both files (raw = ..., "
                                  "dyr = ..., relative to the scenario file)")
+        if c.loads != "z":
+            raise ParameterError(f"plant.case.loads = {c.loads!r}: the plant's loads are "
+                                 "constant admittances (\"z\") for now; the load models "
+                                 "run in `swingloop case RAW DYR --fault BUS --loads zip`")
         self.case = case = load_case(c.raw, c.dyr)
         self.lay = lay = layout(case.net, scn)
         mach = case.mach
@@ -485,8 +491,9 @@ class PssePlant(PlantBase):
                                      f"than the reactance of {s.name}, {z.imag:.4g} pu")
         mc = np.vstack([wa, wb])
         work, cwork = dynamic.scratch(ng)
+        # pd[12]: the load table, no rows (the plant's loads are admittances)
         self.pd = (a0, fb, fy, sc, mc, work, mach.G, mach.Ex, mach.T, 1 / mach.y_source,
-                   cwork, mach.S)
+                   cwork, mach.S, np.zeros((0, N_L), complex))
         self.ng = ng
         self.names = tuple(case.mach.name)
         self.x0 = mach.x0.ravel().copy()

@@ -4,7 +4,10 @@ themselves, classical or detailed, are :mod:`pssenet.dynamic`'s).
 Each machine i is a source behind its impedance (r_a + j x''_d; a GENCLS machine's ZR + jZX
 of the RAW generator record), on the system base S_b. Loads are constant admittances at their
 power-flow voltage (Y = conj(S)/|V|^2, the time-domain default of ANDES and PSS/E's
-conversion). The network is Kron-reduced onto the internal nodes once per topology:
+conversion); with ``loads = "zip"`` the buses carrying constant-power or constant-current
+parts are kept in the reduction and solved with their nonlinear injections
+(:mod:`pssenet.loads`). The network is Kron-reduced onto the internal nodes once per
+topology:
 
     Y_red = Y_gg - Y_gb Y_bb^-1 Y_bg,   I = Y_red E,
 
@@ -26,6 +29,7 @@ from typing import Protocol
 import numpy as np
 
 from bus.errors import CaseError
+from pssenet.loads import Loads, reduce_with_loads
 from pssenet.network import Network
 from pssenet.powerflow import PowerFlow
 
@@ -58,21 +62,41 @@ def admittance(net: Network, pf: PowerFlow, mach: Sources,
 
 def reduced(net: Network, pf: PowerFlow, mach: Sources, *,
             out_of_service: frozenset[str] = frozenset(),
-            fault: tuple[int, complex] | None = None) -> np.ndarray:
+            fault: tuple[int, complex] | None = None,
+            loads: Loads | None = None) -> np.ndarray:
     """Y_red onto the internal nodes (complex, machines x machines) for one topology:
-    ``out_of_service`` branch names, ``fault`` = (bus index, fault impedance)."""
+    ``out_of_service`` branch names, ``fault`` = (bus index, fault impedance); with
+    ``loads`` keeping buses L (``loads = "zip"``), the table Y_n over the internal nodes and
+    L instead (:mod:`pssenet.loads`)."""
     Y = admittance(net, pf, mach, out_of_service)
     if fault is not None:
         Y[fault[0], fault[0]] += 1 / fault[1]
-    Ygb = np.zeros((len(mach.bus), net.n), complex)
-    Ygb[np.arange(len(mach.bus)), mach.bus] = -mach.y_source
-    Ygg = np.diag(mach.y_source)
     try:
+        if loads is not None and len(loads.bus):
+            return reduce_with_loads(_onto(Y, mach, loads.bus), len(mach.bus))
+        Ygb = np.zeros((len(mach.bus), net.n), complex)
+        Ygb[np.arange(len(mach.bus)), mach.bus] = -mach.y_source
+        Ygg = np.diag(mach.y_source)
         return Ygg - Ygb @ np.linalg.solve(Y, Ygb.T)
     except np.linalg.LinAlgError:
         raise CaseError(f"{net.case.path}: the network is singular with "
                         f"{', '.join(sorted(out_of_service)) or 'no branch'} out (a bus left "
                         "with no path to ground)") from None
+
+
+def _onto(Y: np.ndarray, mach: Sources, keep: np.ndarray) -> np.ndarray:
+    """The bus admittance Y with the machines' internal nodes, reduced onto those nodes
+    (first) and the buses ``keep``."""
+    ng, n = len(mach.bus), len(Y)
+    full = np.zeros((ng + n, ng + n), complex)
+    full[:ng, :ng] = np.diag(mach.y_source)
+    full[ng:, ng:] = Y
+    full[np.arange(ng), ng + mach.bus] = -mach.y_source
+    full[ng + mach.bus, np.arange(ng)] = -mach.y_source
+    r = np.concatenate([np.arange(ng), ng + keep])
+    e = np.setdiff1d(np.arange(ng + n), r)
+    return full[np.ix_(r, r)] - full[np.ix_(r, e)] @ np.linalg.solve(full[np.ix_(e, e)],
+                                                                     full[np.ix_(e, r)])
 
 
 @dataclass

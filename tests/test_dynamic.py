@@ -22,6 +22,7 @@ from pssenet import dynamic as dy
 from pssenet.blocks import quad_sat, sat
 from pssenet.declared import CONS, markdown
 from pssenet.dyr import LAYOUTS, read_dyr
+from pssenet.loads import N_L
 from pssenet.network import build
 from pssenet.powerflow import solve
 from pssenet.raw import read_raw
@@ -45,6 +46,7 @@ EIG = json.loads((ROOT / "tests" / "data" / "eig_andes.json").read_text())
 # ANDES reads four models otherwise than PSS/E (pssenet.dynamic.CONVENTIONS): compared
 # with its reading, asked for by name
 AS_ANDES = "andes"
+NO_LOADS = np.zeros((0, N_L), complex)  # the load table of constant-admittance loads
 
 
 _VARIANTS = tempfile.TemporaryDirectory(prefix="swingloop-variants-")
@@ -207,7 +209,8 @@ def test_every_state_rests_at_the_power_flow(raw, dyr):
     n = len(dyn.bus)
     dx = np.zeros_like(dyn.x0)
     dy.deriv(dyn.x0.copy(), dy.reduced(net, pf, dyn), dyn.G, dyn.Ex, dyn.T, dyn.S,
-             1 / dyn.y_source, dyn.omega_b, dx, np.empty(n, complex), np.empty(n, complex))
+             1 / dyn.y_source, dyn.omega_b, dx, np.empty(n, complex), np.empty(n, complex),
+             NO_LOADS)
     assert np.max(np.abs(dx)) < 1e-7
 
 
@@ -287,7 +290,8 @@ def test_a_stabiliser_whose_output_is_not_zero_at_rest_still_starts_at_rest(tmp_
                              np.zeros_like(dyn.x0))) == pytest.approx(0.1)  # at LSMAX
     dx = np.zeros_like(dyn.x0)
     dy.deriv(dyn.x0.copy(), dy.reduced(net, pf, dyn), dyn.G, dyn.Ex, dyn.T, dyn.S,
-             1 / dyn.y_source, dyn.omega_b, dx, np.empty(n, complex), np.empty(n, complex))
+             1 / dyn.y_source, dyn.omega_b, dx, np.empty(n, complex), np.empty(n, complex),
+             NO_LOADS)
     assert np.max(np.abs(dx)) < 1e-7
     with pytest.raises(CaseError, match=r"IEEEST of machine 3:1: T5 = 1 with T6 = 0 makes "
                                         r"its washout a pure derivative"):
@@ -439,7 +443,8 @@ def test_a_saturated_gensal_rests_at_the_power_flow(tmp_path):
     n = len(dyn.name)
     dx = np.zeros_like(dyn.x0)
     dy.deriv(dyn.x0, dy.reduced(net, pf, dyn), dyn.G, dyn.Ex, dyn.T, dyn.S,
-             1 / dyn.y_source, dyn.omega_b, dx, np.empty(n, complex), np.empty(n, complex))
+             1 / dyn.y_source, dyn.omega_b, dx, np.empty(n, complex), np.empty(n, complex),
+             NO_LOADS)
     assert np.max(np.abs(dx)) < 1e-7
     assert all(sat(dyn.x0[i, dy.X_E1Q], dyn.G[i, dy.G_SA], dyn.G[i, dy.G_SB]) > 1e-3
                for i in range(n))  # saturated indeed, on e'_q
