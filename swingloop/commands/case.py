@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -15,8 +16,10 @@ import numpy as np
 from bus.cli import EXIT_FAIL, EXIT_OK, EXIT_USAGE
 from pssenet.dynamic import CONVENTIONS, cct, dynamics, rotor_shares, trajectory
 from pssenet.dyr import read_dyr
-from pssenet.network import build
-from pssenet.powerflow import solve
+from pssenet.loads import Loads, load_model
+from pssenet.network import Network, build
+from pssenet.params import CaseParams
+from pssenet.powerflow import PowerFlow, solve
 from pssenet.raw import read_raw
 from pssenet.reduction import OSCILLATORY, SLIP, Event, peak_from_coi, relative_to_coi
 from pssenet.summary import inspect, render
@@ -66,6 +69,15 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
     g.add_argument("--convention", choices=CONVENTIONS, default="psse",
                    help="how the models are read: " + "; ".join(
                        f"{k}: {v}" for k, v in CONVENTIONS.items()) + " (default psse)")
+    decl = {f.name: f for f in dataclasses.fields(CaseParams)}
+    g.add_argument("--loads", choices=decl["loads"].metadata["choices"],
+                   default=decl["loads"].default,
+                   help=f"{decl['loads'].metadata['info']} (plant.case.loads; default "
+                        f"{decl['loads'].default})")
+    g.add_argument("--load-v-min", type=float, default=decl["load_v_min"].default,
+                   metavar="PU", help=f"{decl['load_v_min'].metadata['info']} "
+                                      f"(plant.case.load_v_min; default "
+                                      f"{decl['load_v_min'].default} pu)")
     g.add_argument("--modes", action="store_true",
                    help="the small-signal modes at the power flow (every machine with its "
                         "exciter, governor and stabiliser, linearised with their limits "
@@ -94,6 +106,9 @@ def _misuse(args: argparse.Namespace) -> str | None:
     """What is wrong with the flags together, or None."""
     if args.modes and (args.fault is not None or args.trip or args.plot or args.cct):
         return "--modes is the small-signal analysis at the power flow: it takes no event"
+    if args.fault is None and not args.modes and (args.loads, args.load_v_min) != (
+            CaseParams.loads, CaseParams.load_v_min):
+        return "--loads and --load-v-min belong to the trajectory and the modes"
     if args.fault is None and (args.trip or args.plot or args.cct):
         return "--trip, --plot and --cct belong to the trajectory: give --fault BUS"
     if args.cct and (args.plot or args.clear is not None):
@@ -106,6 +121,13 @@ def _misuse(args: argparse.Namespace) -> str | None:
         return (f"--t-fault {args.t_fault:g} + --longest {args.longest or 1.0:g} s ends past "
                 f"--duration {args.duration:g} s")
     return None
+
+
+def _loads(args: argparse.Namespace, net: Network, pf: PowerFlow) -> Loads | None:
+    """The load model of --loads and --load-v-min, checked against their declarations
+    (:class:`pssenet.params.CaseParams`); None for constant admittances."""
+    c = CaseParams(loads=args.loads, load_v_min=args.load_v_min)
+    return None if c.loads == "z" else load_model(net, pf, c.loads, c.load_v_min)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -122,20 +144,21 @@ def run(args: argparse.Namespace) -> int:
     pf = solve(net)
     recs = read_dyr(args.dyr)
     mach = dynamics(net, pf, recs, args.dyr, convention=args.convention)
+    loads = _loads(args, net, pf)
     if args.modes:
-        return _modes(args, rotor_shares(net, pf, mach), mach)
+        return _modes(args, rotor_shares(net, pf, mach, loads=loads), mach)
     ev = Event(bus=args.fault, t_fault=args.t_fault, t_clear=args.t_fault + args.clear,
                trip=tuple(_branch(net, b) for b in args.trip))
     what = mach.kinds()
     if args.cct:
         return _cct(args, cct(net, pf, mach, ev, duration=args.duration,
-                              longest=args.longest), ev, what, len(mach.name))
-    t, delta = trajectory(net, pf, mach, ev, duration=args.duration)
+                              longest=args.longest, loads=loads), ev, what, len(mach.name))
+    t, delta = trajectory(net, pf, mach, ev, duration=args.duration, loads=loads)
     peak_rad, worst = peak_from_coi(delta, mach.M)
     peak = float(np.degrees(peak_rad))
     lost = peak_rad > SLIP
     out = {"machines": len(mach.name), "models": what, "convention": args.convention,
-           "fault_bus": args.fault,
+           "loads": args.loads, "load_v_min": args.load_v_min, "fault_bus": args.fault,
            "t_fault": args.t_fault,
            "clear": args.clear, "trip": list(ev.trip), "duration": args.duration,
            "largest_angle_from_coi_deg": peak, "machine": mach.name[worst],
@@ -149,7 +172,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out, indent=1))
     else:
-        print(f"{what} ({args.convention} reading), fault at bus {args.fault} from "
+        print(f"{what} ({args.convention} reading, loads {args.loads}), fault at bus "
+              f"{args.fault} from "
               f"{args.t_fault:g} s cleared after {args.clear:g} s"
               + (f" opening {', '.join(ev.trip)}" if ev.trip else "")
               + f"; {args.duration:g} s simulated")
