@@ -68,18 +68,19 @@ def _id(subidx) -> str:
 
 
 def simulate(raw: str, dyr: str, bus: int, branch: tuple[int, int, str],
-             t_clear: float) -> tuple:
+             t_clear: float, config: tuple[str, ...] = (), xf: float = 1e-4) -> tuple:
     """(system, t, angles from the inertia centre) of ANDES's run: the fault at ``bus``
-    from T_FAULT to ``t_clear`` (none when they are equal), ``branch`` opened at
-    ``t_clear``, the case's own events off, DURATION s at a fixed H step."""
+    through j ``xf`` pu from T_FAULT to ``t_clear`` (none when they are equal), ``branch``
+    opened at ``t_clear``, the case's own events off, DURATION s at a fixed H step;
+    ``config``: ANDES config options besides those (``"PQ.p2p=1"``)."""
     ss = andes.load(case_path(raw), addfile=case_path(dyr), setup=False, no_output=True,
                     default_config=True,
                     config_option=["PFlow.tol=1e-12", "TDS.tstep=0.001", "TDS.fixt=1",
                                    "TDS.shrinkt=0", "TDS.tol=1e-10", f"TDS.tf={DURATION:g}",
-                                   "TDS.criteria=0"])
+                                   "TDS.criteria=0", *config])
     own = list(ss.Toggle.idx.v) if ss.Toggle.n else []
     if t_clear > T_FAULT:
-        ss.add("Fault", {"bus": bus, "tf": T_FAULT, "tc": t_clear, "xf": 1e-4, "rf": 0.0})
+        ss.add("Fault", {"bus": bus, "tf": T_FAULT, "tc": t_clear, "xf": xf, "rf": 0.0})
     ss.add("Toggle", {"model": "Line", "dev": line_idx(ss, *branch), "t": t_clear})
     ss.setup()
     for idx in own:
@@ -110,8 +111,9 @@ def angles(ss, x: np.ndarray) -> tuple[list[str], np.ndarray]:
     return names, delta - (delta @ weight / weight.sum())[:, None]
 
 
-def run(raw: str, dyr: str, bus: int, branch: tuple[int, int, str]) -> dict:
-    ss, t, rel = simulate(raw, dyr, bus, branch, T_CLEAR)
+def run(raw: str, dyr: str, bus: int, branch: tuple[int, int, str],
+        config: tuple[str, ...] = (), xf: float = 1e-4) -> dict:
+    ss, t, rel = simulate(raw, dyr, bus, branch, T_CLEAR, config, xf)
     if t[-1] < DURATION - H / 2:  # never interpolate past where ANDES stopped
         raise SystemExit(f"ANDES stopped at t = {t[-1]:.4f} s on {raw}")
     grid = np.arange(0, round(DURATION / H) + 1, EVERY) * H
