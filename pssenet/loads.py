@@ -26,7 +26,7 @@ network with the current injection that corrects y_0 to the load's own character
 
 zero at the power flow. The network reduced onto the internal nodes and L,
 
-    [I_g; I_L] = [A_gg A_gL; A_Lg A_LL] [E''; V_L] ... with -I_L injected at L,
+    [I; I_L] = [A_gg A_gL; A_Lg A_LL] [E''; V_L]      (I_L injected into the network at L)
 
 gives, with Z = A_LL^-1, the table the kernel reads (one complex matrix, machines then L):
 

@@ -4,7 +4,8 @@ measured at M.
 
 The machines and loads are those of :mod:`pssenet.dynamic` (each machine a source behind
 its subtransient impedance, its exciter, governor and stabiliser; constant-impedance
-loads; one RK4 step of its kernel per tick). What the devices add: the network is
+loads, ``plant.case.loads = "zip"`` refused for now; one RK4 step of its kernel per
+tick). What the devices add: the network is
 reduced once per fault phase (before, during, after) onto the machines' internal nodes and
 the *kept buses* K (M and the far end of every branch at M), so a command only changes a
 few entries of that small matrix:

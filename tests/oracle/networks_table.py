@@ -1,6 +1,7 @@
 """The validation tables of docs/NETWORKS.md, from swingloop's runs on ANDES's own bundled
 cases against ANDES's answers committed in tests/data (written by the other scripts here:
-andes_psse.py, andes_classical.py, andes_dynamic.py, andes_eig.py, andes_cct.py); needs
+andes_psse.py, andes_classical.py, andes_dynamic.py, andes_eig.py, andes_cct.py,
+andes_zip.py); needs
 ANDES installed for its case files, not to run it.
 
     python tests/oracle/networks_table.py           # print the tables
@@ -30,7 +31,9 @@ sys.path.insert(0, str(ROOT))
 
 from pssenet import dynamic as dy  # noqa: E402
 from pssenet.dyr import read_dyr  # noqa: E402
+from pssenet.loads import load_model  # noqa: E402
 from pssenet.network import build  # noqa: E402
+from pssenet.params import CaseParams  # noqa: E402
 from pssenet.powerflow import solve  # noqa: E402
 from pssenet.raw import read_raw  # noqa: E402
 from pssenet.reduction import Event, relative_to_coi  # noqa: E402
@@ -75,7 +78,8 @@ def _load(ref: dict, convention: str = "psse"):
 def _event(ref: dict) -> Event:
     f, t, c = ref["event"]["trip"]
     return Event(bus=ref["event"]["bus"], t_fault=ref["event"]["t_fault"],
-                 t_clear=ref["event"]["t_clear"], trip=(f"line {f}-{t}:{c}",))
+                 t_clear=ref["event"]["t_clear"], trip=(f"line {f}-{t}:{c}",),
+                 z_fault=complex(0.0, ref["event"].get("x_f", 1e-4)))
 
 
 def power_flow_gap(name: str, ref: dict) -> tuple[float, float]:
@@ -87,10 +91,13 @@ def power_flow_gap(name: str, ref: dict) -> tuple[float, float]:
             max(abs(mine[k][1] - q) for k, (_, q) in ref["gens"].items()))
 
 
-def trajectory_gap(ref: dict, convention: str) -> tuple[float, float]:
-    """(largest gap, largest swing) of the angles from the inertia centre, degrees."""
+def trajectory_gap(ref: dict, convention: str, loads: tuple[str, float] = ("z", 0.0)
+                   ) -> tuple[float, float]:
+    """(largest gap, largest swing) of the angles from the inertia centre, degrees, with
+    the loads ``(plant.case.loads, plant.case.load_v_min)``."""
     net, pf, dyn = _load(ref, convention)
-    t, delta = dy.trajectory(net, pf, dyn, _event(ref), duration=ref["t"][-1])
+    t, delta = dy.trajectory(net, pf, dyn, _event(ref), duration=ref["t"][-1],
+                             loads=load_model(net, pf, *loads))
     every = round((ref["t"][1] - ref["t"][0]) / (t[1] - t[0]))
     rel = np.degrees(relative_to_coi(delta, dyn.M)[::every])
     gaps = [np.max(np.abs(rel[:, j] - np.degrees(ref["delta_coi"][n])))
@@ -140,7 +147,7 @@ def tables() -> str:
     cl = json.loads((DATA / "classical_andes.json").read_text())
     dyn_ref = json.loads((DATA / "dynamic_andes.json").read_text())
     files: dict[str, tuple[str, str]] = {}
-    for src in ("classical_andes", "dynamic_andes", "eig_andes"):
+    for src in ("classical_andes", "dynamic_andes", "eig_andes", "zip_andes"):
         for k, v in json.loads((DATA / f"{src}.json").read_text()).items():
             files[k] = (v["raw"], v["dyr"])
     out += ["", "The cases below: files under ANDES's `cases/` folder, `swingloop:` this "
@@ -160,6 +167,8 @@ def tables() -> str:
         f, t, c = e["trip"]
         out.append(f"| `{name}` | {_what(_load(ref, conv)[2])} | bus {e['bus']}, "
                    f"{f}-{t}:{c} opened | {_sig(gap)} | {swing:.0f} |")
+
+    out += _zip_table()
 
     eig = json.loads((DATA / "eig_andes.json").read_text())
     out += ["", "Eigenvalues at the power flow, each of ours matched one to one to ANDES's: "
@@ -197,6 +206,31 @@ def tables() -> str:
         out.append(f"| `{name}` | bus {e['bus']}, {f}-{t}:{c} opened | {fmt(ours)} | "
                    f"{fmt(theirs)}{note} |")
     return "\n".join(out)
+
+
+def _zip_table() -> list[str]:
+    """The trajectories with ANDES's loads away from constant impedance (andes_zip.py):
+    ours with ``loads = "zip"`` and no conversion (as ANDES 2.0's time domain), then at
+    the default ``load_v_min`` and with constant-admittance loads, to show what each
+    costs."""
+    ref_all = json.loads((DATA / "zip_andes.json").read_text())
+    v_min = CaseParams.load_v_min
+    out = ["", "The same with ANDES's loads held at constant power in the time domain (its PQ "
+           "`p2p = q2q = 1`; `tests/oracle/andes_zip.py`), the fault through j x_f; ours "
+           f"with `loads = \"zip\"`, with no conversion (`load_v_min = 0`, as ANDES 2.0's "
+           f"time domain), at the default `load_v_min = {v_min:g}` and as constant "
+           "admittances (`z`):", "",
+           "| case | event | largest gap, deg: zip, no conversion | zip, "
+           f"load_v_min {v_min:g} | z | largest angle, deg |", "|---|---|---|---|---|---|"]
+    for name, ref in sorted(ref_all.items()):
+        gap, swing = trajectory_gap(ref, "andes", ("zip", 0.0))
+        conv = trajectory_gap(ref, "andes", ("zip", v_min))[0]
+        z = trajectory_gap(ref, "andes")[0]
+        e = ref["event"]
+        f, t, c = e["trip"]
+        out.append(f"| `{name}` | bus {e['bus']} through j{e['x_f']:g} pu, {f}-{t}:{c} "
+                   f"opened | {_sig(gap)} | {_sig(conv)} | {_sig(z)} | {swing:.0f} |")
+    return out
 
 
 def main() -> None:
