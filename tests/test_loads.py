@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import re
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,7 @@ from pssenet.raw import read_raw
 from pssenet.reduction import Event, admittance, reduced, relative_to_coi
 from swingloop.cli import main as cli_main
 from swingloop.scenario import resolve
+from tests.oracle.variants import materialise
 
 ROOT = Path(__file__).resolve().parent.parent
 KUNDUR = ROOT / "scenarios" / "cases" / "kundur.raw"  # loads at buses 7 and 9, PL and QL
@@ -35,6 +37,14 @@ CASES = (Path(_SPEC.submodule_search_locations[0]) / "cases") if _SPEC else None
 needs_andes = pytest.mark.skipif(CASES is None, reason="ANDES's bundled cases are read from "
                                  "the installed package: pip install 'swingloop[oracle]'")
 EVENT = Event(bus=8, t_fault=1.0, t_clear=1.1, trip=("line 8-9:1",))
+_VARIANTS = tempfile.TemporaryDirectory(prefix="swingloop-variants-")
+
+
+def _file(name: str) -> Path:
+    """ANDES's bundled DIR/FILE, or a variant of one (tests/oracle/variants.py)."""
+    if name.startswith("variant:"):
+        return materialise(name, CASES, Path(_VARIANTS.name))
+    return CASES / name
 
 
 def _case(raw: Path, dyr: Path = KUNDUR_DYR, **kw):
@@ -195,11 +205,13 @@ def test_the_case_command_takes_the_load_model(capsys):
 @pytest.mark.parametrize("name", sorted(REF))
 def test_constant_power_trajectory_matches_andes(name):
     """Every machine's angle from the inertia centre within 0.1 deg of ANDES's over 5 s,
-    ANDES's loads at constant power in the time domain (its PQ p2p = q2q = 1) and ours
-    ``loads = "zip"`` with no conversion (ANDES 2.0 converts in the power flow only); the
-    constant-admittance model is far from it (the check is not idle)."""
+    ANDES's loads at constant power in the time domain (its PQ p2p = q2q = 1), or split
+    0.4/0.3/0.3 into constant power, current and impedance (the zip variant of the RAW
+    file, and ANDES's PQ split alike), ours ``loads = "zip"`` with no conversion (ANDES 2.0
+    converts in the power flow only); the constant-admittance model is far from it (the
+    check is not idle). Measured: 0.0022 deg at constant power, 0.0019 deg split."""
     ref = REF[name]
-    net, pf, dyn = _case(CASES / ref["raw"], CASES / ref["dyr"], convention="andes")
+    net, pf, dyn = _case(_file(ref["raw"]), _file(ref["dyr"]), convention="andes")
     e = ref["event"]
     f, t, c = e["trip"]
     ev = Event(bus=e["bus"], t_fault=e["t_fault"], t_clear=e["t_clear"],

@@ -10,7 +10,9 @@ impedance outside [vmin, vmax] in the power flow only (``pq2z``): its time-domai
 has no threshold, so swingloop is compared with ``loads = "zip"`` and ``load_v_min = 0``
 (no conversion; docs/MODEL.md, "Loads"). ANDES reads a
 RAW load as one constant-power load at the stored bus voltage (PL + IP V + YP V^2): the
-bundled cases' loads have PL and QL only, so the two tools start from the same loads.
+bundled cases' loads have PL and QL only, so the two tools start from the same loads; the
+``zip`` variant of a RAW file (variants.py) splits them into the three parts at the
+solved voltages it stores, and ANDES's PQ is given the same split.
 
     python tests/oracle/andes_zip.py      # writes tests/data/zip_andes.json
 """
@@ -24,16 +26,21 @@ from pathlib import Path
 
 import andes
 from andes_classical import run
+from variants import ZIP_SHARES
 
 ROOT = Path(__file__).resolve().parents[2]
 # the load split per case: ANDES's PQ config and, as fractions, what the RAW variant
 # swingloop reads holds (constant power, current, impedance; P then Q)
-SPLITS = {"p": ((1.0, 0.0, 0.0), (1.0, 0.0, 0.0))}
+SPLITS = {"p": ((1.0, 0.0, 0.0), (1.0, 0.0, 0.0)), "zip": (ZIP_SHARES, ZIP_SHARES)}
 # case -> (raw, dyr, faulted bus, its fault reactance x_f pu, (from, to, circuit) opened
 # at clearing, split), fault 1.0-1.1 s. Through j0.3 pu: with every load at constant power
 # a bolted fault (or j0.2) leaves the network no solution within 0.1 s, in ANDES (its
 # Newton stops) and in swingloop (its solution stops at the same instant, 1.071 s)
-EVENTS = {"ieee14_p": ("ieee14/ieee14.raw", "ieee14/ieee14.dyr", 2, 0.3, (2, 4, "1"), "p")}
+EVENTS = {"ieee14_p": ("ieee14/ieee14.raw", "ieee14/ieee14.dyr", 2, 0.3, (2, 4, "1"), "p"),
+          # the RAW file's loads split into the three parts (variants.py), ANDES's PQ the
+          # same split: constant current and impedance checked too
+          "ieee14_zip": ("variant:zip:ieee14/ieee14.raw", "ieee14/ieee14.dyr", 2, 0.3,
+                         (2, 4, "1"), "zip")}
 
 
 def config(split: str) -> tuple[str, ...]:

@@ -10,13 +10,26 @@ change KIND made to it.
              0.15, 0.05 s, the rest as it was. ANDES's linearisation freezes IEEEST's
              second-order lead-lag when A3..A6 are all zero (its time domain does not), so
              its eigenvalues are compared on this variant
+    zip      (a RAW file) every load's PL + jQL split into constant power, current and
+             admittance, the shares of ZIP_SHARES (0.4, 0.3, 0.3) of its power at the bus's
+             stored voltage, and every bus's stored voltage VM, VA made swingloop's power
+             flow solution of the file as it was: so both tools solve to the same point,
+             where the loads draw PL + jQL as before (ANDES reads a RAW load as constant
+             power at the stored voltage)
 """
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Callable
 from pathlib import Path
+
+from pssenet.network import build
+from pssenet.powerflow import solve
+from pssenet.raw import read_raw
+
+ZIP_SHARES = (0.4, 0.3, 0.3)  # the zip variant's constant power, current and admittance
 
 
 def _sexs(record: str) -> str:
@@ -38,10 +51,47 @@ def _ieeest(record: str) -> str:
 CHANGES: dict[str, Callable[[str], str]] = {"sexs": _sexs, "ieeest": _ieeest}
 
 
+def _block_end(line: str) -> bool:
+    return re.match(r"\s*0\s*(/|$)", line) is not None
+
+
+def _zip(text: str, path: Path) -> str:
+    """The zip variant of the RAW file at ``path`` (its text): the module docstring."""
+    net = build(read_raw(path))
+    pf = solve(net, tol=1e-12)
+    v = {int(n): complex(pf.V[i]) for i, n in enumerate(net.numbers)}
+    lines = text.splitlines()
+    out, block = lines[:3], 0  # the header; then block 0 the buses, 1 the loads
+    for line in lines[3:]:
+        if block > 1 or _block_end(line):
+            block += _block_end(line) and block <= 1
+            out.append(line)
+            continue
+        f = line.split(",")
+        vk = v[int(f[0])]
+        if block == 0:
+            f[7], f[8] = f"{abs(vk):.12f}", f"{math.degrees(math.atan2(vk.imag, vk.real)):.10f}"
+        else:
+            p, q = float(f[5]), float(f[6])
+            a, b, c = ZIP_SHARES
+            m = abs(vk)
+            f[5:11] = [f"{x:.10f}" for x in (a * p, a * q, b * p / m, b * q / m,
+                                             c * p / m ** 2, -c * q / m ** 2)]
+        out.append(",".join(f))
+    return "\n".join(out) + "\n"
+
+
+WHOLE: dict[str, Callable[[str, Path], str]] = {"zip": _zip}  # changes of a whole file
+
+
 def materialise(name: str, cases: Path, out_dir: Path) -> Path:
     """The file of the variant ``name`` (``variant:KIND:DIR/FILE``), written into out_dir."""
     _, kind, rel = name.split(":", 2)
-    records = (cases / rel).read_text(encoding="latin-1").split("/")
+    text = (cases / rel).read_text(encoding="latin-1")
     out = out_dir / f"{Path(rel).stem}_{kind}{Path(rel).suffix}"
-    out.write_text("/".join(CHANGES[kind](r) for r in records), encoding="latin-1")
+    if kind in WHOLE:
+        out.write_text(WHOLE[kind](text, cases / rel), encoding="latin-1")
+    else:
+        out.write_text("/".join(CHANGES[kind](r) for r in text.split("/")),
+                       encoding="latin-1")
     return out
