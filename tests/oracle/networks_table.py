@@ -215,21 +215,26 @@ def _zip_table() -> list[str]:
     costs."""
     ref_all = json.loads((DATA / "zip_andes.json").read_text())
     v_min = CaseParams.load_v_min
-    out = ["", "The same with ANDES's loads held at constant power in the time domain (its PQ "
-           "`p2p = q2q = 1`; `tests/oracle/andes_zip.py`), the fault through j x_f; ours "
-           f"with `loads = \"zip\"`, with no conversion (`load_v_min = 0`, as ANDES 2.0's "
-           f"time domain), at the default `load_v_min = {v_min:g}` and as constant "
-           "admittances (`z`):", "",
-           "| case | event | largest gap, deg: zip, no conversion | zip, "
-           f"load_v_min {v_min:g} | z | largest angle, deg |", "|---|---|---|---|---|---|"]
+    out = ["", "The same with ANDES's loads held at constant power, or split into constant "
+           "power, current and impedance, in the time domain (its PQ `p2p`, `p2i`, `p2z` "
+           "and `q2q`, `q2i`, `q2z`; `tests/oracle/andes_zip.py`; the split case's RAW file "
+           "the `zip` variant, its loads split alike), the fault through j x_f; ours with "
+           "`loads = \"zip\"`, with no conversion (`load_v_min = 0`, as ANDES 2.0's time "
+           f"domain), at the default `load_v_min = {v_min:g}` and as constant admittances "
+           "(`z`):", "",
+           "| case | loads: power, current, impedance | event | largest gap, deg: zip, no "
+           f"conversion | zip, load_v_min {v_min:g} | z | largest angle, deg |",
+           "|---|---|---|---|---|---|---|"]
     for name, ref in sorted(ref_all.items()):
         gap, swing = trajectory_gap(ref, "andes", ("zip", 0.0))
         conv = trajectory_gap(ref, "andes", ("zip", v_min))[0]
         z = trajectory_gap(ref, "andes")[0]
         e = ref["event"]
         f, t, c = e["trip"]
-        out.append(f"| `{name}` | bus {e['bus']} through j{e['x_f']:g} pu, {f}-{t}:{c} "
-                   f"opened | {_sig(gap)} | {_sig(conv)} | {_sig(z)} | {swing:.0f} |")
+        split = "/".join(f"{x:g}" for x in ref["loads"]["p"])
+        out.append(f"| `{name}` | {split} | bus {e['bus']} through j{e['x_f']:g} pu, "
+                   f"{f}-{t}:{c} opened | {_sig(gap)} | {_sig(conv)} | {_sig(z)} | "
+                   f"{swing:.0f} |")
     return out
 
 
