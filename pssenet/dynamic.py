@@ -451,8 +451,8 @@ def _not_converged(net: Network, loads: Loads, ld: np.ndarray, t: float) -> Case
     v = np.abs(ld[:, L_V])
     k = int(np.nanargmin(np.where(np.isfinite(v), v, np.nan))) if np.isfinite(v).any() else 0
     return CaseError(f"{net.case.path}: loads = {loads.model!r}: the network solution did "
-                     f"not converge at t = {t:.4f} s (Newton on the load buses' voltages, "
-                     f"{MAX_ITER} iterations; lowest |V| {v[k]:.3g} pu at bus "
+                     f"not converge at t = {t:.4f} s (Newton on the load buses' voltages from "
+                     f"three starts, {MAX_ITER} steps each; lowest |V| {v[k]:.3g} pu at bus "
                      f"{net.numbers[loads.bus[k]]}): raise load_v_min (now "
                      f"{loads.v_min:g} pu) so that constant-power and constant-current "
                      "parts turn into admittances sooner")

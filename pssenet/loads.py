@@ -48,6 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bus.errors import ParameterError
 from bus.jit import njit
 from plant_node.linalg import solve_into
 from pssenet.network import Network
@@ -85,7 +86,10 @@ class Loads:
 def load_model(net: Network, pf: PowerFlow, model: str, v_min: float) -> Loads:
     """The loads of ``net`` as ``model`` (:data:`LOAD_MODELS`) with the conversion voltage
     ``v_min`` (pu): for ``"zip"`` every bus with a constant-power or constant-current
-    part."""
+    part. An unknown model is an error naming ``plant.case.loads``."""
+    if model not in LOAD_MODELS:
+        raise ParameterError(f"plant.case.loads = {model!r} is not one of "
+                             f"{', '.join(LOAD_MODELS)}")
     if model == "z":
         keep = np.zeros(0, int)
     else:
@@ -253,13 +257,4 @@ def reduce_with_loads(a: np.ndarray, ng: int) -> np.ndarray:
     out[:ng, ng:] = agl @ z
     out[ng:, :ng] = -z @ alg
     out[ng:, ng:] = z
-    return out
-
-
-def power(ld: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """The power each load of the table draws at the voltages v (complex, pu): S_k(|V|)
-    less its constant-admittance part (what the injection makes of y_0)."""
-    out = np.empty(len(v), complex)
-    for k, vk in enumerate(v):
-        out[k] = -vk * np.conj(_injection(ld, k, vk)[0] - ld[k, L_Y0] * vk)
     return out

@@ -184,6 +184,9 @@ def test_the_load_options_are_declared_and_checked():
         CaseParams(loads="zi")
     with pytest.raises(ParameterError, match=r"plant.case.load_v_min = 1.5 is out of range"):
         CaseParams(load_v_min=1.5)
+    net, pf, _ = _case(KUNDUR)
+    with pytest.raises(ParameterError, match=r"plant.case.loads = 'p' is not one of z, zip"):
+        lm.load_model(net, pf, "p", CaseParams.load_v_min)
     scn = resolve("kundur_psse_smes").replace(plant__case__loads="zip")
     from pssenet.plant import PssePlant
 

@@ -1,7 +1,8 @@
 """`swingloop case`: read a PSS/E case, solve its power flow and say what it holds; with
 ``--fault``, the machines' trajectory after a bus fault (every model of
 :data:`pssenet.dynamic.SIMULATED`; ``--cct``: its critical clearing time); with
-``--modes``, the small-signal modes of every machine with its controls."""
+``--modes``, the small-signal modes of every machine with its controls; ``--loads`` the
+time-domain load model (:mod:`pssenet.loads`) of both."""
 
 from __future__ import annotations
 
@@ -30,7 +31,8 @@ HELP = ("read a PSS/E RAW file (revisions 32-34) and optionally its DYR file: bu
         "machines, the dynamic models found and which swingloop knows, and the "
         "Newton-Raphson power flow; with --fault, the machines' trajectory after a bus "
         "fault (GENCLS, GENROU and GENSAL machines with their exciters, governors and "
-        "stabilisers), with --cct its critical clearing "
+        "stabilisers; --loads zip: the loads' constant-power, constant-current and "
+        "constant-admittance parts), with --cct its critical clearing "
         "time, with --modes the small-signal modes at the power flow "
         "(exit 2 naming file, line and field when the case cannot be read or solved; "
         "exit 1 when the machines lose synchronism, with --cct when they lose it even "
