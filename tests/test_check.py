@@ -43,6 +43,17 @@ def failed(report: Report) -> set[str]:
     return set(report.failed())
 
 
+def test_a_single_machine_controller_passes_on_a_network_unchanged():
+    """The example controller, written for the single-machine system (it reads the frame
+    and the scenario's [machine] and [network] tables, nothing of swingloop), graded on
+    IEEE 39's SMES at bus 16 with no change: every check passes, and with it in the loop
+    the CCT is at least the uncontrolled one (measured 0.1691 s against 0.1309 s at 1 ms)."""
+    ctl = Controller("smes", command=shell_command([sys.executable, str(ROOT / EXAMPLE[0])]))
+    rep = run_kit(ctl, resolve("ieee39_smes"), Options(cct=True, cct_tol=0.002))
+    assert rep.failed() == [] and [c.name for c in rep.checks] == list(CHECKS), rep.table()
+    assert all(c.status == PASS for c in rep.checks), rep.table()
+
+
 def test_example_controller_passes_with_reports(run_cli, tmp_path):
     js, xml = tmp_path / "check.json", tmp_path / "check.xml"
     r = run_cli("check-controller", "smes", "--json", str(js), "--junit", str(xml), "--",
