@@ -27,7 +27,7 @@ class RunResult:
 
     status: str  # stable, lost_synchronism, non_finite
     max_excursion: float  # max of delta - delta_0 after the fault, rad
-    first_swing_peak: float  # first local maximum of delta after the fault (NaN if none), rad
+    first_swing_peak: float  # first local maximum above delta_0 after the fault (NaN: none), rad
     t_unstable: float  # first instant delta - delta_0 > pi (inf when stable)
     steps: int
     delta0: float

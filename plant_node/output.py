@@ -44,7 +44,9 @@ def monitor_update(m: np.ndarray, t: float, delta: float) -> bool:
     exc = delta - m[M_DELTA0]
     if t > m[M_T_FAULT]:
         m[M_MAX_EXC] = max(m[M_MAX_EXC], exc)
-        if math.isnan(m[M_PEAK]) and delta < prev:
+        # the first local maximum above delta_0: an angle that dips first (a spread of
+        # several machines can, at the fault) has not swung yet
+        if math.isnan(m[M_PEAK]) and delta < prev and prev > m[M_DELTA0]:
             m[M_PEAK] = prev
     m[M_PREV] = delta
     if exc > math.pi and math.isinf(m[M_T_UNSTABLE]):
@@ -77,7 +79,7 @@ class SwingMonitor:
     max_excursion = property(lambda self: float(self.m[M_MAX_EXC]),
                              doc="max of delta - delta_0 after the fault, rad")
     peak = property(lambda self: float(self.m[M_PEAK]),
-                    doc="first local maximum of delta after the fault, rad")
+                    doc="first local maximum of delta above delta_0 after the fault, rad")
     t_unstable = property(lambda self: float(self.m[M_T_UNSTABLE]),
                           doc="first instant delta - delta_0 > pi")
     t_non_finite = property(lambda self: float(self.m[M_T_NON_FINITE]),
@@ -95,7 +97,8 @@ class SwingMonitor:
 
     @property
     def first_swing_peak(self) -> float:
-        """The first local maximum, or NaN when delta never turned back (lost synchronism)."""
+        """The first local maximum above delta_0, or NaN when delta never turned back (lost
+        synchronism) or never rose above delta_0."""
         return self.peak
 
     def verdict(self, t_end: float | None = None, window: float | None = None) -> str:

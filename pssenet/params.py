@@ -24,8 +24,9 @@ class CaseParams(Group):
                      info="the RAW file (revision 32, 33 or 34), relative to the scenario "
                           "file")
     dyr: str = param("", unit="-", status="setting",
-                     info="the DYR file, relative to the scenario file (every machine "
-                          "GENCLS: the classical plant)")
+                     info="the DYR file, relative to the scenario file (GENCLS, GENROU or "
+                          "GENSAL machines with their exciters, governors and "
+                          "stabilisers: docs/NETWORKS.md)")
     loads: str = param("z", unit="-", status="setting", choices=tuple(LOAD_MODELS),
                        info="the loads in the time domain: " + "; ".join(
                            f"{k}, {v}" for k, v in LOAD_MODELS.items())

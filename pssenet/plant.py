@@ -27,7 +27,7 @@ The truth (the estimators' ``ideal``): the machines split into the group behind 
 the one behind side B (the buses each side reaches without crossing M, the electrically
 nearer side for a machine both reach), ``delta_AB`` the angle between the groups' inertia
 centres and ``omega_AB`` its rate (rad/s). The swing monitor's angle is the largest
-rotor-angle difference between two machines, as on the two-area plant.
+rotor-angle difference between two machines (the spread).
 
 A step that contains the fault's start or its clearing is integrated in pieces, each on
 its own configuration (:mod:`plant_node.switching`), as on the other plants.

@@ -6,9 +6,9 @@ on each plant model, first, in this process) and then the trajectory engine for 
 and pair of laws (``engine.lanes``: one module per plant and pair, so they compile in
 parallel without racing on a cache entry): on the single-machine plant every pair of laws
 the registry lists whose ``kernel()`` exists with default settings, each device also
-empty; on the two-area plant the pairs of its bundled scenarios (another pair compiles on
-first use, once). Everything lands in the compile cache (``bus.jit.CACHE_DIR``); a later
-process loads it.
+empty; on the PSS/E plant the pairs of the four ``twoarea`` scenarios (another case or
+pair compiles on first use, once). Everything lands in the compile cache
+(``bus.jit.CACHE_DIR``); a later process loads it.
 """
 
 from __future__ import annotations

@@ -156,9 +156,10 @@ def progress(total: int, desc: str, enabled: bool) -> Iterator[Any]:
 
 
 
-def add_scenario(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", nargs="?", default=None,
-                   help="scenario TOML path or bundled name (default: uncontrolled)")
+def add_scenario(p: argparse.ArgumentParser, default: str | None = None) -> None:
+    p.add_argument("scenario", nargs="?", default=default,
+                   help=f"scenario TOML path or bundled name (default: "
+                        f"{default or 'uncontrolled'})")
     p.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
                    help="override one parameter (repeatable)")
 

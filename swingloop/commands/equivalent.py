@@ -16,7 +16,7 @@ HELP = ("a PSS/E case's two-machine equivalent seen from the device bus, fitted 
 
 
 def add_arguments(sp: argparse.ArgumentParser) -> None:
-    add_scenario(sp)
+    add_scenario(sp, default="twoarea_smes")
     sp.add_argument("--bundled", action="store_true",
                     help="instead: fit every bundled scenario with a device bus and print "
                          "the table of how well the fitted and the scenario's own tables "

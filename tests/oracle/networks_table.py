@@ -171,8 +171,9 @@ def tables() -> str:
     eig = json.loads((DATA / "eig_andes.json").read_text())
     out += ["", "Eigenvalues at the power flow, each of ours matched one to one to ANDES's: "
             "the state matrix of ANDES's own residuals differentiated, and its EIG "
-            "routine's (ANDES's extra eigenvalues are its BusFreq blocks and ESDC2A's "
-            "transducer lags, which no model here reads):", "",
+            "routine's (ANDES's extra eigenvalues are its BusFreq blocks at the buses no "
+            "stabiliser here reads the frequency of, and ESDC2A's transducer lags, which "
+            "its time domain skips):", "",
             "| case | eigenvalues: ours / ANDES's | largest gap to ANDES's equations "
             "differentiated, 1/s | to ANDES's EIG, 1/s |", "|---|---|---|---|"]
     for name, ref in sorted(cl.items()):
