@@ -79,7 +79,8 @@ def main() -> None:
         a.out = data / ("cct_andes.json" if a.detailed is None else "cct_detailed_andes.json")
     events = EVENTS if a.detailed is None else {
         k: v for k, v in DETAILED.items() if not a.detailed or k in a.detailed}
-    out = json.loads(a.out.read_text()) if a.only and a.out.exists() else {}
+    merge = a.only or a.detailed  # some cases: the others' entries kept
+    out = json.loads(a.out.read_text()) if merge and a.out.exists() else {}
     for k, (raw, dyr, bus, branch) in events.items():
         if a.only and k != a.only:
             continue

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import tempfile
 from pathlib import Path
 
@@ -45,13 +46,25 @@ _VARIANTS = tempfile.TemporaryDirectory(prefix="swingloop-variants-")
 
 def case_path(name: str) -> str:
     """A case file: ANDES's bundled ``DIR/FILE``, ``swingloop:FILE`` of this project's
-    scenarios/cases, or ``variant:KIND:DIR/FILE`` (variants.py) written for this run."""
+    scenarios/cases, or ``variant:KIND:DIR/FILE`` (variants.py) or ``convert:WHICH:DIR/FILE``
+    (convert.py) written for this run."""
     if name.startswith("swingloop:"):
         return str(ROOT / "scenarios" / "cases" / name.split(":", 1)[1])
-    if name.startswith("variant:"):
+    if name.startswith(("variant:", "convert:")):
         return str(materialise(name, Path(andes.__file__).parent / "cases",
                                Path(_VARIANTS.name)))
     return str(Path(andes.__file__).parent / "cases" / name)
+
+
+def load(raw: str, dyr: str, **kw):
+    """ANDES's system of the pair (raw, dyr), loaded with andes.load's keywords kw. The pair
+    ``convert:raw:DIR/FILE``, ``convert:dyr:DIR/FILE`` is ANDES's own case FILE, loaded as
+    it stands (the files convert.py writes from it are what swingloop reads); any other
+    pair, a converted RAW with a variant of its DYR among them, ANDES reads as files."""
+    if raw.startswith("convert:raw:") and dyr == "convert:dyr:" + raw.split(":", 2)[2]:
+        return andes.load(str(Path(andes.__file__).parent / "cases" / raw.split(":", 2)[2]),
+                          **kw)
+    return andes.load(case_path(raw), addfile=case_path(dyr), **kw)
 
 
 def line_idx(ss, f: int, t: int, ckt: str) -> str:
@@ -62,7 +75,10 @@ def line_idx(ss, f: int, t: int, ckt: str) -> str:
 
 
 def _id(subidx) -> str:
-    """The machine id as the RAW file writes it (ANDES may read '1' as the number 1.0)."""
+    """The machine id as the RAW file writes it (ANDES may read '1' as the number 1.0; a
+    spreadsheet case gives none, NaN, and convert.py writes '1')."""
+    if subidx is None or (isinstance(subidx, float) and math.isnan(subidx)):
+        return "1"
     return str(int(subidx)) if isinstance(subidx, float) and subidx == int(subidx) else \
         str(subidx).strip()
 
@@ -72,11 +88,10 @@ def simulate(raw: str, dyr: str, bus: int, branch: tuple[int, int, str],
     """(system, t, angles from the inertia centre) of ANDES's run: the fault at ``bus``
     from T_FAULT to ``t_clear`` (none when they are equal), ``branch`` opened at
     ``t_clear``, the case's own events off, DURATION s at a fixed H step."""
-    ss = andes.load(case_path(raw), addfile=case_path(dyr), setup=False, no_output=True,
-                    default_config=True,
-                    config_option=["PFlow.tol=1e-12", "TDS.tstep=0.001", "TDS.fixt=1",
-                                   "TDS.shrinkt=0", "TDS.tol=1e-10", f"TDS.tf={DURATION:g}",
-                                   "TDS.criteria=0"])
+    ss = load(raw, dyr, setup=False, no_output=True, default_config=True,
+              config_option=["PFlow.tol=1e-12", "TDS.tstep=0.001", "TDS.fixt=1",
+                             "TDS.shrinkt=0", "TDS.tol=1e-10", f"TDS.tf={DURATION:g}",
+                             "TDS.criteria=0"])
     own = list(ss.Toggle.idx.v) if ss.Toggle.n else []
     if t_clear > T_FAULT:
         ss.add("Fault", {"bus": bus, "tf": T_FAULT, "tc": t_clear, "xf": 1e-4, "rf": 0.0})
@@ -125,8 +140,8 @@ def run(raw: str, dyr: str, bus: int, branch: tuple[int, int, str]) -> dict:
 
 def modes(raw: str, dyr: str) -> dict:
     """ANDES's small-signal eigenvalues of the case before any event."""
-    ss = andes.load(case_path(raw), addfile=case_path(dyr), setup=True, no_output=True,
-                    default_config=True, config_option=["PFlow.tol=1e-12"])
+    ss = load(raw, dyr, setup=True, no_output=True, default_config=True,
+              config_option=["PFlow.tol=1e-12"])
     ss.PFlow.run()
     ss.EIG.run()
     mu = np.asarray(ss.EIG.mu, complex)

@@ -41,7 +41,16 @@ EVENTS = {"kundur_full": ("kundur/kundur.raw", "kundur/kundur_full.dyr", 8, (8, 
           "ieee14_ieeest": ("ieee14/ieee14.raw", "variant:ieeest:ieee14/ieee14.dyr", 2,
                             (2, 4, "1")),
           "wecc_ieeest": ("wecc/wecc.raw", "variant:ieeest:wecc/wecc_full.dyr", 79,
-                          (77, 79, "2"))}
+                          (77, 79, "2")),
+          # ANDES's spreadsheet IEEE 39 (GENROU, IEEEX1, TGOV1N, IEEEST on the electrical
+          # power), run by ANDES as it stands; swingloop reads its RAW/DYR conversion
+          # (convert.py)
+          "ieee39_full": ("convert:raw:ieee39/ieee39_full.xlsx",
+                          "convert:dyr:ieee39/ieee39_full.xlsx", 16, (16, 17, "1")),
+          # its IEEEST filters live (variants.py), for the eigenvalues
+          "ieee39_full_ieeest": ("convert:raw:ieee39/ieee39_full.xlsx",
+                                 "variant:ieeest:convert:dyr:ieee39/ieee39_full.xlsx", 16,
+                                 (16, 17, "1"))}
 
 
 def main() -> None:

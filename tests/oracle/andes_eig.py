@@ -19,9 +19,14 @@ zero-T states folded into the algebraic ones):
 
 Recorded: every eigenvalue to 1e-9, sorted by imaginary then real part, and the number of
 states of each model ANDES carries that swingloop does not (``extra``: ANDES adds a
-BusFreq, two states each, for every stabiliser's bus, used or not).
+BusFreq, two states each, for every stabiliser's bus, used or not). For a spreadsheet case
+(``convert:``, convert.py), ``conversion``: ANDES's own run of the RAW/DYR files written
+from it against its run of the spreadsheet (power flow and EIG), which checks the
+conversion, TGOV1 for TGOV1N among it. Its variant with live IEEEST filters is ANDES's
+run of the converted files with the variant's DYR.
 
     python tests/oracle/andes_eig.py      # writes tests/data/eig_andes.json
+    python tests/oracle/andes_eig.py --only ieee39_full ieee39_full_ieeest
 """
 
 from __future__ import annotations
@@ -34,7 +39,8 @@ from pathlib import Path
 import andes
 import numpy as np
 from andes.shared import spmatrix
-from andes_classical import case_path
+from scipy.optimize import linear_sum_assignment
+from andes_classical import case_path, load
 from andes_dynamic import EVENTS
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -88,9 +94,32 @@ def _sparse(a: np.ndarray):
     return spmatrix(a[i, j].tolist(), i.tolist(), j.tolist(), a.shape, "d")
 
 
+def _conversion(ss, raw: str, dyr: str) -> dict:
+    """How far ANDES's run of the files convert.py wrote is from its run of its own case
+    ``ss`` (solved, its EIG run): the largest gap of a bus voltage (pu, complex) and of an
+    eigenvalue of its EIG (1/s, one to one). The DYR reading gives every BusFreq ANDES's
+    default time constants; they are set to the case's (a measurement no model here
+    reads, MODE 3 taking the electrical power)."""
+    conv = andes.load(case_path(raw), addfile=case_path(dyr), setup=True, no_output=True,
+                      default_config=True, config_option=["PFlow.tol=1e-12"])
+    conv.BusFreq.Tf.v[:] = ss.BusFreq.Tf.v
+    conv.BusFreq.Tw.v[:] = ss.BusFreq.Tw.v
+    conv.PFlow.run()
+    conv.TDS.init()
+    conv.EIG.run()
+    v = ss.Bus.v.v * np.exp(1j * ss.Bus.a.v)
+    w = conv.Bus.v.v * np.exp(1j * conv.Bus.a.v)
+    mu, nu = np.asarray(ss.EIG.mu, complex), np.asarray(conv.EIG.mu, complex)
+    gap = np.abs(mu[:, None] - nu[None, :])
+    rows, cols = linear_sum_assignment(gap)
+    return {"v_gap": float(np.max(np.abs(v - w))), "n": [len(mu), len(nu)],
+            "eig_gap": float(np.max(gap[rows, cols])),
+            "models": sorted(m.class_name for m in conv.models.values() if m.n)}
+
+
 def eigenvalues(raw: str, dyr: str) -> dict:
-    ss = andes.load(case_path(raw), addfile=case_path(dyr), setup=True, no_output=True,
-                    default_config=True, config_option=["PFlow.tol=1e-12"])
+    ss = load(raw, dyr, setup=True, no_output=True, default_config=True,
+              config_option=["PFlow.tol=1e-12"])
     ss.PFlow.run()
     ss.TDS.init()
     ss.EIG.run()
@@ -104,16 +133,23 @@ def eigenvalues(raw: str, dyr: str) -> dict:
         setattr(dae, k, a)
     extra = {m.class_name: int(m.n) for m in ss.models.values()
              if m.class_name == "BusFreq" and m.n}
-    return {"andes": andes.__version__, "raw": raw, "dyr": dyr, "symbolic": symbolic,
-            "numeric": _sorted(mu), "extra": extra}
+    out = {"andes": andes.__version__, "raw": raw, "dyr": dyr, "symbolic": symbolic,
+           "numeric": _sorted(mu), "extra": extra}
+    if raw.startswith("convert:") and dyr.startswith("convert:"):
+        out["conversion"] = _conversion(ss, raw, dyr)
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "tests" / "data" / "eig_andes.json")
+    ap.add_argument("--only", nargs="*", choices=sorted(EVENTS), metavar="CASE",
+                    help="rerun these cases and update their entries in --out")
     a = ap.parse_args()
     andes.config_logger(stream_level=logging.ERROR)
-    out = {k: eigenvalues(raw, dyr) for k, (raw, dyr, *_) in EVENTS.items()}
+    out = json.loads(a.out.read_text()) if a.only and a.out.exists() else {}
+    out |= {k: eigenvalues(raw, dyr) for k, (raw, dyr, *_) in EVENTS.items()
+            if not a.only or k in a.only}
     a.out.write_text(json.dumps(out, sort_keys=True) + "\n")
     print(f"wrote {a.out}")
 

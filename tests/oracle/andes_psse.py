@@ -22,12 +22,21 @@ from pathlib import Path
 import andes
 
 ROOT = Path(__file__).resolve().parents[2]
+# convert:raw:DIR/FILE: ANDES's spreadsheet case FILE, solved by ANDES as it stands (its
+# RAW conversion, tests/oracle/convert.py, is what swingloop solves)
 CASES = ["ieee14/ieee14.raw", "ieee39/ieee39.raw", "kundur/kundur.raw", "npcc/npcc.raw",
-         "wecc/wecc.raw", "wscc9/wscc9.raw", "wscc9/wscc9_3wxfr.raw"]
+         "wecc/wecc.raw", "wscc9/wscc9.raw", "wscc9/wscc9_3wxfr.raw",
+         "convert:raw:ieee39/ieee39_full.xlsx"]
 
 
 def case_path(name: str) -> Path:
-    return Path(andes.__file__).parent / "cases" / name
+    """ANDES's bundled case file of ``DIR/FILE`` or of ``convert:raw:DIR/FILE``."""
+    return Path(andes.__file__).parent / "cases" / name.removeprefix("convert:raw:")
+
+
+def _id(subidx) -> str:
+    """The generator's id as the RAW file (or convert.py, for a spreadsheet's none) has it."""
+    return "1" if subidx is None or subidx != subidx else str(subidx).strip()
 
 
 def solve(name: str) -> dict:
@@ -42,7 +51,7 @@ def solve(name: str) -> dict:
         for i in range(model.n):
             if model.u.v[i] != 1:
                 continue
-            key = f"{model.bus.v[i]}:{str(model.subidx.v[i]).strip()}"
+            key = f"{model.bus.v[i]}:{_id(model.subidx.v[i])}"
             gens[key] = [float(model.p.v[i] * sb), float(model.q.v[i] * sb)]
     return {"andes": andes.__version__, "iterations": int(ss.PFlow.niter),
             "v": {str(b): float(v) for b, v in zip(ss.Bus.idx.v, ss.Bus.v.v, strict=True)},

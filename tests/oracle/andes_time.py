@@ -14,7 +14,7 @@ import logging
 import time
 
 import andes
-from andes_classical import T_CLEAR, T_FAULT, case_path, line_idx
+from andes_classical import T_CLEAR, T_FAULT, line_idx, load
 
 
 def main() -> None:
@@ -30,11 +30,10 @@ def main() -> None:
     a = ap.parse_args()
     andes.config_logger(stream_level=logging.ERROR)
     t0 = time.perf_counter()
-    ss = andes.load(case_path(a.raw), addfile=case_path(a.dyr), setup=False, no_output=True,
-                    default_config=True,
-                    config_option=["PFlow.tol=1e-12", f"TDS.tstep={a.step:g}", "TDS.fixt=1",
-                                   "TDS.shrinkt=0", "TDS.tol=1e-10", f"TDS.tf={a.duration:g}",
-                                   "TDS.criteria=0"])
+    ss = load(a.raw, a.dyr, setup=False, no_output=True, default_config=True,
+              config_option=["PFlow.tol=1e-12", f"TDS.tstep={a.step:g}", "TDS.fixt=1",
+                             "TDS.shrinkt=0", "TDS.tol=1e-10", f"TDS.tf={a.duration:g}",
+                             "TDS.criteria=0"])
     own = list(ss.Toggle.idx.v) if ss.Toggle.n else []
     ss.add("Fault", {"bus": a.bus, "tf": T_FAULT, "tc": T_CLEAR, "xf": 1e-4, "rf": 0.0})
     ss.add("Toggle", {"model": "Line", "dev": line_idx(ss, a.f, a.t, a.ckt), "t": T_CLEAR})

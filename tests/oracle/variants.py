@@ -1,7 +1,9 @@
 """Cases derived from ANDES's bundled ones, for models no bundled case uses: written at
 test time from the installed package's files (never committed), the same way by the oracle
 scripts and the tests. A name ``variant:KIND:DIR/FILE`` is FILE of ANDES's cases with the
-change KIND made to it.
+change KIND made to it; FILE may itself be a converted one, ``convert:dyr:DIR/FILE``
+(convert.py: a spreadsheet case as RAW and DYR files), and :func:`materialise` writes
+``convert:`` names too.
 
     sexs     every EXDC2 record replaced by a SEXS (T_A/T_B 0.1, T_B 10 s, K 100, T_E 0.05 s,
              E_FD within [0, 5])
@@ -17,6 +19,11 @@ from __future__ import annotations
 import re
 from collections.abc import Callable
 from pathlib import Path
+
+try:  # as the oracle scripts import it (tests/oracle on the path), or as tests.oracle
+    import convert
+except ImportError:
+    from tests.oracle import convert
 
 
 def _sexs(record: str) -> str:
@@ -39,9 +46,13 @@ CHANGES: dict[str, Callable[[str], str]] = {"sexs": _sexs, "ieeest": _ieeest}
 
 
 def materialise(name: str, cases: Path, out_dir: Path) -> Path:
-    """The file of the variant ``name`` (``variant:KIND:DIR/FILE``), written into out_dir."""
+    """The file of the variant ``name`` (``variant:KIND:DIR/FILE``), or of the converted
+    ``convert:WHICH:DIR/FILE``, written into out_dir."""
+    if name.startswith("convert:"):
+        return convert.materialise(name, cases, out_dir)
     _, kind, rel = name.split(":", 2)
-    records = (cases / rel).read_text(encoding="latin-1").split("/")
-    out = out_dir / f"{Path(rel).stem}_{kind}{Path(rel).suffix}"
+    src = materialise(rel, cases, out_dir) if rel.startswith("convert:") else cases / rel
+    records = src.read_text(encoding="latin-1").split("/")
+    out = out_dir / f"{src.stem}_{kind}{src.suffix}"
     out.write_text("/".join(CHANGES[kind](r) for r in records), encoding="latin-1")
     return out
