@@ -39,9 +39,9 @@ from pathlib import Path
 import andes
 import numpy as np
 from andes.shared import spmatrix
-from scipy.optimize import linear_sum_assignment
 from andes_classical import case_path, load
 from andes_dynamic import EVENTS
+from scipy.optimize import linear_sum_assignment
 
 ROOT = Path(__file__).resolve().parents[2]
 
