@@ -200,8 +200,9 @@ CONS: dict[str, dict[str, Con]] = {
 
 # relations between a model's constants: (what must hold, as text; the test)
 RELATIONS: dict[str, list[tuple[str, Callable[[dict[str, float]], bool]]]] = {
-    "GENROU": [("Xl < Xd_pp < Xd_p <= Xd",
-                lambda p: p["Xl"] < p["Xd_pp"] < p["Xd_p"] <= p["Xd"]),
+    "GENROU": [("Xd_pp < Xd_p <= Xd", lambda p: p["Xd_pp"] < p["Xd_p"] <= p["Xd"]),
+               ("Xl < Xd_pp", lambda p: p["Xl"] < p["Xd_pp"]),
+               ("Xl < Xd_p and Xl < Xq_p", lambda p: p["Xl"] < min(p["Xd_p"], p["Xq_p"])),
                ("Xd_pp < Xq_p <= Xq", lambda p: p["Xd_pp"] < p["Xq_p"] <= p["Xq"]),
                ("Tdo_pp < Tdo_p and Tqo_pp < Tqo_p",
                 lambda p: p["Tdo_pp"] < p["Tdo_p"] and p["Tqo_pp"] < p["Tqo_p"]),
@@ -233,9 +234,15 @@ def _range_text(c: Con) -> str:
     return f"{'(' if c.lo_open else '['}{c.lo:g}, {c.hi:g}]"
 
 
-def check(path: str, r: DyrRecord) -> None:
+# relations ANDES 2.0 does not require, and simulates without (its bundled ieee39_full has
+# GENROU's X''_d at or below X_l on nine machines of ten): waived by convention = "andes"
+ANDES_WAIVES: dict[str, tuple[str, ...]] = {"GENROU": ("Xl < Xd_pp",)}
+
+
+def check(path: str, r: DyrRecord, *, waive: dict[str, tuple[str, ...]] | None = None) -> None:
     """Raise CaseError naming the file, line, model, constant and range of the first value
-    of ``r`` out of its declared range, or of a relation that does not hold."""
+    of ``r`` out of its declared range, or of a relation that does not hold (but those of
+    ``waive``, by model)."""
     p = r.params or {}
     where = f"{path}:{r.line}: {r.model} of machine {r.bus}:{r.id}"
     for name, c in CONS[r.model].items():
@@ -243,8 +250,9 @@ def check(path: str, r: DyrRecord) -> None:
         if not (math.isfinite(v) and (v > c.lo if c.lo_open else v >= c.lo) and v <= c.hi):
             raise CaseError(f"{where}: {name} = {v:g} is out of range {_range_text(c)}"
                             f"{'' if c.unit == '-' else ' ' + c.unit} ({c.info})")
+    waived = (waive or {}).get(r.model, ())
     for text, holds in RELATIONS.get(r.model, []):
-        if not holds(p):
+        if text not in waived and not holds(p):
             raise CaseError(f"{where}: {text} does not hold ("
                             + ", ".join(f"{k} = {p[k]:g}" for k in CONS[r.model]
                                         if k in text) + ")")
@@ -257,5 +265,7 @@ def markdown() -> str:
         for name, c in cons.items():
             lines.append(f"| {model} | `{name}` | {c.unit} | {_range_text(c)} | {c.info} |")
         for text, _ in RELATIONS.get(model, []):
-            lines.append(f"| {model} | | | | must hold: {text} |")
+            note = " (waived by convention = \"andes\")" if text in ANDES_WAIVES.get(
+                model, ()) else ""
+            lines.append(f"| {model} | | | | must hold: {text}{note} |")
     return "\n".join(lines)

@@ -78,7 +78,7 @@ from pssenet.controls import (
     saturation,
     stabiliser,
 )
-from pssenet.declared import check
+from pssenet.declared import ANDES_WAIVES, check
 from pssenet.dyr import DyrRecord
 from pssenet.network import Network
 from pssenet.powerflow import PowerFlow
@@ -105,7 +105,9 @@ CONVENTIONS = {
     "andes": "as ANDES 2.0 simulates them: EXDC2's regulator limits constant (not times "
              "V_T), IEEEG1's valve rate limits UO, UC taken on the system base (not "
              "MBASE), ESDC2A's transducer lag TR skipped, ESST3A's source voltage V_E "
-             "from the terminal current on the system base (not MBASE)",
+             "from the terminal current on the system base (not MBASE), GENROU's "
+             "X''_d allowed at or below X_l (PSS/E requires X_l < X''_d; ANDES's "
+             "equations are the same algebra either way)",
 }
 KINDS = ("exciter", "governor", "stabiliser")  # a machine's controls, in models' order
 SIMULATED = frozenset((*MACHINE_CODES, *SETUP))
@@ -363,7 +365,7 @@ def dynamics(net: Network, pf: PowerFlow, dyr: list[DyrRecord], dyr_path: str = 
                             "has no exciter to act through")
         for r in (rec, *ctl):
             if r is not None:
-                check(dyr_path, r)
+                check(dyr_path, r, waive=ANDES_WAIVES if convention == "andes" else None)
         ratio = sb / g["mbase"]  # an impedance on MBASE times this is on S_b
         p, q = by_gen[key]
         k = g["bus"]

@@ -51,8 +51,9 @@ _VARIANTS = tempfile.TemporaryDirectory(prefix="swingloop-variants-")
 
 
 def _file(name: str) -> Path:
-    """ANDES's bundled DIR/FILE, or a variant of one (tests/oracle/variants.py)."""
-    if name.startswith("variant:"):
+    """ANDES's bundled DIR/FILE, a variant of one (tests/oracle/variants.py) or a
+    spreadsheet case converted to RAW/DYR (tests/oracle/convert.py)."""
+    if name.startswith(("variant:", "convert:")):
         return materialise(name, CASES, Path(_VARIANTS.name))
     return CASES / name
 
@@ -305,6 +306,29 @@ def test_a_constant_out_of_range_names_the_file_line_and_constant(tmp_path):
     with pytest.raises(CaseError, match=rf"kundur_full.dyr:{line}: EXDC2 of machine 1:1: "
                                         r"TR = -0.02 is out of range \[0, 10\] s"):
         dy.dynamics(net, pf, recs, str(dyr))
+
+
+IEEE39_FULL = ("convert:raw:ieee39/ieee39_full.xlsx", "convert:dyr:ieee39/ieee39_full.xlsx")
+
+
+@needs_andes
+def test_genrou_subtransient_below_leakage_is_read_only_as_andes_reads_it():
+    """ANDES's ieee39_full gives nine GENROU machines of ten X''_d below X_l (machine 30:
+    0.00792 against 0.125), which PSS/E's model refuses: the PSS/E reading names the
+    relation, file and line; ANDES's waives that relation alone and reads the case."""
+    net = build(read_raw(_file(IEEE39_FULL[0])))
+    pf = solve(net)
+    recs = read_dyr(_file(IEEE39_FULL[1]))
+    with pytest.raises(CaseError, match=r"ieee39_full.dyr:1: GENROU of machine 30:1: "
+                                        r"Xl < Xd_pp does not hold \(.*Xd_pp = 0.00792, "
+                                        r"Xl = 0.125\)"):
+        dy.dynamics(net, pf, recs, str(_file(IEEE39_FULL[1])))
+    dyn = dy.dynamics(net, pf, recs, IEEE39_FULL[1], convention=AS_ANDES)
+    assert sum(m[0] == "GENROU" for m in dyn.models) == 10
+    bad = next(r for r in recs if r.model == "GENROU" and r.bus == 30)
+    bad.params = {**bad.params, "Xl": bad.params["Xd_p"]}  # X'_d = X_l: still refused
+    with pytest.raises(CaseError, match=r"Xl < Xd_p and Xl < Xq_p does not hold"):
+        dy.dynamics(net, pf, recs, "x.dyr", convention=AS_ANDES)
 
 
 @needs_andes
