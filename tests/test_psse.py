@@ -12,6 +12,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,7 @@ from pssenet.powerflow import solve
 from pssenet.raw import read_raw, tokens
 from pssenet.reduction import Event, oscillatory, relative_to_coi
 from pssenet.summary import inspect, render
+from tests.oracle.variants import materialise
 
 ROOT = Path(__file__).resolve().parent.parent
 REF = json.loads((ROOT / "tests" / "data" / "psse_andes.json").read_text())
@@ -45,8 +47,19 @@ POWER_TOL = {"wecc/wecc.raw": 0.05}
 COMPARED = [c for c in REF if c != "wscc9/wscc9_3wxfr.raw"]
 
 
+_CONVERTED = tempfile.TemporaryDirectory(prefix="swingloop-convert-")
+
+
+def _raw(name: str) -> Path:
+    """ANDES's bundled RAW file, or ``convert:raw:DIR/FILE``: the RAW file tests/oracle/
+    convert.py writes from ANDES's spreadsheet case FILE."""
+    if name.startswith("convert:"):
+        return materialise(name, CASES, Path(_CONVERTED.name))
+    return CASES / name
+
+
 def _solved(name: str):
-    net = build(read_raw(CASES / name))
+    net = build(read_raw(_raw(name)))
     return net, solve(net)
 
 

@@ -56,11 +56,11 @@ _TMP = tempfile.TemporaryDirectory(prefix="swingloop-variants-")
 
 
 def path(name: str) -> Path:
-    """A case file: ANDES's ``DIR/FILE``, ``swingloop:FILE`` (scenarios/cases) or a
-    variant (variants.py)."""
+    """A case file: ANDES's ``DIR/FILE``, ``swingloop:FILE`` (scenarios/cases), a variant
+    (variants.py) or a spreadsheet case converted (convert.py)."""
     if name.startswith("swingloop:"):
         return ROOT / "scenarios" / "cases" / name.split(":", 1)[1]
-    if name.startswith("variant:"):
+    if name.startswith(("variant:", "convert:")):
         return materialise(name, _cases(), Path(_TMP.name))
     return _cases() / name
 
