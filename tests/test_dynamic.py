@@ -78,7 +78,8 @@ def test_detailed_trajectory_matches_andes(name):
     GENROU/EXDC2/TGOV1 units, 0.005 deg on NPCC's 48 machines, a dozen of whose IEEEX1
     regulators sit at a limit for up to 0.4 s, 0.006 deg on IEEE 14's five with both
     stabilisers, 0.03 deg on WECC's 29 swinging 87 deg apart, 0.002 deg on Kundur's with
-    SEXS exciters)."""
+    SEXS exciters, 0.009 deg on ANDES's spreadsheet IEEE 39, ten GENROU/IEEEX1/TGOV1/IEEEST
+    units swinging 89 deg, read from its RAW/DYR conversion)."""
     ref = REF[name]
     net, pf, dyn = _case(ref["raw"], ref["dyr"], convention=AS_ANDES)
     t, delta = dy.trajectory(net, pf, dyn, _event(ref), duration=ref["t"][-1])
@@ -142,10 +143,11 @@ def _eig(ref: dict) -> np.ndarray:
     return np.array(ref["re"]) + 1j * np.array(ref["im"])
 
 
-# the cases whose every model ANDES linearises as it simulates: IEEE 14's and WECC's bundled
-# IEEEST filters are pass-throughs, which ANDES's linearisation freezes (variants.py), so
-# those two are compared with their filters live
-EIG_CASES = ("kundur_full", "kundur_sexs", "npcc_full", "ieee14_ieeest", "wecc_ieeest")
+# the cases whose every model ANDES linearises as it simulates: IEEE 14's, WECC's and the
+# spreadsheet IEEE 39's bundled IEEEST filters are pass-throughs, which ANDES's
+# linearisation freezes (variants.py), so those three are compared with their filters live
+EIG_CASES = ("kundur_full", "kundur_sexs", "npcc_full", "ieee14_ieeest", "wecc_ieeest",
+             "ieee39_full_ieeest")
 
 
 @needs_andes
@@ -156,7 +158,8 @@ def test_detailed_modes_match_andes(name):
     swingloop has not (a BusFreq, two states, at every stabiliser's bus, read by no model
     here; ESDC2A's transducer lag, which its time domain skips): those must be all that is
     left over, each a real eigenvalue of its own block. Measured: 3e-6 1/s on Kundur, 8e-6
-    on NPCC's 334, 9e-5 on WECC's 499; asserted 1e-4 (the goal is 1e-3)."""
+    on NPCC's 334, 9e-5 on WECC's 499, 9.8e-5 on the spreadsheet IEEE 39's 180 (its
+    fastest pair, -152.5 +- 9.8j, 6e-7 of its size); asserted 1e-4 (the goal is 1e-3)."""
     ref = EIG[name]
     net, pf, dyn = _case(ref["raw"], ref["dyr"], convention=AS_ANDES)
     ours = dy.modes(net, pf, dyn)
@@ -165,6 +168,19 @@ def test_detailed_modes_match_andes(name):
     extra = 2 * ref["extra"].get("BusFreq", 0) + sum(m[1] == "ESDC2A" for m in dyn.models)
     assert len(left) == extra and np.all(np.abs(left.imag) < 1e-9), left
     assert len(oscillatory(ours)) >= len(dyn.name) - 1  # each machine swings
+
+
+def test_the_spreadsheet_case_converted_is_andes_own_case():
+    """ANDES's run of the RAW/DYR files convert.py writes from ieee39_full.xlsx against its
+    run of the spreadsheet (andes_eig.py): the same power flow and the same eigenvalues of
+    its EIG, one to one, with TGOV1 read where the spreadsheet has TGOV1N (the two are one
+    model with paux = 0 and pref constant) and no ACEc or Toggle (measured: 4e-16 pu, 5e-13
+    1/s; a field mapped wrong or a base missed moves both by far more)."""
+    conv = EIG["ieee39_full"]["conversion"]
+    assert conv["v_gap"] < 1e-9 and conv["eig_gap"] < 1e-9, conv
+    assert conv["n"][0] == conv["n"][1] == len(EIG["ieee39_full"]["symbolic"]["re"])
+    assert {"GENROU", "IEEEX1", "IEEEST", "TGOV1"} <= set(conv["models"])
+    assert not {"TGOV1N", "ACEc", "Toggle"} & set(conv["models"])
 
 
 @needs_andes

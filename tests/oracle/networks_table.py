@@ -41,7 +41,8 @@ DATA = ROOT / "tests" / "data"
 DOC = ROOT / "docs" / "NETWORKS.md"
 # ANDES's IEEEST linearisation freezes an all-pass filter (variants.py): the modes of the
 # cases with one are compared on the variant with its filters live
-EIG_CASES = ("kundur_full", "kundur_sexs", "npcc_full", "ieee14_ieeest", "wecc_ieeest")
+EIG_CASES = ("kundur_full", "kundur_sexs", "npcc_full", "ieee14_ieeest", "wecc_ieeest",
+             "ieee39_full_ieeest")
 
 
 def _cases() -> Path:
