@@ -146,7 +146,9 @@ def tables() -> str:
             files[k] = (v["raw"], v["dyr"])
     out += ["", "The cases below: files under ANDES's `cases/` folder, `swingloop:` this "
             "project's `scenarios/cases/`, `variant:KIND:` an ANDES file with the change "
-            "KIND of `tests/oracle/variants.py` (written at run time):", "",
+            "KIND of `tests/oracle/variants.py`, `convert:raw:` and `convert:dyr:` the "
+            "RAW and DYR files `tests/oracle/convert.py` writes from an ANDES spreadsheet "
+            "case (both written at run time):", "",
             "| case | RAW | DYR |", "|---|---|---|"]
     out += [f"| `{k}` | {raw} | {dyr} |" for k, (raw, dyr) in sorted(files.items())]
     out += ["", "Rotor angles from the inertia centre over 5 s after a bus fault (1.0-1.1 s) "
