@@ -117,13 +117,16 @@ def test_detailed_cct_matches_andes():
 
 
 @needs_andes
-def test_where_andes_cannot_finish_the_cct_is_bounded_by_its_last_finished_run():
+@pytest.mark.parametrize("name", ["ieee14", "ieee39_full"])
+def test_where_andes_cannot_finish_the_cct_is_bounded_by_its_last_finished_run(name):
     """IEEE 14: ANDES's Newton iteration fails at the clearing instant of every fault from
     235 ms on (its search records them as unfinished), so its 0.234 s is where it stops,
-    not a CCT. Ours must hold where ANDES's last finished run held, and carry the faults
-    ANDES cannot to the end (measured: CCT 0.347 s)."""
-    ref, net, pf, dyn, ev, res = _cct("ieee14")
-    assert ref["unfinished"] and min(int(k) for k in ref["unfinished"]) == 235
+    not a CCT; the spreadsheet IEEE 39 likewise from 195 ms (0.194 s). Ours must hold
+    where ANDES's last finished run held, and carry the faults ANDES cannot to the end
+    (measured: CCT 0.347 s, 0.211 s)."""
+    ref, net, pf, dyn, ev, res = _cct(name)
+    assert ref["unfinished"]
+    assert min(int(k) for k in ref["unfinished"]) == round(ref["cct"] * 1e3) + 1
     assert res.cct is not None and res.cct >= ref["cct"]
     for ms in sorted(int(k) for k in ref["unfinished"]):
         _, delta = dy.trajectory(net, pf, dyn, Event(ev.bus, ev.t_fault, ev.t_fault + ms / 1e3,
