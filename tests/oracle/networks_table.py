@@ -194,8 +194,8 @@ def tables() -> str:
         f, t, c = e["trip"]
         fmt = lambda x: "lost at once" if x is None else f"{x:.3f}"  # noqa: E731
         stops = sorted(int(k) for k in ref["unfinished"])
-        note = (f" (a lower bound: ANDES stops at the clearing of every fault from "
-                f"{stops[0]} ms)" if stops and ref["cct"] is not None
+        note = (f" (a lower bound: ANDES stops at the clearing of the "
+                f"{', '.join(map(str, stops))} ms faults)" if stops and ref["cct"] is not None
                 and stops[0] == round(ref["cct"] * 1e3) + 1 else "")
         out.append(f"| `{name}` | bus {e['bus']}, {f}-{t}:{c} opened | {fmt(ours)} | "
                    f"{fmt(theirs)}{note} |")
