@@ -177,7 +177,7 @@ def test_the_spreadsheet_case_converted_is_andes_own_case():
     """ANDES's run of the RAW/DYR files convert.py writes from ieee39_full.xlsx against its
     run of the spreadsheet (andes_eig.py): the same power flow and the same eigenvalues of
     its EIG, one to one, with TGOV1 read where the spreadsheet has TGOV1N (the two are one
-    model with paux = 0 and pref constant) and no ACEc or Toggle (measured: 4e-16 pu, 5e-13
+    model with paux = 0 and pref constant) and no ACEc or Toggle (measured: 7e-16 pu, 5e-13
     1/s; a field mapped wrong or a base missed moves both by far more)."""
     conv = EIG["ieee39_full"]["conversion"]
     assert conv["v_gap"] < 1e-9 and conv["eig_gap"] < 1e-9, conv
