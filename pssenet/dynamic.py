@@ -83,7 +83,7 @@ from pssenet.controls import (
     saturation,
     stabiliser,
 )
-from pssenet.declared import check
+from pssenet.declared import ANDES_WAIVES, check
 from pssenet.dyr import DyrRecord
 from pssenet.loads import L_V, MAX_ITER, N_L, Loads, network_currents
 from pssenet.network import Network
@@ -113,7 +113,8 @@ CONVENTIONS = {
              "MBASE), ESDC2A's transducer lag TR skipped, ESST3A's source voltage V_E "
              "from the terminal current on the system base (not MBASE), a stabiliser's "
              "accelerating-power input read as tau_m - tau_m0 on the system base (not "
-             "P_m - P_e on MBASE)",
+             "P_m - P_e on MBASE), GENROU's X''_d allowed at or below X_l (PSS/E "
+             "requires X_l < X''_d; ANDES's equations are the same algebra either way)",
 }
 KINDS = ("exciter", "governor", "stabiliser")  # a machine's controls, in models' order
 SIMULATED = frozenset((*MACHINE_CODES, *SETUP))
@@ -377,7 +378,7 @@ def dynamics(net: Network, pf: PowerFlow, dyr: list[DyrRecord], dyr_path: str = 
                             "has no exciter to act through")
         for r in (rec, *ctl):
             if r is not None:
-                check(dyr_path, r)
+                check(dyr_path, r, waive=ANDES_WAIVES if convention == "andes" else None)
         ratio = sb / g["mbase"]  # an impedance on MBASE times this is on S_b
         p, q = by_gen[key]
         k = g["bus"]

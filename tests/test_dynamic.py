@@ -77,7 +77,8 @@ def test_detailed_trajectory_matches_andes(name):
     GENROU/EXDC2/TGOV1 units, 0.005 deg on NPCC's 48 machines, a dozen of whose IEEEX1
     regulators sit at a limit for up to 0.4 s, 0.006 deg on IEEE 14's five with both
     stabilisers, 0.03 deg on WECC's 29 swinging 87 deg apart, 0.002 deg on Kundur's with
-    SEXS exciters)."""
+    SEXS exciters, 0.009 deg on ANDES's spreadsheet IEEE 39, ten GENROU/IEEEX1/TGOV1/IEEEST
+    units swinging 89 deg, read from its RAW/DYR conversion)."""
     ref = REF[name]
     net, pf, dyn = _case(ref["raw"], ref["dyr"], convention=AS_ANDES)
     t, delta = dy.trajectory(net, pf, dyn, _event(ref), duration=ref["t"][-1])
@@ -115,13 +116,16 @@ def test_detailed_cct_matches_andes():
 
 
 @needs_andes
-def test_where_andes_cannot_finish_the_cct_is_bounded_by_its_last_finished_run():
+@pytest.mark.parametrize("name", ["ieee14", "ieee39_full"])
+def test_where_andes_cannot_finish_the_cct_is_bounded_by_its_last_finished_run(name):
     """IEEE 14: ANDES's Newton iteration fails at the clearing instant of every fault from
     235 ms on (its search records them as unfinished), so its 0.234 s is where it stops,
-    not a CCT. Ours must hold where ANDES's last finished run held, and carry the faults
-    ANDES cannot to the end (measured: CCT 0.347 s)."""
-    ref, net, pf, dyn, ev, res = _cct("ieee14")
-    assert ref["unfinished"] and min(int(k) for k in ref["unfinished"]) == 235
+    not a CCT; the spreadsheet IEEE 39 likewise from 195 ms (0.194 s). Ours must hold
+    where ANDES's last finished run held, and carry the faults ANDES cannot to the end
+    (measured: CCT 0.347 s, 0.211 s)."""
+    ref, net, pf, dyn, ev, res = _cct(name)
+    assert ref["unfinished"]
+    assert min(int(k) for k in ref["unfinished"]) == round(ref["cct"] * 1e3) + 1
     assert res.cct is not None and res.cct >= ref["cct"]
     for ms in sorted(int(k) for k in ref["unfinished"]):
         _, delta = dy.trajectory(net, pf, dyn, Event(ev.bus, ev.t_fault, ev.t_fault + ms / 1e3,
@@ -141,9 +145,10 @@ def _eig(ref: dict) -> np.ndarray:
     return np.array(ref["re"]) + 1j * np.array(ref["im"])
 
 
-# the cases whose every model ANDES linearises as it simulates: IEEE 14's and WECC's bundled
-# IEEEST filters are pass-throughs, which ANDES's linearisation freezes (variants.py), so
-# those two are compared with their filters live
+# the cases whose every model ANDES linearises as it simulates: IEEE 14's, WECC's and the
+# spreadsheet IEEE 39's bundled IEEEST filters are pass-throughs, which ANDES's
+# linearisation freezes (variants.py), so those three are compared with their filters live
+# (EIG_CASES, tests/oracle/networks_table.py)
 
 
 @needs_andes
@@ -155,7 +160,8 @@ def test_detailed_modes_match_andes(name):
     here unless a stabiliser's input is the bus frequency, whose transducer is that
     BusFreq; ESDC2A's transducer lag, which its time domain skips): those must be all that
     is left over, each a real eigenvalue of its own block. Measured: 3e-6 1/s on Kundur,
-    8e-6 on NPCC's 334, 9e-5 on WECC's 499; asserted 1e-4 (the goal is 1e-3)."""
+    8e-6 on NPCC's 334, 9e-5 on WECC's 499, 9.8e-5 on the spreadsheet IEEE 39's 180 (its
+    fastest pair, -152.5 +- 9.8j, 6e-7 of its size); asserted 1e-4 (the goal is 1e-3)."""
     ref = EIG[name]
     net, pf, dyn = _case(ref["raw"], ref["dyr"], convention=AS_ANDES)
     ours = dy.modes(net, pf, dyn)
@@ -166,6 +172,19 @@ def test_detailed_modes_match_andes(name):
              + sum(m[1] == "ESDC2A" for m in dyn.models))
     assert len(left) == extra and np.all(np.abs(left.imag) < 1e-9), left
     assert len(oscillatory(ours)) >= len(dyn.name) - 1  # each machine swings
+
+
+def test_the_spreadsheet_case_converted_is_andes_own_case():
+    """ANDES's run of the RAW/DYR files convert.py writes from ieee39_full.xlsx against its
+    run of the spreadsheet (andes_eig.py): the same power flow and the same eigenvalues of
+    its EIG, one to one, with TGOV1 read where the spreadsheet has TGOV1N (the two are one
+    model with paux = 0 and pref constant) and no ACEc or Toggle (measured: 7e-16 pu, 5e-13
+    1/s; a field mapped wrong or a base missed moves both by far more)."""
+    conv = EIG["ieee39_full"]["conversion"]
+    assert conv["v_gap"] < 1e-9 and conv["eig_gap"] < 1e-9, conv
+    assert conv["n"][0] == conv["n"][1] == len(EIG["ieee39_full"]["symbolic"]["re"])
+    assert {"GENROU", "IEEEX1", "IEEEST", "TGOV1"} <= set(conv["models"])
+    assert not {"TGOV1N", "ACEc", "Toggle"} & set(conv["models"])
 
 
 @needs_andes
@@ -310,6 +329,29 @@ def test_a_constant_out_of_range_names_the_file_line_and_constant(tmp_path):
     with pytest.raises(CaseError, match=rf"kundur_full.dyr:{line}: EXDC2 of machine 1:1: "
                                         r"TR = -0.02 is out of range \[0, 10\] s"):
         dy.dynamics(net, pf, recs, str(dyr))
+
+
+IEEE39_FULL = ("convert:raw:ieee39/ieee39_full.xlsx", "convert:dyr:ieee39/ieee39_full.xlsx")
+
+
+@needs_andes
+def test_genrou_subtransient_below_leakage_is_read_only_as_andes_reads_it():
+    """ANDES's ieee39_full gives nine GENROU machines of ten X''_d below X_l (machine 30:
+    0.00792 against 0.125), which PSS/E's model refuses: the PSS/E reading names the
+    relation, file and line; ANDES's waives that relation alone and reads the case."""
+    net = build(read_raw(_file(IEEE39_FULL[0])))
+    pf = solve(net)
+    recs = read_dyr(_file(IEEE39_FULL[1]))
+    with pytest.raises(CaseError, match=r"ieee39_full.dyr:1: GENROU of machine 30:1: "
+                                        r"Xl < Xd_pp does not hold \(.*Xd_pp = 0.00792, "
+                                        r"Xl = 0.125\)"):
+        dy.dynamics(net, pf, recs, str(_file(IEEE39_FULL[1])))
+    dyn = dy.dynamics(net, pf, recs, IEEE39_FULL[1], convention=AS_ANDES)
+    assert sum(m[0] == "GENROU" for m in dyn.models) == 10
+    bad = next(r for r in recs if r.model == "GENROU" and r.bus == 30)
+    bad.params = {**bad.params, "Xl": bad.params["Xd_p"]}  # X'_d = X_l: still refused
+    with pytest.raises(CaseError, match=r"Xl < Xd_p and Xl < Xq_p does not hold"):
+        dy.dynamics(net, pf, recs, "x.dyr", convention=AS_ANDES)
 
 
 @needs_andes

@@ -12,6 +12,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -46,8 +47,17 @@ POWER_TOL = {"wecc/wecc.raw": 0.05}
 COMPARED = [c for c in REF if c != "wscc9/wscc9_3wxfr.raw"]
 
 
+_CONVERTED = tempfile.TemporaryDirectory(prefix="swingloop-convert-")
+
+
+def _raw(name: str) -> Path:
+    """ANDES's bundled RAW file, or ``convert:raw:DIR/FILE``: the RAW file tests/oracle/
+    convert.py writes from ANDES's spreadsheet case FILE."""
+    return case_file(name, CASES, Path(_CONVERTED.name))
+
+
 def _solved(name: str):
-    net = build(read_raw(CASES / name))
+    net = build(read_raw(_raw(name)))
     return net, solve(net)
 
 
@@ -347,7 +357,7 @@ def test_andes_reruns_to_the_committed_numbers(tmp_path):
 
 
 def _file(name: str) -> Path:
-    return case_file(name, CASES, ROOT)  # (no variant here: nothing is written)
+    return case_file(name, CASES, Path(_CONVERTED.name))
 
 
 def _classical(ref: dict):

@@ -48,7 +48,16 @@ EVENTS = {"kundur_full": ("kundur/kundur.raw", "kundur/kundur_full.dyr", 8, (8, 
           # our own files of Kundur's system (scenarios/cases: GENROU, SEXS, TGOV1), the
           # twoarea scenarios' event
           "kundur_swingloop": ("swingloop:kundur.raw", "swingloop:kundur_full.dyr", 7,
-                               (7, 8, "1"))}
+                               (7, 8, "1")),
+          # ANDES's spreadsheet IEEE 39 (GENROU, IEEEX1, TGOV1N, IEEEST on the electrical
+          # power), run by ANDES as it stands; swingloop reads its RAW/DYR conversion
+          # (convert.py)
+          "ieee39_full": ("convert:raw:ieee39/ieee39_full.xlsx",
+                          "convert:dyr:ieee39/ieee39_full.xlsx", 16, (16, 17, "1")),
+          # its IEEEST filters live (variants.py), for the eigenvalues
+          "ieee39_full_ieeest": ("convert:raw:ieee39/ieee39_full.xlsx",
+                                 "variant:ieeest:convert:dyr:ieee39/ieee39_full.xlsx", 16,
+                                 (16, 17, "1"))}
 
 
 def main() -> None:

@@ -46,7 +46,7 @@ DOC = ROOT / "docs" / "NETWORKS.md"
 # cases with one are compared on the variant with its filters live (tests/test_dynamic.py
 # compares the same cases)
 EIG_CASES = ("kundur_full", "kundur_sexs", "npcc_full", "ieee14_ieeest", "wecc_ieeest",
-             "kundur_swingloop", "ieee14_signals")
+             "kundur_swingloop", "ieee14_signals", "ieee39_full_ieeest")
 
 
 def _cases() -> Path:
@@ -61,8 +61,8 @@ _TMP = tempfile.TemporaryDirectory(prefix="swingloop-variants-")
 
 
 def path(name: str) -> Path:
-    """A case file: ANDES's ``DIR/FILE``, ``swingloop:FILE`` (scenarios/cases) or a
-    variant (variants.py)."""
+    """A case file: ANDES's ``DIR/FILE``, ``swingloop:FILE`` (scenarios/cases), a variant
+    (variants.py) or a spreadsheet case converted (convert.py)."""
     return case_file(name, _cases(), Path(_TMP.name))
 
 
@@ -150,7 +150,9 @@ def tables() -> str:
             files[k] = (v["raw"], v["dyr"])
     out += ["", "The cases below: files under ANDES's `cases/` folder, `swingloop:` this "
             "project's `scenarios/cases/`, `variant:KIND:` an ANDES file with the change "
-            "KIND of `tests/oracle/variants.py` (written at run time):", "",
+            "KIND of `tests/oracle/variants.py`, `convert:raw:` and `convert:dyr:` the "
+            "RAW and DYR files `tests/oracle/convert.py` writes from an ANDES spreadsheet "
+            "case (both written at run time):", "",
             "| case | RAW | DYR |", "|---|---|---|"]
     out += [f"| `{k}` | {raw} | {dyr} |" for k, (raw, dyr) in sorted(files.items())]
     out += ["", "Rotor angles from the inertia centre over 5 s after a bus fault (1.0-1.1 s) "
@@ -199,8 +201,8 @@ def tables() -> str:
         f, t, c = e["trip"]
         fmt = lambda x: "lost at once" if x is None else f"{x:.3f}"  # noqa: E731
         stops = sorted(int(k) for k in ref["unfinished"])
-        note = (f" (a lower bound: ANDES stops at the clearing of every fault from "
-                f"{stops[0]} ms)" if stops and ref["cct"] is not None
+        note = (f" (a lower bound: ANDES stops at the clearing of the "
+                f"{', '.join(map(str, stops))} ms faults)" if stops and ref["cct"] is not None
                 and stops[0] == round(ref["cct"] * 1e3) + 1 else "")
         out.append(f"| `{name}` | bus {e['bus']}, {f}-{t}:{c} opened | {fmt(ours)} | "
                    f"{fmt(theirs)}{note} |")

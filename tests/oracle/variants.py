@@ -1,7 +1,9 @@
 """Cases derived from ANDES's bundled ones, for models no bundled case uses: written at
 test time from the installed package's files (never committed), the same way by the oracle
 scripts and the tests. A name ``variant:KIND:DIR/FILE`` is FILE of ANDES's cases with the
-change KIND made to it.
+change KIND made to it; FILE may itself be a converted one, ``convert:dyr:DIR/FILE``
+(convert.py: a spreadsheet case as RAW and DYR files), and :func:`materialise` writes
+``convert:`` names too.
 
     sexs     every EXDC2 record replaced by a SEXS (T_A/T_B 0.1, T_B 10 s, K 100, T_E 0.05 s,
              E_FD within [0, 5])
@@ -30,6 +32,11 @@ from pathlib import Path
 from pssenet.network import build
 from pssenet.powerflow import solve
 from pssenet.raw import read_raw
+
+try:  # as the oracle scripts import it (tests/oracle on the path), or as tests.oracle
+    import convert
+except ImportError:
+    from tests.oracle import convert
 
 ZIP_SHARES = (0.4, 0.3, 0.3)  # the zip variant's constant power, current and admittance
 
@@ -68,11 +75,12 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def case_file(name: str, cases: Path, out_dir: Path) -> Path:
     """An oracle's case file: ANDES's bundled ``DIR/FILE`` (under ``cases``),
-    ``swingloop:FILE`` (this project's scenarios/cases) or a variant of an ANDES file
-    (``variant:KIND:DIR/FILE``, written into ``out_dir``)."""
+    ``swingloop:FILE`` (this project's scenarios/cases), a variant of an ANDES file
+    (``variant:KIND:DIR/FILE``) or a conversion of one (``convert:WHICH:DIR/FILE``,
+    convert.py), these two written into ``out_dir``."""
     if name.startswith("swingloop:"):
         return ROOT / "scenarios" / "cases" / name.split(":", 1)[1]
-    if name.startswith("variant:"):
+    if name.startswith(("variant:", "convert:")):
         return materialise(name, cases, out_dir)
     return cases / name
 
@@ -111,12 +119,16 @@ WHOLE: dict[str, Callable[[str, Path], str]] = {"zip": _zip}  # changes of a who
 
 
 def materialise(name: str, cases: Path, out_dir: Path) -> Path:
-    """The file of the variant ``name`` (``variant:KIND:DIR/FILE``), written into out_dir."""
+    """The file of the variant ``name`` (``variant:KIND:DIR/FILE``), or of the converted
+    ``convert:WHICH:DIR/FILE``, written into out_dir."""
+    if name.startswith("convert:"):
+        return convert.materialise(name, cases, out_dir)
     _, kind, rel = name.split(":", 2)
-    text = (cases / rel).read_text(encoding="latin-1")
-    out = out_dir / f"{Path(rel).stem}_{kind}{Path(rel).suffix}"
+    src = materialise(rel, cases, out_dir) if rel.startswith("convert:") else cases / rel
+    text = src.read_text(encoding="latin-1")
+    out = out_dir / f"{src.stem}_{kind}{src.suffix}"
     if kind in WHOLE:
-        out.write_text(WHOLE[kind](text, cases / rel), encoding="latin-1")
+        out.write_text(WHOLE[kind](text, src), encoding="latin-1")
     else:
         out.write_text("/".join(CHANGES[kind](r) for r in text.split("/")),
                        encoding="latin-1")
