@@ -44,6 +44,8 @@ def _uncontrolled(level: str) -> Scenario:
 
 def step_cost(level: str, n: int) -> dict[str, float]:
     p = make_model(_uncontrolled(level).replace(fault__t_fault=0.0, fault__clear=0.05))
+    p.output()  # the compiled pieces loaded before the clock starts
+    p.step()
     ts = []
     for _ in range(n):
         t0 = time.perf_counter_ns()
