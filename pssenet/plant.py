@@ -71,7 +71,7 @@ from pssenet.network import Branch, Network, build
 from pssenet.params import SECTIONS
 from pssenet.powerflow import PowerFlow, solve
 from pssenet.raw import read_raw
-from pssenet.reduction import OSCILLATORY, admittance
+from pssenet.reduction import OSCILLATORY, admittance, onto
 
 # the outputs row: the truth, the frame, theta_M, then the state (2 m values)
 K_TRUTH, K_FRAME = 0, 2
@@ -206,9 +206,8 @@ def _phase_matrices(case: Case, lay: Layout, scn: Scenario) -> tuple[np.ndarray,
     """The network reduced onto (internal nodes, K) per phase, devices off; |Z_th,M|."""
     net, pf, mach = case.net, case.pf, case.mach
     ev = plant_group(scn, "event")
-    ng, n = len(mach.bus), net.n
+    ng = len(mach.bus)
     keep = np.array(lay.kept)
-    drop = np.setdiff1d(np.arange(n), keep)
     if scn.fault.enabled:
         fb = _bus(net, ev.bus, "plant.event.bus", "the faulted bus",
                   ", or set fault.enabled = false")
@@ -218,21 +217,12 @@ def _phase_matrices(case: Case, lay: Layout, scn: Scenario) -> tuple[np.ndarray,
         y = admittance(net, pf, mach, tripped if phase == AFTER else frozenset())
         if phase == DURING and scn.fault.enabled:
             y[fb, fb] += 1.0 / complex(ev.r_f, ev.x_f)
-        # the full matrix over (internal nodes, buses), then the buses outside K eliminated
-        full = np.zeros((ng + n, ng + n), complex)
-        full[:ng, :ng] = np.diag(mach.y_source)
-        full[ng:, ng:] = y
-        full[np.arange(ng), ng + mach.bus] = -mach.y_source
-        full[ng + mach.bus, np.arange(ng)] = -mach.y_source
-        r = np.concatenate([np.arange(ng), ng + keep])
-        e = ng + drop
-        try:
-            x = np.linalg.solve(full[np.ix_(e, e)], full[np.ix_(e, r)])
+        try:  # the internal nodes and the buses, those outside K eliminated
+            out[phase] = onto(y, mach, keep)
         except np.linalg.LinAlgError:
             raise CaseError(f"{net.case.path}: the network is singular in the "
                             f"{('pre-fault', 'fault-on', 'post-fault')[phase]} phase (a bus "
                             "left with no path to ground)") from None
-        out[phase] = full[np.ix_(r, r)] - full[np.ix_(r, e)] @ x
     zth = _z_th(out[BEFORE], ng)
     return out, zth
 

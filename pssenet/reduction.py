@@ -73,7 +73,7 @@ def reduced(net: Network, pf: PowerFlow, mach: Sources, *,
         Y[fault[0], fault[0]] += 1 / fault[1]
     try:
         if loads is not None and len(loads.bus):
-            return reduce_with_loads(_onto(Y, mach, loads.bus), len(mach.bus))
+            return reduce_with_loads(onto(Y, mach, loads.bus), len(mach.bus))
         Ygb = np.zeros((len(mach.bus), net.n), complex)
         Ygb[np.arange(len(mach.bus)), mach.bus] = -mach.y_source
         Ygg = np.diag(mach.y_source)
@@ -84,7 +84,7 @@ def reduced(net: Network, pf: PowerFlow, mach: Sources, *,
                         "with no path to ground)") from None
 
 
-def _onto(Y: np.ndarray, mach: Sources, keep: np.ndarray) -> np.ndarray:
+def onto(Y: np.ndarray, mach: Sources, keep: np.ndarray) -> np.ndarray:
     """The bus admittance Y with the machines' internal nodes, reduced onto those nodes
     (first) and the buses ``keep``."""
     ng, n = len(mach.bus), len(Y)
