@@ -36,10 +36,13 @@ from measurement.pmu import pmu_noise, pmu_stamp
 from plant_node.output import M_T_NON_FINITE, monitor_update
 
 N_U = len(STATUS_FIELDS)  # the command vector (device table order)
-# the result row: steps, last instant processed, error code (0 none, 1 a law's value not
-# finite), the device slot, the measurement and the field index of the error
+# the result row: steps, last instant processed, error code (ERR_*), the device slot, the
+# measurement and the field index of a law's error
 R_STEPS, R_LAST, R_ERR, R_ERR_DEV, R_ERR_SEQ, R_ERR_FIELD = range(6)
 N_RES = 6
+# the error codes: none, a law's value not finite, the plant's network not solved (at
+# resf[1], s)
+ERR_NONE, ERR_LAW, ERR_NETWORK = range(3)
 
 # the template's free names, bound in each generated module (engine.lanes)
 law0 = law1 = p_network = p_outputs = p_advance = p_angle = None
@@ -90,7 +93,8 @@ def run_lane(x0, pd, net0, n_out, t_on, t_off, h, n_steps, spc, stop_on_failure,
     sees at frame n; its applications ``ak``/``aseq`` (``acount[j]`` of them) sorted by
     instant. ``rows`` (n_steps + 1 rows, or none) gets the CSV rows; ``mon`` is the swing
     monitor's array, ``res`` the result row (``resf``: a failing law's value and frame
-    time), ``clamped[j]`` the commands clamped."""
+    time; the plant's network not solved: its time), ``clamped[j]`` the commands
+    clamped."""
     x = x0.copy()
     u = np.zeros(N_U)
     u_new = np.zeros(N_U)
@@ -107,12 +111,15 @@ def run_lane(x0, pd, net0, n_out, t_on, t_off, h, n_steps, spc, stop_on_failure,
     record = rows.shape[0] > 0
     n_csv = rows.shape[1] - 1 - N_U  # the plant's part of a row (its length may be a case's)
     need_out = record or active[0] or active[1]
-    res[R_ERR] = 0
+    res[R_ERR] = ERR_NONE
     k = 0
     for k in range(n_steps + 1):
         t = k * h
         if need_out and (record or k % spc == 0):
-            p_outputs(pd, net, x, t, t_on, t_off, out)
+            if not p_outputs(pd, net, x, t, t_on, t_off, out):
+                res[R_ERR], res[R_STEPS], res[R_LAST] = ERR_NETWORK, k, k
+                resf[1] = t
+                return
         if (active[0] or active[1]) and k % spc == 0:
             n = k // spc
             fr = ring[n % ring_size]
@@ -140,7 +147,8 @@ def run_lane(x0, pd, net0, n_out, t_on, t_off, h, n_steps, spc, stop_on_failure,
                     cmd[j, seq % ring_size, i] = lout[i]
                 bad = bad_value(lout, widths[j])
                 if bad >= 0:
-                    res[R_ERR], res[R_ERR_DEV], res[R_ERR_SEQ], res[R_ERR_FIELD] = 1, j, seq, bad
+                    res[R_ERR], res[R_ERR_DEV], res[R_ERR_SEQ], res[R_ERR_FIELD] = (
+                        ERR_LAW, j, seq, bad)
                     resf[0] = lout[bad] if bad < widths[j] else lout[OUT_DELTA + bad - widths[j]]
                     resf[1] = ring[seq % ring_size, FR_T]
                     res[R_STEPS], res[R_LAST] = k, k
@@ -175,7 +183,10 @@ def run_lane(x0, pd, net0, n_out, t_on, t_off, h, n_steps, spc, stop_on_failure,
                 row[1 + n_csv + i] = u[i]
         if k == n_steps:
             break
-        p_advance(pd, net, x, t, h, t_on, t_off)
+        if not p_advance(pd, net, x, t, h, t_on, t_off):
+            res[R_ERR], res[R_STEPS], res[R_LAST] = ERR_NETWORK, k, k
+            resf[1] = t
+            return
         failed = monitor_update(mon, (k + 1) * h, p_angle(x))
         if failed and (stop_on_failure or math.isfinite(mon[M_T_NON_FINITE])):
             res[R_STEPS], res[R_LAST] = k + 1, k

@@ -30,6 +30,7 @@ from bus.schedule import Schedule, schedule
 from controller_node.kernels import Kernel
 from controller_node.law import LawError, make_law
 from engine.kernel import (
+    ERR_NETWORK,
     N_RES,
     R_ERR,
     R_ERR_DEV,
@@ -209,6 +210,10 @@ def run_lanes(scns: Sequence[Scenario], *, clears: Any, duration: float,
                  clamps, d0, s0.copy(), d1, s1.copy(), active, starts, widths,
                  base.sim.control_period, dk_a, _pad(dseq)[0], dcount, np.stack(gap),
                  ak_a, _pad(aseq)[0], acount, ring, rws, mon, res, resf, clamped)
+        if res[R_ERR] == ERR_NETWORK:
+            assert pk.unsolved is not None, "a linear network reported a failed solution"
+            err = pk.unsolved(float(resf[1]))
+            raise type(err)(f"{err} (lane {i})") if L > 1 else err
         if res[R_ERR]:
             dev = SLOTS[int(res[R_ERR_DEV])]
             names = (*DEVICES[dev].field_names, "delta", "omega")

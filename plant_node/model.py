@@ -35,7 +35,7 @@ one entry point; the class names its small-signal analysis in ``SMALL_SIGNAL``
 from __future__ import annotations
 
 import difflib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple, Protocol
 
 from bus import plugins
@@ -60,7 +60,9 @@ class PlantKernel(NamedTuple):
     ``kernel_outputs(pd, net, x, t, t_on, t_off, out)`` (the outputs row at t: ``K_CSV``
     values that are the CSV row between t and the commands, the frame at ``K_FRAME``, the
     truth at ``K_TRUTH``), ``kernel_advance(pd, net, x, t, h, t_on, t_off)`` (x in place
-    over [t, t + h)) and ``kernel_angle(x)`` (the swing monitor's angle). A model class
+    over [t, t + h)) and ``kernel_angle(x)`` (the swing monitor's angle). The outputs and
+    the advance return False when the model's network did not solve (a nonlinear one:
+    the run stops there, and ``unsolved(t)`` is the error naming why). A model class
     with a ``kernel(scn, clear)`` classmethod returning one runs in the trajectory engine
     and the lanes; one without runs on the step engine."""
 
@@ -73,6 +75,8 @@ class PlantKernel(NamedTuple):
     n_out: int  # the outputs row's length
     n_csv: int  # K_CSV
     angle0: float  # the monitor's reference angle at x0
+    # the error of a network solution that failed at t (s); None: the network is linear
+    unsolved: Callable[[float], Exception] | None = None
 
 
 class PlantModel(Protocol):

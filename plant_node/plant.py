@@ -165,19 +165,21 @@ def kernel_network(pd: Any, u: np.ndarray, th: np.ndarray, t: float, t_on: float
 
 @njit
 def kernel_advance(pd: Any, th: np.ndarray, x: np.ndarray, t0: float, h: float, t_on: float,
-                   t_off: float) -> None:
-    """:func:`advance` on the state array x."""
+                   t_off: float) -> bool:
+    """:func:`advance` on the state array x (its network is linear: always solved)."""
     y = advance((x[0], x[1], x[2], x[3], x[4], x[5]), t0, h, t_on, t_off, th, pd[0])
     for i in range(6):
         x[i] = y[i]
+    return True
 
 
 @njit
 def kernel_outputs(pd: Any, th: np.ndarray, x: np.ndarray, t: float, t_on: float,
-                   t_off: float, out: np.ndarray) -> None:
-    """:func:`outputs` at grid time t."""
+                   t_off: float, out: np.ndarray) -> bool:
+    """:func:`outputs` at grid time t (always solved)."""
     outputs((x[0], x[1], x[2], x[3], x[4], x[5]), th[1] if fault_on(t, t_on, t_off) else th[0],
             pd[0], out)
+    return True
 
 
 CSV_COLUMNS = ("t", "delta", "omega", "eqp", "edp", "efd", "pm", "pe", "P_A", "P_B", "Q_A",

@@ -451,7 +451,7 @@ def _table(loads: Loads | None) -> np.ndarray:
     return loads.fresh() if loads is not None else np.zeros((0, N_L), np.complex128)
 
 
-def _not_converged(net: Network, loads: Loads, ld: np.ndarray, t: float) -> CaseError:
+def not_converged(net: Network, loads: Loads, ld: np.ndarray, t: float) -> CaseError:
     """The error of a network solution that did not converge at t (s), naming the case and
     the load bus at the lowest voltage of the last iterate."""
     v = np.abs(ld[:, L_V])
@@ -483,7 +483,7 @@ def trajectory(net: Network, pf: PowerFlow, dyn: Dynamics, event: Event, *,
             done = rk4_span(x, Yr, dyn.G, dyn.Ex, dyn.T, dyn.S, zs, dyn.omega_b, h,
                             k_stop - k, out, k + 1, work, cwork, ld)
             if done < k_stop - k and loads is not None:
-                raise _not_converged(net, loads, ld, (k + done) * h)
+                raise not_converged(net, loads, ld, (k + done) * h)
         k = k_stop
     return np.arange(len(out)) * h, out
 
@@ -518,7 +518,7 @@ def state_matrix(net: Network, pf: PowerFlow, dyn: Dynamics, *, eps: float = 1e-
         dx = np.zeros_like(x)
         ld[:] = start  # every difference from the same start: a state no model reads
         if not deriv(x, Yr, dyn.G, dyn.Ex, dyn.T, dyn.S, zs, dyn.omega_b, dx, E, cur, ld):
-            raise _not_converged(net, loads, ld, 0.0)
+            raise not_converged(net, loads, ld, 0.0)
         return dx.ravel()
 
     f0 = f(0, 0.0)

@@ -126,6 +126,13 @@ def _injection(ld, k, v):
 
 
 @njit
+def injection(ld, k, v):
+    """The correcting current I_k (complex, pu, into the network) of load row k at its
+    voltage v."""
+    return _injection(ld, k, v)[0]
+
+
+@njit
 def _top(acc, a):
     """max(acc, a) that keeps a NaN (Python's max drops one)."""
     return a if (a > acc or a != a) else acc
@@ -241,7 +248,7 @@ def network_currents(Yn, E, cur, ld):
         return True
     ok = solve_voltages(Yn, E, ld)
     for k in range(nl):
-        inj = _injection(ld, k, ld[k, L_V])[0]
+        inj = injection(ld, k, ld[k, L_V])
         for i in range(n):
             cur[i] += Yn[i, n + k] * inj
     return ok

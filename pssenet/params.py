@@ -30,7 +30,7 @@ class CaseParams(Group):
     loads: str = param("z", unit="-", status="setting", choices=tuple(LOAD_MODELS),
                        info="the loads in the time domain: " + "; ".join(
                            f"{k}, {v}" for k, v in LOAD_MODELS.items())
-                       + " (docs/MODEL.md, Loads; the plant runs z only for now)")
+                       + " (docs/MODEL.md, Loads)")
     load_v_min: float = param(0.8, unit="pu", lo=0, hi=1, status="setting",
                               info="with loads = zip, below this bus voltage a load's "
                                    "constant-power and constant-current parts are the "

@@ -3,21 +3,28 @@ controls on the case's network, the SMES at bus M, the SSSC in a branch at M, th
 measured at M.
 
 The machines and loads are those of :mod:`pssenet.dynamic` (each machine a source behind
-its subtransient impedance, its exciter, governor and stabiliser; constant-impedance
-loads, ``plant.case.loads = "zip"`` refused for now; one RK4 step of its kernel per
-tick). What the devices add: the network is
-reduced once per fault phase (before, during, after) onto the machines' internal nodes and
-the *kept buses* K (M and the far end of every branch at M), so a command only changes a
-few entries of that small matrix:
+its subtransient impedance, its exciter, governor and stabiliser; the loads constant
+admittances, or with ``plant.case.loads = "zip"`` the RAW file's own parts,
+:mod:`pssenet.loads`; one RK4 step of its kernel per tick). What the devices add: the
+network is reduced once per fault phase (before, during, after) onto the machines' internal
+nodes and the *kept buses* U: K (M and the far end of every branch at M), then under
+``"zip"`` the load buses L not already in K. A command only changes a few entries of that
+small matrix:
 
     SMES:  Y_KK[M, M] += (u_P + j u_Q) / |Z_th,M|        (|Z_th,M|: pre-fault, no devices)
     SSSC:  the branch's series admittance 1/(r + j x) becomes 1/(r + j (x - u)),
 
-and the configuration under the commands in force is the Schur complement
+and the configuration under the commands in force eliminates U, keeping the load buses'
+injections I_L (their nonlinear currents, :mod:`pssenet.loads`; none under ``"z"``) as
+inputs: with P_L placing them at their rows of U,
 
-    Y_red = A_gg - A_gK A_KK^-1 A_Kg,    V_K = -A_KK^-1 A_Kg E,
+    V_U = -A_UU^-1 (A_Ug E - P_L I_L) = C [E; I_L],
+    I = A_gg E + A_gU V_U = [Y_red | A_gU A_UU^-1 P_L] [E; I_L],
 
-with I = Y_red E the machines' currents. The frame at M: V_M, side A the current into M
+Y_red = A_gg - A_gU A_UU^-1 A_Ug, and V_L, the rows of C at L, is the table
+:func:`pssenet.loads.solve_voltages` solves by Newton's method at every RK4 stage and at
+every output (the last solution, kept with the network, its warm start). Without load buses
+it is I = Y_red E. The frame at M: V_M, side A the current into M
 through the branches of ``facts.side_a``, side B the current out of M through every other
 branch at M (the single-machine frame's fields and signs), each branch's current from its
 two-port admittance and the voltages at its ends. A branch the event opens carries nothing
@@ -30,7 +37,9 @@ centres and ``omega_AB`` its rate (rad/s). The swing monitor's angle is the larg
 rotor-angle difference between two machines (the spread).
 
 A step that contains the fault's start or its clearing is integrated in pieces, each on
-its own configuration (:mod:`plant_node.switching`), as on the other plants.
+its own configuration (:mod:`plant_node.switching`), as on the other plants. A network
+solution that does not converge (``"zip"`` only) stops the run with an error naming the case,
+the time and the bus at the lowest voltage.
 """
 
 from __future__ import annotations
@@ -66,7 +75,7 @@ from plant_node.switching import piece_ends
 from pssenet import dynamic
 from pssenet.dynamic import NX, X_DELTA, X_OMEGA, Dynamics, dynamics
 from pssenet.dyr import read_dyr
-from pssenet.loads import N_L
+from pssenet.loads import L_V, Loads, injection, load_model, solve_voltages
 from pssenet.network import Branch, Network, build
 from pssenet.params import SECTIONS
 from pssenet.powerflow import PowerFlow, solve
@@ -81,9 +90,10 @@ BEFORE, DURING, AFTER = range(3)
 # the frame-branch table's columns
 FB_N, FB_SIDE, FB_SSSC, FB_ON = 0, 1, 2, 3  # FB_ON + phase: in service in that phase
 N_FB = FB_ON + 3
-# the scalar data
-S_M, S_K, S_ZTH, S_SSSC_N, S_SSSC_R, S_SSSC_X, S_WB = range(7)
-N_S = 7
+# the scalar data: machines, kept buses U, |Z_th,M|, the SSSC's far end in U (or -1) and its
+# impedance, omega_b, load buses
+S_M, S_K, S_ZTH, S_SSSC_N, S_SSSC_R, S_SSSC_X, S_WB, S_NL = range(8)
+N_S = 8
 
 
 @dataclass(frozen=True)
@@ -158,8 +168,8 @@ class Layout(NamedTuple):
 
 
 def layout(net: Network, scn: Scenario) -> Layout:
-    """The kept buses and the frame's branches from ``[plant.facts]`` and ``[plant.event]``;
-    errors name the key."""
+    """The kept buses K and the frame's branches from ``[plant.facts]`` and
+    ``[plant.event]``; errors name the key."""
     facts = plant_group(scn, "facts")
     ev = plant_group(scn, "event")
     m = _bus(net, facts.bus, "plant.facts.bus", "the device bus M")
@@ -202,12 +212,20 @@ def layout(net: Network, scn: Scenario) -> Layout:
     return Layout(m, kept, rows, sssc, trip)
 
 
-def _phase_matrices(case: Case, lay: Layout, scn: Scenario) -> tuple[np.ndarray, float]:
-    """The network reduced onto (internal nodes, K) per phase, devices off; |Z_th,M|."""
+def kept_buses(lay: Layout, loads: Loads) -> tuple[list[int], np.ndarray]:
+    """U, the buses kept in the reduction (K, then the load buses L not in K), and each load
+    bus's place in U (in the load table's order)."""
+    kept = list(lay.kept) + [int(b) for b in loads.bus if int(b) not in lay.kept]
+    return kept, np.array([kept.index(int(b)) for b in loads.bus], dtype=np.int64)
+
+
+def _phase_matrices(case: Case, lay: Layout, scn: Scenario, kept: list[int]
+                    ) -> tuple[np.ndarray, float]:
+    """The network reduced onto (internal nodes, U) per phase, devices off; |Z_th,M|."""
     net, pf, mach = case.net, case.pf, case.mach
     ev = plant_group(scn, "event")
     ng = len(mach.bus)
-    keep = np.array(lay.kept)
+    keep = np.array(kept)
     if scn.fault.enabled:
         fb = _bus(net, ev.bus, "plant.event.bus", "the faulted bus",
                   ", or set fault.enabled = false")
@@ -292,11 +310,13 @@ def kernel_angle(x: np.ndarray) -> float:
 
 
 @njit
-def _configure(a0: np.ndarray, fb: np.ndarray, fy: np.ndarray, sc: np.ndarray, phase: int,
-               u: np.ndarray, net: np.ndarray) -> None:
-    """One phase's configuration under the commands u into net: rows 0..m-1 Y_red, then the
-    rows of V_M, I_A (into M) and I_B (out of M) per unit EMF."""
-    ng, nk = int(sc[S_M]), int(sc[S_K])
+def _configure(a0: np.ndarray, fb: np.ndarray, fy: np.ndarray, sc: np.ndarray,
+               lpos: np.ndarray, phase: int, u: np.ndarray, net: np.ndarray) -> None:
+    """One phase's configuration under the commands u into net, over the columns (E, I_L):
+    rows 0..m-1 the machines' currents, then V_L (the load buses' voltages), then V_M, I_A
+    (into M) and I_B (out of M); the module docstring's C = -xk."""
+    ng, nk, nl = int(sc[S_M]), int(sc[S_K]), int(sc[S_NL])
+    nc = ng + nl
     a = a0.copy()
     a[ng, ng] += complex(u[0], u[1]) / sc[S_ZTH]
     dy = 0j
@@ -309,23 +329,29 @@ def _configure(a0: np.ndarray, fb: np.ndarray, fy: np.ndarray, sc: np.ndarray, p
         a[ng, ng + sn] -= dy
         a[ng + sn, ng] -= dy
     akk = np.empty((nk, nk), np.complex128)
-    xk = np.empty((nk, ng), np.complex128)
+    xk = np.zeros((nk, nc), np.complex128)
     for i in range(nk):
         for j in range(nk):
             akk[i, j] = a[ng + i, ng + j]
         for j in range(ng):
             xk[i, j] = a[ng + i, j]
-    solve_into(akk, xk)  # xk = A_KK^-1 A_Kg: V_K = -xk E
+    for k in range(nl):
+        xk[lpos[k], ng + k] = -1.0
+    solve_into(akk, xk)  # xk = A_UU^-1 [A_Ug, -P_L]: V_U = -xk [E; I_L]
     for i in range(ng):
-        for j in range(ng):
-            acc = a[i, j]
+        for j in range(nc):
+            acc = a[i, j] if j < ng else 0j
             for k in range(nk):
                 acc -= a[i, ng + k] * xk[k, j]
             net[i, j] = acc
-    for j in range(ng):
-        net[ng, j] = -xk[0, j]
-        net[ng + 1, j] = 0.0
-        net[ng + 2, j] = 0.0
+    for k in range(nl):
+        for j in range(nc):
+            net[ng + k, j] = -xk[lpos[k], j]
+    f = ng + nl  # the frame's rows
+    for j in range(nc):
+        net[f, j] = -xk[0, j]
+        net[f + 1, j] = 0.0
+        net[f + 2, j] = 0.0
     for b in range(fb.shape[0]):
         if fb[b, FB_ON + phase] == 0.0:
             continue
@@ -334,33 +360,46 @@ def _configure(a0: np.ndarray, fb: np.ndarray, fy: np.ndarray, sc: np.ndarray, p
             ymm += dy
             ymn -= dy
         far = int(fb[b, FB_N])
-        for j in range(ng):
+        for j in range(nc):
             out_of_m = ymm * (-xk[0, j]) + ymn * (-xk[far, j])
             if fb[b, FB_SIDE] > 0:
-                net[ng + 1, j] -= out_of_m
+                net[f + 1, j] -= out_of_m
             else:
-                net[ng + 2, j] += out_of_m
+                net[f + 2, j] += out_of_m
 
 
 @njit
 def kernel_network(pd: Any, u: np.ndarray, nets: np.ndarray, t: float, t_on: float,
                    t_off: float) -> None:
     """The configurations still ahead at grid time t under the command vector u."""
-    a0, fb, fy, sc = pd[0], pd[1], pd[2], pd[3]
+    a0, fb, fy, sc, lpos = pd[0], pd[1], pd[2], pd[3], pd[13]
     for phase in range(3):
         if (phase == BEFORE and t < t_on) or (phase == DURING and t < t_off) or phase == AFTER:
-            _configure(a0[phase], fb, fy, sc, phase, u, nets[phase])
+            _configure(a0[phase], fb, fy, sc, lpos, phase, u, nets[phase])
+
+
+@njit
+def _warm(sc: np.ndarray, nets: np.ndarray, ld: np.ndarray) -> int:
+    """The load table ``ld`` (scratch) given the last solved load-bus voltages, kept in
+    ``nets`` (each run's own copy); the number of load buses."""
+    nl = int(sc[S_NL])
+    r = int(sc[S_M]) + nl + 3
+    for k in range(nl):
+        ld[k, L_V] = nets[0, r, k]
+    return nl
 
 
 @njit
 def kernel_outputs(pd: Any, nets: np.ndarray, x: np.ndarray, t: float, t_on: float,
-                   t_off: float, out: np.ndarray) -> None:
+                   t_off: float, out: np.ndarray) -> bool:
     """The outputs row at grid time t: the truth (delta_AB rad, omega_AB rad/s), the frame,
-    the angle of V_M, the state."""
-    sc, mc, G = pd[3], pd[4], pd[6]
+    the angle of V_M, the state; False when the load buses' voltages did not converge (the
+    last solution is left as it was: an output changes no later step)."""
+    sc, mc, G, ld = pd[3], pd[4], pd[6], pd[12]
     ng = int(sc[S_M])
     xm = x.reshape((ng, NX))
     net = nets[phase_at(t, t_on, t_off)]
+    nl = _warm(sc, nets, ld)
     e = np.empty(ng, np.complex128)
     da = 0.0
     wa = 0.0
@@ -368,13 +407,22 @@ def kernel_outputs(pd: Any, nets: np.ndarray, x: np.ndarray, t: float, t_on: flo
         e[j] = dynamic._emf(xm, G, j)
         da += (mc[0, j] - mc[1, j]) * xm[j, X_DELTA]
         wa += (mc[0, j] - mc[1, j]) * (xm[j, X_OMEGA] - 1.0)
+    ok = True
+    if nl > 0:
+        ok = solve_voltages(net[:ng + nl], e, ld)
+    f = ng + nl
     v = 0j
     ia = 0j
     ib = 0j
     for j in range(ng):
-        v += net[ng, j] * e[j]
-        ia += net[ng + 1, j] * e[j]
-        ib += net[ng + 2, j] * e[j]
+        v += net[f, j] * e[j]
+        ia += net[f + 1, j] * e[j]
+        ib += net[f + 2, j] * e[j]
+    for k in range(nl):
+        c = injection(ld, k, ld[k, L_V])
+        v += net[f, ng + k] * c
+        ia += net[f + 1, ng + k] * c
+        ib += net[f + 2, ng + k] * c
     out[K_TRUTH] = da
     out[K_TRUTH + 1] = wa * sc[S_WB]
     frame = frame_from_phasors(v, ia, ib)
@@ -384,25 +432,34 @@ def kernel_outputs(pd: Any, nets: np.ndarray, x: np.ndarray, t: float, t_on: flo
     for i in range(ng):
         out[K_X + i] = xm[i, X_DELTA]
         out[K_X + ng + i] = xm[i, X_OMEGA]
+    return ok
 
 
 @njit
 def kernel_advance(pd: Any, nets: np.ndarray, x: np.ndarray, t0: float, h: float,
-                   t_on: float, t_off: float) -> None:
+                   t_on: float, t_off: float) -> bool:
     """Advance x (the machines' states) from grid time t0 by h, the step split at a
-    switching instant inside it (each piece on the configuration at its middle)."""
-    sc, work, G, Ex, T, zs, cwork, S = (pd[3], pd[5], pd[6], pd[7], pd[8], pd[9], pd[10],
-                                        pd[11])
+    switching instant inside it (each piece on the configuration at its middle); False when
+    the load buses' voltages did not converge at a stage (the table then holds the failing
+    iterate, :func:`pssenet.loads.solve_voltages`)."""
+    sc, work, G, Ex, T, zs, cwork, S, ld = (pd[3], pd[5], pd[6], pd[7], pd[8], pd[9],
+                                            pd[10], pd[11], pd[12])
     ng = int(sc[S_M])
     xm = x.reshape((ng, NX))
+    nl = _warm(sc, nets, ld)
     n, e0, e1, e2 = piece_ends(t0, h, t_on, t_off)
     lo = t0
     for i in range(n):
         hi = e0 if i == 0 else e1 if i == 1 else e2
         net = nets[phase_at(0.5 * (lo + hi), t_on, t_off)]
-        dynamic.rk4_step(xm, net[:ng], G, Ex, T, S, zs, sc[S_WB], hi - lo, work, cwork,
-                         pd[12])
+        if not dynamic.rk4_step(xm, net[:ng + nl], G, Ex, T, S, zs, sc[S_WB], hi - lo, work,
+                                cwork, ld):
+            return False
         lo = hi
+    r = ng + nl + 3
+    for k in range(nl):
+        nets[0, r, k] = ld[k, L_V]
+    return True
 
 
 def _columns(mach: Dynamics) -> tuple[str, ...]:
@@ -455,15 +512,13 @@ class PssePlant(PlantBase):
         if not (c.raw and c.dyr):
             raise ParameterError("plant.case: a psse plant needs both files (raw = ..., "
                                  "dyr = ..., relative to the scenario file)")
-        if c.loads != "z":
-            raise ParameterError(f"plant.case.loads = {c.loads!r}: the plant's loads are "
-                                 "constant admittances (\"z\") for now; the load models "
-                                 "run in `swingloop case RAW DYR --fault BUS --loads zip`")
         self.case = case = load_case(c.raw, c.dyr)
         self.lay = lay = layout(case.net, scn)
+        self.loads = loads = load_model(case.net, case.pf, c.loads, c.load_v_min)
+        kept, lpos = kept_buses(lay, loads)
         mach = case.mach
-        ng, nk = len(mach.bus), len(lay.kept)
-        a0, self.z_th = _phase_matrices(case, lay, scn)
+        ng, nk, nl = len(mach.bus), len(kept), len(loads.bus)
+        a0, self.z_th = _phase_matrices(case, lay, scn, kept)
         wa, wb = _groups(case.net, lay, mach, a0[BEFORE])
         self.weights = (wa, wb)
         fb = np.zeros((len(lay.at_m), N_FB))
@@ -476,7 +531,7 @@ class PssePlant(PlantBase):
             if b in lay.trip:
                 fb[i, FB_ON + AFTER] = 0.0
         sc = np.zeros(N_S)
-        sc[S_M], sc[S_K], sc[S_ZTH], sc[S_WB] = ng, nk, self.z_th, mach.omega_b
+        sc[S_M], sc[S_K], sc[S_ZTH], sc[S_WB], sc[S_NL] = ng, nk, self.z_th, mach.omega_b, nl
         sc[S_SSSC_N] = -1
         if lay.sssc is not None:
             s = lay.sssc
@@ -488,14 +543,18 @@ class PssePlant(PlantBase):
                                      f"than the reactance of {s.name}, {z.imag:.4g} pu")
         mc = np.vstack([wa, wb])
         work, cwork = dynamic.scratch(ng)
-        # pd[12]: the load table, no rows (the plant's loads are admittances)
+        # pd[12]: the load table (its voltages scratch, the last solution kept in nets),
+        # pd[13]: each load bus's place in U
         self.pd = (a0, fb, fy, sc, mc, work, mach.G, mach.Ex, mach.T, 1 / mach.y_source,
-                   cwork, mach.S, np.zeros((0, N_L), complex))
+                   cwork, mach.S, loads.fresh(), lpos)
         self.ng = ng
         self.names = tuple(case.mach.name)
         self.x0 = mach.x0.ravel().copy()
         self.xa = self.x0.copy()
-        self.nets = np.zeros((3, ng + 3, ng), complex)
+        # per phase: the machines' and load buses' rows, the frame's three, and (in the
+        # first phase only) the load buses' voltages last solved, the power flow's at first
+        self.nets = np.zeros((3, ng + nl + 4, ng + nl), complex)
+        self.nets[0, ng + nl + 3, :nl] = loads.table[:, L_V]
         self._out = np.zeros(K_X + 2 * ng)
         self.csv_columns = _columns(mach)
         self._set_network()
@@ -525,14 +584,23 @@ class PssePlant(PlantBase):
     def angle(self) -> float:
         return float(kernel_angle(self.xa))
 
+    def unsolved(self, t: float) -> CaseError:
+        """The error of a network solution that did not converge at t (s): the case, the
+        load bus at the lowest voltage of the failing iterate."""
+        return dynamic.not_converged(self.case.net, self.loads, self.pd[12], t)
+
     def step(self) -> None:
-        kernel_advance(self.pd, self.nets, self.xa, self.t, self.h, self.t_on, self.t_off)
+        if not kernel_advance(self.pd, self.nets, self.xa, self.t, self.h, self.t_on,
+                              self.t_off):
+            raise self.unsolved(self.t)
         self.k += 1
         self.counters.steps += 1
 
     def output(self) -> Output:
         t = self.t
-        kernel_outputs(self.pd, self.nets, self.xa, t, self.t_on, self.t_off, self._out)
+        if not kernel_outputs(self.pd, self.nets, self.xa, t, self.t_on, self.t_off,
+                              self._out):
+            raise self.unsolved(t)
         o = self._out.tolist()
         return Output(t, o[K_X:], LocalFrame(*o[K_FRAME:K_FRAME + 7]), self.fault_on(t),
                       o[K_TRUTH], o[K_TRUTH + 1], o[K_TH])
@@ -541,7 +609,7 @@ class PssePlant(PlantBase):
     def kernel(cls, scn: Scenario, clear: float | None = None) -> PlantKernel:
         p = cls(scn, clear=clear)
         return PlantKernel(__name__, p.pd, p.nets.copy(), p.x0.copy(), p.t_on, p.t_off,
-                           len(p._out), K_X + 2 * p.ng, p.angle)
+                           len(p._out), K_X + 2 * p.ng, p.angle, p.unsolved)
 
     @staticmethod
     def describe(scn: Scenario) -> Description:
@@ -597,7 +665,9 @@ def small_signal(scn: Scenario) -> tuple[list[Mode], Mode, str]:
     a governor's slow mode is not it)."""
     c = plant_group(scn, "case")
     case = load_case(c.raw, c.dyr)
-    mu, share, _ = dynamic.rotor_shares(case.net, case.pf, case.mach)
+    loads = load_model(case.net, case.pf, c.loads, c.load_v_min)
+    mu, share, _ = dynamic.rotor_shares(case.net, case.pf, case.mach,
+                                        loads=loads if len(loads.bus) else None)
     osc = mu.imag > OSCILLATORY
     rows = sorted(((Mode(complex(z), z.imag / (2 * math.pi), -z.real / abs(z)), float(r))
                    for z, r in zip(mu[osc], share[osc], strict=True)),

@@ -16,6 +16,9 @@ import numpy as np
 import pytest
 
 from bus.errors import CaseError, ParameterError
+from engine.inprocess import run
+from engine.trajectory import run_lanes
+from plant_node.model import make_model, plant_group
 from pssenet import dynamic as dy
 from pssenet import loads as lm
 from pssenet.dyr import read_dyr
@@ -24,9 +27,11 @@ from pssenet.params import CaseParams
 from pssenet.powerflow import solve
 from pssenet.raw import read_raw
 from pssenet.reduction import Event, admittance, reduced, relative_to_coi
+from swingloop.api import simulate
 from swingloop.cli import main as cli_main
 from swingloop.scenario import resolve
 from tests.oracle.variants import materialise
+from tests.test_engines import _check
 
 ROOT = Path(__file__).resolve().parent.parent
 KUNDUR = ROOT / "scenarios" / "cases" / "kundur.raw"  # loads at buses 7 and 9, PL and QL
@@ -187,11 +192,69 @@ def test_the_load_options_are_declared_and_checked():
     net, pf, _ = _case(KUNDUR)
     with pytest.raises(ParameterError, match=r"plant.case.loads = 'p' is not one of z, zip"):
         lm.load_model(net, pf, "p", CaseParams.load_v_min)
-    scn = resolve("kundur_psse_smes").replace(plant__case__loads="zip")
-    from pssenet.plant import PssePlant
+    with pytest.raises(ParameterError, match=r"plant.case.loads = 'y' is not one of z, zip"):
+        make_model(resolve("kundur_psse_smes").replace(plant__case__loads="y"))
 
-    with pytest.raises(ParameterError, match=r"plant.case.loads = 'zip': the plant's loads"):
-        PssePlant(scn)
+
+def _plant_against_trajectory(name: str, duration: float):
+    """The scenario's plant with ZIP loads and the devices off, and the case's own
+    trajectory of the same event (the model checked against ANDES above)."""
+    scn = resolve(name).replace(plant__case__loads="zip", control__devices="none")
+    tr = simulate(scn, duration=duration)
+    plant = make_model(scn)
+    case, ev = plant.case, plant_group(scn, "event")
+    trip = tuple(b.name for b in plant.lay.trip)
+    event = Event(bus=ev.bus, t_fault=scn.fault.t_fault,
+                  t_clear=scn.fault.t_fault + scn.fault.clear, trip=trip,
+                  z_fault=complex(ev.r_f, ev.x_f))
+    _, delta = dy.trajectory(case.net, case.pf, case.mach, event, duration=duration,
+                             loads=plant.loads)
+    cols = [tr.columns.index(f"delta_{n.replace(':', '_')}") for n in case.mach.name]
+    return scn, plant, tr.data[:, cols], delta
+
+
+@pytest.mark.parametrize(("name", "kept"), [("twoarea", []), ("ieee39", None)])
+def test_the_plant_runs_zip_loads_as_the_trajectory_does(name, kept):
+    """Devices off, the plant's angles are the case's own ZIP trajectory (one kernel): on
+    Kundur's files, whose two load buses are among the buses kept for the frame at bus 8,
+    and on IEEE 39, whose load buses are mostly elsewhere; every row until synchronism is
+    lost (constant-power loads lose it where admittances hold). At the power flow the
+    frame is the constant-admittance plant's."""
+    scn, plant, got, want = _plant_against_trajectory(name, 3.0)
+    extra = [b for b in plant.loads.bus if b not in plant.lay.kept]
+    assert len(plant.loads.bus) >= 2
+    assert (extra == []) if kept == [] else len(extra) >= 10
+    assert 1000 < len(got) <= len(want)
+    np.testing.assert_allclose(got, want[:len(got)], atol=1e-9)
+    assert np.ptp(got) > 1.0
+    z = make_model(scn.replace(plant__case__loads="z"))
+    np.testing.assert_allclose(plant.output().frame, z.output().frame, rtol=0, atol=1e-12)
+    zt = simulate(scn.replace(plant__case__loads="z"), duration=3.0)
+    cols = [zt.columns.index(f"delta_{n.replace(':', '_')}") for n in plant.case.mach.name]
+    assert np.max(np.abs(zt.data[:len(got), cols] - got)) > np.radians(5)
+
+
+def test_zip_loads_in_the_closed_loop_equal_the_step_engine_bit_for_bit():
+    """Both devices at bus 8 of Kundur's files with ZIP loads, over a lossy link: the lanes
+    and the step engine agree bit for bit (each run solves from its own last voltages)."""
+    base = resolve("twoarea_both").replace(plant__case__loads="zip")
+    scns = [base.replace(link__seed=10 + i) for i in range(2)]
+    r = _check(scns, 2.0, [0.1, 0.05])
+    assert len(r.rows[0]) == 2001
+    one = run_lanes(scns[1:], clears=[0.05], duration=2.0, rows=True)
+    assert np.array_equal(one.rows[0], r.rows[1])
+
+
+def test_a_plant_whose_network_does_not_solve_stops_naming_the_bus_and_time():
+    """A bolted fault at load bus 7 with no conversion (load_v_min = 0): both engines stop
+    at the fault's first step with the case, time and bus named (and the lane)."""
+    bad = resolve("twoarea_both").replace(plant__case__loads="zip", plant__case__load_v_min=0.0)
+    says = (r"kundur\.raw: loads = 'zip': the network solution did not converge at "
+            r"t = 1\.0000 s .* at bus 7\)")
+    with pytest.raises(CaseError, match=says + r".*\(lane 0\)$"):
+        run_lanes([bad, bad], clears=[0.1, 0.05], duration=1.5)
+    with pytest.raises(CaseError, match=says):
+        run(bad, duration=1.5)
 
 
 def test_the_case_command_takes_the_load_model(capsys):
