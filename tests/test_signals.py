@@ -16,6 +16,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -64,14 +65,15 @@ def _group_left(pgid: int) -> bool:
     return True
 
 
-def _interrupt_at(argv: list[str], after: float, env: dict[str, str] | None = None
-                  ) -> tuple[int | None, str]:
+def _interrupt_at(argv: list[str], after: float, env: dict[str, str] | None = None, *,
+                  whole: Callable[[str], bool]) -> tuple[int | None, str]:
     """SIGINT ``after`` s after the start: the exit status as a shell reports it and stderr.
     In the first tenth of a second the interpreter itself is starting, before any code of
     ours runs: Python's own default ends the process by the signal (the shell's 130, 128 +
-    SIGINT). The study must not have finished: no result on stdout. (None, stderr) when the
-    study was over before the instant came (a machine faster than when it was timed): no
-    signal was sent, nothing to judge."""
+    SIGINT). (None, "") when the study was over before the instant came (a machine faster
+    than when it was timed: no signal was sent), or when its whole result was already out
+    when the signal came (the process was ending: nothing left to interrupt); a part of a
+    result (``whole(stdout)`` false) is a failure."""
     p = _start(argv, env)
     time.sleep(after)
     if p.poll() is not None:
@@ -79,7 +81,9 @@ def _interrupt_at(argv: list[str], after: float, env: dict[str, str] | None = No
         return None, ""
     os.kill(p.pid, signal.SIGINT)
     out, err = p.communicate(timeout=300)
-    assert not out.strip(), f"the study finished despite SIGINT at {after} s"
+    if out.strip():  # the signal came after the result was out, while the process exited
+        assert whole(out), f"a part of a result after SIGINT at {after} s: {out!r}"
+        return None, ""  # (seen on a loaded machine)
     deadline = time.monotonic() + 30  # the pool was joined before the CLI exited; bounded
     while _group_left(p.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -103,10 +107,13 @@ def _rows(out: Path) -> list[tuple]:
 
 @pytest.mark.slow
 def test_ctrl_c_at_any_instant_of_a_delay_sweep_exits_130():
-    full = min(_full_run(SWEEP)[0], _full_run(SWEEP)[0])  # the first may load kernels
+    (t1, whole_out), (t2, again) = _full_run(SWEEP), _full_run(SWEEP)
+    assert again == whole_out
+    full = min(t1, t2)  # the first may load kernels
     ours = signalled = 0
     for i in range(N_INSTANTS):
-        code, err = _interrupt_at(SWEEP, 0.4 * full * i / N_INSTANTS)
+        code, err = _interrupt_at(SWEEP, 0.4 * full * i / N_INSTANTS,
+                                  whole=lambda o: o == whole_out)
         if code is None:
             continue  # over before the instant: nothing sent
         signalled += 1
@@ -134,7 +141,8 @@ def test_ctrl_c_at_any_instant_of_a_campaign_exits_130_and_the_store_resumes(tmp
         # up to 0.8 of the run: the pool's start takes its first part, and some instants
         # must fall after runs were stored (the resume below needs one)
         code, err = _interrupt_at([*CAMPAIGN, "--out", str(d)], 0.8 * full * i / N_INSTANTS,
-                                  STEP)
+                                  STEP, whole=lambda o: json.loads(o)["by_clearing_time"]
+                                  == ref["by_clearing_time"])
         if code is None:
             continue  # over before the instant: nothing sent
         assert code == 130 and "interrupted" in err, (i, code, err[-2000:])
