@@ -34,12 +34,13 @@ Viewers are always started by us with ``--bind 127.0.0.1`` and analytics off.
 
 from __future__ import annotations
 
+import functools
 import math
 import subprocess
 import time
 from collections import defaultdict
-from collections.abc import Iterable
-from typing import Any
+from collections.abc import Callable, Iterable
+from typing import Any, ClassVar
 
 from msgspec import UNSET
 
@@ -50,6 +51,7 @@ from bus.messages import (
     Event,
     Measurement,
     MessageError,
+    Phasors,
     PlantState,
     Timing,
     decode,
@@ -168,61 +170,87 @@ class Converter:
             self.skipped += 1
             return
         self.counts[cls.__name__] += 1
+        handler = handler_of(type(m))
+        if handler is not None:
+            handler(self, topic, m, log_ns)
+
+    def _on_state(self, topic: str, m: PlantState, log_ns: int) -> None:
         t = m.t
-        if isinstance(m, PlantState):
-            self._add("/swing/delta_true", t, math.degrees(m.monitored))
-            self._add("/swing/delta_line", t, math.degrees(m.line_angle))
-            self._add("/omega/true", t, m.line_rate)
-            for name, d in zip(getattr(m, "machines", ()), getattr(m, "delta_coi", ()),
-                               strict=True):
-                self._add(f"/machines/{_part(name)}", t, math.degrees(d))
-        elif isinstance(m, RecordedState):  # recorded before the models' own truth
-            self._add("/swing/delta_true", t, math.degrees(m.delta))
-            self._add("/swing/delta_line", t, math.degrees(m.delta_line))
-            self._add("/omega/true", t, self.omega_s * (m.omega - 1.0))
-        elif isinstance(m, Measurement) and not topic.endswith("/plant/measurement"):
-            dev = topic.rsplit("/", 2)[-2]
-            self._log_frame((dev, m.seq), log_ns)
-            if m.t_recv is not UNSET:  # a frame as an impaired uplink delivered it
-                self._add(f"/latency/{dev}_uplink_sim_ms", t, (m.t_recv - t) * 1e3)
-        elif isinstance(m, Measurement):
-            self._log_frame(("plant", m.seq), log_ns)
-            if m.seq <= self.meas_last:
-                return  # a lockstep re-publication: already drawn
-            self.meas_last = m.seq
-            self._add("/line/P_A", t, m.P_A)
-            self._add("/line/P_B", t, m.P_B)
-            self._add("/line/V_M", t, m.V_M)
-            for name in STATUS_FIELDS:
-                self._add(f"/control/{name}", t, getattr(m, name))
-        elif isinstance(m, Command):
-            dev = _DEVICE_OF[type(m)]
-            e = m.estimate
-            if e is not UNSET and e.valid:
-                self._add(f"/swing/{dev}_estimate", t, math.degrees(e.delta))
-                self._add(f"/omega/{dev}_estimate", t, e.omega)
-                self.phase[dev].append((math.degrees(e.delta), e.omega))
-            log = self.frame_log
-            sent = log.get((dev, m.answers), log.get(("plant", m.answers)))
-            if sent is not None:
-                self._add(f"/latency/{dev}_transport_wall_ms", t, (log_ns - sent) / 1e6)
-        elif isinstance(m, Timing):
-            for i, (late, work, bus) in enumerate(zip(m.late_us, m.work_us, m.bus_us,
-                                                      strict=True)):
-                ti = t + i * m.step
-                self._add("/timing/late_ms", ti, late / 1e3)
-                self._add("/timing/work_ms", ti, work / 1e3)
-                self._add("/timing/bus_ms", ti, bus / 1e3)
-            for w in m.windows or ():
-                for tw in (w.t0, w.t1):
-                    self._add("/timing/window_worst_ms", tw, w.worst_late_us / 1e3)
-                if not w.trustworthy:
-                    self.texts.append(("/timing/windows", w.t0, (
-                        f"untrustworthy window {w.t0:g}-{w.t1:g} s: worst step "
-                        f"{w.worst_late_us / 1e3:.3g} ms late, {w.overruns} overruns in "
-                        f"{w.steps} steps")))
-        elif isinstance(m, Event):
-            pass  # events are counted; the time series carry the story
+        self._add("/swing/delta_true", t, math.degrees(m.monitored))
+        self._add("/swing/delta_line", t, math.degrees(m.line_angle))
+        self._add("/omega/true", t, m.line_rate)
+        for name, d in zip(getattr(m, "machines", ()), getattr(m, "delta_coi", ()),
+                           strict=True):
+            self._add(f"/machines/{_part(name)}", t, math.degrees(d))
+
+    def _on_recorded_state(self, topic: str, m: RecordedState, log_ns: int) -> None:
+        """A plant/state recorded before the models' own truth (``omega`` in pu)."""
+        t = m.t
+        self._add("/swing/delta_true", t, math.degrees(m.delta))
+        self._add("/swing/delta_line", t, math.degrees(m.delta_line))
+        self._add("/omega/true", t, self.omega_s * (m.omega - 1.0))
+
+    def _on_measurement(self, topic: str, m: Measurement, log_ns: int) -> None:
+        """The plant's own frames, or those a device's uplink delivered (its own key)."""
+        if topic.endswith("/plant/measurement"):
+            self._on_plant_frame(m, log_ns)
+        else:
+            self._on_device_frame(topic.rsplit("/", 2)[-2], m, log_ns)
+
+    def _on_device_frame(self, dev: str, m: Measurement, log_ns: int) -> None:
+        self._log_frame((dev, m.seq), log_ns)
+        if m.t_recv is not UNSET:  # a frame as an impaired uplink delivered it
+            self._add(f"/latency/{dev}_uplink_sim_ms", m.t, (m.t_recv - m.t) * 1e3)
+
+    def _on_plant_frame(self, m: Measurement, log_ns: int) -> None:
+        self._log_frame(("plant", m.seq), log_ns)
+        if m.seq <= self.meas_last:
+            return  # a lockstep re-publication: already drawn
+        self.meas_last = m.seq
+        t = m.t
+        self._add("/line/P_A", t, m.P_A)
+        self._add("/line/P_B", t, m.P_B)
+        self._add("/line/V_M", t, m.V_M)
+        for name in STATUS_FIELDS:
+            self._add(f"/control/{name}", t, getattr(m, name))
+
+    def _on_command(self, topic: str, m: Command, log_ns: int) -> None:
+        """The estimate a command carries, and its transport round trip (wall ms)."""
+        dev, t = _DEVICE_OF[type(m)], m.t
+        e = m.estimate
+        if e is not UNSET and e.valid:
+            self._add(f"/swing/{dev}_estimate", t, math.degrees(e.delta))
+            self._add(f"/omega/{dev}_estimate", t, e.omega)
+            self.phase[dev].append((math.degrees(e.delta), e.omega))
+        log = self.frame_log
+        sent = log.get((dev, m.answers), log.get(("plant", m.answers)))
+        if sent is not None:
+            self._add(f"/latency/{dev}_transport_wall_ms", t, (log_ns - sent) / 1e6)
+
+    def _on_timing(self, topic: str, m: Timing, log_ns: int) -> None:
+        """Per-step lateness, computing and bus time (us on the wire, ms drawn), and the
+        trust windows: each one's worst step, and a warning line per untrustworthy one."""
+        for i, (late, work, bus) in enumerate(zip(m.late_us, m.work_us, m.bus_us,
+                                                  strict=True)):
+            ti = m.t + i * m.step
+            self._add("/timing/late_ms", ti, late / 1e3)
+            self._add("/timing/work_ms", ti, work / 1e3)
+            self._add("/timing/bus_ms", ti, bus / 1e3)
+        for w in m.windows or ():
+            for tw in (w.t0, w.t1):
+                self._add("/timing/window_worst_ms", tw, w.worst_late_us / 1e3)
+            if not w.trustworthy:
+                self.texts.append(("/timing/windows", w.t0, (
+                    f"untrustworthy window {w.t0:g}-{w.t1:g} s: worst step "
+                    f"{w.worst_late_us / 1e3:.3g} ms late, {w.overruns} overruns in "
+                    f"{w.steps} steps")))
+
+    # message type -> what it draws, (self, topic, message, log ns) -> None; None: only
+    # counted (the time series carry the story of events; phasors repeat the frame)
+    ON: ClassVar[dict[type, Callable[..., None] | None]] = {
+        PlantState: _on_state, RecordedState: _on_recorded_state,
+        Measurement: _on_measurement, Command: _on_command, Timing: _on_timing,
+        Event: None, Phasors: None}
 
     def flush(self, rec: Any) -> int:
         """Send every accumulated column to ``rec``; returns rows sent."""
@@ -255,6 +283,13 @@ class Converter:
                        static=True, recording=rec)
                 pts.changed = False
         return n
+
+
+@functools.cache
+def handler_of(kind: type) -> Callable[..., None] | None:
+    """The row of :attr:`Converter.ON` for a message class: its own, else its nearest
+    base's (each device's command and each plant model's truth subclass one type)."""
+    return next((Converter.ON[c] for c in kind.__mro__ if c in Converter.ON), None)
 
 
 class Thinned:

@@ -203,3 +203,24 @@ def test_viewer_shows_each_trust_window_and_warns_on_the_bad_ones():
         th.append((float(i), 0.0))
     assert len(th.points) < PHASE_POINTS and th.points[0][0] == 0.0
     assert th.points[-1][0] >= 5 * PHASE_POINTS - th.stride
+
+
+def test_the_viewer_has_a_row_for_every_message_a_recording_carries():
+    """Every type a run's keys carry (each device's command, each plant model's truth, the
+    legacy state) resolves to a row of the viewer's table: drawn, or counted only."""
+    from bus.messages import Command, Event, Phasors, PlantState
+    from plant_node.model import model_class, registered
+    from recordings.legacy import RecordedState
+    from recordings.mcapio import SUFFIX_TYPES
+    from recordings.viewer import Converter, handler_of
+
+    kinds = {*SUFFIX_TYPES.values(), RecordedState,
+             *(model_class(n).TRUTH for n in registered())}
+    missing = [k.__name__ for k in kinds if not any(c in Converter.ON for c in k.__mro__)]
+    assert not missing
+    assert handler_of(Event) is None and handler_of(Phasors) is None
+    for cls in SUFFIX_TYPES.values():
+        if issubclass(cls, Command):
+            assert handler_of(cls) is Converter.ON[Command]
+    for n in registered():
+        assert handler_of(model_class(n).TRUTH) is Converter.ON[PlantState]
