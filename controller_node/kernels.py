@@ -21,7 +21,9 @@ import numpy as np
 from bus.devices import STATUS_FIELDS
 from bus.jit import njit
 from bus.messages import FR_FRAME, FR_STATUS, FR_TRUTH, Frame, frame_row
-from controller_node.estimation import require_truth
+from bus.scenario import Scenario
+from controller_node.estimation import estimator_setup, initial_tracker, require_truth
+from controller_node.law import params
 from measurement.reconstruct import E_KIND, E_LEAD, IDEAL, T_DELTA, T_OMEGA, estimate_k, valid_k
 
 OUT_DELTA, OUT_OMEGA, OUT_VALID = 2, 3, 4
@@ -78,3 +80,26 @@ class CompiledLaw:
         k.step(k.data, s, np.array(frame_row(frame)), dt, out)
         o = out.tolist()
         return s, tuple(o[:self.width]), (o[OUT_DELTA], o[OUT_OMEGA], o[OUT_VALID] != 0.0)
+
+
+class EstimatorLaw(CompiledLaw):
+    """Base of a compiled law on the scenario's estimator and a few constants (the built-in
+    ``damping``, ``bangbang`` and ``modulation``): the kernel's ``data`` is ``(es,
+    constants)``, its state the estimator's tracker seeded on the pre-fault steady state.
+
+    A subclass sets ``DEVICES``, ``PARAMS`` (its ``[law.NAME]`` group), ``width`` (command
+    fields), ``STEP = staticmethod(step)`` (the ``@njit`` step) and :meth:`constants`.
+    """
+
+    STEP: Any
+
+    def __init__(self, scenario: Scenario, device: str) -> None:
+        self.es = estimator_setup(scenario)
+        constants = np.array(self.constants(scenario, params(type(self), scenario)))
+        self._kernel = Kernel(self.STEP, (self.es.array, constants),
+                              initial_tracker(self.es).array())
+
+    def constants(self, scenario: Scenario, p: Any) -> tuple[float, ...]:
+        """The step's constants (``data[1]``), from the scenario and the law's own
+        parameters ``p`` (None without ``PARAMS``)."""
+        raise NotImplementedError

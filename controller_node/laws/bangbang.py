@@ -19,9 +19,7 @@ import numpy as np
 from bus.jit import njit
 from bus.params import Group, param
 from bus.scenario import Scenario
-from controller_node.estimation import estimator_setup, initial_tracker
-from controller_node.kernels import OUT_OMEGA, CompiledLaw, Kernel, estimate_frame_k
-from controller_node.law import params
+from controller_node.kernels import OUT_OMEGA, EstimatorLaw, estimate_frame_k
 
 
 @dataclass(frozen=True)
@@ -42,16 +40,14 @@ def bangbang_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float, out: 
     out[0] = p[1] if on else 0.0
 
 
-class BangBang(CompiledLaw):
+class BangBang(EstimatorLaw):
     """Full series compensation while omega > band, none otherwise."""
 
     DEVICES = ("sssc",)
     PARAMS = BangBangParams
+    STEP = staticmethod(bangbang_step)
     width = 1
 
-    def __init__(self, scenario: Scenario, device: str) -> None:
-        self.band = params(BangBang, scenario).band
-        self.u_max = scenario.sssc.u_max
-        self.es = estimator_setup(scenario)
-        self._kernel = Kernel(bangbang_step, (self.es.array, np.array([self.band, self.u_max])),
-                              initial_tracker(self.es).array())
+    def constants(self, scenario: Scenario, p: BangBangParams) -> tuple[float, ...]:
+        """(band in rad/s, sssc.u_max in pu)."""
+        return p.band, scenario.sssc.u_max

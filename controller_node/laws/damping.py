@@ -24,9 +24,7 @@ import numpy as np
 from bus.jit import njit
 from bus.params import Group, param
 from bus.scenario import Scenario
-from controller_node.estimation import estimator_setup, initial_tracker
-from controller_node.kernels import OUT_OMEGA, CompiledLaw, Kernel, estimate_frame_k
-from controller_node.law import params
+from controller_node.kernels import OUT_OMEGA, EstimatorLaw, estimate_frame_k
 
 
 @dataclass(frozen=True)
@@ -58,18 +56,14 @@ def damping_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float, out: n
     out[0], out[1] = u_p, u_q
 
 
-class Damping(CompiledLaw):
+class Damping(EstimatorLaw):
     """Linear damping on the estimated omega: u_Q = K_Q omega (and u_P = K_P omega)."""
 
     DEVICES = ("smes",)
     PARAMS = DampingParams
+    STEP = staticmethod(damping_step)
     width = 2
 
-    def __init__(self, scenario: Scenario, device: str) -> None:
-        p = params(Damping, scenario)
-        self.k_p, self.k_q = p.K_P, p.K_Q
-        self.u_max = scenario.smes.u_max
-        self.es = estimator_setup(scenario)
-        self._kernel = Kernel(damping_step,
-                              (self.es.array, np.array([self.k_p, self.k_q, self.u_max])),
-                              initial_tracker(self.es).array())
+    def constants(self, scenario: Scenario, p: DampingParams) -> tuple[float, ...]:
+        """(K_P, K_Q in pu/(rad/s), smes.u_max in pu)."""
+        return p.K_P, p.K_Q, scenario.smes.u_max

@@ -20,9 +20,7 @@ import numpy as np
 from bus.jit import njit
 from bus.params import Group, param
 from bus.scenario import Scenario
-from controller_node.estimation import estimator_setup, initial_tracker
-from controller_node.kernels import OUT_OMEGA, CompiledLaw, Kernel, estimate_frame_k
-from controller_node.law import params
+from controller_node.kernels import OUT_OMEGA, EstimatorLaw, estimate_frame_k
 
 
 @dataclass(frozen=True)
@@ -46,18 +44,15 @@ def modulation_step(data: Any, state: np.ndarray, fr: np.ndarray, dt: float,
     out[0] = p[2] if p[2] < u else u
 
 
-class Modulation(CompiledLaw):
+class Modulation(EstimatorLaw):
     """u = clip(bias u_max + K omega, 0, u_max)."""
 
     DEVICES = ("sssc",)
     PARAMS = ModulationParams
+    STEP = staticmethod(modulation_step)
     width = 1
 
-    def __init__(self, scenario: Scenario, device: str) -> None:
-        p = params(Modulation, scenario)
-        self.u_max = scenario.sssc.u_max
-        self.u0, self.k = p.bias * self.u_max, p.K
-        self.es = estimator_setup(scenario)
-        self._kernel = Kernel(modulation_step,
-                              (self.es.array, np.array([self.u0, self.k, self.u_max])),
-                              initial_tracker(self.es).array())
+    def constants(self, scenario: Scenario, p: ModulationParams) -> tuple[float, ...]:
+        """(bias u_max in pu, K in pu/(rad/s), sssc.u_max in pu)."""
+        u_max = scenario.sssc.u_max
+        return p.bias * u_max, p.K, u_max
