@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +66,19 @@ CAPACITY = {"none": ("none", {}), "smes": ("smes", {}), "sssc": ("sssc", {}),
             "sssc_bangbang": ("sssc", {"control__sssc": "bangbang"})}
 CURVES = {"none": ("none", {}), "smes": ("smes", {}), "sssc": ("sssc", {}),
           "sssc_016": ("sssc", SSSC_APPENDIX)}
+# the paper's figure each of our rows is compared with (CCT s; capacity gain %)
+PAPER_CCT_OF = {"none": PAPER["cct_none"], "smes": PAPER["cct_smes"],
+                "sssc": PAPER["cct_sssc"], "sssc_016": PAPER["cct_sssc"]}
+PAPER_CAP_OF = {"smes": PAPER["cap_smes"], "sssc": PAPER["cap_sssc"],
+                "sssc_016": PAPER["cap_sssc"]}
+# the delay-sweep table's rows: (label, which sweep of Results, controller)
+SWEEP_ROWS = (("SMES CCT (s)", "delay", "smes"),
+              ("SMES, lead = delay, CCT (s)", "delay_lead", "smes"),
+              ("SSSC CCT (s)", "delay", "sssc"),
+              ("SSSC u_max 0.16 CCT (s)", "delay_016", "sssc"))
+ESTIMATOR_ROW = ("| {controller} | {estimator} | {delta_max_deg:.2e} | {delta_rms_deg:.2e} | "
+                 "{omega_max:.3f} | {omega_rms:.3f} |")
+TEMPLATE = "templates/reproduction.md"  # in this package: the report, its fields named
 
 
 @dataclass
@@ -194,230 +208,113 @@ def figures(scn: Scenario, res: Results, out: Path) -> dict[str, Any]:
     return tr
 
 
-def _row(claim: str, paper: str, ours: str, diff: str) -> str:
-    return f"| {claim} | {paper} | {ours} | {diff} |"
-
-
 def report(scn: Scenario, res: Results, tr: dict[str, Any], wall: float) -> str:
+    """REPRODUCTION.md: the template rendered from :func:`report_values`."""
+    return render_report(report_values(scn, res, tr, wall))
+
+
+def render_report(values: dict[str, Any]) -> str:
+    """The template (:data:`TEMPLATE`) filled from ``values``, its two row tables built."""
+    text = (files("swingloop") / TEMPLATE).read_text(encoding="utf-8")
+    rows = "\n".join(ESTIMATOR_ROW.format_map(e) for e in values["estimator_errors"])
+    return text.format_map({**values, "estimator_rows": rows,
+                            "delay_table": delay_table(values["delays_ms"], values["sweeps"])})
+
+
+def delay_table(delays_ms: list[float], sweeps: list[tuple[str, list[float]]]) -> str:
+    """The delay sweeps as a markdown table: a column per delay (ms), a row of CCTs (s)
+    per sweep."""
+    lines = ["| delay (ms) | " + " | ".join(f"{d:g}" for d in delays_ms) + " |",
+             "|---|" + "---|" * len(delays_ms)]
+    lines += [f"| {name} | " + " | ".join(f"{v:.4f}" for v in cct) + " |"
+              for name, cct in sweeps]
+    return "\n".join(lines)
+
+
+def report_values(scn: Scenario, res: Results, tr: dict[str, Any], wall: float
+                  ) -> dict[str, Any]:
+    """Every number, status and generated text the report states, keyed by the template's
+    fields; units in the names (``_s``, ``_ms``; ``p0`` pu, ``cap`` and ``cct_gain`` %)."""
+    return {**setting_values(scn, wall), **cct_values(res), **capacity_values(res),
+            **delay_values(res), **trajectory_values(scn, tr),
+            "channel_section": "\n".join(channel_section(res.channels))}
+
+
+def setting_values(scn: Scenario, wall: float) -> dict[str, Any]:
+    """The run's settings: the study's numerics, the estimator and the devices' ratings,
+    and the parameter table they come from."""
     from swingloop.sysinfo import machine
 
-    c, m = res.cct, res.max_p0
-    base = c["none"].cct_s
+    groups = ("machine", "avr", "governor", "network", "smes", "sssc", "control")
+    return {"wall_s": wall, "machine": machine(), "cct_definition": CCT_DEFINITION,
+            "window_s": scn.study.window, "step_ms": scn.sim.step * 1e3,
+            "control_period_ms": scn.sim.control_period * 1e3, "tol_ms": scn.study.tol * 1e3,
+            "estimator": scn.control.estimator, "smes_u_max": scn.smes.u_max,
+            "smes_table": scn.smes.table, "sssc_u_max": scn.sssc.u_max,
+            "sssc_share": scn.sssc.u_max / (scn.network.x_A + scn.network.x_B),
+            "params_table": markdown_table([type(getattr(scn, g)) for g in groups])}
+
+
+def _stability(ok: bool, *, bold: bool = True) -> str:
+    return "stable" if ok else ("**unstable**" if bold else "unstable")
+
+
+def cct_values(res: Results) -> dict[str, Any]:
+    """CCT (s) of every variant; its gain over the uncontrolled CCT (%) and its distance
+    from the paper's (ms); the 28 ms loops' verdicts for a fault cleared at 0.373 s; and
+    what the predictor, the lead and the appendix rating are worth (ms)."""
+    c = {k: v.cct_s for k, v in res.cct.items()}
+    ok = res.survive_28
+    return {"cct": c, "cct_gain": {k: _pct(v, c["none"]) for k, v in c.items()},
+            "cct_vs_paper_ms": {k: (c[k] - v) * 1e3 for k, v in PAPER_CCT_OF.items()},
+            "at_0373": {k: _stability(v) for k, v in ok.items()},
+            "paper_at_0373": _stability(ok["smes_paper"], bold=False),
+            "predictor_worth_ms": (c["smes_28"] - c["smes_28_nopred"]) * 1e3,
+            "lead_shortfall_ms": (PAPER["cct_smes"] - c["smes_28"]) * 1e3,
+            "sssc_016_shortfall_ms": (PAPER["cct_sssc"] - c["sssc_016"]) * 1e3}
+
+
+def capacity_values(res: Results) -> dict[str, Any]:
+    """Largest P0 (pu) at CCT = 0.2 s; its gain over the uncontrolled (%) and that gain's
+    distance from the paper's (points)."""
+    m = res.max_p0
     cap = {k: _pct(v, m["none"]) for k, v in m.items() if k != "none"}
-    dl, dl16, dlc = res.delay.curves, res.delay_016.curves, res.delay_lead.curves
+    return {"p0": m, "cap": cap,
+            "cap_vs_paper": {k: cap[k] - v for k, v in PAPER_CAP_OF.items()},
+            "sssc_016_cap_shortfall": PAPER["cap_sssc"] - cap["sssc_016"]}
 
-    def cct_row(name: str, key: str, paper_v: float | None) -> str:
-        v = c[key].cct_s
-        if paper_v is None:
-            return _row(name, "-", f"{v:.4f} s ({_pct(v, base):+.1f} %)", "-")
-        return _row(name, f"{paper_v:.3f} s ({_pct(paper_v, 0.294):+.1f} %)",
-                    f"{v:.4f} s ({_pct(v, base):+.1f} %)", f"{(v - paper_v) * 1e3:+.1f} ms")
 
-    def cap_row(name: str, key: str, paper_v: float | None) -> str:
-        ours = f"{m[key]:.4f} pu ({cap[key]:+.1f} %)"
-        if paper_v is None:
-            return _row(name, "-", ours, "-")
-        return _row(name, f"+{paper_v} %", ours, f"{cap[key] - paper_v:+.1f} points")
+def delay_values(res: Results) -> dict[str, Any]:
+    """The delay sweeps: the largest delay surviving the paper's CCT (ms), the CCT lost
+    over the sweep (ms), the delays swept (ms) and each sweep's CCTs (s)."""
+    dl, dlc = res.delay.curves, res.delay_lead.curves
+    d16 = res.delay_016.curves["sssc"].max_delay_s
+    sweeps = {"delay": res.delay, "delay_lead": res.delay_lead, "delay_016": res.delay_016}
+    return {"max_delay_ms": {"smes": dl["smes"].max_delay_s * 1e3,
+                             "smes_lead": dlc["smes"].max_delay_s * 1e3,
+                             "sssc": dl["sssc"].max_delay_s * 1e3},
+            "delay_loss_ms": {k: (dl[k].cct_s[0] - dl[k].cct_s[-1]) * 1e3
+                              for k in ("smes", "sssc")},
+            "delay_swept_ms": dl["smes"].delays_s[-1] * 1e3,
+            "sssc_all_swept": " (all swept)" if dl["sssc"].all_survive else "",
+            "sssc_every_swept": " (every delay swept)" if dl["sssc"].all_survive else "",
+            "sssc_016_delay": ("does not survive 0.330 s even without delay"
+                               if math.isnan(d16) else f"{d16 * 1e3:.1f} ms"),
+            "delays_ms": [d * 1e3 for d in dl["smes"].delays_s],
+            "sweeps": [(name, sweeps[which].curves[dev].cct_s)
+                       for name, which, dev in SWEEP_ROWS]}
 
+
+def trajectory_values(scn: Scenario, tr: dict[str, Any]) -> dict[str, Any]:
+    """What single runs show: the electromechanical mode (Hz, damping ratio), the SMES's
+    energy swing (pu s) and the estimators' errors along fault trajectories."""
+    mode = _mode(scn)
     e_pp, e_net = smes_energy(tr["smes"]["rows"], scn.sim.step)
-    from plant_node.linear import electromechanical_mode
-
-    mode = electromechanical_mode(scn)
     errs = [estimator_errors(scn.replace(control__devices=dv), k, clear=0.3)
             for dv in ("none", "smes", "sssc") for k in ("phasor", "paper")]
-    lines = [
-        "# Reproduction report",
-        "",
-        f"Generated by `swingloop reproduce` in {wall:.0f} s on {machine()}. Do not edit: "
-        "rerun the command.",
-        "",
-        f"CCT definition: {CCT_DEFINITION}; window {scn.study.window} s, RK4 step "
-        f"{scn.sim.step * 1e3:g} ms, control period {scn.sim.control_period * 1e3:g} ms, "
-        f"resolution {scn.study.tol * 1e3:g} ms. Controllers see only the bus-M frame; "
-        f"estimator **{scn.control.estimator}** (per-side phasors) unless a row says otherwise, "
-        "with the fault-on predictor on. SMES u_max = "
-        f"{scn.smes.u_max} pu, rule table `{scn.smes.table}`; SSSC u_max = {scn.sssc.u_max} pu "
-        f"({scn.sssc.u_max / (scn.network.x_A + scn.network.x_B):.2f} (x_A + x_B); the paper "
-        "allows 0.4-0.7 (x_A + x_B) and its appendix gives 0.16, reported alongside).",
-        "",
-        "## Summary (the README's results table)",
-        "",
-        "<!-- results:start -->",
-        "<!-- results:end -->",
-        "",
-        "## The paper's claims, and ours",
-        "",
-        "| claim | paper | swingloop | difference |",
-        "|---|---|---|---|",
-        _row("uncontrolled CCT, P0 = 0.58 pu", "0.294 s", f"{base:.4f} s",
-             f"{(base - 0.294) * 1e3:+.1f} ms"),
-        cct_row("SMES fuzzy CCT", "smes", 0.373),
-        cct_row("SSSC fuzzy CCT", "sssc", 0.330),
-        cct_row("SSSC fuzzy CCT at u_max = 0.16 (appendix)", "sssc_016", 0.330),
-        _row("transfer capacity at CCT = 0.2 s, uncontrolled", "base", f"{m['none']:.4f} pu",
-             "-"),
-        cap_row("transfer capacity at CCT = 0.2 s, SMES", "smes", 30.4),
-        cap_row("transfer capacity at CCT = 0.2 s, SSSC", "sssc", 16.0),
-        cap_row("transfer capacity at CCT = 0.2 s, SSSC u_max = 0.16", "sssc_016", 16.0),
-        _row("SMES, 28 ms loop delay, fault cleared at 0.373 s", "stable (Fig 14)",
-             ("stable" if res.survive_28["smes_28_lead"] else "**unstable**")
-             + f" with a 28 ms lead (CCT {c['smes_28_lead'].cct_s:.4f} s); without lead "
-             + ("stable" if res.survive_28["smes_28"] else "**unstable**")
-             + f" (CCT {c['smes_28'].cct_s:.4f} s)",
-             f"largest surviving delay {dlc['smes'].max_delay_s * 1e3:.1f} ms with lead, "
-             f"{dl['smes'].max_delay_s * 1e3:.1f} ms without"),
-        _row("greater delays make the SMES loop unstable", "yes (qualitative)",
-             f"CCT falls {(dl['smes'].cct_s[0] - dl['smes'].cct_s[-1]) * 1e3:.1f} ms over "
-             f"0-{dl['smes'].delays_s[-1] * 1e3:.0f} ms", "agrees"),
-        _row("SSSC loop tolerates delay better than SMES", "yes (qualitative)",
-             f"SSSC survives 0.330 s up to {dl['sssc'].max_delay_s * 1e3:.1f} ms"
-             f"{' (all swept)' if dl['sssc'].all_survive else ''}; CCT falls "
-             f"{(dl['sssc'].cct_s[0] - dl['sssc'].cct_s[-1]) * 1e3:.1f} ms over 0-200 ms",
-             "agrees"),
-        _row("oscillatory mode", "about 0.6 Hz", f"{mode.freq_hz:.3f} Hz, damping ratio "
-             f"{mode.damping_ratio:.4f}", "-"),
-        "",
-        "## The same with the paper's own estimator (q1, q2) and with plant truth",
-        "",
-        "| claim | paper | swingloop, `paper` estimator | swingloop, `ideal` (truth) |",
-        "|---|---|---|---|",
-        f"| SMES CCT | 0.373 s | {c['smes_paper'].cct_s:.4f} s (without the fault-on "
-        f"predictor: {c['smes_paper_nopred'].cct_s:.4f} s) | {c['smes_ideal'].cct_s:.4f} s |",
-        f"| SSSC CCT | 0.330 s | {c['sssc_paper'].cct_s:.4f} s | {c['sssc_ideal'].cct_s:.4f} s |",
-        f"| capacity at 0.2 s, SMES | +30.4 % | {m['smes_paper']:.4f} pu "
-        f"({cap['smes_paper']:+.1f} %) | - |",
-        f"| capacity at 0.2 s, SSSC | +16.0 % | {m['sssc_paper']:.4f} pu "
-        f"({cap['sssc_paper']:+.1f} %) | - |",
-        f"| SMES, 28 ms delay (28 ms lead), t_cl = 0.373 s | stable | "
-        f"{'stable' if res.survive_28['smes_paper'] else 'unstable'} | - |",
-        "",
-        "Why the `paper` estimator loses the SMES gain: its averaged current ignores the SMES's "
-        "own current, which is about 2 pu here, so delta is off by tens of "
-        "degrees while the SMES acts (see the estimator errors below). Without an SMES the "
-        "averaged and per-side reconstructions coincide, hence identical SSSC numbers.",
-        "",
-        "## Baseline laws beside the fuzzy ones",
-        "",
-        "The same plant, estimator and loop with the two baselines shipped as plug-ins "
-        "(`[control] smes = \"damping\"`: u_Q = K_Q omega, K_Q = 1 pu/(rad/s); "
-        "`[control] sssc = \"bangbang\"`: full compensation while omega > 0.05 rad/s).",
-        "",
-        "| law | CCT | capacity at CCT = 0.2 s | CCT, 28 ms delay / SSSC at u_max 0.16 |",
-        "|---|---|---|---|",
-        f"| SMES fuzzy (`fuzzy`) | {c['smes'].cct_s:.4f} s | {m['smes']:.4f} pu "
-        f"({cap['smes']:+.1f} %) | {c['smes_28'].cct_s:.4f} s |",
-        f"| SMES linear damping (`damping`) | {c['smes_damping'].cct_s:.4f} s | "
-        f"{m['smes_damping']:.4f} pu ({cap['smes_damping']:+.1f} %) | "
-        f"{c['smes_damping_28'].cct_s:.4f} s |",
-        f"| SSSC fuzzy (`fuzzy`) | {c['sssc'].cct_s:.4f} s | {m['sssc']:.4f} pu "
-        f"({cap['sssc']:+.1f} %) | {c['sssc_016'].cct_s:.4f} s |",
-        f"| SSSC bang-bang (`bangbang`) | {c['sssc_bangbang'].cct_s:.4f} s | "
-        f"{m['sssc_bangbang']:.4f} pu ({cap['sssc_bangbang']:+.1f} %) | "
-        f"{c['sssc_bangbang_016'].cct_s:.4f} s |",
-        "",
-        "## Ablations: what each choice is worth",
-        "",
-        "| variant | SMES CCT | SSSC CCT |",
-        "|---|---|---|",
-        f"| project default | {c['smes'].cct_s:.4f} s | {c['sssc'].cct_s:.4f} s |",
-        f"| the paper's Table I verbatim (`[smes] table = \"table1\"`) | "
-        f"{c['smes_table1'].cct_s:.4f} s | - |",
-        f"| no fault-on predictor (`[control] predictor = false`) | "
-        f"{c['smes_nopred'].cct_s:.4f} s | {c['sssc_nopred'].cct_s:.4f} s |",
-        f"| 28 ms loop delay | {c['smes_28'].cct_s:.4f} s | - |",
-        f"| 28 ms loop delay, 28 ms lead (`[control] lead = 0.028`) | "
-        f"{c['smes_28_lead'].cct_s:.4f} s | - |",
-        f"| 28 ms loop delay, no fault-on predictor | {c['smes_28_nopred'].cct_s:.4f} s | - |",
-        f"| SSSC at the appendix rating u_max = 0.16 | - | {c['sssc_016'].cct_s:.4f} s |",
-        "",
-        "The improved table changes one cell of Table I (U/Z: ZE/PS -> NS/PL, the braking-"
-        "optimal direction phi(150 deg); see `controller_node/rules/smes.toml`). The fault-on "
-        "predictor carries delta and omega through the blanked fault with the swing equation "
-        "and the measured P_A, so the controller acts from the first sample after clearing "
-        f"(without it the 28 ms loop loses "
-        f"{(c['smes_28'].cct_s - c['smes_28_nopred'].cct_s) * 1e3:.1f} ms more of CCT: the "
-        "device sits idle for the delay plus the filter's re-seed). The lead evaluates the "
-        "fuzzy law at the line angle extrapolated by the known loop delay, delta + omega tau. "
-        "Without the lead the 28 ms loop falls short of 0.373 s by "
-        f"{(0.373 - c['smes_28'].cct_s) * 1e3:.1f} ms: the predictor integrates the rotor's "
-        "swing equation, but the line angle it stands for runs ahead of the rotor during the "
-        "fault (e'd decays with T'qo = 0.3 s), so the commands sent in the last 28 ms of the "
-        "fault are for a smaller angle than the one they meet.",
-        "",
-        "The SSSC controller is at its rating for most of the first swing (bang-bang in "
-        "effect), so its CCT is set by u_max: "
-        f"{c['sssc_016'].cct_s:.4f} s at 0.16, {c['sssc'].cct_s:.4f} s at {scn.sssc.u_max}. "
-        f"At 0.16 the SSSC falls short of the paper's 0.330 s by "
-        f"{(0.330 - c['sssc_016'].cct_s) * 1e3:.1f} ms and of +16.0 % capacity by "
-        f"{16.0 - cap['sssc_016']:.1f} points: a bigger device, not a better controller, "
-        "closes that gap.",
-        "",
-        "## Delay sweeps",
-        "",
-        "| delay (ms) | " + " | ".join(f"{d * 1e3:g}" for d in dl["smes"].delays_s) + " |",
-        "|---|" + "---|" * len(dl["smes"].delays_s),
-    ]
-    for name, cur in (("SMES CCT (s)", dl["smes"]), ("SMES, lead = delay, CCT (s)", dlc["smes"]),
-                      ("SSSC CCT (s)", dl["sssc"]),
-                      ("SSSC u_max 0.16 CCT (s)", dl16["sssc"])):
-        lines.append(f"| {name} | " + " | ".join(f"{v:.4f}" for v in cur.cct_s) + " |")
-    d16 = dl16["sssc"].max_delay_s
-    d16_text = ("does not survive 0.330 s even without delay" if math.isnan(d16)
-                else f"{d16 * 1e3:.1f} ms")
-    lines += [
-        "",
-        f"Largest delay surviving the paper's controlled CCT: SMES "
-        f"{dl['smes'].max_delay_s * 1e3:.1f} ms (t_cl = 0.373 s; "
-        f"{dlc['smes'].max_delay_s * 1e3:.1f} ms with lead = delay); SSSC "
-        f"{dl['sssc'].max_delay_s * 1e3:.1f} ms (t_cl = 0.330 s)"
-        f"{' (every delay swept)' if dl['sssc'].all_survive else ''}; SSSC at 0.16: "
-        f"{d16_text}.",
-        "",
-        "## Estimator errors along fault trajectories (t_cl = 0.3 s, fault-off samples)",
-        "",
-        "| loop | estimator | max delta error (deg) | rms (deg) | max omega error (rad/s) "
-        "| rms (rad/s) |",
-        "|---|---|---|---|---|---|",
-    ]
-    for e in errs:
-        lines.append(f"| {e.controller} | {e.estimator} | {e.delta_max_deg:.2e} | "
-                     f"{e.delta_rms_deg:.2e} | {e.omega_max:.3f} | {e.omega_rms:.3f} |")
-    lines += [
-        "",
-        "omega errors are measured against the derivative of the true line angle, 20 ms away "
-        "from the switching instants; the per-side phasor delta is exact to rounding.",
-        "",
-        "## SMES energy",
-        "",
-        f"Along the t_cl = 0.373 s SMES trajectory the coil's stored energy swings by "
-        f"{e_pp:.3f} pu s (net {e_net:+.3f} pu s over 5 s). On a machine base of S MVA that is "
-        f"{e_pp:.3f} S MJ: on any plausible base (hundreds of MVA) far more than the paper's "
-        "'10 MJ exchanged' 30 MJ unit. With u_max = 0.345 the modelled device is much larger "
-        "than the one the paper describes; we keep the paper's u_max and say so.",
-        "",
-        *channel_section(res.channels),
-        "",
-        "## Parameter choices behind these numbers",
-        "",
-        "Status: legible (read in the paper), inferred (garbled), calibrated, assumed (the paper "
-        "is silent), setting (numerics). Generated from the declarations (`swingloop params`).",
-        "",
-        markdown_table([type(getattr(scn, g)) for g in ("machine", "avr", "governor", "network",
-                                                      "smes", "sssc", "control")]),
-        "",
-        "## Figures",
-        "",
-        "![Fig 9a](figures/fig9a_line_power.png)",
-        "![Fig 9b](figures/fig9b_swing_curves.png)",
-        "![Fig 9c](figures/fig9c_smes_controls.png)",
-        "![Fig 10](figures/fig10_cct_vs_p0_smes.png)",
-        "![Fig 13](figures/fig13_cct_vs_p0_sssc.png)",
-        "![Fig 14](figures/fig14_phase_plane_28ms.png)",
-        "![SSSC](figures/sssc_control.png)",
-        "![delay](figures/cct_vs_delay.png)",
-        "",
-    ]
-    return "\n".join(lines)
+    return {"mode_hz": mode.freq_hz, "mode_damping": mode.damping_ratio,
+            "energy_swing": e_pp, "energy_net": e_net,
+            "estimator_errors": [vars(e) for e in errs]}
 
 
 def results_table(scn: Scenario, res: Results) -> str:
