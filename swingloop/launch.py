@@ -144,6 +144,42 @@ def compile_first(scn: Scenario, skip: tuple[str, ...] = ()) -> None:
     run(scn.replace(control__devices=own), duration=min(0.02, scn.sim.duration))
 
 
+@dataclass(frozen=True)
+class Wiring:
+    """Where a run's nodes meet: its id and folder, the scenario file every node reads
+    (absolute: external controllers may cd), the router's port and endpoint, the clock
+    (``speed`` simulated s per wall s) and the Zenoh config files."""
+
+    run_id: str
+    run_dir: Path
+    scenario: Path
+    port: int
+    endpoint: str
+    clock: str
+    speed: float
+    router_config: str | None
+    client_config: str | None
+
+    @property
+    def common(self) -> list[str]:
+        """The arguments every node of ours takes."""
+        return ["--scenario", str(self.scenario), "--run-id", self.run_id, "--clock",
+                self.clock, "--port", str(self.port)]
+
+    @property
+    def client_zenoh(self) -> list[str]:
+        """A client's Zenoh config argument (none without a config file)."""
+        return ["--zenoh-config", self.client_config] if self.client_config else []
+
+    def node(self, name: str, argv: list[str], **kw: Any) -> Node:
+        """Node ``name`` logging to RUN_FOLDER/NAME.log, its summary RUN_FOLDER/NAME.json."""
+        return Node(name, argv, self.run_dir / f"{name}.log", self.run_dir / f"{name}.json",
+                    **kw)
+
+    def summary_arg(self, name: str) -> list[str]:
+        return ["--summary", str(self.run_dir / f"{name}.json")]
+
+
 def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
            csv: str | None = None, runs_dir: Path = Path("runs"), run_id: str | None = None,
            port: int | None = None, router_config: str | None = None,
@@ -165,108 +201,174 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
     ``c37118`` (host, port) also serves the bus-M phasors as a C37.118.2 stream at
     ``c37118_rate`` frames/s (:func:`pmu_rate`), the run held until ``c37118_pdcs`` PDCs
     have turned data on.
+
+    Stages: the scenario with the external controllers' devices in the loop, the kernels
+    compiled, the run folder written (:func:`prepare_run_folder`), the nodes built
+    (:func:`plan_nodes`), announced, started and supervised (:func:`run_nodes`), and what
+    they left collected (:func:`collect`).
     """
     log = log or (lambda m: print(m, file=sys.stderr, flush=True))
     external = dict(external or {})
-    for dev in external:
-        device_row(dev)
-    missing = [d for d in external if d not in scn.control.device_list]
-    if missing:  # an external controller puts its device in the loop
-        devs = tuple(d for d in DEVICE_NAMES if d in scn.control.device_list or d in missing)
-        scn = scn.replace(control__devices=",".join(devs))
+    scn = with_external(scn, external)
     compile_first(scn, skip=tuple(external))
     run_id = run_id or new_run_id()
-    run_dir = runs_dir / run_id
-    scen_path = (run_dir / "scenario.toml").absolute()  # external controllers may cd
-    try:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        # every node and external controller reads this file: network.z_th written in
-        scen_path.write_text(to_toml(for_controllers(scn)), encoding="utf-8")
-    except OSError as e:
-        raise SwingloopError(f"cannot create the run folder {run_dir}: {e.strerror}") from None
+    run_dir, scen_path = prepare_run_folder(scn, runs_dir / run_id)
     port = port or free_port()
     if hosts is not None:
         router_config, client_config = hosts.zenoh_configs(run_dir, port)
-    common = ["--scenario", str(scen_path), "--run-id", run_id, "--clock", clock,
-              "--port", str(port)]
-    plant_args = [*common, "--speed", repr(speed), "--summary", str(run_dir / "plant.json")]
-    if record:
-        plant_args += ["--wait-for", "recorder"]
-    if view:
-        plant_args += ["--wait-for", "viewer"]
-    if router_config:
-        plant_args += ["--zenoh-config", router_config]
-    client = [*common, "--zenoh-config", client_config] if client_config else common
-    if csv:
-        plant_args += ["--csv", csv]
-    if duration is not None:
-        plant_args += ["--duration", repr(duration)]
-    pmu = None
-    if c37118 is not None:
-        rate, every = pmu_rate(scn, c37118_rate)
-        plant_args += ["--phasors-every", str(every), "--wait-for", "c37118"]
-        pmu = ["--scenario", str(scen_path), "--run-id", run_id, "--clock", clock,
-               "--port", str(port), "--listen", f"{c37118[0]}:{c37118[1]}", "--rate",
-               str(rate), "--pdcs", str(c37118_pdcs),
-               *(["--zenoh-config", client_config] if client_config else [])]
-    nodes = [Node("plant", node_argv("plant_node", *plant_args), run_dir / "plant.log",
-                  run_dir / "plant.json")]
-    endpoint = f"tcp/{'127.0.0.1' if hosts is None else A_IP}:{port}"
-    for dev in scn.control.device_list:
-        if dev in external:
-            cmd = external[dev]
-            if cmd is not None:
-                nodes.append(Node(dev, ["/bin/sh", "-c", cmd], run_dir / f"{dev}.log",
-                                  run_dir / f"{dev}.json", env=external_env(
-                                      run_id, endpoint, dev, clock, speed, scen_path,
-                                      client_config, frames_of(scn, dev)),
-                                  preexec=for_child("controller", scn.bus)))
-            continue
-        nodes.append(Node(dev, node_argv("controller_node", dev, *client, "--summary",
-                                         str(run_dir / f"{dev}.json")),
-                          run_dir / f"{dev}.log", run_dir / f"{dev}.json"))
-    if record:
-        rec = ["record", "--run", run_id, "-o", str(run_dir / "run.mcap"), "--scenario",
-               str(scen_path), "--port", str(port)]
-        if client_config:
-            rec += ["--zenoh-config", client_config]
-        nodes.append(Node("recorder", node_argv("recordings", *rec, "--summary",
-                                                str(run_dir / "recorder.json")),
-                          run_dir / "recorder.log", run_dir / "recorder.json"))
-    if view:
-        mode = {"spawn": ["--spawn", "--detach"], "web": ["--serve-web", "--detach"],
-                "save": ["--save", str(run_dir / "run.rrd")]}[view]
-        v = ["view", "--live", run_id, "--port", str(port), "--scenario", str(scen_path), *mode]
-        if client_config:
-            v += ["--zenoh-config", client_config]
-        nodes.append(Node("viewer", node_argv("swingloop.cli", *v, "--summary",
-                                              str(run_dir / "viewer.json")),
-                          run_dir / "viewer.log", run_dir / "viewer.json"))
-    if pmu is not None:
-        nodes.append(Node("c37118", node_argv("swingloop.c37118", *pmu, "--summary",
-                                              str(run_dir / "c37118.json")),
-                          run_dir / "c37118.log", run_dir / "c37118.json"))
-    for name, argv in extra_nodes or []:
-        nodes.append(Node(name, argv + ["--summary", str(run_dir / f"{name}.json")],
-                          run_dir / f"{name}.log", run_dir / f"{name}.json"))
+    w = Wiring(run_id, run_dir, scen_path, port,
+               f"tcp/{'127.0.0.1' if hosts is None else A_IP}:{port}", clock, speed,
+               router_config, client_config)
+    nodes = plan_nodes(scn, w, csv=csv, duration=duration, record=record, view=view,
+                       extra_nodes=extra_nodes or [], external=external,
+                       pmu=None if c37118 is None else (c37118, c37118_rate, c37118_pdcs))
     if hosts is not None:
         for n in nodes:
             n.argv = hosts.wrap("b" if n.name in scn.control.device_list else "a", n.argv)
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    log(f"launch: run {run_id} ({clock}{'' if clock == 'lockstep' else f', x{speed:g}'}) on "
-        f"{endpoint}{'' if hosts is None else ' (namespace ' + hosts.ns_a + ')'}; nodes: "
-        f"{', '.join(n.name for n in nodes)}; folder {run_dir}")
+    announce(log, scn, w, nodes, external, hosts)
+    tolerate = {"recorder"} if scn.bus.record_failure == "continue" else set()
+    died, interrupted = run_nodes(nodes, keep_going=keep_going, log=log, tolerate=tolerate)
+    return collect(w, nodes, died, interrupted, csv, tolerate)
+
+
+def with_external(scn: Scenario, external: dict[str, str | None]) -> Scenario:
+    """The scenario with every externally controlled device in the loop (each name
+    checked against the device table)."""
+    for dev in external:
+        device_row(dev)
+    missing = [d for d in external if d not in scn.control.device_list]
+    if not missing:
+        return scn
+    devs = tuple(d for d in DEVICE_NAMES if d in scn.control.device_list or d in missing)
+    return scn.replace(control__devices=",".join(devs))
+
+
+def prepare_run_folder(scn: Scenario, run_dir: Path) -> tuple[Path, Path]:
+    """(run folder, its scenario.toml, absolute): the folder created and the complete
+    scenario written in (``network.z_th`` included), the one file every node and external
+    controller reads."""
+    scen_path = (run_dir / "scenario.toml").absolute()  # external controllers may cd
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        scen_path.write_text(to_toml(for_controllers(scn)), encoding="utf-8")
+    except OSError as e:
+        raise SwingloopError(f"cannot create the run folder {run_dir}: {e.strerror}") from None
+    return run_dir, scen_path
+
+
+def plan_nodes(scn: Scenario, w: Wiring, *, csv: str | None, duration: float | None,
+               record: bool, view: str | None, extra_nodes: list[tuple[str, list[str]]],
+               external: dict[str, str | None],
+               pmu: tuple[tuple[str, int], int | None, int] | None) -> list[Node]:
+    """Every node of the run, the plant first: the controllers (ours, or the external
+    commands), the recorder, the viewer, the C37.118 server (``pmu``: (host, port), rate,
+    PDCs) and the ``extra_nodes``, in that order."""
+    rate = None if pmu is None else pmu_rate(scn, pmu[1])
+    nodes = [plant_node(w, csv=csv, duration=duration, record=record, view=view, pmu=rate)]
+    nodes += controller_nodes(scn, w, external)
+    if record:
+        nodes.append(recorder_node(w))
+    if view:
+        nodes.append(viewer_node(w, view))
+    if pmu is not None and rate is not None:
+        nodes.append(pmu_node(w, pmu[0], rate[0], pmu[2]))
+    nodes += [w.node(name, argv + w.summary_arg(name)) for name, argv in extra_nodes]
+    return nodes
+
+
+def plant_node(w: Wiring, *, csv: str | None, duration: float | None, record: bool,
+               view: str | None, pmu: tuple[int, int] | None) -> Node:
+    """The plant (the Zenoh router), waiting for the recorder, the viewer and the C37.118
+    server when they run; ``pmu`` = (frames/s, control frames per C37.118 frame)."""
+    args = [*w.common, "--speed", repr(w.speed), *w.summary_arg("plant")]
+    if record:
+        args += ["--wait-for", "recorder"]
+    if view:
+        args += ["--wait-for", "viewer"]
+    if w.router_config:
+        args += ["--zenoh-config", w.router_config]
+    if csv:
+        args += ["--csv", csv]
+    if duration is not None:
+        args += ["--duration", repr(duration)]
+    if pmu is not None:
+        args += ["--phasors-every", str(pmu[1]), "--wait-for", "c37118"]
+    return w.node("plant", node_argv("plant_node", *args))
+
+
+def controller_nodes(scn: Scenario, w: Wiring, external: dict[str, str | None]
+                     ) -> list[Node]:
+    """A controller node per device in the loop: ours, or an external command under
+    ``/bin/sh -c`` with the SWINGLOOP_* environment (none for a device whose controller
+    connects by itself)."""
+    client = [*w.common, *w.client_zenoh]
+    nodes = []
+    for dev in scn.control.device_list:
+        if dev not in external:
+            nodes.append(w.node(dev, node_argv("controller_node", dev, *client,
+                                               *w.summary_arg(dev))))
+        elif external[dev] is not None:
+            nodes.append(w.node(dev, ["/bin/sh", "-c", str(external[dev])],
+                                env=external_env_of(scn, w, dev),
+                                preexec=for_child("controller", scn.bus)))
+    return nodes
+
+
+def external_env_of(scn: Scenario, w: Wiring, dev: str) -> dict[str, str]:
+    """What ``dev``'s external controller finds in its environment for this run."""
+    return external_env(w.run_id, w.endpoint, dev, w.clock, w.speed, w.scenario,
+                        w.client_config, frames_of(scn, dev))
+
+
+def recorder_node(w: Wiring) -> Node:
+    """The recorder, writing RUN_FOLDER/run.mcap."""
+    rec = ["record", "--run", w.run_id, "-o", str(w.run_dir / "run.mcap"), "--scenario",
+           str(w.scenario), "--port", str(w.port), *w.client_zenoh]
+    return w.node("recorder", node_argv("recordings", *rec, *w.summary_arg("recorder")))
+
+
+def viewer_node(w: Wiring, view: str) -> Node:
+    """The live viewer: the native one (``spawn``), the web one (``web``), or saved to
+    RUN_FOLDER/run.rrd (``save``)."""
+    mode = {"spawn": ["--spawn", "--detach"], "web": ["--serve-web", "--detach"],
+            "save": ["--save", str(w.run_dir / "run.rrd")]}[view]
+    v = ["view", "--live", w.run_id, "--port", str(w.port), "--scenario", str(w.scenario),
+         *mode, *w.client_zenoh]
+    return w.node("viewer", node_argv("swingloop.cli", *v, *w.summary_arg("viewer")))
+
+
+def pmu_node(w: Wiring, listen: tuple[str, int], rate: int, pdcs: int) -> Node:
+    """The C37.118.2 server on ``listen`` at ``rate`` frames/s, holding the run until
+    ``pdcs`` PDCs have turned data on."""
+    args = [*w.common, "--listen", f"{listen[0]}:{listen[1]}", "--rate", str(rate),
+            "--pdcs", str(pdcs), *w.client_zenoh]
+    return w.node("c37118", node_argv("swingloop.c37118", *args, *w.summary_arg("c37118")))
+
+
+def announce(log: Any, scn: Scenario, w: Wiring, nodes: list[Node],
+             external: dict[str, str | None], hosts: Any) -> None:
+    """The run's line (id, clock, endpoint, nodes, folder), and for each device whose
+    controller connects by itself the environment it needs."""
+    speed = "" if w.clock == "lockstep" else f", x{w.speed:g}"
+    where = "" if hosts is None else " (namespace " + hosts.ns_a + ")"
+    log(f"launch: run {w.run_id} ({w.clock}{speed}) on {w.endpoint}{where}; nodes: "
+        f"{', '.join(n.name for n in nodes)}; folder {w.run_dir}")
     for dev, cmd in external.items():
         if cmd is None:
-            env_text = " ".join(f"{k}={shlex.quote(v)}" for k, v in external_env(
-                run_id, endpoint, dev, clock, speed, scen_path, client_config,
-                frames_of(scn, dev)).items())
+            env_text = " ".join(f"{k}={shlex.quote(v)}"
+                                for k, v in external_env_of(scn, w, dev).items())
             log(f"launch: waiting up to {scn.bus.startup_timeout:g} s for your {dev} "
                 f"controller: {env_text} (it must declare the liveliness token "
-                f"swingloop/{run_id}/alive/{dev}; see docs/WIRE.md)")
+                f"swingloop/{w.run_id}/alive/{dev}; see docs/WIRE.md)")
+
+
+def run_nodes(nodes: list[Node], *, keep_going: bool, log: Any, tolerate: set[str]
+              ) -> tuple[list[str], bool]:
+    """(nodes that died, interrupted): every node started, supervised to the end of the
+    run (:func:`_supervise`), then stopped and its log closed, Ctrl-C included."""
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     died: list[str] = []
     interrupted = False
-    tolerate = {"recorder"} if scn.bus.record_failure == "continue" else set()
     try:
         for n in nodes:
             n.start(env)
@@ -282,7 +384,13 @@ def launch(scn: Scenario, *, clock: str = "realtime", speed: float = 1.0,
         for n in nodes:
             if n.log is not None:
                 n.log.close()
-    return LaunchResult(run_id, run_dir, clock, {n.name: n.code for n in nodes},
+    return died, interrupted
+
+
+def collect(w: Wiring, nodes: list[Node], died: list[str], interrupted: bool,
+            csv: str | None, tolerate: set[str]) -> LaunchResult:
+    """What the run left: each node's exit code and summary."""
+    return LaunchResult(w.run_id, w.run_dir, w.clock, {n.name: n.code for n in nodes},
                         {n.name: n.summary() for n in nodes}, died, interrupted, csv,
                         tolerate)
 
