@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import tomllib
 
 EXPECTED_COLUMNS = ["t", "delta", "omega", "eqp", "edp", "efd", "pm", "pe", "P_A", "P_B",
                     "Q_A", "Q_B", "I_A", "I_B", "V_M", "u_P", "u_Q", "u_sssc"]
@@ -64,6 +65,25 @@ def test_bad_override_exit_2(run_cli):
     assert "machine.H = -3.0 is out of range" in r.stderr
     r = run_cli("simulate", "--clear", "nan")
     assert r.returncode == 2 and "--clear = nan" in r.stderr
+
+
+def test_launch_clear_is_simulate_clear(run_cli, tmp_path):
+    """`launch --clear S` clears the fault S after it starts, as `simulate --clear S` does
+    (lockstep: the same trajectory bit for bit) and as `--set fault.clear=S`, which it
+    overrides; the run folder's scenario says so."""
+    r = run_cli("launch", "--help", check=True)
+    assert "--clear S" in r.stdout and "fault.clear" in r.stdout
+    a, b = tmp_path / "inproc.csv", tmp_path / "lockstep.csv"
+    run_cli("simulate", "paper_smes", "--clear", "0.2", "--duration", "1.5", "--csv", str(a),
+            check=True)
+    run_cli("launch", "paper_smes", "--set", "fault.clear=0.4", "--clear", "0.2",
+            "--duration", "1.5", "--clock", "lockstep", "--no-record", "--csv", str(b),
+            "--runs-dir", str(tmp_path / "runs"), "--run-id", "clear", check=True)
+    assert a.read_text() == b.read_text()
+    scn = tomllib.loads((tmp_path / "runs" / "clear" / "scenario.toml").read_text())
+    assert scn["fault"]["clear"] == 0.2
+    r = run_cli("launch", "paper_smes", "--clear", "-1")
+    assert r.returncode == 2 and "--clear = -1.0" in r.stderr
 
 
 def test_unknown_scenario_name(run_cli):

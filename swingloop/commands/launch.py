@@ -29,6 +29,10 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
                          "wall-clock deadlines (default)")
     sp.add_argument("--speed", type=float, default=1.0,
                     help="realtime: simulated seconds per wall second (default 1)")
+    sp.add_argument("--clear", type=float, metavar="S",
+                    help="fault duration in s: the fault is cleared S after it starts (the "
+                         "same as --set fault.clear=S, and as `simulate --clear`; default: "
+                         "scenario)")
     sp.add_argument("--duration", type=float, help="simulated seconds (default: scenario)")
     sp.add_argument("--csv", help="the plant's trajectory in the `simulate` CSV format")
     sp.add_argument("--runs-dir", default="runs", help="parent of the run folder (default runs)")
@@ -101,6 +105,8 @@ def run(args: argparse.Namespace) -> int:
     from swingloop.netns import two_hosts
 
     external = dict(args.external or [])
+    if args.clear is not None:  # after every --set: the flag wins, as in `simulate`
+        args.set = [*(args.set or []), f"fault.clear={args.clear!r}"]
     scn = load(args, skip_laws=tuple(external))
     if any(cmd is None for cmd in external.values()) and "bus.startup_timeout" not in " ".join(
             args.set or []):
