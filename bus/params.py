@@ -133,11 +133,25 @@ class Group:
         return rows
 
 
-def markdown_table(groups: list[type[Group]]) -> str:
-    """The parameter table of the docs, generated from the declarations."""
-    lines = ["| key | default | unit | range | status | meaning |", "|---|---|---|---|---|---|"]
+def markdown_table(groups: list[type[Group]], values: dict[str, Any] | None = None,
+                   label: str = "value") -> str:
+    """The parameter table of the docs, generated from the declarations; with ``values``
+    (key -> value, as ``SECTION.name``) a column ``label`` beside the default, in bold
+    where it differs from it ("-" for a key it lacks)."""
+    extra = values is not None
+    lines = ["| key | default | " + (f"{label} | " if extra else "")
+             + "unit | range | status | meaning |",
+             "|---|---|" + ("---|" if extra else "") + "---|---|---|---|"]
     for g in groups:
         for r in g.describe():
-            lines.append(f"| `{r['key']}` | {r['default']} | {r['unit']} | {r['range']} | "
-                         f"{r['status']} | {r['info']} |")
+            cell = "" if values is None else f"{_value_cell(r, values)} | "
+            lines.append(f"| `{r['key']}` | {r['default']} | {cell}{r['unit']} | "
+                         f"{r['range']} | {r['status']} | {r['info']} |")
     return "\n".join(lines)
+
+
+def _value_cell(row: dict[str, Any], values: dict[str, Any]) -> str:
+    if row["key"] not in values:
+        return "-"
+    v = values[row["key"]]
+    return str(v) if v == row["default"] else f"**{v}**"

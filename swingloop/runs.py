@@ -87,6 +87,7 @@ def simulate_to_csv(scn: Scenario, *, clear: float | None = None, duration: floa
 
 
 MARGIN_NOTE_S = 0.01  # a clearing time closer than this to the CCT gets the warning
+DEMO_SCENARIO = "paper_smes"  # the demo's case (and the one `swingloop params` shows)
 
 
 def margin_line(scn: Scenario) -> str:
@@ -112,7 +113,7 @@ def demo(out: Path, *, rt: bool = True) -> int:
     from swingloop.plots import swing_curves
     from swingloop.scenario import resolve
 
-    scn = resolve("paper_smes")
+    scn = resolve(DEMO_SCENARIO)
     if rt:
         scn = scn.replace(**RT_SETTINGS)
     print(f"swingloop demo: {scn.description}")

@@ -86,6 +86,23 @@ def test_launch_clear_is_simulate_clear(run_cli, tmp_path):
     assert r.returncode == 2 and "--clear = -1.0" in r.stderr
 
 
+def test_params_shows_a_scenarios_values_beside_the_defaults(run_cli):
+    """`params` says whose values it shows: the demo's scenario unless one is named (with
+    --set applied), in a column beside the declared default, bold where they differ."""
+    r = run_cli("params", "--help", check=True)
+    assert "paper_smes" in r.stdout and "declared default" in r.stdout
+    r = run_cli("params", check=True)
+    assert "value in scenario paper_smes" in r.stdout
+    assert "| key | default | in paper_smes | unit | range | status | meaning |" in r.stdout
+    assert "| `fault.t_fault` | 0.0 | **0.5** | s |" in r.stdout
+    assert "| `fault.enabled` | True | True | - |" in r.stdout
+    assert "| `plant.event.bus` | 0 | - | - |" in r.stdout  # the psse model's table
+    r = run_cli("params", "uncontrolled", "--set", "fault.t_fault=1.0", check=True)
+    assert "| `fault.t_fault` | 0.0 | **1.0** | s |" in r.stdout
+    r = run_cli("params", "uncontrolled", "--set", "fault.t_fault=-1")
+    assert r.returncode == 2 and "fault.t_fault = -1.0 is out of range" in r.stderr
+
+
 def test_unknown_scenario_name(run_cli):
     r = run_cli("cct", "no_such_case")
     assert r.returncode == 2 and "no scenario file 'no_such_case'" in r.stderr
