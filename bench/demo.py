@@ -27,7 +27,7 @@ def one_demo(rt: bool) -> dict[str, Any]:
         cmd = [sys.executable, "-m", "swingloop.cli", "demo", "--out", d] + (
             [] if rt else ["--no-rt"])
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-        (plant,) = Path(d).glob("runs/*/plant.json")
+        (plant,) = Path(d).glob("*/plant.json")
         p = json.loads(plant.read_text())
     tm = p.get("timing") or {}
     return {"exit": r.returncode, "verdict": (p.get("verdict") or "?").split(" ")[0],

@@ -105,6 +105,22 @@ def margin_line(scn: Scenario) -> str:
     return text
 
 
+def verdict_legend(scn: Scenario) -> str:
+    """How to read a realtime run's summary: its three verdicts are about different things
+    (the swing monitor, the processes, the wall clock), with the scenario's thresholds."""
+    b = scn.bus
+    return (
+        "  how to read it: STABLE (or UNSTABLE) is the physics: the rotor angle never swung "
+        "more than 180 deg past its pre-fault angle, so the machine kept synchronism (or lost "
+        "it);\n  'the run completed' (or 'the run FAILED', a non-zero exit code) says only "
+        "whether every process ran to the end and exited cleanly, whatever that verdict;\n"
+        "  timing trustworthy (or NOT TRUSTWORTHY) says whether the realtime plant kept its "
+        f"deadlines (at most {100 * b.trust_overrun_rate:g} % of its steps late by more than "
+        f"{b.overrun_threshold * 1e3:g} ms, none by more than {b.trust_max_late * 1e3:g} ms): "
+        "when it did not, the timing figures show this machine's scheduling more than the "
+        "loop, and that scheduling may have decided the verdict")
+
+
 def demo(out: Path, *, rt: bool = True) -> int:
     """The paper's SMES case (28 ms loop delay, t_cl = 0.373 s) through the bus in realtime,
     with the realtime settings (bus/rt.py) unless ``rt`` is False; what the kernel refuses
@@ -121,7 +137,7 @@ def demo(out: Path, *, rt: bool = True) -> int:
           f"realtime{' with realtime scheduling' if rt else ''}, {scn.sim.duration} s")
     out.mkdir(parents=True, exist_ok=True)
     csv = out / "paper_smes_realtime.csv"
-    res = launch(scn, clock="realtime", csv=str(csv), runs_dir=out / "runs")
+    res = launch(scn, clock="realtime", csv=str(csv), runs_dir=out)  # out/<run id>/
     print(format_summary(res))
     print(margin_line(scn))
     timing = (res.summaries.get("plant") or {}).get("timing") or {}
@@ -129,7 +145,8 @@ def demo(out: Path, *, rt: bool = True) -> int:
         print("  hint: this machine's timing may have decided this run: "
               + ("run it without --no-rt (realtime scheduling)" if not rt else
                  "`swingloop doctor` says what the realtime settings were granted")
-              + "; `swingloop fidelity paper_smes` compares it with the lockstep run")
+              + f"; `swingloop fidelity {DEMO_SCENARIO}` compares it with the lockstep run")
+    print(verdict_legend(scn))
     if not res.ok:
         return res.exit_code
     rows = np.loadtxt(csv, delimiter=",", skiprows=1)

@@ -103,6 +103,34 @@ def test_params_shows_a_scenarios_values_beside_the_defaults(run_cli):
     assert r.returncode == 2 and "fault.t_fault = -1.0 is out of range" in r.stderr
 
 
+def test_demo_runs_flat_and_says_how_to_read_its_verdicts(tmp_path, monkeypatch, capsys):
+    """The demo's run folder is OUT/<run id> (beside its CSV and figure), and its summary
+    ends saying what STABLE, 'the run completed' and the timing verdict each mean, with the
+    scenario's trust thresholds (the bus run and the CCT search stubbed out)."""
+    import swingloop.launch
+    import swingloop.runs
+    from swingloop.launch import LaunchResult
+
+    seen = {}
+
+    def fake_launch(scn, **kw):
+        seen.update(kw)
+        return LaunchResult("rid", kw["runs_dir"] / "rid", "realtime", {"plant": 1},
+                            {"plant": None}, died=["plant"])
+
+    monkeypatch.setattr(swingloop.launch, "launch", fake_launch)
+    monkeypatch.setattr(swingloop.runs, "margin_line", lambda scn: "  margin: stubbed")
+    assert swingloop.runs.demo(tmp_path / "demo", rt=False) == 1
+    assert seen["runs_dir"] == tmp_path / "demo"
+    out = capsys.readouterr().out
+    assert f"files: {tmp_path / 'demo' / 'rid'}" in out
+    legend = out[out.index("how to read it"):]
+    assert "STABLE (or UNSTABLE) is the physics" in legend and "synchronism" in legend
+    assert "'the run completed'" in legend and "exited cleanly" in legend
+    assert "NOT TRUSTWORTHY" in legend and "at most 0.5 % of its steps" in legend
+    assert "none by more than 10 ms" in legend
+
+
 def test_unknown_scenario_name(run_cli):
     r = run_cli("cct", "no_such_case")
     assert r.returncode == 2 and "no scenario file 'no_such_case'" in r.stderr

@@ -10,7 +10,9 @@ HELP = "the README's main job: run the paper's case, print the results, write th
 
 
 def add_arguments(sp: argparse.ArgumentParser) -> None:
-    sp.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
+    sp.add_argument("--out", default="runs/demo",
+                    help="output folder: the figure, the trajectory CSV and the run's own "
+                         "folder OUT/<run id> (default runs/demo)")
     sp.add_argument("--no-rt", action="store_true",
                     help="run without the realtime settings (by default the demo asks for "
                          "them, as `launch --rt`; what the kernel refuses is reported and the "
