@@ -31,10 +31,19 @@ from measurement.reconstruct import (
 
 
 class Estimation(NamedTuple):
-    """The controller's view of the line: delta (rad), omega = d(delta)/dt (rad/s)."""
+    """The controller's view of the line, what :func:`estimate_frame` gives a law.
 
-    delta: float
-    omega: float
+    ``delta``: the line power angle in rad (E' against the infinite bus; on a network
+    model, the angle between the two sides' inertia centres), extrapolated by
+    ``control.lead`` s. ``omega``: its rate d(delta)/dt in rad/s, the machine's speed
+    *deviation* from synchronous speed, omega_s (omega_pu - 1), 0 in steady state (the
+    ``ideal`` estimator reads exactly that from the plant; not the rotor speed in pu of the
+    trajectory CSV's ``omega`` column). ``valid``: False while blanked (fault on) or
+    re-seeding, when the controller idles.
+    """
+
+    delta: float  # rad
+    omega: float  # rad/s: the speed deviation d(delta)/dt
     valid: bool  # False while blanked (fault on) or re-seeding: the controller idles
 
 
@@ -92,7 +101,9 @@ def initial_tracker(es: EstimatorSetup) -> TrackerState:
 
 def estimate_frame(es: EstimatorSetup, s: TrackerState, frame: Frame, dt: float
                    ) -> tuple[TrackerState, Estimation]:
-    """One estimation step on a law's frame (the SSSC compensation in force read from it)."""
+    """One estimation step on a law's frame (the SSSC compensation in force read from it):
+    the new tracker state and the estimate, ``est.delta`` in rad and ``est.omega`` the speed
+    deviation in rad/s (:class:`Estimation`); ``dt`` the control period in s."""
     return estimation_step(es, s, frame, dt, frame.status("u_sssc"), frame.truth)
 
 

@@ -5,7 +5,8 @@ A law may offer a compiled form: ``kernel()`` returning a :class:`Kernel`, whose
 is a numba function ``step(data, state, fr, dt, out) -> None`` that reads the frame row
 ``fr`` (``bus.messages.FR_*``: t, the frame, the commands in force, the truth), advances
 ``state`` (a float64 array) in place and writes ``out``: the device's command fields from
-``out[0]``, then the estimate (delta rad, omega rad/s, valid as 1.0/0.0) at ``OUT_DELTA``,
+``out[0]``, then the estimate (delta rad, omega the speed deviation in rad/s, valid as
+1.0/0.0) at ``OUT_DELTA``,
 ``OUT_OMEGA``, ``OUT_VALID``. ``data`` is whatever the step reads (an array or a tuple of
 arrays), ``state`` the initial state. The trajectory engine and the lanes
 (``engine.trajectory``) call that step inside their compiled loop; the step engine calls

@@ -10,7 +10,10 @@ force, simulated time ``t`` in s), ``dt`` the control period in s, ``command`` t
 fields in device-table order (``(u_P, u_Q)`` for the SMES, ``(u,)`` for the SSSC; pu), and
 ``estimate`` an optional ``(delta rad, omega rad/s, valid)`` for recording and viewing. A
 step must be pure: everything it remembers lives in ``state``. The estimators of
-``controller_node.estimation`` are there to use.
+``controller_node.estimation`` are there to use: ``estimate_frame`` gives an ``est`` with
+``est.delta`` the line power angle in rad and ``est.omega`` its rate, the machine's speed
+deviation from synchronous speed in rad/s (0 in steady state; the trajectory CSV's
+``omega`` column is instead the rotor speed in pu, 1.0 synchronous).
 
 Optional class attributes: ``DEVICES`` (the device names the law can drive; default any)
 and ``PARAMS`` (a :class:`bus.params.Group` whose ``SECTION`` is ``"law.NAME"``: the law's

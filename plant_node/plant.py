@@ -182,6 +182,12 @@ def kernel_outputs(pd: Any, th: np.ndarray, x: np.ndarray, t: float, t_on: float
     return True
 
 
+# The trajectory file's columns (`simulate --csv`, `launch --csv`) and their units: t s
+# (simulated); delta rad (the rotor angle against the infinite bus); omega pu (the rotor
+# speed, 1.0 = synchronous: not the speed deviation in rad/s of a law's ``est.omega``,
+# which is omega_s (omega - 1)); eqp, edp, efd pu (e'_q, e'_d, the field voltage); pm, pe
+# pu (mechanical, electrical power); P_A, P_B, Q_A, Q_B, I_A, I_B, V_M pu (the bus-M frame,
+# bus/frame.py); u_P, u_Q, u_sssc pu (the commands held over the next step, bus/devices.py)
 CSV_COLUMNS = ("t", "delta", "omega", "eqp", "edp", "efd", "pm", "pe", "P_A", "P_B", "Q_A",
                "Q_B", "I_A", "I_B", "V_M", *STATUS_FIELDS)
 

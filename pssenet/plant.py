@@ -561,9 +561,10 @@ class PssePlant(PlantBase):
 
     @staticmethod
     def columns(scn: Scenario) -> tuple[str, ...]:
-        """The trajectory file's columns: t, the truth, the frame, the angle of V_M (rad,
-        network frame), each machine's angle (rad) and speed (pu) named by bus and id, the
-        commands."""
+        """The trajectory file's columns: t (s), the truth (delta_AB, the angle between the
+        two sides' inertia centres, rad; omega_AB, its rate, rad/s), the frame (pu), the
+        angle of V_M (rad, network frame), each machine's angle (rad) and speed (pu) named by
+        bus and id, the commands (pu)."""
         c = plant_group(scn, "case")
         return _columns(load_case(c.raw, c.dyr).mach)
 

@@ -64,6 +64,10 @@ class SimulateResult:
 def simulate_to_csv(scn: Scenario, *, clear: float | None = None, duration: float | None = None,
                     csv: str | None = None, plot: str | None = None,
                     runners: Any = None) -> SimulateResult:
+    """One trajectory, a row per step, into ``csv`` (a path, "-" for stdout, None: kept in
+    memory only) under a header of the plant model's columns (:func:`csv_columns`; their
+    units at ``plant_node.plant.CSV_COLUMNS``: t in s, delta in rad, omega the rotor speed
+    in pu, the frame and the commands in pu); ``clear`` the fault duration in s."""
     rows: list[tuple[float, ...]] = []
     with open_csv(csv) as f:
         if f is not None:
