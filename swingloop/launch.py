@@ -177,6 +177,7 @@ class Wiring:
                     **kw)
 
     def summary_arg(self, name: str) -> list[str]:
+        """Where node ``name`` writes its summary: RUN_FOLDER/NAME.json."""
         return ["--summary", str(self.run_dir / f"{name}.json")]
 
 

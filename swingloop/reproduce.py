@@ -2,7 +2,8 @@
 
 All studies run in-process on the same core as the bus modes, in parallel on every core,
 behind one progress bar. Figures are PNG analogues of the paper's Figs 9a, 9b, 9c, 10, 13
-and 14.
+and 14. The report is a template with named fields (``swingloop/templates/reproduction.md``)
+filled from :func:`report_values`, a dict of the numbers, statuses and generated tables.
 """
 
 from __future__ import annotations
