@@ -6,11 +6,11 @@ is a numba function ``step(data, state, fr, dt, out) -> None`` that reads the fr
 ``fr`` (``bus.messages.FR_*``: t, the frame, the commands in force, the truth), advances
 ``state`` (a float64 array) in place and writes ``out``: the device's command fields from
 ``out[0]``, then the estimate (delta rad, omega the speed deviation in rad/s, valid as
-1.0/0.0) at ``OUT_DELTA``,
-``OUT_OMEGA``, ``OUT_VALID``. ``data`` is whatever the step reads (an array or a tuple of
-arrays), ``state`` the initial state. The trajectory engine and the lanes
-(``engine.trajectory``) call that step inside their compiled loop; the step engine calls
-the same step through :class:`CompiledLaw`, so every mode runs one implementation.
+1.0/0.0) at ``OUT_DELTA``, ``OUT_OMEGA``, ``OUT_VALID``. ``data`` is whatever the step
+reads (an array or a tuple of arrays), ``state`` the initial state. The trajectory engine
+and the lanes (``engine.trajectory``) call that step inside their compiled loop; the step
+engine calls the same step through :class:`CompiledLaw`, so every mode runs one
+implementation.
 """
 
 from __future__ import annotations
