@@ -64,6 +64,10 @@ class SimulateResult:
 def simulate_to_csv(scn: Scenario, *, clear: float | None = None, duration: float | None = None,
                     csv: str | None = None, plot: str | None = None,
                     runners: Any = None) -> SimulateResult:
+    """One trajectory, a row per step, into ``csv`` (a path, "-" for stdout, None: kept in
+    memory only) under a header of the plant model's columns (:func:`csv_columns`; their
+    units at ``plant_node.plant.CSV_COLUMNS``: t in s, delta in rad, omega the rotor speed
+    in pu, the frame and the commands in pu); ``clear`` the fault duration in s."""
     rows: list[tuple[float, ...]] = []
     with open_csv(csv) as f:
         if f is not None:
@@ -87,6 +91,7 @@ def simulate_to_csv(scn: Scenario, *, clear: float | None = None, duration: floa
 
 
 MARGIN_NOTE_S = 0.01  # a clearing time closer than this to the CCT gets the warning
+DEMO_SCENARIO = "paper_smes"  # the demo's case (and the one `swingloop params` shows)
 
 
 def margin_line(scn: Scenario) -> str:
@@ -104,6 +109,22 @@ def margin_line(scn: Scenario) -> str:
     return text
 
 
+def verdict_legend(scn: Scenario) -> str:
+    """How to read a realtime run's summary: its three verdicts are about different things
+    (the swing monitor, the processes, the wall clock), with the scenario's thresholds."""
+    b = scn.bus
+    return (
+        "  how to read it: STABLE (or UNSTABLE) is the physics: the rotor angle never swung "
+        "more than 180 deg past its pre-fault angle, so the machine kept synchronism (or lost "
+        "it);\n  'the run completed' (or 'the run FAILED', a non-zero exit code) says only "
+        "whether every process ran to the end and exited cleanly, whatever that verdict;\n"
+        "  timing trustworthy (or NOT TRUSTWORTHY) says whether the realtime plant kept its "
+        f"deadlines (at most {100 * b.trust_overrun_rate:g} % of its steps late by more than "
+        f"{b.overrun_threshold * 1e3:g} ms, none by more than {b.trust_max_late * 1e3:g} ms): "
+        "when it did not, the timing figures show this machine's scheduling more than the "
+        "loop, and that scheduling may have decided the verdict")
+
+
 def demo(out: Path, *, rt: bool = True) -> int:
     """The paper's SMES case (28 ms loop delay, t_cl = 0.373 s) through the bus in realtime,
     with the realtime settings (bus/rt.py) unless ``rt`` is False; what the kernel refuses
@@ -112,7 +133,7 @@ def demo(out: Path, *, rt: bool = True) -> int:
     from swingloop.plots import swing_curves
     from swingloop.scenario import resolve
 
-    scn = resolve("paper_smes")
+    scn = resolve(DEMO_SCENARIO)
     if rt:
         scn = scn.replace(**RT_SETTINGS)
     print(f"swingloop demo: {scn.description}")
@@ -120,7 +141,7 @@ def demo(out: Path, *, rt: bool = True) -> int:
           f"realtime{' with realtime scheduling' if rt else ''}, {scn.sim.duration} s")
     out.mkdir(parents=True, exist_ok=True)
     csv = out / "paper_smes_realtime.csv"
-    res = launch(scn, clock="realtime", csv=str(csv), runs_dir=out / "runs")
+    res = launch(scn, clock="realtime", csv=str(csv), runs_dir=out)  # out/<run id>/
     print(format_summary(res))
     print(margin_line(scn))
     timing = (res.summaries.get("plant") or {}).get("timing") or {}
@@ -128,7 +149,8 @@ def demo(out: Path, *, rt: bool = True) -> int:
         print("  hint: this machine's timing may have decided this run: "
               + ("run it without --no-rt (realtime scheduling)" if not rt else
                  "`swingloop doctor` says what the realtime settings were granted")
-              + "; `swingloop fidelity paper_smes` compares it with the lockstep run")
+              + f"; `swingloop fidelity {DEMO_SCENARIO}` compares it with the lockstep run")
+    print(verdict_legend(scn))
     if not res.ok:
         return res.exit_code
     rows = np.loadtxt(csv, delimiter=",", skiprows=1)

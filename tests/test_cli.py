@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import tomllib
 
 EXPECTED_COLUMNS = ["t", "delta", "omega", "eqp", "edp", "efd", "pm", "pe", "P_A", "P_B",
                     "Q_A", "Q_B", "I_A", "I_B", "V_M", "u_P", "u_Q", "u_sssc"]
@@ -64,6 +65,70 @@ def test_bad_override_exit_2(run_cli):
     assert "machine.H = -3.0 is out of range" in r.stderr
     r = run_cli("simulate", "--clear", "nan")
     assert r.returncode == 2 and "--clear = nan" in r.stderr
+
+
+def test_launch_clear_is_simulate_clear(run_cli, tmp_path):
+    """`launch --clear S` clears the fault S after it starts, as `simulate --clear S` does
+    (lockstep: the same trajectory bit for bit) and as `--set fault.clear=S`, which it
+    overrides; the run folder's scenario says so."""
+    r = run_cli("launch", "--help", check=True)
+    assert "--clear S" in r.stdout and "fault.clear" in r.stdout
+    a, b = tmp_path / "inproc.csv", tmp_path / "lockstep.csv"
+    run_cli("simulate", "paper_smes", "--clear", "0.2", "--duration", "1.5", "--csv", str(a),
+            check=True)
+    run_cli("launch", "paper_smes", "--set", "fault.clear=0.4", "--clear", "0.2",
+            "--duration", "1.5", "--clock", "lockstep", "--no-record", "--csv", str(b),
+            "--runs-dir", str(tmp_path / "runs"), "--run-id", "clear", check=True)
+    assert a.read_text() == b.read_text()
+    scn = tomllib.loads((tmp_path / "runs" / "clear" / "scenario.toml").read_text())
+    assert scn["fault"]["clear"] == 0.2
+    r = run_cli("launch", "paper_smes", "--clear", "-1")
+    assert r.returncode == 2 and "--clear = -1.0" in r.stderr
+
+
+def test_params_shows_a_scenarios_values_beside_the_defaults(run_cli):
+    """`params` says whose values it shows: the demo's scenario unless one is named (with
+    --set applied), in a column beside the declared default, bold where they differ."""
+    r = run_cli("params", "--help", check=True)
+    assert "paper_smes" in r.stdout and "declared default" in r.stdout
+    r = run_cli("params", check=True)
+    assert "value in scenario paper_smes" in r.stdout
+    assert "| key | default | in paper_smes | unit | range | status | meaning |" in r.stdout
+    assert "| `fault.t_fault` | 0.0 | **0.5** | s |" in r.stdout
+    assert "| `fault.enabled` | True | True | - |" in r.stdout
+    assert "| `plant.event.bus` | 0 | - | - |" in r.stdout  # the psse model's table
+    r = run_cli("params", "uncontrolled", "--set", "fault.t_fault=1.0", check=True)
+    assert "| `fault.t_fault` | 0.0 | **1.0** | s |" in r.stdout
+    r = run_cli("params", "uncontrolled", "--set", "fault.t_fault=-1")
+    assert r.returncode == 2 and "fault.t_fault = -1.0 is out of range" in r.stderr
+
+
+def test_demo_runs_flat_and_says_how_to_read_its_verdicts(tmp_path, monkeypatch, capsys):
+    """The demo's run folder is OUT/<run id> (beside its CSV and figure), and its summary
+    ends saying what STABLE, 'the run completed' and the timing verdict each mean, with the
+    scenario's trust thresholds (the bus run and the CCT search stubbed out)."""
+    import swingloop.launch
+    import swingloop.runs
+    from swingloop.launch import LaunchResult
+
+    seen = {}
+
+    def fake_launch(scn, **kw):
+        seen.update(kw)
+        return LaunchResult("rid", kw["runs_dir"] / "rid", "realtime", {"plant": 1},
+                            {"plant": None}, died=["plant"])
+
+    monkeypatch.setattr(swingloop.launch, "launch", fake_launch)
+    monkeypatch.setattr(swingloop.runs, "margin_line", lambda scn: "  margin: stubbed")
+    assert swingloop.runs.demo(tmp_path / "demo", rt=False) == 1
+    assert seen["runs_dir"] == tmp_path / "demo"
+    out = capsys.readouterr().out
+    assert f"files: {tmp_path / 'demo' / 'rid'}" in out
+    legend = out[out.index("how to read it"):]
+    assert "STABLE (or UNSTABLE) is the physics" in legend and "synchronism" in legend
+    assert "'the run completed'" in legend and "exited cleanly" in legend
+    assert "NOT TRUSTWORTHY" in legend and "at most 0.5 % of its steps" in legend
+    assert "none by more than 10 ms" in legend
 
 
 def test_unknown_scenario_name(run_cli):
