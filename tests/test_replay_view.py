@@ -182,6 +182,21 @@ def test_headless_viewer_screenshot_is_not_blank(lockstep_mcap, tmp_path, run_cl
     assert all(p.std() > 0.02 for p in panels)
 
 
+@pytest.mark.slow
+@pytest.mark.skipif(not _vulkan(), reason="no Vulkan driver (apt-get install "
+                    "mesa-vulkan-drivers; .ci/run installs it)")
+def test_the_docs_viewer_picture_is_made_by_a_command(tmp_path):
+    """``python -m swingloop.figures``: a real-time run of the demo's scenario, converted
+    and painted by the headless viewer, as docs/figures/viewer.png is."""
+    from matplotlib.image import imread
+
+    from swingloop.figures import main
+
+    assert main(["--out", str(tmp_path)]) == 0
+    img = imread(tmp_path / "viewer.png")
+    assert img.shape[0] >= 800 and img.shape[1] >= 1500
+
+
 def test_viewer_shows_each_trust_window_and_warns_on_the_bad_ones():
     from bus.messages import Timing, TimingWindow, encode, make
     from recordings.viewer import PHASE_POINTS, Converter, Thinned
