@@ -75,8 +75,8 @@ class AvrParams(Group):
     E_min: float = param(-4.5, unit="pu", lo=-50, hi=50, status="assumed",
                          info="field voltage floor")
     E_max: float = param(4.5, unit="pu", lo=-50, hi=50, status="assumed",
-                         info="field voltage ceiling (5.0 leaves a 1.2 ms window "
-                              "drift of the CCT: see README)")
+                         info="field voltage ceiling (with 5.0 the CCT depends on the "
+                              "window's length: docs/guide/limits.md)")
 
     def check(self) -> None:
         if self.E_min >= self.E_max:

@@ -9,8 +9,8 @@
 
 Overrides are ``section__key=value`` (``control__smes="damping"``,
 ``law__damping__K_Q=0.8``) or a mapping of ``"section.key"`` strings, as with ``--set``.
-Errors are :class:`bus.errors.ParameterError` (naming the key and value) and
-:class:`bus.errors.SwingloopError`.
+Errors are ``bus.errors.ParameterError`` (naming the key and value) and
+``bus.errors.SwingloopError``.
 """
 
 from __future__ import annotations
@@ -44,9 +44,9 @@ __all__ = ["LaneResult", "Scenario", "Trajectory", "available", "cct", "delay_sw
 
 def scenario(name_or_path: str = "uncontrolled", sets: Mapping[str, Any] | None = None,
              **overrides: Any) -> Scenario:
-    """A validated scenario: a bundled name (see :func:`available`) or a TOML file, with
+    """A validated scenario: a bundled name (see ``available``) or a TOML file, with
     overrides; its laws are loaded and checked, and its controllers' equivalent fitted if
-    it asks for it (``[plant.facts] equivalent = "fit"``, :func:`swingloop.equivalent.settle`)."""
+    it asks for it (``[plant.facts] equivalent = "fit"``, ``swingloop.equivalent.settle``)."""
     scn = resolve(name_or_path)
     if sets:
         scn = apply_sets(scn, [f"{k}={_toml(v)}" for k, v in sets.items()])

@@ -1,24 +1,24 @@
 """Generated blocks of the project's documents: text between ``<!-- NAME:start -->`` and
 ``<!-- NAME:end -->`` is rewritten from the code, so the documents stay true
 (``python -m swingloop.docs`` rewrites those that need no study run; ``swingloop
-reproduce`` the results)."""
+reproduce`` and ``swingloop twoarea-results`` the results; docs/contributing.md lists them
+all)."""
 
 from __future__ import annotations
 
+import ast
+import re
 from pathlib import Path
 
-from bus.params import markdown_table
-from bus.scenario import Scenario, group_types
-from controller_node.law import law_sections
-from plant_node.model import model_class, plant_sections, registered
+from bus.devices import DEVICES
+from bus.frame import FRAME_FIELDS
+from bus.rt import RT_SETTINGS
+from bus.scenario import BusParams, Scenario
+from plant_node.model import model_class, registered
 from pssenet.declared import markdown as dyr_markdown
-
-
-def params_table() -> str:
-    """Every parameter group, the plant models' and the laws' own groups included (what
-    `swingloop params` prints)."""
-    return markdown_table([*group_types().values(), *plant_sections().values(),
-                           *law_sections(Scenario()).values()])
+from swingloop.blocks import block, replace_block  # noqa: F401 (block: re-exported)
+from swingloop.clidoc import commands_markdown
+from swingloop.paramdoc import params_table  # noqa: F401 (re-exported)
 
 
 def truth_table() -> str:
@@ -32,19 +32,119 @@ def truth_table() -> str:
     return "\n".join(rows)
 
 
-def block(text: str, name: str) -> str:
-    """The generated block ``name`` of a document (without its markers)."""
-    a, b = f"<!-- {name}:start -->\n", f"<!-- {name}:end -->"
-    i, j = text.index(a) + len(a), text.index(b)
-    return text[i:j].rstrip("\n")
+# the frame's fields, per unit at the device bus (bus/frame.py); csv_table refuses to run
+# when they and FRAME_FIELDS differ
+FRAME_MEANING = {
+    "P_A": "active power flowing into M from side A (the machine's side)",
+    "P_B": "active power flowing into M from side B (the infinite bus's side)",
+    "Q_A": "reactive power flowing into M from side A",
+    "Q_B": "reactive power flowing into M from side B",
+    "I_A": "current magnitude on side A",
+    "I_B": "current magnitude on side B",
+    "V_M": "voltage magnitude at M",
+}
 
 
-def replace_block(path: Path, name: str, body: str) -> None:
-    """Rewrite block ``name`` of the file at ``path`` with ``body``."""
-    text = path.read_text(encoding="utf-8")
-    a, b = f"<!-- {name}:start -->\n", f"<!-- {name}:end -->"
-    i, j = text.index(a) + len(a), text.index(b)
-    path.write_text(text[:i] + body.rstrip("\n") + "\n" + text[j:], encoding="utf-8")
+def csv_table() -> str:
+    """The single-machine plant's trajectory columns (``simulate --csv``, ``launch --csv``)
+    with their units, from the plant's own declarations."""
+    from plant_node.plant import CSV_COLUMNS, Plant
+
+    if tuple(FRAME_MEANING) != FRAME_FIELDS:
+        raise ValueError(f"FRAME_MEANING names {tuple(FRAME_MEANING)}, the frame has "
+                         f"{FRAME_FIELDS}: describe every field")
+    truth = {f: (unit, what) for f, unit, what in Plant.TRUTH.FIELDS}
+    status = {f.status: (f.unit, f"{d.name.upper()} command in force: {f.meaning}")
+              for d in DEVICES.values() for f in d.fields}
+    rows = ["| column | unit | meaning |", "|---|---|---|"]
+    for c in CSV_COLUMNS:
+        if c == "t":
+            unit, what = "s", "simulated time"
+        elif c in truth:
+            unit, what = truth[c]
+        elif c in FRAME_MEANING:
+            unit, what = "pu", FRAME_MEANING[c]
+        else:
+            unit, what = status[c]
+        rows.append(f"| `{c}` | {unit} | {cell(what)} |")
+    return "\n".join(rows)
+
+
+def rt_table() -> str:
+    """The realtime settings: each ``[bus]`` key, its default, what ``--rt`` sets it to."""
+    rt = {k.partition("__")[2]: v for k, v in RT_SETTINGS.items()}
+    keys = ("sched", "priority_plant", "priority_controller", "priority_pmu",
+            "priority_recorder", "cpus_plant", "cpus_controller", "cpus_pmu", "cpus_recorder",
+            "mlock", "gc", "spin")
+    rows = {r["key"].partition(".")[2]: r for r in BusParams.describe()}
+    out = ["| key | default | with `--rt` | unit | meaning |", "|---|---|---|---|---|"]
+    for k in keys:
+        r = rows[k]
+        out.append(f"| `bus.{k}` | `{_toml(r['default'])}` | "
+                   + (f"`{_toml(rt[k])}`" if k in rt else "the same")
+                   + f" | {r['unit']} | {cell(r['info'])} |")
+    return "\n".join(out)
+
+
+def cell(text: str) -> str:
+    """Text for a table cell: its pipes escaped (``|V_M|``)."""
+    return text.replace("|", "\\|")
+
+
+def _toml(v: object) -> str:
+    if isinstance(v, bool):
+        return str(v).lower()
+    return f'"{v}"' if isinstance(v, str) else repr(v)
+
+
+def study_settings() -> str:
+    """The settings behind the README's results, from the declarations' defaults (what
+    ``swingloop reproduce`` runs with)."""
+    scn = Scenario()
+    return (f"Controllers see only the bus-M frame; CCT to {scn.study.tol * 1e3:g} ms over a "
+            f"{scn.study.window:g} s window after the fault, RK4 steps of "
+            f"{scn.sim.step * 1e3:g} ms.")
+
+
+def scenarios_table() -> str:
+    """The bundled scenarios with their descriptions (what ``swingloop scenarios`` lists)."""
+    from swingloop.scenario import available, resolve
+
+    return "\n".join(["| scenario | what it is |", "|---|---|",
+                      *(f"| `{n}` | {resolve(n).description} |" for n in available())])
+
+
+# the packages, in the order of their import rules (tests/test_structure.py)
+PACKAGES = ("bus", "measurement", "plant_node", "pssenet", "controller_node", "engine",
+            "recordings", "swingloop")
+
+
+def _first_sentence(doc: str | None) -> str:
+    """Up to the first full stop, colon or semicolon outside brackets."""
+    first = re.sub(r":\w+:`([^`]+)`", r"`\1`", " ".join((doc or "").split("\n\n")[0].split()))
+    depth = 0
+    for i, c in enumerate(first):
+        depth += (c in "([") - (c in ")]")
+        if c in ".:;" and depth == 0 and (i + 1 == len(first) or first[i + 1] == " "):
+            return first[:i]
+    return first
+
+
+def layout() -> str:
+    """Every package and module of the project with the first sentence of its docstring
+    (how it is built: where the code is)."""
+    root = Path(__file__).resolve().parent.parent
+    out = []
+    for pkg in PACKAGES:
+        out.append(f"**`{pkg}/`**\n")
+        for path in sorted((root / pkg).rglob("*.py")):
+            rel = path.relative_to(root / pkg).as_posix()
+            doc = _first_sentence(ast.get_docstring(ast.parse(path.read_text("utf-8"))))
+            if rel == "__init__.py" and not doc:
+                continue
+            out.append(f"- `{rel}`: {cell(doc)}" if doc else f"- `{rel}`")
+        out.append("")
+    return "\n".join(out).rstrip()
 
 
 def main() -> None:
@@ -53,7 +153,16 @@ def main() -> None:
     replace_block(root / "docs" / "MODEL.md", "params", params_table())
     replace_block(root / "docs" / "MODEL.md", "dyr-params", dyr_markdown())
     replace_block(root / "docs" / "WIRE.md", "truth", truth_table())
-    print("docs/MODEL.md: parameter tables rewritten; docs/WIRE.md: the truth messages")
+    replace_block(root / "README.md", "study-settings", study_settings())
+    guide, ref = root / "docs" / "guide", root / "docs" / "reference"
+    replace_block(guide / "commands.md", "csv-columns", csv_table())
+    replace_block(guide / "realtime.md", "rt-settings", rt_table())
+    replace_block(guide / "scenarios.md", "scenarios", scenarios_table())
+    replace_block(guide / "architecture.md", "layout", layout())
+    replace_block(ref / "commands.md", "commands", commands_markdown())
+    print("docs/MODEL.md: parameter tables; docs/WIRE.md: the truth messages; "
+          "docs/guide: the CSV columns, the realtime settings, the bundled scenarios; "
+          "docs/reference/commands.md: every command")
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ CAP_NET_ADMIN) is needed; the namespaces, the pair and their addresses exist onl
 run does and are removed by id afterwards.
 
 Between two real machines the same impairment is one line on each machine's interface
-towards the other (README, "A channel that behaves like a network")::
+towards the other (docs/CHANNEL.md, "Kernel-level impairment")::
 
     tc qdisc add dev eth0 root netem delay 10ms 2ms distribution normal
     tc qdisc del dev eth0 root          # afterwards

@@ -480,7 +480,7 @@ def reproduce(scn: Scenario, out_dir: Path, *, jobs: int | None = None,
               progress: Any = None, readme: Path | None = None) -> tuple[Path, Results]:
     """Every study into ``out_dir``/REPRODUCTION.md with its figures; the headline table
     into ``readme`` too (between its ``results`` markers)."""
-    from swingloop.docs import replace_block
+    from swingloop.blocks import replace_block
 
     t0 = time.perf_counter()
     res = compute(scn, jobs=jobs, progress=progress)

@@ -29,7 +29,7 @@ from bus.scenario import Scenario
 from controller_node.estimation import estimate_frame, estimator_setup, initial_tracker
 from plant_node.model import make_model, model_class, small_signal
 from swingloop.api import simulate
-from swingloop.docs import replace_block
+from swingloop.blocks import replace_block
 from swingloop.equivalent import tables
 from swingloop.plots import swing_curves, xy_curves
 from swingloop.prony import dominant
@@ -331,21 +331,22 @@ def figures(res: Results, out: Path) -> None:
         xlabel="loop delay (ms)", ylabel="CCT (s)", hline=t[("cct", "none")])
 
 
-def headline(res: Results) -> str:
-    """The README's table: CCT and damping ratio per case."""
+def headline(res: Results, report: str = "../TWOAREA_RESULTS.md") -> str:
+    """The user guide's table (docs/guide/power-systems.md): CCT and damping ratio per case;
+    ``report`` is the link to TWOAREA_RESULTS.md from the page that holds it."""
     t = res.tasks
     rows = [f"| {lb} | {t[('cct', lb)]:.3f} s | {t[('ring', lb)]['zeta']:.1%} |"
             for lb, _, _ in CASES]
     return ("| two-area, bus-7 fault, 7-8:1 opened | CCT | inter-area damping |\n|---|---|---|\n"
             + "\n".join(rows) + "\n\nFrom `swingloop twoarea-results` "
-            "([docs/TWOAREA_RESULTS.md](docs/TWOAREA_RESULTS.md), with the reconstruction "
+            f"([docs/TWOAREA_RESULTS.md]({report}), with the reconstruction "
             "errors and the delay sweep).")
 
 
 def run_study(out_dir: Path, *, jobs: int | None = None, progress: Any = None,
               readme: Path | None = None) -> tuple[Path, Results]:
     """Every study into ``out_dir``/TWOAREA_RESULTS.md and
-    ``out_dir``/twoarea/*.png; the headline table into ``readme`` too (between its
+    ``out_dir``/twoarea/*.png; the headline table into ``readme`` too (a page with
     ``twoarea`` markers)."""
     t0 = time.perf_counter()
     res = compute(jobs=jobs, progress=progress)
@@ -354,5 +355,6 @@ def run_study(out_dir: Path, *, jobs: int | None = None, progress: Any = None,
     path.write_text(report(res, time.perf_counter() - t0, jobs or os.cpu_count() or 1),
                       encoding="utf-8")
     if readme is not None:
-        replace_block(readme, "twoarea", headline(res))
+        link = os.path.relpath(path.resolve(), readme.resolve().parent)
+        replace_block(readme, "twoarea", headline(res, Path(link).as_posix()))
     return path, res

@@ -48,10 +48,11 @@ def test_cct_and_launch(tmp_path):
     assert r.summaries["plant"]["measurements_published"] == 201
 
 
-def test_readme_api_example_runs(tmp_path, monkeypatch):
-    """The README's Python API block, as written."""
-    text = (ROOT / "README.md").read_text()
-    code = re.search(r"## Python API\n.*?```python\n(.*?)```", text, re.S).group(1)
+def test_guide_api_example_runs(tmp_path, monkeypatch):
+    """The user guide's Python API block, as written (tests/test_docs.py runs it too; this
+    checks what it wrote)."""
+    page = ROOT / "docs" / "guide" / "python-api.md"
+    code = re.search(r"```python\n(.*?)```", page.read_text(), re.S).group(1)
     monkeypatch.chdir(tmp_path)
-    exec(compile(code, "README", "exec"), {})
+    exec(compile(code, str(page), "exec"), {})
     assert (tmp_path / "run.csv").read_text().count("\n") == 2002

@@ -10,7 +10,7 @@ from bus.session import ROUTER_MAX_PAYLOAD
 
 
 def test_flood_on_every_key_loses_nothing(tmp_path):
-    # Known and open (see the README's limits): late in a long suite, the end of a flooded
+    # Known and open (see docs/guide/limits.md): late in a long suite, the end of a flooded
     # run sometimes reaches a controller only after its grace (it ends "plant gone" with the
     # last frames still held back in transport). One such run is run again, once; two in a
     # row fail, and every assertion below holds for the run that counts.

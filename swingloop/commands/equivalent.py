@@ -6,8 +6,8 @@ import argparse
 from pathlib import Path
 
 from bus.cli import EXIT_OK, EXIT_USAGE, err
+from swingloop.blocks import replace_block
 from swingloop.commands.common import add_scenario, load
-from swingloop.docs import replace_block
 
 NAME = "equivalent"
 HELP = ("a PSS/E case's two-machine equivalent seen from the device bus, fitted along the "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from bus.cli import EXIT_OK
-from swingloop.docs import params_table
+from swingloop.paramdoc import params_table
 
 NAME = "params"
 HELP = ("every parameter with unit, range, status and meaning (the laws' [law.NAME] tables "

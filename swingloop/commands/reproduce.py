@@ -39,9 +39,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def readme_of(out: Path, block: str = "results") -> Path | None:
-    """The project's README beside the docs folder, when it has the ``block`` markers."""
-    p = out.resolve().parent / "README.md"
-    try:
-        return p if f"<!-- {block}:start -->" in p.read_text(encoding="utf-8") else None
-    except OSError:
-        return None
+    """The page of the project that has the ``block`` markers: its README beside the docs
+    folder ``out``, or a page of the user guide (``out``/guide); None when none has."""
+    for p in (out.resolve().parent / "README.md", *sorted((out / "guide").glob("*.md"))):
+        try:
+            if f"<!-- {block}:start -->" in p.read_text(encoding="utf-8"):
+                return p
+        except OSError:
+            continue
+    return None
