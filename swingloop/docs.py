@@ -106,6 +106,24 @@ def study_settings() -> str:
             f"{scn.sim.step * 1e3:g} ms.")
 
 
+Z_TH_CASES = (("uncontrolled", "the single-machine system's default line"),
+              ("twoarea", "bus 8 of the two-area system (`twoarea*`, detailed machines)"),
+              ("kundur_psse_smes", "bus 8 of `kundur_psse_smes` (classical machines)"),
+              ("ieee39_smes", "bus 16 of the IEEE 39-bus scenarios"))
+
+
+def z_th_text() -> str:
+    """|Z_th,M| (``network.z_th``) of the bundled systems, as their plants compute it."""
+    from plant_node.model import model_class
+    from swingloop.scenario import resolve
+
+    parts = []
+    for name, where in Z_TH_CASES:
+        scn = resolve(name)
+        parts.append(f"{model_class(scn.plant.model)(scn).z_th:.4f} pu at {where}")
+    return "The bundled systems' `network.z_th`: " + "; ".join(parts) + "."
+
+
 def scenarios_table() -> str:
     """The bundled scenarios with their descriptions (what ``swingloop scenarios`` lists)."""
     from swingloop.scenario import available, resolve
@@ -114,9 +132,10 @@ def scenarios_table() -> str:
                       *(f"| `{n}` | {resolve(n).description} |" for n in available())])
 
 
-# the packages, in the order of their import rules (tests/test_structure.py)
+# the packages, in the order of their import rules (tests/test_structure.py), then the
+# benchmarks (`python -m bench.NAME`, each writing its section of BENCHMARKS.md)
 PACKAGES = ("bus", "measurement", "plant_node", "pssenet", "controller_node", "engine",
-            "recordings", "swingloop")
+            "recordings", "swingloop", "bench")
 
 
 def _first_sentence(doc: str | None) -> str:
@@ -153,6 +172,7 @@ def main() -> None:
     replace_block(root / "docs" / "MODEL.md", "params", params_table())
     replace_block(root / "docs" / "MODEL.md", "dyr-params", dyr_markdown())
     replace_block(root / "docs" / "WIRE.md", "truth", truth_table())
+    replace_block(root / "docs" / "WIRE.md", "z-th", z_th_text())
     replace_block(root / "README.md", "study-settings", study_settings())
     guide, ref = root / "docs" / "guide", root / "docs" / "reference"
     replace_block(guide / "commands.md", "csv-columns", csv_table())
@@ -160,7 +180,7 @@ def main() -> None:
     replace_block(guide / "scenarios.md", "scenarios", scenarios_table())
     replace_block(guide / "architecture.md", "layout", layout())
     replace_block(ref / "commands.md", "commands", commands_markdown())
-    print("docs/MODEL.md: parameter tables; docs/WIRE.md: the truth messages; "
+    print("docs/MODEL.md: parameter tables; docs/WIRE.md: the truth messages, |Z_th|; "
           "docs/guide: the CSV columns, the realtime settings, the bundled scenarios; "
           "docs/reference/commands.md: every command")
 

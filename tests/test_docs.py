@@ -97,6 +97,7 @@ GENERATED = [
     ("docs/guide/commands.md", "csv-columns", "csv_table"),
     ("docs/guide/realtime.md", "rt-settings", "rt_table"),
     ("docs/guide/architecture.md", "layout", "layout"),
+    ("docs/WIRE.md", "z-th", "z_th_text"),
 ]
 
 
