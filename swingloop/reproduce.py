@@ -402,8 +402,7 @@ def report(scn: Scenario, res: Results, tr: dict[str, Any], wall: float) -> str:
         "Status: legible (read in the paper), inferred (garbled), calibrated, assumed (the paper "
         "is silent), setting (numerics). Generated from the declarations (`swingloop params`).",
         "",
-        markdown_table([type(getattr(scn, g)) for g in ("machine", "avr", "governor", "network",
-                                                      "smes", "sssc", "control")]),
+        parameter_table(scn),
         "",
         "## Figures",
         "",
@@ -418,6 +417,13 @@ def report(scn: Scenario, res: Results, tr: dict[str, Any], wall: float) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def parameter_table(scn: Scenario) -> str:
+    """The report's table of the parameters behind its numbers, from the declarations."""
+    return markdown_table([type(getattr(scn, g)) for g in ("machine", "avr", "governor",
+                                                          "network", "smes", "sssc",
+                                                          "control")])
 
 
 def results_table(scn: Scenario, res: Results) -> str:

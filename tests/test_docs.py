@@ -131,6 +131,17 @@ def test_the_command_reference_has_every_command():
         assert f"\n## {prog}\n" in text, prog
 
 
+def test_the_reproduction_reports_parameter_table_is_current():
+    """REPRODUCTION.md is written whole by `swingloop reproduce`; its parameter table must
+    still be what the declarations say (a changed declaration means: rerun it)."""
+    from swingloop.reproduce import parameter_table
+    from swingloop.scenario import resolve
+
+    report = (ROOT / "docs" / "REPRODUCTION.md").read_text()
+    assert parameter_table(resolve("uncontrolled")) in report, (
+        "docs/REPRODUCTION.md's parameter table is stale: run `swingloop reproduce`")
+
+
 def test_the_two_area_table_comes_from_the_two_area_results():
     """Every row of the guide's two-area table is a row of TWOAREA_RESULTS.md (the same
     run of `swingloop twoarea-results` wrote both)."""
