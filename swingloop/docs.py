@@ -124,6 +124,45 @@ def z_th_text() -> str:
     return "The bundled systems' `network.z_th`: " + "; ".join(parts) + "."
 
 
+# docs/NETWORKS.md's IEEE 39 table: (row, scenario, --set items) by (column, --set items)
+IEEE39_ROWS = (
+    ("no device", "ieee39", ()),
+    ("damping (`ieee39_smes`)", "ieee39_smes", ()),
+    ("fuzzy SMES (rule table of the two-area system)", "ieee39_smes",
+     ('control.smes="fuzzy"',)),
+    ("fuzzy SMES, ideal estimator", "ieee39_smes",
+     ('control.smes="fuzzy"', 'control.estimator="ideal"')),
+    ("SSSC in 16-24, bang-bang (`ieee39_sssc`)", "ieee39_sssc", ()),
+    ("both: SMES damping, SSSC bang-bang (`ieee39_both`)", "ieee39_both", ()),
+)
+IEEE39_EVENTS = (
+    ("bus-21 fault, 21-22 opened", ()),
+    ("bus-17 fault, 17-27 opened", ("plant.event.bus=17", 'plant.event.trip="17-27:1"')),
+)
+
+
+def ieee39_ccts() -> dict[tuple[str, str], float]:
+    """The CCT (s, `swingloop cct`'s bisection) of every row and event of the table."""
+    from bus.scenario import apply_sets
+    from swingloop.scenario import resolve
+    from swingloop.studies import find_cct
+
+    return {(row, event): find_cct(apply_sets(resolve(name), [*sets, *ev])).cct_s
+            for row, name, sets in IEEE39_ROWS for event, ev in IEEE39_EVENTS}
+
+
+def ieee39_table(ccts: dict[tuple[str, str], float] | None = None) -> str:
+    """docs/NETWORKS.md's table of the bundled IEEE 39 scenarios' CCTs (a study run)."""
+    ccts = ieee39_ccts() if ccts is None else ccts
+    head = "| law at bus 16 (`swingloop cct`, 0.1 ms) | " + " | ".join(
+        e for e, _ in IEEE39_EVENTS) + " |"
+    rows = [head, "|---|" + "---|" * len(IEEE39_EVENTS)]
+    for row, _, _ in IEEE39_ROWS:
+        rows.append(f"| {row} | " + " | ".join(f"{ccts[(row, e)]:.4f} s"
+                                             for e, _ in IEEE39_EVENTS) + " |")
+    return "\n".join(rows)
+
+
 def scenarios_table() -> str:
     """The bundled scenarios with their descriptions (what ``swingloop scenarios`` lists)."""
     from swingloop.scenario import available, resolve
@@ -166,9 +205,15 @@ def layout() -> str:
     return "\n".join(out).rstrip()
 
 
-def main() -> None:
-    """`python -m swingloop.docs`: rewrite the generated blocks that need no study run."""
+def main(argv: list[str] | None = None) -> None:
+    """`python -m swingloop.docs`: rewrite the generated blocks that need no study run;
+    with ``--studies`` also those that do (docs/NETWORKS.md's IEEE 39 CCTs)."""
+    import sys
+
     root = Path(__file__).resolve().parent.parent
+    if "--studies" in (sys.argv[1:] if argv is None else argv):
+        replace_block(root / "docs" / "NETWORKS.md", "ieee39", ieee39_table())
+        print("docs/NETWORKS.md: the IEEE 39 CCTs")
     replace_block(root / "docs" / "MODEL.md", "params", params_table())
     replace_block(root / "docs" / "MODEL.md", "dyr-params", dyr_markdown())
     replace_block(root / "docs" / "WIRE.md", "truth", truth_table())

@@ -142,6 +142,25 @@ def test_the_reproduction_reports_parameter_table_is_current():
         "docs/REPRODUCTION.md's parameter table is stale: run `swingloop reproduce`")
 
 
+@pytest.mark.slow
+def test_the_ieee39_table_is_current():
+    """docs/NETWORKS.md's IEEE 39 CCTs rerun: every cell the same to its last printed digit
+    but one (0.1 ms: a bisection's end can land either side of a rounding boundary on
+    another CPU); the phasor-estimator rows are the ones a change of the code moves."""
+    from swingloop.docs import IEEE39_EVENTS, IEEE39_ROWS, block, ieee39_ccts
+
+    table = block((ROOT / "docs" / "NETWORKS.md").read_text(), "ieee39")
+    printed = {ln.split(" | ")[0].lstrip("| "): ln.strip("| ").split(" | ")[1:]
+               for ln in table.splitlines()[2:]}
+    ccts = ieee39_ccts()
+    for row, _, _ in IEEE39_ROWS:
+        for k, (event, _) in enumerate(IEEE39_EVENTS):
+            shown = float(printed[row][k].removesuffix(" s"))
+            assert abs(float(f"{ccts[(row, event)]:.4f}") - shown) <= 1e-4 + 1e-9, (
+                f"{row}, {event}: {ccts[(row, event)]:.4f} s now, {shown} s in NETWORKS.md: "
+                "run `python -m swingloop.docs --studies`")
+
+
 def test_the_two_area_table_comes_from_the_two_area_results():
     """Every row of the guide's two-area table is a row of TWOAREA_RESULTS.md (the same
     run of `swingloop twoarea-results` wrote both)."""
