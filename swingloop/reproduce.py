@@ -246,14 +246,20 @@ def setting_values(scn: Scenario, wall: float) -> dict[str, Any]:
     and the parameter table they come from."""
     from swingloop.sysinfo import machine
 
-    groups = ("machine", "avr", "governor", "network", "smes", "sssc", "control")
     return {"wall_s": wall, "machine": machine(), "cct_definition": CCT_DEFINITION,
             "window_s": scn.study.window, "step_ms": scn.sim.step * 1e3,
             "control_period_ms": scn.sim.control_period * 1e3, "tol_ms": scn.study.tol * 1e3,
             "estimator": scn.control.estimator, "smes_u_max": scn.smes.u_max,
             "smes_table": scn.smes.table, "sssc_u_max": scn.sssc.u_max,
             "sssc_share": scn.sssc.u_max / (scn.network.x_A + scn.network.x_B),
-            "params_table": markdown_table([type(getattr(scn, g)) for g in groups])}
+            "params_table": parameter_table(scn)}
+
+
+def parameter_table(scn: Scenario) -> str:
+    """The report's table of the parameters behind its numbers, from the declarations."""
+    return markdown_table([type(getattr(scn, g)) for g in ("machine", "avr", "governor",
+                                                          "network", "smes", "sssc",
+                                                          "control")])
 
 
 def _stability(ok: bool, *, bold: bool = True) -> str:
@@ -378,7 +384,7 @@ def reproduce(scn: Scenario, out_dir: Path, *, jobs: int | None = None,
               progress: Any = None, readme: Path | None = None) -> tuple[Path, Results]:
     """Every study into ``out_dir``/REPRODUCTION.md with its figures; the headline table
     into ``readme`` too (between its ``results`` markers)."""
-    from swingloop.docs import replace_block
+    from swingloop.blocks import replace_block
 
     t0 = time.perf_counter()
     res = compute(scn, jobs=jobs, progress=progress)

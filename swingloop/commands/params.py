@@ -7,7 +7,7 @@ import argparse
 
 from bus.cli import EXIT_OK
 from swingloop.commands.common import add_scenario, load
-from swingloop.docs import params_table
+from swingloop.paramdoc import params_table
 from swingloop.runs import DEMO_SCENARIO
 
 NAME = "params"
