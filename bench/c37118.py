@@ -34,13 +34,13 @@ from pathlib import Path
 from typing import Any
 
 from bench.common import write_section
-from bus.messages import Phasors
-from bus.rt import RT_SETTINGS
-from bus.scenario import apply_sets
-from bus.session import free_port
-from bus.stats import percentiles
 from recordings.legacy import read as read_message
 from recordings.mcapio import iter_records
+from swingloop.bus.messages import Phasors
+from swingloop.bus.rt import RT_SETTINGS
+from swingloop.bus.scenario import apply_sets
+from swingloop.bus.session import free_port
+from swingloop.bus.stats import percentiles
 from swingloop.c37118.frames import (
     CMD_CFG2,
     CMD_ON,

@@ -13,9 +13,9 @@ import tempfile
 import time
 
 from bench.common import ROOT, timeit, write_section
-from bus.channel import Channel
-from bus.scenario import LinkParams, apply_sets
-from engine.inprocess import run
+from swingloop.bus.channel import Channel
+from swingloop.bus.scenario import LinkParams, apply_sets
+from swingloop.engine.inprocess import run
 from swingloop.scenario import resolve
 
 MODELS = {

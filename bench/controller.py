@@ -13,9 +13,9 @@ import time
 from pathlib import Path
 
 from bench.common import write_section
-from bus.scenario import Scenario
 from controller_node.runner import Runner
-from engine.inprocess import run
+from swingloop.bus.scenario import Scenario
+from swingloop.engine.inprocess import run
 
 
 def frames(scn: Scenario, controller: str) -> list:

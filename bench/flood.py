@@ -85,9 +85,9 @@ def flood(session: Any, keys: list[str], n: int, seconds: float, replays: list[b
 def run_flooded(n: int, seconds: float, *, rt: bool, runs_dir: Path,
                 duration: float = 8.0, blob_share: float = 0.05) -> dict[str, Any]:
     """One realtime run with both controllers and the recorder, flooded after 1 s."""
-    from bus.keys import Keys, new_run_id
-    from bus.rt import RT_SETTINGS
-    from bus.session import client_config_dict, free_port, open_session
+    from swingloop.bus.keys import Keys, new_run_id
+    from swingloop.bus.rt import RT_SETTINGS
+    from swingloop.bus.session import client_config_dict, free_port, open_session
     from swingloop.launch import launch
     from swingloop.scenario import resolve
 

@@ -19,9 +19,9 @@ import time
 from pathlib import Path
 
 from bench.common import write_section
-from bus.messages import Frame
-from bus.scenario import apply_sets
 from controller_node.law import make_law
+from swingloop.bus.messages import Frame
+from swingloop.bus.scenario import apply_sets
 from swingloop.scenario import resolve
 from tests.fmus import WashoutLaw, build
 

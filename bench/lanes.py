@@ -17,8 +17,8 @@ import time
 import numpy as np
 
 from bench.common import ROOT, timeit, write_section
-from engine.inprocess import run
-from engine.trajectory import run_lanes
+from swingloop.engine.inprocess import run
+from swingloop.engine.trajectory import run_lanes
 from swingloop.scenario import resolve
 
 IMPAIRED = dict(link__delay=0.01, link__jitter=0.005, link__drop=0.02,

@@ -1,6 +1,6 @@
 """ZIP loads in the plant against constant admittances: what solving the load buses'
 voltages by Newton's method at every RK4 stage costs (``plant.case.loads = "zip"``,
-:mod:`pssenet.loads`), on Kundur's files (``twoarea_smes``, two load buses) and IEEE 39
+:mod:`swingloop.pssenet.loads`), on Kundur's files (``twoarea_smes``, two load buses) and IEEE 39
 (``ieee39_smes``, 21).
 
     python -m bench.loads [--steps 5000] [--duration 10] [--write]

@@ -1,6 +1,6 @@
 """PSS/E cases on the compiled core against ANDES: a whole trajectory (a bus fault at 1 s
 cleared after 0.1 s by opening a branch) of each case at a fixed 1 ms step, swingloop's
-trajectory engine (:func:`pssenet.dynamic.trajectory`: RK4 on the Kron-reduced network)
+trajectory engine (:func:`swingloop.pssenet.dynamic.trajectory`: RK4 on the Kron-reduced network)
 and ANDES's (its implicit trapezoidal method, tests/oracle/andes_time.py, run in a
 subprocess of this one, the same case, event, duration and step).
 
@@ -32,13 +32,13 @@ from pathlib import Path
 
 from bench.common import ROOT, write_section
 from bench.twoarea import realtime, realtime_row, sweep_row, sweep_scenario
-from bus.scenario import Scenario
-from pssenet.dynamic import dynamics, trajectory
-from pssenet.dyr import read_dyr
-from pssenet.network import build
-from pssenet.powerflow import solve
-from pssenet.raw import read_raw
-from pssenet.reduction import Event
+from swingloop.bus.scenario import Scenario
+from swingloop.pssenet.dynamic import dynamics, trajectory
+from swingloop.pssenet.dyr import read_dyr
+from swingloop.pssenet.network import build
+from swingloop.pssenet.powerflow import solve
+from swingloop.pssenet.raw import read_raw
+from swingloop.pssenet.reduction import Event
 from swingloop.scenario import resolve
 
 # name -> (RAW, DYR under ANDES's bundled cases, faulted bus, branch opened)
@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     body = ("## PSS/E cases: a whole trajectory against ANDES (issue 23)\n\n"
             f"A bus fault at 1 s cleared after 0.1 s by opening a branch, {a.duration:g} s at a "
             "fixed 1 ms step, on ANDES's bundled cases; swingloop's compiled RK4 "
-            "(`pssenet.dynamic.trajectory`) and ANDES's implicit trapezoidal method (its "
+            "(`swingloop.pssenet.dynamic.trajectory`) and ANDES's implicit trapezoidal method (its "
             "TDS routine, run by `tests/oracle/andes_time.py` in the same session):\n\n"
             + "\n".join(rows) + "\n\nIn real time at 1 kHz with `--rt`, "
             f"{a.duration:g} s each with the recorder, the controllers at 100 frames/s: the "

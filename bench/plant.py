@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from bench.common import timeit, write_section
-from bus.scenario import Scenario
-from engine.inprocess import run
-from engine.trajectory import run_lanes
+from swingloop.bus.scenario import Scenario
+from swingloop.engine.inprocess import run
+from swingloop.engine.trajectory import run_lanes
 from swingloop.studies import find_cct
 
 

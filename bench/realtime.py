@@ -24,7 +24,7 @@ CONDITIONS = (("quiet", 0, False), ("quiet", 0, True), ("loaded", 2, False),
 
 def one(clock: str, rt: bool, duration: float, runs_dir: Path,
         record: bool = True) -> dict[str, Any]:
-    from bus.rt import RT_SETTINGS
+    from swingloop.bus.rt import RT_SETTINGS
     from swingloop.launch import launch
     from swingloop.scenario import resolve
 

@@ -12,11 +12,11 @@ import time
 from pathlib import Path
 
 from bench.common import write_section
-from bus.keys import Keys
-from bus.messages import Measurement, encode, make
-from bus.session import config, free_port, open_session, publisher
 from recordings.mcapio import iter_raw, iter_records
 from recordings.recorder import record
+from swingloop.bus.keys import Keys
+from swingloop.bus.messages import Measurement, encode, make
+from swingloop.bus.session import config, free_port, open_session, publisher
 from swingloop.launch import launch
 from swingloop.scenario import resolve
 

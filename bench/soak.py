@@ -104,9 +104,9 @@ def soak(minutes: float, scenario: str, runs_dir: Path) -> dict[str, Any]:
 def _timing_per_minute(mcap: Path) -> list[dict[str, Any]]:
     """Per minute of simulated time: steps, overruns, the worst step (ms), untrustworthy
     windows; from the trust windows on plant/timing."""
-    from bus.messages import Timing
     from recordings.legacy import read
     from recordings.mcapio import iter_raw
+    from swingloop.bus.messages import Timing
 
     per: dict[int, dict[str, Any]] = {}
     for topic, _, data in iter_raw(mcap):

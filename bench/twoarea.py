@@ -24,10 +24,10 @@ from typing import Any
 import numpy as np
 
 from bench.common import write_section
-from bus.rt import RT_SETTINGS
-from bus.scenario import Scenario
 from plant_node.model import make_model
 from swingloop.api import lanes
+from swingloop.bus.rt import RT_SETTINGS
+from swingloop.bus.scenario import Scenario
 from swingloop.launch import launch
 from swingloop.scenario import resolve
 from swingloop.studies import find_cct
@@ -138,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
         srows.append(sweep_row(level, s))
         print(srows[-1], flush=True)
     body = ("## The two-area system\n\nKundur's system from its PSS/E files "
-            "(`scenarios/cases/kundur.raw` with `kundur_full.dyr` or `kundur.dyr`). The plant "
+            "(`swingloop/scenarios/cases/kundur.raw` with `kundur_full.dyr` or `kundur.dyr`). "
+            "The plant "
             "alone, per step (`output()` then `step()`, "
             f"{a.steps} steps from a fault):\n\n" + "\n".join(rows) + "\n\n" + rt +
             "\n\nCCT sweeps of the uncontrolled plant (bus-7 fault, 7-8:1 opened):\n\n" +

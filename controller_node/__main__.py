@@ -5,11 +5,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from bus.cli import EXIT_INTERRUPTED, EXIT_OK, guarded, say, write_summary
-from bus.devices import NAMES
-from bus.rt import configure, report
-from bus.scenario import apply_sets, load_scenario
-from bus.session import add_zenoh_args, session_from_args
+from swingloop.bus.cli import EXIT_INTERRUPTED, EXIT_OK, guarded, say, write_summary
+from swingloop.bus.devices import NAMES
+from swingloop.bus.rt import configure, report
+from swingloop.bus.scenario import apply_sets, load_scenario
+from swingloop.bus.session import add_zenoh_args, session_from_args
 
 
 def parser() -> argparse.ArgumentParser:

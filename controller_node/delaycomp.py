@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bus.jit import njit
+from swingloop.bus.jit import njit
 
 WINDOW = 15  # samples of the round trip the median is taken over
 HISTORY = 400  # commands remembered (400 ms at 1 kHz; longer round trips are not learned)

@@ -13,8 +13,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from bus.errors import ParameterError
-from bus.messages import Frame
 from measurement.local import LocalFrame
 from measurement.reconstruct import (
     INITIAL_TRACKER,
@@ -28,6 +26,8 @@ from measurement.reconstruct import (
     setup_array,
     steady_state,
 )
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.messages import Frame
 
 
 class Estimation(NamedTuple):

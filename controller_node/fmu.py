@@ -42,13 +42,13 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-from bus.devices import STATUS_FIELDS
-from bus.devices import device as device_row
-from bus.errors import ParameterError
-from bus.frame import FRAME_FIELDS
-from bus.params import Group, param
-from bus.scenario import Scenario
 from controller_node.law import LawError, params
+from swingloop.bus.devices import STATUS_FIELDS
+from swingloop.bus.devices import device as device_row
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.frame import FRAME_FIELDS
+from swingloop.bus.params import Group, param
+from swingloop.bus.scenario import Scenario
 
 FRAME_VALUES = ("t", *FRAME_FIELDS, *STATUS_FIELDS)  # what an input may be fed
 REAL_TYPES = ("Real", "Float64")

@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from bus.errors import ParameterError
-from bus.jit import njit
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.jit import njit
 
 MF_KINDS = {"triangle": 3, "trapezoid": 4, "left": 2, "right": 2}  # kind codes 0..3
 TRIANGLE, TRAPEZOID, LEFT, RIGHT = range(4)

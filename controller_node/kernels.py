@@ -3,12 +3,12 @@ the adapter that gives a compiled law its Python ``step``.
 
 A law may offer a compiled form: ``kernel()`` returning a :class:`Kernel`, whose ``step``
 is a numba function ``step(data, state, fr, dt, out) -> None`` that reads the frame row
-``fr`` (``bus.messages.FR_*``: t, the frame, the commands in force, the truth), advances
+``fr`` (``swingloop.bus.messages.FR_*``: t, the frame, the commands in force, the truth), advances
 ``state`` (a float64 array) in place and writes ``out``: the device's command fields from
 ``out[0]``, then the estimate (delta rad, omega the speed deviation in rad/s, valid as
 1.0/0.0) at ``OUT_DELTA``, ``OUT_OMEGA``, ``OUT_VALID``. ``data`` is whatever the step
 reads (an array or a tuple of arrays), ``state`` the initial state. The trajectory engine
-and the lanes (``engine.trajectory``) call that step inside their compiled loop; the step
+and the lanes (``swingloop.engine.trajectory``) call that step inside their compiled loop; the step
 engine calls the same step through :class:`CompiledLaw`, so every mode runs one
 implementation.
 """
@@ -19,13 +19,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from bus.devices import STATUS_FIELDS
-from bus.jit import njit
-from bus.messages import FR_FRAME, FR_STATUS, FR_TRUTH, Frame, frame_row
-from bus.scenario import Scenario
 from controller_node.estimation import estimator_setup, initial_tracker, require_truth
 from controller_node.law import params
 from measurement.reconstruct import E_KIND, E_LEAD, IDEAL, T_DELTA, T_OMEGA, estimate_k, valid_k
+from swingloop.bus.devices import STATUS_FIELDS
+from swingloop.bus.jit import njit
+from swingloop.bus.messages import FR_FRAME, FR_STATUS, FR_TRUTH, Frame, frame_row
+from swingloop.bus.scenario import Scenario
 
 OUT_DELTA, OUT_OMEGA, OUT_VALID = 2, 3, 4
 N_OUT = 5

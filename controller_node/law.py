@@ -5,7 +5,7 @@ A law is a class constructed with ``(scenario, device)`` that has::
     initial_state() -> state
     step(state, frame, dt) -> (state, command)  or  (state, command, estimate)
 
-``frame`` is a :class:`bus.messages.Frame` (the bus-M measurement, the command vector in
+``frame`` is a :class:`swingloop.bus.messages.Frame` (the bus-M measurement, the command vector in
 force, simulated time ``t`` in s), ``dt`` the control period in s, ``command`` the device's
 fields in device-table order (``(u_P, u_Q)`` for the SMES, ``(u,)`` for the SSSC; pu), and
 ``estimate`` an optional ``(delta rad, omega rad/s, valid)`` for recording and viewing. A
@@ -16,7 +16,7 @@ deviation from synchronous speed in rad/s (0 in steady state; the trajectory CSV
 ``omega`` column is instead the rotor speed in pu, 1.0 synchronous).
 
 Optional class attributes: ``DEVICES`` (the device names the law can drive; default any)
-and ``PARAMS`` (a :class:`bus.params.Group` whose ``SECTION`` is ``"law.NAME"``: the law's
+and ``PARAMS`` (a :class:`swingloop.bus.params.Group` whose ``SECTION`` is ``"law.NAME"``: the law's
 own parameters, read from the scenario's ``[law.NAME]`` table, validated like every other
 group and listed by ``swingloop params``). A law reads them with :func:`params`.
 
@@ -35,11 +35,11 @@ import difflib
 import importlib
 from typing import Any, Protocol
 
-from bus import plugins
-from bus.devices import device as device_row
-from bus.errors import ParameterError, SwingloopError
-from bus.params import Group
-from bus.scenario import Scenario
+from swingloop.bus import plugins
+from swingloop.bus.devices import device as device_row
+from swingloop.bus.errors import ParameterError, SwingloopError
+from swingloop.bus.params import Group
+from swingloop.bus.scenario import Scenario
 
 ENTRY_POINT_GROUP = plugins.LAWS
 

@@ -15,15 +15,15 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from bus.channel import is_ideal
-from bus.devices import STATUS_FIELDS
-from bus.errors import ParameterError
-from bus.keys import Keys
-from bus.messages import Event, Frame, MessageError, decode, encode, make
-from bus.rt import safe_point
-from bus.scenario import Scenario
-from bus.session import publisher
 from controller_node.runner import Answerer, Runner
+from swingloop.bus.channel import is_ideal
+from swingloop.bus.devices import STATUS_FIELDS
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.keys import Keys
+from swingloop.bus.messages import Event, Frame, MessageError, decode, encode, make
+from swingloop.bus.rt import safe_point
+from swingloop.bus.scenario import Scenario
+from swingloop.bus.session import publisher
 
 END_GRACE_S = 2.0  # wall time to wait for measurements still in flight at the end
 # The end of a run, announced (the plant's end event, naming its last frame) or not (its

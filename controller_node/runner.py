@@ -21,9 +21,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
-from bus.devices import device as device_row
-from bus.memory import MemoryProbe
-from bus.messages import (
+from controller_node.law import Law, LawError, make_law
+from swingloop.bus.devices import device as device_row
+from swingloop.bus.memory import MemoryProbe
+from swingloop.bus.messages import (
     Command,
     Estimate,
     Frame,
@@ -35,9 +36,8 @@ from bus.messages import (
     frame_of,
     make,
 )
-from bus.scenario import Scenario
-from bus.stats import Histogram, count_reject
-from controller_node.law import Law, LawError, make_law
+from swingloop.bus.scenario import Scenario
+from swingloop.bus.stats import Histogram, count_reject
 
 NO_ESTIMATE = (0.0, 0.0, True)
 

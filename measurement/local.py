@@ -12,8 +12,8 @@ from __future__ import annotations
 import math
 from typing import Any, NamedTuple
 
-from bus.frame import FRAME_FIELDS
-from bus.jit import njit
+from swingloop.bus.frame import FRAME_FIELDS
+from swingloop.bus.jit import njit
 
 __all__ = ["FRAME_FIELDS", "LocalFrame", "frame_from_phasors", "phasors_of_frame"]
 

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from bus.jit import njit
+from swingloop.bus.jit import njit
 
 
 @njit

@@ -33,7 +33,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from bus.jit import njit
+from swingloop.bus.jit import njit
 
 ESTIMATORS = ("ideal", "paper", "phasor")  # kind codes 0, 1, 2
 IDEAL, PAPER, PHASOR = 0, 1, 2

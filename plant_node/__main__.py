@@ -6,7 +6,8 @@ import argparse
 import contextlib
 import sys
 
-from bus.cli import (
+from plant_node.node import PlantNode
+from swingloop.bus.cli import (
     EXIT_FAIL,
     EXIT_INTERRUPTED,
     EXIT_OK,
@@ -16,12 +17,11 @@ from bus.cli import (
     say,
     write_summary,
 )
-from bus.errors import ParameterError
-from bus.keys import new_run_id
-from bus.rt import configure, report
-from bus.scenario import apply_sets, load_scenario
-from bus.session import add_zenoh_args, session_from_args
-from plant_node.node import PlantNode
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.keys import new_run_id
+from swingloop.bus.rt import configure, report
+from swingloop.bus.scenario import apply_sets, load_scenario
+from swingloop.bus.session import add_zenoh_args, session_from_args
 
 
 def parser() -> argparse.ArgumentParser:

@@ -10,9 +10,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bus.clamps import clamp_vector
-from bus.devices import STATUS_FIELDS, ZERO, clamp_table
-from bus.scenario import Scenario
+from swingloop.bus.clamps import clamp_vector
+from swingloop.bus.devices import STATUS_FIELDS, ZERO, clamp_table
+from swingloop.bus.scenario import Scenario
 
 
 @dataclass

@@ -21,12 +21,12 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from bus.clock import prompt_callbacks, sleep_until
-from bus.errors import SwingloopError
-from bus.messages import Command, command_values
-from bus.rt import safe_point
-from bus.stats import count_and_should_report
 from plant_node.loop import Answer, Tick
+from swingloop.bus.clock import prompt_callbacks, sleep_until
+from swingloop.bus.errors import SwingloopError
+from swingloop.bus.messages import Command, command_values
+from swingloop.bus.rt import safe_point
+from swingloop.bus.stats import count_and_should_report
 
 PlantNode = Any  # plant_node.node.PlantNode (not imported: the node imports this module)
 

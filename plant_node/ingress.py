@@ -4,7 +4,8 @@ The plant's Zenoh callback asks :meth:`Ingress.admit` with the payload's length 
 copies the payload into Python: a token bucket (``bus.max_command_rate`` per second, bursts
 of ``bus.max_command_burst``) refuses what a key sends beyond its rate (``rate_limited``,
 counted, not decoded, not reported one by one), then a payload over
-:data:`bus.messages.MAX_PAYLOAD` is refused unread (``too_large``). A legitimate controller
+:data:`swingloop.bus.messages.MAX_PAYLOAD` is refused unread (``too_large``). A legitimate
+controller
 sends one command per measurement (1 kHz in realtime, a few kHz in lockstep), far inside the
 defaults. The bucket is per key, not per sender: a client flooding a command key beyond the
 rate also has the real controller's commands dropped (counted); keeping other clients off
@@ -13,7 +14,8 @@ inbox, bounded (:data:`INBOX_MAX`): a loop stalled long enough to fill it drops 
 counted (``inbox_full``), instead of growing without end.
 
 In front of this, the plant's router drops oversized payloads before they reach any process
-(Zenoh's ``low_pass_filter``, :func:`bus.session.router_config_dict`); those the plant never
+(Zenoh's ``low_pass_filter``, :func:`swingloop.bus.session.router_config_dict`); those the plant
+never
 sees, so they are not in its counts.
 """
 
@@ -22,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from bus.messages import MAX_PAYLOAD, MessageError
+from swingloop.bus.messages import MAX_PAYLOAD, MessageError
 
 
 @dataclass

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bus.jit import njit
+from swingloop.bus.jit import njit
 
 
 @njit

@@ -6,10 +6,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from bus.scenario import Scenario
 from plant_node.machine import derivatives, machine_constants
 from plant_node.network import N_TH, network_constants, thevenin
 from plant_node.plant import operating_point
+from swingloop.bus.scenario import Scenario
 
 
 class Mode(NamedTuple):

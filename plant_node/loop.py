@@ -13,10 +13,10 @@ Per grid instant k (simulated time ``t = k h``)::
     loop.step()                          # RK4 over [t, t + h); the monitor's verdict
 
 A frame goes through the PMU stage (noise on each phasor, timestamp quantisation) and then
-through each device's uplink channel (``bus.channel.Uplink``): an ideal uplink hands it to
+through each device's uplink channel (``swingloop.bus.channel.Uplink``): an ideal uplink hands it to
 the controller at once, an impaired one when it arrives (``t_recv``), in arrival order,
 older-than-used frames dropped as stale. The plant owns the other direction too: each
-answer goes through the device's downlink channel (``bus.channel.Channel``, drawn for the
+answer goes through the device's downlink channel (``swingloop.bus.channel.Channel``, drawn for the
 ``seq`` it answers, sent at ``t_sent``: the instant its frame reached the controller, or in
 realtime the grid instant the plant took it in), is lost there (counted) or applied from
 the first grid instant at or after ``t_sent + tau`` (zero-order hold); among several due,
@@ -34,13 +34,13 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from bus.channel import APPLY_TOLERANCE, Channel, CommandQueue, Uplink
-from bus.devices import DEVICES, merge
-from bus.messages import Frame
-from bus.scenario import Scenario
 from measurement.pmu import pmu_noise, pmu_stamp
 from plant_node.model import PlantModel, make_model
 from plant_node.output import NON_FINITE, SwingMonitor
+from swingloop.bus.channel import APPLY_TOLERANCE, Channel, CommandQueue, Uplink
+from swingloop.bus.devices import DEVICES, merge
+from swingloop.bus.messages import Frame
+from swingloop.bus.scenario import Scenario
 
 PMU_SALT = 0x504D55  # the PMU's generator: default_rng([pmu.seed, PMU_SALT])
 

@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from bus.jit import njit
 from plant_node.network import V_IM, V_RE, R, X
+from swingloop.bus.jit import njit
 
 STATE_NAMES = ("delta", "omega", "eqp", "edp", "efd", "pm")
 # the machine constants mc: machine, AVR and governor data plus the operating point's

@@ -3,13 +3,14 @@ a power system, and the registry that picks one by ``[plant] model``.
 
 A plant model is a stateful stepper on Python floats over simulated time (grid step ``h``):
 
-- ``devices``: the names (from ``bus.devices``) of the actuators it has; its command vector
+- ``devices``: the names (from ``swingloop.bus.devices``) of the actuators it has; its command
+vector
   ``u`` has every table device's fields (devices it lacks are held at zero);
 - ``output()`` -> outputs at the current grid instant ``t = k h`` (opaque to the engine);
-- ``frame(out)`` -> the measurement frame values (``bus.messages.FRAME_FIELDS`` order);
+- ``frame(out)`` -> the measurement frame values (``swingloop.bus.messages.FRAME_FIELDS`` order);
 - ``truth(out)`` -> (line angle rad, speed deviation rad/s), for the in-process ``ideal``
   estimator only;
-- ``TRUTH``: its truth message (``bus.messages.truth_type``: PlantState's fields and the
+- ``TRUTH``: its truth message (``swingloop.bus.messages.truth_type``: PlantState's fields and the
   model's own), ``state(out)`` -> the model's own fields and ``fault`` (recording and
   viewing only; :func:`truth_fields` adds the rest);
 - ``apply(u)`` -> holds ``u`` from the next step on, clamped to each device's rating;
@@ -25,7 +26,7 @@ their groups in ``SECTIONS`` (NAME -> group, each ``SECTION = "plant.NAME"``) an
 with :func:`plant_group`; a table the chosen model does not declare is an error.
 
 The single-machine system (``smib``, :class:`plant_node.plant.Plant`) is the first
-implementation, a PSS/E case (``psse``, :mod:`pssenet.plant`) the second. Models are
+implementation, a PSS/E case (``psse``, :mod:`swingloop.pssenet.plant`) the second. Models are
 found by name through the entry-point group ``swingloop.plants`` (``NAME = "module:Class"``,
 this project's in its pyproject.toml), so a further one is a package with such a class and
 one entry point; the class names its small-signal analysis in ``SMALL_SIGNAL``
@@ -38,10 +39,10 @@ import difflib
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple, Protocol
 
-from bus import plugins
-from bus.errors import ParameterError
-from bus.params import Group
-from bus.scenario import Scenario
+from swingloop.bus import plugins
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.params import Group
+from swingloop.bus.scenario import Scenario
 
 
 class Description(NamedTuple):
@@ -54,7 +55,7 @@ class Description(NamedTuple):
 
 
 class PlantKernel(NamedTuple):
-    """A plant model's compiled form, for the trajectory engine (``engine.kernel``): the
+    """A plant model's compiled form, for the trajectory engine (``swingloop.engine.kernel``): the
     module ``module`` defines the compiled ``kernel_network(pd, u, net, t, t_on, t_off)``
     (the network under the command vector u from grid time t on, into ``net``),
     ``kernel_outputs(pd, net, x, t, t_on, t_off, out)`` (the outputs row at t: ``K_CSV``

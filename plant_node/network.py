@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from bus.jit import njit
 from measurement.local import frame_from_phasors
+from swingloop.bus.jit import njit
 
 # the network constants nc (per unit)
 X_T, X_A, X_B, V_INF, Z_THM = range(5)

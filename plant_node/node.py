@@ -14,7 +14,7 @@ duplicates, stale, rejected answers and answers to frames the device never recei
 (``forged``) are counted apart.
 
 Every statistic is kept in fixed memory, whatever the run's length (round trips in
-:class:`bus.stats.Histogram`, counters, a ring), and is also tallied per trust window
+:class:`swingloop.bus.stats.Histogram`, counters, a ring), and is also tallied per trust window
 (:class:`WindowTally`): the summary gives the round trips and answer counts of the windows
 whose timing held apart, so a stall in one part of a long run leaves the rest judgeable.
 """
@@ -31,11 +31,18 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import IO, Any
 
-from bus.devices import DEVICES
-from bus.errors import SwingloopError
-from bus.keys import Keys
-from bus.memory import MemoryProbe
-from bus.messages import (
+from measurement.local import phasors_of_frame
+from plant_node.clocks import LockstepClock, NodeAbort, RealtimeClock
+from plant_node.ingress import DROPPED, INBOX_MAX, Ingress
+from plant_node.loop import PlantLoop, Tick, drive
+from plant_node.model import truth_fields
+from plant_node.output import NON_FINITE, csv_header, format_row
+from plant_node.timing import StepTiming, Window, histogram, timing_histogram
+from swingloop.bus.devices import DEVICES
+from swingloop.bus.errors import SwingloopError
+from swingloop.bus.keys import Keys
+from swingloop.bus.memory import MemoryProbe
+from swingloop.bus.messages import (
     Command,
     Event,
     MessageError,
@@ -48,17 +55,10 @@ from bus.messages import (
     make,
     measurement_payload,
 )
-from bus.rt import Granted
-from bus.scenario import Scenario
-from bus.session import publisher
-from bus.stats import count_and_should_report, count_reject
-from measurement.local import phasors_of_frame
-from plant_node.clocks import LockstepClock, NodeAbort, RealtimeClock
-from plant_node.ingress import DROPPED, INBOX_MAX, Ingress
-from plant_node.loop import PlantLoop, Tick, drive
-from plant_node.model import truth_fields
-from plant_node.output import NON_FINITE, csv_header, format_row
-from plant_node.timing import StepTiming, Window, histogram, timing_histogram
+from swingloop.bus.rt import Granted
+from swingloop.bus.scenario import Scenario
+from swingloop.bus.session import publisher
+from swingloop.bus.stats import count_and_should_report, count_reject
 
 PUBLISHED_RING = 4096  # frames per device whose publication instant the plant keeps
 

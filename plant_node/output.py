@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from bus.jit import njit
+from swingloop.bus.jit import njit
 
 # Statuses of a trajectory (the monitor's verdict, in every mode)
 STABLE, LOST_SYNC, NON_FINITE = "stable", "lost_synchronism", "non_finite"

@@ -1,7 +1,7 @@
 """The single-machine plant: power-flow initialisation, fixed-step RK4 with exact fault
 switching, outputs. The numerical pieces are compiled (numba) and shared by every engine:
 the step engine's :class:`Plant` calls them once per step from Python, the trajectory
-engine (``engine.trajectory``) calls them inside its own compiled loop.
+engine (``swingloop.engine.trajectory``) calls them inside its own compiled loop.
 
 Time is simulated time: step k covers ``[k h, (k + 1) h)``. A fault switching instant that
 falls inside a step splits it into RK4 sub-steps, so clearing times need not lie on the
@@ -22,10 +22,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from bus.devices import STATUS_FIELDS, part
-from bus.jit import njit
-from bus.messages import truth_type
-from bus.scenario import Scenario
 from measurement.local import LocalFrame
 from plant_node.base import PlantBase
 from plant_node.machine import (
@@ -42,6 +38,10 @@ from plant_node.machine import (
 )
 from plant_node.model import Description, PlantKernel
 from plant_node.network import N_TH, Z_THM, bus_m_frame, network_constants, networks
+from swingloop.bus.devices import STATUS_FIELDS, part
+from swingloop.bus.jit import njit
+from swingloop.bus.messages import truth_type
+from swingloop.bus.scenario import Scenario
 
 State = tuple[float, float, float, float, float, float]
 # the outputs row
@@ -187,7 +187,8 @@ def kernel_outputs(pd: Any, th: np.ndarray, x: np.ndarray, t: float, t_on: float
 # speed, 1.0 = synchronous: not the speed deviation in rad/s of a law's ``est.omega``,
 # which is omega_s (omega - 1)); eqp, edp, efd pu (e'_q, e'_d, the field voltage); pm, pe
 # pu (mechanical, electrical power); P_A, P_B, Q_A, Q_B, I_A, I_B, V_M pu (the bus-M frame,
-# bus/frame.py); u_P, u_Q, u_sssc pu (the commands held over the next step, bus/devices.py)
+# swingloop/bus/frame.py); u_P, u_Q, u_sssc pu (the commands held over the next step,
+# swingloop/bus/devices.py)
 CSV_COLUMNS = ("t", "delta", "omega", "eqp", "edp", "efd", "pm", "pe", "P_A", "P_B", "Q_A",
                "Q_B", "I_A", "I_B", "V_M", *STATUS_FIELDS)
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from bus.jit import njit
+from swingloop.bus.jit import njit
 
 
 @njit

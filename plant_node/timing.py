@@ -25,7 +25,8 @@ times (w W, (w + 1) W] of its W steps (the first also holds instant 0), so n = 3
 exactly three windows.
 
 Memory is fixed whatever the run's length: lateness, work and bus time go into
-:class:`bus.stats.Histogram` (percentiles within 0.4 %), the steps not yet published wait in
+:class:`swingloop.bus.stats.Histogram` (percentiles within 0.4 %), the steps not yet published wait
+in
 one batch of at most :data:`BATCH`, and untrustworthy windows are kept (at most
 :data:`MAX_BAD_WINDOWS`; a good window is only counted).
 """
@@ -37,7 +38,7 @@ from collections import Counter, deque
 from dataclasses import dataclass
 from typing import Any
 
-from bus.stats import Histogram
+from swingloop.bus.stats import Histogram
 
 # histogram bucket upper edges, ms (the last bucket is everything above the last edge)
 EDGES_MS = (0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0)

@@ -6,12 +6,12 @@ import argparse
 import sys
 import threading
 
-from bus.cli import EXIT_FAIL, EXIT_INTERRUPTED, EXIT_OK, err, guarded, say, write_summary
-from bus.errors import ParameterError
-from bus.rt import configure, report
-from bus.scenario import load_scenario
-from bus.session import add_zenoh_args, session_from_args
 from recordings.recorder import record
+from swingloop.bus.cli import EXIT_FAIL, EXIT_INTERRUPTED, EXIT_OK, err, guarded, say, write_summary
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.rt import configure, report
+from swingloop.bus.scenario import load_scenario
+from swingloop.bus.session import add_zenoh_args, session_from_args
 
 
 def add_record_args(p: argparse.ArgumentParser) -> None:

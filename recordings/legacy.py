@@ -18,7 +18,7 @@ And, within v2: the plant's truth (``plant/state``) was one message with the sin
 machine's fields, whatever the model (``delta``, ``omega``, ``eqp``, ``edp``, ``efd``,
 ``pm``, ``pe``, ``delta_line``, ``fault``; the multi-machine models filled them with their
 inter-area angle and first machine); each model now declares its own
-(``bus.messages.truth_type``). Such a state reads as :class:`RecordedState`.
+(``swingloop.bus.messages.truth_type``). Such a state reads as :class:`RecordedState`.
 
 A plant model that was retired keeps its truth message here, so its recordings still read:
 ``twoarea`` (the hand-written two-area plant, replaced by Kundur's system read from its PSS/E
@@ -32,7 +32,7 @@ from typing import Any, ClassVar, TypeVar
 
 import msgspec
 
-from bus.messages import (
+from swingloop.bus.messages import (
     SCHEMA_VERSION,
     Command,
     Message,
@@ -74,7 +74,7 @@ V1_COMMAND_ONLY = ("t_meas", "meas_wall_ns", "t_apply", "delivered", "injected_n
 def read(cls: type[M], payload: bytes) -> M | RecordedState:
     """A recorded payload as the current ``cls``: decoded strictly, a v1 payload upgraded
     first; a plant state of the older shape as :class:`RecordedState`. MessageError as
-    :func:`bus.messages.decode` for anything else."""
+    :func:`swingloop.bus.messages.decode` for anything else."""
     try:
         return decode(cls, payload)
     except MessageError as e:

@@ -1,7 +1,8 @@
 """MCAP conventions of swingloop: channels, schemas, metadata, reading and recovery.
 
 One channel per key expression, JSON messages with ``jsonschema`` schemas generated from
-``bus/messages.py``; ``log_time`` is the receive time, ``publish_time`` the sender's stamp.
+``swingloop/bus/messages.py``; ``log_time`` is the receive time, ``publish_time`` the sender's
+stamp.
 Payloads that fail strict decoding are kept too, on ``<key>#rejected`` channels without a
 schema, so nothing received is ever lost.
 """
@@ -14,7 +15,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any, NamedTuple
 
-from bus.messages import (
+from swingloop.bus.messages import (
     COMMAND_TYPES,
     Event,
     Measurement,

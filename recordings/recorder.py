@@ -20,11 +20,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bus.errors import SwingloopError
-from bus.keys import Keys
-from bus.memory import EARLY, MemoryProbe
-from bus.messages import Event, MessageError, decode
-from bus.rt import safe_point
 from recordings.mcapio import (
     META_RUN,
     META_STATS,
@@ -35,6 +30,11 @@ from recordings.mcapio import (
     schema_bytes,
     versions,
 )
+from swingloop.bus.errors import SwingloopError
+from swingloop.bus.keys import Keys
+from swingloop.bus.memory import EARLY, MemoryProbe
+from swingloop.bus.messages import Event, MessageError, decode
+from swingloop.bus.rt import safe_point
 
 GONE = "plant gone (liveliness lost)"
 # a chunk ends at every flush or at this many bytes: at 1 kHz a run writes a few MB/s of

@@ -17,10 +17,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from bus.channel import is_ideal
-from bus.clock import sleep_until
-from bus.keys import Keys
-from bus.messages import (
+from recordings.legacy import lost_in_v1, read
+from recordings.mcapio import REJECTED_SUFFIX, iter_records, read_metadata
+from swingloop.bus.channel import is_ideal
+from swingloop.bus.clock import sleep_until
+from swingloop.bus.keys import Keys
+from swingloop.bus.messages import (
     Measurement,
     MessageError,
     command_type,
@@ -29,10 +31,8 @@ from bus.messages import (
     encode,
     version_of,
 )
-from bus.scenario import Scenario, scenario_from_dict
-from bus.stats import Histogram
-from recordings.legacy import lost_in_v1, read
-from recordings.mcapio import REJECTED_SUFFIX, iter_records, read_metadata
+from swingloop.bus.scenario import Scenario, scenario_from_dict
+from swingloop.bus.stats import Histogram
 
 
 def recorded_scenario(path: str | Path) -> tuple[Scenario, str]:
@@ -60,7 +60,7 @@ def to_bus(path: str | Path, session: Any, new_run_id: str, *, speed: float = 1.
         topic = f"{keys.root}/{parts[2]}"
         pub = pubs.get(topic)
         if pub is None:
-            from bus.session import publisher
+            from swingloop.bus.session import publisher
 
             pub = pubs[topic] = publisher(session, topic)
         if t0_wall is None:

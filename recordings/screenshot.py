@@ -13,8 +13,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from bus.session import free_port
 from recordings.rerun_env import analytics_off, rerun_bin
+from swingloop.bus.session import free_port
 
 
 def screenshot(rrd: str | Path, png: str | Path, *, size: str = "1600x900",

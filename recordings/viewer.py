@@ -44,8 +44,10 @@ from typing import Any, ClassVar
 
 from msgspec import UNSET
 
-from bus.devices import DEVICES, STATUS_FIELDS
-from bus.messages import (
+from recordings.legacy import RecordedState, read
+from recordings.mcapio import message_type
+from swingloop.bus.devices import DEVICES, STATUS_FIELDS
+from swingloop.bus.messages import (
     COMMAND_TYPES,
     Command,
     Event,
@@ -56,8 +58,6 @@ from bus.messages import (
     Timing,
     decode,
 )
-from recordings.legacy import RecordedState, read
-from recordings.mcapio import message_type
 
 TIMELINE = "sim_time"
 _DEVICE_OF = {cls: dev for dev, cls in COMMAND_TYPES.items()}
@@ -347,8 +347,8 @@ def start_viewer(*, web: bool, port: int | None = None
     """
     from urllib.parse import quote
 
-    from bus.session import free_port
     from recordings.rerun_env import analytics_off, rerun_bin
+    from swingloop.bus.session import free_port
 
     analytics_off()
     port = port or free_port()
@@ -371,7 +371,7 @@ def live(session: Any, run_id: str, rec: Any, *, stop: Any, batch_s: float = BAT
     arrive after the plant's end event)."""
     import queue
 
-    from bus.keys import Keys
+    from swingloop.bus.keys import Keys
 
     keys = Keys(run_id)
     q: queue.Queue[tuple[str, bytes, int]] = queue.Queue()

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import sys
 
-from bus.cli import EXIT_INTERRUPTED, install_signal_handlers, interrupted
+from swingloop.bus.cli import EXIT_INTERRUPTED, install_signal_handlers, interrupted
 
 
 def main() -> int:

@@ -9,8 +9,8 @@
 
 Overrides are ``section__key=value`` (``control__smes="damping"``,
 ``law__damping__K_Q=0.8``) or a mapping of ``"section.key"`` strings, as with ``--set``.
-Errors are ``bus.errors.ParameterError`` (naming the key and value) and
-``bus.errors.SwingloopError``.
+Errors are ``swingloop.bus.errors.ParameterError`` (naming the key and value) and
+``swingloop.bus.errors.SwingloopError``.
 """
 
 from __future__ import annotations
@@ -23,14 +23,14 @@ from typing import Any
 
 import numpy as np
 
-from bus.scenario import Scenario, apply_sets
 from controller_node.law import check_scenario
-from engine.dispatch import trajectory as _trajectory
-from engine.inprocess import RunResult
-from engine.trajectory import LaneResult, run_lanes
 from plant_node.model import csv_columns
+from swingloop.bus.scenario import Scenario, apply_sets
 from swingloop.delay import DelaySweep
 from swingloop.delay import delay_sweep as _delay_sweep
+from swingloop.engine.dispatch import trajectory as _trajectory
+from swingloop.engine.inprocess import RunResult
+from swingloop.engine.trajectory import LaneResult, run_lanes
 from swingloop.equivalent import settle
 from swingloop.launch import LaunchResult
 from swingloop.launch import launch as _launch

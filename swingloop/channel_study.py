@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from bus.scenario import Scenario
+from swingloop.bus.scenario import Scenario
 from swingloop.delay import PAPER_CCT, max_delays
 from swingloop.studies import cct_task, settling_task, survives_task
 from swingloop.tasks import run_tasks

@@ -16,7 +16,7 @@ import sys
 from collections.abc import Sequence
 from importlib import metadata
 
-from bus.cli import (
+from swingloop.bus.cli import (
     EXIT_FAIL,
     EXIT_INTERRUPTED,
     EXIT_OK,
@@ -25,7 +25,7 @@ from bus.cli import (
     install_signal_handlers,
     interrupted,
 )
-from bus.errors import CaseError, ParameterError, SwingloopError
+from swingloop.bus.errors import CaseError, ParameterError, SwingloopError
 from swingloop.commands import (
     case,
     cct,

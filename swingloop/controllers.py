@@ -8,8 +8,8 @@ import contextlib
 import json
 from collections.abc import Callable
 
-from bus.scenario import Scenario
 from controller_node.runner import Answerer, Runner
+from swingloop.bus.scenario import Scenario
 from swingloop.external import ExternalController
 
 Responder = Callable[[bytes], "bytes | None"]

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from bus.scenario import Scenario
+from swingloop.bus.scenario import Scenario
 from swingloop.studies import cct_task, with_controller
 from swingloop.tasks import run_tasks
 from swingloop.verdicts import stable_map

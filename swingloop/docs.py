@@ -10,15 +10,15 @@ import ast
 import re
 from pathlib import Path
 
-from bus.devices import DEVICES
-from bus.frame import FRAME_FIELDS
-from bus.rt import RT_SETTINGS
-from bus.scenario import BusParams, Scenario
 from plant_node.model import model_class, registered
-from pssenet.declared import markdown as dyr_markdown
 from swingloop.blocks import block, replace_block  # noqa: F401 (block: re-exported)
+from swingloop.bus.devices import DEVICES
+from swingloop.bus.frame import FRAME_FIELDS
+from swingloop.bus.rt import RT_SETTINGS
+from swingloop.bus.scenario import BusParams, Scenario
 from swingloop.clidoc import commands_markdown
 from swingloop.paramdoc import params_table  # noqa: F401 (re-exported)
+from swingloop.pssenet.declared import markdown as dyr_markdown
 
 
 def truth_table() -> str:
@@ -32,7 +32,7 @@ def truth_table() -> str:
     return "\n".join(rows)
 
 
-# the frame's fields, per unit at the device bus (bus/frame.py); csv_table refuses to run
+# the frame's fields, per unit at the device bus (swingloop/bus/frame.py); csv_table refuses to run
 # when they and FRAME_FIELDS differ
 FRAME_MEANING = {
     "P_A": "active power flowing into M from side A (the machine's side)",
@@ -143,7 +143,7 @@ IEEE39_EVENTS = (
 
 def ieee39_ccts() -> dict[tuple[str, str], float]:
     """The CCT (s, `swingloop cct`'s bisection) of every row and event of the table."""
-    from bus.scenario import apply_sets
+    from swingloop.bus.scenario import apply_sets
     from swingloop.scenario import resolve
     from swingloop.studies import find_cct
 

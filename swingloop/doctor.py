@@ -5,7 +5,8 @@ is PREEMPT_RT, CPUs and isolated CPUs, the frequency governor, the realtime thro
 realtime-priority and locked-memory limits. Then, per node role, the scenario's realtime
 settings (``[bus] sched, priority_*, cpus_*, mlock, gc``; ``--rt`` turns them on) are
 applied in a short-lived child process and what was granted is reported; and a pacing probe
-sleeps to 1 ms absolute deadlines (the realtime plant's loop, :func:`bus.clock.sleep_until`)
+sleeps to 1 ms absolute deadlines (the realtime plant's loop,
+:func:`swingloop.bus.clock.sleep_until`)
 with and without the plant's settings and reports how late it woke.
 """
 
@@ -19,10 +20,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bus.clock import SPIN_NS, sleep_until
-from bus.rt import ROLES, configure
-from bus.scenario import BusParams
-from bus.stats import percentiles
+from swingloop.bus.clock import SPIN_NS, sleep_until
+from swingloop.bus.rt import ROLES, configure
+from swingloop.bus.scenario import BusParams
+from swingloop.bus.stats import percentiles
 
 PROBE_STEPS = 2000  # 1 ms deadlines: 2 s of pacing per probe
 

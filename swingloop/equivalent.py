@@ -38,10 +38,10 @@ from typing import Any
 
 import numpy as np
 
-from bus.scenario import Scenario
-from engine.inprocess import run
 from plant_node.model import csv_columns, model_class, plant_group
-from pssenet.plant import PssePlant
+from swingloop.bus.scenario import Scenario
+from swingloop.engine.inprocess import run
+from swingloop.pssenet.plant import PssePlant
 
 GRID = 0.005  # pu
 ANGLE_SCALE = math.radians(2.0)  # rad: the angle error that counts as 1

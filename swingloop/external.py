@@ -21,12 +21,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bus.errors import SwingloopError
-from bus.keys import Keys, new_run_id
-from bus.messages import Event, encode, make
-from bus.scenario import Scenario, to_toml
-from bus.session import config, free_port, open_session, publisher
 from plant_node.model import for_controllers
+from swingloop.bus.errors import SwingloopError
+from swingloop.bus.keys import Keys, new_run_id
+from swingloop.bus.messages import Event, encode, make
+from swingloop.bus.scenario import Scenario, to_toml
+from swingloop.bus.session import config, free_port, open_session, publisher
 from swingloop.launch import external_env
 
 

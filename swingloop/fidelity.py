@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from bus.scenario import Scenario
-from engine.inprocess import run
 from plant_node.model import csv_columns, model_class
 from plant_node.output import SwingMonitor
+from swingloop.bus.scenario import Scenario
+from swingloop.engine.inprocess import run
 
 # same verdict, the first-swing peak within this of lockstep's, timing within its thresholds:
 # trustworthy. (The whole-run maximum is reported, not judged: a lightly damped tail, such

@@ -18,8 +18,8 @@ import argparse
 import tempfile
 from pathlib import Path
 
-from bus.errors import SwingloopError
 from recordings.screenshot import screenshot
+from swingloop.bus.errors import SwingloopError
 from swingloop.commands.replay import convert_to_rerun
 from swingloop.launch import launch
 from swingloop.runs import DEMO_SCENARIO

@@ -21,18 +21,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from bus.channel import is_ideal
-from bus.cli import summary_fallback
-from bus.devices import NAMES as DEVICE_NAMES
-from bus.devices import device as device_row
-from bus.errors import ParameterError, SwingloopError
-from bus.keys import frames_suffix, new_run_id
-from bus.rt import child_report, for_child
-from bus.scenario import Scenario, reporting_rates, to_toml
-from bus.session import ROUTER_MAX_PAYLOAD, free_port
-from engine.inprocess import run
 from plant_node.model import for_controllers, nominal_frequency
+from swingloop.bus.channel import is_ideal
+from swingloop.bus.cli import summary_fallback
+from swingloop.bus.devices import NAMES as DEVICE_NAMES
+from swingloop.bus.devices import device as device_row
+from swingloop.bus.errors import ParameterError, SwingloopError
+from swingloop.bus.keys import frames_suffix, new_run_id
+from swingloop.bus.rt import child_report, for_child
+from swingloop.bus.scenario import Scenario, reporting_rates, to_toml
+from swingloop.bus.session import ROUTER_MAX_PAYLOAD, free_port
 from swingloop.c37118 import latency_text
+from swingloop.engine.inprocess import run
 from swingloop.netns import A_IP
 
 POLL_S = 0.05  # supervision period (process liveness, not synchronisation)

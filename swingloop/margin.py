@@ -24,8 +24,8 @@ import tomllib
 from dataclasses import dataclass
 from typing import Any
 
-from bus.errors import ParameterError
-from bus.scenario import Scenario, apply_sets, scenario_from_dict, to_toml
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.scenario import Scenario, apply_sets, scenario_from_dict, to_toml
 from swingloop.verdicts import stable_map
 
 CERT_VERSION = 1

@@ -40,9 +40,9 @@ from typing import Any
 
 import numpy as np
 
-from bus.errors import ParameterError
-from bus.scenario import Scenario, apply_sets, to_toml
 from plant_node.output import STABLE
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.scenario import Scenario, apply_sets, to_toml
 from swingloop.verdicts import verdicts
 
 Z95 = 1.959963984540054

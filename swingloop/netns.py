@@ -27,7 +27,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from bus.errors import SwingloopError
+from swingloop.bus.errors import SwingloopError
 
 A_IP, B_IP = "10.201.57.1", "10.201.57.2"  # inside the namespaces only (a /30 of their own)
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from bus.params import markdown_table
-from bus.scenario import Scenario, group_types
 from controller_node.law import law_sections
 from plant_node.model import model_class, plant_group, plant_sections
+from swingloop.bus.params import markdown_table
+from swingloop.bus.scenario import Scenario, group_types
 
 
 def params_table(scn: Scenario | None = None) -> str:

@@ -3,12 +3,12 @@ prepare``), and tell when a run will have to.
 
 What is compiled: the step engine's pieces (a short step-engine run of each built-in law
 on each plant model, first, in this process) and then the trajectory engine for each plant
-and pair of laws (``engine.lanes``: one module per plant and pair, so they compile in
+and pair of laws (``swingloop.engine.lanes``: one module per plant and pair, so they compile in
 parallel without racing on a cache entry): on the single-machine plant every pair of laws
 the registry lists whose ``kernel()`` exists with default settings, each device also
 empty; on the PSS/E plant the pairs of the four ``twoarea`` scenarios (another case or
 pair compiles on first use, once). Everything lands in the compile cache
-(``bus.jit.CACHE_DIR``); a later process loads it.
+(``swingloop.bus.jit.CACHE_DIR``); a later process loads it.
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ import itertools
 import time
 from typing import Any, NamedTuple
 
-from bus.jit import CACHE_DIR
-from bus.scenario import Scenario
 from controller_node.law import load, registered
-from engine.inprocess import run
-from engine.trajectory import kernels, run_lanes
+from swingloop.bus.jit import CACHE_DIR
+from swingloop.bus.scenario import Scenario
+from swingloop.engine.inprocess import run
+from swingloop.engine.trajectory import kernels, run_lanes
 from swingloop.tasks import run_tasks
 
 BASE = "paper_smes"  # the bundled scenario every built-in pair is compiled on

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from bus.params import markdown_table
-from bus.scenario import Scenario
+from swingloop.bus.params import markdown_table
+from swingloop.bus.scenario import Scenario
 from swingloop.channel_study import ChannelResults
 from swingloop.channel_study import compute as channel_compute
 from swingloop.channel_study import section as channel_section
@@ -138,7 +138,7 @@ def _pct(a: float, b: float) -> float:
 
 
 def _trajectory(scn: Scenario, controller: str, clear: float, **changes: Any) -> dict[str, Any]:
-    from engine.inprocess import make_runners
+    from swingloop.engine.inprocess import make_runners
     from swingloop.runs import simulate_to_csv
 
     s = scn.replace(control__devices=controller, **changes)

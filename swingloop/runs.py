@@ -12,12 +12,12 @@ from typing import IO, Any
 
 import numpy as np
 
-from bus.rt import RT_SETTINGS
-from bus.scenario import Scenario
-from engine.dispatch import simulate
-from engine.inprocess import RunResult, run
 from plant_node.model import csv_columns
 from plant_node.output import csv_header, format_row
+from swingloop.bus.rt import RT_SETTINGS
+from swingloop.bus.scenario import Scenario
+from swingloop.engine.dispatch import simulate
+from swingloop.engine.inprocess import RunResult, run
 
 
 @contextlib.contextmanager
@@ -127,7 +127,7 @@ def verdict_legend(scn: Scenario) -> str:
 
 def demo(out: Path, *, rt: bool = True) -> int:
     """The paper's SMES case (28 ms loop delay, t_cl = 0.373 s) through the bus in realtime,
-    with the realtime settings (bus/rt.py) unless ``rt`` is False; what the kernel refuses
+    with the realtime settings (swingloop/bus/rt.py) unless ``rt`` is False; what the kernel refuses
     is reported and the demo runs on without it."""
     from swingloop.launch import format_summary, launch
     from swingloop.plots import swing_curves

@@ -12,10 +12,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from bus.errors import ParameterError, ScenarioError
-from bus.scenario import Scenario, load_scenario, scenario_from_dict
+from swingloop.bus.errors import ParameterError, ScenarioError
+from swingloop.bus.scenario import Scenario, load_scenario, scenario_from_dict
 
-BUNDLED = resources.files("scenarios")
+BUNDLED = resources.files("swingloop.scenarios")
 
 
 def available() -> list[str]:

@@ -1,5 +1,5 @@
 """Studies on the in-process core: CCT, loadability (CCT versus P0). Every trajectory goes
-through ``engine.dispatch.simulate`` (the compiled trajectory engine where the loop has a
+through ``swingloop.engine.dispatch.simulate`` (the compiled trajectory engine where the loop has a
 compiled form, the step engine otherwise).
 
 CCT definition (printed with every result): the largest fault duration t_cl for which the
@@ -14,12 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from bus.errors import ParameterError
-from bus.scenario import Scenario
 from controller_node.estimation import estimation_step, estimator_setup, initial_tracker
-from engine.dispatch import simulate
-from engine.inprocess import make_runners, run
 from plant_node.model import csv_columns, describe, model_class
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.scenario import Scenario
+from swingloop.engine.dispatch import simulate
+from swingloop.engine.inprocess import make_runners, run
 
 CCT_DEFINITION = ("largest fault duration t_cl for which delta - delta_0 < pi over the whole "
                   "window after the fault instant (bolted 3-phase fault at bus S, self-clearing)")

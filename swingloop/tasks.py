@@ -18,8 +18,8 @@ import sys
 from collections.abc import Callable, Hashable, Iterable, Iterator
 from typing import Any
 
-from bus.cli import check_interrupted, deferred_interrupts
-from bus.errors import SwingloopError
+from swingloop.bus.cli import check_interrupted, deferred_interrupts
+from swingloop.bus.errors import SwingloopError
 
 Task = tuple[Hashable, Callable[..., Any], tuple[Any, ...]]
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"

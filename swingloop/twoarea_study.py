@@ -24,12 +24,12 @@ from typing import Any
 
 import numpy as np
 
-from bus.messages import Frame
-from bus.scenario import Scenario
 from controller_node.estimation import estimate_frame, estimator_setup, initial_tracker
 from plant_node.model import make_model, model_class, small_signal
 from swingloop.api import simulate
 from swingloop.blocks import replace_block
+from swingloop.bus.messages import Frame
+from swingloop.bus.scenario import Scenario
 from swingloop.equivalent import tables
 from swingloop.plots import swing_curves, xy_curves
 from swingloop.prony import dominant
@@ -42,7 +42,8 @@ ROLES: dict[str, tuple[str, dict[str, Any]]] = {
     "none": ("twoarea", {}), "smes": ("twoarea_smes", {}), "sssc": ("twoarea_sssc", {}),
     "both": ("twoarea_both", {})}
 SYSTEM = ("Kundur's two-area system at 400 MW of tie flow, read from its RAW/DYR files\n"
-          "(`scenarios/cases/kundur.raw`, `kundur_full.dyr`: GENROU machines, SEXS exciters, "
+          "(`swingloop/scenarios/cases/kundur.raw`, `kundur_full.dyr`: GENROU machines, SEXS "
+          "exciters, "
           "TGOV1\ngovernors)")
 
 # (label, role, changes): every case of the CCT and damping tables

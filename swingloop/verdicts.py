@@ -5,9 +5,11 @@ trajectory each otherwise.
 A pair is one trajectory of the study window (``fault.t_fault + study.window``, stopped at
 loss of synchronism) and its verdict is the engine's status (``stable``,
 ``lost_synchronism``, ``non_finite``). Pairs whose scenarios are lanes of one another
-(``engine.trajectory.compatible``: they differ only in channels, PMU and clearing time) and
-whose loop is compiled run ``LANES`` at a time in one task (``engine.trajectory.run_lanes``);
-the others run one by one (``engine.dispatch.simulate``: the step engine for a loop with a
+(``swingloop.engine.trajectory.compatible``: they differ only in channels, PMU and clearing time)
+and
+whose loop is compiled run ``LANES`` at a time in one task
+(``swingloop.engine.trajectory.run_lanes``);
+the others run one by one (``swingloop.engine.dispatch.simulate``: the step engine for a loop with a
 Python law). Either way the verdict of a pair depends on the pair alone, not on which
 others share its task (a lane alone equals the same lane among others, bit for bit), so
 results do not depend on how the work is split. ``SWINGLOOP_ENGINE=step`` runs everything
@@ -21,10 +23,10 @@ import os
 from collections.abc import Hashable, Iterator, Sequence
 from typing import Any
 
-from bus.scenario import Scenario
-from engine.dispatch import ENGINE_ENV, STEP, simulate
-from engine.trajectory import compatible, run_lanes, unbatchable
 from plant_node.output import STABLE
+from swingloop.bus.scenario import Scenario
+from swingloop.engine.dispatch import ENGINE_ENV, STEP, simulate
+from swingloop.engine.trajectory import compatible, run_lanes, unbatchable
 from swingloop.tasks import Task, iter_tasks
 
 LANES = 1024  # lanes per task

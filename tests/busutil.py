@@ -14,8 +14,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from bus.scenario import Scenario, to_toml
-from bus.session import client_config_dict, free_port
+from swingloop.bus.scenario import Scenario, to_toml
+from swingloop.bus.session import client_config_dict, free_port
 
 ROOT = Path(__file__).resolve().parent.parent
 

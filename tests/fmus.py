@@ -26,7 +26,7 @@ import fmpy
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-from bus.scenario import Scenario
+from swingloop.bus.scenario import Scenario
 
 HEADERS = Path(fmpy.__file__).parent / "c-code"
 VARS = (("K", 0, "parameter", "2.0"), ("T", 1, "parameter", "0.05"),

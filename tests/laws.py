@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 
-from bus.jit import njit
 from controller_node.estimation import estimate_frame, estimator_setup, initial_tracker
 from controller_node.kernels import OUT_OMEGA, CompiledLaw, Kernel, estimate_frame_k
 from controller_node.laws.fuzzy_sssc import SsscController, sssc_setup
+from swingloop.bus.jit import njit
 
 
 class ProportionalSmes:

@@ -8,7 +8,7 @@ import re
 import pytest
 
 import swingloop.api as sl
-from bus.errors import ParameterError
+from swingloop.bus.errors import ParameterError
 from tests.busutil import ROOT
 
 

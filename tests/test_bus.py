@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from bus.keys import Keys
-from bus.messages import (
+from swingloop.bus.keys import Keys
+from swingloop.bus.messages import (
     COMMAND_TYPES,
     EVENT_KINDS,
     SCHEMA_VERSION,
@@ -21,8 +21,8 @@ from bus.messages import (
     encode,
     make,
 )
-from bus.rt import RT_SETTINGS
-from bus.session import publisher
+from swingloop.bus.rt import RT_SETTINGS
+from swingloop.bus.session import publisher
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
 

@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bus.messages import Phasors, make
-from bus.session import free_port
 from recordings.legacy import read as read_message
 from recordings.mcapio import iter_records
+from swingloop.bus.messages import Phasors, make
+from swingloop.bus.session import free_port
 from swingloop.c37118 import parse_listen
 from swingloop.c37118.frames import (
     CFG2,

@@ -1,4 +1,4 @@
-"""The channel model (bus/channel.py) against its analytic distributions and closed forms,
+"""The channel model (swingloop/bus/channel.py) against its analytic distributions and closed forms,
 the uplink's delivery rules and the plant's command queue."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from bus.channel import (
+from swingloop.bus.channel import (
     Channel,
     CommandQueue,
     GeChain,
@@ -18,9 +18,9 @@ from bus.channel import (
     ge_chain,
     netem_line,
 )
-from bus.errors import ParameterError
-from bus.messages import Frame
-from bus.scenario import LinkParams, Scenario
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.messages import Frame
+from swingloop.bus.scenario import LinkParams, Scenario
 
 N_KS = 100_000
 

@@ -13,13 +13,13 @@ from pathlib import Path
 
 import pytest
 
-from bus.channel import Channel
-from bus.messages import Measurement, command_type, decode
-from engine.inprocess import run
 from recordings.mcapio import iter_raw, iter_records
 from recordings.replay import rerun_controller
 from recordings.viewer import Converter
+from swingloop.bus.channel import Channel
+from swingloop.bus.messages import Measurement, command_type, decode
 from swingloop.controllers import law_responder
+from swingloop.engine.inprocess import run
 from swingloop.scenario import resolve
 from tests.busutil import ROOT, Run, running
 
@@ -32,7 +32,7 @@ SETS = {"uplink.jitter": 0.004, "uplink.jitter_dist": '"gamma"', "uplink.shape":
 
 
 def _scenario():
-    from bus.scenario import apply_sets
+    from swingloop.bus.scenario import apply_sets
 
     return apply_sets(resolve("wams_smes"), [f"{k}={v}" for k, v in SETS.items()])
 

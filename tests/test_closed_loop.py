@@ -6,10 +6,10 @@ import json
 
 import pytest
 
-from bus.scenario import Scenario
 from controller_node.runner import Runner
-from engine.inprocess import make_runners, run
 from plant_node.plant import CSV_COLUMNS
+from swingloop.bus.scenario import Scenario
+from swingloop.engine.inprocess import make_runners, run
 from swingloop.studies import find_cct, is_stable, max_transfer, with_controller
 
 

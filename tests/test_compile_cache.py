@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from bus.jit import COMPILED
+from swingloop.bus.jit import COMPILED
 from tests.busutil import ROOT
 
 # smes_command (controller_node/laws/fuzzy_smes.py) inlines bus.clamps.disc (another file)
@@ -26,7 +26,8 @@ PROBE = ("from controller_node.law import make_law\n"
 
 def _copy(tmp: Path) -> Path:
     tree = tmp / "tree"
-    for pkg in dict.fromkeys((*COMPILED, "swingloop", "scenarios", "recordings")):
+    for pkg in dict.fromkeys((*(c.split("/")[0] for c in COMPILED), "swingloop",
+                              "recordings")):
         shutil.copytree(ROOT / pkg, tree / pkg, ignore=shutil.ignore_patterns("__pycache__"))
     return tree
 
@@ -44,7 +45,7 @@ def test_an_edited_kernel_is_compiled_again_not_loaded_stale(tmp_path):
     env = {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     before = _probe(tree, env)
     assert _probe(tree, env) == before  # the second run loads the cache
-    clamps = tree / "bus" / "clamps.py"
+    clamps = tree / "swingloop" / "bus" / "clamps.py"
     text = clamps.read_text()
     edited = text.replace("    r = math.hypot(p, q)\n", "    p, q = 0.25 * p, 0.25 * q\n"
                                                           "    r = math.hypot(p, q)\n", 1)

@@ -206,9 +206,11 @@ class Pages:
         if page not in self.dirs:
             d = self.base / page.relative_to(ROOT).as_posix().replace("/", "_")
             d.mkdir()
-            for name, target in (("examples", ROOT / "examples"),
-                                 ("scenarios", ROOT / "scenarios"),
-                                 ("cases", ROOT / "scenarios" / "cases")):
+            bundled = ROOT / "swingloop" / "scenarios"
+            (d / "swingloop").mkdir()  # no __init__.py: it never shadows the package
+            for name, target in (("examples", ROOT / "examples"), ("scenarios", bundled),
+                                 ("cases", bundled / "cases"),
+                                 ("swingloop/scenarios", bundled)):
                 (d / name).symlink_to(target)
             for b in blocks(page):
                 if b.file:

@@ -16,19 +16,19 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from bus.errors import CaseError
-from pssenet import controls as ct
-from pssenet import dynamic as dy
-from pssenet.blocks import quad_sat, sat
-from pssenet.declared import CONS, markdown
-from pssenet.dyr import LAYOUTS, read_dyr
-from pssenet.loads import N_L
-from pssenet.network import build
-from pssenet.powerflow import solve
-from pssenet.raw import read_raw
-from pssenet.reduction import Event, oscillatory, relative_to_coi
 from swingloop.api import simulate
+from swingloop.bus.errors import CaseError
 from swingloop.docs import block
+from swingloop.pssenet import controls as ct
+from swingloop.pssenet import dynamic as dy
+from swingloop.pssenet.blocks import quad_sat, sat
+from swingloop.pssenet.declared import CONS, markdown
+from swingloop.pssenet.dyr import LAYOUTS, read_dyr
+from swingloop.pssenet.loads import N_L
+from swingloop.pssenet.network import build
+from swingloop.pssenet.powerflow import solve
+from swingloop.pssenet.raw import read_raw
+from swingloop.pssenet.reduction import Event, oscillatory, relative_to_coi
 from swingloop.scenario import resolve
 from tests.oracle.networks_table import EIG_CASES
 from tests.oracle.variants import case_file

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from controller_node.law import LawError
-from engine.dispatch import simulate
-from engine.inprocess import run
-from engine.trajectory import run_lanes
 from plant_node.model import csv_columns
+from swingloop.engine.dispatch import simulate
+from swingloop.engine.inprocess import run
+from swingloop.engine.trajectory import run_lanes
 from swingloop.scenario import resolve
 from tests.test_lanes import CHANNELS, _lanes
 
@@ -133,8 +133,8 @@ def test_a_users_compiled_law_runs_in_the_lanes_and_equals_its_python_step():
     r = _check(scns, scns[0].fault.t_fault + 1.2)
     assert r.counters["smes"]["applied"][0] > 1000
     # and its Python step is a pure function of its state: the same call twice, the same
-    from bus.messages import Frame
     from controller_node.law import make_law
+    from swingloop.bus.messages import Frame
 
     _, law = make_law(scns[0], "smes")
     s0 = law.initial_state()

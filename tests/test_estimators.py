@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from bus.scenario import Scenario
 from measurement.reconstruct import TrackerConfig, seeded_tracker, track
+from swingloop.bus.scenario import Scenario
 from swingloop.studies import estimator_errors
 
 

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from bus.keys import Keys
-from bus.messages import Measurement as M
-from bus.messages import command_type, decode, encode, make
-from bus.session import publisher
+from swingloop.bus.keys import Keys
+from swingloop.bus.messages import Measurement as M
+from swingloop.bus.messages import command_type, decode, encode, make
+from swingloop.bus.session import publisher
 from swingloop.scenario import resolve
 from tests.busutil import ROOT, Run, bus_client, first, running, subscribe
 

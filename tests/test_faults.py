@@ -12,8 +12,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from bus.keys import Keys
-from bus.messages import (
+from recordings.mcapio import iter_records
+from swingloop.bus.keys import Keys
+from swingloop.bus.messages import (
     Event,
     Measurement,
     MessageError,
@@ -22,8 +23,7 @@ from bus.messages import (
     encode,
     make,
 )
-from bus.session import ROUTER_MAX_PAYLOAD, publisher
-from recordings.mcapio import iter_records
+from swingloop.bus.session import ROUTER_MAX_PAYLOAD, publisher
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
 
@@ -262,7 +262,7 @@ def test_killed_plant_stops_everyone_and_launch_names_it(tmp_path):
     import subprocess
     import sys
 
-    from bus.session import free_port
+    from swingloop.bus.session import free_port
     from tests.busutil import ROOT
 
     port = free_port()
@@ -313,8 +313,8 @@ def test_ctrl_c_on_launch_leaves_a_valid_recording(tmp_path):
     import subprocess
     import sys
 
-    from bus.session import free_port
     from recordings.mcapio import read_metadata
+    from swingloop.bus.session import free_port
     from tests.busutil import ROOT
 
     port = free_port()

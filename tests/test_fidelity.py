@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import math
 
-from engine.inprocess import run
 from plant_node.model import csv_columns, model_class
 from plant_node.output import csv_header, format_row
+from swingloop.engine.inprocess import run
 from swingloop.fidelity import compare
 from swingloop.scenario import resolve
 

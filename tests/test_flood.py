@@ -5,8 +5,8 @@ the flood costs the loop's timing)."""
 from __future__ import annotations
 
 from bench.flood import BLOB, nested, run_flooded
-from bus.keys import Keys
-from bus.session import ROUTER_MAX_PAYLOAD
+from swingloop.bus.keys import Keys
+from swingloop.bus.session import ROUTER_MAX_PAYLOAD
 
 
 def test_flood_on_every_key_loses_nothing(tmp_path):

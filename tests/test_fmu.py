@@ -12,14 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bus.errors import ParameterError
-from bus.messages import COMMAND_TYPES, Measurement, frame_of
-from bus.scenario import apply_sets, load_scenario
 from controller_node.fmu import describe, pairs
 from controller_node.law import LawError, make_law
 from recordings.legacy import read as read_message
 from recordings.mcapio import iter_records
 from swingloop.api import simulate
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.messages import COMMAND_TYPES, Measurement, frame_of
+from swingloop.bus.scenario import apply_sets, load_scenario
 from swingloop.launch import launch
 from tests.fmus import WashoutLaw, build
 
@@ -76,7 +76,7 @@ def _outputs(law, steps: list[float]) -> list[tuple[float, ...]]:
 
 
 def _frames(n: int) -> list:
-    from bus.messages import Frame
+    from swingloop.bus.messages import Frame
 
     return [Frame(k, k * 1e-3, 0.5 + 0.01 * k, -0.5, 0.1, -0.1, 1.0, 1.0, 1.0,
                   (0.0, 0.0, 0.0)) for k in range(n)]

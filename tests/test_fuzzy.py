@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import skfuzzy as fuzz
 
-from bus.errors import ParameterError
-from bus.scenario import Scenario
 from controller_node.fuzzy import MF, RuleBase, build_rule_base, load_spec, rules
 from controller_node.laws.fuzzy_smes import SmesController, smes_setup
 from controller_node.laws.fuzzy_sssc import SsscController, sssc_setup
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.scenario import Scenario
 
 BIG = 1e6
 

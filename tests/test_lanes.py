@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bus.channel import Channel, CommandQueue, Uplink
-from bus.errors import ParameterError
-from bus.messages import Frame
-from bus.schedule import channel_seed, schedule, transits
-from engine.trajectory import compatible, run_lanes, unbatchable
+from swingloop.bus.channel import Channel, CommandQueue, Uplink
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.messages import Frame
+from swingloop.bus.schedule import channel_seed, schedule, transits
+from swingloop.engine.trajectory import compatible, run_lanes, unbatchable
 from swingloop.scenario import resolve
 
 H = 0.001

@@ -7,9 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from bus.devices import DEVICES
-from bus.errors import ParameterError
-from bus.messages import (
+from controller_node.law import LawError, check_scenario, load, make_law, registered
+from controller_node.runner import Answerer, Runner
+from swingloop.bus.devices import DEVICES
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.messages import (
     FRAME_FIELDS,
     STATUS_FIELDS,
     Frame,
@@ -20,10 +22,8 @@ from bus.messages import (
     encode,
     make,
 )
-from bus.scenario import Scenario
-from controller_node.law import LawError, check_scenario, load, make_law, registered
-from controller_node.runner import Answerer, Runner
-from engine.inprocess import make_runners, run
+from swingloop.bus.scenario import Scenario
+from swingloop.engine.inprocess import make_runners, run
 from swingloop.scenario import resolve
 from tests.busutil import Run, running
 
@@ -68,7 +68,7 @@ def test_law_parameters_are_validated_and_named():
 
 
 def test_law_tables_round_trip_through_toml(tmp_path):
-    from bus.scenario import load_scenario, to_toml
+    from swingloop.bus.scenario import load_scenario, to_toml
 
     scn = Scenario().replace(control__devices="smes", control__smes="damping",
                              law__damping__K_Q=0.5)

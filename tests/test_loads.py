@@ -15,27 +15,28 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bus.errors import CaseError, ParameterError
-from engine.inprocess import run
-from engine.trajectory import run_lanes
 from plant_node.model import make_model, plant_group
-from pssenet import dynamic as dy
-from pssenet import loads as lm
-from pssenet.dyr import read_dyr
-from pssenet.network import build
-from pssenet.params import CaseParams
-from pssenet.powerflow import solve
-from pssenet.raw import read_raw
-from pssenet.reduction import Event, admittance, reduced, relative_to_coi
 from swingloop.api import simulate
+from swingloop.bus.errors import CaseError, ParameterError
 from swingloop.cli import main as cli_main
+from swingloop.engine.inprocess import run
+from swingloop.engine.trajectory import run_lanes
+from swingloop.pssenet import dynamic as dy
+from swingloop.pssenet import loads as lm
+from swingloop.pssenet.dyr import read_dyr
+from swingloop.pssenet.network import build
+from swingloop.pssenet.params import CaseParams
+from swingloop.pssenet.powerflow import solve
+from swingloop.pssenet.raw import read_raw
+from swingloop.pssenet.reduction import Event, admittance, reduced, relative_to_coi
 from swingloop.scenario import resolve
 from tests.oracle.variants import materialise
 from tests.test_engines import _check
 
 ROOT = Path(__file__).resolve().parent.parent
-KUNDUR = ROOT / "scenarios" / "cases" / "kundur.raw"  # loads at buses 7 and 9, PL and QL
-KUNDUR_DYR = ROOT / "scenarios" / "cases" / "kundur.dyr"  # GENCLS
+CASES_DIR = ROOT / "swingloop" / "scenarios" / "cases"
+KUNDUR = CASES_DIR / "kundur.raw"  # loads at buses 7 and 9, PL and QL
+KUNDUR_DYR = CASES_DIR / "kundur.dyr"  # GENCLS
 REF = json.loads((ROOT / "tests" / "data" / "zip_andes.json").read_text())
 _SPEC = importlib.util.find_spec("andes")
 CASES = (Path(_SPEC.submodule_search_locations[0]) / "cases") if _SPEC else None

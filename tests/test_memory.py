@@ -11,11 +11,11 @@ import sys
 
 import pytest
 
-from bus.memory import EARLY
-from bus.messages import Timing
-from bus.stats import Histogram, percentiles
 from recordings.legacy import read as read_message
 from recordings.mcapio import iter_records
+from swingloop.bus.memory import EARLY
+from swingloop.bus.messages import Timing
+from swingloop.bus.stats import Histogram, percentiles
 from swingloop.scenario import resolve
 from tests.busutil import ROOT, Run, running
 
@@ -84,8 +84,8 @@ def test_no_node_grows_with_the_run_length(tmp_path, monkeypatch):
 
 MAPPED = r'''
 import ctypes, sys
-from bus.rt import configure
-from bus.scenario import BusParams
+from swingloop.bus.rt import configure
+from swingloop.bus.scenario import BusParams
 role, kb, N = sys.argv[1], float(sys.argv[2]), 200
 g = configure(role, BusParams.from_mapping({"mmap_threshold": kb}))
 libc = ctypes.CDLL(None)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import json
 
-from bus.scenario import Scenario
-from engine.inprocess import run
-from engine.trajectory import run_lanes
 from plant_node.model import numerics_warnings
+from swingloop.bus.scenario import Scenario
+from swingloop.engine.inprocess import run
+from swingloop.engine.trajectory import run_lanes
 from swingloop.studies import is_stable
 
 BLOWUP = ["--set", "sim.step=0.01", "--set", "sim.control_period=0.01", "--set",
@@ -49,7 +49,7 @@ def test_the_trajectory_engine_names_it_too():
 
 def one_t(s: Scenario, clear: float) -> float:
     """The step engine's instant of the numerical failure."""
-    from engine.inprocess import InProcessClock, PlantLoop, drive
+    from swingloop.engine.inprocess import InProcessClock, PlantLoop, drive
 
     loop = PlantLoop(s, clear=clear, devices=(), outputs=False)
     drive(loop, 2000, InProcessClock(loop, [], None, False))

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from bus.errors import ParameterError, ScenarioError
-from bus.scenario import MachineParams, NetworkParams, Scenario, load_scenario
+from swingloop.bus.errors import ParameterError, ScenarioError
+from swingloop.bus.scenario import MachineParams, NetworkParams, Scenario, load_scenario
 from swingloop.scenario import available, bundled_text, resolve
 
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from bus.scenario import Scenario
 from plant_node.machine import derivatives, machine_constants, stator
 from plant_node.network import N_TH, XA, XB, Z_THM, X, network_constants, thevenin
 from plant_node.plant import Plant, operating_point
+from swingloop.bus.scenario import Scenario
 
 
 def _th(nc, fault: bool) -> np.ndarray:

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from bus.scenario import Scenario
-from engine.inprocess import make_runners, run
 from plant_node.loop import Pmu
+from swingloop.bus.scenario import Scenario
+from swingloop.engine.inprocess import make_runners, run
 from swingloop.scenario import resolve
 
 

@@ -19,14 +19,14 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from bus.errors import CaseError, ParameterError
-from pssenet.dynamic import cct, dynamics, modes, trajectory
-from pssenet.dyr import LAYOUTS, census, read_dyr
-from pssenet.network import build
-from pssenet.powerflow import solve
-from pssenet.raw import read_raw, tokens
-from pssenet.reduction import Event, oscillatory, relative_to_coi
-from pssenet.summary import inspect, render
+from swingloop.bus.errors import CaseError, ParameterError
+from swingloop.pssenet.dynamic import cct, dynamics, modes, trajectory
+from swingloop.pssenet.dyr import LAYOUTS, census, read_dyr
+from swingloop.pssenet.network import build
+from swingloop.pssenet.powerflow import solve
+from swingloop.pssenet.raw import read_raw, tokens
+from swingloop.pssenet.reduction import Event, oscillatory, relative_to_coi
+from swingloop.pssenet.summary import inspect, render
 from tests.oracle.variants import case_file
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -1,5 +1,5 @@
 """A PSS/E case as the plant (``[plant] model = "psse"``): Kundur's system written as RAW/DYR
-(scenarios/cases), classical (``kundur_psse_smes``) and with its controls (the ``twoarea``
+(swingloop/scenarios/cases), classical (``kundur_psse_smes``) and with its controls (the ``twoarea``
 scenarios). The step engine and the trajectory engine equal each other bit for bit; a
 scenario that places the devices where they cannot go is refused naming the key; the
 two-area study reruns to its report. The hand-written two-area plant these files replaced
@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bus.errors import ParameterError
-from engine.trajectory import run_lanes
 from plant_node.model import csv_columns, make_model
+from swingloop.bus.errors import ParameterError
+from swingloop.engine.trajectory import run_lanes
 from swingloop.scenario import resolve
 from tests.test_engines import _check
 
@@ -182,15 +182,15 @@ def test_the_two_area_results_rerun_to_the_report():
 def _fit_scenario(tmp_path: Path) -> Path:
     """ieee39_smes written without its [machine] and [network] tables, asking for them to
     be fitted."""
-    text = (ROOT / "scenarios" / "ieee39_smes.toml").read_text()
+    text = (ROOT / "swingloop" / "scenarios" / "ieee39_smes.toml").read_text()
     keep, skip = [], False
     for ln in text.splitlines():
         if ln.startswith("["):
             skip = ln in ("[machine]", "[network]")
         if not skip:
             keep.append(ln)
-    body = "\n".join(keep).replace('raw = "cases/', f'raw = "{ROOT}/scenarios/cases/')
-    body = body.replace('dyr = "cases/', f'dyr = "{ROOT}/scenarios/cases/')
+    body = "\n".join(keep).replace('raw = "cases/', f'raw = "{ROOT}/swingloop/scenarios/cases/')
+    body = body.replace('dyr = "cases/', f'dyr = "{ROOT}/swingloop/scenarios/cases/')
     body = body.replace('side_a = "15-16:1,16-19:1,16-21:1,16-24:1"',
                         'side_a = "15-16:1,16-19:1,16-21:1,16-24:1"\nequivalent = "fit"')
     path = tmp_path / "mine.toml"
@@ -202,8 +202,8 @@ def test_a_scenario_can_ask_for_its_equivalent_to_be_fitted(tmp_path, capsys):
     """``[plant.facts] equivalent = "fit"``: loading the scenario fits the controllers'
     tables along its uncontrolled fault (what ``swingloop equivalent`` prints), says so,
     and marks them settled; a run of the unsettled scenario is refused naming the key."""
-    from bus.scenario import load_scenario, to_toml
     from swingloop.api import scenario, simulate
+    from swingloop.bus.scenario import load_scenario, to_toml
     from swingloop.cli import main
     from swingloop.equivalent import fit, tables
 

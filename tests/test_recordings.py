@@ -13,12 +13,12 @@ import pytest
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from bus.keys import Keys
-from bus.messages import SCHEMA_VERSION, Measurement, MessageError, command_type, decode
-from bus.session import publisher
 from recordings.legacy import read
 from recordings.mcapio import iter_records, message_type, read_metadata, recover
 from recordings.replay import rerun_controller
+from swingloop.bus.keys import Keys
+from swingloop.bus.messages import SCHEMA_VERSION, Measurement, MessageError, command_type, decode
+from swingloop.bus.session import publisher
 from swingloop.controllers import law_responder
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
@@ -223,9 +223,9 @@ def test_a_lapsed_plant_token_does_not_end_the_recording(tmp_path):
 
     import zenoh
 
-    from bus.messages import Event, encode, make
-    from bus.session import client_config_dict, free_port, router_config_dict
     from recordings.recorder import record
+    from swingloop.bus.messages import Event, encode, make
+    from swingloop.bus.session import client_config_dict, free_port, router_config_dict
 
     port = free_port()
     keys = Keys("lapse")

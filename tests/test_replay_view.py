@@ -65,7 +65,7 @@ def test_rerun_controller_detects_a_different_controller(lockstep_mcap):
 
 
 def test_replay_to_bus_keeps_pace_and_content(lockstep_mcap, tmp_path):
-    from bus.session import free_port
+    from swingloop.bus.session import free_port
 
     port = free_port()
     out = tmp_path / "replay.json"
@@ -198,8 +198,8 @@ def test_the_docs_viewer_picture_is_made_by_a_command(tmp_path):
 
 
 def test_viewer_shows_each_trust_window_and_warns_on_the_bad_ones():
-    from bus.messages import Timing, TimingWindow, encode, make
     from recordings.viewer import PHASE_POINTS, Converter, Thinned
+    from swingloop.bus.messages import Timing, TimingWindow, encode, make
 
     conv = Converter()
     wins = [TimingWindow(index=0, t0=0.0, t1=10.0, steps=10000, overruns=0,
@@ -223,11 +223,11 @@ def test_viewer_shows_each_trust_window_and_warns_on_the_bad_ones():
 def test_the_viewer_has_a_row_for_every_message_a_recording_carries():
     """Every type a run's keys carry (each device's command, each plant model's truth, the
     legacy state) resolves to a row of the viewer's table: drawn, or counted only."""
-    from bus.messages import Command, Event, Phasors, PlantState
     from plant_node.model import model_class, registered
     from recordings.legacy import RecordedState
     from recordings.mcapio import SUFFIX_TYPES
     from recordings.viewer import Converter, handler_of
+    from swingloop.bus.messages import Command, Event, Phasors, PlantState
 
     kinds = {*SUFFIX_TYPES.values(), RecordedState,
              *(model_class(n).TRUTH for n in registered())}

@@ -13,8 +13,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from bus.scenario import Scenario
 from swingloop import reproduce as R
+from swingloop.bus.scenario import Scenario
 from swingloop.delay import DelayCurve, DelaySweep
 from swingloop.studies import EstimatorError
 

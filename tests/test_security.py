@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from bus.keys import Keys
-from bus.messages import Measurement, command_type, decode, encode, make
-from bus.session import free_port, publisher
+from swingloop.bus.keys import Keys
+from swingloop.bus.messages import Measurement, command_type, decode, encode, make
+from swingloop.bus.session import free_port, publisher
 from swingloop.scenario import resolve
 from tests.busutil import ROOT, first
 from tests.pki import have_openssl, make_pki
@@ -21,7 +21,7 @@ from tests.pki import have_openssl, make_pki
 SmesCommand = command_type("smes")
 
 pytestmark = pytest.mark.skipif(not have_openssl(), reason="needs the openssl command")
-ZDIR = ROOT / "scenarios" / "zenoh"
+ZDIR = ROOT / "swingloop" / "scenarios" / "zenoh"
 
 
 def _load_json5(path: Path) -> dict:
@@ -87,7 +87,7 @@ def _session(cfg: dict):
 
 
 def _scenario(tmp: Path) -> Path:
-    from bus.scenario import to_toml
+    from swingloop.bus.scenario import to_toml
 
     p = tmp / "scenario.toml"
     p.write_text(to_toml(resolve("paper_smes").replace(sim__duration=2.0)))
@@ -201,7 +201,7 @@ def test_server_only_tls_run(tmp_path, certs):
 
 def test_shipped_router_config_carries_the_default_ingress_limits():
     """The mTLS + ACL router drops oversized puts exactly as the default router does."""
-    from bus.session import router_config_dict, router_limits
+    from swingloop.bus.session import router_config_dict, router_limits
 
     cfg = _load_json5(ZDIR / "router_mtls_acl.json5")
     assert cfg["low_pass_filter"] == router_limits()["low_pass_filter"]

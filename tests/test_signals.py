@@ -167,7 +167,7 @@ POOL_CUT = r'''
 import atexit, time
 atexit.register(time.sleep, 1.0)  # runs after multiprocessing's exit hook: a slow exit, as
 import multiprocessing.pool, os, signal, sys, threading  # on a loaded machine
-from bus.cli import install_signal_handlers
+from swingloop.bus.cli import install_signal_handlers
 from swingloop.tasks import run_tasks
 install_signal_handlers()
 # a thread that does not block SIGINT: the kernel may hand it a process-directed signal even
@@ -221,7 +221,7 @@ def test_an_interrupt_inside_the_pools_constructor_leaves_no_worker():
 IN_COMPILER = r'''
 import os, signal, sys, threading, time, traceback
 import numba
-from bus.cli import install_signal_handlers
+from swingloop.bus.cli import install_signal_handlers
 install_signal_handlers()
 main = threading.get_ident()
 sent = threading.Event()

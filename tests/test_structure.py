@@ -9,44 +9,58 @@ import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("bus", "measurement", "plant_node", "pssenet", "controller_node",
-            "engine", "recordings", "swingloop", "scenarios")
+# the units under the import rules: the top-level packages, and swingloop's own layers
+# (a module belongs to the longest unit its name starts with)
+PACKAGES = ("swingloop.bus", "measurement", "plant_node", "swingloop.pssenet", "controller_node",
+            "swingloop.engine", "recordings", "swingloop", "swingloop.scenarios")
+TOP = ("measurement", "plant_node", "controller_node", "recordings", "swingloop")
+
+
+def _unit(module: str) -> str:
+    return max((u for u in PACKAGES if module == u or module.startswith(u + ".")), key=len)
 
 
 def test_every_package_is_under_the_rules():
-    """The packages the wheel installs and the folders with an __init__.py are all in
-    PACKAGES (and so in ALLOWED): a new package cannot escape the import rules."""
+    """The packages the wheel installs and the folders with an __init__.py are all under
+    the rules (TOP, and each of swingloop's subpackages is a unit of PACKAGES or part of
+    swingloop's own): a new package cannot escape them, and nothing generic lands at the top
+    of site-packages."""
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text())
     shipped = {p.rstrip("*") for p in meta["tool"]["setuptools"]["packages"]["find"]["include"]}
     folders = {p.parent.name for p in ROOT.glob("*/__init__.py")} - {"tests", "bench"}
-    assert shipped == set(PACKAGES) == folders == set(ALLOWED)
+    assert shipped == set(TOP) == folders
+    assert set(PACKAGES) == set(ALLOWED)
+    assert {u.split(".")[0] for u in PACKAGES} == set(TOP)
+    for u in PACKAGES:
+        assert (ROOT / u.replace(".", "/") / "__init__.py").is_file(), u
 
-# what each package may import of the project (besides itself)
+# what each unit may import of the project (besides itself)
 ALLOWED = {
-    "bus": set(),
-    "scenarios": set(),  # the bundled scenario files (data)
-    "measurement": {"bus.jit", "bus.frame"},  # compile settings, frame fields (MODULE_ONLY)
-    "plant_node": {"bus", "measurement"},
+    "swingloop.bus": set(),
+    "swingloop.scenarios": set(),  # the bundled scenario files (data)
+    # compile settings, frame fields (MODULE_ONLY)
+    "measurement": {"swingloop.bus.jit", "swingloop.bus.frame"},
+    "plant_node": {"swingloop.bus", "measurement"},
     # PSS/E cases: readers, network, power flow, and a plant model behind plant_node.model
-    "pssenet": {"bus", "measurement", "plant_node"},
-    "controller_node": {"bus", "measurement"},
+    "swingloop.pssenet": {"swingloop.bus", "measurement", "plant_node"},
+    "controller_node": {"swingloop.bus", "measurement"},
     # the engines: below the application, above the nodes' compiled pieces
-    "engine": {"bus", "measurement", "plant_node", "controller_node"},
-    "recordings": {"bus"},  # transport-level: no node, no law
-    "swingloop": {"bus", "measurement", "plant_node", "controller_node", "engine",
-                  "recordings", "pssenet"},
+    "swingloop.engine": {"swingloop.bus", "measurement", "plant_node", "controller_node"},
+    "recordings": {"swingloop.bus"},  # transport-level: no node, no law
+    "swingloop": {"swingloop.bus", "measurement", "plant_node", "controller_node",
+                  "swingloop.engine", "recordings", "swingloop.pssenet", "swingloop.scenarios"},
 }
 
-# modules that must derive every device from the table (bus/devices.py); the device
+# modules that must derive every device from the table (swingloop/bus/devices.py); the device
 # physics (plant_node/plant.py, network.py), the built-in laws, the estimators and the
-# paper's own studies may name devices, and bus/scenario.py declares the devices' sections
+# paper's own studies may name devices, and swingloop/bus/scenario.py declares the devices' sections
 INFRASTRUCTURE = [
-    "bus/messages.py", "bus/keys.py", "bus/channel.py", "bus/session.py", "bus/cli.py",
+    *(f"swingloop/bus/{m}.py" for m in ("messages", "keys", "channel", "session", "cli")),
     "plant_node/loop.py", "plant_node/node.py", "plant_node/model.py", "plant_node/__main__.py",
     "controller_node/node.py", "controller_node/runner.py", "controller_node/law.py",
     "controller_node/__main__.py", "recordings/recorder.py", "recordings/replay.py",
     "recordings/mcapio.py", "recordings/viewer.py", "recordings/__main__.py",
-    "engine/inprocess.py", "engine/dispatch.py", "engine/trajectory.py", "engine/lanes.py",
+    *(f"swingloop/engine/{m}.py" for m in ("inprocess", "dispatch", "trajectory", "lanes")),
     "swingloop/launch.py", "swingloop/external.py",
     "swingloop/controllers.py", "swingloop/commands/launch.py", "swingloop/commands/replay.py",
     "swingloop/commands/check_controller.py", *(f"swingloop/check/{m}.py" for m in (
@@ -56,7 +70,7 @@ INFRASTRUCTURE = [
 
 def _modules() -> dict[str, Path]:
     out = {}
-    for pkg in PACKAGES:
+    for pkg in TOP:
         for p in (ROOT / pkg).rglob("*.py"):
             rel = p.relative_to(ROOT).with_suffix("")
             parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
@@ -85,10 +99,11 @@ def test_packages_import_only_what_they_may():
     modules = _modules()
     bad = []
     for name, path in modules.items():
-        pkg = name.split(".")[0]
+        pkg = _unit(name)
         for dep in _imports(path, modules):
-            dpkg = dep.split(".")[0]
-            if dpkg != pkg and dpkg not in ALLOWED[pkg] and dep not in ALLOWED[pkg]:
+            dpkg = _unit(dep)
+            if dpkg != pkg and not any(dep == a or dep.startswith(a + ".")
+                                       for a in ALLOWED[pkg]):
                 bad.append(f"{name} imports {dep}")
     assert not bad, "\n".join(bad)
 
@@ -157,7 +172,7 @@ def _device_names_in(tree: ast.AST, names: set[str]) -> list[tuple[int, str]]:
 
 
 def test_infrastructure_names_no_device():
-    from bus.devices import NAMES
+    from swingloop.bus.devices import NAMES
 
     bad = []
     for rel in INFRASTRUCTURE:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from bus.scenario import Scenario
 from plant_node.linear import electromechanical_mode
+from swingloop.bus.scenario import Scenario
 from swingloop.studies import find_cct, is_stable, max_p0_at
 
 

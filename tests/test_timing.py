@@ -14,16 +14,24 @@ from pathlib import Path
 
 import pytest
 
-from bus.errors import ParameterError
-from bus.keys import Keys
-from bus.messages import MAX_PAYLOAD, Measurement, Timing, command_type, decode, encode, make
-from bus.rt import parse_cpus
-from bus.scenario import BusParams, Scenario
-from bus.session import publisher
-from bus.stats import Histogram, percentiles
 from plant_node.ingress import DROPPED, Ingress
 from plant_node.node import Published
 from plant_node.timing import BATCH, EDGES_MS, EDGES_NS, StepTiming, histogram
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.keys import Keys
+from swingloop.bus.messages import (
+    MAX_PAYLOAD,
+    Measurement,
+    Timing,
+    command_type,
+    decode,
+    encode,
+    make,
+)
+from swingloop.bus.rt import parse_cpus
+from swingloop.bus.scenario import BusParams, Scenario
+from swingloop.bus.session import publisher
+from swingloop.bus.stats import Histogram, percentiles
 from swingloop.scenario import resolve
 from tests.busutil import Run, bus_client, first, running, subscribe
 
@@ -161,7 +169,8 @@ def _in_child(code: str) -> dict:
 
 def test_refused_settings_are_reported_and_the_node_runs_on():
     """A CPU that does not exist is refused with the reason; the rest still applies."""
-    g = _in_child("import json; from bus.rt import configure; from bus.scenario import "
+    g = _in_child("import json; from swingloop.bus.rt import configure; "
+                  "from swingloop.bus.scenario import "
                   "BusParams; import dataclasses; b = dataclasses.replace(BusParams(), "
                   "cpus_plant='999'); print(json.dumps(configure('plant', b).as_dict()))")
     assert g["cpus"] == "any" and any("999" in r for r in g["refused"])
@@ -170,7 +179,8 @@ def test_refused_settings_are_reported_and_the_node_runs_on():
 @pytest.mark.skipif(os.geteuid() != 0 or not Path("/usr/bin/setpriv").exists(),
                     reason="needs root and setpriv to drop the capability")
 def test_realtime_scheduling_refused_without_the_capability():
-    code = ("import json, dataclasses; from bus.rt import configure; from bus.scenario "
+    code = ("import json, dataclasses; from swingloop.bus.rt import configure; "
+            "from swingloop.bus.scenario "
             "import BusParams; b = dataclasses.replace(BusParams(), sched='fifo', "
             "mlock=True); print(json.dumps(configure('plant', b).as_dict()))")
     # root without any capability (the uid stays, so the checkout stays readable wherever
@@ -186,8 +196,8 @@ def test_realtime_scheduling_refused_without_the_capability():
 
 def test_granted_settings_are_what_the_kernel_reports():
     """Where realtime scheduling is permitted, every thread of the process has it."""
-    code = ("import json, os, dataclasses, threading; from bus.rt import configure; "
-            "from bus.scenario import BusParams; t = threading.Thread(target=lambda: "
+    code = ("import json, os, dataclasses, threading; from swingloop.bus.rt import configure; "
+            "from swingloop.bus.scenario import BusParams; t = threading.Thread(target=lambda: "
             "__import__('time').sleep(2)); t.start(); b = dataclasses.replace(BusParams(), "
             "sched='fifo'); g = configure('controller', b).as_dict(); g['policies'] = "
             "sorted({os.sched_getscheduler(int(x)) for x in os.listdir('/proc/self/task')}); "
@@ -219,14 +229,15 @@ def test_ingress_refuses_oversized_unread_and_rate_limits():
 
 
 def test_configure_without_settings_changes_nothing():
-    g = _in_child("import json; from bus.rt import configure; from bus.scenario import "
+    g = _in_child("import json; from swingloop.bus.rt import configure; "
+                  "from swingloop.bus.scenario import "
                   "BusParams; print(json.dumps(configure('recorder', BusParams()).as_dict()))")
     assert g["sched"] == "other" and not g["refused"] and g["gc"] == "auto" and not g["mlock"]
 
 
 def test_a_timing_message_with_ragged_lists_is_rejected_not_drawn():
-    from bus.messages import MessageError, Timing, decode, encode, make
     from recordings.viewer import Converter
+    from swingloop.bus.messages import MessageError, Timing, decode, encode, make
 
     good = make(Timing, seq=0, t=0.0, k0=0, step=0.001, late_us=[1.0, 2.0],
                 work_us=[3.0, 4.0], bus_us=[5.0, 6.0], overruns=0)

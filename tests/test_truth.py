@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bus.messages import TRUTH_TYPES, MessageError, PlantState, decode, encode, make
 from plant_node.model import make_model, model_class, registered, truth_fields
 from recordings.legacy import RecordedState, TwoAreaState, read
 from recordings.viewer import Converter
+from swingloop.bus.messages import TRUTH_TYPES, MessageError, PlantState, decode, encode, make
 from swingloop.docs import block, truth_table
 from swingloop.scenario import resolve
 

@@ -16,8 +16,8 @@ import time
 
 import pytest
 
-from bus.messages import command_type, decode
 from recordings.mcapio import iter_records
+from swingloop.bus.messages import command_type, decode
 from swingloop.netns import A_IP, netem_unavailable, netns_unavailable
 from swingloop.netns import two_hosts as netns_two_hosts
 from swingloop.scenario import resolve
@@ -53,7 +53,7 @@ def test_link_cut_and_restore(tmp_path, two_hosts):
     port = 7447
     (tmp_path / "router.json5").write_text(json.dumps(_cfg("router", port)))
     (tmp_path / "client.json5").write_text(json.dumps(_cfg("client", port)))
-    from bus.scenario import to_toml
+    from swingloop.bus.scenario import to_toml
 
     scn = resolve("paper_smes").replace(sim__duration=8.0)
     (tmp_path / "s.toml").write_text(to_toml(scn))

@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from bus.jit import njit
-from bus.params import Group, param
-from bus.scenario import Scenario
 from controller_node.kernels import OUT_OMEGA, EstimatorLaw, estimate_frame_k
+from swingloop.bus.jit import njit
+from swingloop.bus.params import Group, param
+from swingloop.bus.scenario import Scenario
 
 
 @dataclass(frozen=True)

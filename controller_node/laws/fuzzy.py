@@ -10,10 +10,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from bus.messages import Frame
-from bus.scenario import Scenario
 from controller_node.laws.fuzzy_smes import SmesController, smes_setup
 from controller_node.laws.fuzzy_sssc import SsscController, sssc_setup
+from swingloop.bus.messages import Frame
+from swingloop.bus.scenario import Scenario
 
 _BUILD = {"smes": lambda scn: SmesController(smes_setup(scn)),
           "sssc": lambda scn: SsscController(sssc_setup(scn))}

@@ -14,11 +14,6 @@ from typing import Any
 
 import numpy as np
 
-from bus.clamps import disc as clamp_smes
-from bus.devices import STATUS_FIELDS
-from bus.errors import ParameterError
-from bus.jit import njit
-from bus.messages import FR_STATUS, FR_T
 from controller_node import delaycomp
 from controller_node.estimation import EstimatorSetup, estimator_setup, initial_tracker
 from controller_node.fuzzy import (
@@ -38,6 +33,11 @@ from controller_node.kernels import (
     estimate_frame_k,
 )
 from measurement.reconstruct import N_TS
+from swingloop.bus.clamps import disc as clamp_smes
+from swingloop.bus.devices import STATUS_FIELDS
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.jit import njit
+from swingloop.bus.messages import FR_STATUS, FR_T
 
 U_P = FR_STATUS + STATUS_FIELDS.index("u_P")  # the SMES command in force, in a frame row
 U_Q = FR_STATUS + STATUS_FIELDS.index("u_Q")

@@ -14,12 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from bus.clamps import interval as clamp_sssc
-from bus.jit import njit
-from bus.messages import FR_FRAME
 from controller_node.estimation import EstimatorSetup, estimator_setup, initial_tracker
 from controller_node.fuzzy import RuleBase, build_rule_base, evaluate_k, load_spec, rules
 from controller_node.kernels import OUT_DELTA, OUT_OMEGA, CompiledLaw, Kernel, estimate_frame_k
+from swingloop.bus.clamps import interval as clamp_sssc
+from swingloop.bus.jit import njit
+from swingloop.bus.messages import FR_FRAME
 
 
 @dataclass(frozen=True)

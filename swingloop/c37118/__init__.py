@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from bus.errors import ParameterError
+from swingloop.bus.errors import ParameterError
 
 DEFAULT_PORT = 4712  # the port C37.118 streams customarily use
 

@@ -10,14 +10,14 @@ import threading
 import time
 from typing import Any
 
-from bus.cli import EXIT_OK, guarded, say, write_summary
-from bus.errors import ParameterError, SwingloopError
-from bus.keys import Keys
-from bus.messages import Event, MessageError, Phasors, decode
-from bus.rt import configure, report, safe_point
-from bus.scenario import load_scenario
-from bus.session import add_zenoh_args, session_from_args
 from plant_node.model import nominal_frequency
+from swingloop.bus.cli import EXIT_OK, guarded, say, write_summary
+from swingloop.bus.errors import ParameterError, SwingloopError
+from swingloop.bus.keys import Keys
+from swingloop.bus.messages import Event, MessageError, Phasors, decode
+from swingloop.bus.rt import configure, report, safe_point
+from swingloop.bus.scenario import load_scenario
+from swingloop.bus.session import add_zenoh_args, session_from_args
 from swingloop.c37118 import DEFAULT_PORT, latency_text, parse_listen
 from swingloop.c37118.frames import Stream
 from swingloop.c37118.server import PmuServer
@@ -104,7 +104,7 @@ def _run(args: argparse.Namespace) -> int:
         session = stack.enter_context(session_from_args(args, "client"))
         subs = [session.declare_subscriber(keys.phasors, on_phasors),
                 session.declare_subscriber(keys.events, on_event)]
-        granted = configure("pmu", scn.bus)  # every thread is there now (bus/rt.py)
+        granted = configure("pmu", scn.bus)  # every thread is there now (swingloop/bus/rt.py)
         report(say, "c37118", granted)
         say(f"c37118: serving run {args.run_id} at {server.address[0]}:{server.address[1]}, "
             f"IDCODE {args.idcode}, {args.rate} frames/s"
@@ -117,7 +117,7 @@ def _run(args: argparse.Namespace) -> int:
                                      f"bus.startup_timeout = {scn.bus.startup_timeout:g} s")
             token = session.liveliness().declare_token(keys.alive("c37118"))
             while not ended.wait(0.2):
-                safe_point()  # under --rt automatic collection is off (bus/rt.py)
+                safe_point()  # under --rt automatic collection is off (swingloop/bus/rt.py)
             # the plant's last frames may still be on their way: until the bus has been
             # quiet for GRACE s (at most MAX_DRAIN s), then every PDC's backlog is sent
             hard = time.monotonic() + MAX_DRAIN

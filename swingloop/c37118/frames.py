@@ -20,7 +20,7 @@ import math
 import struct
 from dataclasses import dataclass
 
-from bus.errors import SwingloopError
+from swingloop.bus.errors import SwingloopError
 
 SYNC = 0xAA
 VERSION = 2  # C37.118.2-2011

@@ -34,9 +34,9 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
-from bus.errors import SwingloopError
-from bus.messages import Phasors
-from bus.stats import Histogram
+from swingloop.bus.errors import SwingloopError
+from swingloop.bus.messages import Phasors
+from swingloop.bus.stats import Histogram
 from swingloop.c37118.frames import (
     CFG1,
     CFG2,

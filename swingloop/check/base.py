@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from bus.errors import ParameterError
+from swingloop.bus.errors import ParameterError
 
 PASS, FAIL, SKIP = "pass", "fail", "skip"
 

@@ -11,12 +11,12 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
-from bus.devices import device as device_row
-from bus.errors import ParameterError, SwingloopError
-from bus.scenario import Scenario
-from bus.session import config, open_session, publisher
-from bus.stats import Histogram
 from controller_node.runner import Answerer, Runner
+from swingloop.bus.devices import device as device_row
+from swingloop.bus.errors import ParameterError, SwingloopError
+from swingloop.bus.scenario import Scenario
+from swingloop.bus.session import config, open_session, publisher
+from swingloop.bus.stats import Histogram
 from swingloop.check.base import ECHO_ROUND_TRIPS
 from swingloop.external import ExternalController
 from swingloop.launch import END_EXIT_S

@@ -5,10 +5,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from bus.devices import device as device_row
-from bus.scenario import Scenario
-from bus.stats import Histogram, percentiles
 from plant_node.loop import PlantLoop, drive
+from swingloop.bus.devices import device as device_row
+from swingloop.bus.scenario import Scenario
+from swingloop.bus.stats import Histogram, percentiles
 from swingloop.check.base import (
     GAP_AT,
     LATE_AFTER,

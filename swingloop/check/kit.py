@@ -5,9 +5,9 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from bus.scenario import Scenario
-from bus.stats import Histogram
 from controller_node.law import LawError, make_law
+from swingloop.bus.scenario import Scenario
+from swingloop.bus.stats import Histogram
 from swingloop.check.base import CHECKS, Check, Options, Stop, check, skipped
 from swingloop.check.endpoints import Controller
 from swingloop.check.grades import (

@@ -25,8 +25,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bus.rt import RT_SETTINGS
-from bus.scenario import Scenario
+from swingloop.bus.rt import RT_SETTINGS
+from swingloop.bus.scenario import Scenario
 from swingloop.check.base import Check, Options, check, skipped
 from swingloop.check.endpoints import Controller
 from swingloop.launch import launch

@@ -11,10 +11,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from bus.channel import is_ideal
-from bus.devices import device as device_row
-from bus.errors import ParameterError
-from bus.messages import (
+from plant_node.loop import Answer as LoopAnswer
+from plant_node.loop import PlantLoop, Tick, drive
+from swingloop.bus.channel import is_ideal
+from swingloop.bus.devices import device as device_row
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.messages import (
     FRAME_FIELDS,
     STATUS_FIELDS,
     Command,
@@ -27,10 +29,8 @@ from bus.messages import (
     encode,
     make,
 )
-from bus.scenario import Scenario, UplinkParams
-from bus.stats import Histogram, count_reject
-from plant_node.loop import Answer as LoopAnswer
-from plant_node.loop import PlantLoop, Tick, drive
+from swingloop.bus.scenario import Scenario, UplinkParams
+from swingloop.bus.stats import Histogram, count_reject
 from swingloop.check.base import (
     DRAIN_S,
     EARLY_SAMPLES,

@@ -1,8 +1,8 @@
 """`swingloop case`: read a PSS/E case, solve its power flow and say what it holds; with
 ``--fault``, the machines' trajectory after a bus fault (every model of
-:data:`pssenet.dynamic.SIMULATED`; ``--cct``: its critical clearing time); with
+:data:`swingloop.pssenet.dynamic.SIMULATED`; ``--cct``: its critical clearing time); with
 ``--modes``, the small-signal modes of every machine with its controls; ``--loads`` the
-time-domain load model (:mod:`pssenet.loads`) of both."""
+time-domain load model (:mod:`swingloop.pssenet.loads`) of both."""
 
 from __future__ import annotations
 
@@ -14,17 +14,17 @@ from pathlib import Path
 
 import numpy as np
 
-from bus.cli import EXIT_FAIL, EXIT_OK, EXIT_USAGE
-from pssenet.dynamic import CONVENTIONS, cct, dynamics, rotor_shares, trajectory
-from pssenet.dyr import read_dyr
-from pssenet.loads import Loads, load_model
-from pssenet.network import Network, build
-from pssenet.params import CaseParams
-from pssenet.powerflow import PowerFlow, solve
-from pssenet.raw import read_raw
-from pssenet.reduction import OSCILLATORY, SLIP, Event, peak_from_coi, relative_to_coi
-from pssenet.summary import inspect, render
+from swingloop.bus.cli import EXIT_FAIL, EXIT_OK, EXIT_USAGE
 from swingloop.plots import swing_curves
+from swingloop.pssenet.dynamic import CONVENTIONS, cct, dynamics, rotor_shares, trajectory
+from swingloop.pssenet.dyr import read_dyr
+from swingloop.pssenet.loads import Loads, load_model
+from swingloop.pssenet.network import Network, build
+from swingloop.pssenet.params import CaseParams
+from swingloop.pssenet.powerflow import PowerFlow, solve
+from swingloop.pssenet.raw import read_raw
+from swingloop.pssenet.reduction import OSCILLATORY, SLIP, Event, peak_from_coi, relative_to_coi
+from swingloop.pssenet.summary import inspect, render
 
 NAME = "case"
 HELP = ("read a PSS/E RAW file (revisions 32-34) and optionally its DYR file: buses, "
@@ -127,7 +127,7 @@ def _misuse(args: argparse.Namespace) -> str | None:
 
 def _loads(args: argparse.Namespace, net: Network, pf: PowerFlow) -> Loads | None:
     """The load model of --loads and --load-v-min, checked against their declarations
-    (:class:`pssenet.params.CaseParams`); None for constant admittances."""
+    (:class:`swingloop.pssenet.params.CaseParams`); None for constant admittances."""
     c = CaseParams(loads=args.loads, load_v_min=args.load_v_min)
     return None if c.loads == "z" else load_model(net, pf, c.loads, c.load_v_min)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from bus.cli import EXIT_OK
+from swingloop.bus.cli import EXIT_OK
 from swingloop.commands.common import add_control, add_scenario, load
 
 NAME = "channel"
@@ -20,7 +20,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
 
 
 def describe(scn, device: str, direction: str) -> dict:
-    from bus.channel import ge_chain, is_ideal, netem_line
+    from swingloop.bus.channel import ge_chain, is_ideal, netem_line
 
     p = scn.channel(device, direction)
     chain = ge_chain(p)

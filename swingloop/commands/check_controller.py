@@ -16,10 +16,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from bus.cli import EXIT_FAIL, EXIT_OK
-from bus.devices import NAMES as DEVICE_NAMES
-from bus.errors import ParameterError
-from bus.scenario import apply_sets, fmu_path
+from swingloop.bus.cli import EXIT_FAIL, EXIT_OK
+from swingloop.bus.devices import NAMES as DEVICE_NAMES
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.scenario import apply_sets, fmu_path
 from swingloop.check import Controller, Options, run_kit, write_json, write_junit
 from swingloop.check import base as kit
 from swingloop.commands.common import settled

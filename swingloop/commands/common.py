@@ -11,13 +11,13 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from bus.channel import JITTER_DISTS
-from bus.cli import check_interrupted
-from bus.devices import NAMES as DEVICE_NAMES
-from bus.errors import ParameterError
-from bus.rt import RT_SETTINGS
-from bus.scenario import Scenario, apply_sets, fmu_path, reporting_rates
 from plant_node.model import numerics_warnings
+from swingloop.bus.channel import JITTER_DISTS
+from swingloop.bus.cli import check_interrupted
+from swingloop.bus.devices import NAMES as DEVICE_NAMES
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.rt import RT_SETTINGS
+from swingloop.bus.scenario import Scenario, apply_sets, fmu_path, reporting_rates
 
 EPILOG = """\
 Scenarios: a path to a TOML file, or the name of a bundled one (see `swingloop scenarios`).

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bus.cli import EXIT_OK
-from bus.errors import ParameterError
+from swingloop.bus.cli import EXIT_OK
+from swingloop.bus.errors import ParameterError
 from swingloop.commands.common import (
     add_control,
     add_scenario,

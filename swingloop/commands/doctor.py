@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from bus.cli import EXIT_FAIL, EXIT_OK
+from swingloop.bus.cli import EXIT_FAIL, EXIT_OK
 from swingloop.commands.common import add_rt, load
 
 NAME = "doctor"

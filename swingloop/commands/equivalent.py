@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bus.cli import EXIT_OK, EXIT_USAGE, err
 from swingloop.blocks import replace_block
+from swingloop.bus.cli import EXIT_OK, EXIT_USAGE, err
 from swingloop.commands.common import add_scenario, load
 
 NAME = "equivalent"

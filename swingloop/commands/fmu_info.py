@@ -6,9 +6,9 @@ from __future__ import annotations
 import argparse
 import json
 
-from bus.cli import EXIT_OK
-from bus.devices import DEVICES
 from controller_node.law import from_factory
+from swingloop.bus.cli import EXIT_OK
+from swingloop.bus.devices import DEVICES
 
 NAME = "fmu-info"
 HELP = ("an FMU's variables (name, causality, type, start, unit) and the [law.fmu] table and "

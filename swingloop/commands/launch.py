@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bus.devices import NAMES as DEVICE_NAMES
-from bus.errors import ParameterError
+from swingloop.bus.devices import NAMES as DEVICE_NAMES
+from swingloop.bus.errors import ParameterError
 from swingloop.c37118 import DEFAULT_PORT, parse_listen
 from swingloop.commands.common import (
     add_control,

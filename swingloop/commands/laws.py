@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from bus.cli import EXIT_OK
-from bus.devices import NAMES
 from controller_node.law import ENTRY_POINT_GROUP, load, params_group, registered
+from swingloop.bus.cli import EXIT_OK
+from swingloop.bus.devices import NAMES
 
 NAME = "laws"
 HELP = ("the registered control laws (entry point group swingloop.controllers): which "

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from bus.cli import EXIT_OK
+from swingloop.bus.cli import EXIT_OK
 from swingloop.commands.common import (
     add_control,
     add_scenario,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from bus.cli import EXIT_OK
+from swingloop.bus.cli import EXIT_OK
 from swingloop.commands.common import (
     add_scenario,
     load,

@@ -6,8 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
-from bus.cli import EXIT_OK
-from bus.errors import ParameterError
+from swingloop.bus.cli import EXIT_OK
+from swingloop.bus.errors import ParameterError
 from swingloop.commands.common import add_control, add_scenario, add_study, load, progress
 
 NAME = "montecarlo"

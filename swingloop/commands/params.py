@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from bus.cli import EXIT_OK
+from swingloop.bus.cli import EXIT_OK
 from swingloop.commands.common import add_scenario, load
 from swingloop.paramdoc import params_table
 from swingloop.runs import DEMO_SCENARIO

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bus.cli import EXIT_OK
-from bus.errors import ParameterError
+from swingloop.bus.cli import EXIT_OK
+from swingloop.bus.errors import ParameterError
 
 NAME = "recover"
 HELP = ("rewrite every complete record of a cut MCAP file (a killed recorder) into a valid "

@@ -9,9 +9,9 @@ import sys
 import time
 from pathlib import Path
 
-from bus.cli import EXIT_FAIL, EXIT_OK
-from bus.devices import NAMES as DEVICE_NAMES
-from bus.errors import ParameterError
+from swingloop.bus.cli import EXIT_FAIL, EXIT_OK
+from swingloop.bus.devices import NAMES as DEVICE_NAMES
+from swingloop.bus.errors import ParameterError
 from swingloop.controllers import external_responder, law_responder
 
 NAME = "replay"
@@ -64,8 +64,8 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_OK if r["compared"] > 0 else EXIT_FAIL
     if args.to_rerun:
         return convert_to_rerun(path, args.to_rerun)
-    from bus.keys import new_run_id
-    from bus.session import config, free_port, open_session
+    from swingloop.bus.keys import new_run_id
+    from swingloop.bus.session import config, free_port, open_session
 
     if not args.speed > 0:
         raise ParameterError(f"--speed {args.speed!r} must be > 0")

@@ -6,9 +6,9 @@ import argparse
 import json
 from pathlib import Path
 
-from bus.cli import EXIT_OK
-from bus.errors import ParameterError
-from bus.messages import MESSAGE_TYPES, SCHEMA_VERSION, json_schema
+from swingloop.bus.cli import EXIT_OK
+from swingloop.bus.errors import ParameterError
+from swingloop.bus.messages import MESSAGE_TYPES, SCHEMA_VERSION, json_schema
 
 NAME = "schema"
 HELP = ("write the JSON Schema of every wire message (one file per message type) for "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bus.cli import EXIT_OK
+from swingloop.bus.cli import EXIT_OK
 from swingloop.commands.common import progress
 from swingloop.commands.reproduce import readme_of
 

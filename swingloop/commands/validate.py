@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from bus.cli import EXIT_OK
-from bus.scenario import to_toml
+from swingloop.bus.cli import EXIT_OK
+from swingloop.bus.scenario import to_toml
 from swingloop.commands.common import add_scenario, load
 
 NAME = "validate"

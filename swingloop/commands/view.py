@@ -6,8 +6,8 @@ import argparse
 import math
 from pathlib import Path
 
-from bus.cli import EXIT_OK
-from bus.errors import ParameterError
+from swingloop.bus.cli import EXIT_OK
+from swingloop.bus.errors import ParameterError
 from swingloop.commands.replay import convert_to_rerun
 
 NAME = "view"
@@ -30,8 +30,8 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from bus.cli import install_signal_handlers
     from recordings.viewer import convert, live, open_recording, start_viewer
+    from swingloop.bus.cli import install_signal_handlers
 
     install_signal_handlers()  # SIGTERM runs the finally below: the viewer is stopped too
     modes = sum(bool(x) for x in (args.save, args.spawn, args.serve_web))
@@ -49,9 +49,9 @@ def run(args: argparse.Namespace) -> int:
         rec = open_recording(args.live, save=args.save, connect=url)
         omega_s = 2 * math.pi * 50.0
         if args.scenario:
-            from bus.cli import say
-            from bus.rt import configure, report
-            from bus.scenario import load_scenario
+            from swingloop.bus.cli import say
+            from swingloop.bus.rt import configure, report
+            from swingloop.bus.scenario import load_scenario
 
             scn = load_scenario(args.scenario)
             omega_s = scn.machine.omega_s
@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         if args.live:
             import threading
 
-            from bus.session import config, open_session
+            from swingloop.bus.session import config, open_session
 
             with open_session(config("client", port=args.port, file=args.zenoh_config),
                               retry_for=args.connect_timeout) as s:
@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
         rec.flush()
         print(f"viewer: {r['messages']} messages logged")
         if args.summary:
-            from bus.cli import write_summary
+            from swingloop.bus.cli import write_summary
 
             write_summary(args.summary, {"node": "viewer", **r})
         if proc is not None and args.detach:

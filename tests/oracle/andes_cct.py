@@ -10,7 +10,7 @@ lost when a machine's angle from the centre of inertia passes 180 degrees. A run
 cannot carry to the end (its Newton iteration fails after a long fault) counts as lost and
 is listed under "unfinished" with the instant it stopped. ANDES (GPL-3.0)
 is a test-time oracle only; its case files are read from the installed package (and
-swingloop's own IEEE 39 files from scenarios/cases). Every run takes a minute or so on
+swingloop's own IEEE 39 files from swingloop/scenarios/cases). Every run takes a minute or so on
 WECC: the search of the three ANDES cases (25 runs) took 29 minutes here.
 
     python tests/oracle/andes_cct.py      # writes tests/data/cct_andes.json

@@ -35,7 +35,8 @@ ROOT = Path(__file__).resolve().parents[2]
 EVENTS = {"kundur": ("kundur/kundur.raw", "kundur/kundur_gencls.dyr", 8, (8, 9, "1")),
           "wecc": ("wecc/wecc.raw", "wecc/wecc_gencls.dyr", 79, (77, 79, "2")),
           "wecc_unstable": ("wecc/wecc.raw", "wecc/wecc_gencls.dyr", 30, (30, 79, "1")),
-          # swingloop's own IEEE 39 files (scenarios/cases), the event of its ieee39 scenario
+          # swingloop's own IEEE 39 files (swingloop/scenarios/cases), the event of its ieee39
+          # scenario
           "ieee39_swingloop": ("swingloop:ieee39.raw", "swingloop:ieee39.dyr", 21,
                                (21, 22, "1"))}
 T_FAULT, T_CLEAR, DURATION, H, EVERY = 1.0, 1.1, 5.0, 1e-3, 20
@@ -46,7 +47,8 @@ _VARIANTS = tempfile.TemporaryDirectory(prefix="swingloop-variants-")
 
 def case_path(name: str) -> str:
     """A case file: ANDES's bundled ``DIR/FILE``, ``swingloop:FILE`` of this project's
-    scenarios/cases, or ``variant:KIND:DIR/FILE`` (variants.py) or ``convert:WHICH:DIR/FILE``
+    swingloop/scenarios/cases, or ``variant:KIND:DIR/FILE`` (variants.py) or
+    ``convert:WHICH:DIR/FILE``
     (convert.py) written for this run."""
     return str(case_file(name, Path(andes.__file__).parent / "cases", Path(_VARIANTS.name)))
 

@@ -45,7 +45,7 @@ EVENTS = {"kundur_full": ("kundur/kundur.raw", "kundur/kundur_full.dyr", 8, (8, 
           # IEEE 14 with its stabilisers on the bus frequency and the accelerating power
           "ieee14_signals": ("ieee14/ieee14.raw", "variant:signals:ieee14/ieee14.dyr", 2,
                              (2, 4, "1")),
-          # our own files of Kundur's system (scenarios/cases: GENROU, SEXS, TGOV1), the
+          # our own files of Kundur's system (swingloop/scenarios/cases: GENROU, SEXS, TGOV1), the
           # twoarea scenarios' event
           "kundur_swingloop": ("swingloop:kundur.raw", "swingloop:kundur_full.dyr", 7,
                                (7, 8, "1")),

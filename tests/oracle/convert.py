@@ -49,7 +49,7 @@ import math
 from collections import Counter
 from pathlib import Path
 
-from bus.errors import CaseError
+from swingloop.bus.errors import CaseError
 
 # what the converter writes, and what it may leave out (see the module's docstring)
 WRITTEN = ("Bus", "PQ", "Shunt", "PV", "Slack", "Line", "GENROU", "IEEEX1", "TGOV1N",

@@ -29,15 +29,15 @@ from scipy.optimize import linear_sum_assignment
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from pssenet import dynamic as dy  # noqa: E402
-from pssenet.dyr import read_dyr  # noqa: E402
-from pssenet.loads import load_model  # noqa: E402
-from pssenet.network import build  # noqa: E402
-from pssenet.params import CaseParams  # noqa: E402
-from pssenet.powerflow import solve  # noqa: E402
-from pssenet.raw import read_raw  # noqa: E402
-from pssenet.reduction import Event, relative_to_coi  # noqa: E402
 from swingloop.docs import replace_block  # noqa: E402
+from swingloop.pssenet import dynamic as dy  # noqa: E402
+from swingloop.pssenet.dyr import read_dyr  # noqa: E402
+from swingloop.pssenet.loads import load_model  # noqa: E402
+from swingloop.pssenet.network import build  # noqa: E402
+from swingloop.pssenet.params import CaseParams  # noqa: E402
+from swingloop.pssenet.powerflow import solve  # noqa: E402
+from swingloop.pssenet.raw import read_raw  # noqa: E402
+from swingloop.pssenet.reduction import Event, relative_to_coi  # noqa: E402
 from tests.oracle.variants import case_file  # noqa: E402
 
 DATA = ROOT / "tests" / "data"
@@ -61,7 +61,7 @@ _TMP = tempfile.TemporaryDirectory(prefix="swingloop-variants-")
 
 
 def path(name: str) -> Path:
-    """A case file: ANDES's ``DIR/FILE``, ``swingloop:FILE`` (scenarios/cases), a variant
+    """A case file: ANDES's ``DIR/FILE``, ``swingloop:FILE`` (swingloop/scenarios/cases), a variant
     (variants.py) or a spreadsheet case converted (convert.py)."""
     return case_file(name, _cases(), Path(_TMP.name))
 
@@ -149,7 +149,7 @@ def tables() -> str:
         for k, v in json.loads((DATA / f"{src}.json").read_text()).items():
             files[k] = (v["raw"], v["dyr"])
     out += ["", "The cases below: files under ANDES's `cases/` folder, `swingloop:` this "
-            "project's `scenarios/cases/`, `variant:KIND:` an ANDES file with the change "
+            "project's `swingloop/scenarios/cases/`, `variant:KIND:` an ANDES file with the change "
             "KIND of `tests/oracle/variants.py`, `convert:raw:` and `convert:dyr:` the "
             "RAW and DYR files `tests/oracle/convert.py` writes from an ANDES spreadsheet "
             "case (both written at run time):", "",

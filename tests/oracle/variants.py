@@ -29,9 +29,9 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
-from pssenet.network import build
-from pssenet.powerflow import solve
-from pssenet.raw import read_raw
+from swingloop.pssenet.network import build
+from swingloop.pssenet.powerflow import solve
+from swingloop.pssenet.raw import read_raw
 
 try:  # as the oracle scripts import it (tests/oracle on the path), or as tests.oracle
     import convert
@@ -75,11 +75,11 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def case_file(name: str, cases: Path, out_dir: Path) -> Path:
     """An oracle's case file: ANDES's bundled ``DIR/FILE`` (under ``cases``),
-    ``swingloop:FILE`` (this project's scenarios/cases), a variant of an ANDES file
+    ``swingloop:FILE`` (this project's swingloop/scenarios/cases), a variant of an ANDES file
     (``variant:KIND:DIR/FILE``) or a conversion of one (``convert:WHICH:DIR/FILE``,
     convert.py), these two written into ``out_dir``."""
     if name.startswith("swingloop:"):
-        return ROOT / "scenarios" / "cases" / name.split(":", 1)[1]
+        return ROOT / "swingloop" / "scenarios" / "cases" / name.split(":", 1)[1]
     if name.startswith(("variant:", "convert:")):
         return materialise(name, cases, out_dir)
     return cases / name
