@@ -64,8 +64,12 @@ def _import(spec: str, where: str) -> type:
     try:
         obj: Any = plugins.load(spec)
     except (ImportError, AttributeError) as e:
+        hint = ""
+        if isinstance(e, ModuleNotFoundError) and e.name == spec.partition(":")[0]:
+            hint = ("; a module of your own is found on the path Python searches: run from "
+                    "its folder with PYTHONPATH=. (or install it)")
         raise ParameterError(f"{where} = {spec!r}: cannot load it ({type(e).__name__}: {e})"
-                             ) from None
+                             + hint) from None
     if not isinstance(obj, type):
         raise ParameterError(f"{where} = {spec!r} is not a class")
     return obj

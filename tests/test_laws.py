@@ -50,8 +50,13 @@ def test_law_for_the_wrong_device_is_refused():
 
 def test_module_class_that_does_not_exist():
     scn = Scenario().replace(control__devices="smes", control__smes="tests.laws:Nope")
-    with pytest.raises(ParameterError, match=r"control.smes = 'tests.laws:Nope': cannot load"):
+    with pytest.raises(ParameterError, match=r"control.smes = 'tests.laws:Nope': cannot load") as e:
         make_law(scn, "smes")
+    assert "PYTHONPATH" not in str(e.value)  # the module was found: its class was not
+    missing = scn.replace(control__smes="nowhere_mylaw:Braking")
+    with pytest.raises(ParameterError, match=r"No module named 'nowhere_mylaw'\); a module of "
+                                             r"your own .* PYTHONPATH=\."):
+        make_law(missing, "smes")
 
 
 def test_law_parameters_are_validated_and_named():
