@@ -45,8 +45,10 @@ def monitor_update(m: np.ndarray, t: float, delta: float) -> bool:
     if t > m[M_T_FAULT]:
         m[M_MAX_EXC] = max(m[M_MAX_EXC], exc)
         # the first local maximum above delta_0: an angle that dips first (a spread of
-        # several machines can, at the fault) has not swung yet
-        if math.isnan(m[M_PEAK]) and delta < prev and prev > m[M_DELTA0]:
+        # several machines can, at the fault) has not swung yet, and one that turns back
+        # only after slipping a pole (a run that goes on past the loss) never turned back
+        if (math.isnan(m[M_PEAK]) and delta < prev and prev > m[M_DELTA0]
+                and math.isinf(m[M_T_UNSTABLE])):
             m[M_PEAK] = prev
     m[M_PREV] = delta
     if exc > math.pi and math.isinf(m[M_T_UNSTABLE]):

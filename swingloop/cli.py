@@ -80,13 +80,23 @@ NO_KERNELS = {"scenarios", "laws", "schema", "params", "validate", "record", "re
 
 
 def cold_notice(command: str) -> None:
-    """One line on stderr when this source's compile cache is still empty: the kernels are
-    compiled once now (later commands load them), or ahead with `swingloop prepare`."""
+    """One line on stderr when kernels are compiled now: at the start when this source's
+    compile cache is still empty, else at the first kernel the cache does not hold (another
+    plant, another law), naming it. Later commands load them; `swingloop prepare` does
+    them all ahead."""
+    from swingloop.bus.jit import on_first_compile
     from swingloop.prepare import is_warm
 
-    if command not in NO_KERNELS and not is_warm():
+    if command in NO_KERNELS:
+        return
+    if not is_warm():
         print("swingloop: compiling the numerical kernels once (a minute or two here; later "
               "commands load them; `swingloop prepare` does it ahead)", file=sys.stderr)
+        return
+    on_first_compile(lambda name: print(
+        f"swingloop: compiling kernels the cache does not hold yet (first: {name}; seconds to "
+        "a minute, once; later commands load them; `swingloop prepare` does them all ahead)",
+        file=sys.stderr, flush=True))
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -588,8 +588,9 @@ def format_summary(r: LaunchResult) -> str:
         for dev, c in (p.get("downlink") or {}).items():
             lines.append(f"  downlink {dev}: {c['sent']} answers, {c['lost']} lost, "
                          f"{c['outage']} in outages, {c['held']} held back (FIFO), "
-                         f"{(p.get('pending_at_end') or {}).get(dev, 0)} still held at the "
-                         f"end; {(p.get('forged') or {}).get(dev, 0)} answers to frames it "
+                         f"{(p.get('pending_at_end') or {}).get(dev, 0)} not yet due at the "
+                         "end (taken in, to apply after the run's last step: the delay's "
+                         f"worth); {(p.get('forged') or {}).get(dev, 0)} answers to frames it "
                          "never received (forged)")
         lines.append(f"  overruns (> threshold): {p.get('overruns', 0)} "
                      f"({100 * p.get('overrun_rate', 0):.3f} %), worst "

@@ -324,43 +324,71 @@ def trajectory_values(scn: Scenario, tr: dict[str, Any]) -> dict[str, Any]:
             "estimator_errors": [vars(e) for e in errs]}
 
 
+# a flag of `swingloop cct` for a scenario change, where one exists (else --set)
+FLAGS = {"link__delay": "--delay", "control__estimator": "--estimator"}
+LAW_KEYS = {"control__smes": "smes", "control__sssc": "sssc"}
+
+
+def variant_command(name: str) -> str:
+    """The `swingloop cct` command that finds CCT variant ``name`` on its own (the default
+    scenario, `uncontrolled`, with the variant's controller and changes), as the results
+    table prints it beside the number."""
+    controller, changes = VARIANTS[name]
+    words = ["swingloop cct"] + ([f"--controller {controller}"] if controller != "none" else [])
+    for key, value in changes.items():
+        if key in FLAGS:
+            words.append(f"{FLAGS[key]} {value}")
+        elif key in LAW_KEYS:
+            words.append(f"--law {LAW_KEYS[key]}={value}")
+        else:
+            words.append(f"--set {key.replace('__', '.')}={value}")
+    return " ".join(words)
+
+
 def results_table(scn: Scenario, res: Results) -> str:
-    """The headline table: REPRODUCTION.md's summary and the README's results, one source."""
+    """The headline table: REPRODUCTION.md's summary and the README's results, one source.
+    Each row names the command that prints its number alone (a test runs the CCT ones and
+    compares)."""
     c, m = res.cct, res.max_p0
     base = c["none"].cct_s
     cap = {k: _pct(v, m["none"]) for k, v in m.items() if k != "none"}
     dl = res.delay.curves
     mode = _mode(scn)
+    cmd = variant_command
     rows = [
-        ("uncontrolled CCT, P0 = 0.58 pu", "0.294 s", f"{base:.4f} s"),
+        ("uncontrolled CCT, P0 = 0.58 pu", "0.294 s", f"{base:.4f} s", cmd("none")),
         ("SMES fuzzy CCT", "0.373 s (+26.9 %)",
-         f"{c['smes'].cct_s:.4f} s ({_pct(c['smes'].cct_s, base):+.1f} %)"),
+         f"{c['smes'].cct_s:.4f} s ({_pct(c['smes'].cct_s, base):+.1f} %)", cmd("smes")),
         (f"SSSC fuzzy CCT (u_max {scn.sssc.u_max} pu; at the appendix's 0.16 pu: "
          f"{c['sssc_016'].cct_s:.4f} s)", "0.330 s (+12.2 %)",
-         f"{c['sssc'].cct_s:.4f} s ({_pct(c['sssc'].cct_s, base):+.1f} %)"),
-        ("transfer capacity at CCT = 0.2 s, SMES", "+30.4 %", f"{cap['smes']:+.1f} %"),
+         f"{c['sssc'].cct_s:.4f} s ({_pct(c['sssc'].cct_s, base):+.1f} %)", cmd("sssc")),
+        ("transfer capacity at CCT = 0.2 s, SMES", "+30.4 %", f"{cap['smes']:+.1f} %",
+         "swingloop loadability"),
         (f"transfer capacity at CCT = 0.2 s, SSSC (at 0.16 pu: {cap['sssc_016']:+.1f} %)",
-         "+16.0 %", f"{cap['sssc']:+.1f} %"),
+         "+16.0 %", f"{cap['sssc']:+.1f} %", "swingloop loadability"),
         ("SMES with a 28 ms loop delay, fault cleared at 0.373 s", "stable",
          ("stable" if res.survive_28["smes_28_lead"] else "unstable")
          + f" (CCT {c['smes_28_lead'].cct_s:.4f} s with a 28 ms lead; "
-         f"{c['smes_28'].cct_s:.4f} s without)"),
+         f"{c['smes_28'].cct_s:.4f} s without)", cmd("smes_28_lead")),
         ("the same, the law not told the delay (learned from the bus, small-signal "
-         "schedule: `wams_smes`)", "-", _learned_text(res)),
+         "schedule: `wams_smes`)", "-", _learned_text(res), "swingloop cct wams_smes"),
         ("SSSC tolerates delay better than SMES", "yes",
          f"SMES loses {(dl['smes'].cct_s[0] - dl['smes'].cct_s[-1]) * 1e3:.0f} ms of CCT over "
          f"0-{dl['smes'].delays_s[-1] * 1e3:.0f} ms of delay, SSSC "
-         f"{(dl['sssc'].cct_s[0] - dl['sssc'].cct_s[-1]) * 1e3:.0f} ms"),
+         f"{(dl['sssc'].cct_s[0] - dl['sssc'].cct_s[-1]) * 1e3:.0f} ms",
+         f"swingloop delay-sweep --delays 0:{dl['smes'].delays_s[-1]:g}:"
+         f"{dl['smes'].delays_s[1] - dl['smes'].delays_s[0]:g}"),
         ("the paper's q1/q2 estimator, SMES CCT", "-",
          f"{c['smes_paper'].cct_s:.4f} s: the averaged current ignores the SMES's own "
-         "(about 2 pu)"),
+         "(about 2 pu)", cmd("smes_paper")),
         ("baselines: SMES linear damping / SSSC bang-bang CCT", "-",
-         f"{c['smes_damping'].cct_s:.4f} s / {c['sssc_bangbang'].cct_s:.4f} s"),
+         f"{c['smes_damping'].cct_s:.4f} s / {c['sssc_bangbang'].cct_s:.4f} s",
+         f"{cmd('smes_damping')}; {cmd('sssc_bangbang')}"),
         ("electromechanical mode", "about 0.6 Hz",
-         f"{mode.freq_hz:.3f} Hz, damping ratio {mode.damping_ratio:.4f}"),
+         f"{mode.freq_hz:.3f} Hz, damping ratio {mode.damping_ratio:.4f}", "swingloop modes"),
     ]
-    return "\n".join(["| claim | paper | swingloop |", "|---|---|---|",
-                      *(f"| {a} | {b} | {c_} |" for a, b, c_ in rows)])
+    return "\n".join(["| claim | paper | swingloop | one command |", "|---|---|---|---|",
+                      *(f"| {a} | {b} | {c_} | `{d}` |" for a, b, c_, d in rows)])
 
 
 def _learned_text(res: Results) -> str:

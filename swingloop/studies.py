@@ -4,11 +4,14 @@ compiled form, the step engine otherwise).
 
 CCT definition (printed with every result): the largest fault duration t_cl for which the
 rotor angle relative to the infinite bus stays below delta_0 + pi over the whole window
-after the fault instant, found by bisection to ``study.tol``.
+after the fault instant: the last stable clearing time on the grid k * ``study.tol``, found by
+bisection (so every bracket, and every command, finds the same one).
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -55,54 +58,75 @@ def is_stable(scn: Scenario, clear: float, *, window: float | None = None) -> bo
     return res.stable
 
 
-def find_cct(scn: Scenario, *, window: float | None = None, tol: float | None = None,
-             guess: float | None = None,
-             step: float = 0.016) -> CctResult:
-    """Bracket, then bisect, the clearing time between stable and unstable.
+def grid_bisect(ok: Callable[[int], bool], n_max: int, *, guess: int | None = None,
+                step: int = 1) -> tuple[int, int, int]:
+    """(largest good index, smallest bad index, evaluations) on the grid 0 .. ``n_max``.
 
-    Without ``guess`` the bracket is [0, study.t_max] (a zero-length fault is taken as
-    stable); with one, it walks from the guess in ``step`` until it straddles the boundary.
+    ``ok(k)`` says whether grid point k is good; index 0 is taken as good without a call.
+    Without ``guess`` the bracket is [0, n_max]; with one, it walks from the guess in ``step``
+    points until it straddles the boundary. The answer is the last good point of the grid,
+    so every bracket finds the same one where good and bad are separated by a single
+    boundary: ``swingloop cct``, the studies, the report and the kit agree to the last digit.
+    When n_max itself is good the second index is n_max too.
     """
-    window = scn.study.window if window is None else window
-    tol = scn.study.tol if tol is None else tol
-    t_max = scn.study.t_max
     evals = 0
 
-    def stable(t: float) -> bool:
+    def good(k: int) -> bool:
         nonlocal evals
         evals += 1
-        return is_stable(scn, t, window=window)
+        return ok(k)
 
-    lo, hi = 0.0, None
-    if guess is not None:
-        g = min(max(guess, 0.0), t_max)
-        if stable(g):
-            lo = g
-            while hi is None and lo < t_max:
-                g = min(lo + step, t_max)
-                if stable(g):
-                    lo = g
+    step = max(1, step)
+    lo, hi = 0, None
+    if guess is not None and 0 < guess <= n_max:
+        if good(guess):
+            lo = guess
+            while hi is None and lo < n_max:
+                k = min(lo + step, n_max)
+                if good(k):
+                    lo = k
                 else:
-                    hi = g
+                    hi = k
         else:
-            hi = g
-            while hi - step > 0.0:
-                if stable(hi - step):
+            hi = guess
+            while hi - step > 0:
+                if good(hi - step):
                     lo = hi - step
                     break
                 hi -= step
     if hi is None:
-        if lo >= t_max or stable(t_max):
-            return CctResult(t_max, t_max, window, scn.sim.step, describe(scn).p0, tol, evals,
-                             False, cct_definition(scn))
-        hi = t_max
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        if stable(mid):
+        if lo >= n_max or good(n_max):
+            return n_max, n_max, evals
+        hi = n_max
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if good(mid):
             lo = mid
         else:
             hi = mid
-    return CctResult(lo, hi, window, scn.sim.step, describe(scn).p0, tol, evals, True,
+    return lo, hi, evals
+
+
+def on_grid(k: int, tol: float) -> float:
+    """Grid point k of spacing ``tol`` (s), rounded so that it prints as it reads."""
+    return round(k * tol, 12)
+
+
+def find_cct(scn: Scenario, *, window: float | None = None, tol: float | None = None,
+             guess: float | None = None,
+             step: float = 0.016) -> CctResult:
+    """The CCT on the grid of clearing times k * tol (k = 0, 1, ...; tol = ``study.tol``):
+    the last grid time that stays in step, bracketed from ``guess`` (in ``step`` s) when
+    given, else over [0, study.t_max], then bisected (:func:`grid_bisect`). A zero-length
+    fault is taken as stable. The grid makes the answer independent of the bracket."""
+    window = scn.study.window if window is None else window
+    tol = scn.study.tol if tol is None else tol
+    n_max = int(math.floor(scn.study.t_max / tol + 1e-9))
+    g = None if guess is None else min(max(int(round(guess / tol)), 0), n_max)
+    lo, hi, evals = grid_bisect(lambda k: is_stable(scn, on_grid(k, tol), window=window),
+                                n_max, guess=g, step=int(round(step / tol)))
+    return CctResult(on_grid(lo, tol), on_grid(hi, tol), window, scn.sim.step,
+                     describe(scn).p0, tol, evals, lo < n_max,
                      cct_definition(scn))
 
 

@@ -11,9 +11,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numba
 import pytest
 
-from swingloop.bus.jit import COMPILED
+from swingloop.bus.jit import COMPILED, on_first_compile
 from tests.busutil import ROOT
 
 # smes_command (controller_node/laws/fuzzy_smes.py) inlines bus.clamps.disc (another file)
@@ -68,3 +69,21 @@ def test_nothing_is_written_beside_the_package(tmp_path):
     written = [p for p in tree.rglob("*") if p.suffix in (".nbi", ".nbc")]
     assert not written, written
     assert list((home / ".cache" / "swingloop").rglob("*.nbi"))  # it went to the user cache
+
+
+def test_the_first_compile_a_cache_does_not_hold_is_said_once_by_name():
+    """A partly warm cache (another plant, another law) compiles without the cold notice:
+    the first compile in the process is named, once; a function already compiled is not."""
+    said: list[str] = []
+    on_first_compile(said.append)
+
+    def first_piece(x):
+        return x + 1.0
+
+    def second_piece(x):
+        return x * 2.0
+
+    a, b = numba.njit(first_piece), numba.njit(second_piece)
+    assert a(1.0) == 2.0 and a(2.0) == 3.0
+    assert b(1.0) == 2.0
+    assert said == [first_piece.__qualname__]

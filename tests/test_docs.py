@@ -11,6 +11,7 @@ import importlib
 import importlib.util
 import io
 import json
+import math
 import os
 import subprocess
 import sys
@@ -361,3 +362,44 @@ def _check_python(b: Block) -> None:
             for a in node.names:
                 assert hasattr(mod, a.name) or importlib.util.find_spec(
                     f"{node.module}.{a.name}"), f"{b.id}: {node.module}.{a.name} not found"
+
+
+@pytest.mark.slow
+def test_the_guides_own_ieee39_file_is_the_bundled_one(tmp_path):
+    """docs/guide/power-systems.md says its `my_ieee39.toml` (the equivalent fitted on
+    loading) gives the CCT of the bundled `ieee39_smes` (the fit written out)."""
+    from swingloop.api import scenario
+    from swingloop.studies import find_cct
+
+    page = ROOT / "docs" / "guide" / "power-systems.md"
+    (b,) = [b for b in blocks(page) if b.file == "my_ieee39.toml"]
+    (tmp_path / "cases").symlink_to(ROOT / "swingloop" / "scenarios" / "cases")
+    (tmp_path / b.file).write_text(b.text, encoding="utf-8")
+    mine = scenario(str(tmp_path / b.file))
+    assert mine.control.smes == "damping" and mine.sim.control_period == 0.01
+    assert find_cct(mine).cct_s == find_cct(scenario("ieee39_smes")).cct_s
+
+
+@pytest.mark.slow
+def test_the_two_area_cct_table_of_networks_md_is_what_the_files_give():
+    """docs/NETWORKS.md's table of the two-area CCTs (measured against the retired
+    hand-written plant): its "the files" column is `swingloop cct` on the bundled files now,
+    and its last column that rounded down to TWOAREA_RESULTS.md's 1 ms."""
+    from swingloop.scenario import resolve
+    from swingloop.studies import find_cct
+    from swingloop.twoarea_study import CASES, ROLES
+
+    text = (ROOT / "docs" / "NETWORKS.md").read_text(encoding="utf-8")
+    body = text.split("| case | the files | the hand-written plant |", 1)[1].split("\n\n", 1)[0]
+    rows = {r[0]: r[1:] for r in ([c.strip() for c in line.strip("|").split("|")]
+                                  for line in body.strip().splitlines()[1:])
+            if r[0] != "---"}
+    checked = 0
+    for label, role, changes in CASES:
+        row = rows[label.split(" (")[0]]
+        name, base = ROLES[role]
+        cct = find_cct(resolve(name).replace(**base, **changes), tol=1e-4).cct_s
+        assert row[0] == f"{cct:.4f} s", (label, row, cct)
+        assert row[2] == f"{math.floor(cct * 1e3 + 1e-9) / 1e3:.3f} s", (label, row)
+        checked += 1
+    assert checked == len(rows) == 8

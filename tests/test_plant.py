@@ -10,6 +10,7 @@ from scipy.integrate import solve_ivp
 
 from plant_node.machine import derivatives, machine_constants, stator
 from plant_node.network import N_TH, XA, XB, Z_THM, X, network_constants, thevenin
+from plant_node.output import SwingMonitor
 from plant_node.plant import Plant, operating_point
 from swingloop.bus.scenario import Scenario
 
@@ -135,3 +136,16 @@ def test_commands_are_clamped_and_counted():
     assert p.apply((0.1, 0.1, 0.1)) == ()
     with pytest.raises(ValueError, match=r"command u_Q = nan is not finite"):
         p.apply((0.0, float("nan"), 0.0))
+
+
+def test_an_angle_that_turns_back_only_after_slipping_has_no_first_swing_peak():
+    """A run that goes on past the loss of synchronism (launch does) can see the angle turn
+    back several poles later: that is no first swing. A swing that turns back in time is."""
+    runaway = SwingMonitor(0.5, 0.0)
+    for i, d in enumerate([0.5, 1.5, 3.0, 4.0, 8.0, 46.0, 45.0, 44.0]):
+        runaway.update(0.01 * (i + 1), d)
+    assert runaway.status == "lost_synchronism" and math.isnan(runaway.first_swing_peak)
+    swing = SwingMonitor(0.5, 0.0)
+    for i, d in enumerate([0.5, 1.5, 2.0, 1.8, 1.0]):
+        swing.update(0.01 * (i + 1), d)
+    assert swing.stable and swing.first_swing_peak == 2.0

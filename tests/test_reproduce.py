@@ -1,9 +1,11 @@
 """`swingloop reproduce`'s report: a template filled from a dict of results. The committed
 docs/REPRODUCTION.md is that template's rendering, and a synthetic set of results fills
-every field (no study is run here)."""
+every field (no study is run for those); the commands the README's results table names
+beside its CCTs are run and must print them."""
 
 from __future__ import annotations
 
+import json
 import re
 import string
 from importlib.resources import files
@@ -81,3 +83,40 @@ def test_the_report_renders_the_results_it_is_given(synthetic):
     assert text.count("| smes | phasor | 1.50e-12 | 2.50e-13 | 0.125 | 0.062 |") == 6
     assert "## Channels (synthetic)\n\n## Parameter choices" in text
     assert "{" not in text and "}" not in text  # every field filled
+
+
+def _results_rows() -> list[tuple[str, str]]:
+    """(swingloop cell, command cell) of every row of the README's results table."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    body = text.split("<!-- results:start -->\n", 1)[1].split("<!-- results:end -->", 1)[0]
+    rows = [[c.strip() for c in line.strip("|").split(" | ")] for line in body.splitlines()[2:]]
+    assert rows and all(len(r) == 4 for r in rows), "the results table has four columns"
+    return [(r[2], r[3].strip("`")) for r in rows]
+
+
+def test_every_results_row_names_its_command():
+    commands = [c for _, c in _results_rows()]
+    assert all(c.startswith("swingloop ") for c in commands)
+    assert R.variant_command("smes_28_lead") == ("swingloop cct --controller smes --delay 0.028 "
+                                                 "--set control.lead=0.028")
+
+
+def test_the_cct_commands_beside_the_results_print_the_table_s_numbers(capsys):
+    """Each `swingloop cct` command in the README's results table, run as written, prints
+    the CCT its row gives (to the last printed digit): the report's studies and the command
+    find the same grid point whatever their brackets."""
+    from swingloop.cli import main
+
+    checked = 0
+    for cell, commands in _results_rows():
+        cmds = [c.strip() for c in commands.split(";") if c.strip().startswith("swingloop cct")]
+        if not cmds:
+            continue
+        shown = [float(x) for x in re.findall(r"(\d\.\d{4}) s", cell)]
+        assert len(shown) >= len(cmds), cell
+        for cmd, want in zip(cmds, shown, strict=False):
+            assert main([*cmd.split()[1:], "--json"]) == 0, cmd
+            got = json.loads(capsys.readouterr().out)["cct_s"]
+            assert f"{got:.4f}" == f"{want:.4f}", f"{cmd}: {got:.4f} s, the table {want:.4f} s"
+            checked += 1
+    assert checked >= 7, checked

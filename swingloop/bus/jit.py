@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numba
-from numba.core import config
+from numba.core import config, event
 
 ROOT = Path(__file__).resolve().parent.parent.parent  # the folder the packages are in
 # the folders of compiled source, relative to ROOT
@@ -54,3 +55,26 @@ config.CACHE_DIR = str(CACHE_DIR)
 def njit(fn: Any) -> Any:
     """``numba.njit(cache=True)`` (no fastmath: results equal in every engine and run)."""
     return numba.njit(cache=True, error_model="numpy")(fn)
+
+
+class _FirstCompile(event.Listener):
+    """Calls ``say`` with the name of the first function numba compiles (a cache miss;
+    a load from the cache is no compile and says nothing), then stays quiet."""
+
+    def __init__(self, say: Callable[[str], None]) -> None:
+        self.say: Callable[[str], None] | None = say
+
+    def on_start(self, ev: event.Event) -> None:
+        if self.say is not None:
+            say, self.say = self.say, None
+            disp = (ev.data or {}).get("dispatcher")
+            say(getattr(getattr(disp, "py_func", None), "__qualname__", "a kernel"))
+
+    def on_end(self, ev: event.Event) -> None:
+        pass
+
+
+def on_first_compile(say: Callable[[str], None]) -> None:
+    """Have ``say(name)`` called once, when this process first compiles a kernel that the
+    cache does not hold (a partly warm cache: another plant, another law)."""
+    event.register("numba:compile", _FirstCompile(say))

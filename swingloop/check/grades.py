@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -23,7 +24,7 @@ from swingloop.check.endpoints import Controller
 from swingloop.check.records import CheckClock, RunRecord
 from swingloop.external import ExternalError
 from swingloop.launch import END_EXIT_S
-from swingloop.studies import find_cct
+from swingloop.studies import find_cct, grid_bisect, on_grid
 
 # -- grading -------------------------------------------------------------------------------------
 
@@ -285,23 +286,15 @@ def grade_rating(rec: RunRecord, scn: Scenario, strict: bool) -> Check:
 
 def bisect_cct(stable: Callable[[float], bool], t_max: float, tol: float,
                guess: float | None = None) -> tuple[float, bool, int]:
-    """(largest stable clearing time, bounded, evaluations) by bisection on [0, t_max]
-    (a zero-length fault is taken as stable); ``guess`` is tried first."""
-    lo, hi, evals = 0.0, t_max, 0
-
-    def ok(t: float) -> bool:
-        nonlocal evals
-        evals += 1
-        return stable(t)
-
-    if guess is not None and 0.0 < guess < t_max:
-        lo, hi = (guess, t_max) if ok(guess) else (0.0, guess)
-    if hi == t_max and ok(t_max):
-        return t_max, False, evals
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    return lo, True, evals
+    """(largest stable clearing time, bounded, evaluations): the last stable time on the grid
+    k * tol up to t_max (a zero-length fault is taken as stable), ``guess`` tried first, as
+    ``swingloop cct`` finds it (:func:`swingloop.studies.grid_bisect`), so the two agree to
+    the coarser of their resolutions."""
+    n_max = int(math.floor(t_max / tol + 1e-9))
+    g = None if guess is None else min(max(int(round(guess / tol)), 0), n_max)
+    lo, _, evals = grid_bisect(lambda k: stable(on_grid(k, tol)), n_max, guess=g,
+                               step=n_max)
+    return on_grid(lo, tol), lo < n_max, evals
 
 
 def lockstep_stable(ctl: Controller, scn: Scenario, clear: float, window: float,
@@ -351,5 +344,6 @@ def grade_cct(ctl: Controller, scn: Scenario, opts: Options) -> Check:
     return check("cct", cct >= none.cct_s - opts.cct_tol,
                  f"CCT {cct:.4f} s{more} with the controller vs {none.cct_s:.4f} s "
                  f"uncontrolled ({gain:+.1f} ms; resolution {opts.cct_tol * 1e3:g} ms, window "
-                 f"{window:g} s, {evals} runs, {how}); pass: at least the uncontrolled CCT "
-                 "minus the resolution", **data)
+                 f"{window:g} s, {evals} runs, {how}; the last stable time on the "
+                 f"{opts.cct_tol * 1e3:g} ms grid, as `swingloop cct --tol {opts.cct_tol:g}` "
+                 "finds it); pass: at least the uncontrolled CCT minus the resolution", **data)

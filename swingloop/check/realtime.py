@@ -138,7 +138,7 @@ def _applied(p: dict[str, Any], device: str) -> Check:
     ok = not any(bad.values()) and applied + superseded + overtaken + pending + lost == taken
     return check("rt-applied-as-held", ok, f"{taken} answers taken in: {applied} applied, "
                  f"{superseded} superseded by a newer one due at once, {overtaken} overtaken "
-                 f"in the channel, {pending} still held at the end, {lost} lost by the "
+                 f"in the channel, {pending} not yet due when the run ended, {lost} lost by the "
                  "channel; " + ", ".join(f"{k} {v}" for k, v in bad.items()),
                  taken=taken, applied=applied, superseded=superseded, overtaken=overtaken,
                  pending=pending, lost=lost, **bad)

@@ -45,7 +45,10 @@ is SKIP with the reason, never PASS. The default scenario is paper_<DEVICE> when
 
 --cct passes when the CCT with the controller is at least the uncontrolled CCT minus the
 resolution (--tol): the controller must not make the system less stable. Both CCTs are
-found with the same window (--window) and resolution.
+found with the same window (--window) and resolution: the last stable clearing time on the
+grid of --tol (default 1 ms, since an external controller's CCT is a lockstep run per
+bisection step), the grid `swingloop cct` uses too, so `swingloop cct --tol 0.001` with the
+same law prints the same number (its default, 0.1 ms, a finer one).
 
 --clock realtime adds one realtime run of the same scenario, graded from the plant's own
 clock: rt-timing (the plant's timing was trustworthy; otherwise the next three are SKIP),

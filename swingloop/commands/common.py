@@ -119,8 +119,9 @@ def law_arg(text: str) -> tuple[str, str]:
 def add_control(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("closed loop (defaults: the scenario's [control] and [link])")
     g.add_argument("--controller", choices=("none", *DEVICE_NAMES, "both", "all"),
-                   help="devices in the loop (control.devices; a list: --set "
-                        "control.devices=\"smes,sssc\")")
+                   help="devices in the loop (control.devices): none, one device, or "
+                        "every device (both and all are the same: every one the plant has); "
+                        "a list: --set control.devices=\"smes,sssc\"")
     g.add_argument("--law", action="append", type=law_arg, metavar="DEVICE=LAW",
                    help="the law driving DEVICE: a registered name (`swingloop laws`) or "
                         "package.module:Class (repeatable)")
