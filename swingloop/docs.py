@@ -133,6 +133,11 @@ IEEE39_ROWS = (
     ("fuzzy SMES, ideal estimator", "ieee39_smes",
      ('control.smes="fuzzy"', 'control.estimator="ideal"')),
     ("SSSC in 16-24, bang-bang (`ieee39_sssc`)", "ieee39_sssc", ()),
+    ("SSSC in 16-24, modulation law", "ieee39_sssc", ('control.sssc="modulation"',)),
+    ("SSSC in 16-17 (45 % of its reactance), bang-bang", "ieee39_sssc",
+     ('plant.facts.sssc="16-17:1"', "sssc.u_max=0.004")),
+    ("SSSC in 16-19 (0.004 pu), bang-bang", "ieee39_sssc",
+     ('plant.facts.sssc="16-19:1"', "sssc.u_max=0.004")),
     ("both: SMES damping, SSSC bang-bang (`ieee39_both`)", "ieee39_both", ()),
 )
 IEEE39_EVENTS = (

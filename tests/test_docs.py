@@ -13,6 +13,7 @@ import io
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import tomllib
@@ -403,3 +404,19 @@ def test_the_two_area_cct_table_of_networks_md_is_what_the_files_give():
         assert row[2] == f"{math.floor(cct * 1e3 + 1e-9) / 1e3:.3f} s", (label, row)
         checked += 1
     assert checked == len(rows) == 8
+
+
+def test_every_cct_in_a_bundled_scenarios_comments_is_in_a_generated_table():
+    """A scenario's comments quote CCTs (0.1 ms) to say what it shows; each of them is in
+    docs/NETWORKS.md's generated IEEE 39 table, which a study run writes, so a comment
+    cannot keep a number the code no longer gives (the paper's own three-digit figures
+    excepted)."""
+    text = (ROOT / "docs" / "NETWORKS.md").read_text(encoding="utf-8")
+    table = text.split("<!-- ieee39:start -->", 1)[1].split("<!-- ieee39:end -->", 1)[0]
+    generated = set(re.findall(r"\d\.\d{4} s", table))
+    quoted = {(p.name, n) for p in (ROOT / "swingloop" / "scenarios").glob("*.toml")
+              for n in re.findall(r"\d\.\d{4} s", "".join(
+                  line for line in p.read_text(encoding="utf-8").splitlines(True)
+                  if line.startswith("#")))}
+    assert len(quoted) >= 10
+    assert {q for q in quoted if q[1] not in generated} == set()

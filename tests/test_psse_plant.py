@@ -89,12 +89,14 @@ def test_the_fitted_equivalent_rebuilds_the_angle_and_beats_the_hand_fit():
 
 
 def test_the_cct_is_the_one_the_two_area_plant_gave():
-    """The closed loop's critical clearing time on the classical case (fuzzy SMES law,
-    bisection to 0.1 ms): 0.1707 s, as the hand-written plant at its classical level gave."""
+    """The closed loop's critical clearing time on the classical case (fuzzy SMES law, on the
+    0.1 ms grid): stable at 0.1706 s, lost at 0.1707 s. The hand-written plant at its
+    classical level printed 0.1707 s from a bracketed bisection rounded to 0.1 ms, a stable
+    time in [0.17065, 0.1707) s: the same boundary."""
     from swingloop.api import cct
 
     a = cct(resolve(PSSE))
-    assert round(a.cct_s, 4) == 0.1707 and a.bounded, a.cct_s
+    assert (a.cct_s, a.unstable_s) == (0.1706, 0.1707) and a.bounded, a
 
 
 def test_the_studies_read_the_cases_columns():
