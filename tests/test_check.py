@@ -5,6 +5,7 @@ tests must pass on a loaded machine."""
 from __future__ import annotations
 
 import json
+import re
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -47,11 +48,15 @@ def test_a_single_machine_controller_passes_on_a_network_unchanged():
     """The example controller, written for the single-machine system (it reads the frame
     and the scenario's [machine] and [network] tables, nothing of swingloop), graded on
     IEEE 39's SMES at bus 16 with no change: every check passes, and with it in the loop
-    the CCT is at least the uncontrolled one (measured 0.1691 s against 0.1309 s at 1 ms)."""
+    the CCT is at least the uncontrolled one, by as much as docs/NETWORKS.md says."""
     ctl = Controller("smes", command=shell_command([sys.executable, str(ROOT / EXAMPLE[0])]))
-    rep = run_kit(ctl, resolve("ieee39_smes"), Options(cct=True, cct_tol=0.002))
+    rep = run_kit(ctl, resolve("ieee39_smes"), Options(cct=True, cct_tol=0.001))
     assert rep.failed() == [] and [c.name for c in rep.checks] == list(CHECKS), rep.table()
     assert all(c.status == PASS for c in rep.checks), rep.table()
+    doc = " ".join((ROOT / "docs" / "NETWORKS.md").read_text(encoding="utf-8").split())
+    (none, with_it), = re.findall(r"raises the CCT from (\d\.\d{3}) s to (\d\.\d{3}) s", doc)
+    cct = next(c for c in rep.checks if c.name == "cct").data
+    assert (f"{cct['uncontrolled_s']:.3f}", f"{cct['cct_s']:.3f}") == (none, with_it), cct
 
 
 def test_example_controller_passes_with_reports(run_cli, tmp_path):

@@ -420,3 +420,36 @@ def test_every_cct_in_a_bundled_scenarios_comments_is_in_a_generated_table():
                   if line.startswith("#")))}
     assert len(quoted) >= 10
     assert {q for q in quoted if q[1] not in generated} == set()
+
+
+def _cct_of(name: str, *sets: str) -> float:
+    from swingloop.api import scenario
+    from swingloop.bus.scenario import apply_sets
+    from swingloop.studies import find_cct
+
+    return find_cct(apply_sets(scenario(name), list(sets))).cct_s
+
+
+def _flat(path: str) -> str:
+    return " ".join((ROOT / path).read_text(encoding="utf-8").split())
+
+
+@pytest.mark.slow
+def test_the_ccts_written_in_the_prose_are_what_the_commands_give(capsys):
+    """The CCTs a page writes in a sentence rather than a generated table, each run again:
+    MODEL.md's EMF band (control.v_fault = 0) and NETWORKS.md's two definitions of the CCT
+    (`swingloop cct` against `swingloop case --cct`)."""
+    from swingloop.cli import main
+
+    smes, smes_band = _cct_of("paper_smes"), _cct_of("paper_smes", "control.v_fault=0")
+    two, two_band = _cct_of("twoarea_smes"), _cct_of("twoarea_smes", "control.v_fault=0")
+    assert smes == smes_band
+    assert (f"the same CCT on `paper_smes` ({smes:.4f} s) and "
+            f"{(two - two_band) * 1e3:.1f} ms less on `twoarea_smes` ({two_band:.4f} against "
+            f"{two:.4f} s") in _flat("docs/MODEL.md")
+    cases = ROOT / "swingloop" / "scenarios" / "cases"
+    assert main(["case", str(cases / "ieee39.raw"), str(cases / "ieee39.dyr"), "--fault", "21",
+                 "--trip", "21-22:1", "--cct", "--json"]) == 0
+    by_case = json.loads(capsys.readouterr().out)["cct"]
+    assert (f"IEEE 39's bus-21 event: {_cct_of('ieee39'):.4f} s by the first, {by_case:.3f} s "
+            "by the second") in _flat("docs/NETWORKS.md")
