@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import difflib
 import importlib
+import traceback
 from typing import Any, Protocol
 
 from swingloop.bus import plugins
@@ -70,6 +71,14 @@ def _import(spec: str, where: str) -> type:
                     "its folder with PYTHONPATH=. (or install it)")
         raise ParameterError(f"{where} = {spec!r}: cannot load it ({type(e).__name__}: {e})"
                              + hint) from None
+    except SyntaxError as e:  # the module is there but is no Python: where
+        raise ParameterError(f"{where} = {spec!r}: cannot load it: {e.msg} in {e.filename}, "
+                             f"line {e.lineno}") from None
+    except Exception as e:  # the module raised while it was imported: what and where
+        last = traceback.extract_tb(e.__traceback__)[-1]
+        raise ParameterError(f"{where} = {spec!r}: cannot load it: importing it raised "
+                             f"{type(e).__name__}: {e} ({last.filename}, line {last.lineno})"
+                             ) from None
     if not isinstance(obj, type):
         raise ParameterError(f"{where} = {spec!r} is not a class")
     return obj

@@ -99,10 +99,10 @@ def margin_line(scn: Scenario) -> str:
     lockstep result, bit for bit): CCT minus the scenario's clearing time."""
     from swingloop.studies import find_cct
 
-    r = find_cct(scn, guess=scn.fault.clear, step=0.002, tol=2e-4)
+    r = find_cct(scn, guess=scn.fault.clear, step=0.002)  # the grid `swingloop cct` uses
     m = r.cct_s - scn.fault.clear
-    text = (f"  margin: in-process (= lockstep) CCT {r.cct_s:.4f} s, so the fault is cleared "
-            f"{m * 1e3:.1f} ms before instability")
+    text = (f"  margin: in-process (= lockstep) CCT {r.cct_s:.4f} s (unstable from "
+            f"{r.unstable_s:.4f} s), so the fault is cleared {m * 1e3:.1f} ms inside it")
     if m < MARGIN_NOTE_S:
         text += ("; that close, a few ms of extra loop delay at the wrong moment can decide "
                  "the realtime verdict")
@@ -137,7 +137,7 @@ def demo(out: Path, *, rt: bool = True) -> int:
     if rt:
         scn = scn.replace(**RT_SETTINGS)
     print(f"swingloop demo: {scn.description}")
-    print("  plant and SMES controller as separate processes over Zenoh on 127.0.0.1, "
+    print("  plant, SMES controller and recorder as separate processes over Zenoh on 127.0.0.1, "
           f"realtime{' with realtime scheduling' if rt else ''}, {scn.sim.duration} s")
     out.mkdir(parents=True, exist_ok=True)
     csv = out / "paper_smes_realtime.csv"

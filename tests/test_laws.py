@@ -222,3 +222,21 @@ def test_law_invariants_on_the_node_path(device, law):
         assert not row.clamp(values, u_max)[1], (seq, values)
     assert max(map(abs, first)) < 1e-9  # quiet at the pre-fault equilibrium
     assert ans.stats.received + sum(ans.stats.rejected.values()) == len(frames)
+
+
+def test_a_law_module_that_does_not_import_is_named_with_its_file_and_line(tmp_path,
+                                                                           monkeypatch):
+    """A module of one's own with a syntax error, or one that raises as it is imported, is
+    a parameter error (exit 2) naming the key, the file and the line, not a traceback."""
+    (tmp_path / "broken_law.py").write_text("class Braking:\n    def step(self\n",
+                                            encoding="utf-8")
+    (tmp_path / "raising_law.py").write_text("import math\nK = math.sqrt(-1)\n",
+                                             encoding="utf-8")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    scn = Scenario().replace(control__devices="smes", control__smes="broken_law:Braking")
+    with pytest.raises(ParameterError, match=r"control.smes = 'broken_law:Braking': cannot "
+                                             r"load it: .* in .*broken_law.py, line 2"):
+        make_law(scn, "smes")
+    with pytest.raises(ParameterError, match=r"importing it raised ValueError: math domain "
+                                             r"error \(.*raising_law.py, line 2\)"):
+        make_law(scn.replace(control__smes="raising_law:Braking"), "smes")
