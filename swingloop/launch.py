@@ -608,7 +608,9 @@ def format_summary(r: LaunchResult) -> str:
         if "measurements_received" in s:
             lines.append(f"  {name} ({s.get('law', '?')}): {s['measurements_received']} "
                          f"measurements, {s['gaps']} missed, {s['commands_sent']} commands "
-                         f"sent, {s['rejected_total']} rejected")
+                         f"sent, {s['rejected_total']} measurements rejected"
+                         + (" (one the plant asks again counts each time)"
+                            if s['rejected_total'] else ""))
             lines += _reject_lines(name, s.get("reject_examples") or {})
     pmu = r.summaries.get("c37118")
     if pmu:

@@ -171,6 +171,7 @@ def test_failing_law_on_the_bus_is_named_and_the_plant_survives(tmp_path):
     assert p["silent"] == ["smes"]
     ex = c["reject_examples"]["measurement:law_error"]
     assert "law 'tests.laws:Raises' driving smes: step raised ZeroDivisionError" in ex[0]
+    assert len(ex) == len(set(ex))  # the measurement asked again: one example, counted again
 
     rt = tmp_path / "rt"
     rt.mkdir()

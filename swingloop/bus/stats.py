@@ -39,9 +39,10 @@ EXAMPLES_PER_REASON = 3  # rejection reasons kept in full for a summary, per kin
 def count_reject(counter: dict[str, int], examples: dict[str, list[str]], key: str,
                  detail: str) -> int:
     """:func:`count_and_should_report` for a rejection, also keeping the first
-    :data:`EXAMPLES_PER_REASON` reasons of each kind in full (for the summary)."""
+    :data:`EXAMPLES_PER_REASON` distinct reasons of each kind in full (for the summary; a
+    measurement asked again and rejected again is one example)."""
     kept = examples.setdefault(key, [])
-    if len(kept) < EXAMPLES_PER_REASON:
+    if len(kept) < EXAMPLES_PER_REASON and detail not in kept:
         kept.append(detail)
     return count_and_should_report(counter, key)
 
