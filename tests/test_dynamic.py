@@ -37,6 +37,8 @@ ROOT = Path(__file__).resolve().parent.parent
 REF = json.loads((ROOT / "tests" / "data" / "dynamic_andes.json").read_text())
 # the CCT searched on ANDES's trajectories (tests/oracle/andes_cct.py --detailed)
 CCT = json.loads((ROOT / "tests" / "data" / "cct_detailed_andes.json").read_text())
+# ANDES on ieee39_full near its CCT, restarted at the clearing (tests/oracle/andes_restart.py)
+RESTART = json.loads((ROOT / "tests" / "data" / "restart_andes.json").read_text())
 _SPEC = importlib.util.find_spec("andes")
 CASES = (Path(_SPEC.submodule_search_locations[0]) / "cases") if _SPEC else None
 needs_andes = pytest.mark.skipif(CASES is None, reason="ANDES's bundled cases are read from "
@@ -120,7 +122,8 @@ def test_detailed_cct_matches_andes():
 def test_where_andes_cannot_finish_the_cct_is_bounded_by_its_last_finished_run(name):
     """IEEE 14: ANDES's Newton iteration fails at the clearing instant of every fault from
     235 ms on (its search records them as unfinished), so its 0.234 s is where it stops,
-    not a CCT; the spreadsheet IEEE 39 likewise from 195 ms (0.194 s). Ours must hold
+    not a CCT; the spreadsheet IEEE 39 likewise from 195 ms (0.194 s; why, and ANDES's CCT
+    restarted: the next test). Ours must hold
     where ANDES's last finished run held, and carry the faults ANDES cannot to the end
     (measured: CCT 0.347 s, 0.211 s)."""
     ref, net, pf, dyn, ev, res = _cct(name)
@@ -131,6 +134,31 @@ def test_where_andes_cannot_finish_the_cct_is_bounded_by_its_last_finished_run(n
         _, delta = dy.trajectory(net, pf, dyn, Event(ev.bus, ev.t_fault, ev.t_fault + ms / 1e3,
                                                      ev.trip), duration=5.0)
         assert np.all(np.isfinite(delta))
+
+
+@needs_andes
+def test_restarted_at_the_clearing_andes_gives_our_cct_on_ieee39_full():
+    """Past 194 ms ANDES's search on ieee39_full is no CCT: its Newton iteration at the
+    clearing, started from the pre-fault voltages, lands on a network with a load bus at
+    |V| = 0 (a fault that never clears), and the machines part. Started from the
+    post-clearing network's voltages instead (tests/oracle/andes_restart.py), ANDES's own
+    equations hold at the fault our CCT holds and lose at the next step of the grid, with
+    the same first swing: the CCT within 1 ms (measured: equal, 0.211 s)."""
+    ref, net, pf, dyn, ev, res = _cct("ieee39_full")
+    runs = {(r["ms"], r["restart"]): r for r in RESTART["runs"]}
+    false = runs[(200, False)]
+    assert false["dead_bus"] and false["lost"] and false["v_min_after"] < 1e-6, false
+    ms = round(res.cct * 1e3)
+    held, lost = runs[(ms, True)], runs[(ms + 1, True)]
+    assert held["finished"] and not held["lost"] and not held["dead_bus"], held
+    assert lost["lost"] and not lost["dead_bus"], lost
+    for r in (false, held):  # ours holds both, the last with the first swing ANDES has
+        _, delta = dy.trajectory(net, pf, dyn, Event(ev.bus, ev.t_fault,
+                                                     ev.t_fault + r["ms"] / 1e3, ev.trip),
+                                 duration=5.0)
+        peak = np.degrees(np.max(np.abs(relative_to_coi(delta, dyn.M))))
+        assert peak < 180.0, (r["ms"], peak)
+    assert abs(peak - held["peak_deg"]) < 0.1, (peak, held["peak_deg"])
 
 
 def _matched(ours: np.ndarray, theirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -8,7 +8,9 @@ fault's length in steps of 1 ms from 0 to 1 s, the event's branch opened at clea
 simulated at ANDES's fixed 1 ms step (its 180-degree stop switched off); synchronism is
 lost when a machine's angle from the centre of inertia passes 180 degrees. A run ANDES
 cannot carry to the end (its Newton iteration fails after a long fault) counts as lost and
-is listed under "unfinished" with the instant it stopped. ANDES (GPL-3.0)
+is listed under "unfinished" with the instant it stopped (on ieee39_full, past 194 ms,
+ANDES's own restart at the clearing lands on a network with a bus at 0 V: andes_restart.py
+shows it and restarts it physically). ANDES (GPL-3.0)
 is a test-time oracle only; its case files are read from the installed package (and
 swingloop's own IEEE 39 files from swingloop/scenarios/cases). Every run takes a minute or so on
 WECC: the search of the three ANDES cases (25 runs) took 29 minutes here.
