@@ -137,22 +137,24 @@ def test_where_andes_cannot_finish_the_cct_is_bounded_by_its_last_finished_run(n
 
 
 @needs_andes
-def test_restarted_at_the_clearing_andes_gives_our_cct_on_ieee39_full():
-    """Past 194 ms ANDES's search on ieee39_full is no CCT: its Newton iteration at the
-    clearing, started from the pre-fault voltages, lands on a network with a load bus at
-    |V| = 0 (a fault that never clears), and the machines part. Started from the
-    post-clearing network's voltages instead (tests/oracle/andes_restart.py), ANDES's own
-    equations hold at the fault our CCT holds and lose at the next step of the grid, with
-    the same first swing: the CCT within 1 ms (measured: equal, 0.211 s)."""
-    ref, net, pf, dyn, ev, res = _cct("ieee39_full")
-    runs = {(r["ms"], r["restart"]): r for r in RESTART["runs"]}
-    false = runs[(200, False)]
-    assert false["dead_bus"] and false["lost"] and false["v_min_after"] < 1e-6, false
+@pytest.mark.parametrize("name", ["ieee39_full", "ieee14"])
+def test_restarted_at_the_clearing_andes_gives_our_cct(name):
+    """Where ANDES's search stops (above) it is no CCT: its Newton iteration at the
+    clearing, started from the pre-fault voltages, lands on ieee39_full on a network with a
+    load bus at |V| = 0 (a fault that never clears, after which the machines part), and on
+    IEEE 14 does not converge. Started from the post-clearing network's voltages instead
+    (tests/oracle/andes_restart.py), ANDES's own equations hold at the fault our CCT holds
+    and lose at the next step of the grid, with the first swing ours has: the CCT within
+    1 ms (measured: equal, 0.211 s and 0.347 s)."""
+    ref, net, pf, dyn, ev, res = _cct(name)
+    runs = {(r["ms"], r["restart"]): r for r in RESTART["cases"][name]["runs"]}
+    own = [r for (_, restarted), r in runs.items() if not restarted]
+    assert own and all(r["dead_bus"] or r["lost"] is None for r in own), own
     ms = round(res.cct * 1e3)
     held, lost = runs[(ms, True)], runs[(ms + 1, True)]
     assert held["finished"] and not held["lost"] and not held["dead_bus"], held
     assert lost["lost"] and not lost["dead_bus"], lost
-    for r in (false, held):  # ours holds both, the last with the first swing ANDES has
+    for r in (*own, held):  # ours holds every one, the last with the first swing ANDES has
         _, delta = dy.trajectory(net, pf, dyn, Event(ev.bus, ev.t_fault,
                                                      ev.t_fault + r["ms"] / 1e3, ev.trip),
                                  duration=5.0)

@@ -1,21 +1,24 @@
 """Regenerate tests/data/restart_andes.json: ANDES's runs of the spreadsheet IEEE 39
-(``ieee39_full``, the bus-16 fault with 16-17 opened at clearing, as andes_dynamic.py and
-andes_cct.py run it) near its critical clearing time, with and without a physical start
-for its Newton iteration at the clearing instant.
+(``ieee39_full``, the bus-16 fault with 16-17 opened at clearing) and of IEEE 14 (the bus-2
+fault, 2-4 opened), as andes_dynamic.py and andes_cct.py run them, near swingloop's
+critical clearing time, with and without a physical start for ANDES's Newton iteration at
+the clearing instant.
 
-Why: ANDES's search (andes_cct.py --detailed ieee39_full) finds every fault from 195 ms on
-"lost", and stops there. At the clearing ANDES restarts the network's algebraic variables
-from their pre-fault values with the bus angles of the fault-on network; after 195 ms of a
-bolted fault the rotors have moved 60-80 degrees, and from that start its Newton iteration
-lands on a solution of its polar equations in which a load bus sits at |V| = 0 (a line's
-and a constant-impedance load's power are proportional to |V|, so such a bus is balanced
-at any angle): a bolted fault that never clears, after which the machines part at about
-1.44 s. The run with ``--restart`` differs in one thing: at the clearing instant the bus
-voltages ANDES starts its Newton iteration from are the post-clearing network's solution
-for the machines' internal voltages at that instant, computed by swingloop's network
-solution from swingloop's state (both tools' fault-on voltages agree within 3e-4 pu there),
-and the Jacobian is refreshed every iteration (``TDS.honest=1``). What ANDES converges to
-from there satisfies its own equations at its own tolerance, step by step, to the end.
+Why: ANDES's search (andes_cct.py --detailed) finds every ieee39_full fault from 195 ms on
+"lost" or unfinished, and stops at the clearing of every IEEE 14 fault from 235 ms on. At
+the clearing ANDES restarts the network's algebraic variables from their pre-fault values
+with the bus angles of the fault-on network; after 195 ms of a bolted fault the rotors have
+moved 60-80 degrees, and from that start its Newton iteration lands on a solution of its
+polar equations in which a load bus sits at |V| = 0 (a line's and a constant-impedance
+load's power are proportional to |V|, so such a bus is balanced at any angle): a bolted
+fault that never clears, after which the machines part at about 1.44 s (on IEEE 14 the
+Newton iteration at the clearing does not converge at all). A restarted run differs in one
+thing: at the clearing instant the bus voltages ANDES starts its Newton iteration from are
+the post-clearing network's solution for the machines' internal voltages at that instant,
+computed by swingloop's network solution from swingloop's state (both tools' fault-on
+voltages agree within 3e-4 pu there), and the Jacobian is refreshed every iteration
+(``TDS.honest=1``). What ANDES converges to from there satisfies its own equations at its
+own tolerance, step by step, to the end.
 
 Recorded per run: the fault's length, the start, the lowest bus voltage after the
 clearing and its bus, whether synchronism was lost (a machine past 180 degrees from the
@@ -47,8 +50,9 @@ from swingloop.pssenet.reduction import Event, admittance, reduced, spans
 
 ROOT = Path(__file__).resolve().parents[2]
 
-CASE = "ieee39_full"
-RUNS = ((200, False), (211, True), (212, True))  # (fault length ms, restarted)
+# case -> (fault length ms, restarted) of each run
+RUNS = {"ieee39_full": ((200, False), (211, True), (212, True)),
+        "ieee14": ((240, False), (347, True), (348, True))}
 XF = 1e-4  # pu: the bolted fault's reactance, as both tools' searches use
 DEAD = 1e-6  # pu: a bus voltage below this after the clearing is the false solution
 
@@ -83,8 +87,8 @@ def post_clearing_voltages(raw: str, dyr: str, bus: int, branch: tuple[int, int,
     return {int(b): complex(v[net.index(int(b))]) for b in net.numbers}
 
 
-def run(ms: int, restart: bool) -> dict:
-    raw, dyr, bus, branch = EVENTS[CASE]
+def run(case: str, ms: int, restart: bool) -> dict:
+    raw, dyr, bus, branch = EVENTS[case]
     t_clear = round(T_FAULT + ms * H, 6)
     config = ["PFlow.tol=1e-12", f"TDS.tstep={H:g}", "TDS.fixt=1", "TDS.shrinkt=0",
               "TDS.tol=1e-10", "TDS.criteria=0", f"TDS.tf={t_clear if restart else DURATION:g}"]
@@ -102,6 +106,9 @@ def run(ms: int, restart: bool) -> dict:
     ss.TDS.run()
     ia, iv = np.asarray(ss.Bus.a.a), np.asarray(ss.Bus.v.a)
     numbers = [int(b) for b in ss.Bus.idx.v]
+    if restart and float(ss.dae.t) < t_clear - H / 2:
+        raise SystemExit(f"{case}, {ms} ms: ANDES stopped at t = {float(ss.dae.t):.4f} s, "
+                         "during the fault, before the restart")
     if restart:  # stopped at the clearing: the start, then on to the end
         v = post_clearing_voltages(raw, dyr, bus, branch, t_clear)
         start = np.array([v[b] for b in numbers])
@@ -114,15 +121,16 @@ def run(ms: int, restart: bool) -> dict:
     _, rel = angles(ss, np.asarray(ss.dae.ts.x))
     after = np.flatnonzero(t > t_clear + 1e-9)
     v_after = ys[after][:, iv].min(axis=0) if len(after) else None
-    if not len(after):
-        raise SystemExit(f"{ms} ms, restart {restart}: ANDES stopped at t = {t[-1]:.4f} s, "
-                         "before the clearing")
+    base = {"ms": ms, "restart": restart, "t_end": round(float(t[-1]), 6),
+            "finished": bool(t[-1] >= DURATION - H / 2)}
+    if not len(after):  # its Newton iteration failed at the clearing itself
+        return {**base, "lost": None, "t_lost": None, "peak_deg": None, "v_min_after": None,
+                "v_min_bus": None, "dead_bus": None}
     low = int(np.argmin(v_after))
     worst = np.max(np.abs(rel), axis=1)
     out = np.flatnonzero(worst > np.pi)
-    return {"ms": ms, "restart": restart, "t_end": round(float(t[-1]), 6),
-            "finished": bool(t[-1] >= DURATION - H / 2),
-            "lost": bool(len(out)), "t_lost": round(float(t[out[0]]), 6) if len(out) else None,
+    return {**base, "lost": bool(len(out)),
+            "t_lost": round(float(t[out[0]]), 6) if len(out) else None,
             "peak_deg": round(float(np.degrees(worst.max())), 4),
             "v_min_after": float(v_after[low]), "v_min_bus": numbers[low],
             "dead_bus": bool(v_after[low] < DEAD)}
@@ -133,16 +141,17 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "tests" / "data" / "restart_andes.json")
     a = ap.parse_args()
     andes.config_logger(stream_level=logging.ERROR)
-    runs = []
-    for ms, restart in RUNS:
-        r = run(ms, restart)
-        print(json.dumps(r), flush=True)
-        runs.append(r)
-    raw, dyr, bus, branch = EVENTS[CASE]
-    a.out.write_text(json.dumps({"andes": andes.__version__, "case": CASE, "raw": raw,
-                                 "dyr": dyr, "bus": bus, "trip": list(branch),
-                                 "t_fault": T_FAULT, "h": H, "duration": DURATION, "xf": XF,
-                                 "runs": runs}, indent=1) + "\n", encoding="utf-8")
+    cases = {}
+    for case, runs in RUNS.items():
+        raw, dyr, bus, branch = EVENTS[case]
+        cases[case] = {"raw": raw, "dyr": dyr, "bus": bus, "trip": list(branch), "runs": []}
+        for ms, restart in runs:
+            r = run(case, ms, restart)
+            print(case, json.dumps(r), flush=True)
+            cases[case]["runs"].append(r)
+    a.out.write_text(json.dumps({"andes": andes.__version__, "t_fault": T_FAULT, "h": H,
+                                 "duration": DURATION, "xf": XF, "cases": cases}, indent=1)
+                     + "\n", encoding="utf-8")
     print(f"wrote {a.out}")
 
 

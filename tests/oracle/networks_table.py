@@ -205,22 +205,23 @@ def tables() -> str:
         note = (f" (a lower bound: ANDES stops at the clearing of the "
                 f"{', '.join(map(str, stops))} ms faults)" if stops and ref["cct"] is not None
                 and stops[0] == round(ref["cct"] * 1e3) + 1 else "")
-        if name == restart["case"] and conv == "andes":
-            note += restart_note(restart)
+        if name in restart["cases"] and conv == "andes":
+            note += restart_note(restart["cases"][name]["runs"])
         out.append(f"| `{name}` | bus {e['bus']}, {f}-{t}:{c} opened | {fmt(ours)} | "
                    f"{fmt(theirs)}{note} |")
     return "\n".join(out)
 
 
-def restart_note(restart: dict) -> str:
+def restart_note(runs: list[dict]) -> str:
     """What ANDES gives restarted at the clearing (andes_restart.py): the fault it holds and
-    the next one, which it loses; and what its own restart lands on."""
-    runs = restart["runs"]
+    the next one, which it loses; and what its own restart does."""
     held = max(r["ms"] for r in runs if r["restart"] and r["finished"] and not r["lost"])
     lost = min(r["ms"] for r in runs if r["restart"] and r["lost"])
-    false = [r for r in runs if not r["restart"] and r["dead_bus"]]
-    own = "".join(f"; its own restart of the {r['ms']} ms fault leaves bus {r['v_min_bus']} "
-                  f"at {r['v_min_after']:.0e} pu" for r in false)
+    own = "".join(
+        f"; its own restart of the {r['ms']} ms fault "
+        + (f"leaves bus {r['v_min_bus']} at {r['v_min_after']:.0e} pu" if r["dead_bus"] else
+           "does not converge" if r["lost"] is None else "holds" if not r["lost"] else "loses")
+        for r in runs if not r["restart"])
     return (f"; restarted at the clearing from the post-clearing network's voltages "
             f"(`tests/oracle/andes_restart.py`) it holds the {held} ms fault and loses the "
             f"{lost} ms one: {held / 1e3:.3f}{own}")
