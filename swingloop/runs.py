@@ -160,5 +160,5 @@ def demo(out: Path, *, rt: bool = True) -> int:
                         ("no control, in-process", ref.rows[:, 0], np.degrees(ref.rows[:, 1]))],
                        title=f"Fault cleared after {scn.fault.clear} s, 28 ms loop delay",
                        ylim=(-90, 400))
-    print(f"  figure: {png}\n  trajectory: {csv}")
+    print(f"  figure: {png} (the swing over the bus against the uncontrolled case)")
     return 0

@@ -265,3 +265,31 @@ def test_a_lapsed_plant_token_does_not_end_the_recording(tmp_path):
         token.undeclare()
     assert out["end"] == "completed" and out["channels"]["swingloop/lapse/events"][
         "messages"] == n == 401
+
+
+def test_a_bad_recording_is_a_usage_error_naming_it(tmp_path, capsys):
+    """view, replay and recover on a file that is missing, not MCAP, or cut: exit 2 and one
+    line naming the file (a cut one names `swingloop recover`, which then reads it), never
+    a reader's traceback."""
+    from swingloop.cli import main
+
+    golden = (Path(__file__).parent / "data" / "golden.mcap").read_bytes()
+    junk, cut = tmp_path / "junk.mcap", tmp_path / "cut.mcap"
+    junk.write_bytes(b"not a recording\n" * 4)
+    cut.write_bytes(golden[: len(golden) * 2 // 3])
+    missing = tmp_path / "missing.mcap"
+    cases = [(["view", str(missing), "--save", str(tmp_path / "x.rrd")], "no such recording"),
+             (["replay", str(missing)], "no such recording"),
+             (["recover", str(missing)], "no such recording"),
+             (["view", str(junk), "--save", str(tmp_path / "x.rrd")], "not an MCAP recording"),
+             (["replay", str(junk)], "not an MCAP recording"),
+             (["recover", str(junk)], "not an MCAP recording"),
+             (["view", str(cut), "--save", str(tmp_path / "x.rrd")], "swingloop recover"),
+             (["replay", str(cut), "--to-rerun", str(tmp_path / "x.rrd")], "swingloop recover")]
+    for argv, says in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert says in err and "Traceback" not in err, (argv, err)
+    assert main(["recover", str(cut), "-o", str(tmp_path / "fixed.mcap")]) == 0
+    assert "cut inside a record" in capsys.readouterr().out
+    assert sum(1 for _ in iter_records(tmp_path / "fixed.mcap")) > 0

@@ -107,6 +107,31 @@ def add_cluster(p: argparse.ArgumentParser) -> None:
                         "swingloop[cluster] here and on the workers)")
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"  # how an MCAP file begins, and how a finished one ends
+
+
+def recording(text: str, *, finished: bool = True) -> Path:
+    """The MCAP file ``text`` names, checked before any reader sees it: it exists, it is an
+    MCAP file, and (``finished``) it was closed, so a bad file is a usage error naming it
+    (exit 2), never a reader's traceback; a cut one points to `swingloop recover`."""
+    path = Path(text)
+    if not path.is_file():
+        raise ParameterError(f"no such recording: {path}")
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        head = f.read(len(MCAP_MAGIC))
+        f.seek(max(0, size - len(MCAP_MAGIC)))
+        tail = f.read(len(MCAP_MAGIC))
+    if head != MCAP_MAGIC:
+        raise ParameterError(f"{path}: not an MCAP recording (it does not begin with the MCAP "
+                             "magic bytes)")
+    if finished and (size < 2 * len(MCAP_MAGIC) or tail != MCAP_MAGIC):
+        raise ParameterError(f"{path}: the recording was cut (it does not end with the MCAP "
+                             "footer: a recorder killed mid-run?); `swingloop recover "
+                             f"{path}` rewrites its complete records into a valid file")
+    return path
+
+
 def law_arg(text: str) -> tuple[str, str]:
     dev, sep, law = text.partition("=")
     if not sep or dev not in DEVICE_NAMES or not law:
@@ -150,7 +175,9 @@ def progress(total: int, desc: str, enabled: bool) -> Iterator[Any]:
     thread) is raised here, before the command writes or prints any result."""
     from tqdm import tqdm
 
-    with tqdm(total=total, desc=desc, unit="run", disable=not enabled, file=sys.stderr,
+    # on a terminal only: redirected to a file or a CI log, a bar is only noise
+    with tqdm(total=total, desc=desc, unit="run", file=sys.stderr,
+              disable=not (enabled and sys.stderr.isatty()),
               dynamic_ncols=True) as bar:
         yield bar
     check_interrupted()

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from swingloop.bus.cli import EXIT_OK
-from swingloop.bus.errors import ParameterError
+from swingloop.commands.common import recording
 
 NAME = "recover"
 HELP = ("rewrite every complete record of a cut MCAP file (a killed recorder) into a valid "
@@ -21,9 +21,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from recordings.mcapio import recover
 
-    src = Path(args.file)
-    if not src.exists():
-        raise ParameterError(f"no such file: {src}")
+    src = recording(args.file, finished=False)
     dst = Path(args.output) if args.output else src.with_name(src.stem + ".recovered.mcap")
     r = recover(src, dst)
     span = (r.last_log_ns - r.first_log_ns) / 1e9 if r.first_log_ns is not None else 0.0

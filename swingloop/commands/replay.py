@@ -12,6 +12,7 @@ from pathlib import Path
 from swingloop.bus.cli import EXIT_FAIL, EXIT_OK
 from swingloop.bus.devices import NAMES as DEVICE_NAMES
 from swingloop.bus.errors import ParameterError
+from swingloop.commands.common import recording
 from swingloop.controllers import external_responder, law_responder
 
 NAME = "replay"
@@ -41,9 +42,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from recordings.replay import recorded_scenario, rerun_controller, to_bus
 
-    path = Path(args.file)
-    if not path.exists():
-        raise ParameterError(f"no such recording: {path}")
+    path = recording(args.file)
     if args.law and args.external:
         raise ParameterError("--law and --external: choose one")
     if (args.law or args.external) and not args.rerun_controller:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from swingloop.bus.cli import EXIT_OK
 from swingloop.bus.errors import ParameterError
+from swingloop.commands.common import recording
 from swingloop.commands.replay import convert_to_rerun
 
 NAME = "view"
@@ -39,6 +40,8 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError("choose one of --save FILE.rrd, --spawn, --serve-web")
     if bool(args.file) == bool(args.live):
         raise ParameterError("give a recording (RUN.mcap) or --live RUN-ID, not both")
+    if args.file:
+        args.file = str(recording(args.file))
     if args.save and not args.live:
         return convert_to_rerun(Path(args.file), args.save)
     proc = url = None
