@@ -75,11 +75,13 @@ def test_split_does_not_change_results_and_a_killed_campaign_resumes(tmp_path):
     assert ref["runs"] == 16 and ref["resumed_from_store"] == 0
     per = {p["t_cl"]: p for p in ref["by_clearing_time"]}
     assert per[0.35]["stable"] > per[0.373]["stable"] > 0  # a real probability, both ends
-    # the same campaign on two processes, killed once some runs are stored, then resumed
-    # (on the step engine: one task per run and clearing time, so the store fills run by
-    # run; the lanes finish all 16 runs between two polls; the engines agree bit for bit)
-    out = tmp_path / "killed"
-    p = subprocess.Popen([sys.executable, "-m", "swingloop.cli", *CAMPAIGN, "--runs", "16",
+    # a longer campaign of the same draws on two processes, killed once some runs are
+    # stored, then resumed (on the step engine: one task per run and clearing time, so the
+    # store fills run by run; the engines agree bit for bit). Its first 16 runs are the
+    # reference's: a run's draws and results depend on its index alone. 64 runs, so that
+    # the kill lands mid-campaign even when a loaded machine polls late.
+    out, n = tmp_path / "killed", 64
+    p = subprocess.Popen([sys.executable, "-m", "swingloop.cli", *CAMPAIGN, "--runs", str(n),
                           "--out", str(out), "--jobs", "2"], cwd=ROOT,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                          start_new_session=True, env={**os.environ, "SWINGLOOP_ENGINE": "step"})
@@ -96,11 +98,10 @@ def test_split_does_not_change_results_and_a_killed_campaign_resumes(tmp_path):
     os.killpg(p.pid, signal.SIGKILL)
     p.wait(timeout=30)
     kept = len(_rows(out))
-    assert 2 <= kept < 16, kept
-    res = _mc(out, 16)
-    assert res["resumed_from_store"] == kept  # what was stored was not recomputed
-    assert res["by_clearing_time"] == ref["by_clearing_time"]
-    assert _rows(out) == _rows(tmp_path / "ref")  # every run's draws and results, equal
+    assert 2 <= kept < n, kept
+    res = _mc(out, n)
+    assert res["runs"] == n and res["resumed_from_store"] == kept  # stored: not recomputed
+    assert _rows(out)[:16] == _rows(tmp_path / "ref")  # every run's draws and results, equal
     # another campaign in the same store is refused, naming it
     r = subprocess.run([sys.executable, "-m", "swingloop.cli", *CAMPAIGN, "--runs", "4",
                         "--out", str(out), "--root-seed", "1"], cwd=ROOT, capture_output=True,
