@@ -10,7 +10,7 @@ import ast
 import re
 from pathlib import Path
 
-from plant_node.model import model_class, registered
+from plant_node.model import csv_columns, model_class, registered
 from swingloop.blocks import block, replace_block  # noqa: F401 (block: re-exported)
 from swingloop.bus.devices import DEVICES
 from swingloop.bus.frame import FRAME_FIELDS
@@ -124,6 +124,36 @@ def z_th_text() -> str:
     return "The bundled systems' `network.z_th`: " + "; ".join(parts) + "."
 
 
+def _v_m_on_and_after(name: str) -> tuple[float, float, float, int, int]:
+    """(fault-on |V_M| min, max, post-fault min, post-fault frames, of them below 0.6 pu)
+    of the scenario's own run, in-process (the CSV's V_M at every step)."""
+    from swingloop.api import scenario
+    from swingloop.runs import simulate_to_csv
+
+    scn = scenario(name)
+    rows = simulate_to_csv(scn, duration=scn.sim.duration).rows
+    t, v = rows[:, 0], rows[:, csv_columns(scn).index("V_M")]
+    t_clear = scn.fault.t_fault + scn.fault.clear
+    on, post = (t >= scn.fault.t_fault) & (t < t_clear), t >= t_clear
+    return (float(v[on].min()), float(v[on].max()), float(v[post].min()), int(post.sum()),
+            int((v[post] < 0.6).sum()))
+
+
+def v_m_blanking_text() -> str:
+    """docs/MODEL.md's figures on blanking by |V_M|: paper_smes's and twoarea_smes's own
+    runs (two in-process trajectories)."""
+    lo, hi, post_min, n, below = _v_m_on_and_after("paper_smes")
+    lo8, hi8, post8, _, _ = _v_m_on_and_after("twoarea_smes")
+    return (f"Measured on `paper_smes` (in-process, the built-in laws): while the fault is on, "
+            f"the SMES holds `|V_M|` between {lo:.3f} and {hi:.3f} pu, so frames above 0.6 are "
+            f"taken as healthy; after clearing, the healthy swing drives `|V_M|` down to "
+            f"{post_min:.3f} pu, and {below} of {n} post-fault frames "
+            f"({100 * below / n:.1f} %) fall below 0.6 and are blanked although they describe "
+            f"the machine. On the two-area system (`twoarea_smes`) the fault-on `|V_8|` is "
+            f"{lo8:.3f}-{hi8:.3f} pu and post-fault frames stay above {post8:.2f} pu, but other "
+            "faults and operating points move both.")
+
+
 # docs/NETWORKS.md's IEEE 39 table: (row, scenario, --set items) by (column, --set items)
 IEEE39_ROWS = (
     ("no device", "ieee39", ()),
@@ -221,6 +251,7 @@ def main(argv: list[str] | None = None) -> None:
         print("docs/NETWORKS.md: the IEEE 39 CCTs")
     replace_block(root / "docs" / "MODEL.md", "params", params_table())
     replace_block(root / "docs" / "MODEL.md", "dyr-params", dyr_markdown())
+    replace_block(root / "docs" / "MODEL.md", "v-m-blanking", v_m_blanking_text())
     replace_block(root / "docs" / "WIRE.md", "truth", truth_table())
     replace_block(root / "docs" / "WIRE.md", "z-th", z_th_text())
     replace_block(root / "README.md", "study-settings", study_settings())

@@ -100,6 +100,7 @@ GENERATED = [
     ("docs/guide/realtime.md", "rt-settings", "rt_table"),
     ("docs/guide/architecture.md", "layout", "layout"),
     ("docs/WIRE.md", "z-th", "z_th_text"),
+    ("docs/MODEL.md", "v-m-blanking", "v_m_blanking_text"),
 ]
 
 
