@@ -86,9 +86,19 @@ def simulate(raw: str, dyr: str, bus: int, branch: tuple[int, int, str],
     through j ``xf`` pu from T_FAULT to ``t_clear`` (none when they are equal), ``branch``
     opened at ``t_clear``, the case's own events off, DURATION s at a fixed H step;
     ``config``: ANDES config options besides those (``"PQ.p2p=1"``)."""
+    ss = prepared(raw, dyr, bus, branch, t_clear, config, xf)
+    ss.TDS.run()
+    _, rel = angles(ss, np.asarray(ss.dae.ts.x))
+    return ss, np.asarray(ss.dae.ts.t), rel
+
+
+def prepared(raw: str, dyr: str, bus: int, branch: tuple[int, int, str], t_clear: float,
+             config: tuple[str, ...] = (), xf: float = 1e-4, tf: float = DURATION):
+    """ANDES's system of :func:`simulate`, set up and its power flow solved, its time
+    domain not yet run (to ``tf`` s when it is)."""
     ss = load(raw, dyr, setup=False, no_output=True, default_config=True,
               config_option=["PFlow.tol=1e-12", "TDS.tstep=0.001", "TDS.fixt=1",
-                             "TDS.shrinkt=0", "TDS.tol=1e-10", f"TDS.tf={DURATION:g}",
+                             "TDS.shrinkt=0", "TDS.tol=1e-10", f"TDS.tf={tf:g}",
                              "TDS.criteria=0", *config])
     own = list(ss.Toggle.idx.v) if ss.Toggle.n else []
     if t_clear > T_FAULT:
@@ -98,9 +108,7 @@ def simulate(raw: str, dyr: str, bus: int, branch: tuple[int, int, str],
     for idx in own:
         ss.Toggle.set_status(idx, 0)
     ss.PFlow.run()
-    ss.TDS.run()
-    _, rel = angles(ss, np.asarray(ss.dae.ts.x))
-    return ss, np.asarray(ss.dae.ts.t), rel
+    return ss
 
 
 MACHINE_MODELS = ("GENCLS", "GENROU")

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import andes
 import numpy as np
-from andes_classical import DURATION, T_FAULT, H, angles, case_path, line_idx, load
+from andes_classical import DURATION, T_FAULT, H, angles, case_path, prepared
 from andes_dynamic import EVENTS
 
 from swingloop.pssenet import dynamic as dy
@@ -90,19 +90,9 @@ def post_clearing_voltages(raw: str, dyr: str, bus: int, branch: tuple[int, int,
 def run(case: str, ms: int, restart: bool) -> dict:
     raw, dyr, bus, branch = EVENTS[case]
     t_clear = round(T_FAULT + ms * H, 6)
-    config = ["PFlow.tol=1e-12", f"TDS.tstep={H:g}", "TDS.fixt=1", "TDS.shrinkt=0",
-              "TDS.tol=1e-10", "TDS.criteria=0", f"TDS.tf={t_clear if restart else DURATION:g}"]
-    if restart:
-        config.append("TDS.honest=1")
-    ss = load(raw, dyr, setup=False, no_output=True, default_config=True,
-              config_option=config)
-    own = list(ss.Toggle.idx.v) if ss.Toggle.n else []
-    ss.add("Fault", {"bus": bus, "tf": T_FAULT, "tc": t_clear, "xf": XF, "rf": 0.0})
-    ss.add("Toggle", {"model": "Line", "dev": line_idx(ss, *branch), "t": t_clear})
-    ss.setup()
-    for idx in own:
-        ss.Toggle.set_status(idx, 0)
-    ss.PFlow.run()
+    # restarted: first to the clearing instant, with a Jacobian refreshed every iteration
+    ss = prepared(raw, dyr, bus, branch, t_clear, ("TDS.honest=1",) if restart else (), XF,
+                  tf=t_clear if restart else DURATION)
     ss.TDS.run()
     ia, iv = np.asarray(ss.Bus.a.a), np.asarray(ss.Bus.v.a)
     numbers = [int(b) for b in ss.Bus.idx.v]
